@@ -1,0 +1,1 @@
+"""Benchmarks for ``crowdface bench``: they print tables; they are not tests."""

@@ -1,0 +1,1 @@
+"""Sub-commands of ``crowdface``; each module has ``register(subparsers)``."""

@@ -1,0 +1,65 @@
+"""``crowdface bench [--quick] [--only NAME ...] [--json]``: run the benchmarks."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import platform
+import sys
+
+from sim.commands.common import print_json
+from sim.errors import InputError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="run the speed and memory benchmarks, print a table")
+    p.add_argument("--quick", action="store_true", help="fewer repeats and smaller inputs")
+    p.add_argument("--only", nargs="+", metavar="NAME", help="record names to run")
+    p.add_argument("--json", action="store_true", help="print records as JSON")
+    p.set_defaults(func=run)
+
+
+def _pin_one_core() -> None:
+    # Targets are "on one core": keep BLAS and friends from spreading out.
+    if hasattr(os, "sched_setaffinity"):
+        cpus = sorted(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {cpus[0]})
+
+
+def run(args: argparse.Namespace) -> int:
+    from bench.registry import MODULES
+
+    benches = [b for m in MODULES for b in importlib.import_module(m).BENCHMARKS]
+    known = {n for b in benches for n in b.names}
+    if args.only:
+        unknown = sorted(set(args.only) - known)
+        if unknown:
+            raise InputError(
+                f"unknown benchmark {', '.join(unknown)} (known: {', '.join(sorted(known))})",
+                "--only",
+            )
+        benches = [b for b in benches if set(b.names) & set(args.only)]
+    _pin_one_core()
+    records = []
+    for b in benches:
+        for r in b.fn(args.quick):
+            if not args.only or r.name in args.only:
+                records.append(r)
+                if not args.json:
+                    _print_row(r)
+    if args.json:
+        print_json([r.as_dict() for r in records])
+    else:
+        print(
+            f"# {platform.python_implementation()} {platform.python_version()}, "
+            f"{platform.machine()}, one core, quick={args.quick}",
+            file=sys.stderr,
+        )
+    return 0
+
+
+def _print_row(r) -> None:
+    target = "" if r.target is None else f"{'<=' if r.better == 'lower' else '>='} {r.target:g}"
+    mark = {True: "ok", False: "MISS", None: ""}[r.meets_target]
+    print(f"{r.name:<24} {r.value:>12.4g} {r.unit:<10} {target:<12} {mark}", flush=True)

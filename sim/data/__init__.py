@@ -1,0 +1,1 @@
+"""Motion database: sequences, loaders, the built-in FACS database, preparation."""

@@ -1,0 +1,70 @@
+"""One error hierarchy for the whole project.
+
+Everything a user can cause (a bad file, flag or YAML key) raises an ``InputError``
+subclass, which the CLI prints as one line and turns into exit code 2. Messages say
+where (``file:line:col`` when known), what was expected and what was found.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True, slots=True)
+class Location:
+    """A place in an input file; ``line`` and ``column`` are 1-based (0 = unknown)."""
+
+    file: str
+    line: int = 0
+    column: int = 0
+
+    def __str__(self) -> str:
+        if self.line and self.column:
+            return f"{self.file}:{self.line}:{self.column}"
+        if self.line:
+            return f"{self.file}:{self.line}"
+        return self.file
+
+
+class CrowdfaceError(Exception):
+    """Base of every error crowdface raises on purpose."""
+
+    exit_code = 1
+
+
+class InputError(CrowdfaceError, ValueError):
+    """Bad input from the user: a file, flag or key. CLI exit code 2."""
+
+    exit_code = 2
+
+    def __init__(self, message: str, where: Location | str | Path | None = None) -> None:
+        self.message = message
+        self.where = where
+        super().__init__(f"{where}: {message}" if where is not None else message)
+
+
+class DatabaseError(InputError):
+    """A motion database (files, SPEC string or contents) is unusable."""
+
+
+class GraphFileError(InputError):
+    """A motion graph file is missing, damaged, of another format version, or unsafe."""
+
+
+class SynthesisError(InputError):
+    """A synthesis request cannot be met (unknown label, unknown node, ...)."""
+
+
+class SceneError(InputError):
+    """A scene file (YAML) is invalid."""
+
+
+class MindMapError(SceneError):
+    """A mind map (inline in a scene or in its own YAML file) is invalid."""
+
+
+class ViewerError(CrowdfaceError):
+    """No display or no EGL: the viewer cannot start. CLI exit code 2."""
+
+    exit_code = 2
