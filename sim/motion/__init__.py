@@ -1,0 +1,1 @@
+"""Region motion graphs: similarity, build, file format, synthesis, smoothing, idle."""
