@@ -1,0 +1,357 @@
+"""The built-in database's face: a parametric neutral face and FACS action-unit fields.
+
+Everything here is authored for crowdface from anatomical and FACS descriptions
+(Ekman, Friesen & Hager, *FACS Manual*, 2002); no coordinates are taken from a dataset.
+Coordinates are in *face units*: the face is 1 unit tall from the top of the brows to
+the chin, x is centred on the nose, y is down and 0 at the line of the eye corners.
+The iBUG 68-point layout is used, 0-based: 0-16 jaw (image left to right), 17-21 right
+brow (image left, outer to inner), 22-26 left brow (inner to outer), 27-30 nose
+bridge, 31-35 nostrils, 36-41 right eye (36 outer corner), 42-47 left eye (45 outer
+corner), 48-59 outer lips (48 and 54 corners), 60-67 inner lips.
+
+Action-unit fields are displacements at full intensity (FACS "E"), in face units, so
+they scale with each subject's face size. Expressions are sums of weighted fields; the
+blink (AU45) is applied separately because it closes the lids whatever else they do.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+N_LANDMARKS = 68
+
+#: Per-subject proportion parameters: name -> (mean, standard deviation), face units.
+SHAPE_PARAMS: dict[str, tuple[float, float]] = {
+    "face_width": (0.455, 0.018),  # half-width of the face at the jaw top (points 0, 16)
+    "jaw_width": (0.62, 0.035),  # chin-region half-width relative to face_width
+    "eye_spacing": (0.197, 0.008),  # half-distance between eye centres
+    "eye_width": (0.150, 0.008),
+    "eye_height": (0.052, 0.005),
+    "brow_height": (0.135, 0.010),  # brow arch above the eye line
+    "nose_length": (0.330, 0.015),  # eye line to nose tip
+    "mouth_width": (0.150, 0.010),  # half-width, corner to centre
+    "mouth_y": (0.535, 0.015),  # eye line to the mouth corners
+    "chin_y": (0.775, 0.015),  # eye line to the chin
+}
+PARAM_NAMES: tuple[str, ...] = tuple(SHAPE_PARAMS)
+
+#: Action units with a displacement field, in field order.
+AU_CODES: tuple[int, ...] = (1, 2, 4, 5, 6, 7, 9, 12, 14, 15, 16, 20, 23, 26)
+AU_INDEX: dict[int, int] = {au: i for i, au in enumerate(AU_CODES)}
+
+# Landmark index groups (image-left member first in each mirrored pair).
+JAW = np.arange(0, 17)
+BROW_R, BROW_L = np.arange(17, 22), np.arange(26, 21, -1)  # both outer -> inner
+EYE_UPPER = np.array([37, 38, 44, 43])  # mirrored: 37<->44, 38<->43
+EYE_LOWER = np.array([41, 40, 46, 47])  # below 37, 38, 44, 43 respectively
+EYE_CORNERS_OUTER = np.array([36, 45])
+EYE_CORNERS_INNER = np.array([39, 42])
+NOSTRILS = np.arange(31, 36)
+MOUTH_CORNERS = np.array([48, 54])
+INNER_CORNERS = np.array([60, 64])
+UPPER_LIP = np.array([49, 50, 51, 52, 53])
+LOWER_LIP = np.array([59, 58, 57, 56, 55])  # image left to right
+UPPER_INNER = np.array([61, 62, 63])
+LOWER_INNER = np.array([67, 66, 65])  # image left to right
+
+
+def default_params() -> np.ndarray:
+    """Mean face proportions, shape (P,), in ``PARAM_NAMES`` order."""
+    return np.array([m for m, _ in SHAPE_PARAMS.values()])
+
+
+def sample_params(rng: np.random.Generator, n: int) -> np.ndarray:
+    """Draw ``n`` subjects' proportions, shape (n, P): normal, clipped to 2.5 sd."""
+    mean = default_params()
+    sd = np.array([s for _, s in SHAPE_PARAMS.values()])
+    z = np.clip(rng.standard_normal((n, mean.size)), -2.5, 2.5)
+    return mean + z * sd
+
+
+def neutral_face(params: np.ndarray) -> np.ndarray:
+    """Build neutral faces from proportions.
+
+    Parameters
+    ----------
+    params : ndarray, shape (n, P)
+        Rows of ``PARAM_NAMES`` values (see ``sample_params``).
+
+    Returns
+    -------
+    ndarray, shape (n, 68, 2)
+        Neutral landmarks in face units (x centred, y down, eye line at 0).
+    """
+    p = np.atleast_2d(np.asarray(params, dtype=np.float64))
+    n = p.shape[0]
+    g = {name: p[:, i : i + 1] for i, name in enumerate(PARAM_NAMES)}  # each (n, 1)
+    pts = np.zeros((n, N_LANDMARKS, 2))
+
+    # Jaw: from the jaw top (just below the eye line) round the chin. The upper
+    # points run nearly straight down, the lower ones taper towards the chin.
+    u = np.linspace(0.0, 1.0, 17)[None, :]  # 0 = image-left top, 1 = image-right top
+    theta = np.pi * u
+    top = 0.03
+    depth = g["chin_y"] - top
+    down = np.sin(theta) ** 0.75  # 0 at the jaw top, 1 at the chin
+    taper = 1.0 - (1.0 - g["jaw_width"]) * down**2.2
+    pts[:, JAW, 0] = (
+        -g["face_width"] * np.sign(np.cos(theta)) * np.abs(np.cos(theta)) ** 0.55 * taper
+    )
+    pts[:, JAW, 1] = top + depth * down
+
+    # Brows: an arch from beyond the outer eye corner to above the inner corner.
+    bx = np.array([1.25, 0.95, 0.62, 0.30, 0.02])[None, :]  # 17..21, fraction of eye span
+    arch = np.array([0.015, -0.012, -0.022, -0.015, 0.0])[None, :]
+    inner_x = g["eye_spacing"] - 0.55 * g["eye_width"]
+    span = g["eye_spacing"] + 0.5 * g["eye_width"] - inner_x
+    brow_x = inner_x + bx * span
+    brow_y = -g["brow_height"] + arch
+    pts[:, BROW_R, 0], pts[:, BROW_R, 1] = -brow_x, brow_y
+    pts[:, BROW_L, 0], pts[:, BROW_L, 1] = brow_x, brow_y
+
+    # Eyes: corners on the eye line, lids as almonds (lower lid a little flatter).
+    ex = g["eye_spacing"] + g["eye_width"] * np.array([-0.5, -1 / 6, 1 / 6, 0.5])[None, :]
+    eh = g["eye_height"]
+    right = np.stack([-ex[:, 3], -ex[:, 2], -ex[:, 1], -ex[:, 0]], axis=1)  # 36 37 38 39 x
+    pts[:, [36, 37, 38, 39], 0] = right
+    pts[:, [41, 40], 0] = right[:, [1, 2]]
+    pts[:, [42, 43, 44, 45], 0] = ex
+    pts[:, [47, 46], 0] = ex[:, [1, 2]]
+    pts[:, [36, 39, 42, 45], 1] = 0.0
+    pts[:, EYE_UPPER, 1] = -0.55 * eh
+    pts[:, EYE_LOWER, 1] = 0.45 * eh
+
+    # Nose: bridge from between the eyes to the tip, nostrils below and around.
+    nl = g["nose_length"]
+    pts[:, 27:31, 0] = 0.0
+    pts[:, 27:31, 1] = -0.02 + (nl + 0.02) * np.array([0.0, 1 / 3, 2 / 3, 1.0])[None, :]
+    pts[:, NOSTRILS, 0] = np.array([-0.085, -0.045, 0.0, 0.045, 0.085])[None, :] * (
+        1.0 + 2.0 * (nl - 0.33)
+    )
+    pts[:, NOSTRILS, 1] = nl + np.array([0.035, 0.052, 0.058, 0.052, 0.035])[None, :]
+
+    # Mouth: closed, corners on mouth_y, a cupid's bow on the upper lip.
+    mw, my = g["mouth_width"], g["mouth_y"]
+    pts[:, MOUTH_CORNERS, 0], pts[:, MOUTH_CORNERS, 1] = mw * np.array([-1.0, 1.0]), my
+    ux = np.array([-0.62, -0.24, 0.0, 0.24, 0.62])[None, :]
+    pts[:, UPPER_LIP, 0] = mw * ux
+    pts[:, UPPER_LIP, 1] = my - np.array([0.040, 0.058, 0.050, 0.058, 0.040])[None, :]
+    lx = np.array([-0.60, -0.27, 0.0, 0.27, 0.60])[None, :]
+    pts[:, LOWER_LIP, 0] = mw * lx
+    pts[:, LOWER_LIP, 1] = my + np.array([0.046, 0.066, 0.070, 0.066, 0.046])[None, :]
+    pts[:, INNER_CORNERS, 0], pts[:, INNER_CORNERS, 1] = mw * np.array([-0.82, 0.82]), my
+    ix = np.array([-0.38, 0.0, 0.38])[None, :]
+    pts[:, UPPER_INNER, 0] = mw * ix
+    pts[:, UPPER_INNER, 1] = my - np.array([0.010, 0.012, 0.010])[None, :]
+    pts[:, LOWER_INNER, 0] = mw * ix
+    pts[:, LOWER_INNER, 1] = my + np.array([0.010, 0.012, 0.010])[None, :]
+    return pts
+
+
+def _set(field: np.ndarray, idx, dx, dy) -> None:
+    """Set the displacement of image-left (or midline) landmarks ``idx``."""
+    idx = np.atleast_1d(idx)
+    field[..., idx, 0] = dx
+    field[..., idx, 1] = dy
+
+
+# Mirror map of the iBUG layout (image left <-> image right).
+MIRROR = np.array(
+    [16 - i for i in range(17)]
+    + [26 - i for i in range(5)]
+    + [21 - i for i in range(5)]
+    + [27, 28, 29, 30, 35, 34, 33, 32, 31]
+    + [45, 44, 43, 42, 47, 46, 39, 38, 37, 36, 41, 40]
+    + [54, 53, 52, 51, 50, 49, 48, 59, 58, 57, 56, 55]
+    + [64, 63, 62, 61, 60, 67, 66, 65]
+)
+#: Landmarks of the image-left half (the mirror images of the image-right half).
+LEFT_HALF = np.array(
+    [*range(0, 8), *range(17, 22), 31, 32, *range(36, 42), 48, 49, 50, 58, 59, 60, 61, 67]
+)
+
+
+def _symmetrise(field: np.ndarray) -> np.ndarray:
+    """Make an image-left-authored field bilateral: left half mirrored onto the right."""
+    field[..., MIRROR[LEFT_HALF], 0] = -field[..., LEFT_HALF, 0]
+    field[..., MIRROR[LEFT_HALF], 1] = field[..., LEFT_HALF, 1]
+    return field
+
+
+def au_fields(neutral: np.ndarray) -> np.ndarray:
+    """Bilateral action-unit displacement fields at full intensity.
+
+    Parameters
+    ----------
+    neutral : ndarray, shape (n, 68, 2)
+        Neutral faces in face units (``neutral_face``); the jaw drop follows each
+        subject's jaw line.
+
+    Returns
+    -------
+    ndarray, shape (n, A, 68, 2)
+        Field ``AU_INDEX[au]`` of each subject, face units; A = ``len(AU_CODES)``.
+        Authored on the image-left half and mirrored; midline points move in y only.
+    """
+    neutral = np.asarray(neutral, dtype=np.float64)
+    n = neutral.shape[0]
+    f = np.zeros((n, len(AU_CODES), N_LANDMARKS, 2))
+
+    def au(code: int) -> np.ndarray:
+        return f[:, AU_INDEX[code]]
+
+    # Brow points 17..21 run outer -> inner on the image-left side; +x is medial there.
+    brow = BROW_R
+    # AU1 inner brow raiser (frontalis, medial): inner brow up, slightly together.
+    _set(au(1), brow, [0.0, 0.0, 0.002, 0.004, 0.006], [-0.004, -0.012, -0.026, -0.040, -0.050])
+    # AU2 outer brow raiser (frontalis, lateral): outer brow up, the arch lifts.
+    _set(au(2), brow, [-0.004, -0.003, -0.002, 0.0, 0.0], [-0.048, -0.042, -0.030, -0.016, -0.006])
+    # AU4 brow lowerer (corrugator, depressors): brows down and drawn together; the
+    # upper lids follow a little.
+    _set(au(4), brow, [0.004, 0.008, 0.014, 0.021, 0.027], [0.010, 0.016, 0.023, 0.030, 0.034])
+    _set(au(4), [37, 38], 0.0, 0.005)
+    # AU5 upper lid raiser: upper lids up, the eye opens wide.
+    _set(au(5), [37, 38], 0.0, -0.020)
+    _set(au(5), [36, 39], 0.0, -0.002)
+    # AU6 cheek raiser (orbicularis oculi, orbital): lower lids and cheeks up, crow's
+    # feet; the outer brow is pulled down slightly.
+    _set(au(6), [41, 40], 0.0, -0.013)
+    _set(au(6), 36, 0.002, -0.004)
+    _set(au(6), [17, 18], 0.0, 0.008)
+    _set(au(6), [1, 2, 3], [0.004, 0.006, 0.006], [-0.008, -0.012, -0.014])
+    # AU7 lid tightener (orbicularis oculi, palpebral): lower lid up and straighter,
+    # upper lid down a little, the eye narrows.
+    _set(au(7), [41, 40], 0.0, -0.015)
+    _set(au(7), [37, 38], 0.0, 0.006)
+    _set(au(7), [36, 39], [0.003, -0.002], 0.0)
+    # AU9 nose wrinkler: nose wings and upper lip up, inner brows down, lower lids up.
+    _set(au(9), [31, 32], [-0.006, -0.003], -0.024)
+    _set(au(9), 33, 0.0, -0.022)
+    _set(au(9), [29, 30], 0.0, [-0.008, -0.014])
+    _set(au(9), [49, 50, 51], 0.0, [-0.020, -0.026, -0.026])
+    _set(au(9), [61, 62], 0.0, [-0.016, -0.018])
+    _set(au(9), 48, 0.0, -0.008)
+    _set(au(9), [20, 21], [0.006, 0.008], [0.012, 0.018])
+    _set(au(9), [41, 40], 0.0, -0.006)
+    # AU12 lip corner puller (zygomaticus major): corners up and out along the cheek,
+    # the lips follow, the cheek bulges sideways.
+    _set(au(12), 48, -0.042, -0.036)
+    _set(au(12), 60, -0.036, -0.030)
+    _set(au(12), [49, 59], [-0.022, -0.024], [-0.020, -0.016])
+    _set(au(12), [50, 58], [-0.009, -0.010], [-0.008, -0.006])
+    _set(au(12), [61, 67], [-0.014, -0.014], [-0.012, -0.010])
+    _set(au(12), [51, 57, 62, 66], 0.0, [-0.003, -0.002, -0.004, -0.003])
+    _set(au(12), [3, 4, 5], [-0.004, -0.006, -0.005], [-0.006, -0.008, -0.006])
+    _set(au(12), 31, -0.003, -0.003)
+    # AU14 dimpler (buccinator): corners tightened and pulled back: in a frontal view
+    # slightly out and up, the corner region flattens.
+    _set(au(14), 48, -0.020, -0.010)
+    _set(au(14), 60, -0.016, -0.006)
+    _set(au(14), [49, 59], [-0.008, -0.008], [-0.002, -0.002])
+    _set(au(14), [4, 5], [0.004, 0.004], 0.0)
+    # AU15 lip corner depressor (depressor anguli oris): corners down, the lip line
+    # bends into a frown.
+    _set(au(15), 48, -0.004, 0.038)
+    _set(au(15), 60, -0.003, 0.032)
+    _set(au(15), [49, 59], 0.0, [0.016, 0.018])
+    _set(au(15), [61, 67], 0.0, [0.010, 0.008])
+    _set(au(15), [5, 6], 0.0, [0.006, 0.004])
+    # AU16 lower lip depressor: lower lip down and slightly out, showing the teeth.
+    _set(au(16), [59, 58, 57], [-0.004, -0.002, 0.0], [0.024, 0.036, 0.040])
+    _set(au(16), [67, 66], [-0.002, 0.0], [0.030, 0.034])
+    _set(au(16), [7, 8], 0.0, [0.006, 0.008])
+    # AU20 lip stretcher (risorius): corners straight out, the lips flatten and thin.
+    _set(au(20), 48, -0.046, 0.006)
+    _set(au(20), 60, -0.040, 0.004)
+    _set(au(20), [49, 59], [-0.024, -0.024], [0.006, -0.004])
+    _set(au(20), [50, 58], [-0.010, -0.010], [0.008, -0.008])
+    _set(au(20), [51, 57], 0.0, [0.008, -0.008])
+    _set(au(20), [61, 67], -0.016, 0.0)
+    _set(au(20), [4, 5, 6], [-0.006, -0.006, -0.004], 0.0)
+    # AU23 lip tightener (orbicularis oris): lips narrow and thin, red parts pressed.
+    _set(au(23), 48, 0.016, 0.0)
+    _set(au(23), 60, 0.014, 0.0)
+    _set(au(23), [49, 59], [0.010, 0.010], [0.010, -0.012])
+    _set(au(23), [50, 58], [0.004, 0.004], [0.014, -0.016])
+    _set(au(23), [51, 57], 0.0, [0.014, -0.018])
+    _set(au(23), [61, 67], 0.006, 0.0)
+    # AU26 jaw drop: the mandible swings down; each jaw point drops with its distance
+    # from the jaw joint, the lower lips and inner lips ride along, the corners less.
+    jaw_y = neutral[:, JAW, 1]
+    drop = np.clip((jaw_y - jaw_y[:, :1]) / (jaw_y[:, 8:9] - jaw_y[:, :1]), 0.0, 1.0)
+    a26 = au(26)
+    a26[:, JAW, 1] = 0.090 * drop**1.3
+    a26[:, JAW, 0] = 0.010 * drop * np.sign(neutral[:, JAW, 0]) * -1.0  # jaw narrows
+    _set(a26, [59, 58, 57], [0.004, 0.002, 0.0], [0.070, 0.080, 0.082])
+    _set(a26, [67, 66], [0.003, 0.0], [0.072, 0.076])
+    _set(a26, 48, 0.008, 0.026)
+    _set(a26, 60, 0.008, 0.030)
+    _set(a26, [49, 50, 51], 0.0, [-0.002, -0.003, -0.003])
+    _set(a26, [61, 62], 0.0, [0.002, 0.002])
+    return _symmetrise(f)
+
+
+def side_weights(neutral: np.ndarray, side: np.ndarray) -> np.ndarray:
+    """Weights that confine a field to one side of the face.
+
+    Parameters
+    ----------
+    neutral : ndarray, shape (n, 68, 2)
+        Neutral faces, face units.
+    side : ndarray, shape (n,)
+        -1 for the image-left half, +1 for the image-right half.
+
+    Returns
+    -------
+    ndarray, shape (n, 68)
+        1 on the chosen side, 0 on the other, ramping across the midline so the lip
+        centre follows half-way.
+    """
+    x = np.asarray(neutral)[..., 0] * np.asarray(side, dtype=np.float64)[:, None]
+    return np.clip(0.5 + x / 0.12, 0.0, 1.0)
+
+
+def blink(frames: np.ndarray, amount: np.ndarray) -> np.ndarray:
+    """Close the eyelids by ``amount`` (AU45), whatever the lids were doing.
+
+    Parameters
+    ----------
+    frames : ndarray, shape (T, 68, 2)
+        Landmarks (any units); modified in place and returned.
+    amount : ndarray, shape (T,)
+        0 = open, 1 = shut.
+
+    Returns
+    -------
+    ndarray, shape (T, 68, 2)
+        ``frames``, the upper lids moved to near the lower lids (which rise a little).
+    """
+    a = np.asarray(amount, dtype=frames.dtype)[:, None]
+    up, lo = frames[:, EYE_UPPER, 1], frames[:, EYE_LOWER, 1]
+    closed = lo - 0.15 * (lo - up)
+    frames[:, EYE_UPPER, 1] = up + a * (closed - up)
+    frames[:, EYE_LOWER, 1] = lo + a * 0.1 * (up - lo)
+    return frames
+
+
+#: EMFACS prototypes: emotion -> {AU: intensity at a full expression}. FACS intensities
+#: A..E map to 0.2..1.0; contempt's AUs act on one side only.
+EXPRESSIONS: dict[str, dict[int, float]] = {
+    "happiness": {6: 0.8, 12: 1.0},
+    "sadness": {1: 1.0, 4: 0.6, 15: 1.0},
+    "surprise": {1: 1.0, 2: 1.0, 5: 0.8, 26: 1.0},
+    "fear": {1: 0.9, 2: 0.7, 4: 0.6, 5: 1.0, 7: 0.5, 20: 1.0, 26: 0.55},
+    "anger": {4: 1.0, 5: 0.6, 7: 0.8, 23: 1.0},
+    "disgust": {9: 1.0, 15: 0.7, 16: 0.6},
+    "contempt": {12: 0.8, 14: 0.9},
+}
+#: Expressions whose action units act on one side of the face only.
+UNILATERAL: frozenset[str] = frozenset({"contempt"})
+
+
+def expression_weights(emotion: str) -> np.ndarray:
+    """Prototype AU intensities of ``emotion``, shape (A,), in ``AU_CODES`` order."""
+    w = np.zeros(len(AU_CODES))
+    for code, value in EXPRESSIONS[emotion].items():
+        w[AU_INDEX[code]] = value
+    return w
