@@ -1,0 +1,277 @@
+"""Preparation of a motion database for graph building (paper sec. 4).
+
+``prepare(db)`` runs, in this order, all steps vectorised over every frame of every
+sequence at once (the only Python loops are over regions and over distinct sequence
+lengths):
+
+1. **Head motion removal.** Each frame is mapped onto its sequence's neutral (frame 0)
+   by the least-squares similarity (rotation, scale, translation) estimated on
+   landmarks that expressions barely move (``STABLE_LANDMARKS``: nose bridge and the
+   four eye corners). Fitting on every landmark would absorb expression motion, e.g.
+   read a jaw drop as the head tilting.
+2. **Alignment between samples.** Translation, rotation and scale are removed using
+   each sample's neutral pose: one similarity per sample and region, from the sample's
+   neutral region shape to the region's generalised-Procrustes mean, applied to every
+   frame of the sample. Region means are anchored to the whole-face mean, itself
+   anchored to the plain average neutral, so the common face frame stays in image
+   pixels (y down) at the database's typical position and size. Landmarks outside
+   every region follow the sample's whole-face similarity.
+3. **Reduction** (optional): keep only the landmarks in ``reduce``.
+4. **Cleaning** (optional): every landmark coordinate track is replaced by its
+   least-squares sigmoid fit (``sim.data.sigmoid``), one batched fit per sequence
+   length. Blinks and other non-monotone motion are removed by this on purpose: the
+   database keeps the neutral-to-peak movement only, as in the paper.
+5. **Reversed copies** (optional): every sequence is appended once more, peak to
+   neutral, with ``reversed=True``, so that clips can return to neutral.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+
+import numpy as np
+
+from sim.data.procrustes import (
+    fit_similarity,
+    generalised_procrustes,
+    to_complex,
+    to_real,
+)
+from sim.data.sequence import MotionDB, Sequence
+from sim.data.sigmoid import fit_sigmoid
+from sim.errors import DatabaseError, InputError
+from sim.motion.regions import DEFAULT_REGIONS, check_regions
+
+#: iBUG-68 landmarks that facial expressions barely move: nose bridge 27-30 and the
+#: outer/inner eye corners 36, 39, 42, 45. Head motion is estimated on these.
+STABLE_LANDMARKS: tuple[int, ...] = (27, 28, 29, 30, 36, 39, 42, 45)
+
+
+def prepare(
+    db: MotionDB,
+    *,
+    regions: Mapping[str, Iterable[int]] = DEFAULT_REGIONS,
+    clean: bool = True,
+    reduce: Iterable[int] | None = None,
+    append_reversed: bool = True,
+    anchors: Iterable[int] | None = None,
+    retarget: bool = False,
+    iterations: int = 3,
+) -> MotionDB:
+    """Align, optionally clean and reduce a database, and append reversed copies.
+
+    Parameters
+    ----------
+    db : MotionDB
+        Forward (neutral-to-peak) sequences, frames (T, L, 2) in image pixels.
+    regions : mapping of str to landmark indices
+        Facial regions, aligned between samples one by one (indices into ``db``'s L).
+    clean : bool
+        Replace each landmark coordinate track by its least-squares sigmoid fit.
+    reduce : iterable of int, optional
+        Original landmark indices to keep, in output order. Each region keeps only its
+        kept landmarks, renumbered to their positions in ``reduce``; a region that
+        keeps none is dropped. Alignment runs on all landmarks before reduction.
+    append_reversed : bool
+        Append a peak-to-neutral copy of every sequence (``reversed=True``, same
+        label and subject, source suffixed ``#reversed``).
+    anchors : iterable of int, optional
+        Landmarks the head motion is estimated on; default ``STABLE_LANDMARKS`` for a
+        68-point layout, every landmark otherwise.
+    retarget : bool
+        Also re-base every sample on the mean neutral face: its frames become
+        ``mean_neutral + (aligned frame - aligned own neutral)``, so every sample
+        starts exactly at the mean neutral (subject shape differences that a
+        similarity cannot remove are dropped; displacements are kept).
+    iterations : int
+        Generalised Procrustes iterations.
+
+    Returns
+    -------
+    MotionDB
+        Frames float32 (T, L', 2) in the common face frame (absolute pixels, y down).
+        ``meta`` is ``db.meta`` plus ``mean_neutral`` ((L', 2) float32: mean of the
+        aligned neutral frames, before cleaning), ``landmarks`` ((L',) int64: the
+        original index of every output landmark), ``regions`` (name -> tuple of output
+        indices) and ``prepared`` (the options used).
+    """
+    seqs = list(db.sequences)
+    where = db.meta.get("spec", "db")
+    if any(s.reversed for s in seqs):
+        raise DatabaseError(
+            "the database already holds reversed copies (is it prepared already?); "
+            "expected forward sequences only",
+            where,
+        )
+    n_lm = db.n_landmarks
+    table = check_regions(regions, n_lm)
+    anchor_idx = _indices(
+        anchors, n_lm, "anchors", default=STABLE_LANDMARKS if n_lm == 68 else range(n_lm)
+    )
+    if anchor_idx.size < 2:
+        raise InputError(f"expected at least 2 anchor landmarks, got {anchor_idx.size}", "anchors")
+    keep = _indices(reduce, n_lm, "reduce", default=range(n_lm), ordered=True)
+
+    lengths = np.array([s.n_frames for s in seqs])
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    seq_of = np.repeat(np.arange(len(seqs)), lengths)  # (N,) sequence of every frame
+    frames = np.concatenate([s.frames for s in seqs]).astype(np.float64)
+
+    z = to_complex(remove_head_motion(frames, starts[seq_of], anchor_idx))
+    neutrals = to_real(z[starts])
+    _, c, t = align_regions(neutrals, table, iterations)
+    z = c[seq_of] * z + t[seq_of]
+    aligned_neutral = z[starts]
+    mean_neutral = aligned_neutral.mean(axis=0)
+    if retarget:
+        z += (mean_neutral - aligned_neutral)[seq_of]
+    out = to_real(z[:, keep])
+    if clean:
+        _clean_inplace(out, starts, lengths)
+
+    new_regions = remap_regions(table, keep)
+    prepared = [
+        Sequence(out[a : a + n].astype(np.float32), s.label, s.subject, s.source)
+        for s, a, n in zip(seqs, starts, lengths, strict=True)
+    ]
+    if append_reversed:
+        prepared += [
+            Sequence(p.frames[::-1].copy(), p.label, p.subject, f"{p.source}#reversed", True)
+            for p in prepared
+        ]
+    meta = dict(db.meta)
+    meta.update(
+        mean_neutral=to_real(mean_neutral[keep], np.float32),
+        landmarks=keep.astype(np.int64),
+        regions=new_regions,
+        prepared={
+            "clean": clean,
+            "reduce": None if reduce is None else keep.tolist(),
+            "append_reversed": append_reversed,
+            "anchors": anchor_idx.tolist(),
+            "retarget": retarget,
+            "iterations": iterations,
+        },
+    )
+    return MotionDB(prepared, meta)
+
+
+def remove_head_motion(
+    frames: np.ndarray, reference: np.ndarray | None = None, anchors=STABLE_LANDMARKS
+) -> np.ndarray:
+    """Map every frame onto its reference frame by a similarity fitted on ``anchors``.
+
+    Parameters
+    ----------
+    frames : ndarray, shape (N, L, 2)
+        Frames of one sequence, or of many sequences concatenated.
+    reference : ndarray of int, shape (N,), optional
+        Row of ``frames`` each frame is aligned to (its sequence's neutral); default 0
+        for every frame (``frames`` is one sequence).
+    anchors : sequence of int
+        Landmarks the similarity is estimated on.
+
+    Returns
+    -------
+    ndarray, shape (N, L, 2), float64
+        The frames without rigid head motion relative to their reference frame.
+    """
+    frames = np.asarray(frames, dtype=np.float64)
+    ref = np.zeros(len(frames), dtype=np.int64) if reference is None else np.asarray(reference)
+    idx = np.asarray(anchors, dtype=np.int64)
+    part = frames[:, idx]
+    sim = fit_similarity(part, part[ref])
+    z = to_complex(frames)
+    return to_real(sim.c[:, None] * z + sim.t[:, None])
+
+
+def align_regions(
+    neutrals: np.ndarray, regions: Mapping[str, np.ndarray], iterations: int = 3
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-region generalised Procrustes of the samples' neutral faces.
+
+    Parameters
+    ----------
+    neutrals : ndarray, shape (S, L, 2)
+        One neutral face per sample.
+    regions : mapping of str to int ndarray
+        Disjoint landmark index sets (see ``sim.motion.regions.check_regions``).
+    iterations : int
+        Generalised Procrustes iterations (whole face, then each region).
+
+    Returns
+    -------
+    mean : ndarray, shape (L, 2), float64
+        Mean neutral face: region means, whole-face mean elsewhere.
+    c, t : ndarray, shape (S, L), complex128
+        Per sample and landmark similarity ``x' = c x + t`` (constant over a region).
+    """
+    neutrals = np.asarray(neutrals, dtype=np.float64)
+    n_seq, n_lm, _ = neutrals.shape
+    face_mean, face = generalised_procrustes(neutrals, neutrals.mean(axis=0), iterations)
+    c = np.repeat(face.c[:, None], n_lm, axis=1)
+    t = np.repeat(face.t[:, None], n_lm, axis=1)
+    mean = face_mean.copy()
+    for idx in regions.values():
+        region_mean, sim = generalised_procrustes(neutrals[:, idx], face_mean[idx], iterations)
+        c[:, idx] = sim.c[:, None]
+        t[:, idx] = sim.t[:, None]
+        mean[idx] = region_mean
+    return mean, c, t
+
+
+def remap_regions(
+    regions: Mapping[str, Iterable[int]], keep: Iterable[int]
+) -> dict[str, tuple[int, ...]]:
+    """Regions in the indexing of a reduced landmark set.
+
+    A region keeps the landmarks that are in ``keep``, each renumbered to its
+    position in ``keep``; regions that keep none are left out.
+    """
+    pos = {int(k): i for i, k in enumerate(keep)}
+    out = {}
+    for name, idx in regions.items():
+        new = tuple(sorted(pos[i] for i in map(int, idx) if i in pos))
+        if new:
+            out[name] = new
+    return out
+
+
+def _clean_inplace(frames: np.ndarray, starts: np.ndarray, lengths: np.ndarray) -> None:
+    """Sigmoid-fit every coordinate track: one batched fit per distinct sequence length."""
+    n_lm = frames.shape[1]
+    for n in np.unique(lengths):
+        rows = starts[lengths == n][:, None] + np.arange(n)  # (S_n, n)
+        block = frames[rows]  # (S_n, n, L, 2)
+        tracks = block.transpose(1, 0, 2, 3).reshape(n, -1)
+        fitted = fit_sigmoid(tracks).reshape(n, len(rows), n_lm, 2).transpose(1, 0, 2, 3)
+        frames[rows] = fitted
+
+
+def _indices(
+    values: Iterable[int] | None,
+    n_lm: int,
+    what: str,
+    *,
+    default: Iterable[int],
+    ordered: bool = False,
+) -> np.ndarray:
+    """Validate a landmark index list (``reduce`` / ``anchors``) -> int64 array."""
+    if values is None:
+        return np.asarray(list(default), dtype=np.int64)
+    items = list(values)
+    bad = [v for v in items if isinstance(v, bool) or not isinstance(v, int | np.integer)]
+    if bad:
+        raise InputError(f"expected landmark indices (integers), got {bad[0]!r}", what)
+    arr = np.asarray(items, dtype=np.int64)
+    if arr.size == 0:
+        raise InputError("expected at least one landmark index, got none", what)
+    if arr.min() < 0 or arr.max() >= n_lm:
+        raise InputError(
+            f"landmark indices must lie in 0..{n_lm - 1}, got {int(arr.min())}..{int(arr.max())}",
+            what,
+        )
+    uniq, counts = np.unique(arr, return_counts=True)
+    if (counts > 1).any():
+        raise InputError(f"landmark {int(uniq[counts > 1][0])} is listed twice", what)
+    return arr if ordered else uniq
