@@ -1,9 +1,130 @@
-"""`crowdface db` (not built yet)."""
+"""``crowdface db info|export``: summarise a motion database, or write it out.
+
+::
+
+    crowdface db info [--db SPEC] [--seed N] [--json]
+    crowdface db export [--db SPEC] [--seed N] --format ckplus|npz --out DIR [--json]
+"""
 
 from __future__ import annotations
 
 import argparse
+from typing import Any
+
+from sim.commands.common import print_json, progress
+from sim.data.sequence import MotionDB
+from sim.data.spec import SPEC_HELP
+
+#: Why a sequence or file was skipped -> what to tell the user about it.
+_SKIP_NOTES = {
+    "unlabelled": "CK+ sequences without an emotion file (CK+ labels 327 of its 593)",
+    "unlabelled tracks": "CSV tracks found in a folder with no label",
+    "CSV files without landmark columns": "not OpenFace / py-feat tracks",
+}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Nothing registered until this command is built."""
+    p = sub.add_parser("db", help="inspect or export a motion database")
+    p.set_defaults(func=lambda args: _no_action(p))
+    dbsub = p.add_subparsers(dest="db_command", metavar="ACTION", parser_class=type(p))
+
+    info = dbsub.add_parser("info", help="counts of sequences, subjects, frames and labels")
+    _db_args(info)
+    info.add_argument("--json", action="store_true", help="print the summary as JSON")
+    info.set_defaults(func=run_info)
+
+    export = dbsub.add_parser(
+        "export", help="write a database as a CK+ folder or a native npz file"
+    )
+    _db_args(export)
+    export.add_argument("--format", required=True, choices=("ckplus", "npz"))
+    export.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="output folder (npz: a file name ending in .npz, or a folder for motiondb.npz)",
+    )
+    export.add_argument("--json", action="store_true", help="print what was written as JSON")
+    export.set_defaults(func=run_export)
+
+
+def _db_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--db", default="builtin", metavar="SPEC", help=f"database: {SPEC_HELP}")
+    p.add_argument(
+        "--seed", type=int, default=0, help="seed of the generated databases (builtin:...)"
+    )
+
+
+def _no_action(parser: argparse.ArgumentParser) -> int:
+    parser.print_help()
+    return 2
+
+
+def _load(args: argparse.Namespace) -> MotionDB:
+    from sim.data.spec import load_db
+
+    return load_db(args.db, seed=args.seed)
+
+
+def run_info(args: argparse.Namespace) -> int:
+    db = _load(args)
+    info = summary(db)
+    if args.json:
+        print_json(info)
+    else:
+        print(format_info(info))
+    return 0
+
+
+def summary(db: MotionDB) -> dict[str, Any]:
+    """``MotionDB.info()`` plus where it came from and what was left out."""
+    info = db.info()
+    info["spec"] = db.meta.get("spec", "")
+    info["skipped"] = dict(db.meta.get("skipped", {}))
+    if db.meta.get("dropped_rows"):
+        info["dropped_rows"] = dict(db.meta["dropped_rows"])
+    return info
+
+
+def format_info(info: dict[str, Any]) -> str:
+    """A small readable table of ``summary``."""
+    length = info["length"]
+    lines = [
+        f"database   {info['spec']}",
+        f"sequences  {info['sequences']} from {info['subjects']} subjects",
+        f"frames     {info['frames']} ({info['landmarks']} landmarks each)",
+        f"length     min {length['min']}, mean {length['mean']:.1f}, max {length['max']} frames",
+        "",
+        f"{'label':<12}{'sequences':>10}",
+    ]
+    lines += [f"{label:<12}{n:>10}" for label, n in info["labels"].items()]
+    lines.append(f"{'total':<12}{info['sequences']:>10}")
+    for why, n in info.get("skipped", {}).items():
+        lines.append(
+            f"skipped    {n} {why}" + (f" ({_SKIP_NOTES[why]})" if why in _SKIP_NOTES else "")
+        )
+    dropped = info.get("dropped_rows", {})
+    if dropped:
+        what = ", ".join(f"{n} {why}" for why, n in dropped.items())
+        lines.append(f"dropped    rows: {what}")
+    return "\n".join(lines)
+
+
+def run_export(args: argparse.Namespace) -> int:
+    from sim.data.export import export_db
+
+    db = _load(args)
+    path = export_db(db, args.format, args.out, lambda seqs: progress(seqs, desc="export"))
+    result = {
+        "path": str(path),
+        "format": args.format,
+        "spec": db.meta.get("spec", args.db),
+        "sequences": len(db),
+        "frames": db.n_frames,
+    }
+    if args.json:
+        print_json(result)
+    else:
+        layout = "CK+ layout" if args.format == "ckplus" else "npz"
+        print(f"wrote {len(db)} sequences ({db.n_frames} frames) as {layout} to {path}")
+    return 0

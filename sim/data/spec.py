@@ -1,0 +1,237 @@
+"""Database SPEC strings -> ``MotionDB``.
+
+=================================  ===================================================
+``builtin``                        the generated database, paper size (~70 sequences)
+``builtin:ckplus``                 the generated database, CK+ size (593 sequences)
+``ckplus:PATH``                    a CK+ folder (``Landmarks/``, ``Emotion/``)
+``openface:ITEM[,ITEM..]``         OpenFace 2 / 1.x or py-feat CSV tracks
+``py-feat:...``, ``pyfeat:...``    aliases of ``openface:``
+``npz:PATH``                       the native file (``crowdface db export --format npz``)
+=================================  ===================================================
+
+A bare existing path is read by what it is (a CK+ folder, an ``.npz``, CSV files).
+
+Labels of CSV tracks. Each ITEM is one of
+
+- ``clip.csv=happiness``: a track file and its label (aliases such as ``Happy`` work);
+- ``clip.csv``: a track without a label: a py-feat file is labelled by its emotion
+  columns (the strongest at the last frames), any other is an error;
+- ``labels.csv`` / ``labels.yaml``: a mapping file listing track files (relative to
+  it) with their label and optionally their subject (CSV columns ``file,label[,subject]``;
+  YAML ``clip.csv: happiness`` or ``clip.csv: {label: happiness, subject: S01}``);
+- ``DIR`` (optionally ``DIR=label``): every ``*.csv`` track in the folder, labelled by
+  the folder's mapping files (``*.yaml``, ``*.yml``, mapping CSVs), the given label or
+  the emotion columns; files found this way that are not tracks, or stay unlabelled,
+  are skipped and counted in ``meta["skipped"]``.
+
+A label written in the SPEC beats a mapping file, which beats the emotion columns.
+Subjects default to the file's stem (plus ``#face<id>`` for multi-face OpenFace files).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+from sim.data.labels import LABELS, normalise_label
+from sim.data.sequence import MotionDB, Sequence
+from sim.errors import DatabaseError, Location
+
+#: SPEC kinds -> what they read (for error messages and ``--help``).
+KINDS: dict[str, str] = {
+    "builtin": "builtin or builtin:ckplus (generated)",
+    "ckplus": "ckplus:PATH (CK+ folder)",
+    "openface": "openface:PATH[,PATH..] (OpenFace / py-feat CSV; alias py-feat:)",
+    "npz": "npz:PATH (native file)",
+}
+ALIASES: dict[str, str] = {"py-feat": "openface", "pyfeat": "openface"}
+BUILTIN_SIZES: dict[str, str] = {"": "builtin", "builtin": "builtin", "ckplus": "ckplus"}
+SPEC_HELP = "builtin, builtin:ckplus, ckplus:PATH, openface:PATH[,PATH..] (or py-feat:), npz:PATH"
+
+
+def split_spec(spec: str) -> tuple[str, str]:
+    """``"ckplus:/data/ck"`` -> ``("ckplus", "/data/ck")``; aliases resolved.
+
+    A bare existing path gets the kind its contents show. Raises ``DatabaseError``
+    listing the known kinds for anything else.
+    """
+    text = spec.strip()
+    kind, sep, rest = text.partition(":")
+    key = kind.strip().lower()
+    key = ALIASES.get(key, key)
+    if key in KINDS and (sep or key == "builtin"):
+        return key, rest.strip()
+    guessed = _guess_kind(Path(text).expanduser()) if text else None
+    if guessed is not None:
+        return guessed, text
+    raise DatabaseError(f"unknown database SPEC {spec!r}: expected one of {SPEC_HELP}", None)
+
+
+def load_db(spec: str, seed: int = 0) -> MotionDB:
+    """Load the motion database named by ``spec`` (see the module docstring).
+
+    ``seed`` only matters for the generated databases (``builtin``, ``builtin:ckplus``).
+    """
+    kind, rest = split_spec(spec)
+    if kind == "builtin":
+        if rest.lower() not in BUILTIN_SIZES:
+            raise DatabaseError(
+                f"unknown built-in database {spec!r} (known: builtin, builtin:ckplus)", None
+            )
+        from sim.data.builtin import generate  # lazy: generating is the slow part
+
+        return generate(BUILTIN_SIZES[rest.lower()], seed)
+    if not rest:
+        raise DatabaseError(f"SPEC {spec!r} names no path: write {KINDS[kind].split()[0]}", None)
+    if kind == "ckplus":
+        from sim.data.ckplus import load_ckplus
+
+        return load_ckplus(rest)
+    if kind == "npz":
+        from sim.data.npzdb import load_npz
+
+        return load_npz(rest)
+    return load_tracks(rest, spec=spec)
+
+
+@dataclass(slots=True)
+class _Item:
+    path: Path
+    label: str | None = None
+    label_from: str = ""  # "spec" | "mapping" (empty: none yet)
+    subject: str | None = None
+    where: Location | None = None  # mapping line, for conflicts
+    found: bool = False  # found by scanning a folder: skip instead of failing
+
+
+def load_tracks(items: str, spec: str | None = None) -> MotionDB:
+    """Load CSV tracks from the comma-separated ITEMs of an ``openface:`` SPEC."""
+    collected: dict[Path, _Item] = {}
+    skipped: Counter[str] = Counter()
+    for raw in items.split(","):
+        part = raw.strip()
+        if not part:
+            raise DatabaseError(f"empty item in SPEC {spec or items!r}", None)
+        name, eq, label_text = part.partition("=")
+        label = None
+        if eq:
+            label = normalise_label(label_text)
+            if label is None:
+                raise DatabaseError(
+                    f"unknown label {label_text.strip()!r} in {part!r} "
+                    f"(expected one of {', '.join(LABELS)})",
+                    None,
+                )
+        _collect(Path(name.strip()).expanduser(), label, collected, skipped)
+    return _read_items(list(collected.values()), skipped, spec or f"openface:{items}")
+
+
+def _collect(path: Path, label: str | None, out: dict[Path, _Item], skipped: Counter) -> None:
+    from sim.data.tracks_csv import is_mapping_header, is_track_header, read_header
+
+    if not path.exists():
+        raise DatabaseError("file or folder not found", str(path))
+    if path.is_dir():
+        for child in sorted(path.iterdir()):
+            if child.name.startswith(".") or not child.is_file():
+                continue
+            suffix = child.suffix.lower()
+            if suffix in (".yaml", ".yml"):
+                _add_mapping(child, out)
+            elif suffix == ".csv":
+                header = read_header(child)
+                if is_mapping_header(header):
+                    _add_mapping(child, out)
+                elif is_track_header(header):
+                    _add(out, child, label, found=True)
+                else:
+                    skipped["CSV files without landmark columns"] += 1
+        return
+    if path.suffix.lower() in (".yaml", ".yml") or is_mapping_header(read_header(path)):
+        if label is not None:
+            raise DatabaseError("a mapping file gives its own labels: drop '=label'", str(path))
+        _add_mapping(path, out)
+    else:
+        _add(out, path, label)  # a non-track CSV fails on reading, naming the file
+
+
+def _add(out: dict[Path, _Item], path: Path, label: str | None, found: bool = False) -> None:
+    key = path.resolve()
+    item = out.setdefault(key, _Item(key, found=found))
+    item.found = item.found and found
+    if label is not None:
+        item.label, item.label_from = label, "spec"
+
+
+def _add_mapping(path: Path, out: dict[Path, _Item]) -> None:
+    from sim.data.tracks_csv import read_label_map
+
+    for entry in read_label_map(path):
+        item = out.setdefault(entry.path, _Item(entry.path))
+        item.found = False  # listed by name: problems are errors
+        if item.label_from == "mapping" and item.label != entry.label:
+            raise DatabaseError(
+                f"conflicting labels for {entry.path.name}: {item.label} (at {item.where}) "
+                f"and {entry.label}",
+                entry.where,
+            )
+        if item.label_from != "spec":
+            item.label, item.label_from, item.where = entry.label, "mapping", entry.where
+        item.subject = entry.subject or item.subject
+
+
+def _read_items(items: list[_Item], skipped: Counter, spec: str) -> MotionDB:
+    from sim.data.tracks_csv import read_tracks
+
+    sequences: list[Sequence] = []
+    dropped: Counter[str] = Counter()
+    label_sources: Counter[str] = Counter()
+    for item in items:
+        tracks = read_tracks(item.path)
+        for track in tracks:
+            dropped.update(track.dropped)
+            label, source = item.label, item.label_from
+            if label is None and track.emotion_label is not None:
+                label, source = track.emotion_label, "emotion columns"
+            if label is None:
+                if item.found:
+                    skipped["unlabelled tracks"] += 1
+                    continue
+                raise DatabaseError(
+                    f"no label for this {track.tool} track: write {item.path.name}=LABEL in "
+                    "the SPEC or list it in a mapping file (labels.csv / labels.yaml)",
+                    str(item.path),
+                )
+            face = f"#face{track.face}" if track.face is not None else ""
+            subject = (item.subject or item.path.stem) + face
+            sequences.append(Sequence(track.frames, label, subject, f"{item.path}{face}"))
+            label_sources[source] += 1
+    if not sequences:
+        why = ", ".join(f"{n} {k}" for k, n in sorted(skipped.items())) or "no CSV files"
+        raise DatabaseError(f"no labelled tracks found ({why})", spec)
+    meta = {
+        "spec": spec,
+        "skipped": dict(sorted(skipped.items())),
+        "dropped_rows": dict(sorted(dropped.items())),
+        "label_sources": dict(sorted(label_sources.items())),
+    }
+    return MotionDB(sequences, meta)
+
+
+def _guess_kind(path: Path) -> str | None:
+    if path.is_dir():
+        if (path / "Landmarks").is_dir():
+            return "ckplus"
+        if (path / "motiondb.npz").is_file():
+            return "npz"
+        if any(p.suffix.lower() == ".csv" for p in path.iterdir()):
+            return "openface"
+        return None
+    if path.is_file():
+        suffix = path.suffix.lower()
+        if suffix == ".npz":
+            return "npz"
+        if suffix in (".csv", ".yaml", ".yml"):
+            return "openface"
+    return None
