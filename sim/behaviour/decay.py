@@ -1,0 +1,235 @@
+"""Mood decay: from the mood a stimulus left back to the personality, over a duration.
+
+With ``u = clip(elapsed / duration, 0, 1)`` and a curve fraction ``f(u)`` (``f(0) = 0``,
+``f(1) = 1``) the mood is ``(1 - f) start + f target`` (exactly ``start`` at ``u = 0``
+and exactly ``target`` at ``u = 1``). The curves:
+
+- ``linear``: ``f(u) = u`` (midpoint 0.5)
+- ``quadratic``: ``f(u) = u**2``: the feeling lingers, then fades (midpoint 0.25)
+- ``sigmoid``: the logistic ``s(u) = 1 / (1 + exp(-k (u - 1/2)))``, ``k = 10``,
+  normalised ``f(u) = (s(u) - s(0)) / (s(1) - s(0))`` so it meets 0 and 1 exactly
+  (midpoint 0.5): slow start, fast middle, slow settling.
+
+A zero duration means the mood is back at the target at once. A new stimulus restarts
+the decay from the current mood (``DecayPool.restart``). Every ``hint_interval``
+seconds of a running decay the representative action of the dominant emotion is due
+as a hint (``hints_due``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from sim.behaviour.mindmap import CURVES
+
+#: Steepness of the sigmoid curve (before normalisation).
+SIGMOID_K = 10.0
+
+
+def curve_codes(curve: str | Sequence[str] | np.ndarray, n: int | None = None) -> np.ndarray:
+    """Integer codes (index into ``CURVES``) from a name, names, or codes; shape (n,) or ()."""
+    if isinstance(curve, str):
+        if curve not in CURVES:
+            raise ValueError(f"curve: expected one of {', '.join(CURVES)}, got {curve!r}")
+        code = np.int8(CURVES.index(curve))
+        return code if n is None else np.full(n, code, dtype=np.int8)
+    arr = np.asarray(curve)
+    if arr.dtype.kind in "US":
+        bad = sorted(set(arr.ravel().tolist()) - set(CURVES))
+        if bad:
+            raise ValueError(f"curve: expected one of {', '.join(CURVES)}, got {bad[0]!r}")
+        # CURVES is sorted alphabetically, so searchsorted gives the index.
+        arr = np.searchsorted(np.array(CURVES), arr).astype(np.int8)
+    if arr.dtype.kind not in "iu" or (arr.size and (arr.min() < 0 or arr.max() >= len(CURVES))):
+        raise ValueError(f"curve codes must be integers in [0, {len(CURVES)}), got {arr!r}")
+    return arr.astype(np.int8, copy=False)
+
+
+def _sigmoid(u: np.ndarray) -> np.ndarray:
+    s = 1.0 / (1.0 + np.exp(-SIGMOID_K * (u - 0.5)))
+    lo = 1.0 / (1.0 + np.exp(SIGMOID_K * 0.5))
+    hi = 1.0 / (1.0 + np.exp(-SIGMOID_K * 0.5))
+    return (s - lo) / (hi - lo)
+
+
+def decay_fraction(u: Any, curve: str | Sequence[str] | np.ndarray) -> np.ndarray:
+    """The curve fraction ``f(u)`` (see the module docstring).
+
+    Parameters
+    ----------
+    u : array_like, shape (N,) or ()
+        Progress in [0, 1] (clipped).
+    curve : str, or array_like of names or codes, shape (N,)
+
+    Returns
+    -------
+    ndarray, float64, shape of ``u`` (broadcast with ``curve``)
+    """
+    u = np.clip(np.asarray(u, dtype=np.float64), 0.0, 1.0)
+    codes = curve_codes(curve)
+    if codes.ndim == 0:
+        name = CURVES[int(codes)]
+        if name == "linear":
+            return u.copy()
+        if name == "quadratic":
+            return u * u
+        return _sigmoid(u)
+    u, codes = np.broadcast_arrays(u, codes)
+    f = u.copy()
+    quad = codes == CURVES.index("quadratic")
+    f[quad] = u[quad] ** 2
+    sig = codes == CURVES.index("sigmoid")
+    f[sig] = _sigmoid(u[sig])
+    return f
+
+
+def decay_mood(
+    start: Any,
+    target: Any,
+    elapsed: Any,
+    duration: Any,
+    curve: str | Sequence[str] | np.ndarray,
+    *,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """The decaying mood ``elapsed`` seconds after decay started.
+
+    Parameters
+    ----------
+    start : array_like, shape (N, E) or (E,)
+        The mood when the decay (re)started.
+    target : array_like, broadcastable to ``start``
+        Where the mood decays to: the personality.
+    elapsed : array_like, shape (N,) or ()
+        Seconds since the decay started.
+    duration : float or array_like, shape (N,)
+        Seconds the decay takes (>= 0; 0 means at once).
+    curve : str, or array_like of names or codes, shape (N,)
+    out : ndarray, optional
+        Where to write the result (may be ``start``).
+
+    Returns
+    -------
+    ndarray, shape of ``start``, dtype of ``start`` when floating
+    """
+    s = np.asarray(start)
+    dt = s.dtype if np.issubdtype(s.dtype, np.floating) else np.dtype(np.float64)
+    elapsed = np.asarray(elapsed, dtype=np.float64)
+    duration = np.asarray(duration, dtype=np.float64)
+    if np.any(duration < 0) or np.any(elapsed < 0):
+        raise ValueError("elapsed and duration must be >= 0")
+    rows = s.shape[:-1]
+    for name, arr in (("elapsed", elapsed), ("duration", duration)):
+        if arr.shape not in ((), rows):
+            raise ValueError(f"{name}: expected shape {rows} or a scalar, got {arr.shape}")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.where(duration > 0, elapsed / np.where(duration > 0, duration, 1.0), 1.0)
+    f = decay_fraction(u, curve).astype(dt)[..., None]
+    towards = np.multiply(target, f, dtype=dt)  # before ``out`` may overwrite an input
+    res = np.multiply(s, 1 - f, out=out, dtype=dt, casting="same_kind")
+    res += towards
+    return res
+
+
+def hints_due(prev: Any, now: Any, duration: Any, interval: Any) -> np.ndarray:
+    """Which decays crossed a multiple of ``interval`` in (prev, now], before the end.
+
+    Parameters
+    ----------
+    prev, now : array_like, shape (N,)
+        Elapsed decay seconds before and after this step.
+    duration : float or array_like, shape (N,)
+    interval : float or array_like, shape (N,)
+        Seconds between hints; ``inf`` (or nan) means no hints.
+
+    Returns
+    -------
+    ndarray of bool, shape (N,)
+    """
+    prev = np.asarray(prev, dtype=np.float64)
+    now = np.asarray(now, dtype=np.float64)
+    interval = np.asarray(interval, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ok = np.isfinite(interval) & (interval > 0)
+        safe = np.where(ok, interval, 1.0)
+        crossed = np.floor(now / safe) > np.floor(prev / safe)
+    return ok & crossed & (now < np.asarray(duration, dtype=np.float64))
+
+
+class DecayPool:
+    """Columnar decay state of N characters (one row each).
+
+    ``restart(rows, mood)`` starts (or restarts) the decay of ``rows`` from their
+    current mood; ``advance(dt, mood, target)`` moves every running decay on by
+    ``dt`` seconds, writes the decayed moods into ``mood`` and returns the rows due a
+    representative hint. A decay that reaches its duration stops, exactly at the target.
+
+    Attributes
+    ----------
+    start : ndarray, shape (N, E)
+        Mood when each decay (re)started.
+    elapsed, duration, hint_interval : ndarray, shape (N,), float64
+        Seconds; ``hint_interval`` is ``inf`` where there are no hints.
+    curve : ndarray, shape (N,), int8
+        Codes into ``CURVES``.
+    active : ndarray, shape (N,), bool
+        Rows whose mood is decaying.
+    """
+
+    def __init__(self, n: int, n_emotions: int, dtype: Any = np.float32) -> None:
+        self.start = np.zeros((n, n_emotions), dtype=dtype)
+        self.elapsed = np.zeros(n)
+        self.duration = np.full(n, 5.0)
+        self.hint_interval = np.full(n, np.inf)
+        self.curve = np.full(n, CURVES.index("sigmoid"), dtype=np.int8)
+        self.active = np.zeros(n, dtype=bool)
+
+    def configure(
+        self,
+        rows: Any,
+        *,
+        duration: Any,
+        curve: str | Sequence[str] | np.ndarray,
+        hint_interval: Any = None,
+    ) -> None:
+        """Set decay parameters of ``rows`` (e.g. from their mind map's ``MoodParams``)."""
+        self.duration[rows] = duration
+        self.curve[rows] = curve_codes(curve)
+        self.hint_interval[rows] = np.inf if hint_interval is None else hint_interval
+
+    def restart(self, rows: Any, mood: np.ndarray) -> None:
+        """Start the decay of ``rows`` afresh from ``mood[rows]`` (after a stimulus)."""
+        self.start[rows] = mood[rows]
+        self.elapsed[rows] = 0.0
+        self.active[rows] = True
+
+    def advance(self, dt: float, mood: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """Advance running decays by ``dt`` s; write ``mood``; return rows due a hint.
+
+        Parameters
+        ----------
+        dt : float
+        mood : ndarray, shape (N, E)
+            The mood pool, written in place for decaying rows.
+        target : ndarray, shape (N, E)
+            The personality pool.
+
+        Returns
+        -------
+        ndarray of int64
+            Row indices, ascending, whose hint interval elapsed during this step.
+        """
+        rows = np.flatnonzero(self.active)
+        if rows.size == 0:
+            return rows
+        prev = self.elapsed[rows]
+        now = prev + dt
+        self.elapsed[rows] = now
+        dur = self.duration[rows]
+        mood[rows] = decay_mood(self.start[rows], target[rows], now, dur, self.curve[rows])
+        due = hints_due(prev, now, dur, self.hint_interval[rows])
+        self.active[rows[now >= dur]] = False
+        return rows[due]

@@ -1,0 +1,342 @@
+"""Mind maps from YAML: inline in a scene, or in their own file included by path.
+
+Schema (every key optional except ``emotion`` and ``weight`` of an action)::
+
+    name: villager                 # default: the scene's key, or the file name
+    description: a friendly local  # free text
+    emotions: [happiness, surprise, ...]  # the map's emotional nodes (see below)
+    stimuli:                       # stimulus -> weights on emotions, each in [0, 1]
+      gift: {happiness: 0.6, surprise: 0.8}
+    actions:                       # performing actions
+      gasp: {label: surprise, emotion: surprise, weight: 0.7, then: smile}
+      smile: {emotion: happiness, weight: 0.4}   # label defaults to the emotion
+    representative:                # emotion -> action hinted while the mood decays
+      happiness: smile
+    mood: {alpha: 0.5, beta: 0.5, lambda: 0.3, form: blend}   # or form: paper
+    decay: {duration: 5s, curve: sigmoid, hint_interval: 2s}  # linear|quadratic|sigmoid
+    fuzziness: 0.05                # action-choice tolerance, in [0, 1]
+
+A scene gives its ordered emotion list; the map's ``emotions:`` (when present) must
+be among them and the map's vectors are over the scene's list. Standalone
+(``emotions=None``) the map's own list is used, or the seven CK+ emotions.
+
+``{include: mindmaps/villager.yaml}`` loads another file, relative to the including
+file; other keys beside ``include`` override the included ones (entries of
+``stimuli``, ``actions``, ``representative``, ``mood`` and ``decay`` one by one).
+Every error is a ``MindMapError`` naming file:line:column.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Collection
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sim.behaviour.mindmap import CURVES, FORMS, Action, MindMap, MoodParams, find_chain_cycle
+from sim.data.labels import EMOTIONS, LABELS
+from sim.errors import Location, MindMapError
+from sim.yamlio import Fields, YMap, check_number, load_yaml, type_name
+
+#: Keys of a mind map mapping (besides ``include``).
+TOP_KEYS = (
+    "name",
+    "description",
+    "emotions",
+    "stimuli",
+    "actions",
+    "representative",
+    "mood",
+    "decay",
+    "fuzziness",
+)
+#: Sections whose entries an including map may override one by one.
+MERGED_SECTIONS = ("stimuli", "actions", "representative", "mood", "decay")
+
+
+def _kloc(node: Any, key: Any) -> Location | None:
+    return getattr(node, "key_loc", {}).get(key, getattr(node, "loc", None))
+
+
+def _vloc(node: Any, key: Any) -> Location | None:
+    return getattr(node, "value_loc", {}).get(key, getattr(node, "loc", None))
+
+
+def _known(name: str, options: Collection[str]) -> str:
+    """``(known: a, b)`` plus a did-you-mean for near misses."""
+    close = difflib.get_close_matches(name, list(options), n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    return f"(known: {', '.join(options) or 'none'}{hint})"
+
+
+def _name(value: Any, what: str, where: Location | None) -> str:
+    if not isinstance(value, str) or not value:
+        raise MindMapError(f"{what} names must be strings, got {type_name(value)}", where)
+    return value
+
+
+def _weight(value: Any, what: str, where: Location | None) -> float:
+    def fail(reason: str) -> MindMapError:
+        return MindMapError(f"{what}: weight must be a number in [0, 1]: {reason}", where)
+
+    return check_number(value, fail, min=0.0, max=1.0)
+
+
+def _merge(base: YMap, over: YMap) -> YMap:
+    """``base`` with ``over``'s keys (except ``include``) on top, positions kept."""
+    out = YMap()
+    out.loc = getattr(base, "loc", getattr(over, "loc", None))
+    out.key_loc, out.value_loc = {}, {}
+
+    def put(key: Any, value: Any, src: Any) -> None:
+        out[key] = value
+        out.key_loc[key] = _kloc(src, key)
+        out.value_loc[key] = _vloc(src, key)
+
+    for key, value in base.items():
+        put(key, value, base)
+    for key, value in over.items():
+        if key == "include":
+            continue
+        if key in MERGED_SECTIONS and isinstance(value, dict) and isinstance(out.get(key), dict):
+            put(key, _merge(out[key], value), over)
+        else:
+            put(key, value, over)
+    return out
+
+
+def _resolve(node: Any, what: str, base_dir: Path, seen: tuple[Path, ...], where: Any) -> YMap:
+    """Follow ``include:`` (recursively, relative to each including file)."""
+    if not isinstance(node, dict):
+        raise MindMapError(
+            f"{what}: expected a mapping (or {{include: file.yaml}}), got {type_name(node)}",
+            getattr(node, "loc", where),
+        )
+    if "include" not in node:
+        return node
+    rel = node["include"]
+    at = _vloc(node, "include")
+    if not isinstance(rel, str) or not rel.strip():
+        raise MindMapError(f"include: expected a file path, got {type_name(rel)}", at)
+    path = Path(rel)
+    if not path.is_absolute():
+        path = base_dir / path
+    real = path.resolve()
+    if real in seen:
+        chain = " -> ".join(p.name for p in (*seen[seen.index(real) :], real))
+        raise MindMapError(f"include cycle {chain}", at)
+    if not path.is_file():
+        raise MindMapError(f"include: file not found: {path}", at)
+    loaded = load_yaml(path, MindMapError)
+    if not isinstance(loaded, dict):
+        raise MindMapError(
+            f"mind map file: expected a mapping at the top, got {type_name(loaded)}",
+            getattr(loaded, "loc", Location(str(path), 1, 1)),
+        )
+    base = _resolve(loaded, what, path.parent, (*seen, real), where)
+    return _merge(base, node)
+
+
+def _emotions(f: Fields, scene: tuple[str, ...] | None) -> tuple[str, ...]:
+    if not f.has("emotions"):
+        return tuple(scene) if scene is not None else EMOTIONS
+    items = f.list("emotions")
+    node = f.node["emotions"]
+    own: list[str] = []
+    for i, e in enumerate(items):
+        at = node.item_loc[i] if hasattr(node, "item_loc") else f.value_loc("emotions")
+        _name(e, "emotion", at)
+        if e in own:
+            raise MindMapError(f"emotions: duplicate emotion {e!r}", at)
+        if scene is not None and e not in scene:
+            raise MindMapError(
+                f"emotions: {e!r} is not one of the scene's emotions {_known(e, scene)}", at
+            )
+        own.append(e)
+    if not own:
+        raise MindMapError("emotions: expected at least one emotion", f.value_loc("emotions"))
+    return tuple(scene) if scene is not None else tuple(own)
+
+
+def parse_mindmap(
+    node: Any,
+    name: str | None = None,
+    *,
+    emotions: tuple[str, ...] | None = EMOTIONS,
+    labels: Collection[str] = LABELS,
+    base_dir: Path | str | None = None,
+    tick_rate: float | None = None,
+) -> MindMap:
+    """A ``MindMap`` from a YAML mapping (inline, or ``{include: path}`` plus overrides).
+
+    Parameters
+    ----------
+    node : YMap
+        The mind map's mapping, from ``sim.yamlio`` (positions are used in errors).
+    name : str, optional
+        The map's name (a scene's key); default the ``name:`` key, else the file stem.
+    emotions : tuple of str, optional
+        The scene's ordered emotions; None: the map's own ``emotions:`` list.
+    labels : collection of str
+        Expression labels the database has (actions' ``label`` must be one).
+    base_dir : path, optional
+        Directory includes are relative to; default the directory of ``node``'s file.
+    tick_rate : float, optional
+        Ticks per second, so bare integer times (ticks) are allowed.
+
+    Raises
+    ------
+    MindMapError
+        With file:line:column, for anything the schema (module docstring) forbids.
+    """
+    loc = getattr(node, "loc", None)
+    if base_dir is None:
+        base_dir = Path(loc.file).parent if loc is not None else Path.cwd()
+    what = f"mind map {name!r}" if name else "mind map"
+    node = _resolve(node, what, Path(base_dir), (), loc)
+    f = Fields(node, what, MindMapError)
+    for key in TOP_KEYS:  # unknown (misspelt) keys first: they explain later errors
+        f.raw(key, None)
+    f.done()
+    own_name = f.str("name", None)
+    f.str("description", "")
+    if name is None:
+        name = own_name or (Path(node.loc.file).stem if getattr(node, "loc", None) else "mindmap")
+    ems = _emotions(f, emotions)
+    index = {e: i for i, e in enumerate(ems)}
+
+    stimuli: dict[str, np.ndarray] = {}
+    smap = f.map("stimuli", {})
+    for key, weights in smap.items():
+        sname = _name(key, "stimulus", _kloc(smap, key))
+        if not isinstance(weights, dict):
+            raise MindMapError(
+                f"stimulus {sname!r}: expected a mapping of emotion: weight, "
+                f"got {type_name(weights)}",
+                _vloc(smap, key),
+            )
+        w = np.zeros(len(ems))
+        for emotion, value in weights.items():
+            if emotion not in index:
+                raise MindMapError(
+                    f"stimulus {sname!r}: unknown emotion {emotion!r} {_known(str(emotion), ems)}",
+                    _kloc(weights, emotion),
+                )
+            w[index[emotion]] = _weight(
+                value, f"stimulus {sname!r}, {emotion}", _vloc(weights, emotion)
+            )
+        stimuli[sname] = w
+
+    actions: dict[str, Action] = {}
+    then_at: dict[str, Location | None] = {}
+    amap = f.map("actions", {})
+    for key, spec in amap.items():
+        aname = _name(key, "action", _kloc(amap, key))
+        a = Fields(spec, f"action {aname!r}", MindMapError, _vloc(amap, key))
+        emotion = a.str("emotion")
+        if emotion not in index:
+            raise MindMapError(
+                f"action {aname!r}: unknown emotion {emotion!r} {_known(emotion, ems)}",
+                a.value_loc("emotion"),
+            )
+        weight = _weight(a.raw("weight"), f"action {aname!r}", a.value_loc("weight"))
+        label = a.str("label", emotion)
+        if label not in labels:
+            src = "label" if a.has("label") else "emotion"
+            why = "" if a.has("label") else " (label defaults to the emotion)"
+            raise MindMapError(
+                f"action {aname!r}: expression label {label!r} is not in the database"
+                f"{why} {_known(label, tuple(labels))}",
+                a.value_loc(src),
+            )
+        then = a.raw("then", None)
+        if then is not None:
+            then = _name(then, "then: action", a.value_loc("then"))
+            then_at[aname] = a.value_loc("then")
+        a.done()
+        actions[aname] = Action(aname, label, emotion, weight, then)
+    for aname, action in actions.items():
+        if action.then is not None and action.then not in actions:
+            raise MindMapError(
+                f"action {aname!r}: then: unknown action {action.then!r} "
+                f"{_known(action.then, tuple(actions))}",
+                then_at[aname],
+            )
+    if cycle := find_chain_cycle(actions):
+        raise MindMapError(f"chain cycle {' -> '.join(cycle)}", then_at[cycle[0]])
+
+    representative: dict[str, str] = {}
+    rmap = f.map("representative", {})
+    for emotion, aname in rmap.items():
+        if emotion not in index:
+            raise MindMapError(
+                f"representative: unknown emotion {emotion!r} {_known(str(emotion), ems)}",
+                _kloc(rmap, emotion),
+            )
+        aname = _name(aname, "representative action", _vloc(rmap, emotion))
+        if aname not in actions:
+            raise MindMapError(
+                f"representative for {emotion!r}: unknown action {aname!r} "
+                f"{_known(aname, tuple(actions))}",
+                _vloc(rmap, emotion),
+            )
+        if actions[aname].emotion != emotion:
+            raise MindMapError(
+                f"representative for {emotion!r}: action {aname!r} hangs from "
+                f"{actions[aname].emotion!r}, not {emotion!r}",
+                _vloc(rmap, emotion),
+            )
+        representative[emotion] = aname
+
+    params = _params(f, tick_rate)
+    f.done()
+    return MindMap(
+        name=name,
+        emotions=ems,
+        stimuli=stimuli,
+        actions=actions,
+        representative=representative,
+        params=params,
+        description=node.get("description", ""),
+    )
+
+
+def _params(f: Fields, tick_rate: float | None) -> MoodParams:
+    d = MoodParams()
+    mood = Fields(f.map("mood", {}), "mood", MindMapError, f.value_loc("mood"))
+    alpha = mood.float("alpha", d.alpha, min=0.0, max=1.0)
+    beta = mood.float("beta", d.beta, min=0.0, max=1.0)
+    lam = mood.float("lambda", d.lam, min=0.0, max=1.0)
+    form = mood.str("form", d.form, choices=FORMS)
+    mood.done()
+    decay = Fields(f.map("decay", {}), "decay", MindMapError, f.value_loc("decay"))
+    duration = decay.time("duration", d.decay_duration, tick_rate=tick_rate)
+    curve = decay.str("curve", d.decay_curve, choices=CURVES)
+    hint = None
+    if decay.raw("hint_interval", None) is not None:
+        hint = decay.time("hint_interval", tick_rate=tick_rate, positive=True)
+    decay.done()
+    fuzz = f.float("fuzziness", d.fuzziness, min=0.0, max=1.0)
+    return MoodParams(alpha, beta, lam, form, duration, curve, hint, fuzz)
+
+
+def load_mindmap_file(
+    path: str | Path,
+    *,
+    emotions: tuple[str, ...] | None = EMOTIONS,
+    labels: Collection[str] = LABELS,
+    tick_rate: float | None = None,
+) -> MindMap:
+    """Read one mind map file (see the module docstring); ``emotions=None``: its own list."""
+    path = Path(path)
+    node = load_yaml(path, MindMapError)
+    if not isinstance(node, dict):
+        raise MindMapError(
+            f"mind map file: expected a mapping at the top, got {type_name(node)}",
+            getattr(node, "loc", Location(str(path), 1, 1)),
+        )
+    return parse_mindmap(
+        node, None, emotions=emotions, labels=labels, base_dir=path.parent, tick_rate=tick_rate
+    )
