@@ -2,7 +2,7 @@
 
 Everything here is authored for crowdface from anatomical and FACS descriptions
 (Ekman, Friesen & Hager, *FACS Manual*, 2002); no coordinates are taken from a dataset.
-Coordinates are in *face units*: the face is 1 unit tall from the top of the brows to
+Coordinates are in *face units*: the face is about 1 unit tall from the top of the brows to
 the chin, x is centred on the nose, y is down and 0 at the line of the eye corners.
 The iBUG 68-point layout is used, 0-based: 0-16 jaw (image left to right), 17-21 right
 brow (image left, outer to inner), 22-26 left brow (inner to outer), 27-30 nose
@@ -22,16 +22,16 @@ N_LANDMARKS = 68
 
 #: Per-subject proportion parameters: name -> (mean, standard deviation), face units.
 SHAPE_PARAMS: dict[str, tuple[float, float]] = {
-    "face_width": (0.455, 0.018),  # half-width of the face at the jaw top (points 0, 16)
-    "jaw_width": (0.62, 0.035),  # chin-region half-width relative to face_width
-    "eye_spacing": (0.197, 0.008),  # half-distance between eye centres
-    "eye_width": (0.150, 0.008),
-    "eye_height": (0.052, 0.005),
-    "brow_height": (0.135, 0.010),  # brow arch above the eye line
-    "nose_length": (0.330, 0.015),  # eye line to nose tip
-    "mouth_width": (0.150, 0.010),  # half-width, corner to centre
-    "mouth_y": (0.535, 0.015),  # eye line to the mouth corners
-    "chin_y": (0.775, 0.015),  # eye line to the chin
+    "face_width": (0.500, 0.020),  # half-width of the face at the jaw top (points 0, 16)
+    "jaw_width": (1.000, 0.050),  # lower-jaw width relative to the mean jaw
+    "eye_spacing": (0.229, 0.009),  # half-distance between the eye centres
+    "eye_width": (0.187, 0.009),
+    "eye_height": (0.060, 0.006),
+    "brow_height": (0.164, 0.012),  # top of the brow arch above the eye line
+    "nose_length": (0.265, 0.015),  # eye line to the nose tip
+    "mouth_width": (0.190, 0.012),  # half-width, corner to centre
+    "mouth_y": (0.497, 0.015),  # eye line to the mouth corners
+    "chin_y": (0.834, 0.020),  # eye line to the chin
 }
 PARAM_NAMES: tuple[str, ...] = tuple(SHAPE_PARAMS)
 
@@ -86,33 +86,29 @@ def neutral_face(params: np.ndarray) -> np.ndarray:
     g = {name: p[:, i : i + 1] for i, name in enumerate(PARAM_NAMES)}  # each (n, 1)
     pts = np.zeros((n, N_LANDMARKS, 2))
 
-    # Jaw: from the jaw top (just below the eye line) round the chin. The upper
-    # points run nearly straight down, the lower ones taper towards the chin.
-    u = np.linspace(0.0, 1.0, 17)[None, :]  # 0 = image-left top, 1 = image-right top
-    theta = np.pi * u
-    top = 0.03
-    depth = g["chin_y"] - top
-    down = np.sin(theta) ** 0.75  # 0 at the jaw top, 1 at the chin
-    taper = 1.0 - (1.0 - g["jaw_width"]) * down**2.2
-    pts[:, JAW, 0] = (
-        -g["face_width"] * np.sign(np.cos(theta)) * np.abs(np.cos(theta)) ** 0.55 * taper
-    )
-    pts[:, JAW, 1] = top + depth * down
+    # Jaw: from the jaw top (on the eye line) round the chin: the upper points run
+    # nearly straight down, the lower ones curve in towards the chin.
+    theta = np.linspace(0.0, np.pi, 17)[None, :]  # 0 = image-left top, pi = image-right top
+    down = np.sin(theta)  # 0 at the jaw top, 1 at the chin
+    across = np.sign(np.cos(theta)) * np.abs(np.cos(theta)) ** 0.75
+    width = g["face_width"] * (1.0 + (g["jaw_width"] - 1.0) * down**2)
+    pts[:, JAW, 0] = -width * across
+    pts[:, JAW, 1] = g["chin_y"] * down**1.15
 
-    # Brows: an arch from beyond the outer eye corner to above the inner corner.
-    bx = np.array([1.25, 0.95, 0.62, 0.30, 0.02])[None, :]  # 17..21, fraction of eye span
-    arch = np.array([0.015, -0.012, -0.022, -0.015, 0.0])[None, :]
-    inner_x = g["eye_spacing"] - 0.55 * g["eye_width"]
-    span = g["eye_spacing"] + 0.5 * g["eye_width"] - inner_x
-    brow_x = inner_x + bx * span
-    brow_y = -g["brow_height"] + arch
+    # Brows: an arch from near the face edge to above the inner eye corner.
+    inner_x = 0.4 * g["eye_spacing"]
+    outer_x = g["eye_spacing"] + 0.5 * g["eye_width"] + 0.115
+    along = np.array([1.0, 0.81, 0.535, 0.256, 0.0])[None, :]  # 17..21
+    sag = np.array([0.080, 0.016, 0.0, 0.016, 0.051])[None, :]  # below the arch top
+    brow_x = inner_x + along * (outer_x - inner_x)
+    brow_y = -g["brow_height"] + sag
     pts[:, BROW_R, 0], pts[:, BROW_R, 1] = -brow_x, brow_y
     pts[:, BROW_L, 0], pts[:, BROW_L, 1] = brow_x, brow_y
 
-    # Eyes: corners on the eye line, lids as almonds (lower lid a little flatter).
+    # Eyes: corners on the eye line, lids as almonds (the lower lid a little flatter).
     ex = g["eye_spacing"] + g["eye_width"] * np.array([-0.5, -1 / 6, 1 / 6, 0.5])[None, :]
     eh = g["eye_height"]
-    right = np.stack([-ex[:, 3], -ex[:, 2], -ex[:, 1], -ex[:, 0]], axis=1)  # 36 37 38 39 x
+    right = -ex[:, ::-1]  # x of 36 37 38 39 (outer -> inner, image left)
     pts[:, [36, 37, 38, 39], 0] = right
     pts[:, [41, 40], 0] = right[:, [1, 2]]
     pts[:, [42, 43, 44, 45], 0] = ex
@@ -121,28 +117,27 @@ def neutral_face(params: np.ndarray) -> np.ndarray:
     pts[:, EYE_UPPER, 1] = -0.55 * eh
     pts[:, EYE_LOWER, 1] = 0.45 * eh
 
-    # Nose: bridge from between the eyes to the tip, nostrils below and around.
+    # Nose: bridge from between the eyes to the tip, the nostril base below it.
     nl = g["nose_length"]
     pts[:, 27:31, 0] = 0.0
-    pts[:, 27:31, 1] = -0.02 + (nl + 0.02) * np.array([0.0, 1 / 3, 2 / 3, 1.0])[None, :]
-    pts[:, NOSTRILS, 0] = np.array([-0.085, -0.045, 0.0, 0.045, 0.085])[None, :] * (
-        1.0 + 2.0 * (nl - 0.33)
-    )
-    pts[:, NOSTRILS, 1] = nl + np.array([0.035, 0.052, 0.058, 0.052, 0.035])[None, :]
+    pts[:, 27:31, 1] = -0.005 + (nl + 0.005) * np.array([0.0, 1 / 3, 2 / 3, 1.0])[None, :]
+    wing = 0.104 * (1.0 + 1.5 * (nl - 0.265))
+    pts[:, NOSTRILS, 0] = wing * np.array([-1.0, -0.5, 0.0, 0.5, 1.0])[None, :]
+    pts[:, NOSTRILS, 1] = nl + np.array([0.062, 0.085, 0.094, 0.085, 0.062])[None, :]
 
     # Mouth: closed, corners on mouth_y, a cupid's bow on the upper lip.
     mw, my = g["mouth_width"], g["mouth_y"]
     pts[:, MOUTH_CORNERS, 0], pts[:, MOUTH_CORNERS, 1] = mw * np.array([-1.0, 1.0]), my
     ux = np.array([-0.62, -0.24, 0.0, 0.24, 0.62])[None, :]
     pts[:, UPPER_LIP, 0] = mw * ux
-    pts[:, UPPER_LIP, 1] = my - np.array([0.040, 0.058, 0.050, 0.058, 0.040])[None, :]
+    pts[:, UPPER_LIP, 1] = my - np.array([0.022, 0.033, 0.027, 0.033, 0.022])[None, :]
     lx = np.array([-0.60, -0.27, 0.0, 0.27, 0.60])[None, :]
     pts[:, LOWER_LIP, 0] = mw * lx
-    pts[:, LOWER_LIP, 1] = my + np.array([0.046, 0.066, 0.070, 0.066, 0.046])[None, :]
-    pts[:, INNER_CORNERS, 0], pts[:, INNER_CORNERS, 1] = mw * np.array([-0.82, 0.82]), my
-    ix = np.array([-0.38, 0.0, 0.38])[None, :]
+    pts[:, LOWER_LIP, 1] = my + np.array([0.046, 0.072, 0.080, 0.072, 0.046])[None, :]
+    pts[:, INNER_CORNERS, 0], pts[:, INNER_CORNERS, 1] = mw * np.array([-0.84, 0.84]), my
+    ix = np.array([-0.40, 0.0, 0.40])[None, :]
     pts[:, UPPER_INNER, 0] = mw * ix
-    pts[:, UPPER_INNER, 1] = my - np.array([0.010, 0.012, 0.010])[None, :]
+    pts[:, UPPER_INNER, 1] = my + np.array([0.004, 0.003, 0.004])[None, :]
     pts[:, LOWER_INNER, 0] = mw * ix
     pts[:, LOWER_INNER, 1] = my + np.array([0.010, 0.012, 0.010])[None, :]
     return pts
@@ -203,12 +198,13 @@ def au_fields(neutral: np.ndarray) -> np.ndarray:
     # Brow points 17..21 run outer -> inner on the image-left side; +x is medial there.
     brow = BROW_R
     # AU1 inner brow raiser (frontalis, medial): inner brow up, slightly together.
-    _set(au(1), brow, [0.0, 0.0, 0.002, 0.004, 0.006], [-0.004, -0.012, -0.026, -0.040, -0.050])
+    _set(au(1), brow, [0.0, 0.0, 0.002, 0.004, 0.006], [-0.004, -0.013, -0.029, -0.045, -0.056])
+    _set(au(1), 38, 0.0, -0.004)  # the inner upper lid follows (the "oblique" eye)
     # AU2 outer brow raiser (frontalis, lateral): outer brow up, the arch lifts.
     _set(au(2), brow, [-0.004, -0.003, -0.002, 0.0, 0.0], [-0.048, -0.042, -0.030, -0.016, -0.006])
     # AU4 brow lowerer (corrugator, depressors): brows down and drawn together; the
     # upper lids follow a little.
-    _set(au(4), brow, [0.004, 0.008, 0.014, 0.021, 0.027], [0.010, 0.016, 0.023, 0.030, 0.034])
+    _set(au(4), brow, [0.005, 0.010, 0.018, 0.027, 0.034], [0.012, 0.020, 0.029, 0.038, 0.044])
     _set(au(4), [37, 38], 0.0, 0.005)
     # AU5 upper lid raiser: upper lids up, the eye opens wide.
     _set(au(5), [37, 38], 0.0, -0.020)
@@ -235,11 +231,11 @@ def au_fields(neutral: np.ndarray) -> np.ndarray:
     _set(au(9), [41, 40], 0.0, -0.006)
     # AU12 lip corner puller (zygomaticus major): corners up and out along the cheek,
     # the lips follow, the cheek bulges sideways.
-    _set(au(12), 48, -0.042, -0.036)
-    _set(au(12), 60, -0.036, -0.030)
-    _set(au(12), [49, 59], [-0.022, -0.024], [-0.020, -0.016])
-    _set(au(12), [50, 58], [-0.009, -0.010], [-0.008, -0.006])
-    _set(au(12), [61, 67], [-0.014, -0.014], [-0.012, -0.010])
+    _set(au(12), 48, -0.050, -0.044)
+    _set(au(12), 60, -0.044, -0.038)
+    _set(au(12), [49, 59], [-0.026, -0.029], [-0.024, -0.020])
+    _set(au(12), [50, 58], [-0.011, -0.012], [-0.010, -0.007])
+    _set(au(12), [61, 67], [-0.017, -0.017], [-0.015, -0.012])
     _set(au(12), [51, 57, 62, 66], 0.0, [-0.003, -0.002, -0.004, -0.003])
     _set(au(12), [3, 4, 5], [-0.004, -0.006, -0.005], [-0.006, -0.008, -0.006])
     _set(au(12), 31, -0.003, -0.003)
@@ -247,14 +243,14 @@ def au_fields(neutral: np.ndarray) -> np.ndarray:
     # slightly out and up, the corner region flattens.
     _set(au(14), 48, -0.020, -0.010)
     _set(au(14), 60, -0.016, -0.006)
-    _set(au(14), [49, 59], [-0.008, -0.008], [-0.002, -0.002])
+    _set(au(14), [49, 59], [-0.008, -0.008], [0.002, -0.004])  # lips pressed at the corner
     _set(au(14), [4, 5], [0.004, 0.004], 0.0)
     # AU15 lip corner depressor (depressor anguli oris): corners down, the lip line
     # bends into a frown.
-    _set(au(15), 48, -0.004, 0.038)
-    _set(au(15), 60, -0.003, 0.032)
-    _set(au(15), [49, 59], 0.0, [0.016, 0.018])
-    _set(au(15), [61, 67], 0.0, [0.010, 0.008])
+    _set(au(15), 48, -0.004, 0.046)
+    _set(au(15), 60, -0.003, 0.039)
+    _set(au(15), [49, 59], 0.0, [0.020, 0.022])
+    _set(au(15), [61, 67], 0.0, [0.012, 0.010])
     _set(au(15), [5, 6], 0.0, [0.006, 0.004])
     # AU16 lower lip depressor: lower lip down and slightly out, showing the teeth.
     _set(au(16), [59, 58, 57], [-0.004, -0.002, 0.0], [0.024, 0.036, 0.040])
@@ -280,10 +276,11 @@ def au_fields(neutral: np.ndarray) -> np.ndarray:
     jaw_y = neutral[:, JAW, 1]
     drop = np.clip((jaw_y - jaw_y[:, :1]) / (jaw_y[:, 8:9] - jaw_y[:, :1]), 0.0, 1.0)
     a26 = au(26)
-    a26[:, JAW, 1] = 0.090 * drop**1.3
-    a26[:, JAW, 0] = 0.010 * drop * np.sign(neutral[:, JAW, 0]) * -1.0  # jaw narrows
-    _set(a26, [59, 58, 57], [0.004, 0.002, 0.0], [0.070, 0.080, 0.082])
-    _set(a26, [67, 66], [0.003, 0.0], [0.072, 0.076])
+    a26[:, JAW, 1] = 0.100 * drop**1.3
+    a26[:, JAW, 0] = -0.010 * drop * np.sign(neutral[:, JAW, 0])  # the jaw narrows
+    a26[:, 8, 0] = 0.0
+    _set(a26, [59, 58, 57], [0.004, 0.002, 0.0], [0.078, 0.089, 0.092])
+    _set(a26, [67, 66], [0.003, 0.0], [0.080, 0.085])
     _set(a26, 48, 0.008, 0.026)
     _set(a26, 60, 0.008, 0.030)
     _set(a26, [49, 50, 51], 0.0, [-0.002, -0.003, -0.003])
