@@ -1,0 +1,163 @@
+"""Columnar per-character state of a crowd, the shared clip frame store and tick queues.
+
+Every hot value a system touches each tick is a numpy column indexed by the
+character's row; components only hold rows. Shapes: N characters, E emotions,
+L landmarks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# Face states (``CrowdPools.state``).
+IDLE, PLAYING, HOLDING = 0, 1, 2
+# Clip kinds (``CrowdPools.kind``): what plays and what follows it.
+ACTION, HINT, NEUTRAL = 0, 1, 2
+
+
+class CrowdPools:
+    """All per-character columns of one world.
+
+    Parameters
+    ----------
+    n, n_emotions, n_landmarks : sizes N, E, L.
+    regions : region names (one current-node column each).
+    """
+
+    def __init__(self, n: int, n_emotions: int, n_landmarks: int, regions: tuple[str, ...]) -> None:
+        e = n_emotions
+        self.n = n
+        self.position = np.zeros((n, 2), np.float32)  # metres
+        self.radius = np.zeros(n, np.float32)  # perception radius, metres
+        self.mindmap_id = np.zeros(n, np.int16)
+        # mood model (eq. 2-4 and decay)
+        self.mood = np.zeros((n, e), np.float32)
+        self.personality = np.zeros((n, e), np.float32)
+        self.context = np.zeros((n, e), np.float32)
+        self.decay_start = np.zeros((n, e), np.float32)
+        self.decay_elapsed = np.zeros(n, np.float32)
+        self.decay_duration = np.ones(n, np.float32)
+        self.decaying = np.zeros(n, bool)
+        self.hint_interval = np.full(n, np.inf, np.float32)
+        self.next_hint = np.full(n, np.inf, np.float32)
+        # contagion
+        self.last_perceived = np.full(n, -np.inf, np.float64)
+        self.hop = np.zeros(n, np.int16)  # hops of the stimulus behind the current reaction
+        # face playback
+        self.state = np.zeros(n, np.int8)
+        self.kind = np.zeros(n, np.int8)
+        self.clip_id = np.full(n, -1, np.int32)
+        self.cursor = np.zeros(n, np.float32)  # frames into the clip
+        self.hold_left = np.zeros(n, np.float32)  # seconds left at the peak
+        self.nodes = {r: np.zeros(n, np.int32) for r in regions}  # graph node per region
+        self.pose = np.zeros((n, n_landmarks, 2), np.float32)
+
+    def nbytes(self) -> int:
+        """Bytes held by the columns."""
+        total = sum(v.nbytes for v in vars(self).values() if isinstance(v, np.ndarray))
+        return total + sum(v.nbytes for v in self.nodes.values())
+
+
+@dataclass(slots=True)
+class StoredClip:
+    """A clip in the frame store: frames ``offset:offset+length``; where it ends."""
+
+    offset: int
+    length: int
+    end_nodes: dict[str, int]
+    label: str
+
+
+class FrameStore:
+    """One growing (F, L, 2) float32 array holding the frames of every live clip.
+
+    Playback of the whole crowd is one gather ``frames[offset + cursor]``. Clips are
+    registered once and may be shared by many characters. When full, ``compact``
+    keeps only the clips still referenced.
+    """
+
+    def __init__(self, n_landmarks: int, capacity: int = 4096, max_frames: int = 1 << 16) -> None:
+        self.frames = np.zeros((capacity, n_landmarks, 2), np.float32)
+        self.used = 0
+        self.max_frames = max_frames
+        self.clips: list[StoredClip | None] = []
+        self.offsets = np.zeros(0, np.int64)  # clip id -> offset (mirrors clips)
+        self.lengths = np.zeros(0, np.int32)
+
+    def add(self, frames: np.ndarray, end_nodes: dict[str, int], label: str) -> int:
+        """Store ``frames`` (T, L, 2); return the new clip id."""
+        t = len(frames)
+        if self.used + t > len(self.frames):
+            grow = max(len(self.frames) * 2, self.used + t)
+            bigger = np.zeros((grow, *self.frames.shape[1:]), np.float32)
+            bigger[: self.used] = self.frames[: self.used]
+            self.frames = bigger
+        self.frames[self.used : self.used + t] = frames
+        self.clips.append(StoredClip(self.used, t, dict(end_nodes), label))
+        self.offsets = np.append(self.offsets, self.used)
+        self.lengths = np.append(self.lengths, t)
+        self.used += t
+        return len(self.clips) - 1
+
+    def full(self) -> bool:
+        return self.used > self.max_frames
+
+    def compact(self, live: np.ndarray) -> None:
+        """Drop every clip not in ``live`` (clip ids); ids of live clips stay valid."""
+        keep = np.unique(live[live >= 0]).tolist()
+        keep_set = set(keep)
+        for cid in range(len(self.clips)):
+            if cid not in keep_set:
+                self.clips[cid] = None
+                self.lengths[cid] = 0
+        new = np.zeros_like(self.frames)
+        used = 0
+        for cid in keep:
+            c = self.clips[cid]
+            new[used : used + c.length] = self.frames[c.offset : c.offset + c.length]
+            c.offset = used
+            self.offsets[cid] = used
+            used += c.length
+        self.frames, self.used = new, used
+
+
+@dataclass(slots=True)
+class Clock:
+    """The world's fixed-step clock: ``time`` is the time of the tick being processed."""
+
+    dt: float
+    tick: int = 0
+    time: float = 0.0
+
+
+@dataclass(slots=True)
+class Stimulus:
+    """A stimulus to deliver this tick."""
+
+    target: int  # row
+    name: str
+    source: int = -1  # row of the performer, -1 = nobody (scripted or the player)
+    weights: np.ndarray | None = None  # (E,) world stimulus weights
+    hop: int = 0  # 0 scripted, k = perceived through k reactions
+
+
+@dataclass(slots=True)
+class Request:
+    """A clip to synthesise for a character."""
+
+    row: int
+    kind: int  # ACTION | HINT | NEUTRAL
+    label: str
+    action: str | None = None
+
+
+@dataclass(slots=True)
+class TickQueues:
+    """What systems hand each other within and across ticks (a shared resource)."""
+
+    stimuli: list[Stimulus] = field(default_factory=list)
+    performed: list[tuple[int, str]] = field(default_factory=list)  # (row, action) to perceive
+    requests: list[Request] = field(default_factory=list)
+    log: list[dict] = field(default_factory=list)  # events.jsonl records

@@ -1,0 +1,67 @@
+"""Recorded tracks of a run and their byte-stable npz file.
+
+``np.savez`` stamps each zip entry with the current time, so two identical runs
+give different bytes; ``write_npz`` fixes the entry dates and the key order.
+"""
+
+from __future__ import annotations
+
+import io
+import zipfile
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+#: Order of the keys in tracks.npz (the briefing's contract).
+TRACK_KEYS = ("poses", "moods", "positions", "names", "emotions", "tick_rate", "times")
+_EPOCH = (1980, 1, 1, 0, 0, 0)  # the earliest date a zip entry can carry
+
+
+class Tracks:
+    """Poses (T, N, L, 2) and moods (T, N, E) appended tick by tick."""
+
+    def __init__(self) -> None:
+        self.times: list[float] = []
+        self.poses: list[np.ndarray] = []
+        self.moods: list[np.ndarray] = []
+
+    def append(self, time: float, pose: np.ndarray, mood: np.ndarray) -> None:
+        self.times.append(time)
+        self.poses.append(pose.copy())
+        self.moods.append(mood.copy())
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+    def arrays(self, world) -> dict[str, np.ndarray]:
+        """The tracks.npz arrays, keyed and ordered as ``TRACK_KEYS``."""
+        n, e = len(world.names), len(world.emotions)
+        shape = world.poses.shape[1:]
+        return {
+            "poses": np.stack(self.poses) if self.poses else np.zeros((0, n, *shape), np.float32),
+            "moods": np.stack(self.moods) if self.moods else np.zeros((0, n, e), np.float32),
+            "positions": world.positions.astype(np.float32),
+            "names": np.array(world.names, dtype=str),
+            "emotions": np.array(world.emotions, dtype=str),
+            "tick_rate": np.array(world.tick_rate, dtype=np.float64),
+            "times": np.array(self.times, dtype=np.float64),
+        }
+
+
+def write_npz(path: str | Path, arrays: Mapping[str, np.ndarray], compress: bool = True) -> None:
+    """Write ``arrays`` as an npz ``np.load`` reads, byte-identical for equal input.
+
+    Keys keep the mapping's order; entries carry a fixed date and no extra fields.
+    """
+    method = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
+    with zipfile.ZipFile(
+        path, "w", compression=method, compresslevel=1 if compress else None
+    ) as zf:
+        for key, value in arrays.items():
+            buf = io.BytesIO()
+            np.lib.format.write_array(buf, np.asarray(value), allow_pickle=False)
+            info = zipfile.ZipInfo(f"{key}.npy", date_time=_EPOCH)
+            info.compress_type = method
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, buf.getvalue())

@@ -1,0 +1,480 @@
+"""YAML scene -> ``Scene``: every key checked, every error at file:line:col.
+
+The schema by example is in ``scenes/plaza.yaml`` and the README ("Scenes"). Mind maps
+(inline or ``include:``) are parsed by ``sim.behaviour.mindmap_yaml.parse_mindmap``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sim.data.labels import EMOTIONS, LABELS
+from sim.errors import Location, SceneError
+from sim.scene.schema import (
+    CharacterSpec,
+    CrowdSpec,
+    DatabaseSettings,
+    EventSpec,
+    FaceSettings,
+    IdleSettings,
+    PerceptionSettings,
+    Scene,
+    Target,
+    Zone,
+)
+from sim.yamlio import Fields, check_number, load_yaml, type_name
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read and validate a scene file; raises ``SceneError`` naming file:line:col."""
+    path = Path(path)
+    root = load_yaml(path, SceneError)
+    return _Reader(path, root).scene()
+
+
+class _Reader:
+    def __init__(self, path: Path, root: Any) -> None:
+        self.path = path
+        self.top = Fields(root, "scene", SceneError, Location(str(path), 1, 1))
+
+    # -- small typed helpers -------------------------------------------------------
+    def vector(self, f: Fields, key: str, *, default: Any = ..., ranges: bool = False) -> Any:
+        """Emotion weights ``{emotion: w}`` (missing = 0) -> (E,), or (lo, hi) if ranges."""
+        node = f.map(key, default)
+        if key not in f.node:
+            return node
+        lo = np.zeros(len(self.emotions), dtype=np.float32)
+        hi = np.zeros(len(self.emotions), dtype=np.float32)
+        for name, value in node.items():
+            where = node.value_loc.get(name, node.loc)
+            if name not in self.emotions:
+                raise SceneError(
+                    f"{key}: unknown emotion {name!r} (known: {', '.join(self.emotions)})",
+                    node.key_loc.get(name, node.loc),
+                )
+            if ranges and isinstance(value, list):
+                if len(value) != 2:
+                    raise SceneError(
+                        f"{key}.{name}: expected a number or a range [lo, hi], "
+                        f"got a list of {len(value)}",
+                        where,
+                    )
+                a, b = (
+                    self.weight(v, f"{key}.{name}", value.item_loc[i]) for i, v in enumerate(value)
+                )
+                if a > b:
+                    raise SceneError(f"{key}.{name}: range [{a:g}, {b:g}] has lo > hi", where)
+            else:
+                a = b = self.weight(value, f"{key}.{name}", where)
+            idx = self.emotions.index(name)
+            lo[idx], hi[idx] = a, b
+        return (lo, hi) if ranges else lo
+
+    @staticmethod
+    def weight(value: Any, what: str, where: Location) -> float:
+        def fail(m: str) -> SceneError:
+            return SceneError(f"{what}: {m}", where)
+
+        return check_number(value, fail, 0.0, 1.0)
+
+    def point(self, f: Fields, key: str, default: Any = ...) -> Any:
+        value = f.raw(key, default)
+        if key not in f.node:
+            return value
+        where = f.value_loc(key)
+        if not isinstance(value, list) or len(value) != 2:
+            raise SceneError(f"{key}: expected a point [x, y], got {type_name(value)}", where)
+        xy = []
+        for i, v in enumerate(value):
+            xy.append(check_number(v, lambda m, i=i: SceneError(f"{key}[{i}]: {m}", where)))
+        return (xy[0], xy[1])
+
+    # -- sections ----------------------------------------------------------------
+    def scene(self) -> Scene:
+        top = self.top
+        name = top.str("name", self.path.stem)
+        seed = top.int("seed", 0, min=0)
+        self.tick_rate = top.float("tick_rate", 30.0, min=0.0, min_exclusive=True)
+        duration = top.time("duration", 10.0, tick_rate=self.tick_rate, positive=True)
+        self.duration = duration
+        database = self.database(top)
+        self.emotions = self.emotion_list(top)
+        self.mindmaps = self.mindmap_section(top)
+        perception = self.perception(top)
+        idle = self.idle(top)
+        face = self.face(top)
+        contexts = self.contexts(top)
+        world_stimuli = self.world_stimuli(top)
+        characters = self.characters(top)
+        crowds = self.crowds(top)
+        self.names = self.check_names(characters, crowds)
+        self.crowd_names = {c.name for c in crowds}
+        for spec in [*characters, *crowds]:
+            for other, _ in spec.affection.items():
+                if other not in self.names and other not in self.crowd_names:
+                    raise SceneError(
+                        f"affection towards {other!r}: no character or crowd of that name",
+                        spec.loc,
+                    )
+        self.world_stimuli_map = world_stimuli
+        self.members = {c.name: c for c in characters}
+        self.crowd_map = {c.name: c for c in crowds}
+        events = self.events(top)
+        top.done()
+        return Scene(
+            path=self.path,
+            name=name,
+            seed=seed,
+            tick_rate=self.tick_rate,
+            duration=duration,
+            database=database,
+            emotions=self.emotions,
+            mindmaps=self.mindmaps,
+            characters=characters,
+            crowds=crowds,
+            contexts=contexts,
+            perception=perception,
+            idle=idle,
+            face=face,
+            world_stimuli=world_stimuli,
+            events=events,
+        )
+
+    def database(self, top: Fields) -> DatabaseSettings:
+        if not top.has("database"):
+            top.raw("database", None)
+            return DatabaseSettings()
+        f = top.sub("database")
+        out = DatabaseSettings(
+            spec=f.str("spec", "builtin"),
+            sample_threshold=f.float("sample_threshold", None, min=0.0, min_exclusive=True),
+            merge_threshold=f.float("merge_threshold", None, min=0.0, min_exclusive=True),
+            seed=f.int("seed", 0, min=0),
+        )
+        thresholds = out.sample_threshold is not None or out.merge_threshold is not None
+        default = None if thresholds else 0.9
+        out.compression = f.float("compression", default, min=0.0, max=1.0)
+        if thresholds and f.has("compression"):
+            raise f.fail("compression", "give either compression or thresholds, not both")
+        f.done()
+        return out
+
+    def emotion_list(self, top: Fields) -> tuple[str, ...]:
+        value = top.list("emotions", None)
+        if value is None:
+            return EMOTIONS
+        where = top.value_loc("emotions")
+        if not value:
+            raise SceneError("emotions: expected at least one emotion", where)
+        seen: list[str] = []
+        for i, item in enumerate(value):
+            if not isinstance(item, str) or not item:
+                raise SceneError(
+                    f"emotions[{i}]: expected a name, got {type_name(item)}", value.item_loc[i]
+                )
+            if item in seen:
+                raise SceneError(f"emotions: {item!r} is listed twice", value.item_loc[i])
+            seen.append(item)
+        return tuple(seen)
+
+    def mindmap_section(self, top: Fields) -> dict[str, Any]:
+        from sim.behaviour.mindmap_yaml import parse_mindmap
+
+        node = top.map("mindmaps", None)
+        if not node:
+            raise SceneError(
+                "scene: expected a 'mindmaps:' section with at least one mind map", top.loc
+            )
+        out = {}
+        for name, body in node.items():
+            where = node.value_loc.get(name, node.loc)
+            if not isinstance(body, dict):
+                raise SceneError(
+                    f"mindmaps.{name}: expected a mapping, got {type_name(body)}", where
+                )
+            out[str(name)] = parse_mindmap(
+                body,
+                str(name),
+                emotions=self.emotions,
+                labels=LABELS,
+                base_dir=self.path.parent,
+                tick_rate=self.tick_rate,
+            )
+        return out
+
+    def perception(self, top: Fields) -> PerceptionSettings:
+        if not top.has("perception"):
+            top.raw("perception", None)
+            return PerceptionSettings()
+        f = top.sub("perception")
+        d = PerceptionSettings()
+        out = PerceptionSettings(
+            enabled=f.bool("enabled", d.enabled),
+            radius=f.float("radius", d.radius, min=0.0),
+            refractory=f.time("refractory", d.refractory, tick_rate=self.tick_rate),
+            max_hops=f.int("max_hops", d.max_hops, min=0),
+        )
+        f.done()
+        return out
+
+    def idle(self, top: Fields) -> IdleSettings:
+        if not top.has("idle"):
+            top.raw("idle", None)
+            return IdleSettings()
+        f = top.sub("idle")
+        d = IdleSettings()
+        out = IdleSettings(
+            enabled=f.bool("enabled", d.enabled),
+            hop_interval=f.time(
+                "hop_interval", d.hop_interval, tick_rate=self.tick_rate, positive=True
+            ),
+            hold=f.time("hold", d.hold, tick_rate=self.tick_rate),
+        )
+        f.done()
+        return out
+
+    def face(self, top: Fields) -> FaceSettings:
+        if not top.has("face"):
+            top.raw("face", None)
+            return FaceSettings()
+        f = top.sub("face")
+        d = FaceSettings()
+        out = FaceSettings(
+            hold=f.time("hold", d.hold, tick_rate=self.tick_rate),
+            variation=f.bool("variation", d.variation),
+            max_clips_per_tick=f.int("max_clips_per_tick", d.max_clips_per_tick, min=1),
+            variants=f.int("variants", d.variants, min=1),
+        )
+        f.done()
+        return out
+
+    def contexts(self, top: Fields) -> list[Zone]:
+        items = top.list("contexts", [])
+        out = []
+        for i, item in enumerate(items):
+            f = Fields(item, f"contexts[{i}]", SceneError, items.item_loc[i])
+            zone = Zone(weights=self.vector(f, "weights"), name=f.str("name", f"context {i}"))
+            shapes = [k for k in ("circle", "rect") if f.has(k)]
+            if len(shapes) > 1:
+                raise f.fail("rect", f"contexts[{i}]: give one of circle or rect, not both")
+            if f.has("circle"):
+                c = f.sub("circle")
+                zone.shape, zone.center = "circle", self.point(c, "center")
+                zone.radius = c.float("radius", min=0.0)
+                c.done()
+            elif f.has("rect"):
+                r = f.sub("rect")
+                zone.shape, zone.min, zone.max = "rect", self.point(r, "min"), self.point(r, "max")
+                if zone.min[0] > zone.max[0] or zone.min[1] > zone.max[1]:
+                    raise r.fail("max", f"rect: max {list(zone.max)} is below min {list(zone.min)}")
+                r.done()
+            f.done()
+            out.append(zone)
+        return out
+
+    def world_stimuli(self, top: Fields) -> dict[str, np.ndarray]:
+        node = top.map("world_stimuli", {})
+        holder = Fields(node, "world_stimuli", SceneError, top.value_loc("world_stimuli"))
+        out = {str(name): self.vector(holder, name) for name in list(node)}
+        holder.done()
+        return out
+
+    def mindmap_ref(self, f: Fields) -> str:
+        name = f.str("mindmap")
+        if name not in self.mindmaps:
+            raise f.fail(
+                "mindmap",
+                f"mindmap: unknown mind map {name!r} (known: {', '.join(sorted(self.mindmaps))})",
+            )
+        return name
+
+    def affection(self, f: Fields) -> dict[str, np.ndarray]:
+        node = f.map("affection", {})
+        holder = Fields(node, "affection", SceneError, f.value_loc("affection"))
+        out = {str(other): self.vector(holder, other) for other in list(node)}
+        holder.done()
+        return out
+
+    def characters(self, top: Fields) -> list[CharacterSpec]:
+        items = top.list("characters", [])
+        out = []
+        for i, item in enumerate(items):
+            f = Fields(item, f"characters[{i}]", SceneError, items.item_loc[i])
+            name = f.str("name")
+            personality = self.vector(f, "personality")
+            spec = CharacterSpec(
+                name=name,
+                position=self.point(f, "position", (0.0, 0.0)),
+                mindmap=self.mindmap_ref(f),
+                personality=personality,
+                mood=self.vector(f, "mood", default=None),
+                context=self.vector(f, "context", default=None),
+                affection=self.affection(f),
+                perception_radius=f.float("perception_radius", None, min=0.0),
+                loc=f.loc,
+            )
+            if spec.mood is None:
+                spec.mood = personality.copy()
+            f.done()
+            out.append(spec)
+        return out
+
+    def crowds(self, top: Fields) -> list[CrowdSpec]:
+        items = top.list("crowds", [])
+        out = []
+        for i, item in enumerate(items):
+            f = Fields(item, f"crowds[{i}]", SceneError, items.item_loc[i])
+            name = f.str("name")
+            count = f.int("count", min=1)
+            layout = f.str("layout", "grid", choices=("grid", "random", "ring"))
+            lo, hi = self.vector(f, "personality", ranges=True)
+            mood = self.vector(f, "mood", default=None, ranges=True)
+            size = self.point(f, "size", (10.0, 10.0))
+            if size[0] < 0 or size[1] < 0:
+                raise f.fail("size", f"size: expected non-negative extents, got {list(size)}")
+            spec = CrowdSpec(
+                name=name,
+                count=count,
+                mindmap=self.mindmap_ref(f),
+                layout=layout,
+                center=self.point(f, "center", (0.0, 0.0)),
+                size=size,
+                radius=f.float("radius", 5.0, min=0.0),
+                personality_lo=lo,
+                personality_hi=hi,
+                mood_lo=None if mood is None else mood[0],
+                mood_hi=None if mood is None else mood[1],
+                context=self.vector(f, "context", default=None),
+                affection=self.affection(f),
+                perception_radius=f.float("perception_radius", None, min=0.0),
+                loc=f.loc,
+            )
+            f.done()
+            out.append(spec)
+        return out
+
+    def check_names(self, characters: list[CharacterSpec], crowds: list[CrowdSpec]) -> set[str]:
+        seen: dict[str, Location | None] = {}
+        for spec in [*characters, *crowds]:
+            if spec.name in seen:
+                first = seen[spec.name]
+                line = first.line if first else "?"
+                raise SceneError(
+                    f"name {spec.name!r} is used twice (first at line {line})",
+                    spec.loc,
+                )
+            seen[spec.name] = spec.loc
+        if not characters and not crowds:
+            raise SceneError("scene: expected at least one character or crowd", self.top.loc)
+        return {c.name for c in characters}
+
+    def target(self, f: Fields, key: str) -> Target:
+        value = f.raw(key)
+        where = f.value_loc(key)
+        if value == "everyone":
+            return Target(everyone=True)
+        if isinstance(value, str):
+            value_list, locs = [value], [where]
+        elif isinstance(value, list):
+            value_list, locs = value, value.item_loc
+        elif isinstance(value, dict):
+            g = Fields(value, key, SceneError, where)
+            t = Target(center=self.point(g, "center"), radius=g.float("radius", min=0.0))
+            g.done()
+            return t
+        else:
+            raise SceneError(
+                f"{key}: expected a name, a list of names, 'everyone' or "
+                f"{{center: [x, y], radius: r}}, got {type_name(value)}",
+                where,
+            )
+        for item, loc in zip(value_list, locs, strict=True):
+            if item not in self.names and item not in self.crowd_names:
+                raise SceneError(f"{key}: no character or crowd named {item!r}", loc)
+        return Target(names=tuple(value_list))
+
+    def target_maps(self, target: Target) -> set[str]:
+        """Mind map names of everyone a name-list target reaches (circles: all maps)."""
+        if not target.names:
+            return set(self.mindmaps)
+        out = set()
+        for n in target.names:
+            spec = self.members.get(n) or self.crowd_map[n]
+            out.add(spec.mindmap)
+        return out
+
+    def events(self, top: Fields) -> list[EventSpec]:
+        items = top.list("events", [])
+        out = []
+        for i, item in enumerate(items):
+            f = Fields(item, f"events[{i}]", SceneError, items.item_loc[i])
+            at = self.event_time(f)
+            if f.has("world"):
+                out.append(self.world_event(f, at))
+            else:
+                out.append(self.stimulus_event(f, at))
+            f.done()
+        out.sort(key=lambda e: e.at)  # stable: same-time events keep file order
+        return out
+
+    def event_time(self, f: Fields) -> float:
+        value = f.raw("at")
+        where = f.value_loc("at")
+        negative = (
+            isinstance(value, int | float) and not isinstance(value, bool) and value < 0
+        ) or (isinstance(value, str) and value.strip().startswith("-"))
+        if negative:
+            raise SceneError(
+                f"at: event time {value!r} is in the past (the scene starts at 0s)", where
+            )
+        at = f.time("at", tick_rate=self.tick_rate)
+        if at > self.duration + 1e-9:
+            raise SceneError(
+                f"at: event at {at:g}s is after the scene ends (duration {self.duration:g}s)", where
+            )
+        return at
+
+    def stimulus_event(self, f: Fields, at: float) -> EventSpec:
+        name = f.str("stimulus")
+        source = f.str("from", None)
+        if source is not None and source not in self.names:
+            raise f.fail("from", f"from: no character named {source!r}")
+        target = self.target(f, "to")
+        if source is not None:
+            mm = self.mindmaps[self.members[source].mindmap]
+            if mm.as_stimulus(name) is None:
+                raise f.fail("stimulus", _unknown(name, mm, f"{source}'s mind map"))
+        else:
+            for mm_name in sorted(self.target_maps(target)):
+                mm = self.mindmaps[mm_name]
+                if mm.as_stimulus(name) is None:
+                    raise f.fail("stimulus", _unknown(name, mm, f"mind map {mm_name!r}"))
+        return EventSpec(at=at, stimulus=name, target=target, source=source, loc=f.loc)
+
+    def world_event(self, f: Fields, at: float) -> EventSpec:
+        name = f.str("world")
+        weights = self.vector(f, "weights", default=None)
+        if weights is None:
+            if name not in self.world_stimuli_map:
+                known = ", ".join(sorted(self.world_stimuli_map)) or "none"
+                raise f.fail(
+                    "world",
+                    f"world: unknown world stimulus {name!r} (known: {known}); "
+                    "declare it under world_stimuli or give weights",
+                )
+            weights = self.world_stimuli_map[name]
+        if f.has("to"):
+            target = self.target(f, "to")
+        else:
+            target = Target(center=self.point(f, "center"), radius=f.float("radius", min=0.0))
+        return EventSpec(
+            at=at, stimulus=name, target=target, world=True, weights=weights, loc=f.loc
+        )
+
+
+def _unknown(name: str, mm: Any, whose: str) -> str:
+    known = sorted(set(mm.stimuli) | set(mm.actions))
+    return f"stimulus {name!r} is not in {whose} (known: {', '.join(known) or 'none'})"

@@ -1,0 +1,429 @@
+"""The crowd's esper world, built from a ``Scene``; a fixed-step clock.
+
+Each ``World`` is its own esper context (a unique name, switched to on every step
+and deleted by ``close``), so several worlds (tests, a reloaded scene) never share
+entities. Hot per-character state lives in ``self.pools`` (``sim.pools``); the
+viewer reads ``positions``, ``poses`` and ``moods`` and never writes them.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Mapping
+
+import esper
+import numpy as np
+
+from components import (
+    Affection,
+    Character,
+    FaceTrack,
+    Knowledge,
+    Mood,
+    Perception,
+    Personality,
+    Position,
+)
+from sim.errors import SceneError
+from sim.pools import Clock, CrowdPools, FrameStore, Stimulus, TickQueues
+from sim.recorder import Tracks
+from sim.scene.schema import CrowdSpec, Scene
+from systems.decay import DecaySystem
+from systems.events import EventSystem
+from systems.idle import IdleLink, IdleSystem
+from systems.order import PRIORITY
+from systems.perception import PerceptionSystem
+from systems.playback import PlaybackSystem
+from systems.recorder import Recorder
+from systems.stimulus import StimulusSystem
+from systems.synthesis import SynthesisSystem
+
+_ids = itertools.count(1)
+CLIP_FPS = 30.0
+
+
+class World:
+    """A running scene.
+
+    Parameters
+    ----------
+    scene : a loaded ``Scene``.
+    seed : overrides ``scene.seed``; the one rng of the world is drawn from it.
+    graphs : ``MotionGraphs``; default ``graphs_for`` the scene's database (cached).
+    record : keep poses and moods of every tick in ``self.tracks``.
+    synthesizer, idle_motion : stand-ins for tests (default: built from ``graphs``).
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        *,
+        seed: int | None = None,
+        graphs=None,
+        record: bool = False,
+        synthesizer=None,
+        idle_motion=None,
+    ) -> None:
+        self.scene = scene
+        self.seed = scene.seed if seed is None else int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.tick_rate = float(scene.tick_rate)
+        self.dt = 1.0 / self.tick_rate
+        self.emotions = tuple(scene.emotions)
+        self.clock = Clock(self.dt)
+        if graphs is None and synthesizer is None:
+            graphs = _graphs_for(scene)
+        self.graphs = graphs
+        if synthesizer is None:
+            from sim.motion.synth import Synthesizer
+
+            synthesizer = Synthesizer(graphs, fps=CLIP_FPS)
+        self.synth = synthesizer
+        if graphs is not None:
+            _check_labels(scene, graphs)
+        self._build_rows()
+        self._build_ecs(record, idle_motion)
+
+    # -- contract: what viewers and commands read --------------------------------------
+    @property
+    def tick(self) -> int:
+        return self.clock.tick
+
+    @property
+    def time(self) -> float:
+        return self.clock.tick * self.dt
+
+    @property
+    def positions(self) -> np.ndarray:
+        return self.pools.position
+
+    @property
+    def poses(self) -> np.ndarray:
+        return self.pools.pose
+
+    @property
+    def moods(self) -> np.ndarray:
+        return self.pools.mood
+
+    @property
+    def events(self) -> list[dict]:
+        """Every stimulus received so far (the events.jsonl records)."""
+        return self.queues.log
+
+    def step(self) -> None:
+        """Advance one fixed tick."""
+        esper.switch_world(self._ctx)
+        self.clock.time = self.clock.tick * self.dt
+        esper.process(self.dt)
+        self.clock.tick += 1
+
+    def run(self, seconds: float) -> None:
+        """Advance ``round(seconds * tick_rate)`` ticks."""
+        for _ in range(self.ticks_for(seconds)):
+            self.step()
+
+    def ticks_for(self, seconds: float) -> int:
+        return int(round(seconds * self.tick_rate))
+
+    def stimulus_names(self) -> list[str]:
+        """Every stimulus of the scene's mind maps, then its world stimuli, in scene order."""
+        out: dict[str, None] = {}
+        for mm in self.scene.mindmaps.values():
+            out.update(dict.fromkeys(mm.stimuli))
+        out.update(dict.fromkeys(self.scene.world_stimuli))
+        return list(out)
+
+    def send_stimulus(self, target: int, name: str, source: int | None = None) -> None:
+        """Queue ``name`` for character ``target`` from ``source`` (None: the player)."""
+        self._check_row(target, "target")
+        if source is not None:
+            self._check_row(source, "source")
+        self.queues.stimuli.append(
+            Stimulus(int(target), name, -1 if source is None else int(source))
+        )
+
+    def world_stimulus(
+        self,
+        name: str,
+        position,
+        radius: float,
+        weights: Mapping[str, float] | None = None,
+    ) -> None:
+        """Queue a world stimulus (own weights) for everyone within ``radius`` of ``position``."""
+        if weights is None:
+            if name not in self.scene.world_stimuli:
+                known = ", ".join(self.scene.world_stimuli) or "none"
+                raise SceneError(f"unknown world stimulus {name!r} (known: {known})")
+            vec = self.scene.world_stimuli[name]
+        else:
+            vec = np.zeros(len(self.emotions), np.float32)
+            for e, w in weights.items():
+                if e not in self.emotions or not 0.0 <= float(w) <= 1.0:
+                    raise SceneError(f"world stimulus {name!r}: bad weight {e}={w!r}")
+                vec[self.emotions.index(e)] = w
+        if radius < 0:
+            raise SceneError(f"world stimulus {name!r}: radius must be >= 0, got {radius}")
+        for row in self.rows_within(position, radius).tolist():
+            self.queues.stimuli.append(Stimulus(row, name, -1, vec))
+
+    def current_action(self, i: int) -> str | None:
+        """The performing action character ``i`` shows now (None when idle)."""
+        return self.tracks_by_row[i].action
+
+    def row_of(self, name: str) -> int:
+        return self._row_of[name]
+
+    def rows_within(self, position, radius: float) -> np.ndarray:
+        """Rows (sorted) of characters within ``radius`` of ``position``."""
+        idx = self._perception.tree.query_ball_point(
+            np.asarray(position, np.float64), float(radius)
+        )
+        return np.sort(np.asarray(idx, np.int64))
+
+    def close(self) -> None:
+        """Delete this world's esper context."""
+        if self._ctx in esper.list_worlds():
+            if esper.current_world == self._ctx:
+                esper.switch_world("default")
+            esper.delete_world(self._ctx)
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def nbytes(self) -> int:
+        return self.pools.nbytes()
+
+    # -- building -------------------------------------------------------------------
+    def _check_row(self, i: int, what: str) -> None:
+        if not 0 <= int(i) < len(self.names):
+            raise SceneError(f"{what}: no character {i} (the scene has {len(self.names)})")
+
+    def _build_rows(self) -> None:
+        sc, rng = self.scene, self.rng
+        e = len(self.emotions)
+        names, crowd_of, maps, pos, pers, mood, ctx_own, aff, radius = (
+            [],
+            [],
+            [],
+            [],
+            [],
+            [],
+            [],
+            [],
+            [],
+        )
+        for c in sc.characters:
+            names.append(c.name)
+            crowd_of.append(None)
+            maps.append(c.mindmap)
+            pos.append(np.asarray(c.position, np.float32)[None])
+            pers.append(c.personality[None])
+            mood.append(c.mood[None])
+            ctx_own.append(None if c.context is None else c.context[None])
+            aff.append([c.affection])
+            radius.append([c.perception_radius])
+        for cr in sc.crowds:
+            width = len(str(cr.count))
+            names.extend(f"{cr.name}-{i + 1:0{max(width, 3)}d}" for i in range(cr.count))
+            crowd_of.extend([cr.name] * cr.count)
+            maps.extend([cr.mindmap] * cr.count)
+            pos.append(_layout(cr, rng))
+            p = rng.uniform(cr.personality_lo, cr.personality_hi, (cr.count, e)).astype(np.float32)
+            pers.append(p)
+            if cr.mood_lo is None:
+                mood.append(p.copy())
+            else:
+                mood.append(rng.uniform(cr.mood_lo, cr.mood_hi, (cr.count, e)).astype(np.float32))
+            ctx_own.append(None if cr.context is None else np.tile(cr.context, (cr.count, 1)))
+            aff.append([cr.affection] * cr.count)
+            radius.append([cr.perception_radius] * cr.count)
+        n = len(names)
+        self.names = names
+        self._row_of = {nm: i for i, nm in enumerate(names)}
+        self._crowd_of = crowd_of
+        self._affection = [a for chunk in aff for a in chunk]
+        mm_names = list(sc.mindmaps)
+        self.mindmap_list = [sc.mindmaps[m] for m in mm_names]
+        regions = tuple(self.synth.source_nodes())
+        n_landmarks = _n_landmarks(self.graphs, self.synth)
+        p = self.pools = CrowdPools(n, e, n_landmarks, regions)
+        p.position[:] = np.concatenate(pos) if pos else np.zeros((0, 2))
+        p.personality[:] = np.concatenate(pers)
+        p.mood[:] = np.concatenate(mood)
+        p.decay_start[:] = p.mood
+        p.mindmap_id[:] = [mm_names.index(m) for m in maps]
+        default_r = sc.perception.radius
+        p.radius[:] = [default_r if r is None else r for chunk in radius for r in chunk]
+        # background context: the last listed zone holding the character wins; own beats zones
+        for zone in sc.contexts:
+            p.context[zone.contains(p.position.astype(np.float64))] = zone.weights
+        row = 0
+        for chunk, size in zip(
+            ctx_own, [1] * len(sc.characters) + [c.count for c in sc.crowds], strict=True
+        ):
+            if chunk is not None:
+                p.context[row : row + size] = chunk
+            row += size
+        for mid, mm in enumerate(self.mindmap_list):
+            sel = p.mindmap_id == mid
+            p.decay_duration[sel] = max(float(mm.params.decay_duration), 1e-6)
+            hint = mm.params.hint_interval
+            p.hint_interval[sel] = np.inf if hint is None else float(hint)
+        for r, node in self.synth.source_nodes().items():
+            p.nodes[r][:] = node
+        neutral = getattr(self.graphs, "neutral", None)
+        if neutral is not None:
+            p.pose[:] = np.asarray(neutral, np.float32)
+
+    def _build_ecs(self, record: bool, idle_motion) -> None:
+        sc, p = self.scene, self.pools
+        self._ctx = f"crowdface-world-{next(_ids)}"
+        previous = esper.current_world
+        esper.switch_world(self._ctx)
+        self.queues = TickQueues()
+        chars, affs, knows, tracks = [], [], [], []
+        for row, name in enumerate(self.names):
+            mm_name = list(sc.mindmaps)[p.mindmap_id[row]]
+            c = Character(name, mm_name, row, self._crowd_of[row])
+            a = Affection({k: tuple(v.tolist()) for k, v in self._affection[row].items()})
+            k, t = Knowledge(), FaceTrack(row)
+            esper.create_entity(
+                c, Position(row), Perception(row), Mood(row), Personality(row), a, k, t
+            )
+            chars.append(c)
+            affs.append(a)
+            knows.append(k)
+            tracks.append(t)
+        self.tracks_by_row = tracks
+        self.store = FrameStore(p.pose.shape[1])
+        idle = None
+        if sc.idle.enabled:
+            if idle_motion is None:
+                from sim.motion.idle import IdleMotion
+
+                idle_motion = IdleMotion(
+                    self.graphs,
+                    hop_interval_s=sc.idle.hop_interval,
+                    hold_s=sc.idle.hold,
+                    fps=CLIP_FPS,
+                )
+            idle = IdleLink(idle_motion, p.nodes, self.rng)
+        self.idle = idle
+        targets, sources = self._event_targets()
+        self._perception = PerceptionSystem(p, self.clock, self.queues, sc.perception)
+        procs = {
+            "events": EventSystem(sc.events, targets, sources, self.clock, self.queues),
+            "perception": self._perception,
+            "stimulus": StimulusSystem(
+                p,
+                self.clock,
+                self.queues,
+                self.rng,
+                self.mindmap_list,
+                self.emotions,
+                chars,
+                affs,
+                knows,
+                tracks,
+            ),
+            "decay": DecaySystem(p, self.queues, self.mindmap_list, self.emotions, tracks),
+            "synthesis": SynthesisSystem(
+                p, self.store, self.synth, self.queues, self.rng, sc.face, tracks, idle
+            ),
+            "playback": PlaybackSystem(
+                p, self.store, self.queues, sc.face, CLIP_FPS, self.mindmap_list, tracks, idle
+            ),
+        }
+        if idle is not None:
+            procs["idle"] = IdleSystem(p, idle, self.rng)
+        self.tracks = None
+        if record:
+            self.tracks = Tracks()
+            procs["recorder"] = Recorder(p, self.clock, self.tracks)
+        for name, proc in procs.items():
+            esper.add_processor(proc, priority=PRIORITY[name])
+        self.systems = procs
+        esper.switch_world(previous)
+
+    def _event_targets(self) -> tuple[list[np.ndarray], list[int]]:
+        p = self.pools
+        xy = p.position.astype(np.float64)
+        crowd = np.array([c or "" for c in self._crowd_of])
+        targets, sources = [], []
+        for ev in self.scene.events:
+            t = ev.target
+            if t.everyone:
+                rows = np.arange(len(self.names))
+            elif t.center is not None:
+                d = xy - np.asarray(t.center)
+                rows = np.nonzero(np.einsum("ij,ij->i", d, d) <= t.radius**2)[0]
+            else:
+                parts = []
+                for nm in t.names:
+                    if nm in self._row_of:
+                        parts.append(np.array([self._row_of[nm]]))
+                    else:
+                        parts.append(np.nonzero(crowd == nm)[0])
+                rows = np.unique(np.concatenate(parts))
+            targets.append(rows.astype(np.int64))
+            sources.append(-1 if ev.source is None else self._row_of[ev.source])
+        return targets, sources
+
+
+def _layout(cr: CrowdSpec, rng: np.random.Generator) -> np.ndarray:
+    """Positions (count, 2) of a crowd's members."""
+    n, (cx, cy), (w, h) = cr.count, cr.center, cr.size
+    if cr.layout == "ring":
+        a = 2 * np.pi * np.arange(n) / n
+        xy = np.stack([cx + cr.radius * np.cos(a), cy + cr.radius * np.sin(a)], 1)
+    elif cr.layout == "random":
+        xy = np.stack(
+            [rng.uniform(cx - w / 2, cx + w / 2, n), rng.uniform(cy - h / 2, cy + h / 2, n)], 1
+        )
+    else:
+        cols = max(1, int(np.ceil(np.sqrt(n * (w / h if h > 0 else n)))))
+        rows = int(np.ceil(n / cols))
+        gx = np.linspace(cx - w / 2, cx + w / 2, cols) if cols > 1 else np.array([cx])
+        gy = np.linspace(cy - h / 2, cy + h / 2, rows) if rows > 1 else np.array([cy])
+        xx, yy = np.meshgrid(gx, gy)
+        xy = np.stack([xx.ravel(), yy.ravel()], 1)[:n]
+    return xy.astype(np.float32)
+
+
+def _graphs_for(scene: Scene):
+    from sim.motion.cache import graphs_for
+
+    db = scene.database
+    return graphs_for(
+        db.spec,
+        compression=db.compression,
+        sample_threshold=db.sample_threshold,
+        merge_threshold=db.merge_threshold,
+        seed=db.seed,
+    )
+
+
+def _n_landmarks(graphs, synth) -> int:
+    if graphs is not None:
+        return int(graphs.n_landmarks)
+    return int(getattr(synth, "n_landmarks", 68))
+
+
+def _check_labels(scene: Scene, graphs) -> None:
+    """Every expression a mind map asks for must have a peak in every region graph."""
+    from sim.data.labels import LABELS
+
+    for mm_name, mm in scene.mindmaps.items():
+        for action in mm.actions.values():
+            k = LABELS.index(action.label) if action.label in LABELS else -1
+            for region, g in graphs.regions.items():
+                if k < 0 or not np.asarray(g.peak)[:, k].any():
+                    raise SceneError(
+                        f"mind map {mm_name!r}: action {action.name!r} needs expression "
+                        f"{action.label!r}, which no peak of region {region!r} of database "
+                        f"{scene.database.spec!r} carries",
+                        scene.path,
+                    )

@@ -1,0 +1,1 @@
+"""esper Processors, one per step of the tick; their order is ``systems.order.PRIORITY``."""

@@ -1,0 +1,45 @@
+"""EventSystem: scripted events due at this tick -> the stimulus queue."""
+
+from __future__ import annotations
+
+import esper
+import numpy as np
+
+from sim.pools import Clock, Stimulus, TickQueues
+from sim.scene.schema import EventSpec
+
+
+class EventSystem(esper.Processor):
+    """Fire each scene event at the first tick whose time reaches its ``at``.
+
+    Parameters
+    ----------
+    events : scene events sorted by time.
+    targets : per event, the rows it reaches (int64 arrays, sorted).
+    sources : per event, the source row or -1.
+    """
+
+    def __init__(
+        self,
+        events: list[EventSpec],
+        targets: list[np.ndarray],
+        sources: list[int],
+        clock: Clock,
+        queues: TickQueues,
+    ) -> None:
+        self.events, self.targets, self.sources = events, targets, sources
+        self.clock, self.queues = clock, queues
+        self.next = 0
+
+    def process(self, dt: float) -> None:
+        now = self.clock.time + 1e-9
+        while self.next < len(self.events) and self.events[self.next].at <= now:
+            ev = self.events[self.next]
+            src = self.sources[self.next]
+            weights = ev.weights if ev.world else None
+            self.queues.stimuli.extend(
+                Stimulus(int(t), ev.stimulus, src, weights)
+                for t in self.targets[self.next]
+                if t != src
+            )
+            self.next += 1

@@ -1,0 +1,42 @@
+"""IdleSystem: faces with no clip playing hop between same-label graph nodes."""
+
+from __future__ import annotations
+
+import esper
+import numpy as np
+
+from sim.pools import PLAYING, CrowdPools
+
+
+class IdleLink:
+    """The crowd's ``IdleMotion`` and its columnar state, as one resource.
+
+    Systems read the current nodes through ``nodes()`` and hand a finished clip's end
+    nodes over with ``set_nodes``.
+    """
+
+    def __init__(self, motion, nodes: dict[str, np.ndarray], rng: np.random.Generator) -> None:
+        self.motion = motion
+        self.state = motion.start({r: v.copy() for r, v in nodes.items()}, rng)
+
+    def nodes(self) -> dict[str, np.ndarray]:
+        return self.motion.nodes(self.state)
+
+    def set_nodes(self, row: int, nodes: dict[str, int]) -> None:
+        self.motion.set_nodes(
+            self.state, np.array([row]), {r: np.array([n]) for r, n in nodes.items()}
+        )
+
+
+class IdleSystem(esper.Processor):
+    """Advance idle motion of every face not playing a clip; write their poses."""
+
+    def __init__(self, pools: CrowdPools, link: IdleLink, rng: np.random.Generator) -> None:
+        self.pools, self.link, self.rng = pools, link, rng
+
+    def process(self, dt: float) -> None:
+        mask = self.pools.state != PLAYING
+        if not mask.any():
+            return
+        self.link.motion.advance(self.link.state, mask, dt, self.rng)
+        self.link.motion.write_poses(self.link.state, self.pools.pose, mask)

@@ -1,0 +1,56 @@
+"""PerceptionSystem: actions performed last tick -> stimuli for the performers' neighbours."""
+
+from __future__ import annotations
+
+import esper
+import numpy as np
+from scipy.spatial import cKDTree
+
+from sim.pools import Clock, CrowdPools, Stimulus, TickQueues
+from sim.scene.schema import PerceptionSettings
+
+
+class PerceptionSystem(esper.Processor):
+    """Everyone within the performer's perception radius perceives its action.
+
+    The performer is the source, so affection applies and a receiver that does not
+    know the action copies it from the performer's mind map. A receiver perceives at
+    most one action per tick and none for ``refractory`` seconds after one; a wave of
+    reactions travels at most ``max_hops`` reactions from a scripted stimulus.
+    """
+
+    def __init__(
+        self,
+        pools: CrowdPools,
+        clock: Clock,
+        queues: TickQueues,
+        settings: PerceptionSettings,
+    ) -> None:
+        self.pools, self.clock, self.queues, self.settings = pools, clock, queues, settings
+        self.tree = cKDTree(pools.position.astype(np.float64)) if pools.n else None
+
+    def process(self, dt: float) -> None:
+        performed, self.queues.performed = self.queues.performed, []
+        if not performed or not self.settings.enabled or self.tree is None:
+            return
+        p, s = self.pools, self.settings
+        performed.sort(key=lambda x: x[0])  # by row: never rely on arrival order
+        rows = np.fromiter((r for r, _ in performed), np.int64, len(performed))
+        hops = p.hop[rows].astype(np.int64) + 1
+        keep = hops <= s.max_hops
+        if not keep.any():
+            return
+        rows = rows[keep]
+        names = [n for (_, n), k in zip(performed, keep, strict=True) if k]
+        hops = hops[keep]
+        near = self.tree.query_ball_point(p.position[rows].astype(np.float64), p.radius[rows])
+        now = self.clock.time
+        free = (now - p.last_perceived) >= s.refractory
+        for row, name, hop, idx in zip(rows.tolist(), names, hops.tolist(), near, strict=True):
+            idx = np.sort(np.asarray(idx, np.int64))
+            idx = idx[free[idx] & (idx != row)]
+            if not len(idx):
+                continue
+            free[idx] = False
+            p.last_perceived[idx] = now
+            self.queues.stimuli.extend(Stimulus(int(t), name, row, None, hop) for t in idx)

@@ -1,0 +1,160 @@
+"""StimulusSystem: the tick's stimuli -> moods (eq. 2-4, batched), decay, actions."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import esper
+import numpy as np
+
+from components import Affection, Character, FaceTrack, Knowledge
+from sim.behaviour.choose import choose_action
+from sim.behaviour.knowledge import resolve_stimulus
+from sim.behaviour.mood import ptraits, stimulus_vector, update_mood
+from sim.pools import ACTION, Clock, CrowdPools, Request, Stimulus, TickQueues
+
+
+class StimulusSystem(esper.Processor):
+    """Deliver every queued stimulus.
+
+    Per stimulus (an event, so a Python loop): resolve its weights in the receiver's
+    mind map (known, learned, copied from the source, or a world stimulus). Then, in
+    one vectorised call per mind map, eq. 2-4 over the batch; decay restarts from the
+    new mood. Last, per receiver, choose the performing action, queue its clip and its
+    ``then:`` chain, and log the event. Several stimuli for one receiver in a tick
+    apply in order (one round each).
+
+    Parameters
+    ----------
+    characters, affection, knowledge, tracks : components by row.
+    mindmaps : mind maps by ``pools.mindmap_id``.
+    """
+
+    def __init__(
+        self,
+        pools: CrowdPools,
+        clock: Clock,
+        queues: TickQueues,
+        rng: np.random.Generator,
+        mindmaps: Sequence,
+        emotions: tuple[str, ...],
+        characters: Sequence[Character],
+        affection: Sequence[Affection],
+        knowledge: Sequence[Knowledge],
+        tracks: Sequence[FaceTrack],
+    ) -> None:
+        self.pools, self.clock, self.queues, self.rng = pools, clock, queues, rng
+        self.mindmaps, self.emotions = list(mindmaps), emotions
+        self.characters, self.affection = characters, affection
+        self.knowledge, self.tracks = knowledge, tracks
+        self.zero = np.zeros(len(emotions), np.float32)
+
+    def process(self, dt: float) -> None:
+        batch, self.queues.stimuli = self.queues.stimuli, []
+        if not batch:
+            return
+        resolved = [self.resolve(s) for s in batch]
+        live = [(s, w, how) for s, (w, how) in zip(batch, resolved, strict=True) if w is not None]
+        for s, (w, _) in zip(batch, resolved, strict=True):
+            if w is None:
+                self.log(s, None, None, None, None)
+        # rounds: each round holds each receiver at most once, in queue order
+        while live:
+            seen: set[int] = set()
+            this, rest = [], []
+            for item in live:
+                (rest if item[0].target in seen else this).append(item)
+                seen.add(item[0].target)
+            self.apply(this)
+            live = rest
+
+    def resolve(self, s: Stimulus) -> tuple[np.ndarray | None, str | None]:
+        p = self.pools
+        receiver = self.mindmaps[p.mindmap_id[s.target]]
+        learned = self.knowledge[s.target].learned
+        source = source_learned = None
+        if s.source >= 0:
+            source = self.mindmaps[p.mindmap_id[s.source]]
+            source_learned = self.knowledge[s.source].learned
+        w, how = resolve_stimulus(s.name, receiver, learned, source, source_learned, s.weights)
+        if w is not None and how == "copied":
+            learned[s.name] = np.asarray(w, np.float32).copy()  # the copy persists
+        return (None if w is None else np.asarray(w, np.float32)), how
+
+    def affect(self, s: Stimulus) -> np.ndarray:
+        if s.source < 0:
+            return self.zero
+        towards = self.affection[s.target].towards
+        if not towards:
+            return self.zero
+        src = self.characters[s.source]
+        vec = towards.get(src.name)
+        if vec is None and src.crowd is not None:
+            vec = towards.get(src.crowd)
+        return self.zero if vec is None else np.asarray(vec, np.float32)
+
+    def apply(self, items: list[tuple[Stimulus, np.ndarray, str]]) -> None:
+        p = self.pools
+        rows = np.fromiter((s.target for s, _, _ in items), np.int64, len(items))
+        before = p.mood[rows].copy()
+        emot = np.stack([w for _, w, _ in items])
+        affect = np.stack([self.affect(s) for s, _, _ in items])
+        mids = p.mindmap_id[rows]
+        for mid in np.unique(mids).tolist():
+            sel = np.nonzero(mids == mid)[0]
+            prm = self.mindmaps[mid].params
+            r = rows[sel]
+            stim = stimulus_vector(emot[sel], affect[sel], lam=prm.lam)
+            pt = ptraits(p.personality[r], p.context[r])
+            p.mood[r] = update_mood(
+                p.mood[r], stim, pt, alpha=prm.alpha, beta=prm.beta, form=prm.form
+            )
+        p.decay_start[rows] = p.mood[rows]
+        p.decay_elapsed[rows] = -self.clock.dt  # the same tick's decay step lands on 0
+        p.decaying[rows] = True
+        p.next_hint[rows] = p.hint_interval[rows]
+        for k, (s, _, how) in enumerate(items):
+            row = s.target
+            mm = self.mindmaps[p.mindmap_id[row]]
+            action = choose_action(mm, p.mood[row], self.rng, mm.params.fuzziness)
+            if action is not None:
+                self.perform(row, action, mm, s.hop)
+            self.log(s, how, before[k], p.mood[row], action.name if action else None)
+
+    def perform(self, row: int, action, mm, hop: int) -> None:
+        """Queue ``action``'s clip and chain; others perceive it next tick."""
+        p, track = self.pools, self.tracks[row]
+        chain, nxt, guard = [], action.then, set()
+        while nxt is not None and nxt in mm.actions and nxt not in guard:
+            guard.add(nxt)  # mind maps refuse cycles; this only bounds a bad one
+            chain.append(nxt)
+            nxt = mm.actions[nxt].then
+        track.chain = chain
+        p.hop[row] = hop
+        p.last_perceived[row] = self.clock.time  # a performer ignores the echo of its act
+        self.queues.requests.append(Request(row, ACTION, action.label, action.name))
+        self.queues.performed.append((row, action.name))
+
+    def log(self, s: Stimulus, how, before, after, action) -> None:
+        c = self.characters
+        rec = {
+            "tick": self.clock.tick,
+            "time": round(self.clock.time, 6),
+            "target": c[s.target].name,
+            "source": c[s.source].name if s.source >= 0 else None,
+            "stimulus": s.name,
+            "how": how if how is not None else "unknown",
+        }
+        if how == "copied":
+            rec["copied_from"] = c[s.source].name
+        if s.hop:
+            rec["hop"] = s.hop
+        if before is not None:
+            rec["mood_before"] = _mood(self.emotions, before)
+            rec["mood_after"] = _mood(self.emotions, after)
+        rec["action"] = action
+        self.queues.log.append(rec)
+
+
+def _mood(emotions: tuple[str, ...], v: np.ndarray) -> dict[str, float]:
+    return {e: round(float(x), 6) for e, x in zip(emotions, v.tolist(), strict=True)}
