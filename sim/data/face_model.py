@@ -207,7 +207,7 @@ def au_fields(neutral: np.ndarray) -> np.ndarray:
     _set(au(4), brow, [0.005, 0.010, 0.018, 0.027, 0.034], [0.012, 0.020, 0.029, 0.038, 0.044])
     _set(au(4), [37, 38], 0.0, 0.005)
     # AU5 upper lid raiser: upper lids up, the eye opens wide.
-    _set(au(5), [37, 38], 0.0, -0.020)
+    _set(au(5), [37, 38], 0.0, -0.024)
     _set(au(5), [36, 39], 0.0, -0.002)
     # AU6 cheek raiser (orbicularis oculi, orbital): lower lids and cheeks up, crow's
     # feet; the outer brow is pulled down slightly.
