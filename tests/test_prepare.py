@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from sim.data.builtin import generate_with_truth
 from sim.data.prepare import (
     STABLE_LANDMARKS,
     align_regions,
@@ -106,14 +107,39 @@ def test_head_motion_is_removed_exactly_and_not_confused_with_a_jaw_drop():
     expr = _expression(_face(rng), 30, amount=1.5)
     head = _head(30, rng, size=2.0)
     moved = apply_similarity(head, expr)
-    out = remove_head_motion(moved)
-    # Frames come back in frame 0's head pose; the expression is untouched.
+    out = remove_head_motion(moved, window=0)
+    # Per-frame fits: frames come back in frame 0's head pose; the expression is untouched.
     expected = apply_similarity(Similarity(head.c[:1], head.t[:1]), expr)
     assert _rms(moved, expected) > 10.0
     np.testing.assert_allclose(out, expected, atol=1e-8)
     # Fitting the head on every landmark would read the smile and jaw drop as head motion.
-    all_points = remove_head_motion(moved, anchors=np.arange(68))
+    all_points = remove_head_motion(moved, anchors=np.arange(68), window=0)
     assert _rms(all_points, expected) > 1.0
+    # Concatenated sequences are each aligned to their own first frame.
+    both = remove_head_motion(np.concatenate([moved, moved[5:]]), np.array([30, 25]), window=0)
+    np.testing.assert_allclose(both[:30], out, atol=1e-8)
+    later = apply_similarity(Similarity(head.c[5:6], head.t[5:6]), expr[5:])
+    np.testing.assert_allclose(both[30:], later, atol=1e-8)
+
+
+def test_smoothing_the_head_estimate_beats_tracker_jitter():
+    rng = np.random.default_rng(11)
+    n = 45
+    expr = _expression(_face(rng), n)
+    u = np.arange(n) / 30.0  # seconds at 30 fps; head motion well under 1 Hz
+    c = (1 + 0.01 * np.sin(2.0 * u)) * np.exp(1j * 0.03 * np.sin(3.0 * u + 1.0))
+    head = Similarity(c=c, t=(320 + 245j) * (1 - c) + 3.0 * np.sin(2.5 * u) + 2j * np.cos(u))
+    jitter = rng.normal(0.0, 0.5, expr.shape)
+    moved = apply_similarity(head, expr + jitter)
+
+    def error(out):  # what is left once frame 0's pose (a constant) is taken out
+        fit = fit_similarity((expr + jitter).reshape(-1, 2), out.reshape(-1, 2))
+        return _rms(apply_similarity(fit, (expr + jitter).reshape(-1, 2)), out.reshape(-1, 2))
+
+    per_frame = error(remove_head_motion(moved, window=0))
+    smoothed = error(remove_head_motion(moved))
+    assert smoothed < 0.6 * per_frame
+    assert smoothed < 0.25
 
 
 def test_prepare_removes_translation_rotation_and_scale_of_a_sequence():
@@ -158,7 +184,7 @@ def test_per_region_procrustes_maps_a_transformed_copy_onto_the_original():
 def test_prepare_removes_head_motion_of_a_database():
     rng = np.random.default_rng(4)
     db, clean = _db(rng, n_seq=8, head=1.5)
-    out = prepare(db, clean=False, append_reversed=False)
+    out = prepare(db, clean=False, append_reversed=False, head_window=0)
     for seq, truth in zip(out.sequences, clean, strict=True):
         # After removing the one (per-region) similarity per sequence that preparation is
         # meant to apply, nothing time-varying is left.
@@ -246,6 +272,7 @@ def test_reduce_keeps_landmarks_and_remaps_regions():
         ({"reduce": []}, "reduce: expected at least one landmark index"),
         ({"reduce": [1.5]}, r"reduce: expected landmark indices \(integers\), got 1\.5"),
         ({"anchors": [30]}, "anchors: expected at least 2 anchor landmarks, got 1"),
+        ({"head_window": -1}, "head_window: expected a non-negative frame count, got -1"),
         ({"regions": {"mouth": [48, 99]}}, "regions: region 'mouth'"),
     ],
 )
@@ -276,3 +303,55 @@ def test_metadata_and_determinism():
     small = MotionDB([Sequence(s.frames[:, 48:], s.label, s.subject, s.source) for s in db])
     out = prepare(small, regions={"mouth": range(20)})
     assert out.n_landmarks == 20 and out.meta["prepared"]["anchors"] == list(range(20))
+
+
+def _rigid_residual(truth: np.ndarray, frames: np.ndarray, groups) -> float:
+    """RMS (px) of ``frames`` minus the best constant similarity of ``truth`` per group.
+
+    One least-squares similarity per landmark group is fitted over all frames of the
+    sequence at once (not per frame), so it can absorb only what is constant in time.
+    """
+    se = 0.0
+    for idx in groups:
+        a, b = truth[:, idx].reshape(-1, 2), frames[:, idx].reshape(-1, 2)
+        se += ((apply_similarity(fit_similarity(a, b), a) - b) ** 2).sum()
+    return float(np.sqrt(se / (truth.shape[0] * truth.shape[1])))
+
+
+def test_alignment_removes_the_synthetic_head_motion():
+    """Rigid residual after preparation <= 0.5 px RMS against the generator's truth.
+
+    Rigid residual of a sequence: fit ONE similarity, constant over all its frames,
+    from ``Truth.no_head`` (the same frames without the head motion, tracker jitter
+    kept) onto the prepared frames; the residual is the RMS landmark distance (px)
+    over all frames and landmarks. Head motion left over varies in time, so a constant
+    transform cannot absorb it. Truth and prepared frames carry the same jitter, so
+    jitter itself cancels; what remains is the alignment's own error, whose floor is
+    the error of a head pose estimated from eight jittery anchors (jitter 0.3-0.6 px).
+    Per-region Procrustes applies one intended similarity per region (subject
+    normalisation), so the full preparation is measured with one constant similarity
+    per sequence and region; head motion removal alone with one per sequence.
+    Database RMS = root mean square of the sequences' residuals.
+    """
+    db, truths = generate_with_truth("builtin", 0)
+    out = prepare(db, clean=False, append_reversed=False)
+    regions = list(check_regions(DEFAULT_REGIONS).values())
+    whole = [np.arange(68)]
+    raw, stage1, full = [], [], []
+    lengths = np.array([s.n_frames for s in db.sequences])
+    heads = remove_head_motion(np.concatenate([s.frames for s in db.sequences]), lengths)
+    heads = np.split(heads, np.cumsum(lengths)[:-1])
+    for seq, tr, head, prep in zip(db.sequences, truths, heads, out.sequences, strict=True):
+        truth = tr.no_head.astype(np.float64)
+        raw.append(_rigid_residual(truth, seq.frames.astype(np.float64), whole))
+        stage1.append(_rigid_residual(truth, head, whole))
+        full.append(_rigid_residual(truth, prep.frames.astype(np.float64), regions))
+
+    def rms(x):
+        return float(np.sqrt(np.mean(np.square(x))))
+
+    # The test can fail: before preparation the head motion is above the bar.
+    assert rms(raw) > 0.6
+    assert rms(stage1) <= 0.5 and max(stage1) <= 0.5
+    assert rms(full) <= 0.5 and max(full) <= 0.5
+    assert rms(full) < 0.5 * rms(raw)

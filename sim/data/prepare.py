@@ -6,9 +6,12 @@ lengths):
 
 1. **Head motion removal.** Each frame is mapped onto its sequence's neutral (frame 0)
    by the least-squares similarity (rotation, scale, translation) estimated on
-   landmarks that expressions barely move (``STABLE_LANDMARKS``: nose bridge and the
-   four eye corners). Fitting on every landmark would absorb expression motion, e.g.
-   read a jaw drop as the head tilting.
+   landmarks that expressions barely move (``STABLE_LANDMARKS``: upper nose bridge,
+   eye corners, the jaw contour's ends by the ears). Fitting on every landmark would
+   absorb expression motion, e.g. read a jaw drop as the head tilting. The per-frame
+   transforms are smoothed over time (Savitzky-Golay, ``HEAD_WINDOW`` frames): with
+   eight anchors, tracker jitter would otherwise shake the whole face about as much as
+   the head motion being removed.
 2. **Alignment between samples.** Translation, rotation and scale are removed using
    each sample's neutral pose: one similarity per sample and region, from the sample's
    neutral region shape to the region's generalised-Procrustes mean, applied to every
@@ -30,6 +33,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 
 import numpy as np
+from scipy.signal import savgol_filter
 
 from sim.data.procrustes import (
     fit_similarity,
@@ -42,9 +46,16 @@ from sim.data.sigmoid import fit_sigmoid
 from sim.errors import DatabaseError, InputError
 from sim.motion.regions import DEFAULT_REGIONS, check_regions
 
-#: iBUG-68 landmarks that facial expressions barely move: nose bridge 27-30 and the
-#: outer/inner eye corners 36, 39, 42, 45. Head motion is estimated on these.
-STABLE_LANDMARKS: tuple[int, ...] = (27, 28, 29, 30, 36, 39, 42, 45)
+#: iBUG-68 landmarks that facial expressions barely move, on which head motion is
+#: estimated: the top ends of the jaw contour by the ears (0, 16; the jaw hinges below
+#: them, and their distance gives rotation and scale a long lever), the upper nose
+#: bridge (27, 28; the lower bridge and tip move with AU 9, the nose wrinkler) and the
+#: outer/inner eye corners (36, 39, 42, 45).
+STABLE_LANDMARKS: tuple[int, ...] = (0, 16, 27, 28, 36, 39, 42, 45)
+#: Savitzky-Golay window (frames) and order for smoothing the per-frame head motion:
+#: head motion is slow, tracker jitter on the few anchors is not.
+HEAD_WINDOW = 15
+HEAD_ORDER = 2
 
 
 def prepare(
@@ -57,6 +68,7 @@ def prepare(
     anchors: Iterable[int] | None = None,
     retarget: bool = False,
     iterations: int = 3,
+    head_window: int = HEAD_WINDOW,
 ) -> MotionDB:
     """Align, optionally clean and reduce a database, and append reversed copies.
 
@@ -85,6 +97,8 @@ def prepare(
         similarity cannot remove are dropped; displacements are kept).
     iterations : int
         Generalised Procrustes iterations.
+    head_window : int
+        Frames over which the head motion estimate is smoothed (0: per frame).
 
     Returns
     -------
@@ -110,6 +124,8 @@ def prepare(
     )
     if anchor_idx.size < 2:
         raise InputError(f"expected at least 2 anchor landmarks, got {anchor_idx.size}", "anchors")
+    if isinstance(head_window, bool) or not isinstance(head_window, int) or head_window < 0:
+        raise InputError(f"expected a non-negative frame count, got {head_window!r}", "head_window")
     keep = _indices(reduce, n_lm, "reduce", default=range(n_lm), ordered=True)
 
     lengths = np.array([s.n_frames for s in seqs])
@@ -117,7 +133,7 @@ def prepare(
     seq_of = np.repeat(np.arange(len(seqs)), lengths)  # (N,) sequence of every frame
     frames = np.concatenate([s.frames for s in seqs]).astype(np.float64)
 
-    z = to_complex(remove_head_motion(frames, starts[seq_of], anchor_idx))
+    z = to_complex(remove_head_motion(frames, lengths, anchor_idx, head_window))
     neutrals = to_real(z[starts])
     _, c, t = align_regions(neutrals, table, iterations)
     z = c[seq_of] * z + t[seq_of]
@@ -151,38 +167,62 @@ def prepare(
             "anchors": anchor_idx.tolist(),
             "retarget": retarget,
             "iterations": iterations,
+            "head_window": head_window,
         },
     )
     return MotionDB(prepared, meta)
 
 
 def remove_head_motion(
-    frames: np.ndarray, reference: np.ndarray | None = None, anchors=STABLE_LANDMARKS
+    frames: np.ndarray,
+    lengths: np.ndarray | None = None,
+    anchors: Iterable[int] = STABLE_LANDMARKS,
+    window: int = HEAD_WINDOW,
 ) -> np.ndarray:
-    """Map every frame onto its reference frame by a similarity fitted on ``anchors``.
+    """Map every frame onto its sequence's first frame by a similarity fitted on ``anchors``.
 
     Parameters
     ----------
     frames : ndarray, shape (N, L, 2)
-        Frames of one sequence, or of many sequences concatenated.
-    reference : ndarray of int, shape (N,), optional
-        Row of ``frames`` each frame is aligned to (its sequence's neutral); default 0
-        for every frame (``frames`` is one sequence).
-    anchors : sequence of int
+        Frames of one sequence, or of several sequences concatenated.
+    lengths : ndarray of int, shape (S,), optional
+        Frame counts of the concatenated sequences (sum N); default one sequence.
+    anchors : iterable of int
         Landmarks the similarity is estimated on.
+    window : int
+        Savitzky-Golay window (frames, order ``HEAD_ORDER``) smoothing the per-frame
+        transforms of each sequence over time; shortened to fit short sequences;
+        0 (or a window too short for the order) keeps the raw per-frame fits.
 
     Returns
     -------
     ndarray, shape (N, L, 2), float64
-        The frames without rigid head motion relative to their reference frame.
+        The frames without rigid head motion relative to their sequence's first frame.
     """
     frames = np.asarray(frames, dtype=np.float64)
-    ref = np.zeros(len(frames), dtype=np.int64) if reference is None else np.asarray(reference)
-    idx = np.asarray(anchors, dtype=np.int64)
-    part = frames[:, idx]
-    sim = fit_similarity(part, part[ref])
+    lengths = np.array([len(frames)]) if lengths is None else np.asarray(lengths, dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+    part = frames[:, np.asarray(list(anchors), dtype=np.int64)]
+    sim = fit_similarity(part, part[np.repeat(starts, lengths)])
+    c, t = sim.c, sim.t
+    if window > HEAD_ORDER:
+        c, t = c.copy(), t.copy()
+        for n, rows in _by_length(starts, lengths):
+            w = min(window, n - (1 - n % 2))  # odd, <= n
+            if w > HEAD_ORDER:
+                for arr in (c, t):
+                    block = arr[rows]
+                    arr[rows] = savgol_filter(block.real, w, HEAD_ORDER, axis=1) + 1j * (
+                        savgol_filter(block.imag, w, HEAD_ORDER, axis=1)
+                    )
     z = to_complex(frames)
-    return to_real(sim.c[:, None] * z + sim.t[:, None])
+    return to_real(c[:, None] * z + t[:, None])
+
+
+def _by_length(starts: np.ndarray, lengths: np.ndarray):
+    """Yield ``(n, rows)``: each distinct length and the (S_n, n) frame rows of its sequences."""
+    for n in np.unique(lengths):
+        yield int(n), starts[lengths == n][:, None] + np.arange(n)
 
 
 def align_regions(
@@ -240,8 +280,7 @@ def remap_regions(
 def _clean_inplace(frames: np.ndarray, starts: np.ndarray, lengths: np.ndarray) -> None:
     """Sigmoid-fit every coordinate track: one batched fit per distinct sequence length."""
     n_lm = frames.shape[1]
-    for n in np.unique(lengths):
-        rows = starts[lengths == n][:, None] + np.arange(n)  # (S_n, n)
+    for n, rows in _by_length(starts, lengths):
         block = frames[rows]  # (S_n, n, L, 2)
         tracks = block.transpose(1, 0, 2, 3).reshape(n, -1)
         fitted = fit_sigmoid(tracks).reshape(n, len(rows), n_lm, 2).transpose(1, 0, 2, 3)
