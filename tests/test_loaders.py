@@ -514,8 +514,9 @@ def test_spec_kinds_aliases_and_unknown_kinds(tmp_path):
             load_db(bad)
     with pytest.raises(DatabaseError, match="unknown built-in database 'builtin:huge'"):
         load_db("builtin:huge")
-    with pytest.raises(DatabaseError, match="names no path"):
-        load_db("ckplus:")
+    for bare in ("ckplus:", "npz", "openface: "):
+        with pytest.raises(DatabaseError, match="names no path"):
+            load_db(bare)
 
 
 def test_bare_paths_are_read_by_what_they_are(tmp_path):

@@ -52,8 +52,10 @@ def export_npz(db: MotionDB, out: str | Path) -> Path:
     target = out if out.suffix.lower() == ".npz" else out / NPZ_NAME
     if target.is_dir():
         raise DatabaseError("output is a folder, expected an .npz file name", str(target))
-    with atomic_path(target) as tmp, open(tmp, "wb") as fh:
-        save_npz(db, fh)  # a file object: numpy does not append ".npz" to the temp name
+    with atomic_path(target) as tmp:
+        with open(tmp, "wb") as fh:
+            save_npz(db, fh)  # a file object: numpy does not append ".npz" to the temp name
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp made it private (0600)
     return target
 
 
@@ -111,6 +113,7 @@ def atomic_dir(path: Path) -> Iterator[Path]:
     """
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.part-", dir=path.parent))
+    os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp made it private (0700)
     try:
         yield tmp
         if path.exists():
@@ -130,3 +133,9 @@ def _replaceable_ckplus(path: Path) -> bool:
         return False
     entries = {p.name for p in path.iterdir()}
     return not entries or "Landmarks" in entries
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask

@@ -65,6 +65,8 @@ def split_spec(spec: str) -> tuple[str, str]:
     guessed = _guess_kind(Path(text).expanduser()) if text else None
     if guessed is not None:
         return guessed, text
+    if key in KINDS:
+        raise DatabaseError(f"SPEC {spec!r} names no path: write {KINDS[key].split()[0]}", None)
     raise DatabaseError(f"unknown database SPEC {spec!r}: expected one of {SPEC_HELP}", None)
 
 
