@@ -1,9 +1,191 @@
-"""`crowdface graph` (not built yet)."""
+"""``crowdface graph build|info|eval``: region motion graphs on the command line."""
 
 from __future__ import annotations
 
 import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+from sim.commands.common import print_json
+from sim.errors import CrowdfaceError, InputError
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return v
+
+
+def _ratio(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a compression ratio in (0, 1), got {text!r}"
+        ) from None
+    if not (0.0 < v < 1.0):
+        raise argparse.ArgumentTypeError(f"expected a compression ratio in (0, 1), got {text!r}")
+    return v
+
+
+def _non_negative(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return v
+
+
+#: Kept here (not imported) so that ``crowdface --help`` loads no database code.
+SPEC_HELP = "builtin, builtin:ckplus, ckplus:PATH, openface:PATH[,PATH..], npz:PATH"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Nothing registered until this command is built."""
+    p = sub.add_parser("graph", help="build, inspect and evaluate region motion graphs")
+    gsub = p.add_subparsers(dest="graph_command", metavar="ACTION", parser_class=type(p))
+    p.set_defaults(func=lambda args: _usage(p))
+
+    b = gsub.add_parser("build", help="build the region graphs of a database into a file")
+    b.add_argument("--db", default="builtin", metavar="SPEC", help=f"database ({SPEC_HELP})")
+    how = b.add_mutually_exclusive_group()
+    how.add_argument(
+        "--compression",
+        type=_ratio,
+        metavar="R",
+        help="target compression ratio in (0, 1), thresholds searched (default 0.9)",
+    )
+    how.add_argument(
+        "--sample-threshold", type=_positive, metavar="A", help="eq. 1 threshold within a sample"
+    )
+    b.add_argument(
+        "--merge-threshold",
+        type=_positive,
+        metavar="B",
+        help="eq. 1 threshold merging samples (with --sample-threshold)",
+    )
+    b.add_argument("--lam", type=_non_negative, default=None, help="velocity weight of eq. 1")
+    b.add_argument("--seed", type=int, default=0, help="database and build seed (default 0)")
+    b.add_argument("--out", required=True, type=Path, metavar="FILE", help="graph file (.npz)")
+    b.add_argument("--no-cache", action="store_true", help="build even if cached graphs exist")
+    b.add_argument("--json", action="store_true", help="print the graph summary as JSON")
+    b.set_defaults(func=run_build)
+
+    i = gsub.add_parser("info", help="summarise a graph file")
+    i.add_argument("file", type=Path, metavar="FILE")
+    i.add_argument("--json", action="store_true", help="print JSON")
+    i.set_defaults(func=run_info)
+
+    e = gsub.add_parser("eval", help="the paper's evaluation: synthesis vs the samples")
+    e.add_argument("--db", default="builtin", metavar="SPEC", help=f"database ({SPEC_HELP})")
+    e.add_argument(
+        "--compression", type=_ratio, nargs="+", required=True, metavar="R", help="ratios"
+    )
+    e.add_argument("--seed", type=int, default=0, help="database and build seed (default 0)")
+    e.add_argument("--json", action="store_true", help="print JSON rows")
+    e.set_defaults(func=run_eval)
+
+
+def _usage(p: argparse.ArgumentParser) -> int:
+    p.print_help()
+    return 2
+
+
+def run_build(args: argparse.Namespace) -> int:
+    from sim.motion.cache import graphs_for
+    from sim.motion.graphfile import save_graphs
+    from sim.motion.similarity import DEFAULT_LAMBDA
+
+    if args.compression is not None and args.merge_threshold is not None:
+        raise InputError(
+            "not allowed with --compression (give R or both thresholds)", "--merge-threshold"
+        )
+    if (args.sample_threshold is None) != (args.merge_threshold is None):
+        missing = "--merge-threshold" if args.merge_threshold is None else "--sample-threshold"
+        raise InputError("needed too: give both thresholds or --compression", missing)
+    compression = args.compression if args.compression is not None else 0.9
+    graphs = graphs_for(
+        args.db,
+        compression=compression,
+        sample_threshold=args.sample_threshold,
+        merge_threshold=args.merge_threshold,
+        seed=args.seed,
+        lam=DEFAULT_LAMBDA if args.lam is None else args.lam,
+        use_cache=not args.no_cache,
+    )
+    save_graphs(graphs, args.out)
+    info = _info(graphs, args.out)
+    if args.json:
+        print_json(info)
+    else:
+        pr = graphs.params
+        print(
+            f"wrote {args.out}: {len(graphs.regions)} regions, "
+            f"{sum(r['nodes'] for r in info['regions'].values())} nodes, compression "
+            f"{info['compression']:.4f} (sample threshold {pr.sample_threshold:.4g}, "
+            f"merge threshold {pr.merge_threshold:.4g})"
+        )
+    return 0
+
+
+def _info(graphs: Any, path: Path) -> dict[str, Any]:
+    from sim.motion.graphfile import FORMAT_VERSION
+
+    return {"file": str(path), "format_version": FORMAT_VERSION, **graphs.info()}
+
+
+def run_info(args: argparse.Namespace) -> int:
+    from sim.motion.graphfile import load_graphs
+
+    graphs = load_graphs(args.file)
+    info = _info(graphs, args.file)
+    if args.json:
+        print_json(info)
+        return 0
+    print(f"{args.file}: {graphs.n_landmarks} landmarks, db {graphs.db_hash[:12]}")
+    print(f"{'region':<10} {'nodes':>7} {'edges':>7} {'bytes':>10}  peak nodes")
+    for name, r in info["regions"].items():
+        peaks = ", ".join(f"{k} {v}" for k, v in r["peak_nodes"].items())
+        print(f"{name:<10} {r['nodes']:>7} {r['edges']:>7} {r['bytes']:>10}  {peaks}")
+    pr = graphs.params
+    target = "" if pr.compression is None else f" (target {pr.compression:g})"
+    print(
+        f"total bytes {info['bytes']}, node-per-pose bytes {info['baseline_bytes']}, "
+        f"compression {info['compression']:.4f}{target}; sample threshold "
+        f"{pr.sample_threshold:.4g}, merge threshold {pr.merge_threshold:.4g}, "
+        f"lambda {pr.lam:g}, seed {pr.seed}"
+    )
+    return 0
+
+
+def run_eval(args: argparse.Namespace) -> int:
+    try:
+        from sim.motion.evaluate import evaluate
+    except ModuleNotFoundError as exc:
+        if exc.name != "sim.motion.evaluate":
+            raise
+        raise CrowdfaceError(
+            "graph eval needs sim.motion.evaluate, missing in this build"
+        ) from None
+    rows = evaluate(args.db, list(args.compression), args.seed)
+    if args.json:
+        print_json(rows)
+        return 0
+    print(
+        f"{'target':>7} {'compression':>11} {'length diff (frames)':>22} "
+        f"{'pose diff (px)':>16} {'label acc':>9}"
+    )
+    for r in rows:
+        ld, pd = r["length_diff"], r["pose_diff_px"]
+        print(
+            f"{r['target']:>7.4g} {r['compression']:>11.4f} "
+            f"{ld['mean']:>10.3f} +- {ld['std']:<8.3f} {pd['mean']:>6.3f} +- {pd['std']:<6.3f} "
+            f"{r.get('label_accuracy', float('nan')):>9.3f}"
+        )
+    return 0

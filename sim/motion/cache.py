@@ -1,0 +1,132 @@
+"""Built graphs cached on disk, keyed by database content and build request.
+
+The key is a SHA-256 over the prepared database's ``content_hash()``, the build
+request (``BuildParams``: thresholds or target compression, lambda, seed, ratio), the
+region table and the graph file format and build algorithm versions. Files live in
+``$CROWDFACE_CACHE/graphs/`` (default ``~/.cache/crowdface/graphs/``), written
+atomically. A damaged or outdated cache file is rebuilt, never an error.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+from sim.data.sequence import MotionDB
+from sim.errors import GraphFileError
+from sim.motion import build
+from sim.motion.graph import BuildParams, MotionGraphs
+from sim.motion.graphfile import FORMAT_VERSION, load_graphs, save_graphs
+from sim.motion.regions import DEFAULT_REGIONS
+from sim.motion.similarity import DEFAULT_LAMBDA
+
+#: Bump when the build algorithm changes what it produces (invalidates cached graphs).
+BUILD_VERSION = 1
+
+
+def cache_dir() -> Path:
+    """``$CROWDFACE_CACHE`` or ``~/.cache/crowdface``."""
+    env = os.environ.get("CROWDFACE_CACHE")
+    return Path(env).expanduser() if env else Path.home() / ".cache" / "crowdface"
+
+
+def cache_key(db_hash: str, params: BuildParams, regions: Mapping[str, object]) -> str:
+    """Hex digest naming the cached graphs of one database and build request."""
+    text = json.dumps(
+        {
+            "format": FORMAT_VERSION,
+            "build": BUILD_VERSION,
+            "db": db_hash,
+            "params": params.to_dict(),
+            "regions": {str(k): [int(i) for i in v] for k, v in regions.items()},
+        },
+        sort_keys=True,
+    )
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def cache_path(db_hash: str, params: BuildParams, regions: Mapping[str, object]) -> Path:
+    return cache_dir() / "graphs" / f"graphs-{cache_key(db_hash, params, regions)[:40]}.npz"
+
+
+def cached_build(
+    db_prepared: MotionDB,
+    params: BuildParams,
+    regions: Mapping[str, tuple[int, ...] | list[int]] = DEFAULT_REGIONS,
+    *,
+    use_cache: bool = True,
+) -> MotionGraphs:
+    """``build.build_graphs`` through the cache (``use_cache=False`` skips it)."""
+    if not use_cache:
+        return build.build_graphs(db_prepared, params, regions)
+    db_hash = db_prepared.content_hash()
+    path = cache_path(db_hash, params, regions)
+    if path.is_file():
+        try:
+            graphs = load_graphs(path)
+            if graphs.db_hash == db_hash and list(graphs.regions) == list(regions):
+                graphs.meta["cache"] = str(path)
+                return graphs
+        except GraphFileError:
+            pass  # damaged or outdated: rebuild below and overwrite it
+    graphs = build.build_graphs(db_prepared, params, regions)
+    graphs.meta["spec"] = db_prepared.meta.get("spec")
+    try:
+        save_graphs(graphs, path)
+    except OSError:
+        return graphs  # a read-only cache must not stop the build
+    graphs.meta["cache"] = str(path)
+    return graphs
+
+
+def graphs_for(
+    spec: str,
+    *,
+    compression: float | None = 0.9,
+    sample_threshold: float | None = None,
+    merge_threshold: float | None = None,
+    seed: int = 0,
+    lam: float = DEFAULT_LAMBDA,
+    regions: Mapping[str, tuple[int, ...] | list[int]] = DEFAULT_REGIONS,
+    use_cache: bool = True,
+) -> MotionGraphs:
+    """Load database ``spec``, prepare it, and build (or fetch cached) region graphs.
+
+    Parameters
+    ----------
+    spec : str
+        Database SPEC (``builtin``, ``builtin:ckplus``, ``openface:...``, ...).
+    compression : float or None
+        Target compression, used when no thresholds are given.
+    sample_threshold, merge_threshold : float or None
+        Both, to build with these thresholds instead of searching.
+    seed : int
+        Seeds the database generation (``builtin`` specs) and the build.
+    lam : float
+        Velocity weight of eq. 1.
+    regions : mapping
+        Region name -> landmark indices.
+    use_cache : bool
+        False: always build, never read or write the cache.
+
+    Returns
+    -------
+    MotionGraphs
+    """
+    from sim.data.prepare import prepare
+    from sim.data.spec import load_db
+
+    if sample_threshold is not None or merge_threshold is not None:
+        compression = None
+    params = BuildParams(
+        sample_threshold=sample_threshold,
+        merge_threshold=merge_threshold,
+        lam=lam,
+        seed=seed,
+        compression=compression,
+    )
+    db = prepare(load_db(spec, seed=seed), regions=regions)
+    return cached_build(db, params, regions, use_cache=use_cache)
