@@ -95,7 +95,7 @@ def test_info_text_is_a_small_table():
     r = crowdface("db", "info")
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
-    assert lines[0].split() == ["database", "builtin"]
+    assert lines[0].split() == ["database", "builtin", "(seed", "0)"]
     assert lines[1].split()[:2] == ["sequences", "70"]
     assert any(line.split()[:1] == ["happiness"] for line in lines)
     assert lines[-1].split() == ["total", "70"]
@@ -112,6 +112,16 @@ def test_info_text_reports_skipped_unlabelled_ckplus_sequences(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "skipped    1 unlabelled (CK+ sequences without an emotion file" in r.stdout
     assert info_json(f"ckplus:{root}")["skipped"] == {"unlabelled": 1}
+
+
+def test_info_on_the_real_tracks_folder(real_data):
+    info = info_json(f"py-feat:{real_data}")
+    assert info["sequences"] == 5 and info["frames"] == 18 + 27 + 18 + 24 + 39
+    assert info["labels"] == {"happiness": 3, "sadness": 1, "surprise": 1}
+    assert info["label_sources"] == {"emotion columns": 5}
+    r = crowdface("db", "info", "--db", f"py-feat:{real_data}")
+    assert "skipped    1 unlabelled tracks" in r.stdout
+    assert "labels     5 from emotion columns" in r.stdout
 
 
 def test_db_without_action_prints_help_and_exits_2():

@@ -80,9 +80,12 @@ def summary(db: MotionDB) -> dict[str, Any]:
     """``MotionDB.info()`` plus where it came from and what was left out."""
     info = db.info()
     info["spec"] = db.meta.get("spec", "")
+    if "seed" in db.meta:
+        info["seed"] = db.meta["seed"]
     info["skipped"] = dict(db.meta.get("skipped", {}))
-    if db.meta.get("dropped_rows"):
-        info["dropped_rows"] = dict(db.meta["dropped_rows"])
+    for key in ("dropped_rows", "label_sources"):
+        if db.meta.get(key):
+            info[key] = dict(db.meta[key])
     return info
 
 
@@ -90,7 +93,7 @@ def format_info(info: dict[str, Any]) -> str:
     """A small readable table of ``summary``."""
     length = info["length"]
     lines = [
-        f"database   {info['spec']}",
+        f"database   {info['spec']}" + (f" (seed {info['seed']})" if "seed" in info else ""),
         f"sequences  {info['sequences']} from {info['subjects']} subjects",
         f"frames     {info['frames']} ({info['landmarks']} landmarks each)",
         f"length     min {length['min']}, mean {length['mean']:.1f}, max {length['max']} frames",
@@ -107,6 +110,10 @@ def format_info(info: dict[str, Any]) -> str:
     if dropped:
         what = ", ".join(f"{n} {why}" for why, n in dropped.items())
         lines.append(f"dropped    rows: {what}")
+    sources = info.get("label_sources", {})
+    if sources:
+        what = ", ".join(f"{n} from {how}" for how, n in sources.items())
+        lines.append(f"labels     {what}")
     return "\n".join(lines)
 
 

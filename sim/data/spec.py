@@ -115,7 +115,9 @@ def load_tracks(items: str, spec: str | None = None) -> MotionDB:
         part = raw.strip()
         if not part:
             raise DatabaseError(f"empty item in SPEC {spec or items!r}", None)
-        name, eq, label_text = part.partition("=")
+        name, eq, label_text = part.rpartition("=")
+        if not eq:
+            name = label_text
         label = None
         if eq:
             label = normalise_label(label_text)
