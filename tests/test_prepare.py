@@ -355,3 +355,22 @@ def test_alignment_removes_the_synthetic_head_motion():
     assert rms(stage1) <= 0.5 and max(stage1) <= 0.5
     assert rms(full) <= 0.5 and max(full) <= 0.5
     assert rms(full) < 0.5 * rms(raw)
+
+
+def test_real_tracker_output_prepares(real_data):
+    from sim.data.spec import load_db
+
+    db = load_db(f"openface:{real_data}")
+    out = prepare(db)
+    assert len(out) == 2 * len(db)
+    for seq, src in zip(out.sequences[: len(db)], db.sequences, strict=True):
+        assert seq.frames.shape == src.frames.shape and np.isfinite(seq.frames).all()
+    width = {
+        s.source.rsplit("/", 1)[-1]: s.frames[:, 54, 0] - s.frames[:, 48, 0]
+        for s in out.sequences
+        if not s.reversed
+    }
+    for clip in ("pyfeat_news_008.csv", "pyfeat_news_010.csv"):  # the smiles stay smiles
+        w = width[clip]
+        assert w[-1] > 1.1 * w[0]
+        assert (np.diff(w) >= -1e-3).all()  # cleaned: the widening is monotone
