@@ -1,0 +1,308 @@
+"""Headless rendering through EGL: poster PNGs, MP4 videos and contact sheets.
+
+``crowdface run --render png|mp4`` calls ``render_outputs`` with the tracks mapping
+(``DIR/tracks.npz``); ``crowdface synth --out clip.png`` calls ``render_contact_sheet``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sim.errors import InputError
+from sim.viewer.camera import Camera
+from sim.viewer.layout import Layout, make_layout
+from sim.viewer.palette import BACKGROUND, FULL, NEUTRAL, emotion_colors, mood_colors
+from sim.viewer.png import write_png
+from sim.viewer.video import FPS, SIZE, open_video
+
+MODES = ("png", "mp4")
+_KEYS = ("poses", "moods", "positions", "names", "emotions", "tick_rate", "times")
+_WHITE = (0.92, 0.93, 0.95, 1.0)
+_DIM = (0.62, 0.64, 0.68, 1.0)
+
+
+class Canvas:
+    """An offscreen RGBA8 framebuffer with the crowd renderer and a text overlay."""
+
+    def __init__(self, ctx: Any, size: tuple[int, int], n_landmarks: int = 68) -> None:
+        from sim.viewer.renderer import CrowdRenderer
+        from sim.viewer.text import TextOverlay
+
+        self.ctx = ctx
+        self.size = (int(size[0]), int(size[1]))
+        self._rb = ctx.renderbuffer(self.size, 4)
+        self.fbo = ctx.framebuffer(color_attachments=[self._rb])
+        self.crowd = CrowdRenderer(ctx, n_landmarks)
+        self.text = TextOverlay(ctx)
+        self._previous = None
+
+    def begin(self) -> None:
+        """Bind and clear to the background colour."""
+        if self.ctx.fbo is not self.fbo:
+            self._previous = self.ctx.fbo
+        self.fbo.use()
+        self.ctx.viewport = (0, 0, *self.size)
+        self.fbo.clear(*BACKGROUND, 1.0)
+
+    def read(self) -> np.ndarray:
+        """The framebuffer as an image, shape (H, W, 3) uint8, rows top to bottom."""
+        w, h = self.size
+        data = self.fbo.read(components=3, alignment=1)
+        return np.frombuffer(data, np.uint8).reshape(h, w, 3)[::-1]
+
+    def release(self) -> None:
+        # Rebind what was bound before: moderngl rebinds its current framebuffer after
+        # creating one, and binding a deleted one is a GL error.
+        if self.ctx.fbo is self.fbo and self._previous is not None:
+            self._previous.use()
+        self.crowd.release()
+        self.text.release()
+        self.fbo.release()
+        self._rb.release()
+
+
+def render_outputs(
+    tracks: Mapping[str, np.ndarray], out_dir: Path, name: str, mode: str
+) -> list[Path]:
+    """Render a run's tracks: png -> NAME.png; mp4 -> NAME.mp4 (1280x720, 30 fps) + NAME.png.
+
+    Parameters
+    ----------
+    tracks : mapping
+        ``tracks.npz`` contents: poses (T, N, L, 2), moods (T, N, E), positions (N, 2),
+        names (N,), emotions (E,), tick_rate (), times (T,).
+    out_dir : Path
+    name : str
+        File stem.
+    mode : {"png", "mp4"}
+
+    Returns
+    -------
+    list of Path
+        Files written (the video first).
+
+    Raises
+    ------
+    InputError
+        Unknown mode or malformed tracks.
+    ViewerError
+        No EGL.
+    """
+    if mode not in MODES:
+        raise InputError(
+            f"expected a render mode of {' or '.join(MODES)}, got {mode!r}", "--render"
+        )
+    t = _read_tracks(tracks)
+    from sim.viewer.context import create_offscreen
+
+    ctx = create_offscreen()
+    try:
+        canvas = Canvas(ctx, SIZE, t["poses"].shape[2])
+        view = _CrowdView(t, SIZE)
+        out_dir = Path(out_dir)
+        written = []
+        if mode == "mp4":
+            written.append(_write_video(canvas, view, t, out_dir / f"{name}.mp4", name))
+        tick = poster_tick(t["poses"], t["moods"])
+        frame = view.render(
+            canvas, t["poses"][tick], t["moods"][tick], float(t["times"][tick]), name
+        )
+        written.append(write_png(out_dir / f"{name}.png", frame))
+        canvas.release()
+        return written
+    finally:
+        ctx.release()
+
+
+def poster_tick(poses: np.ndarray, moods: np.ndarray) -> int:
+    """The tick where the most faces are reacting (earliest on ties).
+
+    Parameters
+    ----------
+    poses : array_like, shape (T, N, L, 2)
+    moods : array_like, shape (T, N, E)
+
+    Returns
+    -------
+    int
+        argmax over t of sum over faces of ``tanh(d / 4 px) + min(1, dominance / FULL)``,
+        d = mean landmark distance from the face's first pose, dominance = max - mean mood.
+    """
+    p = np.asarray(poses)
+    m = np.asarray(moods, np.float32)
+    score = np.zeros(len(p), np.float64)
+    for s in range(0, len(p), 64):  # chunks keep temporaries small for long runs
+        d = np.linalg.norm(p[s : s + 64].astype(np.float32) - p[0].astype(np.float32), axis=-1)
+        score[s : s + 64] += np.tanh(np.nan_to_num(d).mean(axis=-1) / 4.0).sum(axis=-1)
+    if m.shape[-1] > 1:
+        dom = m.max(axis=-1) - m.mean(axis=-1)
+        score += np.clip(np.nan_to_num(dom) / FULL, 0.0, 1.0).sum(axis=-1)
+    return int(np.argmax(score)) if len(score) else 0
+
+
+def render_contact_sheet(
+    frames: np.ndarray,
+    path: str | Path,
+    *,
+    label: str | None = None,
+    fps: float = 30.0,
+    max_cells: int = 16,
+    cell: int = 220,
+) -> Path:
+    """A grid of evenly spaced frames of one clip, written as a PNG.
+
+    Parameters
+    ----------
+    frames : array_like, shape (T, L, 2)
+        One face over time, face pixels.
+    path : path
+        PNG to write (atomically).
+    label : str, optional
+        Clip label: the tint when it names an emotion, and the caption.
+    fps : float
+        For the time captions.
+    max_cells : int
+        At most this many frames (first and last always shown).
+    cell : int
+        Cell size, pixels.
+    """
+    f = np.asarray(frames, np.float32)
+    if f.ndim != 3 or f.shape[0] == 0 or f.shape[2] != 2:
+        raise ValueError(f"expected frames of shape (T, L, 2) with T >= 1, got {f.shape}")
+    idx = np.unique(np.round(np.linspace(0, len(f) - 1, min(len(f), max_cells))).astype(int))
+    k = len(idx)
+    cols = int(np.ceil(np.sqrt(k)))
+    rows = int(np.ceil(k / cols))
+    grid = np.arange(k)
+    positions = np.stack([grid % cols, -(grid // cols)], axis=1).astype(np.float32)
+    lo, hi = np.nanmin(f, axis=(0, 1)), np.nanmax(f, axis=(0, 1))
+    half = np.maximum((hi - lo) / 2.0, 1.0)
+    layout = Layout(
+        np.repeat(((lo + hi) / 2.0)[None].astype(np.float32), k, axis=0),
+        0.82 / (2.0 * float(half.max())),
+        half.astype(np.float64),
+    )
+    size = (cols * cell, rows * cell)
+    cam = Camera(center=((cols - 1) / 2.0, -(rows - 1) / 2.0), zoom=float(cell))
+    tint = NEUTRAL
+    if label is not None:
+        from sim.viewer.palette import EMOTION_COLORS
+
+        tint = EMOTION_COLORS.get(label, NEUTRAL)
+    from sim.viewer.context import create_offscreen
+
+    ctx = create_offscreen()
+    try:
+        canvas = Canvas(ctx, size, f.shape[1])
+        canvas.begin()
+        colors = np.repeat(np.asarray([tint], np.float32), k, axis=0)
+        canvas.crowd.draw(f[idx], positions, colors, cam, layout, size)
+        for j, i in enumerate(idx):
+            x, y = (j % cols) * cell + 6, (j // cols) * cell + 6
+            canvas.text.text(f"#{i}  {i / fps:.2f} s", x, y, _DIM, scale=1)
+        if label:
+            canvas.text.text(f"{label}  ({len(f)} frames)", 6, size[1] - 16, _WHITE, scale=1)
+        canvas.text.flush(size)
+        image = canvas.read()
+        canvas.release()
+    finally:
+        ctx.release()
+    return write_png(path, image)
+
+
+class _CrowdView:
+    """Fixed camera and layout for a whole run, plus captions and a mood legend."""
+
+    def __init__(self, t: dict[str, np.ndarray], size: tuple[int, int]) -> None:
+        self.t = t
+        self.size = size
+        self.layout = make_layout(t["positions"], t["poses"])
+        self.camera = Camera()
+        lo, hi = self.layout.bounds(t["positions"])
+        legend_px = 36
+        self.camera.fit(lo, hi, (size[0], size[1] - 2 * legend_px))
+
+    def render(self, canvas: Canvas, poses, moods, time: float, name: str) -> np.ndarray:
+        t = self.t
+        canvas.begin()
+        colors = mood_colors(moods, list(t["emotions"]))
+        canvas.crowd.draw(poses, t["positions"], colors, self.camera, self.layout, self.size)
+        n = len(t["positions"])
+        canvas.text.text(f"{name}   t = {time:6.2f} s   {n} faces", 12, 10, _WHITE)
+        self._legend(canvas.text)
+        canvas.text.flush(self.size)
+        return canvas.read()
+
+    def _legend(self, text) -> None:
+        emotions = list(self.t["emotions"])
+        colors = emotion_colors(emotions)
+        x, y = 12, self.size[1] - 26
+        for e, c in zip(emotions, colors, strict=True):
+            width = 22 + 12 * len(e) + 18
+            if x + width > self.size[0]:
+                break
+            text.box(x, y, 14, 14, (*map(float, c), 1.0))
+            text.text(e, x + 22, y, _DIM)
+            x += width
+
+
+def _write_video(canvas: Canvas, view: _CrowdView, t: dict, path: Path, name: str) -> Path:
+    from sim.commands.common import progress
+
+    times = t["times"].astype(np.float64)
+    n = int(np.floor((times[-1] - times[0]) * FPS + 1e-6)) + 1 if len(times) > 1 else 1
+    with open_video(path, SIZE, FPS) as sink:
+        for k in progress(range(n), total=n, desc=f"{name}.mp4"):
+            ft = times[0] + k / FPS
+            i, w = _bracket(times, ft)
+            j = min(i + 1, len(times) - 1)
+            poses = (1.0 - w) * t["poses"][i] + w * t["poses"][j]
+            moods = (1.0 - w) * t["moods"][i] + w * t["moods"][j]
+            sink.write(view.render(canvas, poses, moods, ft, name))
+    return path
+
+
+def _bracket(times: np.ndarray, ft: float) -> tuple[int, float]:
+    """Index i with times[i] <= ft < times[i+1] and the blend weight towards i+1."""
+    i = int(np.clip(np.searchsorted(times, ft, side="right") - 1, 0, len(times) - 1))
+    if i + 1 >= len(times):
+        return i, 0.0
+    span = times[i + 1] - times[i]
+    return i, float(np.clip((ft - times[i]) / span, 0.0, 1.0)) if span > 0 else 0.0
+
+
+def _read_tracks(tracks: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    missing = [k for k in _KEYS if k not in tracks]
+    if missing:
+        raise InputError(
+            f"expected tracks with keys {', '.join(_KEYS)}; missing {', '.join(missing)}", "tracks"
+        )
+    t = {k: np.asarray(tracks[k]) for k in _KEYS}  # an NpzFile re-reads on every access
+    p, m, pos, times = t["poses"], t["moods"], t["positions"], t["times"]
+    if p.ndim != 4 or p.shape[3] != 2 or p.shape[0] == 0:
+        raise InputError(
+            f"expected poses of shape (T, N, L, 2) with T >= 1, got {p.shape}", "tracks"
+        )
+    T, N = p.shape[:2]
+    E = len(t["emotions"])
+    checks: Sequence[tuple[str, tuple, tuple]] = (
+        ("moods", m.shape, (T, N, E)),
+        ("positions", pos.shape, (N, 2)),
+        ("names", t["names"].shape, (N,)),
+        ("times", times.shape, (T,)),
+    )
+    for key, got, want in checks:
+        if got != want:
+            raise InputError(
+                f"expected {key} of shape {want} to match poses {p.shape}, got {got}", "tracks"
+            )
+    if T > 1 and not np.all(np.diff(times) > 0):
+        raise InputError("expected strictly increasing times", "tracks")
+    t["poses"] = p.astype(np.float32, copy=False)
+    t["moods"] = m.astype(np.float32, copy=False)
+    t["positions"] = pos.astype(np.float32, copy=False)
+    return t

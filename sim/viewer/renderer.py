@@ -1,0 +1,178 @@
+"""The crowd renderer: every face of the crowd in ONE instanced draw call.
+
+Per-instance data lives in shader storage buffers: the poses (N * L vec2, face pixels),
+the faces (position and anchor) and the tints (RGBA8). The vertex shader turns
+``gl_VertexID`` into (primitive, corner) through a static primitive table (points, then
+contour segments), so points and lines come out of the same call.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from sim.viewer.camera import Camera
+from sim.viewer.contours import primitive_table
+from sim.viewer.layout import Layout
+from sim.viewer.palette import pack_rgba8
+from sim.viewer.shaderlib import source
+
+VERTS_PER_PRIM = 6
+FLAG_SELECTED = 1
+
+
+def line_px(face_px: float) -> float:
+    """Line width in pixels for faces ``face_px`` pixels tall on screen."""
+    return float(np.clip(face_px / 110.0, 0.6, 2.2))
+
+
+def point_px(face_px: float) -> float:
+    """Point diameter in pixels for faces ``face_px`` pixels tall on screen."""
+    return float(np.clip(face_px / 55.0, 1.0, 4.0))
+
+
+class CrowdRenderer:
+    """Draws N faces of L landmarks each.
+
+    ``draw_calls`` counts the GL draw calls this renderer issued; ``last_upload_bytes``
+    is what the last ``draw`` wrote to GL buffers.
+    """
+
+    def __init__(self, ctx: Any, n_landmarks: int = 68) -> None:
+        import moderngl
+
+        self.ctx = ctx
+        self.n_landmarks = int(n_landmarks)
+        self.program = ctx.program(
+            vertex_shader=source("crowd.vert.glsl"), fragment_shader=source("crowd.frag.glsl")
+        )
+        prims = primitive_table(self.n_landmarks)
+        self.n_points = self.n_landmarks
+        self.n_prims = len(prims)
+        self._prims = ctx.buffer(prims.tobytes())
+        self._poses = ctx.buffer(reserve=8, dynamic=True)
+        self._faces = ctx.buffer(reserve=16, dynamic=True)
+        self._tints = ctx.buffer(reserve=4, dynamic=True)
+        self.vao = ctx.vertex_array(self.program, [])
+        self._mode = moderngl.TRIANGLES
+        self.draw_calls = 0
+        self.last_upload_bytes = 0
+
+    def draw(
+        self,
+        poses: np.ndarray,
+        positions: np.ndarray,
+        colors: np.ndarray,
+        camera: Camera,
+        layout: Layout,
+        viewport: tuple[int, int],
+        *,
+        selected: int | None = None,
+        points: bool = True,
+        lines: bool = True,
+    ) -> None:
+        """Draw the crowd into the bound framebuffer (one draw call).
+
+        Parameters
+        ----------
+        poses : array_like, shape (N, L, 2)
+            Landmarks, face pixels (y down).
+        positions : array_like, shape (N, 2)
+            World positions (y up).
+        colors : array_like, shape (N, 3)
+            Tints in [0, 1] (``palette.mood_colors``).
+        camera, layout, viewport
+            View, face placement and framebuffer size in pixels.
+        selected : int, optional
+            Face drawn highlighted.
+        points, lines : bool
+            Which primitives to draw (still one call: a sub-range of the table).
+        """
+        n = self._upload(poses, positions, colors, layout, selected)
+        first = 0 if points else self.n_points
+        count = (self.n_prims if lines else self.n_points) - first
+        if n == 0 or count <= 0:
+            return
+        self.set_uniforms(self.program, camera, layout, viewport)
+        self._bind()
+        import moderngl
+
+        self.ctx.enable(moderngl.BLEND)
+        self.ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+        self.vao.render(
+            self._mode, vertices=count * VERTS_PER_PRIM, first=first * VERTS_PER_PRIM, instances=n
+        )
+        self.draw_calls += 1
+
+    def set_uniforms(
+        self, program: Any, camera: Camera, layout: Layout, viewport: tuple[int, int]
+    ) -> None:
+        """Camera, layout and line widths into ``program`` (the crowd shader or a copy)."""
+        ppf = camera.zoom * layout.face_scale  # window pixels per face pixel
+        face_h = 2.0 * float(layout.half_extent[1]) * ppf
+        values = {
+            "u_cam_center": tuple(float(v) for v in camera.center),
+            "u_zoom": float(camera.zoom),
+            "u_viewport": (float(viewport[0]), float(viewport[1])),
+            "u_face_scale": float(layout.face_scale),
+            "u_landmarks": self.n_landmarks,
+            "u_line_px": line_px(face_h),
+            "u_point_px": point_px(face_h),
+        }
+        for name, value in values.items():
+            if name in program:
+                program[name].value = value
+
+    def upload(
+        self,
+        poses: np.ndarray,
+        positions: np.ndarray,
+        colors: np.ndarray,
+        layout: Layout,
+        selected: int | None = None,
+    ) -> int:
+        """Write the per-instance buffers and bind them; return N (``draw`` does this)."""
+        n = self._upload(poses, positions, colors, layout, selected)
+        self._bind()
+        return n
+
+    def _bind(self) -> None:
+        self._poses.bind_to_storage_buffer(0)
+        self._faces.bind_to_storage_buffer(1)
+        self._tints.bind_to_storage_buffer(2)
+        self._prims.bind_to_storage_buffer(3)
+
+    def _upload(self, poses, positions, colors, layout: Layout, selected: int | None) -> int:
+        q = np.ascontiguousarray(poses, dtype=np.float32)
+        n = q.shape[0] if q.ndim == 3 else -1
+        if q.ndim != 3 or q.shape[1:] != (self.n_landmarks, 2):
+            raise ValueError(f"expected poses of shape (N, {self.n_landmarks}, 2), got {q.shape}")
+        p = np.asarray(positions, np.float32)
+        c = np.asarray(colors, np.float32)
+        if p.shape != (n, 2) or c.shape != (n, 3) or layout.anchors.shape != (n, 2):
+            raise ValueError(
+                f"expected positions ({n}, 2), colors ({n}, 3) and {n} anchors for {n} poses, "
+                f"got {p.shape}, {c.shape} and {layout.anchors.shape}"
+            )
+        if n == 0:
+            self.last_upload_bytes = 0
+            return 0
+        faces = np.empty((n, 4), np.float32)
+        faces[:, :2] = p
+        faces[:, 2:] = layout.anchors
+        flags = np.zeros(n, np.uint32)
+        if selected is not None and 0 <= selected < n:
+            flags[selected] = FLAG_SELECTED
+        tints = pack_rgba8(c, flags)
+        self.last_upload_bytes = 0
+        for buf, arr in ((self._poses, q), (self._faces, faces), (self._tints, tints)):
+            if buf.size < arr.nbytes:
+                buf.orphan(arr.nbytes)
+            buf.write(arr)
+            self.last_upload_bytes += arr.nbytes
+        return n
+
+    def release(self) -> None:
+        for obj in (self.vao, self._poses, self._faces, self._tints, self._prims, self.program):
+            obj.release()

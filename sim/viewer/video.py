@@ -1,0 +1,84 @@
+"""MP4 video through imageio-ffmpeg (its own ffmpeg binary): H.264, yuv420p, atomic."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from sim.commands.common import atomic_path
+from sim.errors import CrowdfaceError
+
+SIZE = (1280, 720)
+FPS = 30
+
+
+class VideoSink:
+    """Receives RGB frames for one video; ``count`` frames written so far."""
+
+    def __init__(self, gen, size: tuple[int, int]) -> None:
+        self._gen = gen
+        self.size = size
+        self.count = 0
+
+    def write(self, frame: np.ndarray) -> None:
+        """Append ``frame``, shape (H, W, 3) uint8, rows top to bottom."""
+        w, h = self.size
+        f = np.ascontiguousarray(frame, dtype=np.uint8)
+        if f.shape != (h, w, 3):
+            raise ValueError(f"expected a frame of shape ({h}, {w}, 3), got {f.shape}")
+        self._gen.send(f)
+        self.count += 1
+
+
+@contextmanager
+def open_video(
+    path: str | Path, size: tuple[int, int] = SIZE, fps: float = FPS
+) -> Iterator[VideoSink]:
+    """Write an H.264 MP4 at ``path``: frames go to a temp file renamed on success.
+
+    Raises
+    ------
+    CrowdfaceError
+        ffmpeg failed (the message carries its reason).
+    """
+    import imageio_ffmpeg
+
+    with atomic_path(path) as tmp:
+        gen = imageio_ffmpeg.write_frames(
+            str(tmp),
+            size,
+            fps=fps,
+            codec="libx264",
+            pix_fmt_in="rgb24",
+            pix_fmt_out="yuv420p",
+            quality=7,
+            macro_block_size=16,
+            ffmpeg_log_level="error",
+            output_params=["-movflags", "+faststart"],
+        )
+        try:
+            gen.send(None)  # start ffmpeg
+            sink = VideoSink(gen, size)
+            yield sink
+            gen.close()
+        except (OSError, RuntimeError) as exc:
+            gen.close()
+            raise CrowdfaceError(f"{path}: video encoding failed: {exc}") from exc
+        except BaseException:
+            gen.close()
+            raise
+        if sink.count == 0:
+            raise CrowdfaceError(f"{path}: no frames to write")
+
+
+def read_video_info(path: str | Path) -> tuple[int, tuple[int, int], float]:
+    """Decode ``path`` fully: (frame count, (width, height), fps)."""
+    import imageio_ffmpeg
+
+    gen = imageio_ffmpeg.read_frames(str(path))
+    meta = gen.__next__()
+    n = sum(1 for _ in gen)
+    return n, tuple(meta["size"]), float(meta["fps"])
