@@ -69,6 +69,8 @@ def test_ckplus_reads_labels_subjects_and_frame_order(tmp_path):
     np.testing.assert_allclose(db.sequences[0].frames, a, rtol=1e-7)
     assert db.meta["skipped"] == {"unlabelled": 1}
     assert db.meta["spec"] == f"ckplus:{tmp_path}"
+    # Pointing at ROOT/Landmarks reads the same database.
+    assert load_ckplus(tmp_path / "Landmarks").content_hash() == db.content_hash()
 
 
 @pytest.mark.parametrize("code", sorted(CKPLUS_CODES))
@@ -342,7 +344,7 @@ def pyfeat_csv(path: Path, frames: np.ndarray, emotions: dict, nan_rows=(), orde
     lines = [",".join(cols)]
     for k in order if order is not None else range(t):
         xy = ["" if k in nan_rows else f"{v!r}" for v in frames[k].T.ravel().tolist()]
-        emo = [str(v[k]) for v in emotions.values()]
+        emo = ["" if v[k] is None else str(v[k]) for v in emotions.values()]
         lines.append(",".join(["10.0", "0.99", *xy, "0.5", *emo, "clip.mp4", str(2 * k)]))
     path.write_text("\n".join(lines) + "\n")
     return path
@@ -353,7 +355,7 @@ def test_pyfeat_nan_rows_dropped_sorted_by_frame_and_labelled_by_emotions(tmp_pa
     emotions = {
         "Anger": [0.1] * 6,
         "Happy": [0.1, 0.1, 0.2, 0.2, 0.1, 0.1],
-        "Sad": [0.0, 0.0, 0.1, 0.6, 0.7, 0.8],
+        "Sad": [0.0, 0.0, 0.1, 0.6, None, 0.8],  # a missing score is ignored, not fatal
         "Neutral": [0.8, 0.8, 0.6, 0.1, 0.1, 0.1],
     }
     p = pyfeat_csv(tmp_path / "pf.csv", frames, emotions, nan_rows={1}, order=[3, 0, 1, 2, 5, 4])

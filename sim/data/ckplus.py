@@ -126,6 +126,8 @@ def load_ckplus(root: str | Path) -> MotionDB:
         raise DatabaseError(
             "expected a CK+ folder (with Landmarks/ and Emotion/), got a file", str(root)
         )
+    if root.name == "Landmarks" and not (root / "Landmarks").is_dir():
+        root = root.parent  # pointed at ROOT/Landmarks itself
     landmarks = root / "Landmarks"
     if not landmarks.is_dir():
         raise DatabaseError(

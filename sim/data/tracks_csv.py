@@ -258,10 +258,10 @@ def _strongest(labels: list[str], scores: np.ndarray) -> str | None:
     if not labels:
         return None
     tail = scores[-EMOTION_TAIL:]
-    if np.isnan(tail).all():
+    counts = (~np.isnan(tail)).sum(axis=0)
+    if not counts.any():
         return None
-    with np.errstate(invalid="ignore"):
-        means = np.nanmean(np.where(np.isnan(tail), -np.inf, tail), axis=0)
+    means = np.where(counts > 0, np.nansum(tail, axis=0) / np.maximum(counts, 1), -np.inf)
     return labels[int(np.argmax(means))]
 
 
