@@ -47,6 +47,8 @@ class PlaybackSystem(esper.Processor):
 
     def process(self, dt: float) -> None:
         p, st = self.pools, self.store
+        # faces that reach their peak this tick start holding next tick
+        holding = np.nonzero((p.state == HOLDING) & np.isfinite(p.hold_left))[0]
         playing = np.nonzero(p.state == PLAYING)[0]
         if len(playing):
             cid = p.clip_id[playing]
@@ -56,7 +58,6 @@ class PlaybackSystem(esper.Processor):
             p.pose[playing] = st.frames[st.offsets[cid] + frame]
             for row in playing[frame >= last].tolist():
                 self.finish(row)
-        holding = np.nonzero((p.state == HOLDING) & np.isfinite(p.hold_left))[0]
         if len(holding):
             p.hold_left[holding] -= dt
             for row in holding[p.hold_left[holding] <= 0].tolist():

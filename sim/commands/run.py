@@ -1,9 +1,193 @@
-"""`crowdface run` (not built yet)."""
+"""`crowdface run SCENE` and `crowdface demo`: headless crowd runs and their exports.
+
+Everything is written into a temporary folder inside DIR and each file is renamed
+into place only once the whole run succeeded, so a failing or interrupted run
+leaves the previous run's files as they were.
+"""
 
 from __future__ import annotations
 
 import argparse
+import collections
+import json
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sim.commands.common import print_json, progress
+from sim.errors import InputError, ViewerError
+
+DEMO_SCENE = Path(__file__).resolve().parents[2] / "scenes" / "plaza.yaml"
+RENDER_MODES = ("none", "png", "mp4")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Nothing registered until this command is built."""
+    p = sub.add_parser("run", help="run a scene headless and export its tracks")
+    p.add_argument("scene", help="scene YAML file")
+    _common(p, default_render="none")
+    p.set_defaults(func=cmd_run)
+    d = sub.add_parser("demo", help="run scenes/plaza.yaml into out/ (video included)")
+    _common(d, default_render="mp4")
+    d.set_defaults(func=cmd_demo)
+
+
+def _common(p: argparse.ArgumentParser, default_render: str) -> None:
+    p.add_argument("--seconds", type=float, default=None, help="length (default: the scene's)")
+    p.add_argument("--out", default="out", help="output folder (default: out)")
+    p.add_argument("--seed", type=int, default=None, help="override the scene's seed")
+    p.add_argument("--render", choices=RENDER_MODES, default=default_render, help="poster/video")
+    p.add_argument("--csv", action="store_true", help="also write csv/NAME.csv per character")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    args.scene = str(DEMO_SCENE)
+    return cmd_run(args)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from sim.scene import load_scene
+    from sim.world import World
+
+    if args.seconds is not None and not args.seconds > 0:
+        raise InputError(f"expected a number of seconds > 0, got {args.seconds:g}", "--seconds")
+    if args.seed is not None and args.seed < 0:
+        raise InputError(f"expected a seed >= 0, got {args.seed}", "--seed")
+    scene = load_scene(args.scene)
+    render = _renderer(args.render)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError("expected a folder, found a file", f"--out {out}")
+    seconds = scene.duration if args.seconds is None else args.seconds
+    t0 = time.perf_counter()
+    world = World(scene, seed=args.seed, record=True)
+    try:
+        ticks = world.ticks_for(seconds)
+        for _ in progress(range(ticks), total=ticks, desc=f"{scene.name}"):
+            world.step()
+        sim_s = time.perf_counter() - t0
+        written = _write_outputs(world, out, scene.name, args.csv, render, args.render)
+    finally:
+        world.close()
+    summary = _summary(world, seconds, sim_s, time.perf_counter() - t0, written)
+    if args.json:
+        print_json(summary)
+    else:
+        _print_summary(summary)
+    return 0
+
+
+def _renderer(mode: str):
+    """The offscreen renderer for ``--render png|mp4``, checked before the run starts."""
+    if mode == "none":
+        return None
+    try:
+        from sim.viewer.offscreen import render_outputs
+    except ImportError as exc:
+        raise ViewerError(
+            f"--render {mode}: the offscreen renderer is unavailable ({exc})"
+        ) from None
+    return render_outputs
+
+
+def _write_outputs(world, out: Path, name: str, csv: bool, render, mode: str) -> list[str]:
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".run-", dir=out))
+    try:
+        from sim.recorder import write_npz
+
+        arrays = world.tracks.arrays(world)
+        write_npz(tmp / "tracks.npz", arrays)
+        with open(tmp / "events.jsonl", "w", encoding="utf-8") as fh:
+            for rec in world.events:
+                fh.write(json.dumps(rec, separators=(",", ":")) + "\n")
+        if csv:
+            from sim.export import write_openface_csv
+
+            (tmp / "csv").mkdir()
+            for i, nm in enumerate(progress(world.names, desc="csv")):
+                write_openface_csv(
+                    tmp / "csv" / f"{nm}.csv", arrays["poses"][:, i], world.tick_rate
+                )
+        if render is not None:
+            render(arrays, tmp, name, mode)
+        written = []
+        for path in sorted(tmp.rglob("*")):
+            if path.is_file():
+                rel = path.relative_to(tmp)
+                dest = out / rel
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(path, dest)
+                written.append(str(dest))
+        return written
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _summary(world, seconds: float, sim_s: float, total_s: float, written: list[str]) -> dict:
+    events = world.events
+    how = collections.Counter(e["how"] for e in events)
+    actions = collections.Counter(e["action"] for e in events if e.get("action"))
+    received = collections.Counter(e["target"] for e in events)
+    acted = collections.Counter(e["target"] for e in events if e.get("action"))
+    rows: list[dict[str, Any]] = []
+    named = [c.name for c in world.scene.characters]
+    for nm in named:
+        i = world.row_of(nm)
+        rows.append(_row(world, nm, [i], received[nm], acted[nm]))
+    for cr in world.scene.crowds:
+        members = [i for i, c in enumerate(world._crowd_of) if c == cr.name]
+        got = sum(received[world.names[i]] for i in members)
+        react = sum(1 for i in members if acted[world.names[i]])
+        rows.append(_row(world, f"{cr.name} ({cr.count})", members, got, react))
+    return {
+        "scene": world.scene.name,
+        "seed": world.seed,
+        "characters": len(world.names),
+        "seconds": seconds,
+        "ticks": world.tick,
+        "stimuli": len(events),
+        "how": dict(sorted(how.items())),
+        "top_actions": dict(actions.most_common(5)),
+        "clips_synthesised": world.systems["synthesis"].clips_made,
+        "sim_seconds": round(sim_s, 3),
+        "total_seconds": round(total_s, 3),
+        "ticks_per_second": round(world.tick / sim_s, 1) if sim_s > 0 else None,
+        "rows": rows,
+        "files": written,
+    }
+
+
+def _row(world, name: str, rows: list[int], received: int, acted: int) -> dict[str, Any]:
+    mood = world.moods[rows].mean(axis=0)
+    return {
+        "name": name,
+        "stimuli": received,
+        "reacted": acted,
+        "dominant": world.emotions[int(np.argmax(mood))],
+        "mood": round(float(mood.max()), 3),
+    }
+
+
+def _print_summary(s: dict) -> None:
+    w = sys.stdout.write
+    w(
+        f"{s['scene']}: {s['characters']} characters, {s['seconds']:g} s ({s['ticks']} ticks, "
+        f"{s['ticks_per_second']} ticks/s), seed {s['seed']}\n"
+    )
+    how = ", ".join(f"{k} {v}" for k, v in s["how"].items()) or "none"
+    w(f"stimuli received: {s['stimuli']} ({how}); clips synthesised: {s['clips_synthesised']}\n")
+    if s["top_actions"]:
+        w("top actions: " + ", ".join(f"{k} {v}" for k, v in s["top_actions"].items()) + "\n")
+    width = max([len(r["name"]) for r in s["rows"]] + [9])
+    w(f"\n{'character':<{width}}  stimuli  reacted  final mood\n")
+    for r in s["rows"]:
+        counts = f"{r['stimuli']:>7}  {r['reacted']:>7}"
+        w(f"{r['name']:<{width}}  {counts}  {r['dominant']} {r['mood']}\n")
+    w("\nwrote " + ", ".join(s["files"][:6]) + (" ..." if len(s["files"]) > 6 else "") + "\n")
