@@ -1,0 +1,69 @@
+"""Smoothing of synthesised motion (paper sec. 5, step 4).
+
+Savitzky-Golay (``scipy.signal.savgol_filter``) removes the steps a walk over merged
+nodes leaves; the batched sigmoid fit of the preparation code (``fit_sigmoid``) then
+gives every coordinate the neutral-to-peak onset shape the cleaned database has.
+
+Where a sigmoid is the wrong model, only Savitzky-Golay runs: a peak-to-peak
+transition may leave one expression through a near-neutral pose and build the next
+(a coordinate goes down then up: no monotone curve fits it), a hint stops part way
+(a truncated onset is not a sigmoid and a fit would bend it), and idle hops are small
+back-and-forth moves. A return to neutral *is* a (falling) sigmoid and is fitted.
+
+Either way the first and last frames are pinned to the walk's end poses, so one clip
+joins the next without a jump.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import savgol_filter
+
+from sim.data.sigmoid import fit_sigmoid
+
+#: Savitzky-Golay window (frames, odd) and polynomial order.
+WINDOW = 7
+POLYORDER = 2
+
+
+def savgol(y: np.ndarray, window: int = WINDOW, polyorder: int = POLYORDER) -> np.ndarray:
+    """Savitzky-Golay along axis 0 of (T, ...); windows shrink to fit short clips.
+
+    Returns a new float32 array of ``y``'s shape; clips shorter than
+    ``polyorder + 2`` frames come back unchanged (copied).
+    """
+    t = y.shape[0]
+    w = min(window, t if t % 2 else t - 1)
+    if w <= polyorder:
+        return np.array(y, dtype=np.float32)
+    return savgol_filter(y, w, polyorder, axis=0, mode="interp").astype(np.float32, copy=False)
+
+
+def pin_ends(y: np.ndarray, first: np.ndarray, last: np.ndarray) -> np.ndarray:
+    """Add the linear ramp that makes ``y[0] == first`` and ``y[-1] == last`` (in place).
+
+    Parameters
+    ----------
+    y : ndarray, shape (T, ...)
+    first, last : ndarray, shape y.shape[1:]
+    """
+    t = y.shape[0]
+    u = np.linspace(0.0, 1.0, t, dtype=np.float32).reshape((t,) + (1,) * (y.ndim - 1))
+    y += (first - y[0]) * (1.0 - u) + (last - y[-1]) * u
+    return y
+
+
+def smooth(frames: np.ndarray, *, sigmoid: bool) -> np.ndarray:
+    """Smooth a (T, L, 2) walk; ``sigmoid`` adds the per-coordinate sigmoid fit.
+
+    Returns a new float32 (T, L, 2) array with the first and last frames of
+    ``frames`` kept exactly.
+    """
+    t = frames.shape[0]
+    flat = frames.reshape(t, -1)
+    out = savgol(flat)
+    if sigmoid and t >= 4:
+        out = fit_sigmoid(out)
+    out = np.ascontiguousarray(out, dtype=np.float32)
+    pin_ends(out, flat[0], flat[-1])
+    return out.reshape(frames.shape)

@@ -1,0 +1,451 @@
+"""Motion synthesis from region motion graphs (paper sec. 5 and 5.1).
+
+A request (go to a label, return to neutral, hint) becomes, per region, a shortest
+walk through the region graph (``paths``), timed from the nodes' merge counts and the
+peaks' remembered durations (``timing``), with every region resampled to the longest
+region's length (step 3) and smoothed (``smoothing``). That deterministic *base* clip
+depends only on the start and target nodes, so it is cached: the crowd asks from few
+distinct starts, and a repeated request costs a lookup.
+
+Variation (sec. 5.1) is applied on top of the base, per clip: the duration is drawn
+from the peak's normal distribution (the base is resampled in time), interior nodes
+swapped for labelled neighbours add their pose difference (interpolated at the nodes'
+times and Savitzky-Golay smoothed, so the sigmoid fit does not erase it), and a peak
+swapped for a nearby peak of the same label shifts the region along the clip's own
+progress curve. All draws come from the caller's generator, in a fixed order.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.data.labels import LABELS, NEUTRAL, normalise_label
+from sim.errors import SynthesisError
+from sim.motion.clip import Clip
+from sim.motion.paths import RegionPaths
+from sim.motion.smoothing import pin_ends, savgol, smooth
+from sim.motion.timing import RegionTiming, resample
+from sim.motion.variation import Neighbours, draw_z
+
+NEUTRAL_TO_PEAK = "neutral-to-peak"
+PEAK_TO_PEAK = "peak-to-peak"
+TO_NEUTRAL = "to-neutral"
+HINT = "hint"
+#: Kinds whose coordinates follow an onset curve, so the sigmoid fit applies.
+SIGMOID_KINDS = frozenset({NEUTRAL_TO_PEAK, TO_NEUTRAL})
+#: Base clips kept before the cache is cleared.
+CACHE_SIZE = 4096
+
+
+@dataclass(slots=True)
+class _Region:
+    name: str
+    paths: RegionPaths
+    timing: RegionTiming
+    nbrs: Neighbours
+    lm: np.ndarray | slice  # landmark selector into (L,): a slice when contiguous
+    disp: np.ndarray  # (N, Lr, 2)
+
+
+@dataclass(slots=True)
+class _Base:
+    frames: np.ndarray  # (T0, L, 2) float32, smoothed
+    paths: list[np.ndarray]  # per region, the walk
+    lengths: np.ndarray  # (R,) neutral-to-peak (or transition) frames at the db rate
+    stds: np.ndarray  # (R,) their spread
+    centres: list[np.ndarray]  # per region (P,), node centres in normalised time
+    progress: np.ndarray  # (T0, R) float32, 0 at the start pose .. 1 at the end pose
+    label: int  # label index the swaps look for (-1: none)
+    kind: str
+    out_label: str  # the Clip's label
+
+
+class Synthesizer:
+    """Clips from the region graphs of one database.
+
+    Parameters
+    ----------
+    graphs : MotionGraphs
+    smoothing : bool
+        Savitzky-Golay (+ sigmoid fit where it applies); off gives the raw timed walk.
+    fps : float
+        Frame rate of the clips made.
+    db_fps : float
+        Frame rate of the database the graphs were learned from (CK+: 30).
+    swap_prob : float
+        Chance that an interior walk node is swapped for a neighbour (variation).
+    peak_swap_prob : float
+        Chance that the peak is swapped for a nearby peak of the same label.
+    """
+
+    def __init__(
+        self,
+        graphs,
+        *,
+        smoothing: bool = True,
+        fps: float = 30.0,
+        db_fps: float = 30.0,
+        swap_prob: float = 0.3,
+        peak_swap_prob: float = 0.5,
+    ) -> None:
+        for name, v in (("fps", fps), ("db_fps", db_fps)):
+            if not (math.isfinite(v) and v > 0):
+                raise SynthesisError(f"{name} must be a positive number, got {v!r}", name)
+        for name, v in (("swap_prob", swap_prob), ("peak_swap_prob", peak_swap_prob)):
+            if not 0.0 <= v <= 1.0:
+                raise SynthesisError(f"{name} must lie in [0, 1], got {v!r}", name)
+        self.graphs = graphs
+        self.neutral = np.asarray(graphs.neutral, dtype=np.float32)
+        self.n_landmarks = int(graphs.n_landmarks)
+        if self.neutral.shape != (self.n_landmarks, 2):
+            raise SynthesisError(
+                f"graphs: neutral face of shape {self.neutral.shape} for "
+                f"{self.n_landmarks} landmarks",
+                "graphs",
+            )
+        self.smoothing = smoothing
+        self.fps = float(fps)
+        self.db_fps = float(db_fps)
+        self.swap_prob = float(swap_prob)
+        self.peak_swap_prob = float(peak_swap_prob)
+        self._regions = [self._region(g) for g in graphs.regions.values()]
+        self._index = {r.name: i for i, r in enumerate(self._regions)}
+        self._sources = tuple(0 for _ in self._regions)
+        self._cache: dict[tuple, _Base] = {}
+
+    def _region(self, g) -> _Region:
+        lm = np.asarray(g.landmarks, dtype=np.int64)
+        if lm.size == 0 or lm.min() < 0 or lm.max() >= self.n_landmarks:
+            raise SynthesisError(
+                f"graphs: region {g.name!r} indexes landmarks {int(lm.min())}..{int(lm.max())} "
+                f"but the face has {self.n_landmarks}",
+                "graphs",
+            )
+        disp = np.asarray(g.disp, dtype=np.float32)
+        if disp.ndim != 3 or disp.shape[1:] != (lm.size, 2) or disp.shape[0] < 1:
+            raise SynthesisError(
+                f"graphs: region {g.name!r} has node poses of shape {disp.shape} "
+                f"for {lm.size} landmarks",
+                "graphs",
+            )
+        contiguous = bool(np.all(np.diff(lm) == 1))
+        sel = slice(int(lm[0]), int(lm[-1]) + 1) if contiguous else lm
+        return _Region(g.name, RegionPaths(g), RegionTiming(g), Neighbours(g), sel, disp)
+
+    # -- public API ------------------------------------------------------------------
+
+    @property
+    def regions(self) -> list[str]:
+        return [r.name for r in self._regions]
+
+    def source_nodes(self) -> dict[str, int]:
+        """The neutral source node of every region (node 0)."""
+        return {r.name: 0 for r in self._regions}
+
+    def clip(
+        self,
+        to_label: str,
+        rng: np.random.Generator | None = None,
+        *,
+        start: Mapping[str, int] | None = None,
+        variation: bool = True,
+    ) -> Clip:
+        """Walk from ``start`` (default: neutral) to the nearest peaks of ``to_label``.
+
+        From the neutral source this is a neutral-to-peak clip; from another
+        expression's peak, a peak-to-peak transition. ``to_label='neutral'`` is
+        ``to_neutral``. Raises ``SynthesisError`` for an unknown label, a label no
+        peak carries, or an unknown start node.
+        """
+        k = self._label(to_label)
+        starts = self._starts(start)
+        if k == LABELS.index(NEUTRAL):
+            return self.to_neutral(
+                dict(zip(self.regions, starts, strict=True)), rng, variation=variation
+            )
+        targets = tuple(
+            r.paths.nearest_peak(s, k) for r, s in zip(self._regions, starts, strict=True)
+        )
+        kind = NEUTRAL_TO_PEAK if starts == self._sources else PEAK_TO_PEAK
+        return self._make(kind, k, starts, targets, rng, variation)
+
+    def clip_to(
+        self,
+        targets: Mapping[str, int],
+        to_label: str,
+        rng: np.random.Generator | None = None,
+        *,
+        start: Mapping[str, int] | None = None,
+        variation: bool = False,
+    ) -> Clip:
+        """Like ``clip`` but to given target nodes (one per region), e.g. one sample's peaks."""
+        k = self._label(to_label)
+        starts = self._starts(start)
+        missing = [r.name for r in self._regions if r.name not in targets]
+        if missing:
+            raise SynthesisError(f"no target node for region(s) {', '.join(missing)}", "targets")
+        tg = tuple(r.paths.check_node(targets[r.name]) for r in self._regions)
+        kind = NEUTRAL_TO_PEAK if starts == self._sources else PEAK_TO_PEAK
+        return self._make(kind, k, starts, tg, rng, variation)
+
+    def to_neutral(
+        self,
+        start: Mapping[str, int],
+        rng: np.random.Generator | None = None,
+        *,
+        variation: bool = True,
+    ) -> Clip:
+        """Return from ``start`` to the neutral source through the reversed copies."""
+        starts = self._starts(start)
+        return self._make(TO_NEUTRAL, LABELS.index(NEUTRAL), starts, self._sources, rng, variation)
+
+    def hint(
+        self,
+        to_label: str,
+        rng: np.random.Generator | None = None,
+        *,
+        start: Mapping[str, int] | None = None,
+        fraction: float = 0.35,
+        variation: bool = True,
+    ) -> Clip:
+        """A hint of ``to_label``: out along the first nodes of each walk and back.
+
+        Used by mood decay. The clip follows the first ``fraction`` of the timed walk
+        towards the label's peaks (the initial path nodes only), then retraces it, so it
+        starts and ends on ``start``: ``end_nodes == start`` and no return clip is
+        needed. Variation draws the duration only (swapping a node on a walk that is
+        retraced would make the way back differ from the way out).
+        """
+        if not (math.isfinite(fraction) and 0.0 < fraction <= 1.0):
+            raise SynthesisError(f"hint fraction must lie in (0, 1], got {fraction!r}", "fraction")
+        k = self._label(to_label)
+        if k == LABELS.index(NEUTRAL):
+            raise SynthesisError("a hint needs an expression label, got 'neutral'", "label")
+        starts = self._starts(start)
+        targets = tuple(
+            r.paths.nearest_peak(s, k) for r, s in zip(self._regions, starts, strict=True)
+        )
+        return self._make(HINT, k, starts, targets, rng, variation, fraction=float(fraction))
+
+    def cache_clear(self) -> None:
+        """Forget the cached base clips (shortest-path trees stay)."""
+        self._cache.clear()
+
+    # -- internals -------------------------------------------------------------------
+
+    def _label(self, name: str) -> int:
+        canon = normalise_label(name) if isinstance(name, str) else None
+        if canon is None:
+            raise SynthesisError(
+                f"unknown label {name!r} (expected one of {', '.join(LABELS)})", "label"
+            )
+        return LABELS.index(canon)
+
+    def _starts(self, start: Mapping[str, int] | None) -> tuple[int, ...]:
+        if start is None:
+            return self._sources
+        unknown = sorted(set(start) - set(self._index))
+        if unknown:
+            raise SynthesisError(
+                f"unknown region(s) {', '.join(map(repr, unknown))} "
+                f"(known: {', '.join(self.regions)})",
+                "start",
+            )
+        return tuple(
+            r.paths.check_node(start[r.name]) if r.name in start else 0 for r in self._regions
+        )
+
+    def _n_out(self, length: float) -> int:
+        """Frames at ``fps`` for a motion of ``length`` frames at ``db_fps``."""
+        return max(2, int(round((max(length, 1.0) - 1.0) * self.fps / self.db_fps)) + 1)
+
+    def _make(self, kind, k, starts, targets, rng, variation, fraction=1.0) -> Clip:
+        key = (kind, k, starts, targets, fraction)
+        base = self._cache.get(key)
+        if base is None:
+            base = self._build(kind, k, starts, targets, fraction)
+            if len(self._cache) >= CACHE_SIZE:
+                self._cache.clear()
+            self._cache[key] = base
+        if not variation:
+            return Clip(
+                frames=base.frames.copy(),
+                paths={r.name: p for r, p in zip(self._regions, base.paths, strict=True)},
+                end_nodes={
+                    r.name: int(p[-1]) for r, p in zip(self._regions, base.paths, strict=True)
+                },
+                label=base.out_label,
+                fps=self.fps,
+                kind=kind,
+            )
+        if rng is None:
+            raise SynthesisError("variation needs a random generator (rng)", "rng")
+        return self._vary(base, rng)
+
+    def _plan(self, r: _Region, kind: str, k: int, s: int, t: int, fraction: float):
+        """Walk, length and length spread of one region (steps 1-2)."""
+        tm = r.timing
+        path = r.paths.path(s, t)
+        if kind == TO_NEUTRAL:
+            length = tm.transition_length(path, self._neutral_to(r, s), 0.0)
+            std = float(
+                np.nan_to_num(
+                    np.nanmean(np.where(tm.peak[s], tm.len_std[s], np.nan))
+                    if tm.peak[s].any()
+                    else 0.0
+                )
+            )
+        else:
+            length = float(tm.len_mean[t, k])
+            std = float(tm.len_std[t, k])
+            if not math.isfinite(length):  # target is not a peak of k (clip_to misuse)
+                length, std = float(tm.n_poses(path)), 0.0
+            if s != 0:
+                length = tm.transition_length(path, self._neutral_to(r, s), length)
+        return path, length, std
+
+    def _neutral_to(self, r: _Region, node: int) -> float:
+        """Neutral-to-``node`` frames: the peak's mean length, else the walk's pose count."""
+        if node == 0:
+            return 0.0
+        fallback = None
+        if not np.isfinite(r.timing.node_len[node]):
+            try:
+                fallback = r.timing.n_poses(r.paths.path(0, node))
+            except SynthesisError:
+                fallback = 1.0
+        return r.timing.neutral_to(node, fallback if fallback is not None else 1.0)
+
+    def _build(self, kind, k, starts, targets, fraction) -> _Base:
+        plans = [
+            self._plan(r, kind, k, s, t, fraction)
+            for r, s, t in zip(self._regions, starts, targets, strict=True)
+        ]
+        lengths = np.array([p[1] for p in plans])
+        n = self._n_out(float(lengths.max()))
+        frames = np.empty((n, self.n_landmarks, 2), dtype=np.float32)
+        frames[:] = self.neutral
+        centres = []
+        for r, (path, _, _) in zip(self._regions, plans, strict=True):
+            seq = r.timing.sequence(path)
+            frames[:, r.lm] += resample(seq, n)
+            centres.append(_centres(r.timing.counts[path], seq.shape[0]))
+        paths = [p[0] for p in plans]
+        stds = np.array([p[2] for p in plans])
+        if kind == HINT:  # out along the first part of the walk, then back (see hint)
+            m = max(2, math.ceil(fraction * (n - 1)) + 1)
+            frames = np.concatenate([frames[:m], frames[m - 2 :: -1]])
+            share = frames.shape[0] / n
+            lengths, stds, n = lengths * share, stds * share, frames.shape[0]
+            for i, c in enumerate(centres):
+                out = paths[i][: max(1, int(np.searchsorted(c, fraction, side="right")))]
+                paths[i] = np.concatenate([out, out[-2::-1]])
+        if self.smoothing:
+            frames = smooth(frames, sigmoid=kind in SIGMOID_KINDS)
+        progress = np.empty((n, len(self._regions)), dtype=np.float32)
+        for i, r in enumerate(self._regions):
+            d = frames[:, r.lm] - frames[0, r.lm]
+            e = d[-1]
+            ee = float((e * e).sum())
+            if ee > 1e-9:
+                progress[:, i] = np.clip((d * e).sum(axis=(1, 2)) / ee, 0.0, 1.0)
+            else:
+                progress[:, i] = np.linspace(0.0, 1.0, n)
+        swap_label = -1 if kind == HINT else k
+        if kind == TO_NEUTRAL:  # swaps keep to the expression being undone
+            votes = sum(
+                r.timing.peak[s].astype(int) for r, s in zip(self._regions, starts, strict=True)
+            )
+            swap_label = int(np.argmax(votes)) if np.any(votes) else -1
+        frames.setflags(write=False)
+        return _Base(
+            frames=frames,
+            paths=paths,
+            lengths=lengths,
+            stds=stds,
+            centres=centres,
+            progress=progress,
+            label=swap_label,
+            kind=kind,
+            out_label=LABELS[k],
+        )
+
+    def _vary(self, base: _Base, rng: np.random.Generator) -> Clip:
+        z = draw_z(rng)
+        lengths = np.maximum(base.lengths + z * base.stds, 0.5 * base.lengths)
+        n = self._n_out(float(lengths.max()))
+        frames = resample(base.frames, n)
+        if frames is base.frames:
+            frames = frames.copy()
+        progress = None
+        delta = None
+        x = np.linspace(0.0, 1.0, n)
+        peak_kind = base.kind in (NEUTRAL_TO_PEAK, PEAK_TO_PEAK)
+        paths: dict[str, np.ndarray] = {}
+        for i, r in enumerate(self._regions):
+            path = base.paths[i]
+            u = rng.random((2, path.size))
+            new = path
+            if path.size > 2 and base.label >= 0:
+                sw = np.flatnonzero(u[0, 1:-1] < self.swap_prob) + 1
+                if sw.size:
+                    table = r.nbrs.with_label(base.label)
+                    cand = r.nbrs.pick(table, path[sw], u[1, sw])
+                    moved = cand != path[sw]
+                    if moved.any():
+                        new = path.copy()
+                        new[sw] = cand
+                        d = np.zeros((path.size,) + r.disp.shape[1:], dtype=np.float32)
+                        d[sw[moved]] = r.disp[cand[moved]] - r.disp[path[sw[moved]]]
+                        if delta is None:
+                            delta = np.zeros_like(frames)
+                        delta[:, r.lm] += _interp_nodes(base.centres[i], d, x)
+            if peak_kind and path.size > 1 and u[0, -1] < self.peak_swap_prob:
+                alts = r.nbrs.peak_alternatives(int(path[-1]), base.label)
+                if alts.size:
+                    alt = int(alts[min(int(u[1, -1] * alts.size), alts.size - 1)])
+                    if new is path:
+                        new = path.copy()
+                    new[-1] = alt
+                    if progress is None:
+                        progress = resample(base.progress, n)
+                    shift = r.disp[alt] - r.disp[path[-1]]
+                    frames[:, r.lm] += progress[:, i, None, None] * shift
+            paths[r.name] = new
+        if delta is not None:
+            flat = savgol(delta.reshape(n, -1)) if self.smoothing else delta.reshape(n, -1)
+            zero = np.zeros(flat.shape[1], dtype=np.float32)
+            frames += pin_ends(flat, zero, zero).reshape(frames.shape)
+        return Clip(
+            frames=frames,
+            paths=paths,
+            end_nodes={name: int(p[-1]) for name, p in paths.items()},
+            label=base.out_label,
+            fps=self.fps,
+            kind=base.kind,
+        )
+
+
+def _centres(counts: np.ndarray, n: int) -> np.ndarray:
+    """Normalised time (0..1) of each walk node's centre in a sequence of ``n`` poses."""
+    if n <= 1 or counts.size < 2:
+        return np.linspace(0.0, 1.0, max(counts.size, 1))
+    head = (int(counts[0]) - 1) // 2
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    c = (first + (counts - 1) / 2.0 - head) / (n - 1)
+    c[0], c[-1] = 0.0, 1.0
+    return np.maximum.accumulate(np.clip(c, 0.0, 1.0))
+
+
+def _interp_nodes(centres: np.ndarray, values: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Piecewise-linear interpolation of per-node ``values`` (P, ...) at times ``x`` (n,)."""
+    p = centres.size
+    i0 = np.clip(np.searchsorted(centres, x, side="right") - 1, 0, p - 2)
+    span = centres[i0 + 1] - centres[i0]
+    w = np.where(span > 0, (x - centres[i0]) / np.where(span > 0, span, 1.0), 0.0)
+    w = np.clip(w, 0.0, 1.0).astype(np.float32).reshape((-1,) + (1,) * (values.ndim - 1))
+    return values[i0] * (1.0 - w) + values[i0 + 1] * w

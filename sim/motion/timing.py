@@ -1,0 +1,124 @@
+"""Timing recovery (paper sec. 5, steps 1-3) for one region graph.
+
+Step 1: a node stands for ``merge_count`` consecutive sample frames, so a walked node
+becomes that many poses, spread about the node's pose along its mean velocity
+(oriented along the walk: a node that merges forward and reversed frames has its
+velocity flipped to point where the path goes). Step 2: the walk is stretched to the
+neutral-to-peak length the peak node remembers (or, between two expressions, a length
+estimated from both). Step 3 lives in the synthesiser: every region is resampled to
+the longest region's length so region peaks coincide.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+
+class RegionTiming:
+    """Per-node pose runs and lengths of one ``RegionGraph``, precomputed once.
+
+    Parameters
+    ----------
+    graph : RegionGraph
+        Uses ``disp`` (N, Lr, 2), ``vel`` (N, Lr, 2), ``merge_count`` (N,), ``peak``
+        (N, K), ``peak_len_mean`` and ``peak_len_std`` (N, K).
+    """
+
+    def __init__(self, graph) -> None:
+        disp = np.asarray(graph.disp, dtype=np.float32)
+        vel = np.asarray(graph.vel, dtype=np.float32)
+        self.disp = disp
+        self.vel = vel
+        self.counts = np.maximum(1, np.rint(np.asarray(graph.merge_count))).astype(np.int64)
+        self.starts = np.concatenate([[0], np.cumsum(self.counts)[:-1]]).astype(np.int64)
+        total = int(self.counts.sum())
+        node_of = np.repeat(np.arange(len(self.counts)), self.counts)
+        j = np.arange(total) - self.starts[node_of]
+        offset = (j - (self.counts[node_of] - 1) / 2.0).astype(np.float32)[:, None, None]
+        # rows 0..M-1: spread along +vel; rows M..2M-1: along -vel (walked backwards).
+        self.runs = np.concatenate(
+            [disp[node_of] + vel[node_of] * offset, disp[node_of] - vel[node_of] * offset]
+        )
+        self.n_run = total
+        self.norm = np.sqrt((disp.astype(np.float64) ** 2).sum(axis=(1, 2)))
+        peak = np.asarray(graph.peak, dtype=bool)
+        self.peak = peak
+        self.len_mean = np.where(peak, np.asarray(graph.peak_len_mean, np.float64), np.nan)
+        std = np.where(peak, np.asarray(graph.peak_len_std, np.float64), np.nan)
+        # A peak met by one sample has no spread of its own: borrow the spread of the
+        # label's peak lengths in this region (sec. 5.1 draws durations from it).
+        with warnings.catch_warnings():  # all-nan columns/rows: no peak of that label
+            warnings.simplefilter("ignore", RuntimeWarning)
+            label_std = np.nan_to_num(np.nanstd(self.len_mean, axis=0))
+            self.node_len = np.nanmean(self.len_mean, axis=1)  # (N,) nan where no peak
+        self.len_std = np.where(peak & ~(std > 0), label_std[None, :], np.nan_to_num(std))
+
+    def sequence(self, path: np.ndarray) -> np.ndarray:
+        """Step 1: the poses of a walk, shape (n, Lr, 2) float32.
+
+        The first and last nodes contribute only the half of their run that lies
+        inside the walk, and the walk starts and ends exactly on their poses, so
+        consecutive clips join without a jump.
+        """
+        path = np.asarray(path, dtype=np.int64)
+        if path.size == 1:
+            return self.disp[path]
+        d = self.disp[path]
+        ahead = np.empty_like(d)
+        ahead[1:-1] = d[2:] - d[:-2]
+        ahead[0] = d[1] - d[0]
+        ahead[-1] = d[-1] - d[-2]
+        backwards = (self.vel[path] * ahead).sum(axis=(1, 2)) < 0
+        counts = self.counts[path]
+        base = self.starts[path] + backwards * self.n_run
+        ends = np.cumsum(counts)
+        idx = np.arange(int(ends[-1])) + np.repeat(base - (ends - counts), counts)
+        head = (int(counts[0]) - 1) // 2
+        tail = (int(counts[-1]) - 1) // 2
+        idx = idx[head : idx.size - tail]
+        seq = self.runs[idx]
+        seq[0] = d[0]
+        seq[-1] = d[-1]
+        return seq
+
+    def n_poses(self, path: np.ndarray) -> int:
+        """Length of ``sequence(path)`` without building it."""
+        counts = self.counts[np.asarray(path, dtype=np.int64)]
+        if counts.size == 1:
+            return 1
+        return int(counts.sum() - (counts[0] - 1) // 2 - (counts[-1] - 1) // 2)
+
+    def neutral_to(self, node: int, fallback: float) -> float:
+        """Frames from neutral to ``node``: its mean peak length, else ``fallback``."""
+        v = self.node_len[node]
+        return float(v) if np.isfinite(v) else float(fallback)
+
+    def transition_length(self, path: np.ndarray, len_source: float, len_target: float) -> float:
+        """Step 2 for a walk between two expressions (peak-to-peak, back to neutral).
+
+        The node of the walk closest to neutral says how much of each expression the
+        walk passes through: ``a_s`` of the source is undone and ``a_t`` of the target
+        built up (1 when the walk goes through neutral, 0 at the expression's own pose),
+        and the length is ``a_s * len_source + a_t * len_target``.
+        """
+        norms = self.norm[np.asarray(path, dtype=np.int64)]
+        closest = norms.min()
+        a_s = 1.0 - min(closest / norms[0], 1.0) if norms[0] > 0 else 0.0
+        a_t = 1.0 - min(closest / norms[-1], 1.0) if norms[-1] > 0 else 0.0
+        return a_s * len_source + a_t * len_target
+
+
+def resample(seq: np.ndarray, n: int) -> np.ndarray:
+    """Linear resampling in time of (m, ...) to (n, ...), keeping both ends."""
+    m = seq.shape[0]
+    if m == n:
+        return seq
+    if m == 1:
+        return np.repeat(seq, n, axis=0)
+    pos = np.linspace(0.0, m - 1, n)
+    i0 = np.minimum(pos.astype(np.int64), m - 2)
+    w = (pos - i0).astype(np.float32).reshape((n,) + (1,) * (seq.ndim - 1))
+    a = seq[i0]
+    return a + (seq[i0 + 1] - a) * w
