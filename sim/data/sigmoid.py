@@ -24,6 +24,7 @@ which keeps the neutral-to-peak movement and drops the rest.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -126,27 +127,46 @@ def fit_sigmoid(y: np.ndarray, *, refine: int = 6) -> np.ndarray:
     return fit_sigmoid_params(y, refine=refine).curve(y.shape[0]).astype(out_dtype, copy=False)
 
 
-def _fit_chunk(y: np.ndarray, refine: int) -> tuple[np.ndarray, ...]:
-    """Grid search + LM on one block of columns, in normalised time u in [0, 1]."""
-    n = y.shape[0]
+@lru_cache(maxsize=64)
+def _grid(n: int) -> tuple[np.ndarray, ...]:
+    """The (k, t0) grid for ``n`` frames, cached per length.
+
+    Returns u (T,), the grid sigmoids' means (G,) and centred norms (G,), the unit
+    centred sigmoids (T, G), and the grid's k and t0 (G,), all in normalised time.
+    """
     u = np.linspace(0.0, 1.0, n)
     ku_g, t0_g = (g.ravel() for g in np.meshgrid(_K_GRID, _T0_GRID, indexing="ij"))
     g = _sigmoid(ku_g[:, None] * (u[None, :] - t0_g[:, None]))  # (G, T)
     gc = g - g.mean(axis=1, keepdims=True)
     sgg = (gc**2).sum(axis=1)
     keep = sgg > 1e-8 * n  # a grid sigmoid flat over the window explains nothing
-    g, gc, sgg, ku_g, t0_g = g[keep], gc[keep], sgg[keep], ku_g[keep], t0_g[keep]
+    root = np.sqrt(sgg[keep])
+    out = (
+        u,
+        g[keep].mean(axis=1),
+        root,
+        (gc[keep] / root[:, None]).T.copy(),
+        ku_g[keep],
+        t0_g[keep],
+    )
+    for arr in out:
+        arr.setflags(write=False)
+    return out
 
+
+def _fit_chunk(y: np.ndarray, refine: int) -> tuple[np.ndarray, ...]:
+    """Grid search + LM on one block of columns, in normalised time u in [0, 1]."""
+    n = y.shape[0]
+    u, g_mean, root, basis, ku_g, t0_g = _grid(n)
     ym = y.mean(axis=0)
     yc = y - ym
     syy = (yc**2).sum(axis=0)
-    root = np.sqrt(sgg)
-    proj = yc.T @ (gc / root[:, None]).T  # (K, G): the only O(G T K) step
+    proj = yc.T @ basis  # (K, G): the only O(G T K) step
     best = np.argmax(np.abs(proj), axis=1)
     cols = np.arange(y.shape[1])
     pb = proj[cols, best]
     b = pb / root[best]
-    a = ym - b * g[best].mean(axis=1)
+    a = ym - b * g_mean[best]
     ku = ku_g[best]
     t0 = t0_g[best]
     sse = np.maximum(syy - pb**2, 0.0)
