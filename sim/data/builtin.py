@@ -96,7 +96,7 @@ class Truth:
     blink : ndarray, shape (T,)
         Eyelid closure (AU45), 0 open .. 1 shut.
     side : int
-        For unilateral expressions: -1 image left, +1 image right; 0 otherwise.
+        For unilateral expressions the side that moves (+1 image right); 0 otherwise.
     jitter : float
         Standard deviation of the tracker jitter, pixels.
     """
@@ -230,7 +230,6 @@ def _draw_sequences(rng: np.random.Generator, labels: list[str]) -> dict[str, np
     width = rng.uniform(0.06, 0.12, (n, a))
     # CK+ sequence lengths: 10..60 frames, mean about 18, long right tail.
     length = np.clip(10 + np.rint(rng.gamma(1.6, 5.0, n)), 10, 60).astype(np.int64)
-    side = np.where(rng.random(n) < 0.75, 1, -1)
     jitter = rng.uniform(0.3, 0.6, n)
     # Head motion per channel (roll rad, scale, tx px, ty px): offset + two slow sines.
     bound = np.array([np.deg2rad(1.5), 0.01, 2.5, 2.5])
@@ -246,7 +245,6 @@ def _draw_sequences(rng: np.random.Generator, labels: list[str]) -> dict[str, np
         "centre": np.clip(centre, 0.2, 0.8),
         "width": width,
         "length": length,
-        "side": side,
         "jitter": jitter,
         "offset": offset,
         "amp": amp,
@@ -291,7 +289,7 @@ def _sequence(
     neutral = subjects["neutral"][s]
     side = 0
     if label in fm.UNILATERAL:
-        side = int(d["side"][i])
+        side = fm.UNILATERAL_SIDE
         fields = fields * fm.side_weights(neutral[None], np.array([side]))[0][None, :, None]
     face = neutral + np.einsum("ta,alk->tlk", curves, fields)  # (T, 68, 2) face units
     closure = _blink_curve(n, bool(d["has_blink"][i]), int(d["blink_len"][i]), d["blink_at"][i])

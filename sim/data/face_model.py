@@ -199,13 +199,13 @@ def au_fields(neutral: np.ndarray) -> np.ndarray:
     brow = BROW_R
     # AU1 inner brow raiser (frontalis, medial): inner brow up, slightly together.
     _set(au(1), brow, [0.0, 0.0, 0.002, 0.004, 0.006], [-0.004, -0.013, -0.029, -0.045, -0.056])
-    _set(au(1), 38, 0.0, -0.004)  # the inner upper lid follows (the "oblique" eye)
+    _set(au(1), 38, 0.0, -0.008)  # the inner upper lid follows (the "oblique" eye)
     # AU2 outer brow raiser (frontalis, lateral): outer brow up, the arch lifts.
     _set(au(2), brow, [-0.004, -0.003, -0.002, 0.0, 0.0], [-0.048, -0.042, -0.030, -0.016, -0.006])
     # AU4 brow lowerer (corrugator, depressors): brows down and drawn together; the
     # upper lids follow a little.
     _set(au(4), brow, [0.005, 0.010, 0.018, 0.027, 0.034], [0.012, 0.020, 0.029, 0.038, 0.044])
-    _set(au(4), [37, 38], 0.0, 0.005)
+    _set(au(4), [37, 38], 0.0, 0.007)
     # AU5 upper lid raiser: upper lids up, the eye opens wide.
     _set(au(5), [37, 38], 0.0, -0.024)
     _set(au(5), [36, 39], 0.0, -0.002)
@@ -238,20 +238,20 @@ def au_fields(neutral: np.ndarray) -> np.ndarray:
     _set(au(12), [61, 67], [-0.017, -0.017], [-0.015, -0.012])
     _set(au(12), [51, 57, 62, 66], 0.0, [-0.003, -0.002, -0.004, -0.003])
     _set(au(12), [3, 4, 5], [-0.004, -0.006, -0.005], [-0.006, -0.008, -0.006])
-    _set(au(12), 31, -0.003, -0.003)
+    _set(au(12), [31, 32], [-0.004, -0.002], [-0.006, -0.003])  # nasolabial fold deepens
     # AU14 dimpler (buccinator): corners tightened and pulled back: in a frontal view
     # slightly out and up, the corner region flattens.
     _set(au(14), 48, -0.020, -0.010)
     _set(au(14), 60, -0.016, -0.006)
     _set(au(14), [49, 59], [-0.008, -0.008], [0.002, -0.004])  # lips pressed at the corner
-    _set(au(14), [4, 5], [0.004, 0.004], 0.0)
+    _set(au(14), [3, 4, 5], [-0.003, -0.006, -0.006], [-0.003, -0.004, -0.003])  # cheek
     # AU15 lip corner depressor (depressor anguli oris): corners down, the lip line
     # bends into a frown.
     _set(au(15), 48, -0.004, 0.046)
     _set(au(15), 60, -0.003, 0.039)
     _set(au(15), [49, 59], 0.0, [0.020, 0.022])
     _set(au(15), [61, 67], 0.0, [0.012, 0.010])
-    _set(au(15), [5, 6], 0.0, [0.006, 0.004])
+    _set(au(15), [4, 5, 6], 0.0, [0.004, 0.008, 0.006])  # the lower cheek sags
     # AU16 lower lip depressor: lower lip down and slightly out, showing the teeth.
     _set(au(16), [59, 58, 57], [-0.004, -0.002, 0.0], [0.024, 0.036, 0.040])
     _set(au(16), [67, 66], [-0.002, 0.0], [0.030, 0.034])
@@ -344,6 +344,10 @@ EXPRESSIONS: dict[str, dict[int, float]] = {
 }
 #: Expressions whose action units act on one side of the face only.
 UNILATERAL: frozenset[str] = frozenset({"contempt"})
+#: The side they act on: +1 = image right (the subject's left). One fixed side keeps
+#: every sample of the label alike; mixing sides would split it into two clusters
+#: whose average is a weak, two-sided smile.
+UNILATERAL_SIDE = 1
 
 
 def expression_weights(emotion: str) -> np.ndarray:
