@@ -125,7 +125,7 @@ def decay_mood(
     for name, arr in (("elapsed", elapsed), ("duration", duration)):
         if arr.shape not in ((), rows):
             raise ValueError(f"{name}: expected shape {rows} or a scalar, got {arr.shape}")
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # tiny durations
         u = np.where(duration > 0, elapsed / np.where(duration > 0, duration, 1.0), 1.0)
     f = decay_fraction(u, curve).astype(dt)[..., None]
     towards = np.multiply(target, f, dtype=dt)  # before ``out`` may overwrite an input
@@ -152,7 +152,7 @@ def hints_due(prev: Any, now: Any, duration: Any, interval: Any) -> np.ndarray:
     prev = np.asarray(prev, dtype=np.float64)
     now = np.asarray(now, dtype=np.float64)
     interval = np.asarray(interval, dtype=np.float64)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         ok = np.isfinite(interval) & (interval > 0)
         safe = np.where(ok, interval, 1.0)
         crossed = np.floor(now / safe) > np.floor(prev / safe)

@@ -124,6 +124,9 @@ def _resolve(node: Any, what: str, base_dir: Path, seen: tuple[Path, ...], where
     if not path.is_absolute():
         path = base_dir / path
     real = path.resolve()
+    if at is not None and at.file and Path(at.file).is_file():
+        here = Path(at.file).resolve()  # the including file is on the include chain too
+        seen = seen if seen and seen[-1] == here else (*seen, here)
     if real in seen:
         chain = " -> ".join(p.name for p in (*seen[seen.index(real) :], real))
         raise MindMapError(f"include cycle {chain}", at)

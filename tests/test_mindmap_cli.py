@@ -1,0 +1,122 @@
+"""``crowdface mindmap show`` as a user meets it: through a subprocess."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+VILLAGER = ROOT / "scenes" / "mindmaps" / "villager.yaml"
+
+
+def crowdface(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "sim", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+    )
+
+
+def test_show_text_tree():
+    r = crowdface("mindmap", "show", VILLAGER)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[0].startswith("villager: ")
+    # character -> emotion -> actions / stimuli, with weights
+    i = lines.index("  surprise")
+    block = lines[i : i + 10]
+    assert "    actions" in block and "    stimuli" in block
+    assert any(re.fullmatch(r"      gasp +0\.35  \[surprise\]  then smile", s) for s in block)
+    assert any(re.fullmatch(r"      gift +0\.90", s) for s in block)
+    assert any("smile" in s and "(representative)" in s for s in lines)
+
+
+def test_show_dot_has_weighted_edges():
+    r = crowdface("mindmap", "show", VILLAGER, "--format", "dot")
+    assert r.returncode == 0, r.stderr
+    dot = r.stdout
+    assert dot.startswith('digraph "villager" {') and dot.rstrip().endswith("}")
+    assert '"c:villager" -> "e:happiness";' in dot
+    assert '"e:happiness" -> "a:laugh" [label="0.60"];' in dot
+    assert '"e:surprise" -> "s:gift" [label="0.90", dir=back];' in dot
+    assert '"a:gasp" -> "a:smile" [label="then"' in dot
+    assert dot.count("{") == dot.count("}")
+
+
+def test_show_json_and_out_file(tmp_path):
+    r = crowdface("mindmap", "show", VILLAGER, "--json")
+    assert r.returncode == 0, r.stderr
+    data = json.loads(r.stdout)
+    assert data["stimuli"]["gift"] == {"happiness": 0.7, "surprise": 0.9}
+    assert data["actions"]["gasp"]["then"] == "smile"
+    out = tmp_path / "v.dot"
+    r = crowdface("mindmap", "show", VILLAGER, "--format", "dot", "--out", out)
+    assert r.returncode == 0 and r.stdout == ""
+    assert out.read_text().startswith('digraph "villager"')
+
+
+def test_include_relative_to_the_file_not_the_cwd(tmp_path):
+    (tmp_path / "shared").mkdir()
+    child = ROOT / "scenes" / "mindmaps" / "child.yaml"
+    (tmp_path / "shared" / "child.yaml").write_text(child.read_text())
+    (tmp_path / "maps").mkdir()
+    (tmp_path / "maps" / "kid.yaml").write_text("include: ../shared/child.yaml\nfuzziness: 0\n")
+    (tmp_path / "maps" / "mine.yaml").write_text("include: kid.yaml\n")
+    r = crowdface("mindmap", "show", "maps/mine.yaml", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "fuzziness: 0\n" in r.stdout and "giggle" in r.stdout
+
+
+BAD = [
+    ("unknown emotion", "stimuli:\n  gift: {happines: 0.5}\n", ":2:10:", "unknown emotion"),
+    ("weight outside [0, 1]", "stimuli:\n  gift: {anger: 1.2}\n", ":2:17:", r"\[0, 1\]"),
+    (
+        "chain cycle",
+        "actions:\n"
+        "  gasp: {emotion: surprise, weight: 0.5, then: smile}\n"
+        "  smile: {emotion: happiness, weight: 0.3, then: gasp}\n",
+        ":2:48:",
+        "chain cycle gasp -> smile -> gasp",
+    ),
+    (
+        "representative from another emotion",
+        "actions:\n  smile: {emotion: happiness, weight: 0.3}\nrepresentative: {fear: smile}\n",
+        ":3:24:",
+        "hangs from 'happiness'",
+    ),
+    (
+        "label the database lacks",
+        "actions:\n  smirk: {label: smirk, emotion: contempt, weight: 0.3}\n",
+        ":2:18:",
+        "expression label 'smirk' is not in the database",
+    ),
+    ("duplicate key", "fuzziness: 0.1\nfuzziness: 0.2\n", ":2:1:", "duplicate key 'fuzziness'"),
+    ("unknown key", "stimuli: {}\nfuzzyness: 0.1\n", ":2:1:", "unknown key 'fuzzyness'"),
+]
+
+
+@pytest.mark.parametrize(("case", "text", "where", "what"), BAD, ids=[b[0] for b in BAD])
+def test_bad_input_is_one_line_with_file_line_column_exit_2(tmp_path, case, text, where, what):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    r = crowdface("mindmap", "show", path)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "Traceback" not in r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert lines[0].startswith(f"crowdface: error: {path}{where} "), lines[0]
+    assert re.search(what, lines[0]), lines[0]
+
+
+def test_missing_file_and_bad_flag(tmp_path):
+    r = crowdface("mindmap", "show", tmp_path / "nope.yaml")
+    assert r.returncode == 2 and "file not found" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    r = crowdface("mindmap", "show", VILLAGER, "--format", "svg")
+    assert r.returncode == 2 and "invalid choice" in r.stderr
