@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pickle
 import zipfile
 from pathlib import Path
 
@@ -242,7 +243,7 @@ def _good_arrays(tmp_path: Path) -> dict:
 @pytest.mark.parametrize(
     ("change", "match"),
     [
-        ({"labels": np.array([None] * 5, dtype=object)}, "object arrays are refused"),
+        ({"labels": np.array([None] * 5, dtype=object)}, "pickled objects, which are never loaded"),
         ({"version": np.array(FORMAT_VERSION + 1)}, "version 2 is not supported"),
         ({"format": np.array("other")}, "expected format"),
         ({"lengths": np.array([3, 4, 5, 6, 8])}, "do not match the sequence lengths"),
@@ -272,9 +273,13 @@ def test_npz_damaged_files_are_clean_errors(tmp_path):
     single = tmp_path / "single.npz"
     with open(single, "wb") as fh:
         np.save(fh, np.zeros(3))
-    for p in (truncated, garbage, single):
+    pickled = tmp_path / "pickled.npz"
+    pickled.write_bytes(pickle.dumps({"frames": [1, 2, 3]}))
+    for p in (truncated, garbage, single, pickled):
         with pytest.raises(DatabaseError, match=rf"{p.name}: "):
             load_npz(p)
+    with pytest.raises(DatabaseError, match="pickled objects, which are never loaded"):
+        load_npz(pickled)
     with pytest.raises(DatabaseError, match="npz database not found"):
         load_npz(tmp_path / "absent.npz")
     assert zipfile.is_zipfile(good)

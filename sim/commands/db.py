@@ -37,7 +37,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "export", help="write a database as a CK+ folder or a native npz file"
     )
     _db_args(export)
-    export.add_argument("--format", required=True, choices=("ckplus", "npz"))
+    export.add_argument(
+        "--format",
+        required=True,
+        choices=("ckplus", "npz"),
+        help="ckplus: Landmarks/ and Emotion/ folders as CK+ ships them; npz: one native file",
+    )
     export.add_argument(
         "--out",
         required=True,
@@ -51,7 +56,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _db_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--db", default="builtin", metavar="SPEC", help=f"database: {SPEC_HELP}")
     p.add_argument(
-        "--seed", type=int, default=0, help="seed of the generated databases (builtin:...)"
+        "--seed",
+        type=int,
+        default=0,
+        metavar="N",
+        help="seed of the generated databases (builtin, builtin:ckplus); default 0",
     )
 
 

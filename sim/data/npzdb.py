@@ -93,9 +93,12 @@ def load_npz(path: str | Path) -> MotionDB:
     except DatabaseError:
         raise
     except ValueError as exc:  # allow_pickle=False refusing object arrays, bad headers
-        raise DatabaseError(
-            f"unreadable npz database (object arrays are refused): {exc}", where
-        ) from None
+        why = (
+            "it holds pickled objects, which are never loaded (not a crowdface database?)"
+            if "pickle" in str(exc)
+            else str(exc)
+        )
+        raise DatabaseError(f"unreadable npz database: {why}", where) from None
     except (OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
         raise DatabaseError(f"damaged or unreadable npz database: {exc}", where) from None
     return _from_arrays(data, where)
