@@ -120,3 +120,19 @@ def test_missing_file_and_bad_flag(tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1
     r = crowdface("mindmap", "show", VILLAGER, "--format", "svg")
     assert r.returncode == 2 and "invalid choice" in r.stderr
+
+
+def test_show_a_scenes_mind_maps():
+    plaza = ROOT / "scenes" / "plaza.yaml"
+    if not plaza.is_file():
+        pytest.skip("scenes/plaza.yaml is not there yet")
+    r = crowdface("mindmap", "show", plaza, "--name", "villager")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("villager: ")
+    r = crowdface("mindmap", "show", plaza, "--json")
+    assert r.returncode == 0, r.stderr
+    assert {"villager", "guard"} <= set(json.loads(r.stdout)["mindmaps"])
+    r = crowdface("mindmap", "show", plaza, "--name", "nobody")
+    assert r.returncode == 2 and "no mind map 'nobody'" in r.stderr
+    r = crowdface("mindmap", "show", VILLAGER, "--name", "villager")
+    assert r.returncode == 2 and "not a scene" in r.stderr

@@ -1,16 +1,19 @@
-"""``crowdface mindmap show FILE [--format text|dot] [--out PATH] [--json]``.
+"""``crowdface mindmap show FILE [--format text|dot] [--name NAME] [--out PATH] [--json]``.
 
 Loads one mind map file (with its includes), checks it against the database's
 expression labels and prints it as an indented tree or Graphviz DOT, so an author
-sees the map they wrote. Any mistake in the file is one line naming file:line:column
-(exit 2).
+sees the map they wrote. FILE may also be a scene (a mapping with ``mindmaps:``):
+its mind maps, inline or included, are shown (``--name`` picks one). Any mistake in
+the file is one line naming file:line:column (exit 2).
 """
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from sim.commands.common import atomic_open, print_json
+from sim.errors import InputError, MindMapError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,28 +22,53 @@ def register(sub: argparse._SubParsersAction) -> None:
     show = msub.add_parser(
         "show",
         help="check a mind map file and print it as a tree or Graphviz DOT",
-        description="Check a mind map YAML file and print its hierarchy "
-        "(character -> emotions -> actions and stimuli, with weights).",
+        description="Check a mind map YAML file (or a scene's mind maps) and print the "
+        "hierarchy: character -> emotions -> actions and stimuli, with weights.",
     )
-    show.add_argument("file", metavar="FILE", help="mind map YAML file")
+    show.add_argument("file", metavar="FILE", help="mind map YAML file, or a scene file")
     show.add_argument(
         "--format", choices=("text", "dot"), default="text", help="output format (text)"
     )
+    show.add_argument("--name", help="with a scene: the mind map to show (default: all)")
     show.add_argument("--out", metavar="PATH", help="write to PATH instead of stdout")
-    show.add_argument("--json", action="store_true", help="print the parsed map as JSON")
+    show.add_argument("--json", action="store_true", help="print the parsed map(s) as JSON")
     show.set_defaults(func=run_show)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
-def run_show(args: argparse.Namespace) -> int:
+def _load(path: str, name: str | None) -> tuple[dict, bool]:
+    """Mind maps by name from FILE, and whether FILE was a scene."""
     from sim.behaviour.mindmap_yaml import load_mindmap_file
+    from sim.yamlio import load_yaml
+
+    root = load_yaml(path, MindMapError)
+    if isinstance(root, dict) and "mindmaps" in root:
+        from sim.scene import load_scene
+
+        maps = dict(load_scene(path).mindmaps)
+        if name is not None:
+            if name not in maps:
+                raise InputError(
+                    f"no mind map {name!r} in {path} (known: {', '.join(maps)})", "--name"
+                )
+            maps = {name: maps[name]}
+        return maps, True
+    if name is not None:
+        raise InputError(f"{path} is one mind map file, not a scene; drop --name", "--name")
+    mm = load_mindmap_file(Path(path), emotions=None)
+    return {mm.name: mm}, False
+
+
+def run_show(args: argparse.Namespace) -> int:
     from sim.behaviour.render import to_dict, to_dot, to_text
 
-    mm = load_mindmap_file(args.file, emotions=None)
+    maps, scene = _load(args.file, args.name)
     if args.json:
-        print_json(to_dict(mm))
+        data = {n: to_dict(m) for n, m in maps.items()}
+        print_json({"mindmaps": data} if scene else next(iter(data.values())))
         return 0
-    text = to_dot(mm) if args.format == "dot" else to_text(mm)
+    render = to_dot if args.format == "dot" else to_text
+    text = "\n".join(render(m) for m in maps.values())
     if args.out:
         with atomic_open(args.out, "w", encoding="utf-8") as fh:
             fh.write(text)
