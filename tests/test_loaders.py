@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sim.data.ckplus import load_ckplus, read_emotion_file, read_landmark_file
 from sim.data.export import export_ckplus, export_npz
@@ -555,3 +557,41 @@ def test_builtin_to_ckplus_folder_round_trip(tmp_path):
         assert (r.label, r.n_frames) == (s.label, s.n_frames)
         np.testing.assert_allclose(r.frames, s.frames, rtol=1.2e-7, atol=0)
     assert back.info()["labels"] == db.info()["labels"]
+
+
+# --------------------------------------------------------------------------- properties
+
+sequences_strategy = st.lists(
+    st.tuples(
+        st.integers(2, 5),
+        st.sampled_from(sorted(CKPLUS_CODES.values())),
+        st.sampled_from(["S005", "S010", "P1", "a-b"]),
+        st.floats(-1e4, 1e4, width=32),
+        st.integers(0, 2**32 - 1),
+    ),
+    min_size=1,
+    max_size=4,
+)
+
+
+def _db_of(spec: list) -> MotionDB:
+    seqs = []
+    for t, label, subject, scale, seed in spec:
+        rng = np.random.default_rng(seed)
+        frames = (rng.standard_normal((t, 68, 2)) * scale).astype(np.float32)
+        seqs.append(Sequence(frames, label, subject, "prop"))
+    return MotionDB(seqs, {"spec": "prop"})
+
+
+@settings(max_examples=25, deadline=None)
+@given(sequences_strategy)
+def test_round_trips_hold_for_any_database(tmp_path_factory, spec):
+    db = _db_of(spec)
+    tmp = tmp_path_factory.mktemp("rt")
+    assert load_npz(export_npz(db, tmp / "db.npz")).content_hash() == db.content_hash()
+    back = load_ckplus(export_ckplus(db, tmp / "ck"))
+    # The CK+ loader orders by subject folder, then sequence number.
+    expected = sorted(enumerate(db.sequences), key=lambda p: (p[1].subject, p[0]))
+    assert [(s.subject, s.label) for s in back] == [(s.subject, s.label) for _, s in expected]
+    for (_, a), b in zip(expected, back, strict=True):
+        np.testing.assert_allclose(b.frames, a.frames, rtol=1.2e-7, atol=0)

@@ -34,8 +34,17 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
+from sim.data.ckplus import load_ckplus
 from sim.data.labels import LABELS, normalise_label
+from sim.data.npzdb import load_npz
 from sim.data.sequence import MotionDB, Sequence
+from sim.data.tracks_csv import (
+    is_mapping_header,
+    is_track_header,
+    read_header,
+    read_label_map,
+    read_tracks,
+)
 from sim.errors import DatabaseError, Location
 
 #: SPEC kinds -> what they read (for error messages and ``--help``).
@@ -81,18 +90,14 @@ def load_db(spec: str, seed: int = 0) -> MotionDB:
             raise DatabaseError(
                 f"unknown built-in database {spec!r} (known: builtin, builtin:ckplus)", None
             )
-        from sim.data.builtin import generate  # lazy: generating is the slow part
+        from sim.data.builtin import generate  # lazy: only generated databases need it
 
         return generate(BUILTIN_SIZES[rest.lower()], seed)
     if not rest:
         raise DatabaseError(f"SPEC {spec!r} names no path: write {KINDS[kind].split()[0]}", None)
     if kind == "ckplus":
-        from sim.data.ckplus import load_ckplus
-
         return load_ckplus(rest)
     if kind == "npz":
-        from sim.data.npzdb import load_npz
-
         return load_npz(rest)
     return load_tracks(rest, spec=spec)
 
@@ -115,11 +120,9 @@ def load_tracks(items: str, spec: str | None = None) -> MotionDB:
         part = raw.strip()
         if not part:
             raise DatabaseError(f"empty item in SPEC {spec or items!r}", None)
-        name, eq, label_text = part.rpartition("=")
-        if not eq:
-            name = label_text
-        label = None
-        if eq:
+        name, label = part, None
+        if "=" in part:  # the last "=": folder names may hold one
+            name, _, label_text = part.rpartition("=")
             label = normalise_label(label_text)
             if label is None:
                 raise DatabaseError(
@@ -132,8 +135,6 @@ def load_tracks(items: str, spec: str | None = None) -> MotionDB:
 
 
 def _collect(path: Path, label: str | None, out: dict[Path, _Item], skipped: Counter) -> None:
-    from sim.data.tracks_csv import is_mapping_header, is_track_header, read_header
-
     if not path.exists():
         raise DatabaseError("file or folder not found", str(path))
     if path.is_dir():
@@ -169,8 +170,6 @@ def _add(out: dict[Path, _Item], path: Path, label: str | None, found: bool = Fa
 
 
 def _add_mapping(path: Path, out: dict[Path, _Item]) -> None:
-    from sim.data.tracks_csv import read_label_map
-
     for entry in read_label_map(path):
         item = out.setdefault(entry.path, _Item(entry.path))
         item.found = False  # listed by name: problems are errors
@@ -186,8 +185,6 @@ def _add_mapping(path: Path, out: dict[Path, _Item]) -> None:
 
 
 def _read_items(items: list[_Item], skipped: Counter, spec: str) -> MotionDB:
-    from sim.data.tracks_csv import read_tracks
-
     sequences: list[Sequence] = []
     dropped: Counter[str] = Counter()
     label_sources: Counter[str] = Counter()
