@@ -123,3 +123,11 @@ def test_affection_towards_the_source_enters_eq2(guard, villager):
     )
     # (1 - 0.2) * 0.6 + 0.2 * 1.0 = 0.68
     assert r.stimulus[H] == pytest.approx(0.68)
+
+
+def test_weights_from_a_mapping(guard):
+    w = guard.weights({"fear": 1.0, "anger": 0.5})
+    assert w[EMOTIONS.index("fear")] == 1.0 and w[EMOTIONS.index("anger")] == 0.5
+    assert w.sum() == 1.5
+    with pytest.raises(ValueError, match="unknown emotion 'joy'"):
+        guard.weights({"joy": 1.0})

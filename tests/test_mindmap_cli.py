@@ -136,3 +136,21 @@ def test_show_a_scenes_mind_maps():
     assert r.returncode == 2 and "no mind map 'nobody'" in r.stderr
     r = crowdface("mindmap", "show", VILLAGER, "--name", "villager")
     assert r.returncode == 2 and "not a scene" in r.stderr
+
+
+def test_render_marks_empty_emotions_and_escapes_dot():
+    from sim.behaviour.mindmap import Action, MindMap
+    from sim.behaviour.render import to_dot, to_text
+
+    mm = MindMap(
+        'say "hi"',
+        ("joy", "dread"),
+        stimuli={"wave": [0.5, 0.0]},
+        actions={"beam": Action("beam", "happiness", "joy", 0.25)},
+    )
+    text = to_text(mm)
+    assert "  dread  (no actions or stimuli)" in text
+    assert "      beam   0.25  [happiness]" in text
+    dot = to_dot(mm)
+    assert dot.startswith('digraph "say \\"hi\\"" {')
+    assert '"e:joy" -> "s:wave" [label="0.50", dir=back];' in dot
