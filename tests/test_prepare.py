@@ -122,6 +122,21 @@ def test_head_motion_is_removed_exactly_and_not_confused_with_a_jaw_drop():
     np.testing.assert_allclose(both[30:], later, atol=1e-8)
 
 
+def test_anchors_that_move_with_the_expression_are_down_weighted():
+    rng = np.random.default_rng(12)
+    expr = _expression(_face(rng), 30)
+    ramp = np.linspace(0.0, 1.0, 30)[:, None]
+    expr[:, 30] += ramp * [0.0, -6.0]  # a nose wrinkle lifts the tip (an anchor)
+    expr[:, 29] += ramp * [0.0, -3.0]
+    head = _head(30, rng)
+    moved = apply_similarity(head, expr)
+    expected = apply_similarity(Similarity(head.c[:1], head.t[:1]), expr)
+    plain = _rms(remove_head_motion(moved, window=0, reweight=False), expected)
+    weighted = _rms(remove_head_motion(moved, window=0), expected)
+    assert plain > 0.3
+    assert weighted < 0.5 * plain
+
+
 def test_smoothing_the_head_estimate_beats_tracker_jitter():
     rng = np.random.default_rng(11)
     n = 45

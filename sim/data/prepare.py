@@ -6,11 +6,12 @@ lengths):
 
 1. **Head motion removal.** Each frame is mapped onto its sequence's neutral (frame 0)
    by the least-squares similarity (rotation, scale, translation) estimated on
-   landmarks that expressions barely move (``STABLE_LANDMARKS``: upper nose bridge,
-   eye corners, the jaw contour's ends by the ears). Fitting on every landmark would
-   absorb expression motion, e.g. read a jaw drop as the head tilting. The per-frame
+   landmarks that expressions barely move (``STABLE_LANDMARKS``: nose bridge, eye
+   corners, the jaw contour's ends by the ears), each weighted by how well it follows
+   the rigid motion in that sequence. Fitting on every landmark would absorb
+   expression motion, e.g. read a jaw drop as the head tilting. The per-frame
    transforms are smoothed over time (Savitzky-Golay, ``HEAD_WINDOW`` frames): with
-   eight anchors, tracker jitter would otherwise shake the whole face about as much as
+   ten anchors, tracker jitter would otherwise shake the whole face about as much as
    the head motion being removed.
 2. **Alignment between samples.** Translation, rotation and scale are removed using
    each sample's neutral pose: one similarity per sample and region, from the sample's
@@ -48,10 +49,11 @@ from sim.motion.regions import DEFAULT_REGIONS, check_regions
 
 #: iBUG-68 landmarks that facial expressions barely move, on which head motion is
 #: estimated: the top ends of the jaw contour by the ears (0, 16; the jaw hinges below
-#: them, and their distance gives rotation and scale a long lever), the upper nose
-#: bridge (27, 28; the lower bridge and tip move with AU 9, the nose wrinkler) and the
-#: outer/inner eye corners (36, 39, 42, 45).
-STABLE_LANDMARKS: tuple[int, ...] = (0, 16, 27, 28, 36, 39, 42, 45)
+#: them, and their distance gives rotation and scale a long lever), the nose bridge
+#: (27-30) and the outer/inner eye corners (36, 39, 42, 45). Each sequence reweights
+#: them (``remove_head_motion``): the lower bridge moves with AU 9 (nose wrinkler) and
+#: the contour ends slide when the head turns out of plane.
+STABLE_LANDMARKS: tuple[int, ...] = (0, 16, 27, 28, 29, 30, 36, 39, 42, 45)
 #: Savitzky-Golay window (frames) and order for smoothing the per-frame head motion:
 #: head motion is slow, tracker jitter on the few anchors is not.
 HEAD_WINDOW = 15
@@ -178,6 +180,7 @@ def remove_head_motion(
     lengths: np.ndarray | None = None,
     anchors: Iterable[int] = STABLE_LANDMARKS,
     window: int = HEAD_WINDOW,
+    reweight: bool = True,
 ) -> np.ndarray:
     """Map every frame onto its sequence's first frame by a similarity fitted on ``anchors``.
 
@@ -193,6 +196,11 @@ def remove_head_motion(
         Savitzky-Golay window (frames, order ``HEAD_ORDER``) smoothing the per-frame
         transforms of each sequence over time; shortened to fit short sequences;
         0 (or a window too short for the order) keeps the raw per-frame fits.
+    reweight : bool
+        Refit once with each anchor weighted by the inverse of its mean squared
+        residual over the sequence (floored at a quarter of the anchors' mean): an
+        anchor that does not follow the rigid motion in this sequence (moved by the
+        expression, or by a head turn a 2D similarity cannot express) counts less.
 
     Returns
     -------
@@ -202,21 +210,40 @@ def remove_head_motion(
     frames = np.asarray(frames, dtype=np.float64)
     lengths = np.array([len(frames)]) if lengths is None else np.asarray(lengths, dtype=np.int64)
     starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
-    part = frames[:, np.asarray(list(anchors), dtype=np.int64)]
-    sim = fit_similarity(part, part[np.repeat(starts, lengths)])
-    c, t = sim.c, sim.t
-    if window > HEAD_ORDER:
-        c, t = c.copy(), t.copy()
-        for n, rows in _by_length(starts, lengths):
-            w = min(window, n - (1 - n % 2))  # odd, <= n
-            if w > HEAD_ORDER:
-                for arr in (c, t):
-                    block = arr[rows]
-                    arr[rows] = savgol_filter(block.real, w, HEAD_ORDER, axis=1) + 1j * (
-                        savgol_filter(block.imag, w, HEAD_ORDER, axis=1)
-                    )
+    part = to_complex(frames[:, np.asarray(list(anchors), dtype=np.int64)])  # (N, A)
+    target = part[np.repeat(starts, lengths)]
+    pts, ref = to_real(part), to_real(target)
+    sim = fit_similarity(pts, ref)
+    c, t = (
+        _smooth_in_time(sim.c, starts, lengths, window),
+        _smooth_in_time(sim.t, starts, lengths, window),
+    )
+    if reweight:
+        err = np.abs(c[:, None] * part + t[:, None] - target) ** 2
+        var = np.add.reduceat(err, starts, axis=0) / lengths[:, None]  # (S, A)
+        var = np.maximum(var, 0.25 * var.mean(axis=1, keepdims=True)) + 1e-12
+        sim = fit_similarity(pts, ref, np.repeat(1.0 / var, lengths, axis=0))
+        c = _smooth_in_time(sim.c, starts, lengths, window)
+        t = _smooth_in_time(sim.t, starts, lengths, window)
     z = to_complex(frames)
     return to_real(c[:, None] * z + t[:, None])
+
+
+def _smooth_in_time(
+    x: np.ndarray, starts: np.ndarray, lengths: np.ndarray, window: int
+) -> np.ndarray:
+    """Savitzky-Golay smoothing of a complex per-frame series within each sequence."""
+    if window <= HEAD_ORDER:
+        return x
+    out = x.copy()
+    for n, rows in _by_length(starts, lengths):
+        w = min(window, n - (1 - n % 2))  # odd, <= n
+        if w > HEAD_ORDER:
+            block = x[rows]
+            out[rows] = savgol_filter(block.real, w, HEAD_ORDER, axis=1) + 1j * savgol_filter(
+                block.imag, w, HEAD_ORDER, axis=1
+            )
+    return out
 
 
 def _by_length(starts: np.ndarray, lengths: np.ndarray):

@@ -69,8 +69,8 @@ def fit_similarity(
     ----------
     src, dst : ndarray, shape (..., n, 2)
         Corresponding points; leading axes broadcast against each other.
-    weights : ndarray, shape (n,), optional
-        Non-negative point weights (default all ones).
+    weights : ndarray, shape (n,) or (..., n), optional
+        Non-negative point weights (default all ones), possibly per batch item.
 
     Returns
     -------
@@ -80,14 +80,19 @@ def fit_similarity(
     zs, zd = to_complex(src), to_complex(dst)
     if zs.shape[-1] != zd.shape[-1]:
         raise ValueError(f"src and dst need the same point count, got {zs.shape} and {zd.shape}")
-    w = np.ones(zs.shape[-1]) if weights is None else np.asarray(weights, dtype=np.float64)
-    w = w / w.sum()
-    ms = zs @ w
-    md = zd @ w
-    cs = zs - ms[..., None]
-    cd = zd - md[..., None]
-    num = (np.conj(cs) * cd) @ w
-    den = (cs.real**2 + cs.imag**2) @ w
+    if weights is None:
+        w = np.full(zs.shape[-1], 1.0 / zs.shape[-1])
+        ms, md = zs @ w, zd @ w
+        cs, cd = zs - ms[..., None], zd - md[..., None]
+        num = (np.conj(cs) * cd) @ w
+        den = (cs.real**2 + cs.imag**2) @ w
+    else:
+        w = np.asarray(weights, dtype=np.float64)
+        w = w / w.sum(axis=-1, keepdims=True)
+        ms, md = (zs * w).sum(-1), (zd * w).sum(-1)
+        cs, cd = zs - ms[..., None], zd - md[..., None]
+        num = (np.conj(cs) * cd * w).sum(-1)
+        den = ((cs.real**2 + cs.imag**2) * w).sum(-1)
     ok = den > 1e-12 * (1.0 + np.abs(ms) ** 2)
     c = np.where(ok, num / np.where(ok, den, 1.0), 1.0 + 0j)
     return Similarity(c=c, t=md - c * ms)
