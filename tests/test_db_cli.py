@@ -179,6 +179,14 @@ def test_export_refuses_to_replace_a_foreign_folder(tmp_path):
     assert (keep / "thesis.tex").read_text() == "do not lose"
 
 
+def test_export_to_an_unwritable_place_is_bad_input(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    r = crowdface("db", "export", "--format", "ckplus", "--out", str(blocker / "ck"))
+    assert_bad_input(r, "--out", "cannot write the export")
+    assert blocker.read_text() == "x"
+
+
 def test_export_needs_format_and_out():
     r = crowdface("db", "export", "--format", "png", "--out", "x")
     assert_bad_input(r, "--format")

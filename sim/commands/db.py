@@ -14,6 +14,7 @@ from typing import Any
 from sim.commands.common import print_json, progress
 from sim.data.sequence import MotionDB
 from sim.data.spec import SPEC_HELP
+from sim.errors import InputError
 
 #: Why a sequence or file was skipped -> what to tell the user about it.
 _SKIP_NOTES = {
@@ -130,7 +131,10 @@ def run_export(args: argparse.Namespace) -> int:
     from sim.data.export import export_db
 
     db = _load(args)
-    path = export_db(db, args.format, args.out, lambda seqs: progress(seqs, desc="export"))
+    try:
+        path = export_db(db, args.format, args.out, lambda seqs: progress(seqs, desc="export"))
+    except OSError as exc:  # unwritable place, disk full: nothing was replaced
+        raise InputError(f"cannot write the export: {exc}", f"--out {args.out}") from None
     result = {
         "path": str(path),
         "format": args.format,
