@@ -99,6 +99,9 @@ class Truth:
         For unilateral expressions the side that moves (+1 image right); 0 otherwise.
     jitter : float
         Standard deviation of the tracker jitter, pixels.
+    lateral : float
+        Bilateral expressions: how much stronger the image-right side moves (the
+        image-left side is weaker by as much), e.g. 0.05 = +-5 %; 0 for unilateral.
     """
 
     no_head: np.ndarray
@@ -112,13 +115,14 @@ class Truth:
     blink: np.ndarray = field(default_factory=lambda: np.zeros(0))
     side: int = 0
     jitter: float = 0.0
+    lateral: float = 0.0
 
     def head(self, points: np.ndarray) -> np.ndarray:
         """Apply the head motion to ``points`` (T, L, 2) -> (T, L, 2)."""
         c, s = np.cos(self.rotation), np.sin(self.rotation)
         rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (T, 2, 2)
         rel = np.asarray(points, dtype=np.float64) - self.center
-        out = np.einsum("tij,tlj->tli", rot, rel) * self.scale[:, None, None]
+        out = np.matmul(rel, rot.transpose(0, 2, 1)) * self.scale[:, None, None]
         return out + self.center + self.translation[:, None, :]
 
 
@@ -189,6 +193,7 @@ def _make_subjects(rng: np.random.Generator, n: int) -> dict[str, np.ndarray | l
     """Subjects' proportions, neutral faces (face units), AU fields and placement."""
     params = fm.sample_params(rng, n)
     neutral = fm.neutral_face(params)  # (n, 68, 2)
+    neutral += fm.asymmetry(rng, neutral)
     lo, hi = neutral.min(axis=1), neutral.max(axis=1)  # (n, 2)
     height_px = rng.uniform(200.0, 260.0, n)
     centre = np.array(IMAGE_SIZE) / 2 + np.clip(rng.normal(0.0, [12.0, 9.0], (n, 2)), -30, 30)
@@ -231,6 +236,7 @@ def _draw_sequences(rng: np.random.Generator, labels: list[str]) -> dict[str, np
     # CK+ sequence lengths: 10..60 frames, mean about 18, long right tail.
     length = np.clip(10 + np.rint(rng.gamma(1.6, 5.0, n)), 10, 60).astype(np.int64)
     jitter = rng.uniform(0.3, 0.6, n)
+    lateral = np.clip(rng.normal(0.0, 0.06, n), -0.15, 0.15)  # one side a little stronger
     # Head motion per channel (roll rad, scale, tx px, ty px): offset + two slow sines.
     bound = np.array([np.deg2rad(1.5), 0.01, 2.5, 2.5])
     offset = rng.uniform(-1.0, 1.0, (n, 4)) * bound
@@ -246,6 +252,7 @@ def _draw_sequences(rng: np.random.Generator, labels: list[str]) -> dict[str, np
         "width": width,
         "length": length,
         "jitter": jitter,
+        "lateral": lateral,
         "offset": offset,
         "amp": amp,
         "freq": freq,
@@ -287,11 +294,15 @@ def _sequence(
     curves = _ramps(n, d["centre"][i], d["width"][i]) * weights  # (T, A)
     fields = subjects["fields"][s]  # (A, 68, 2)
     neutral = subjects["neutral"][s]
-    side = 0
+    side, lateral = 0, 0.0
     if label in fm.UNILATERAL:
         side = fm.UNILATERAL_SIDE
         fields = fields * fm.side_weights(neutral[None], np.array([side]))[0][None, :, None]
-    face = neutral + np.einsum("ta,alk->tlk", curves, fields)  # (T, 68, 2) face units
+    else:
+        lateral = float(d["lateral"][i])
+        lean = np.clip(neutral[:, 0] / 0.12, -1.0, 1.0) * lateral  # (68,)
+        fields = fields * (1.0 + lean)[None, :, None]
+    face = neutral + (curves @ fields.reshape(len(weights), -1)).reshape(n, *neutral.shape)
     closure = _blink_curve(n, bool(d["has_blink"][i]), int(d["blink_len"][i]), d["blink_at"][i])
     fm.blink(face, closure)
     clean = subjects["centre"][s] + (face - subjects["mid"][s]) * subjects["px"][s]
@@ -313,4 +324,5 @@ def _sequence(
         blink=closure,
         side=side,
         jitter=float(d["jitter"][i]),
+        lateral=lateral,
     )

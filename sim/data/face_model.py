@@ -2,8 +2,12 @@
 
 Everything here is authored for crowdface from anatomical and FACS descriptions
 (Ekman, Friesen & Hager, *FACS Manual*, 2002); no coordinates are taken from a dataset.
-Coordinates are in *face units*: the face is about 1 unit tall from the top of the brows to
-the chin, x is centred on the nose, y is down and 0 at the line of the eye corners.
+The mean proportions (``SHAPE_PARAMS``: a dozen ratios such as eye spacing or mouth
+width over face height) were set to agree with the canonical neutral face of py-feat
+(Cheong et al., 2023); ``tests/test_builtin.py`` checks the agreement (similarity-
+aligned RMS under 5 % of the eye-corner distance) without the coordinates being copied.
+Coordinates are in *face units*: the face is about 1 unit tall from the top of the
+brows to the chin, x is centred on the nose, y is down and 0 at the eye-corner line.
 The iBUG 68-point layout is used, 0-based: 0-16 jaw (image left to right), 17-21 right
 brow (image left, outer to inner), 22-26 left brow (inner to outer), 27-30 nose
 bridge, 31-35 nostrils, 36-41 right eye (36 outer corner), 42-47 left eye (45 outer
@@ -44,8 +48,6 @@ JAW = np.arange(0, 17)
 BROW_R, BROW_L = np.arange(17, 22), np.arange(26, 21, -1)  # both outer -> inner
 EYE_UPPER = np.array([37, 38, 44, 43])  # mirrored: 37<->44, 38<->43
 EYE_LOWER = np.array([41, 40, 46, 47])  # below 37, 38, 44, 43 respectively
-EYE_CORNERS_OUTER = np.array([36, 45])
-EYE_CORNERS_INNER = np.array([39, 42])
 NOSTRILS = np.arange(31, 36)
 MOUTH_CORNERS = np.array([48, 54])
 INNER_CORNERS = np.array([60, 64])
@@ -141,6 +143,32 @@ def neutral_face(params: np.ndarray) -> np.ndarray:
     pts[:, LOWER_INNER, 0] = mw * ix
     pts[:, LOWER_INNER, 1] = my + np.array([0.010, 0.012, 0.010])[None, :]
     return pts
+
+
+def asymmetry(rng: np.random.Generator, neutral: np.ndarray) -> np.ndarray:
+    """Small per-subject departures from mirror symmetry (no real face is symmetric).
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+    neutral : ndarray, shape (n, 68, 2)
+        Symmetric neutral faces, face units.
+
+    Returns
+    -------
+    ndarray, shape (n, 68, 2)
+        Offsets to add: one eye and one brow a little higher than the other, the mouth
+        a little tilted, and a landmark-level irregularity of about 0.3 px.
+    """
+    n = neutral.shape[0]
+    out = rng.normal(0.0, 0.0015, (n, N_LANDMARKS, 2))
+    eye, brow, mouth = (rng.normal(0.0, sd, (n, 1)) for sd in (0.004, 0.006, 0.004))
+    out[:, 36:42, 1] += eye / 2
+    out[:, 42:48, 1] -= eye / 2
+    out[:, 17:22, 1] += brow / 2
+    out[:, 22:27, 1] -= brow / 2
+    out[:, 48:68, 1] += mouth * neutral[:, 48:68, 0] / 0.19
+    return out
 
 
 def _set(field: np.ndarray, idx, dx, dy) -> None:
