@@ -1,7 +1,129 @@
-"""Benchmarks of this area (none yet)."""
+"""Benchmarks of the crowd tick (scenes/crowd10k.yaml resized).
+
+``tick_ms_1k`` / ``tick_ms_10k`` / ``tick_ms_100k``: median wall time of one
+``World.step`` with every system on (events, perception, stimulus, decay,
+synthesis with the real ``Synthesizer`` on the ``builtin`` graphs, idle motion,
+playback; no recorder), while 1% of the characters receive a stimulus (``gift``)
+each second, spread evenly over the ticks; every one of them reacts and its clip is
+synthesised, and its neighbours perceive it (contagion). The crowd keeps the
+scene's density (a grid 1 m apart, perception radius 1.6 m). Timed after a warm-up
+of ``WARMUP_S`` simulated seconds, so clip caches and contagion reach their steady
+state. ``detail`` gives p90 and the max tick, stimuli delivered and clips
+synthesised per second.
+
+``bytes_per_character``: memory the world allocates per character (tracemalloc,
+the difference between a 12,000- and a 2,000-character world, so fixed costs such
+as the graphs cancel); ``detail`` has the columnar pools' share.
+"""
 
 from __future__ import annotations
 
-from bench.core import Bench
+import dataclasses
+import statistics
+import time
+import tracemalloc
+from pathlib import Path
 
-BENCHMARKS: list[Bench] = []
+import numpy as np
+
+from bench.core import Bench, Record
+
+SCENE = Path(__file__).resolve().parents[1] / "scenes" / "crowd10k.yaml"
+WARMUP_S = 3.0
+TARGET_10K_MS = 1000.0 / 60.0
+
+
+def _scene(n: int):
+    from sim.scene import load_scene
+
+    scene = load_scene(SCENE)
+    side = float(np.sqrt(n) - 1)  # 1 m apart
+    scene.crowds[0] = dataclasses.replace(scene.crowds[0], count=n, size=(side, side))
+    scene.events = []  # the bench drives the stimuli itself
+    return scene
+
+
+def _graphs(scene):
+    from sim.motion.cache import graphs_for
+
+    db = scene.database
+    return graphs_for(db.spec, compression=db.compression, seed=db.seed)
+
+
+def _tick_times(n: int, seconds: float) -> tuple[list[float], dict]:
+    from sim.world import World
+
+    scene = _scene(n)
+    world = World(scene, graphs=_graphs(scene))
+    try:
+        rng = np.random.default_rng(0)
+        per_tick, acc = n * 0.01 / world.tick_rate, 0.0
+        warm = world.ticks_for(WARMUP_S)
+        total = warm + world.ticks_for(seconds)
+        times, sent = [], 0
+        for k in range(total):
+            acc += per_tick
+            m = int(acc)
+            acc -= m
+            for row in rng.choice(n, m, replace=False).tolist():
+                world.send_stimulus(row, "gift")
+            t0 = time.perf_counter()
+            world.step()
+            if k >= warm:
+                times.append(time.perf_counter() - t0)
+                sent += m
+        synth = world.systems["synthesis"]
+        detail = {
+            "characters": n,
+            "ticks_timed": len(times),
+            "stimuli_sent_per_s": round(sent / seconds, 1),
+            "stimuli_received_per_s": round(len(world.queues.log) / (total * world.dt), 1),
+            "clips_synthesised": synth.clips_made,
+        }
+        return times, detail
+    finally:
+        world.close()
+
+
+def _tick(name: str, n: int, seconds: float, target: float | None) -> Record:
+    times, detail = _tick_times(n, seconds)
+    ms = [t * 1e3 for t in times]
+    detail |= {"p90_ms": round(float(np.percentile(ms, 90)), 3), "max_ms": round(max(ms), 3)}
+    return Record(name, statistics.median(ms), "ms", target, "lower", detail)
+
+
+def _ticks(quick: bool) -> list[Record]:
+    return [
+        _tick("tick_ms_1k", 1_000, 2.0 if quick else 6.0, None),
+        _tick("tick_ms_10k", 10_000, 2.0 if quick else 6.0, TARGET_10K_MS),
+        _tick("tick_ms_100k", 100_000, 1.0 if quick else 3.0, None),
+    ]
+
+
+def _allocated(n: int, graphs) -> tuple[int, int]:
+    from sim.world import World
+
+    scene = _scene(n)
+    tracemalloc.start()
+    base = tracemalloc.get_traced_memory()[0]
+    world = World(scene, graphs=graphs)
+    used = tracemalloc.get_traced_memory()[0] - base
+    tracemalloc.stop()
+    pools = world.nbytes()
+    world.close()
+    return used, pools
+
+
+def _bytes(quick: bool) -> list[Record]:
+    graphs = _graphs(_scene(10))
+    small, pools_small = _allocated(2_000, graphs)
+    big, pools_big = _allocated(12_000, graphs)
+    per = (big - small) / 10_000
+    detail = {"pools_bytes_per_character": round((pools_big - pools_small) / 10_000, 1)}
+    return [Record("bytes_per_character", per, "B", None, "lower", detail)]
+
+
+BENCHMARKS: list[Bench] = [
+    Bench(("tick_ms_1k", "tick_ms_10k", "tick_ms_100k"), _ticks),
+    Bench(("bytes_per_character",), _bytes),
+]

@@ -41,8 +41,8 @@ contexts:
     circle: {center: [-6, 4], radius: 3}
     weights: {happiness: 0.3}
 
-world_stimuli:
-  explosion: {fear: 0.95, surprise: 0.9}
+world_stimuli:                 # mind maps that know a stimulus use their own weights;
+  blast: {fear: 0.95, surprise: 0.5}   # nobody knows `blast`: it lands with these
 
 characters:
   - name: alice                # the merchant
@@ -90,8 +90,8 @@ events:
   - {at: 4s, stimulus: insult, from: carl, to: [bob, dora]}
   - {at: 6s, stimulus: news, to: gus}           # gus whispers; neighbours copy `whisper`
   - {at: 9s, stimulus: rumour, from: gus, to: {center: [0, -5], radius: 4}}
-  - at: 13s                                     # a world stimulus carries its own weights
-    world: explosion
+  - at: 13s                                     # an explosion: a world stimulus
+    world: blast
     center: [8, -8]
     radius: 4
   - {at: 16s, stimulus: joke, to: townsfolk}

@@ -160,4 +160,4 @@ class TickQueues:
     stimuli: list[Stimulus] = field(default_factory=list)
     performed: list[tuple[int, str]] = field(default_factory=list)  # (row, action) to perceive
     requests: list[Request] = field(default_factory=list)
-    log: list[dict] = field(default_factory=list)  # events.jsonl records
+    log: list[tuple] = field(default_factory=list)  # raw events.jsonl records

@@ -35,7 +35,7 @@ from systems.order import PRIORITY
 from systems.perception import PerceptionSystem
 from systems.playback import PlaybackSystem
 from systems.recorder import Recorder
-from systems.stimulus import StimulusSystem
+from systems.stimulus import StimulusSystem, event_record
 from systems.synthesis import SynthesisSystem
 
 _ids = itertools.count(1)
@@ -107,8 +107,10 @@ class World:
 
     @property
     def events(self) -> list[dict]:
-        """Every stimulus received so far (the events.jsonl records)."""
-        return self.queues.log
+        """Every stimulus received so far (the events.jsonl records), in order."""
+        raw, done = self.queues.log, self._events
+        done.extend(event_record(r, self.names, self.emotions) for r in raw[len(done) :])
+        return done
 
     def step(self) -> None:
         """Advance one fixed tick."""
@@ -284,6 +286,7 @@ class World:
         previous = esper.current_world
         esper.switch_world(self._ctx)
         self.queues = TickQueues()
+        self._events: list[dict] = []
         chars, affs, knows, tracks = [], [], [], []
         for row, name in enumerate(self.names):
             mm_name = list(sc.mindmaps)[p.mindmap_id[row]]

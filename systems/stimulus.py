@@ -136,24 +136,32 @@ class StimulusSystem(esper.Processor):
         self.queues.performed.append((row, action.name))
 
     def log(self, s: Stimulus, how, before, after, action) -> None:
-        c = self.characters
-        rec = {
-            "tick": self.clock.tick,
-            "time": round(self.clock.time, 6),
-            "target": c[s.target].name,
-            "source": c[s.source].name if s.source >= 0 else None,
-            "stimulus": s.name,
-            "how": how if how is not None else "unknown",
-        }
-        if how == "copied":
-            rec["copied_from"] = c[s.source].name
-        if s.hop:
-            rec["hop"] = s.hop
-        if before is not None:
-            rec["mood_before"] = _mood(self.emotions, before)
-            rec["mood_after"] = _mood(self.emotions, after)
-        rec["action"] = action
-        self.queues.log.append(rec)
+        """Keep the raw record; ``event_record`` formats it when someone reads it."""
+        after = None if after is None else after.copy()
+        rec = (self.clock.tick, self.clock.time, s.target, s.source, s.name, how, s.hop)
+        self.queues.log.append((*rec, before, after, action))
+
+
+def event_record(raw: tuple, names: list[str], emotions: tuple[str, ...]) -> dict:
+    """One events.jsonl record from a raw log entry of ``StimulusSystem``."""
+    tick, time, target, source, name, how, hop, before, after, action = raw
+    rec = {
+        "tick": tick,
+        "time": round(time, 6),
+        "target": names[target],
+        "source": names[source] if source >= 0 else None,
+        "stimulus": name,
+        "how": how if how is not None else "unknown",
+    }
+    if how == "copied":
+        rec["copied_from"] = names[source]
+    if hop:
+        rec["hop"] = hop
+    if before is not None:
+        rec["mood_before"] = _mood(emotions, before)
+        rec["mood_after"] = _mood(emotions, after)
+    rec["action"] = action
+    return rec
 
 
 def _mood(emotions: tuple[str, ...], v: np.ndarray) -> dict[str, float]:

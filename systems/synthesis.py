@@ -31,7 +31,9 @@ class SynthesisSystem(esper.Processor):
     request of a higher rank (action > hint > return to neutral) replaces an older
     one. Clips start from the face's current graph nodes and are cached by (kind,
     label, start nodes, variant): a crowd shares ``variants`` clips per start, drawn
-    with the seeded rng, and the frames are stored once.
+    with the seeded rng, and the frames are stored once. At most
+    ``face.max_clips_per_tick`` new clips are synthesised per tick (cache hits are
+    free); the other requests wait, in order, for the next tick.
     """
 
     def __init__(
@@ -63,34 +65,35 @@ class SynthesisSystem(esper.Processor):
             return
         if self.store.full():
             self.compact()
-        p, served = self.pools, 0
-        for row in list(pending):
-            if served >= self.face.max_clips_per_tick:
-                break
-            if p.state[row] == PLAYING:
-                continue
-            req = pending.pop(row)
-            self.start(req)
-            served += 1
+        p = self.pools
+        rows = np.fromiter(pending, np.int64, len(pending))
+        ready = rows[p.state[rows] != PLAYING].tolist()  # in request order
+        made = 0
+        for row in ready:
+            req = pending[row]
+            start = self.current_nodes(row)
+            variant = int(self.rng.integers(self.face.variants)) if self.face.variation else 0
+            key = (req.kind, req.label, tuple(start.values()), variant)
+            cid = self.cache.get(key)
+            if cid is None:
+                if made >= self.face.max_clips_per_tick:
+                    continue  # over this tick's synthesis budget: wait for the next
+                clip = self.make(req, start)
+                cid = self.cache[key] = self.store.add(clip.frames, clip.end_nodes, clip.label)
+                self.clips_made += 1
+                made += 1
+            del pending[row]
+            self.start(row, req, cid)
 
     def current_nodes(self, row: int) -> dict[str, int]:
         nodes = self.idle.nodes() if self.idle is not None else self.pools.nodes
         return {r: int(nodes[r][row]) for r in self.regions}
 
-    def start(self, req: Request) -> None:
-        p, row = self.pools, req.row
-        start = self.current_nodes(row)
-        variant = int(self.rng.integers(self.face.variants)) if self.face.variation else 0
-        key = (req.kind, req.label, tuple(start[r] for r in self.regions), variant)
-        cid = self.cache.get(key)
-        if cid is None:
-            clip = self.make(req, start)
-            cid = self.store.add(clip.frames, clip.end_nodes, clip.label)
-            self.cache[key] = cid
-            self.clips_made += 1
+    def start(self, row: int, req: Request, cid: int) -> None:
+        p = self.pools
         p.state[row], p.kind[row], p.clip_id[row], p.cursor[row] = PLAYING, req.kind, cid, 0.0
-        track = self.tracks[row]
         if req.kind != NEUTRAL:
+            track = self.tracks[row]
             track.action, track.label = req.action, req.label
 
     def make(self, req: Request, start: dict[str, int]):

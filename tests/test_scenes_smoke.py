@@ -1,0 +1,43 @@
+"""Every scene in scenes/ loads and runs, seeded (Mesa runs every example with seed=42)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim.scene import load_scene
+from sim.world import World
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENES = sorted((ROOT / "scenes").glob("*.yaml"))
+
+
+@pytest.fixture(scope="module")
+def graphs(tmp_path_factory):
+    import os
+
+    os.environ["CROWDFACE_CACHE"] = str(tmp_path_factory.mktemp("cache"))
+    from sim.motion.cache import graphs_for
+
+    return graphs_for("builtin", compression=0.9)
+
+
+def test_there_are_scenes():
+    assert {p.name for p in SCENES} >= {"plaza.yaml", "crowd10k.yaml"}
+
+
+@pytest.mark.parametrize("path", SCENES, ids=lambda p: p.name)
+def test_scene_runs_seeded(path, graphs):
+    scene = load_scene(path)
+    first = min([e.at for e in scene.events] + [scene.duration])
+    with World(scene, seed=42, graphs=graphs, record=True) as world:
+        n = scene.n_characters
+        assert world.poses.shape == (n, 68, 2) and world.moods.shape == (n, len(scene.emotions))
+        world.run(min(first + 0.5, scene.duration))
+        assert np.isfinite(world.poses).all() and np.isfinite(world.moods).all()
+        assert ((world.moods >= 0) & (world.moods <= 1)).all()
+        assert len(world.tracks) == world.tick
+        if scene.events:
+            assert world.events, "the first event should have landed"

@@ -1,0 +1,99 @@
+"""The World on the real pieces: builtin graphs, Synthesizer, IdleMotion, mind maps."""
+
+from __future__ import annotations
+
+import textwrap
+
+import numpy as np
+import pytest
+
+from sim.pools import PLAYING
+from sim.scene import load_scene
+from sim.world import World
+
+SCENE = """\
+seed: 2
+tick_rate: 30
+duration: 20s
+perception: {radius: 2}
+world_stimuli:
+  blast: {fear: 0.95, surprise: 0.4}
+mindmaps:
+  folk:
+    stimuli:
+      gift: {happiness: 0.9}
+    actions:
+      smile: {label: happiness, emotion: happiness, weight: 0.4}
+      beam: {label: happiness, emotion: happiness, weight: 0.7}
+      cower: {label: fear, emotion: fear, weight: 0.4}
+      gasp: {label: surprise, emotion: surprise, weight: 0.4}
+    mood: {alpha: 0.8, beta: 0.7, lambda: 0.2}
+    decay: {duration: 3s, curve: sigmoid}
+characters:
+  - {name: ann, position: [0, 0], mindmap: folk, personality: {happiness: 0.3}}
+  - {name: ben, position: [5, 0], mindmap: folk, personality: {happiness: 0.3}}
+crowds:
+  - {name: ring, count: 12, mindmap: folk, layout: ring, center: [20, 0], radius: 3,
+     personality: {happiness: [0.1, 0.3]}}
+"""
+
+
+@pytest.fixture(scope="module")
+def graphs(tmp_path_factory):
+    import os
+
+    os.environ["CROWDFACE_CACHE"] = str(tmp_path_factory.mktemp("cache"))
+    from sim.motion.cache import graphs_for
+
+    return graphs_for("builtin", compression=0.9)
+
+
+@pytest.fixture
+def world(tmp_path, graphs):
+    path = tmp_path / "scene.yaml"
+    path.write_text(textwrap.dedent(SCENE))
+    with World(load_scene(path), graphs=graphs) as w:
+        yield w
+
+
+def test_gift_makes_the_receiver_smile(world):
+    ann = world.row_of("ann")
+    h = world.emotions.index("happiness")
+    neutral = world.poses[ann].copy()
+    before = world.moods[ann, h]
+    world.send_stimulus(ann, "gift", source=world.row_of("ben"))
+    world.step()
+    assert world.moods[ann, h] > before
+    assert world.pools.state[ann] == PLAYING
+    clip = world.store.clips[world.pools.clip_id[ann]]
+    assert clip.label == "happiness" and world.tracks_by_row[ann].label == "happiness"
+    for _ in range(clip.length // 2 + 2):
+        world.step()
+    mouth = slice(48, 68)
+    assert np.abs(world.poses[ann, mouth] - neutral[mouth]).max() > 1.0  # the mouth moved
+
+
+def test_explosion_frightens_inside_only(world):
+    f = world.emotions.index("fear")
+    before = world.moods[:, f].copy()
+    world.world_stimulus("blast", (20.0, 0.0), 4.0)
+    world.step()
+    ring = [i for i, n in enumerate(world.names) if n.startswith("ring")]
+    outside = [world.row_of("ann"), world.row_of("ben")]
+    assert np.all(world.moods[ring, f] > before[ring] + 0.3)
+    np.testing.assert_array_equal(world.moods[outside, f], before[outside])
+    assert {world.tracks_by_row[i].label for i in ring} == {"fear"}
+
+
+def test_faces_move_without_jumps(world, graphs):
+    """Clip -> hold -> return -> idle keeps every landmark's per-tick step small."""
+    for i in range(len(world.names)):
+        world.send_stimulus(i, "gift")
+    prev, worst = world.poses.copy(), 0.0
+    for k in range(240):
+        if k == 60:
+            world.world_stimulus("blast", (20.0, 0.0), 4.0)
+        world.step()
+        worst = max(worst, float(np.abs(world.poses - prev).max()))
+        prev = world.poses.copy()
+    assert worst < 8.0, worst  # px per tick at 30 ticks/s, faces ~200 px wide
