@@ -254,3 +254,23 @@ def test_neutral_close_to_a_real_mean_face(real_data):
     iod = np.linalg.norm(ref[36] - ref[45])
     rms = np.sqrt(((aligned - b) ** 2).sum(axis=1).mean())
     assert rms / iod < 0.05
+
+
+def test_subject_faces_slightly_asymmetric(ckplus):
+    db, truths = ckplus
+    neutral = {s.subject: t.clean[0].astype(np.float64) for s, t in zip(db, truths, strict=True)}
+    for face in list(neutral.values())[:30]:
+        mirrored = face[fm.MIRROR] * np.array([-1.0, 1.0])
+        # Mirror about the best vertical axis: x -> 2 c - x.
+        c = (face[:, 0] + face[fm.MIRROR, 0]).mean() / 2
+        mirrored[:, 0] += 2 * c
+        rms = np.sqrt(((mirrored - face) ** 2).sum(axis=1).mean())
+        iod = np.linalg.norm(face[36] - face[45])
+        assert 0.002 < rms / iod < 0.04
+
+
+def test_bilateral_expressions_lean_a_little(ckplus):
+    db, truths = ckplus
+    lean = np.array([t.lateral for s, t in zip(db, truths, strict=True) if s.label != "contempt"])
+    assert np.abs(lean).max() <= 0.15 and lean.std() > 0.03
+    assert all(t.lateral == 0 for s, t in zip(db, truths, strict=True) if s.label == "contempt")
