@@ -37,6 +37,12 @@ TO_NEUTRAL = "to-neutral"
 HINT = "hint"
 #: Kinds whose coordinates follow an onset curve, so the sigmoid fit applies.
 SIGMOID_KINDS = frozenset({NEUTRAL_TO_PEAK, TO_NEUTRAL})
+#: Rules for the common region length (see ``Synthesizer``).
+LENGTH_RULES = ("precision", "longest")
+#: Floor (frames) added to a peak's length spread in the precision weights.
+LENGTH_STD_FLOOR = 0.5
+#: Share of the graphs' 99.9th percentile node speed that variation may reach.
+SPEED_SHARE = 0.9
 #: Base clips kept before the cache is cleared.
 CACHE_SIZE = 4096
 
@@ -62,6 +68,7 @@ class _Base:
     label: int  # label index the swaps look for (-1: none)
     kind: str
     out_label: str  # the Clip's label
+    fastest: float  # largest landmark speed of the base, px/frame
 
 
 class Synthesizer:
@@ -80,6 +87,18 @@ class Synthesizer:
         Chance that an interior walk node is swapped for a neighbour (variation).
     peak_swap_prob : float
         Chance that the peak is swapped for a nearby peak of the same label.
+    length_rule : str
+        The one length every region is resampled to (step 3). ``"precision"``
+        (default): the regions' peak lengths averaged with weights
+        ``1 / (std + 0.5 frames)^2``, so a peak whose samples agree on their duration
+        counts most; ``"longest"``: the paper's longest region, which is the maximum of
+        noisy estimates and so runs long (on ``builtin`` at 90% compression: 1.6 +- 3.1
+        frames off the samples' lengths against 0.1 +- 0.45 for ``"precision"``).
+    max_speed : float or None
+        Fastest landmark motion (px per database frame) a drawn duration may produce:
+        variation never shortens a clip beyond it (a clip whose base is already faster
+        is never shortened). Default: ``SPEED_SHARE`` of the 99.9th percentile of the
+        graphs' node landmark speeds, i.e. just under the fastest motion recorded.
     """
 
     def __init__(
@@ -91,7 +110,15 @@ class Synthesizer:
         db_fps: float = 30.0,
         swap_prob: float = 0.3,
         peak_swap_prob: float = 0.5,
+        length_rule: str = "precision",
+        max_speed: float | None = None,
     ) -> None:
+        if length_rule not in LENGTH_RULES:
+            raise SynthesisError(
+                f"unknown length rule {length_rule!r} (expected one of {', '.join(LENGTH_RULES)})",
+                "length_rule",
+            )
+        self.length_rule = length_rule
         for name, v in (("fps", fps), ("db_fps", db_fps)):
             if not (math.isfinite(v) and v > 0):
                 raise SynthesisError(f"{name} must be a positive number, got {v!r}", name)
@@ -113,6 +140,14 @@ class Synthesizer:
         self.swap_prob = float(swap_prob)
         self.peak_swap_prob = float(peak_swap_prob)
         self._regions = [self._region(g) for g in graphs.regions.values()]
+        if max_speed is None:
+            speeds = np.concatenate(
+                [np.linalg.norm(r.timing.vel, axis=-1).ravel() for r in self._regions]
+            )
+            max_speed = SPEED_SHARE * float(np.percentile(speeds, 99.9))
+        if not (math.isfinite(max_speed) and max_speed > 0):
+            raise SynthesisError(f"max_speed must be positive, got {max_speed!r}", "max_speed")
+        self.max_speed = float(max_speed)
         self._index = {r.name: i for i, r in enumerate(self._regions)}
         self._sources = tuple(0 for _ in self._regions)
         self._cache: dict[tuple, _Base] = {}
@@ -263,6 +298,13 @@ class Synthesizer:
         """Frames at ``fps`` for a motion of ``length`` frames at ``db_fps``."""
         return max(2, int(round((max(length, 1.0) - 1.0) * self.fps / self.db_fps)) + 1)
 
+    def _common_length(self, lengths: np.ndarray, stds: np.ndarray) -> float:
+        """Step 3: the one length (db frames) every region is resampled to."""
+        if self.length_rule == "longest":
+            return float(lengths.max())
+        w = 1.0 / (np.nan_to_num(stds) + LENGTH_STD_FLOOR) ** 2
+        return float((w * lengths).sum() / w.sum())
+
     def _make(self, kind, k, starts, targets, rng, variation, fraction=1.0) -> Clip:
         key = (kind, k, starts, targets, fraction)
         base = self._cache.get(key)
@@ -326,7 +368,8 @@ class Synthesizer:
             for r, s, t in zip(self._regions, starts, targets, strict=True)
         ]
         lengths = np.array([p[1] for p in plans])
-        n = self._n_out(float(lengths.max()))
+        stds = np.array([p[2] for p in plans])
+        n = self._n_out(self._common_length(lengths, stds))
         frames = np.empty((n, self.n_landmarks, 2), dtype=np.float32)
         frames[:] = self.neutral
         centres = []
@@ -335,7 +378,6 @@ class Synthesizer:
             frames[:, r.lm] += resample(seq, n)
             centres.append(_centres(r.timing.counts[path], seq.shape[0]))
         paths = [p[0] for p in plans]
-        stds = np.array([p[2] for p in plans])
         if kind == HINT:  # out along the first part of the walk, then back (see hint)
             m = max(2, math.ceil(fraction * (n - 1)) + 1)
             frames = np.concatenate([frames[:m], frames[m - 2 :: -1]])
@@ -362,6 +404,7 @@ class Synthesizer:
             )
             swap_label = int(np.argmax(votes)) if np.any(votes) else -1
         frames.setflags(write=False)
+        fastest = _fastest(frames)
         return _Base(
             frames=frames,
             paths=paths,
@@ -372,12 +415,13 @@ class Synthesizer:
             label=swap_label,
             kind=kind,
             out_label=LABELS[k],
+            fastest=fastest,
         )
 
     def _vary(self, base: _Base, rng: np.random.Generator) -> Clip:
         z = draw_z(rng)
         lengths = np.maximum(base.lengths + z * base.stds, 0.5 * base.lengths)
-        n = self._n_out(float(lengths.max()))
+        n = self._n_out(self._common_length(lengths, base.stds))
         frames = resample(base.frames, n)
         if frames is base.frames:
             frames = frames.copy()
@@ -420,6 +464,13 @@ class Synthesizer:
             flat = savgol(delta.reshape(n, -1)) if self.smoothing else delta.reshape(n, -1)
             zero = np.zeros(flat.shape[1], dtype=np.float32)
             frames += pin_ends(flat, zero, zero).reshape(frames.shape)
+        # A short draw (or a swap) must not move a landmark faster than max_speed (or
+        # the base clip's own top speed, if higher): stretch the clip in time if so.
+        # Linear resampling cannot raise the top speed above v * (n - 1) / (m - 1).
+        cap = max(self.max_speed * self.db_fps / self.fps, base.fastest)
+        fastest = _fastest(frames)
+        if fastest > cap:
+            frames = resample(frames, 1 + math.ceil((n - 1) * fastest / cap))
         return Clip(
             frames=frames,
             paths=paths,
@@ -428,6 +479,14 @@ class Synthesizer:
             fps=self.fps,
             kind=base.kind,
         )
+
+
+def _fastest(frames: np.ndarray) -> float:
+    """Largest per-frame landmark speed of (T, L, 2), px/frame (0 for one frame)."""
+    if frames.shape[0] < 2:
+        return 0.0
+    d = np.diff(frames, axis=0)
+    return float(np.sqrt((d * d).sum(axis=-1).max()))
 
 
 def _centres(counts: np.ndarray, n: int) -> np.ndarray:
