@@ -104,6 +104,18 @@ def load_graphs(path: str | Path) -> MotionGraphs:
     if path.is_dir():
         raise GraphFileError("expected a graph file, found a directory", path)
     try:
+        with open(path, "rb") as fh:
+            head = fh.read(6)
+    except OSError as exc:
+        raise GraphFileError(f"cannot read the graph file: {exc.strerror}", path) from None
+    if head.startswith(b"\x80"):
+        raise GraphFileError(
+            "not a graph file: it holds pickled data, which crowdface never loads", path
+        )
+    if not head.startswith((b"PK\x03\x04", b"PK\x05\x06", b"\x93NUMPY")):
+        found = "an empty file" if not head else f"starts with {head!r}"
+        raise GraphFileError(f"not an npz graph archive ({found})", path)
+    try:
         archive = np.load(path, allow_pickle=False)
     except ValueError as exc:
         if "pickle" in str(exc):

@@ -1,0 +1,170 @@
+"""`crowdface graph build|info|eval` through a subprocess, as a user runs them."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+
+@pytest.fixture()
+def env(tmp_path):
+    return {**os.environ, "CROWDFACE_CACHE": str(tmp_path / "cache")}
+
+
+def crowdface(env, *args):
+    return subprocess.run(
+        [sys.executable, "-m", "sim", *map(str, args)], capture_output=True, text=True, env=env
+    )
+
+
+def one_line_error(r, *words):
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    for w in words:
+        assert w in lines[0], lines[0]
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("cli")
+    env = {**os.environ, "CROWDFACE_CACHE": str(tmp / "cache")}
+    out = tmp / "g.npz"
+    r = crowdface(env, "graph", "build", "--db", "builtin", "--compression", "0.9", "--out", out)
+    assert r.returncode == 0, r.stderr
+    return out, r, env
+
+
+def test_build_compression_and_info_json(built):
+    out, r, env = built
+    assert "compression 0.9" in r.stdout and str(out) in r.stdout
+    info = crowdface(env, "graph", "info", out, "--json")
+    assert info.returncode == 0, info.stderr
+    d = json.loads(info.stdout)
+    assert abs(d["compression"] - 0.9) <= 0.01
+    assert set(d["regions"]) == {"eyebrows", "eyes", "nose", "mouth", "jaw"}
+    for region in d["regions"].values():
+        assert {"nodes", "edges", "peak_nodes", "bytes"} <= set(region)
+        assert region["nodes"] > 1 and region["edges"] > 0 and region["bytes"] > 0
+        assert set(region["peak_nodes"]) >= {"happiness", "sadness", "surprise", "anger"}
+    assert d["bytes"] == sum(r["bytes"] for r in d["regions"].values())
+
+
+def test_info_table(built):
+    out, _, env = built
+    r = crowdface(env, "graph", "info", out)
+    assert r.returncode == 0, r.stderr
+    assert "mouth" in r.stdout and "compression 0.9" in r.stdout
+
+
+def test_second_build_uses_the_cache(built, tmp_path):
+    out, _, env = built
+    (files,) = [list((out.parent / "cache" / "graphs").glob("*.npz"))]
+    assert len(files) == 1
+    mtime = files[0].stat().st_mtime_ns
+    out2 = tmp_path / "again.npz"
+    r = crowdface(env, "graph", "build", "--db", "builtin", "--compression", "0.9", "--out", out2)
+    assert r.returncode == 0, r.stderr
+    assert files[0].stat().st_mtime_ns == mtime
+    with np.load(out, allow_pickle=False) as a, np.load(out2, allow_pickle=False) as b:
+        np.testing.assert_array_equal(a["r3_disp"], b["r3_disp"])
+
+
+def test_build_with_thresholds_json(env, tmp_path):
+    out = tmp_path / "t.npz"
+    r = crowdface(
+        env, "graph", "build", "--sample-threshold", "3", "--merge-threshold", "4",
+        "--seed", "1", "--out", out, "--json", "--no-cache",
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["params"]["sample_threshold"] == 3.0 and d["params"]["merge_threshold"] == 4.0
+    assert d["params"]["seed"] == 1 and d["params"]["compression"] is None
+    assert not (tmp_path / "cache").exists()
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--compression", "1.5"], ["--compression", "(0, 1)", "1.5"]),
+        (["--compression", "0"], ["--compression", "(0, 1)"]),
+        (["--compression", "abc"], ["--compression", "(0, 1)"]),
+        (
+            ["--sample-threshold", "-1", "--merge-threshold", "1"],
+            ["--sample-threshold", "positive"],
+        ),
+        (["--sample-threshold", "1", "--merge-threshold", "0"], ["--merge-threshold", "positive"]),
+        (["--sample-threshold", "1"], ["--merge-threshold", "both thresholds"]),
+        (["--merge-threshold", "1"], ["--sample-threshold", "both thresholds"]),
+        (["--compression", "0.5", "--merge-threshold", "1"], ["--merge-threshold"]),
+        (["--compression", "0.5", "--sample-threshold", "1"], ["not allowed"]),
+        (["--db", "nonsense:thing"], ["nonsense"]),
+    ],
+)
+def test_build_bad_input(env, tmp_path, args, words):
+    out = tmp_path / "x.npz"
+    one_line_error(crowdface(env, "graph", "build", *args, "--out", out), *words)
+    assert not out.exists()
+
+
+def test_info_bad_files(env, tmp_path, built):
+    out, _, _ = built
+    one_line_error(crowdface(env, "graph", "info", tmp_path / "nope.npz"), "no such graph file")
+    cut = tmp_path / "cut.npz"
+    cut.write_bytes(out.read_bytes()[:5000])
+    one_line_error(crowdface(env, "graph", "info", cut), "cut.npz")
+    txt = tmp_path / "notes.txt"
+    txt.write_text("hello\n")
+    one_line_error(crowdface(env, "graph", "info", txt), "not an npz graph archive")
+    with np.load(out, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["format_version"] = np.array(99)
+    np.savez(tmp_path / "new.npz", **arrays)
+    one_line_error(crowdface(env, "graph", "info", tmp_path / "new.npz"), "newer")
+    evil = np.empty(1, dtype=object)
+    evil[0] = ("os", "system")
+    arrays["format_version"], arrays["meta"] = np.array(1), evil
+    np.savez(tmp_path / "evil.npz", **arrays)
+    one_line_error(crowdface(env, "graph", "info", tmp_path / "evil.npz"), "pickled")
+
+
+def test_eval_arguments(env):
+    one_line_error(crowdface(env, "graph", "eval", "--compression", "2"), "--compression")
+    r = crowdface(env, "graph", "eval", "--help")
+    assert r.returncode == 0 and "--compression" in r.stdout and "--seed" in r.stdout
+
+
+def test_eval_calls_evaluate_and_prints_rows(monkeypatch, capsys):
+    # In-process with a stand-in sim.motion.evaluate: this checks the wiring only (the
+    # evaluation itself is issue 4's and tested there).
+    import types
+
+    from sim.cli import main
+
+    calls = []
+
+    def evaluate(spec, compressions, seed):
+        calls.append((spec, compressions, seed))
+        return [
+            {"target": c, "compression": c + 0.001, "length_diff": {"mean": 0.5, "std": 1.0},
+             "pose_diff_px": {"mean": 2.0, "std": 1.5}, "label_accuracy": 1.0}
+            for c in compressions
+        ]  # fmt: skip
+
+    fake = types.ModuleType("sim.motion.evaluate")
+    fake.evaluate = evaluate
+    monkeypatch.setitem(sys.modules, "sim.motion.evaluate", fake)
+    args = ["graph", "eval", "--db", "builtin", "--compression", "0.9", "0.78", "--seed", "3"]
+    assert main([*args, "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["target"] for r in rows] == [0.9, 0.78]
+    assert calls == [("builtin", [0.9, 0.78], 3)]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "0.9010" in out and "2.000 +- 1.5" in out and "0.7810" in out
