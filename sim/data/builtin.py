@@ -64,7 +64,7 @@ SIZES: dict[str, SizePlan] = {
     "builtin": SizePlan("builtin", 20, {e: 10 for e in EMOTIONS}),
     "ckplus": SizePlan("builtin:ckplus", 123, largest_remainder(CKPLUS_LABELLED, 593)),
 }
-_ALIASES = {"builtin:builtin": "builtin", "builtin:ckplus": "ckplus"}
+_ALIASES = {"builtin:ckplus": "ckplus"}
 
 
 @dataclass(slots=True)
