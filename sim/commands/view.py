@@ -1,9 +1,49 @@
-"""`crowdface view` (not built yet)."""
+"""``crowdface view SCENE``: the interactive crowd viewer (glfw window)."""
 
 from __future__ import annotations
 
 import argparse
 
+from sim.errors import InputError
+
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Nothing registered until this command is built."""
+    p = sub.add_parser(
+        "view",
+        help="watch a scene live: pan, zoom, select a face, send stimuli (H for help)",
+    )
+    p.add_argument("scene", help="scene YAML file")
+    p.add_argument("--seed", type=int, default=None, help="override the scene's seed")
+    p.add_argument("--size", default="1280x720", metavar="WxH", help="window size")
+    p.add_argument("--speed", type=float, default=1.0, help="start speed (0.125 .. 8)")
+    p.add_argument("--paused", action="store_true", help="start paused")
+    p.add_argument("--frames", type=int, default=None, help=argparse.SUPPRESS)  # automation
+    p.set_defaults(func=cmd_view)
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise InputError(
+            f"expected WIDTHxHEIGHT such as 1280x720, got {text!r}", "--size"
+        ) from None
+    if not (64 <= w <= 16384 and 64 <= h <= 16384):
+        raise InputError(f"expected a size between 64x64 and 16384x16384, got {text!r}", "--size")
+    return w, h
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    from sim.viewer.window import SPEEDS, Viewer
+
+    size = _size(args.size)
+    if args.speed not in SPEEDS:
+        choices = ", ".join(f"{s:g}" for s in SPEEDS)
+        raise InputError(f"expected one of {choices}, got {args.speed:g}", "--speed")
+    if args.seed is not None and args.seed < 0:
+        raise InputError(f"expected a seed >= 0, got {args.seed}", "--seed")
+    with Viewer(args.scene, seed=args.seed, size=size) as viewer:
+        viewer.speed_index = SPEEDS.index(args.speed)
+        viewer.paused = args.paused
+        viewer.run(frames=args.frames)
+    return 0

@@ -1,4 +1,5 @@
-"""A 5x7 bitmap font for printable ASCII: one line per glyph, 7 row bytes (bit 4 = left)."""
+"""A 5x7 bitmap font for printable ASCII: one line per glyph, 7 row bytes (bit 4 = left);
+letters with descenders have 9 rows."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import numpy as np
 
 GLYPH_W, GLYPH_H = 5, 7
 #: Cell size in the atlas and on screen at scale 1 (one column and row of spacing).
-CELL_W, CELL_H = 6, 9
+CELL_W, CELL_H = 6, 10
 #: Character code drawn as a full block (solid boxes, bars).
 BLOCK = 127
 
@@ -84,17 +85,17 @@ _ROWS = """
 64 01 01 0D 13 11 11 0F
 65 00 00 0E 11 1F 10 0E
 66 06 09 08 1C 08 08 08
-67 00 0F 11 11 0F 01 0E
+67 00 00 0F 11 11 11 0F 01 0E
 68 10 10 16 19 11 11 11
 69 04 00 0C 04 04 04 0E
-6A 02 00 06 02 02 12 0C
+6A 02 00 06 02 02 02 02 12 0C
 6B 10 10 12 14 18 14 12
 6C 0C 04 04 04 04 04 0E
 6D 00 00 1A 15 15 11 11
 6E 00 00 16 19 11 11 11
 6F 00 00 0E 11 11 11 0E
-70 00 00 1E 11 1E 10 10
-71 00 00 0D 13 0F 01 01
+70 00 00 1E 11 11 11 1E 10 10
+71 00 00 0F 11 11 11 0F 01 01
 72 00 00 16 19 10 10 10
 73 00 00 0E 10 0E 01 1E
 74 08 08 1C 08 08 09 06
@@ -102,7 +103,7 @@ _ROWS = """
 76 00 00 11 11 11 0A 04
 77 00 00 11 11 15 15 0A
 78 00 00 11 0A 04 0A 11
-79 00 00 11 11 0F 01 0E
+79 00 00 11 11 11 11 0F 01 0E
 7A 00 00 1F 02 04 08 1F
 7B 02 04 04 08 04 04 02
 7C 04 04 04 04 04 04 04

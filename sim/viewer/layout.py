@@ -22,11 +22,14 @@ class Layout:
         World units per face pixel (one for the whole crowd).
     half_extent : ndarray, shape (2,), float64
         Half width and height of the largest face box, face pixels.
+    degenerate : bool
+        The poses had no extent (not written yet): sizes are placeholders.
     """
 
     anchors: np.ndarray
     face_scale: float
     half_extent: np.ndarray
+    degenerate: bool = False
 
     def bounds(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World box ``(lo, hi)`` holding every face at ``positions`` (N, 2)."""
@@ -56,13 +59,21 @@ def make_layout(positions: np.ndarray, poses: np.ndarray) -> Layout:
             f"expected poses of shape (N, L, 2) or (T, N, L, 2) with N = {len(p)}, got {q.shape}"
         )
     if q.shape[2] == 0 or len(p) == 0:
-        return Layout(np.zeros((len(p), 2), np.float32), 1.0 / 300.0, np.array([150.0, 150.0]))
+        return Layout(
+            np.zeros((len(p), 2), np.float32), 1.0 / 300.0, np.array([150.0, 150.0]), True
+        )
     lo = np.nanmin(q, axis=(0, 2))
     hi = np.nanmax(q, axis=(0, 2))
     anchors = np.nan_to_num((lo + hi) / 2.0).astype(np.float32)
-    half = np.maximum(np.nan_to_num(np.nanmax(hi - lo, axis=0)) / 2.0, 1.0)
+    size = np.nan_to_num(np.nanmax(hi - lo, axis=0))
+    half = np.maximum(size / 2.0, 1.0)
     spacing = _spacing(p)
-    return Layout(anchors, float(FILL * spacing / (2.0 * half.max())), half.astype(np.float64))
+    return Layout(
+        anchors,
+        float(FILL * spacing / (2.0 * half.max())),
+        half.astype(np.float64),
+        bool(size.max() < 1.0),
+    )
 
 
 def _spacing(p: np.ndarray) -> float:

@@ -57,3 +57,94 @@ def tints(image: np.ndarray, mask: np.ndarray, min_pixels: int = 20) -> set[tupl
     q = (image[mask] // 32).astype(np.int64)
     keys, counts = np.unique(q[:, 0] * 64 + q[:, 1] * 8 + q[:, 2], return_counts=True)
     return {(k // 64, k // 8 % 8, k % 8) for k in keys[counts >= min_pixels]}
+
+
+# -- a small scene and face stand-ins for the window tests ------------------------------
+
+SCENE = """\
+name: square
+seed: 3
+tick_rate: 20
+duration: 10s
+perception: {radius: 1.2, refractory: 2s, max_hops: 1}
+face: {hold: 300ms}
+world_stimuli:
+  bang: {fear: 0.9, surprise: 0.8}
+mindmaps:
+  folk:
+    stimuli:
+      gift: {happiness: 0.9}
+      insult: {anger: 0.8}
+    actions:
+      smile: {label: happiness, emotion: happiness, weight: 0.4}
+      frown: {label: anger, emotion: anger, weight: 0.4}
+      gasp: {label: surprise, emotion: surprise, weight: 0.4}
+      cower: {label: fear, emotion: fear, weight: 0.4}
+    mood: {alpha: 0.6, beta: 0.5}
+    decay: {duration: 3s, curve: linear}
+characters:
+  - {name: ann, position: [0, 0], mindmap: folk, personality: {happiness: 0.1}}
+  - {name: ben, position: [3, 0], mindmap: folk, personality: {happiness: 0.1}}
+  - {name: cat, position: [0, 3], mindmap: folk, personality: {happiness: 0.1}}
+  - {name: dan, position: [3, 3], mindmap: folk, personality: {happiness: 0.1}}
+"""
+
+
+class FaceSynth:
+    """Synthesiser stand-in (``sim.motion.synth.Synthesizer`` contract): a clip to label
+    k opens the template face's mouth by 2k px over 10 frames."""
+
+    n_landmarks = 68
+    regions = ("upper", "lower")
+
+    def source_nodes(self) -> dict[str, int]:
+        return dict.fromkeys(self.regions, 0)
+
+    def _clip(self, label: str, start, end: int):
+        from sim.motion.clip import Clip
+
+        start = start or self.source_nodes()
+        a = float(start[self.regions[0]])
+        t = np.linspace(0.0, 1.0, 10, dtype=np.float32)
+        frames = np.repeat(template_face()[None], 10, axis=0)
+        frames[:, 48:68, 1] += (2.0 * (a + (end - a) * t))[:, None]
+        paths = {r: np.array([start[r], end]) for r in self.regions}
+        return Clip(frames, paths, dict.fromkeys(self.regions, end), label)
+
+    def clip(self, to_label, rng, *, start=None, variation=True):
+        from sim.data.labels import LABELS
+
+        return self._clip(to_label, start, LABELS.index(to_label))
+
+    def hint(self, to_label, rng, *, start=None, fraction=0.35):
+        return self.clip(to_label, rng, start=start)
+
+    def to_neutral(self, start, rng, *, variation=True):
+        return self._clip("neutral", start, 0)
+
+
+class FaceIdle:
+    """Idle-motion stand-in: idle faces show the template face."""
+
+    def start(self, nodes, rng):
+        return {r: np.asarray(v).copy() for r, v in nodes.items()}
+
+    def advance(self, state, mask, dt, rng) -> None:
+        pass
+
+    def write_poses(self, state, out, mask) -> None:
+        out[mask] = template_face()
+
+    def nodes(self, state):
+        return state
+
+    def set_nodes(self, state, rows, nodes) -> None:
+        for r, v in nodes.items():
+            state[r][rows] = v
+
+
+def fake_world(scene, seed):
+    """A real World over ``scene`` with the face stand-ins (no motion graphs needed)."""
+    from sim.world import World
+
+    return World(scene, seed=seed, synthesizer=FaceSynth(), idle_motion=FaceIdle())

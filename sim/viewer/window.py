@@ -1,0 +1,447 @@
+"""``crowdface view``: the interactive glfw window over a running World.
+
+The simulation advances in fixed ticks of ``world.dt`` from an accumulator fed by
+frame time times the speed, so its result never depends on the frame rate; the window
+only reads the world's arrays and calls its stimulus methods. Input handlers have
+glfw's callback signatures and are public, so tests drive the window by calling them
+exactly as glfw does (``Viewer.run(frames=N, frame_dt=...)`` then ``close``).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sim.viewer.camera import Camera
+from sim.viewer.layout import Layout, make_layout
+from sim.viewer.palette import BACKGROUND, emotion_colors, mood_colors
+
+SPEEDS = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
+#: Longest frame time fed to the accumulator (a stall does not fast-forward).
+MAX_FRAME_S = 0.25
+#: Ticks per frame at most; a longer backlog is dropped (the view stays responsive).
+MAX_STEPS = 32
+CLICK_SLOP_PX = 4.0
+FLASH_S = 2.5
+
+HELP = """\
+crowdface view - controls
+drag            pan (any mouse button)
+scroll          zoom at the cursor
+click           select a face
+1-9, 0          send stimulus N to the selected face
+W               world stimulus at the cursor
+Tab             next world stimulus
+[ ]             world stimulus radius
+space           pause / resume
+.               one tick (pauses)
++ -             simulation speed
+R               reload the scene (camera kept)
+F               fit the crowd in view
+H               this help
+Esc, Q          quit"""
+
+_WHITE = (0.93, 0.94, 0.96, 1.0)
+_DIM = (0.62, 0.64, 0.68, 1.0)
+_RED = (1.0, 0.42, 0.38, 1.0)
+_PANEL = (0.0, 0.0, 0.0, 0.62)
+
+WorldFactory = Callable[[Any, "int | None"], Any]
+
+
+def default_world(scene, seed: int | None):
+    """The real World of ``scene`` (motion graphs from the cache)."""
+    from sim.world import World
+
+    return World(scene, seed=seed)
+
+
+class Viewer:
+    """A window over a World loaded from ``scene_path``.
+
+    Parameters
+    ----------
+    scene_path : path
+        Scene YAML; R reloads it.
+    seed : int, optional
+        Overrides the scene's seed (reloads keep it).
+    size : (int, int)
+        Window size in screen coordinates.
+    world_factory : callable, optional
+        ``(scene, seed) -> World``; tests pass stand-ins for the face synthesis.
+    visible : bool
+        Show the window (tests may hide it).
+    """
+
+    def __init__(
+        self,
+        scene_path: str | Path,
+        *,
+        seed: int | None = None,
+        size: tuple[int, int] = (1280, 720),
+        world_factory: WorldFactory | None = None,
+        visible: bool = True,
+    ) -> None:
+        from sim.viewer.context import check_display
+
+        check_display()  # before the (slow) world: say so at once
+        self.scene_path = Path(scene_path)
+        self.seed = seed
+        self.world_factory = world_factory or default_world
+        self.world = self._build_world()  # a bad scene raises here: CLI exit 2
+        import glfw
+
+        from sim.viewer.context import open_window
+        from sim.viewer.renderer import CrowdRenderer
+        from sim.viewer.text import TextOverlay
+
+        self._glfw = glfw
+        try:
+            self.window, self.ctx = open_window(
+                size[0], size[1], f"crowdface - {self.scene_path.name}", visible=visible
+            )
+        except BaseException:
+            getattr(self.world, "close", lambda: None)()
+            raise
+        self.renderer = CrowdRenderer(self.ctx, self.world.poses.shape[1])
+        self.overlay = TextOverlay(self.ctx)
+        self.camera = Camera()
+        self._camera_moved = False
+        self.layout: Layout = self._layout()
+        self.fit()
+        self.selected: int | None = None
+        self.paused = False
+        self.speed_index = SPEEDS.index(1.0)
+        self.show_help = False
+        self.error: str | None = None
+        self.flash: tuple[str, float] | None = None
+        self.world_stimulus_index = 0
+        self.world_radius = 3.0
+        self.accumulator = 0.0
+        self.frames = 0
+        self.steps = 0
+        self.closed = False
+        self._now = 0.0  # viewer time (flash messages), seconds
+        self._last: float | None = None
+        self._fps = 0.0
+        self._cursor = (0.0, 0.0)
+        self._press: tuple[float, float] | None = None
+        self._dragging = False
+        for setter, handler in (
+            (glfw.set_mouse_button_callback, self.on_mouse_button),
+            (glfw.set_cursor_pos_callback, self.on_cursor_pos),
+            (glfw.set_scroll_callback, self.on_scroll),
+            (glfw.set_key_callback, self.on_key),
+        ):
+            setter(self.window, handler)
+
+    # -- state ---------------------------------------------------------------------
+    @property
+    def speed(self) -> float:
+        return SPEEDS[self.speed_index]
+
+    @property
+    def viewport(self) -> tuple[int, int]:
+        """Framebuffer size, pixels."""
+        w, h = self._glfw.get_framebuffer_size(self.window)
+        return max(int(w), 1), max(int(h), 1)
+
+    def _pixel_ratio(self) -> float:
+        win_w, _ = self._glfw.get_window_size(self.window)
+        return self.viewport[0] / max(win_w, 1)
+
+    def cursor_world(self) -> np.ndarray:
+        """The world point under the cursor."""
+        r = self._pixel_ratio()
+        return self.camera.screen_to_world(np.asarray(self._cursor) * r, self.viewport)
+
+    def _build_world(self):
+        from sim.scene import load_scene
+
+        return self.world_factory(load_scene(self.scene_path), self.seed)
+
+    def _layout(self) -> Layout:
+        return make_layout(self.world.positions, self.world.poses)
+
+    def fit(self) -> None:
+        """Frame the whole crowd."""
+        lo, hi = self.layout.bounds(self.world.positions)
+        self.camera.fit(lo, hi, self.viewport)
+
+    def say(self, text: str) -> None:
+        """A short message at the bottom of the window."""
+        self.flash = (text, self._now + FLASH_S)
+
+    # -- simulation ----------------------------------------------------------------
+    def advance(self, frame_dt: float) -> int:
+        """Feed ``frame_dt`` seconds (times the speed) to the fixed-step clock; return ticks run."""
+        if self.paused:
+            return 0
+        dt = self.world.dt
+        self.accumulator += min(max(frame_dt, 0.0), MAX_FRAME_S) * self.speed
+        n = int(self.accumulator / dt + 1e-9)
+        self.accumulator -= n * dt
+        if n > MAX_STEPS:
+            n, self.accumulator = MAX_STEPS, 0.0
+        for _ in range(n):
+            self.world.step()
+        self.steps += n
+        return n
+
+    def reload(self) -> bool:
+        """Rebuild the world from the scene file, keeping the camera.
+
+        On any error the message is shown in the window and the old world keeps running.
+        """
+        try:
+            world = self._build_world()
+        except Exception as exc:  # shown, not raised: the viewer keeps going
+            self.error = f"reload failed: {' '.join(str(exc).split())}"
+            return False
+        old_name = None if self.selected is None else self.world.names[self.selected]
+        close = getattr(self.world, "close", None)
+        if close is not None:
+            close()
+        self.world = world
+        if world.poses.shape[1] != self.renderer.n_landmarks:
+            from sim.viewer.renderer import CrowdRenderer
+
+            self.renderer.release()
+            self.renderer = CrowdRenderer(self.ctx, world.poses.shape[1])
+        self.layout = self._layout()
+        names = list(world.names)
+        self.selected = names.index(old_name) if old_name in names else None
+        self.accumulator = 0.0
+        self.error = None
+        self.say(f"reloaded {self.scene_path.name}")
+        return True
+
+    # -- picking -------------------------------------------------------------------
+    def pick(self, screen_xy: tuple[float, float]) -> int | None:
+        """The face under window point ``screen_xy`` (screen coordinates), or None."""
+        pos = np.asarray(self.world.positions, np.float64)
+        if len(pos) == 0:
+            return None
+        w = self.camera.screen_to_world(np.asarray(screen_xy) * self._pixel_ratio(), self.viewport)
+        half = self.layout.half_extent * self.layout.face_scale
+        d = np.abs(pos - w)
+        inside = np.nonzero((d[:, 0] <= half[0]) & (d[:, 1] <= half[1]))[0]
+        if len(inside) == 0:
+            return None
+        return int(inside[np.argmin(np.hypot(*(pos[inside] - w).T))])
+
+    # -- glfw callbacks ------------------------------------------------------------
+    def on_cursor_pos(self, window, x: float, y: float) -> None:
+        dx, dy = x - self._cursor[0], y - self._cursor[1]
+        self._cursor = (float(x), float(y))
+        if self._press is None:
+            return
+        if not self._dragging and np.hypot(x - self._press[0], y - self._press[1]) > CLICK_SLOP_PX:
+            self._dragging = True
+            dx, dy = x - self._press[0], y - self._press[1]
+        if self._dragging:
+            r = self._pixel_ratio()
+            self.camera.pan_pixels(dx * r, dy * r)
+            self._camera_moved = True
+
+    def on_mouse_button(self, window, button: int, action: int, mods: int) -> None:
+        glfw = self._glfw
+        if action == glfw.PRESS:
+            self._press, self._dragging = self._cursor, False
+        elif action == glfw.RELEASE and self._press is not None:
+            if not self._dragging and button == glfw.MOUSE_BUTTON_LEFT:
+                self.selected = self.pick(self._cursor)
+            self._press, self._dragging = None, False
+
+    def on_scroll(self, window, dx: float, dy: float) -> None:
+        r = self._pixel_ratio()
+        at = (self._cursor[0] * r, self._cursor[1] * r)
+        self.camera.zoom_at(1.15 ** float(dy), at, self.viewport)
+        self._camera_moved = True
+
+    def on_key(self, window, key: int, scancode: int, action: int, mods: int) -> None:
+        glfw = self._glfw
+        if action not in (glfw.PRESS, glfw.REPEAT):
+            return
+        digits = {getattr(glfw, f"KEY_{d}"): d for d in range(10)}
+        digits.update({getattr(glfw, f"KEY_KP_{d}"): d for d in range(10)})
+        if key in digits:
+            self.send_stimulus(digits[key] - 1 if digits[key] else 9)
+        elif key in (glfw.KEY_ESCAPE, glfw.KEY_Q):
+            glfw.set_window_should_close(self.window, True)
+        elif key == glfw.KEY_SPACE:
+            self.paused = not self.paused
+        elif key == glfw.KEY_PERIOD:
+            self.paused = True
+            self.world.step()
+            self.steps += 1
+        elif key in (glfw.KEY_EQUAL, glfw.KEY_KP_ADD):
+            self.speed_index = min(self.speed_index + 1, len(SPEEDS) - 1)
+            self.say(f"speed x{self.speed:g}")
+        elif key in (glfw.KEY_MINUS, glfw.KEY_KP_SUBTRACT):
+            self.speed_index = max(self.speed_index - 1, 0)
+            self.say(f"speed x{self.speed:g}")
+        elif key == glfw.KEY_R:
+            self.reload()
+        elif key == glfw.KEY_H:
+            self.show_help = not self.show_help
+        elif key == glfw.KEY_F:
+            self.fit()
+        elif key == glfw.KEY_W:
+            self.send_world_stimulus()
+        elif key == glfw.KEY_TAB:
+            n = len(self.world.scene.world_stimuli)
+            self.world_stimulus_index = (self.world_stimulus_index + 1) % max(n, 1)
+            self.say(f"world stimulus: {self._world_stimulus_name() or 'none'}")
+        elif key == glfw.KEY_LEFT_BRACKET:
+            self.world_radius = max(0.25, self.world_radius / 1.25)
+            self.say(f"radius {self.world_radius:.2f}")
+        elif key == glfw.KEY_RIGHT_BRACKET:
+            self.world_radius = self.world_radius * 1.25
+            self.say(f"radius {self.world_radius:.2f}")
+
+    # -- stimuli -------------------------------------------------------------------
+    def send_stimulus(self, k: int) -> None:
+        """Send the scene's stimulus ``k`` (0-based) to the selected face, from the player."""
+        names = self.world.stimulus_names()
+        if not 0 <= k < len(names):
+            self.say(f"no stimulus {k + 1} (the scene has {len(names)})")
+        elif self.selected is None:
+            self.say("select a face first (click it)")
+        else:
+            self.world.send_stimulus(self.selected, names[k], source=None)
+            self.say(f"{names[k]} -> {self.world.names[self.selected]}")
+
+    def _world_stimulus_name(self) -> str | None:
+        names = list(self.world.scene.world_stimuli)
+        return names[self.world_stimulus_index % len(names)] if names else None
+
+    def send_world_stimulus(self) -> None:
+        """The current world stimulus at the cursor, within ``world_radius``."""
+        name = self._world_stimulus_name()
+        if name is None:
+            self.say("the scene has no world_stimuli")
+            return
+        at = self.cursor_world()
+        self.world.world_stimulus(name, at, self.world_radius)
+        self.say(f"{name} at ({at[0]:.1f}, {at[1]:.1f}), radius {self.world_radius:.2f}")
+
+    # -- frames --------------------------------------------------------------------
+    def draw(self) -> None:
+        """One frame: the crowd (one draw call), then the overlay (one more)."""
+        w = self.world
+        vp = self.viewport
+        if self.layout.degenerate:  # poses not written yet when the world was built
+            self.layout = self._layout()
+            if not self.layout.degenerate and not self._camera_moved:
+                self.fit()
+        self.ctx.screen.use()
+        self.ctx.viewport = (0, 0, *vp)
+        self.ctx.clear(*BACKGROUND, 1.0)
+        colors = mood_colors(w.moods, w.emotions)
+        self.renderer.draw(
+            w.poses, w.positions, colors, self.camera, self.layout, vp, selected=self.selected
+        )
+        self._draw_overlay(vp)
+
+    def _draw_overlay(self, vp: tuple[int, int]) -> None:
+        o, w = self.overlay, self.world
+        state = "paused" if self.paused else f"x{self.speed:g}"
+        o.text(
+            f"{w.scene.name}  t {w.time:7.2f} s  tick {w.tick}  {state}  "
+            f"{len(w.names)} faces  {self._fps:4.0f} fps   H: help",
+            10,
+            8,
+            _DIM,
+        )
+        if self.selected is not None:
+            self._readout(o, vp)
+        if self.show_help:
+            self._help(o, vp)
+        y = vp[1] - 30
+        if self.error:
+            o.box(0, y - 6, vp[0], 30, _PANEL)
+            o.text(self.error[: max(vp[0] // 12 - 2, 10)], 10, y, _RED)
+            y -= 30
+        if self.flash and self.flash[1] >= self._now:
+            o.text(self.flash[0], 10, y, _WHITE)
+        o.flush(vp)
+
+    def _readout(self, o, vp: tuple[int, int]) -> None:
+        w, i = self.world, self.selected
+        emotions = list(w.emotions)
+        width, x = 300, vp[0] - 310
+        o.box(x - 8, 30, width + 4, 64 + 20 * len(emotions), _PANEL)
+        action = w.current_action(i) or "idle"
+        o.text(str(w.names[i])[:24], x, 38, _WHITE)
+        o.text(f"action: {action}"[:24], x, 60, _DIM)
+        colors = emotion_colors(emotions)
+        for k, (e, c) in enumerate(zip(emotions, colors, strict=True)):
+            y = 86 + 20 * k
+            v = float(np.clip(w.moods[i, k], 0.0, 1.0))
+            o.text(e[:10], x, y, _DIM)
+            o.box(x + 128, y + 2, 150, 12, (0.25, 0.26, 0.3, 1.0))
+            o.box(x + 128, y + 2, 150 * v, 12, (*map(float, c), 1.0))
+
+    def _help(self, o, vp: tuple[int, int]) -> None:
+        names = self.world.stimulus_names()
+        keys = [f"{(k + 1) % 10}  {n}" for k, n in enumerate(names[:10])]
+        ws = self._world_stimulus_name()
+        text = HELP + "\n\nstimuli:\n" + ("\n".join(keys) or "(none)")
+        text += f"\nworld stimulus: {ws or '(none)'}, radius {self.world_radius:.2f}"
+        lines = text.split("\n")
+        w = max(len(s) for s in lines) * 12 + 24
+        o.box(10, 30, w, len(lines) * 18 + 16, _PANEL)
+        o.text(text, 22, 38, _WHITE)
+
+    def frame(self, frame_dt: float | None = None) -> None:
+        """Poll input, advance the simulation, draw and present one frame."""
+        glfw = self._glfw
+        real = time.perf_counter()
+        if frame_dt is None:
+            frame_dt = real - self._last if self._last is not None else 0.0
+        self._last = real
+        self._now += frame_dt
+        if frame_dt > 0:
+            self._fps = 0.9 * self._fps + 0.1 / frame_dt if self._fps else 1.0 / frame_dt
+        glfw.poll_events()
+        self.advance(frame_dt)
+        self.draw()
+        glfw.swap_buffers(self.window)
+        self.frames += 1
+
+    def should_close(self) -> bool:
+        return bool(self._glfw.window_should_close(self.window))
+
+    def run(self, frames: int | None = None, frame_dt: float | None = None) -> None:
+        """Run until the window is closed, or for ``frames`` frames (each ``frame_dt`` s
+        of simulation when given, else real time)."""
+        n = 0
+        while not self.should_close() and (frames is None or n < frames):
+            self.frame(frame_dt)
+            n += 1
+
+    def close(self) -> None:
+        """Free GL objects, close the world and the window (safe to call twice)."""
+        if self.closed:
+            return
+        self.closed = True
+        self.renderer.release()
+        self.overlay.release()
+        close = getattr(self.world, "close", None)
+        if close is not None:
+            close()
+        from sim.viewer.context import close_window
+
+        close_window(self.window)
+        self.window = None
+
+    def __enter__(self) -> Viewer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
