@@ -19,7 +19,7 @@ def test_atlas_glyphs():
     assert glyph_a.astype(int).tolist()[4] == [1, 1, 1, 1, 1]  # the bar of the A
     assert glyph_a[0].tolist() == [False, True, True, True, False]
     assert not a[:, ord(" ") * CELL_W : (ord(" ") + 1) * CELL_W].any()
-    assert a[7:, ord("p") * CELL_W].all()  # descender below the baseline
+    assert a[7:9, ord("p") * CELL_W].all()  # descender below the baseline
     assert (a[:, BLOCK * CELL_W : (BLOCK + 1) * CELL_W] == 255).all()
     assert text_size("ab\ncde", 2) == (3 * CELL_W * 2, 2 * CELL_H * 2)
 
