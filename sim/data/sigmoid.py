@@ -36,6 +36,7 @@ _T0_GRID = np.linspace(-0.25, 1.25, 31)
 _K_RANGE = (0.25, 400.0)
 _T0_RANGE = (-1.0, 2.0)
 _COLUMN_CHUNK = 8192
+_GAIN_TOL = 1e-8  # squared error per frame a useful LM step must remove (px^2 for pixels)
 
 
 @dataclass(frozen=True, slots=True)
@@ -171,7 +172,9 @@ def _fit_chunk(y: np.ndarray, refine: int) -> tuple[np.ndarray, ...]:
     t0 = t0_g[best]
     sse = np.maximum(syy - pb**2, 0.0)
     if refine > 0:
-        a, b, ku, t0, sse = _levenberg_marquardt(y.T, u, a, b, ku, t0, sse, refine)
+        yt = np.ascontiguousarray(yc.T)
+        a, b, ku, t0, sse = _levenberg_marquardt(yt, u, a - ym, b, ku, t0, sse, refine)
+        a = a + ym
     return a, b, ku, t0, sse
 
 
@@ -185,17 +188,28 @@ def _levenberg_marquardt(
     sse: np.ndarray,
     steps: int,
 ) -> tuple[np.ndarray, ...]:
-    """Batched LM on (a, b, k, t0); ``yt`` is (K, T). Steps that do not help are dropped."""
+    """Batched LM on (a, b, k, t0); ``yt`` is (K, T), centred per column.
+
+    A step is kept only where it lowers the column's squared error. Columns that have
+    converged (negligible gain, or repeated refusals) leave the active set, so later
+    steps cost only what still moves.
+    """
+    a, b, ku, t0, sse = (np.array(x, dtype=np.float64) for x in (a, b, ku, t0, sse))
     lam = np.full(a.shape, 1e-3)
-    scale = 1.0 + (yt**2).mean(axis=1)  # keeps the ridge term relative to the data
+    tiny = 1e-12 * (1.0 + (yt**2).mean(axis=1))  # ridge and "exact fit" scale per column
+    act = np.flatnonzero(sse > tiny * u.size)
     for _ in range(steps):
-        d = u[None, :] - t0[:, None]
-        s = _sigmoid(ku[:, None] * d)
+        if act.size == 0:
+            break
+        y = yt[act]
+        pa, pb, pk, pt, ps, pl = a[act], b[act], ku[act], t0[act], sse[act], lam[act]
+        d = u[None, :] - pt[:, None]
+        s = _sigmoid(pk[:, None] * d)
         ds = s * (1.0 - s)
-        r = yt - (a[:, None] + b[:, None] * s)
-        cols = (s, b[:, None] * ds * d, -(b * ku)[:, None] * ds)  # d f / d(b, k, t0)
-        jtj = np.empty(a.shape + (4, 4))
-        jtr = np.empty(a.shape + (4,))
+        r = y - (pa[:, None] + pb[:, None] * s)
+        cols = (s, pb[:, None] * ds * d, -(pb * pk)[:, None] * ds)  # d f / d(b, k, t0)
+        jtj = np.empty(pa.shape + (4, 4))
+        jtr = np.empty(pa.shape + (4,))
         jtj[:, 0, 0] = u.size
         jtr[:, 0] = r.sum(axis=1)
         # The 4x4 normal equations from row sums: far faster than einsum over (K, T, 4).
@@ -204,19 +218,26 @@ def _levenberg_marquardt(
             jtr[:, p] = (jp * r).sum(axis=1)
             for q in range(p, 4):
                 jtj[:, p, q] = jtj[:, q, p] = (jp * cols[q - 1]).sum(axis=1)
-        diag = np.einsum("kpp->kp", jtj)
-        damp = lam[:, None] * diag + 1e-12 * scale[:, None]
+        damp = pl[:, None] * np.einsum("kpp->kp", jtj) + tiny[act, None]
         step = np.linalg.solve(jtj + damp[:, :, None] * np.eye(4), jtr[..., None])[..., 0]
-        na, nb = a + step[:, 0], b + step[:, 1]
-        nk = np.clip(ku + step[:, 2], *_K_RANGE)
-        nt = np.clip(t0 + step[:, 3], *_T0_RANGE)
-        nr = yt - (na[:, None] + nb[:, None] * _sigmoid(nk[:, None] * (u[None, :] - nt[:, None])))
+        na, nb = pa + step[:, 0], pb + step[:, 1]
+        nk = np.clip(pk + step[:, 2], *_K_RANGE)
+        nt = np.clip(pt + step[:, 3], *_T0_RANGE)
+        nr = y - (na[:, None] + nb[:, None] * _sigmoid(nk[:, None] * (u[None, :] - nt[:, None])))
         nsse = (nr**2).sum(axis=1)
-        better = np.isfinite(nsse) & (nsse < sse)
-        a = np.where(better, na, a)
-        b = np.where(better, nb, b)
-        ku = np.where(better, nk, ku)
-        t0 = np.where(better, nt, t0)
-        sse = np.where(better, nsse, sse)
-        lam = np.where(better, lam * 0.3, lam * 10.0)
+        better = np.isfinite(nsse) & (nsse < ps)
+        win = act[better]
+        a[win], b[win], ku[win], t0[win], sse[win] = (
+            na[better],
+            nb[better],
+            nk[better],
+            nt[better],
+            nsse[better],
+        )
+        lam[act] = np.where(better, pl * 0.3, pl * 10.0)
+        gain = np.where(better, ps - nsse, 0.0)
+        # Converged: the step changed the fit by well under a thousandth of a pixel RMS.
+        small = gain <= np.maximum(1e-9 * ps, _GAIN_TOL * u.size)
+        converged = (better & small) | (lam[act] > 1e6) | (sse[act] <= tiny[act])
+        act = act[~converged]
     return a, b, ku, t0, sse
