@@ -288,6 +288,7 @@ def test_reduce_keeps_landmarks_and_remaps_regions():
         ({"reduce": [1.5]}, r"reduce: expected landmark indices \(integers\), got 1\.5"),
         ({"anchors": [30]}, "anchors: expected at least 2 anchor landmarks, got 1"),
         ({"head_window": -1}, "head_window: expected a non-negative frame count, got -1"),
+        ({"iterations": 0}, "iterations: expected a positive iteration count, got 0"),
         ({"regions": {"mouth": [48, 99]}}, "regions: region 'mouth'"),
     ],
 )

@@ -105,8 +105,9 @@ def prepare(
     Returns
     -------
     MotionDB
-        Frames float32 (T, L', 2) in the common face frame (absolute pixels, y down).
-        ``meta`` is ``db.meta`` plus ``mean_neutral`` ((L', 2) float32: mean of the
+        Frames float32 (T, L', 2) in the common face frame (absolute pixels, y down):
+        the forward sequences in input order, then their reversed copies in the same
+        order. ``meta`` is ``db.meta`` plus ``mean_neutral`` ((L', 2) float32: mean of the
         aligned neutral frames, before cleaning), ``landmarks`` ((L',) int64: the
         original index of every output landmark), ``regions`` (name -> tuple of output
         indices) and ``prepared`` (the options used).
@@ -128,6 +129,8 @@ def prepare(
         raise InputError(f"expected at least 2 anchor landmarks, got {anchor_idx.size}", "anchors")
     if isinstance(head_window, bool) or not isinstance(head_window, int) or head_window < 0:
         raise InputError(f"expected a non-negative frame count, got {head_window!r}", "head_window")
+    if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
+        raise InputError(f"expected a positive iteration count, got {iterations!r}", "iterations")
     keep = _indices(reduce, n_lm, "reduce", default=range(n_lm), ordered=True)
 
     lengths = np.array([s.n_frames for s in seqs])
