@@ -32,7 +32,7 @@ without a twin is built like any sample (no peak).
 
 Speed: the frames of a batch of samples are compared with their sample graphs in
 lock step (one numpy call per frame index for the whole batch), and the final merge
-finds candidates with one matrix product (the Frobenius distance is a lower bound of
+finds candidates with matrix products (the Frobenius distance is a lower bound of
 eq. 1), then evaluates eq. 1 only on those.
 """
 
@@ -58,6 +58,8 @@ EDGE_EPS = 1e-6
 #: Samples compared in lock step in stage 1 (bounds the batch arrays' memory).
 _BATCH = 256
 _K = len(LABELS)
+#: m * n * k below which OpenBLAS keeps a product on one thread (65536 * 4).
+_GEMM_ONE_THREAD = 262_144
 
 
 @dataclass
@@ -386,6 +388,20 @@ class _FinalGraph:
         self.sqn[idx] = np.einsum("nij,nij->n", m, m)
 
 
+def _small_products(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a.reshape(M, -1) @ b.reshape(N, -1).T`` as products small enough for BLAS to
+    run on one thread: threading a (10 x 40) by (40 x 5000) product costs far more than
+    it gains, worst of all on a pinned core where the threads take turns."""
+    a2, b2 = a.reshape(a.shape[0], -1), b.reshape(b.shape[0], -1)
+    step = max(64, _GEMM_ONE_THREAD // max(1, a2.shape[0] * a2.shape[1]))
+    if b2.shape[0] <= step:
+        return a2 @ b2.T
+    out = np.empty((a2.shape[0], b2.shape[0]))
+    for j in range(0, b2.shape[0], step):
+        np.matmul(a2, b2[j : j + step].T, out=out[:, j : j + step])
+    return out
+
+
 def _merge_sample(
     fg: _FinalGraph, g: SampleGraph, label: int, length: int, thr: float, lam: float
 ) -> np.ndarray:
@@ -403,7 +419,7 @@ def _merge_sample(
         # Frobenius distance <= eq. 1 (sum of landmark distances >= their root sum of
         # squares; the velocity term only adds): a product finds every candidate.
         qsq = np.einsum("nij,nij->n", qm, qm)
-        d2 = qsq[:, None] + fg.sqn[None, :nf] - 2.0 * (qm.reshape(m - 1, -1) @ fm.reshape(nf, -1).T)
+        d2 = qsq[:, None] + fg.sqn[None, :nf] - 2.0 * _small_products(qm, fm)
         qi, fj = np.nonzero(d2 < thr * thr * (1 + 1e-9) + 1e-9)
         best = np.full(m - 1, -1, dtype=np.int64)
         if qi.size:
