@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -43,7 +44,8 @@ def built(tmp_path_factory):
 
 def test_build_compression_and_info_json(built):
     out, r, env = built
-    assert "compression 0.9" in r.stdout and str(out) in r.stdout
+    assert str(out) in r.stdout
+    assert abs(float(re.search(r"compression (\S+) ", r.stdout).group(1)) - 0.9) <= 0.01
     info = crowdface(env, "graph", "info", out, "--json")
     assert info.returncode == 0, info.stderr
     d = json.loads(info.stdout)
@@ -60,7 +62,8 @@ def test_info_table(built):
     out, _, env = built
     r = crowdface(env, "graph", "info", out)
     assert r.returncode == 0, r.stderr
-    assert "mouth" in r.stdout and "compression 0.9" in r.stdout
+    assert "mouth" in r.stdout and "(target 0.9)" in r.stdout
+    assert abs(float(re.search(r"compression (\S+) ", r.stdout).group(1)) - 0.9) <= 0.01
 
 
 def test_second_build_uses_the_cache(built, tmp_path):
