@@ -245,3 +245,26 @@ def test_builtin_node_count_falls_as_the_threshold_grows(builtin_inputs):
     counts = np.array(counts)
     assert (np.diff(counts, axis=0) <= 0).all(), counts
     assert (counts[-1] < counts[0]).all()
+
+
+def test_lock_step_batches_equal_one_sample_at_a_time(monkeypatch):
+    import sim.motion.build as build_mod
+
+    rng = np.random.default_rng(5)
+    seqs = [
+        seq(
+            np.cumsum(rng.uniform(0, 2, t)),
+            ys=np.cumsum(rng.normal(0, 1, t)),
+            subject=f"S{i}",
+            label=EMOTIONS[i % 7],
+        )
+        for i, t in enumerate(rng.integers(3, 30, size=12))
+    ]
+    db = db_of(*seqs, reversed_copies=True)
+    a = build(db, 1.2, 1.8)
+    monkeypatch.setattr(build_mod, "_BATCH", 1)
+    b = build(db, 1.2, 1.8)
+    for x, y in zip(a.regions.values(), b.regions.values(), strict=True):
+        for f in ("disp", "vel", "merge_count", "labels", "peak"):
+            np.testing.assert_array_equal(getattr(x, f), getattr(y, f), err_msg=f)
+        assert (x.edges != y.edges).nnz == 0

@@ -55,8 +55,10 @@ from sim.motion.similarity import prepare_velocity, similarity_prepared
 
 #: Added to every edge weight so that zero-distance edges survive in csgraph.
 EDGE_EPS = 1e-6
-#: Samples compared in lock step in stage 1 (bounds the batch arrays' memory).
+#: Samples compared in lock step in stage 1, and the padded frames a batch may hold
+#: (samples x longest length: bounds the batch arrays' memory for long tracks).
 _BATCH = 256
+_BATCH_FRAMES = 256 * 64
 _K = len(LABELS)
 #: m * n * k below which OpenBLAS keeps a product on one thread (65536 * 4).
 _GEMM_ONE_THREAD = 262_144
@@ -256,8 +258,11 @@ def sample_graphs(
     order = np.argsort(-lengths, kind="stable")
     order = order[inputs.twin[order] < 0]
     out: list[SampleGraph | None] = [None] * inputs.n_samples
-    for start in range(0, order.size, _BATCH):
-        batch = order[start : start + _BATCH]
+    start = 0
+    while start < order.size:
+        rows = max(1, min(_BATCH, _BATCH_FRAMES // int(lengths[order[start]])))
+        batch = order[start : start + rows]
+        start += rows
         for i, g in zip(
             batch, _sample_batch(inputs, batch, landmarks, threshold, lam), strict=True
         ):
