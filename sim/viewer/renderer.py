@@ -3,7 +3,10 @@
 Per-instance data lives in shader storage buffers: the poses (N * L vec2, face pixels),
 the faces (position and anchor) and the tints (RGBA8). The vertex shader turns
 ``gl_VertexID`` into (primitive, corner) through a static primitive table (points, then
-contour segments), so points and lines come out of the same call.
+contour segments), so points and lines come out of the same call: each primitive is an
+anti-aliased quad (4 indexed vertices). Faces under ``LINES_BELOW_PX`` on screen are
+drawn in lines mode instead (GL_LINES, contour segments only, 2 vertices each), where
+quads would be sub-pixel anyway: still one call, about a sixth of the vertices.
 """
 
 from __future__ import annotations
@@ -18,8 +21,11 @@ from sim.viewer.layout import Layout
 from sim.viewer.palette import pack_rgba8
 from sim.viewer.shaderlib import source
 
+#: Indices per quad primitive (two triangles over 4 vertices).
 VERTS_PER_PRIM = 6
 FLAG_SELECTED = 1
+#: Faces shorter than this on screen (pixels) are drawn in lines mode.
+LINES_BELOW_PX = 32.0
 
 
 def line_px(face_px: float) -> float:
@@ -51,13 +57,20 @@ class CrowdRenderer:
         self.n_points = self.n_landmarks
         self.n_prims = len(prims)
         self._prims = ctx.buffer(prims.tobytes())
+        quad = np.array([0, 1, 2, 0, 2, 3], np.uint32)
+        corners = (4 * np.arange(self.n_prims, dtype=np.uint32)[:, None] + quad).ravel()
+        self._index = ctx.buffer(corners.tobytes())
         self._poses = ctx.buffer(reserve=8, dynamic=True)
         self._faces = ctx.buffer(reserve=16, dynamic=True)
         self._tints = ctx.buffer(reserve=4, dynamic=True)
-        self.vao = ctx.vertex_array(self.program, [])
-        self._mode = moderngl.TRIANGLES
+        self.vao = ctx.vertex_array(
+            self.program, [], index_buffer=self._index, index_element_size=4
+        )
+        self.vao_lines = ctx.vertex_array(self.program, [])
+        self._moderngl = moderngl
         self.draw_calls = 0
         self.last_upload_bytes = 0
+        self.last_mode = "quads"
 
     def draw(
         self,
@@ -71,6 +84,7 @@ class CrowdRenderer:
         selected: int | None = None,
         points: bool = True,
         lines: bool = True,
+        lod: bool = True,
     ) -> None:
         """Draw the crowd into the bound framebuffer (one draw call).
 
@@ -88,25 +102,45 @@ class CrowdRenderer:
             Face drawn highlighted.
         points, lines : bool
             Which primitives to draw (still one call: a sub-range of the table).
+        lod : bool
+            Use lines mode for faces under ``LINES_BELOW_PX`` pixels tall.
         """
+        mgl = self._moderngl
         n = self._upload(poses, positions, colors, layout, selected)
-        first = 0 if points else self.n_points
+        lines_mode = lod and lines and self.lines_mode(camera, layout)
+        first = 0 if points and not lines_mode else self.n_points
         count = (self.n_prims if lines else self.n_points) - first
         if n == 0 or count <= 0:
             return
-        self.set_uniforms(self.program, camera, layout, viewport)
+        self.set_uniforms(self.program, camera, layout, viewport, lines_mode=lines_mode)
         self._bind()
-        import moderngl
-
-        self.ctx.enable(moderngl.BLEND)
-        self.ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
-        self.vao.render(
-            self._mode, vertices=count * VERTS_PER_PRIM, first=first * VERTS_PER_PRIM, instances=n
-        )
+        self.ctx.enable(mgl.BLEND)
+        self.ctx.blend_func = mgl.SRC_ALPHA, mgl.ONE_MINUS_SRC_ALPHA
+        if lines_mode:
+            self.vao_lines.render(mgl.LINES, vertices=2 * count, first=2 * first, instances=n)
+        else:
+            self.vao.render(
+                mgl.TRIANGLES,
+                vertices=count * VERTS_PER_PRIM,
+                first=first * VERTS_PER_PRIM,
+                instances=n,
+            )
+        self.last_mode = "lines" if lines_mode else "quads"
         self.draw_calls += 1
 
+    def lines_mode(self, camera: Camera, layout: Layout) -> bool:
+        """Whether faces are small enough on screen for lines mode."""
+        face_h = 2.0 * float(layout.half_extent[1]) * camera.zoom * layout.face_scale
+        return self.n_prims > self.n_points and face_h < LINES_BELOW_PX
+
     def set_uniforms(
-        self, program: Any, camera: Camera, layout: Layout, viewport: tuple[int, int]
+        self,
+        program: Any,
+        camera: Camera,
+        layout: Layout,
+        viewport: tuple[int, int],
+        *,
+        lines_mode: bool = False,
     ) -> None:
         """Camera, layout and line widths into ``program`` (the crowd shader or a copy)."""
         ppf = camera.zoom * layout.face_scale  # window pixels per face pixel
@@ -119,6 +153,7 @@ class CrowdRenderer:
             "u_landmarks": self.n_landmarks,
             "u_line_px": line_px(face_h),
             "u_point_px": point_px(face_h),
+            "u_lines_mode": bool(lines_mode),
         }
         for name, value in values.items():
             if name in program:
@@ -174,5 +209,14 @@ class CrowdRenderer:
         return n
 
     def release(self) -> None:
-        for obj in (self.vao, self._poses, self._faces, self._tints, self._prims, self.program):
+        for obj in (
+            self.vao,
+            self.vao_lines,
+            self._index,
+            self._poses,
+            self._faces,
+            self._tints,
+            self._prims,
+            self.program,
+        ):
             obj.release()

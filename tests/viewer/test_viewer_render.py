@@ -89,8 +89,8 @@ def test_flat_mood_renders_grey_and_selection_brightens(ctx):
     assert ink_mask(sel).sum() > ink_mask(img).sum()  # and thicker
 
 
-@pytest.mark.parametrize("n", [10, 1000])
-def test_one_draw_call_per_frame_for_the_whole_crowd(ctx, monkeypatch, n):
+@pytest.mark.parametrize(("n", "mode"), [(10, "quads"), (1000, "quads"), (1000, "lines")])
+def test_one_draw_call_per_frame_for_the_whole_crowd(ctx, monkeypatch, n, mode):
     calls = []
     real = moderngl.VertexArray.render
 
@@ -105,7 +105,7 @@ def test_one_draw_call_per_frame_for_the_whole_crowd(ctx, monkeypatch, n):
     poses = np.repeat(known_pose()[None], n, axis=0)
     moods = np.random.default_rng(n).random((n, 7)).astype(np.float32)
     lay = make_layout(pos, poses)
-    size = (cols * 16, cols * 16)
+    size = (cols * 16, cols * 16) if mode == "lines" else (cols * 60, cols * 60)
     cam = Camera()
     cam.fit(*lay.bounds(pos), size, margin=0.0)
     canvas = Canvas(ctx, size)
@@ -113,7 +113,7 @@ def test_one_draw_call_per_frame_for_the_whole_crowd(ctx, monkeypatch, n):
     calls.clear()
     canvas.crowd.draw(poses, pos, mood_colors(moods, EMOTIONS), cam, lay, size)
     assert calls == [n]  # one call, every face an instance
-    assert canvas.crowd.draw_calls == 1
+    assert canvas.crowd.draw_calls == 1 and canvas.crowd.last_mode == mode
     assert canvas.crowd.last_upload_bytes == n * (68 * 2 * 4 + 16 + 4)
     ink = ink_mask(canvas.read())
     centres = cam.world_to_screen(pos, size).astype(int)

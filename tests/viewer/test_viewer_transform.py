@@ -77,7 +77,7 @@ def test_crowd_vertex_shader_quads_match_numpy(ctx):
     prims = primitive_table(68)
     verts = len(prims) * VERTS_PER_PRIM
     out = ctx.buffer(reserve=n * verts * 16)
-    vao = ctx.vertex_array(prog, [])
+    vao = ctx.vertex_array(prog, [], index_buffer=renderer._index, index_element_size=4)
     vao.transform(out, moderngl.TRIANGLES, vertices=verts, instances=n)
     ndc = np.frombuffer(out.read(), np.float32).reshape(n, len(prims), VERTS_PER_PRIM, 4)
     px = (ndc[..., :2] + 1.0) / 2.0 * np.asarray(viewport, np.float32)
@@ -90,6 +90,28 @@ def test_crowd_vertex_shader_quads_match_numpy(ctx):
     width = np.linalg.norm(px[:, :, 5] - px[:, :, 0], axis=-1)  # corners (0, +1) and (0, -1)
     np.testing.assert_allclose(width[:, :68], point_px(face_h) + 1.0, atol=1e-3)
     np.testing.assert_allclose(width[:, 68:], line_px(face_h) + 1.0, atol=1e-3)
+    for obj in (vao, out, prog):
+        obj.release()
+    renderer.release()
+
+
+def test_lines_mode_vertices_are_the_segment_ends(ctx):
+    n, viewport = 5, (800, 600)
+    poses, positions, layout, cam = _crowd(n, 4)
+    renderer = CrowdRenderer(ctx)
+    renderer.upload(poses, positions, np.ones((n, 3)), layout)
+    prog = ctx.program(vertex_shader=source("crowd.vert.glsl"), varyings=["gl_Position"])
+    renderer.set_uniforms(prog, cam, layout, viewport, lines_mode=True)
+    prims = primitive_table(68)
+    segs = prims[68:]
+    out = ctx.buffer(reserve=n * len(segs) * 2 * 16)
+    vao = ctx.vertex_array(prog, [])
+    vao.transform(out, moderngl.LINES, vertices=2 * len(segs), first=2 * 68, instances=n)
+    ndc = np.frombuffer(out.read(), np.float32).reshape(n, len(segs), 2, 4)
+    px = (ndc[..., :2] + 1.0) / 2.0 * np.asarray(viewport, np.float32)
+    want = _window_px(cam, poses, positions, layout, viewport)
+    np.testing.assert_allclose(px[:, :, 0], want[:, segs[:, 0]], atol=0.01)
+    np.testing.assert_allclose(px[:, :, 1], want[:, segs[:, 1]], atol=0.01)
     for obj in (vao, out, prog):
         obj.release()
     renderer.release()

@@ -1,7 +1,8 @@
 #version 430
-// The whole crowd in one instanced draw: instance = face, 6 vertices per primitive.
-// Primitive k of a face is prim[k] = (a, b): a point when a == b, else a contour
-// segment; both are screen-space quads with round ends, so one draw covers both.
+// The whole crowd in one instanced draw: instance = face. Primitive k of a face is
+// prim[k] = (a, b): a point when a == b, else a contour segment. Quads mode: each is a
+// screen-space quad with round ends (4 indexed vertices, 6 indices), so points and
+// lines come out of one draw. Lines mode (small faces): GL_LINES, 2 vertices per segment.
 layout(std430, binding = 0) readonly buffer Poses { vec2 pose[]; };  // N * L, face px
 layout(std430, binding = 1) readonly buffer Faces { vec4 face[]; };  // xy position, zw anchor
 layout(std430, binding = 2) readonly buffer Tints { uint tint[]; };  // RGBA8; A bit 0 = selected
@@ -10,6 +11,7 @@ layout(std430, binding = 3) readonly buffer Prims { ivec2 prim[]; };
 #include "transform.glsl"
 
 uniform int u_landmarks;
+uniform bool u_lines_mode;
 uniform float u_line_px;   // line width, window pixels
 uniform float u_point_px;  // point diameter, window pixels
 
@@ -18,14 +20,14 @@ flat out float v_len;   // segment length, pixels (0 for a point)
 flat out float v_core;  // half the drawn width, pixels
 flat out vec3 v_color;
 
-// (t along a -> b, side): two triangles.
-const vec2 CORNERS[6] = vec2[6](
-    vec2(0.0, -1.0), vec2(1.0, -1.0), vec2(1.0, 1.0),
-    vec2(0.0, -1.0), vec2(1.0, 1.0), vec2(0.0, 1.0));
+// Quad corners (t along a -> b, side), indexed 0 1 2 / 0 2 3 by the index buffer.
+const vec2 CORNERS[4] = vec2[4](
+    vec2(0.0, -1.0), vec2(1.0, -1.0), vec2(1.0, 1.0), vec2(0.0, 1.0));
 
 void main() {
-    ivec2 p = prim[gl_VertexID / 6];
-    vec2 c = CORNERS[gl_VertexID % 6];
+    int per = u_lines_mode ? 2 : 4;
+    ivec2 p = prim[gl_VertexID / per];
+    vec2 c = u_lines_mode ? vec2(float(gl_VertexID % 2), 0.0) : CORNERS[gl_VertexID % 4];
     vec4 f = face[gl_InstanceID];
     int base = gl_InstanceID * u_landmarks;
     vec2 a = world_to_window(face_to_world(pose[base + p.x], f.zw, f.xy));
@@ -34,8 +36,8 @@ void main() {
     uint t = tint[gl_InstanceID];
     bool selected = ((t >> 24) & 1u) != 0u;
     float width = (p.x == p.y ? u_point_px : u_line_px) * (selected ? 1.75 : 1.0);
-    float core = 0.5 * width;
-    float half_w = core + 0.5;  // plus half a pixel of anti-aliased rim
+    float core = u_lines_mode ? 1e6 : 0.5 * width;  // lines mode: no rim, alpha 1
+    float half_w = u_lines_mode ? 0.0 : core + 0.5;  // plus half a pixel of soft rim
 
     vec2 d = b - a;
     float len = length(d);

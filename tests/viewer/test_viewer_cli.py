@@ -1,0 +1,82 @@
+"""``crowdface view`` and the viewer's one-line errors (no display, no EGL, bad input)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from viewer_helpers import SCENE
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _run(args, env_update=None, drop=(), timeout=60):
+    env = {k: v for k, v in os.environ.items() if k not in drop}
+    env.update(env_update or {})
+    return subprocess.run(
+        [sys.executable, "-m", "sim", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+        timeout=timeout,
+    )
+
+
+def test_view_without_display_is_one_line_exit_2(tmp_path):
+    scene = tmp_path / "s.yaml"
+    scene.write_text(SCENE)
+    r = _run(["view", str(scene)], drop=("DISPLAY", "WAYLAND_DISPLAY"))
+    assert r.returncode == 2
+    assert r.stderr == (
+        "crowdface: error: no display: DISPLAY is not set; "
+        "use crowdface run --render mp4 for offscreen video\n"
+    )
+    assert r.stdout == ""
+
+
+def test_offscreen_without_egl_is_one_line_viewer_error(tmp_path):
+    """No usable EGL driver (glvnd pointed at no vendor): 'no EGL: ...', exit code 2."""
+    code = (
+        "import sys, numpy as np\n"
+        "from sim.errors import ViewerError\n"
+        "from sim.viewer.offscreen import render_contact_sheet\n"
+        "try:\n"
+        "    render_contact_sheet(np.zeros((2, 68, 2)), sys.argv[1])\n"
+        "except ViewerError as e:\n"
+        "    print(e); sys.exit(e.exit_code)\n"
+    )
+    env = {**os.environ, "__EGL_VENDOR_LIBRARY_FILENAMES": str(tmp_path / "none.json")}
+    r = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path / "x.png")],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+        timeout=60,
+    )
+    assert r.returncode == 2, r.stderr
+    assert r.stdout.startswith("no EGL: cannot create an OpenGL 4.3 context through EGL (")
+    assert r.stdout.count("\n") == 1
+    assert not (tmp_path / "x.png").exists()
+
+
+@pytest.mark.window
+def test_view_bad_scene_and_bad_flags_exit_2(tmp_path, display):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(SCENE.replace("tick_rate: 20", "tick_rate: fast"))
+    r = _run(["view", str(bad)])
+    assert r.returncode == 2 and r.stderr.count("\n") == 1
+    assert f"{bad}:3" in r.stderr and "Traceback" not in r.stderr
+    r = _run(["view", str(tmp_path / "missing.yaml")])
+    assert r.returncode == 2 and "missing.yaml" in r.stderr and r.stderr.count("\n") == 1
+    r = _run(["view", str(bad), "--size", "big"])
+    assert r.returncode == 2
+    assert r.stderr == (
+        "crowdface: error: --size: expected WIDTHxHEIGHT such as 1280x720, got 'big'\n"
+    )
+    r = _run(["view", str(bad), "--speed", "3"])
+    assert r.returncode == 2 and "--speed: expected one of 0.125, 0.25" in r.stderr
