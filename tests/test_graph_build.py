@@ -194,7 +194,7 @@ def test_search_scale_refuses_unreachable_targets():
 
 def test_unreachable_compression_is_input_error():
     db = db_of(seq([0, 5, 10]), seq([0, 4, 8], subject="S2"), reversed_copies=True)
-    with pytest.raises(InputError, match="compression 0.05 is out of reach"):
+    with pytest.raises(InputError, match="compression: target 0.05 is out of reach"):
         build_graphs(db, BuildParams(compression=0.05), ONE)
 
 

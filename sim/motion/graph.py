@@ -19,6 +19,9 @@ same layout, the one the graph file stores:
 
 Per-region constants (landmark indices, neutral pose) are left out of both. Then
 ``compression = 1 - graph bytes / node-per-pose bytes``, summed over the regions.
+Reversed copies count in the baseline (they are poses of the prepared database) but
+share their forward twin's nodes, so a prepared database's graphs never compress much
+less than about 0.5, however small the thresholds.
 """
 
 from __future__ import annotations

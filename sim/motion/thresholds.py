@@ -89,7 +89,7 @@ def search_scale(
             x = x * _STEP
             if x > x_max:
                 raise InputError(
-                    f"compression {target:g} is out of reach for this database: the "
+                    f"target {target:g} is out of reach for this database: the "
                     f"largest thresholds give {seen[-1][1]:.4f}",
                     "compression",
                 )
@@ -106,7 +106,7 @@ def search_scale(
             x = x / _STEP
             if x < x_min:
                 raise InputError(
-                    f"compression {target:g} is out of reach for this database: even "
+                    f"target {target:g} is out of reach for this database: even "
                     f"the smallest thresholds give {seen[-1][1]:.4f}",
                     "compression",
                 )
