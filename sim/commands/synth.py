@@ -1,9 +1,163 @@
-"""`crowdface synth` (not built yet)."""
+"""``crowdface synth``: one synthesised clip from the region graphs, to a file."""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
+
+from sim.commands.common import print_json
+from sim.errors import GraphFileError, InputError, SynthesisError
+
+#: Kept here (not imported) so that ``crowdface --help`` loads no database code.
+SPEC_HELP = "builtin, builtin:ckplus, ckplus:PATH, openface:PATH[,PATH..], npz:PATH"
+SUFFIXES = (".csv", ".npz", ".json", ".png")
+#: The exporters and viewers speak the iBUG 68-point layout.
+N_LANDMARKS = 68
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Nothing registered until this command is built."""
+    p = sub.add_parser(
+        "synth",
+        help="synthesise one expression clip (neutral-to-peak, peak-to-peak, to neutral)",
+        description="Walk the region motion graphs from one expression to another and "
+        "write the clip as OpenFace-style CSV, npz, JSON or a PNG contact sheet.",
+    )
+    src = p.add_mutually_exclusive_group()
+    src.add_argument(
+        "--db", metavar="SPEC", help=f"database to build graphs of ({SPEC_HELP}); default builtin"
+    )
+    src.add_argument(
+        "--graphs", type=Path, metavar="FILE", help="graph file (crowdface graph build)"
+    )
+    p.add_argument(
+        "--compression",
+        type=float,
+        default=0.9,
+        help="target compression of graphs built from --db (default 0.9)",
+    )
+    p.add_argument(
+        "--from",
+        dest="from_label",
+        default="neutral",
+        metavar="LABEL",
+        help="start expression: neutral (the source node) or a label's peak",
+    )
+    p.add_argument(
+        "--start",
+        metavar="REGION=NODE[,..]",
+        help="start at these graph nodes instead (unlisted regions: the source)",
+    )
+    p.add_argument(
+        "--to",
+        dest="to_label",
+        required=True,
+        metavar="LABEL",
+        help="target expression (neutral = return to neutral)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--no-variation", action="store_true", help="the deterministic base clip")
+    p.add_argument("--fps", type=float, default=30.0, help="frame rate (default 30)")
+    p.add_argument(
+        "--out",
+        required=True,
+        type=Path,
+        metavar="FILE",
+        help="output: .csv (OpenFace-style), .npz, .json or .png",
+    )
+    p.add_argument("--json", action="store_true", help="print a summary as JSON")
+    p.set_defaults(func=run)
+
+
+def _parse_start(text: str) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for part in text.split(","):
+        name, eq, node = part.partition("=")
+        try:
+            if not eq:
+                raise ValueError
+            out[name.strip()] = int(node)
+        except ValueError:
+            raise InputError(f"expected REGION=NODE, got {part.strip()!r}", "--start") from None
+    return out
+
+
+def load_graphs_arg(args: argparse.Namespace):
+    """The graphs of ``--graphs FILE`` or ``--db SPEC`` (built or cached)."""
+    if args.graphs is not None:
+        from sim.motion.graphfile import load_graphs
+
+        graphs = load_graphs(args.graphs)
+        where = str(args.graphs)
+    else:
+        from sim.motion.cache import graphs_for
+
+        if not 0.0 < args.compression < 1.0:
+            raise InputError(
+                f"expected a compression in (0, 1), got {args.compression}", "--compression"
+            )
+        spec = args.db or "builtin"
+        graphs = graphs_for(spec, compression=args.compression, seed=args.seed)
+        where = spec
+    if graphs.n_landmarks != N_LANDMARKS:
+        raise GraphFileError(
+            f"graphs are for {graphs.n_landmarks} landmarks; synth writes the "
+            f"{N_LANDMARKS}-point iBUG layout",
+            where,
+        )
+    return graphs
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from sim.data.labels import NEUTRAL, normalise_label
+    from sim.export import write_clip
+    from sim.motion.synth import Synthesizer
+
+    suffix = args.out.suffix.lower()
+    if suffix not in SUFFIXES:
+        raise InputError(
+            f"unknown output format {suffix or '(none)'!r} (expected {', '.join(SUFFIXES)})",
+            "--out",
+        )
+    labels = {}
+    for flag, text in (("--from", args.from_label), ("--to", args.to_label)):
+        labels[flag] = normalise_label(text)
+        if labels[flag] is None:
+            raise SynthesisError(f"unknown label {text!r}", flag)
+    start = _parse_start(args.start) if args.start else None
+    if start is not None and labels["--from"] != NEUTRAL:
+        raise InputError("give --from LABEL or --start NODES, not both", "--start")
+    graphs = load_graphs_arg(args)
+    synth = Synthesizer(graphs, fps=args.fps)
+    rng = np.random.default_rng(args.seed)
+    variation = not args.no_variation
+    if labels["--from"] != NEUTRAL:
+        start = synth.clip(labels["--from"], rng, variation=variation).end_nodes
+    if start is not None:
+        start = {r: n for r, n in start.items()}
+    if labels["--to"] == NEUTRAL:
+        if start is None:
+            raise SynthesisError("--from neutral --to neutral: nothing to synthesise", "--to")
+        clip = synth.to_neutral(start, rng, variation=variation)
+    else:
+        clip = synth.clip(labels["--to"], rng, start=start, variation=variation)
+    if suffix == ".png":
+        from sim.viewer.offscreen import render_contact_sheet  # lazy: GL only here
+
+        render_contact_sheet(clip.frames, args.out)
+    else:
+        write_clip(args.out, clip)
+    summary = {
+        "out": str(args.out),
+        "label": clip.label,
+        "kind": clip.kind,
+        "frames": clip.n_frames,
+        "fps": clip.fps,
+        "end_nodes": clip.end_nodes,
+    }
+    if args.json:
+        print_json(summary)
+    else:
+        print(f"{args.out}: {clip.kind} {clip.label}, {clip.n_frames} frames at {clip.fps:g} fps")
+    return 0

@@ -109,7 +109,7 @@ class Synthesizer:
         fps: float = 30.0,
         db_fps: float = 30.0,
         swap_prob: float = 0.3,
-        peak_swap_prob: float = 0.5,
+        peak_swap_prob: float = 0.75,
         length_rule: str = "precision",
         max_speed: float | None = None,
     ) -> None:
@@ -150,6 +150,10 @@ class Synthesizer:
         self.max_speed = float(max_speed)
         self._index = {r.name: i for i, r in enumerate(self._regions)}
         self._sources = tuple(0 for _ in self._regions)
+        covered = np.zeros(self.n_landmarks, dtype=bool)
+        for g in graphs.regions.values():
+            covered[np.asarray(g.landmarks, dtype=np.int64)] = True
+        self._outside = np.flatnonzero(~covered)  # landmarks that stay at the neutral
         self._cache: dict[tuple, _Base] = {}
 
     def _region(self, g) -> _Region:
@@ -388,6 +392,7 @@ class Synthesizer:
                 paths[i] = np.concatenate([out, out[-2::-1]])
         if self.smoothing:
             frames = smooth(frames, sigmoid=kind in SIGMOID_KINDS)
+            frames[:, self._outside] = self.neutral[self._outside]  # exactly, not ~1e-6 off
         progress = np.empty((n, len(self._regions)), dtype=np.float32)
         for i, r in enumerate(self._regions):
             d = frames[:, r.lm] - frames[0, r.lm]

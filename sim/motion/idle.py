@@ -1,0 +1,279 @@
+"""Idle motion for whole crowds (paper sec. 5: hops between same-label neighbours).
+
+Columnar: the state of n characters is a few (R, n) arrays (R regions), and a tick is
+a handful of numpy passes over them, never a loop over characters.
+
+Per region a face is *anchored* at the node it was left on (the neutral source, or
+the peak a clip ended in). Every hop it moves to a random graph neighbour of the
+anchor that shares a label with it and lies within ``max_offset_px`` (mean landmark
+distance) of it, or back to the anchor: a walk that never drifts from the pose the
+face is meant to hold. All regions of a face hop at the same time (each
+to its own neighbour). A hop takes ``hop_interval_s - hold_s`` (at least two frames)
+with a smoothstep blend, then the pose holds; the next hop starts after an interval
+drawn uniformly in [0.5, 1.5] x ``hop_interval_s`` per character, so a crowd does not
+twitch in step.
+
+Speed: at a hop the face's start pose and its pose change are stored as (n, 2L)
+rows, so a tick is one blend ``base + w * delta`` over the moving faces' rows; faces
+that hold are not written at all (their pose is already in the output array).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.errors import SynthesisError
+from sim.motion.variation import Neighbours
+
+#: Idle neighbours farther than this from the anchor (mean landmark px) are not used.
+MAX_OFFSET_PX = 1.5
+
+
+@dataclass(slots=True)
+class IdleState:
+    """Columnar idle state of n characters (R regions, in the graphs' order).
+
+    Attributes
+    ----------
+    anchor, prev, cur : ndarray, shape (R, n), int64
+        Anchor node, node the current hop left, node it goes to.
+    t : ndarray, shape (n,), float64
+        Seconds since the current hop started.
+    interval : ndarray, shape (n,), float64
+        Seconds from the current hop's start to the next hop.
+    base, delta : ndarray, shape (n, 2 L), float32
+        Pose the current hop left (flattened x, y per landmark) and the change it makes.
+    dirty : ndarray, shape (n,), bool
+        Pose must be written even if not moving (just started or re-anchored).
+    last_dt : float
+        The ``dt`` of the last ``advance`` (faces that moved during it are written).
+    """
+
+    anchor: np.ndarray
+    prev: np.ndarray
+    cur: np.ndarray
+    t: np.ndarray
+    interval: np.ndarray
+    base: np.ndarray
+    delta: np.ndarray
+    dirty: np.ndarray
+    last_dt: float = 0.0
+
+    @property
+    def n(self) -> int:
+        return int(self.cur.shape[1])
+
+
+class IdleMotion:
+    """Random same-label neighbour hops for many characters at once.
+
+    Parameters
+    ----------
+    graphs : MotionGraphs
+    hop_interval_s : float
+        Mean seconds between hop starts (> 0).
+    hold_s : float
+        Seconds a reached pose is held before the next hop (>= 0).
+    fps : float
+        Frame rate of the simulation (sets the shortest move: two frames).
+    max_offset_px : float
+        Farthest (mean landmark px) an idle pose may be from the anchor.
+    """
+
+    def __init__(
+        self,
+        graphs,
+        *,
+        hop_interval_s: float,
+        hold_s: float,
+        fps: float,
+        max_offset_px: float = MAX_OFFSET_PX,
+    ) -> None:
+        for name, v, lo in (("hop_interval_s", hop_interval_s, 0), ("fps", fps, 0)):
+            if not (math.isfinite(v) and v > lo):
+                raise SynthesisError(f"{name} must be a positive number, got {v!r}", name)
+        if not (math.isfinite(hold_s) and hold_s >= 0):
+            raise SynthesisError(f"hold_s must be >= 0, got {hold_s!r}", "hold_s")
+        if not (math.isfinite(max_offset_px) and max_offset_px > 0):
+            raise SynthesisError(
+                f"max_offset_px must be positive, got {max_offset_px!r}", "max_offset_px"
+            )
+        self.hop_interval_s = float(hop_interval_s)
+        self.hold_s = float(hold_s)
+        self.move_s = max(self.hop_interval_s - self.hold_s, 2.0 / fps)
+        self.n_landmarks = int(graphs.n_landmarks)
+        neutral = np.asarray(graphs.neutral, dtype=np.float32)
+        self._neutral = neutral.reshape(-1)
+        self.names: list[str] = []
+        self.n_nodes: list[int] = []
+        self._cols: list[slice | np.ndarray] = []
+        self._poses: list[np.ndarray] = []  # (N, Lr * 2) absolute node poses
+        self._cand: list[tuple[np.ndarray, np.ndarray]] = []
+        for name, g in graphs.regions.items():
+            lm = np.asarray(g.landmarks, dtype=np.int64)
+            cols = np.stack([2 * lm, 2 * lm + 1], axis=1).ravel()
+            contiguous = bool(np.all(np.diff(cols) == 1))
+            self._cols.append(slice(int(cols[0]), int(cols[-1]) + 1) if contiguous else cols)
+            disp = np.asarray(g.disp, dtype=np.float32)
+            self._poses.append((neutral[lm][None] + disp).reshape(len(disp), -1))
+            self._cand.append(_candidates(Neighbours(g), disp, max_offset_px))
+            self.names.append(name)
+            self.n_nodes.append(len(disp))
+
+    # -- state ---------------------------------------------------------------------
+
+    def start(self, nodes: dict[str, np.ndarray], rng: np.random.Generator) -> IdleState:
+        """Idle state for characters anchored at ``nodes`` (region -> (n,) node)."""
+        cur = self._node_array(nodes)
+        n = cur.shape[1]
+        interval = self._draw_intervals(rng, n)
+        state = IdleState(
+            anchor=cur.copy(),
+            prev=cur.copy(),
+            cur=cur.copy(),
+            t=rng.random(n) * interval,
+            interval=interval,
+            base=np.empty((n, self._neutral.size), dtype=np.float32),
+            delta=np.zeros((n, self._neutral.size), dtype=np.float32),
+            dirty=np.ones(n, dtype=bool),
+        )
+        state.t = np.maximum(state.t, self.move_s)  # everyone starts at rest on its anchor
+        self._rebase(state, np.arange(n))
+        return state
+
+    def set_nodes(self, state: IdleState, rows: np.ndarray, nodes: dict[str, np.ndarray]) -> None:
+        """Re-anchor characters ``rows`` at ``nodes`` (e.g. the end nodes of a clip)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        for name, v in nodes.items():
+            r = self._region_index(name)
+            v = self._check_nodes(r, np.asarray(v, dtype=np.int64).reshape(-1))
+            state.anchor[r, rows] = v
+            state.prev[r, rows] = v
+            state.cur[r, rows] = v
+        state.t[rows] = np.maximum(state.t[rows], self.move_s)  # at rest; the hold runs on
+        self._rebase(state, rows)
+        state.dirty[rows] = True
+
+    def nodes(self, state: IdleState) -> dict[str, np.ndarray]:
+        """Region -> (n,) node each face is nearest to now (the next clip's source)."""
+        near = np.where(state.t[None] < 0.5 * self.move_s, state.prev, state.cur)
+        return {name: near[r].copy() for r, name in enumerate(self.names)}
+
+    # -- per tick ------------------------------------------------------------------
+
+    def advance(
+        self, state: IdleState, mask: np.ndarray, dt: float, rng: np.random.Generator
+    ) -> None:
+        """Move the clock of the idling characters (``mask`` (n,) bool) by ``dt`` s."""
+        mask = np.asarray(mask, dtype=bool)
+        state.t += dt * mask
+        state.last_dt = float(dt)
+        rows = np.flatnonzero((state.t >= state.interval) & mask)
+        if rows.size == 0:
+            return
+        for r in range(len(self.names)):
+            indptr, indices = self._cand[r]
+            a = state.anchor[r, rows]
+            cur = state.cur[r, rows]
+            lo = indptr[a]
+            deg = indptr[a + 1] - lo
+            home = cur == a  # at the anchor: go to a neighbour; away: a neighbour or home
+            span = np.where(home, deg, deg + 1)
+            j = np.minimum((rng.random(rows.size) * span).astype(np.int64), np.maximum(span - 1, 0))
+            pick = j < deg
+            target = np.where(pick, indices[np.where(pick, lo + j, 0)] if indices.size else a, a)
+            state.prev[r, rows] = cur
+            state.cur[r, rows] = np.where(target == cur, a, target)
+        state.t[rows] -= state.interval[rows]
+        state.interval[rows] = self._draw_intervals(rng, rows.size)
+        self._rebase(state, rows)
+
+    def write_poses(
+        self, state: IdleState, out: np.ndarray, mask: np.ndarray, *, all_rows: bool = False
+    ) -> None:
+        """Write the idle poses of ``mask`` (n,) characters into ``out`` (n, L, 2).
+
+        Only faces whose pose changed since the last call are written (``all_rows``
+        writes every masked face).
+        """
+        n = state.n
+        if out.shape != (n, self.n_landmarks, 2) or not out.flags.c_contiguous:
+            raise SynthesisError(
+                f"expected a C-contiguous pose array of shape {(n, self.n_landmarks, 2)}, "
+                f"got {out.shape}",
+                "out",
+            )
+        mask = np.asarray(mask, dtype=bool)
+        flat = out.reshape(n, -1)
+        if all_rows:
+            rows = np.flatnonzero(mask)
+        else:
+            rows = np.flatnonzero(((state.t < self.move_s + state.last_dt) | state.dirty) & mask)
+        if rows.size:
+            u = np.minimum(state.t[rows] * (1.0 / self.move_s), 1.0).astype(np.float32)
+            w = (u * u * (3.0 - 2.0 * u))[:, None]  # smoothstep
+            pose = state.delta.take(rows, axis=0)
+            pose *= w
+            pose += state.base.take(rows, axis=0)
+            flat[rows] = pose
+        state.dirty &= ~mask
+
+    # -- helpers -------------------------------------------------------------------
+
+    def _rebase(self, state: IdleState, rows: np.ndarray) -> None:
+        """Store the start pose and pose change of the current hop of ``rows``."""
+        base = np.repeat(self._neutral[None], rows.size, axis=0)
+        delta = np.zeros_like(base)
+        for r in range(len(self.names)):
+            a = self._poses[r].take(state.prev[r, rows], axis=0)
+            base[:, self._cols[r]] = a
+            delta[:, self._cols[r]] = self._poses[r].take(state.cur[r, rows], axis=0) - a
+        state.base[rows] = base
+        state.delta[rows] = delta
+
+    def _draw_intervals(self, rng: np.random.Generator, shape) -> np.ndarray:
+        return np.maximum(rng.uniform(0.5, 1.5, shape) * self.hop_interval_s, self.move_s)
+
+    def _region_index(self, name: str) -> int:
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise SynthesisError(
+                f"unknown region {name!r} (known: {', '.join(self.names)})", "nodes"
+            ) from None
+
+    def _check_nodes(self, r: int, v: np.ndarray) -> np.ndarray:
+        bad = (v < 0) | (v >= self.n_nodes[r])
+        if bad.any():
+            raise SynthesisError(
+                f"unknown node {int(v[bad][0])} in region {self.names[r]!r} "
+                f"(the graph has nodes 0..{self.n_nodes[r] - 1})",
+                "nodes",
+            )
+        return v
+
+    def _node_array(self, nodes: dict[str, np.ndarray]) -> np.ndarray:
+        missing = [name for name in self.names if name not in nodes]
+        if missing:
+            raise SynthesisError(f"no start nodes for region(s) {', '.join(missing)}", "nodes")
+        for name in nodes:
+            self._region_index(name)
+        rows = [np.asarray(nodes[name], dtype=np.int64).reshape(-1) for name in self.names]
+        if len({len(v) for v in rows}) != 1:
+            raise SynthesisError("start nodes of different lengths per region", "nodes")
+        return np.stack([self._check_nodes(r, v) for r, v in enumerate(rows)])
+
+
+def _candidates(nb: Neighbours, disp: np.ndarray, max_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """CSR of each node's neighbours sharing a label with it, within ``max_px`` of it."""
+    n = len(nb.indptr) - 1
+    rows = np.repeat(np.arange(n), np.diff(nb.indptr))
+    cols = nb.indices
+    share = (nb.labels[rows] & nb.labels[cols]).any(axis=1)
+    dist = np.linalg.norm(disp[rows] - disp[cols], axis=-1).mean(axis=1)
+    keep = share & (dist <= max_px)
+    counts = np.bincount(rows[keep], minlength=n)
+    return np.concatenate([[0], np.cumsum(counts)]).astype(np.int64), cols[keep]

@@ -1,0 +1,161 @@
+"""Synthesis on the built-in database's graphs: the properties issue 4 asks for."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.data.labels import EMOTIONS
+from sim.errors import SynthesisError
+from sim.motion.classify import LabelClassifier
+from sim.motion.evaluate import frame_speeds, region_peak_frames
+from sim.motion.graph import MotionGraphs
+from sim.motion.synth import Synthesizer
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    from sim.data.builtin import generate
+    from sim.data.prepare import prepare
+    from sim.motion.cache import cached_build
+    from sim.motion.graph import BuildParams
+
+    mp = pytest.MonkeyPatch()
+    mp.setenv("CROWDFACE_CACHE", str(tmp_path_factory.mktemp("cache")))
+    prepared = prepare(generate("builtin", 0))
+    graphs = cached_build(prepared, BuildParams(compression=0.9, seed=0))
+    mp.undo()
+    regions = {n: g.landmarks for n, g in graphs.regions.items()}
+    clf = LabelClassifier.from_db(prepared, regions, graphs.neutral)
+    return prepared, graphs, Synthesizer(graphs), clf
+
+
+def _mean_diff(a: np.ndarray, b: np.ndarray) -> float:
+    """Mean landmark distance as played: the shorter clip holds its last frame."""
+    n = max(len(a), len(b))
+    pa = np.concatenate([a, np.repeat(a[-1:], n - len(a), 0)])
+    pb = np.concatenate([b, np.repeat(b[-1:], n - len(b), 0)])
+    return float(np.linalg.norm(pa - pb, axis=-1).mean())
+
+
+def test_clip_shape_paths_and_absolute_landmarks(setup):
+    _, graphs, synth, _ = setup
+    clip = synth.clip("happiness", np.random.default_rng(0))
+    assert clip.frames.dtype == np.float32 and clip.frames.shape[1:] == (68, 2)
+    assert clip.label == "happiness" and clip.kind == "neutral-to-peak"
+    np.testing.assert_allclose(clip.frames[0], graphs.neutral, atol=1e-4)  # from the source
+    for name, g in graphs.regions.items():
+        assert clip.paths[name][0] == 0 and clip.end_nodes[name] == clip.paths[name][-1]
+        end = graphs.neutral[g.landmarks] + g.disp[clip.end_nodes[name]]
+        np.testing.assert_allclose(clip.frames[-1, g.landmarks], end, atol=1e-3)
+
+
+def test_landmarks_outside_every_region_stay_neutral(setup):
+    _, graphs, _, _ = setup
+    only_mouth = MotionGraphs(
+        regions={"mouth": graphs.regions["mouth"]},
+        neutral=graphs.neutral,
+        n_landmarks=68,
+        params=graphs.params,
+        db_hash=graphs.db_hash,
+    )
+    clip = Synthesizer(only_mouth).clip("surprise", np.random.default_rng(1))
+    outside = np.setdiff1d(np.arange(68), graphs.regions["mouth"].landmarks)
+    assert np.array_equal(
+        clip.frames[:, outside],
+        np.broadcast_to(graphs.neutral[outside], clip.frames[:, outside].shape),
+    )
+    assert np.abs(clip.frames[-1, 48:] - graphs.neutral[48:]).max() > 1.0
+
+
+def test_same_rng_same_clip_two_seeds_differ_yet_keep_the_label(setup):
+    _, _, synth, clf = setup
+    for label in EMOTIONS:
+        a = synth.clip(label, np.random.default_rng(7))
+        b = synth.clip(label, np.random.default_rng(7))
+        assert np.array_equal(a.frames, b.frames)
+        c = synth.clip(label, np.random.default_rng(8))
+        d = synth.clip(label, np.random.default_rng(9))
+        assert _mean_diff(c.frames, d.frames) >= 0.5 or _mean_diff(a.frames, d.frames) >= 0.5
+        assert clf.predict(np.stack([c.frames[-1], d.frames[-1]])) == [label, label]
+
+
+def test_variation_off_is_deterministic_and_the_base(setup):
+    _, _, synth, _ = setup
+    a = synth.clip("fear", np.random.default_rng(1), variation=False)
+    b = synth.clip("fear", np.random.default_rng(2), variation=False)
+    assert np.array_equal(a.frames, b.frames)
+    a.frames[0, 0, 0] += 100  # a returned clip is the caller's to change
+    assert not np.array_equal(a.frames, synth.clip("fear", None, variation=False).frames)
+
+
+def test_label_accuracy_with_variation(setup):
+    _, _, synth, clf = setup
+    rng = np.random.default_rng(3)
+    want = [lab for lab in EMOTIONS for _ in range(15)]
+    got = clf.predict(np.stack([synth.clip(lab, rng).frames[-1] for lab in want]))
+    assert np.mean([a == b for a, b in zip(got, want, strict=True)]) >= 0.95
+
+
+def test_no_pose_jumps_and_region_peaks_together(setup):
+    prepared, graphs, synth, _ = setup
+    db_speed = np.percentile(
+        np.concatenate(
+            [frame_speeds(s.frames).ravel() for s in prepared.sequences if not s.reversed]
+        ),
+        99.9,
+    )
+    regions = {n: g.landmarks for n, g in graphs.regions.items()}
+    rng = np.random.default_rng(4)
+    for label in EMOTIONS:
+        for _ in range(10):
+            clip = synth.clip(label, rng)
+            assert frame_speeds(clip.frames).max() < db_speed
+        base = synth.clip(label, None, variation=False)
+        peaks = region_peak_frames(base.frames, graphs.neutral, regions)
+        assert np.ptp(peaks) <= 2, (label, peaks)
+
+
+def test_sequencing_peak_to_peak_to_neutral_and_hint(setup):
+    _, graphs, synth, clf = setup
+    rng = np.random.default_rng(5)
+    fear = synth.clip("fear", rng)
+    surprise = synth.clip("surprise", rng, start=fear.end_nodes)
+    assert surprise.kind == "peak-to-peak"
+    np.testing.assert_allclose(surprise.frames[0], fear.frames[-1], atol=1e-3)  # no jump
+    assert clf.predict(surprise.frames[-1:]) == ["surprise"]
+    back = synth.to_neutral(surprise.end_nodes, rng)
+    assert back.kind == "to-neutral" and back.label == "neutral"
+    assert set(back.end_nodes.values()) == {0}
+    np.testing.assert_allclose(back.frames[0], surprise.frames[-1], atol=1e-3)
+    np.testing.assert_allclose(back.frames[-1], graphs.neutral, atol=1e-3)
+    assert synth.clip("neutral", rng, start=surprise.end_nodes).kind == "to-neutral"
+    full = synth.clip("happiness", None, variation=False)
+    hint = synth.hint("happiness", None, variation=False)
+    assert hint.kind == "hint" and hint.end_nodes == synth.source_nodes()
+    np.testing.assert_allclose(hint.frames[-1], graphs.neutral, atol=1e-3)
+    reach = np.linalg.norm(hint.frames - graphs.neutral, axis=-1).mean(axis=1).max()
+    assert 0.05 < reach < np.linalg.norm(full.frames[-1] - graphs.neutral, axis=-1).mean()
+
+
+def test_repeated_requests_reuse_cached_trees(setup):
+    _, graphs, _, _ = setup
+    synth = Synthesizer(graphs)
+    rng = np.random.default_rng(6)
+    for _ in range(20):
+        synth.clip("anger", rng)
+    assert all(r.paths.dijkstra_runs == 1 for r in synth._regions)
+
+
+def test_errors(setup):
+    _, _, synth, _ = setup
+    with pytest.raises(SynthesisError, match="unknown label 'joy'"):
+        synth.clip("joy", np.random.default_rng(0))
+    with pytest.raises(SynthesisError, match=r"unknown node 10000 in region 'mouth'"):
+        synth.clip("anger", np.random.default_rng(0), start={"mouth": 10000})
+    with pytest.raises(SynthesisError, match=r"unknown region\(s\) 'lips'"):
+        synth.clip("anger", np.random.default_rng(0), start={"lips": 0})
+    with pytest.raises(SynthesisError, match="needs a random generator"):
+        synth.clip("anger", None)
+    with pytest.raises(SynthesisError, match="hint fraction"):
+        synth.hint("anger", None, fraction=0.0)
