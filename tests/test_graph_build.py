@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.sparse.csgraph import dijkstra
 
 from sim.data.labels import EMOTIONS, LABELS
@@ -268,3 +270,35 @@ def test_lock_step_batches_equal_one_sample_at_a_time(monkeypatch):
         for f in ("disp", "vel", "merge_count", "labels", "peak"):
             np.testing.assert_array_equal(getattr(x, f), getattr(y, f), err_msg=f)
         assert (x.edges != y.edges).nnz == 0
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    st.integers(0, 2**31 - 1),
+    st.integers(1, 6),
+    st.floats(0.05, 20.0),
+    st.floats(0.05, 20.0),
+    st.booleans(),
+)
+def test_build_invariants(seed, n, a, b, rev):
+    rng = np.random.default_rng(seed)
+    seqs = []
+    for i in range(n):
+        t = int(rng.integers(2, 15))
+        f = np.cumsum(rng.normal(0, 2, size=(t, 3, 2)), axis=0).astype(np.float32)
+        seqs.append(Sequence(f, EMOTIONS[i % 7], f"S{i}", f"t{i}"))
+    db = db_of(*seqs, reversed_copies=rev)
+    db.meta.pop("mean_neutral")  # computed from the forward samples' first frames
+    gs = build(db, a, b, regions={"p": (0, 1), "q": (2,)}, seed=seed)
+    poses = sum(s.n_frames for s in db.sequences)
+    for g in gs.regions.values():
+        assert 1 <= g.n_nodes <= poses
+        np.testing.assert_array_equal(g.disp[0], 0.0)
+        assert (g.merge_count >= 1).all() and (g.edges.data > 0).all()
+        assert g.edges.diagonal().sum() == 0  # no self loops
+        assert g.peak.sum() == n  # one per forward sample (several may share a node)
+        there = dijkstra(g.edges, indices=0)
+        assert np.isfinite(there).all()  # every node lies on some sample's path
+        if rev:
+            assert np.isfinite(dijkstra(g.edges.T.tocsr(), indices=0)).all()
+    assert 0.0 <= gs.compression() < 1.0

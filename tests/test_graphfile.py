@@ -279,3 +279,11 @@ def test_cache_dir_default(monkeypatch, tmp_path):
     monkeypatch.delenv("CROWDFACE_CACHE", raising=False)
     monkeypatch.setenv("HOME", str(tmp_path))
     assert cache.cache_dir() == tmp_path / ".cache" / "crowdface"
+
+
+def test_one_node_graphs_round_trip(tmp_path):
+    g = build_graphs(small_db(), BuildParams(1e6, 1e6), REGIONS)
+    assert all(r.n_nodes == 1 and r.n_edges == 0 for r in g.regions.values())
+    back = load_graphs(save_graphs(g, tmp_path / "one.npz"))
+    assert [r.n_nodes for r in back.regions.values()] == [1, 1]
+    assert back.regions["left"].peak_counts() == {"happiness": 1, "sadness": 1, "surprise": 1}
