@@ -81,3 +81,21 @@ def display() -> Iterator[str]:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+
+
+@pytest.fixture(scope="session")
+def graph_cache(tmp_path_factory) -> str:
+    """A private CROWDFACE_CACHE holding the built-in database's motion graphs."""
+    from sim.motion.cache import graphs_for
+
+    path = str(tmp_path_factory.mktemp("crowdface-cache"))
+    old = os.environ.get("CROWDFACE_CACHE")
+    os.environ["CROWDFACE_CACHE"] = path
+    try:
+        graphs_for("builtin")
+    finally:
+        if old is None:
+            os.environ.pop("CROWDFACE_CACHE")
+        else:
+            os.environ["CROWDFACE_CACHE"] = old
+    return path

@@ -80,3 +80,13 @@ def test_view_bad_scene_and_bad_flags_exit_2(tmp_path, display):
     )
     r = _run(["view", str(bad), "--speed", "3"])
     assert r.returncode == 2 and "--speed: expected one of 0.125, 0.25" in r.stderr
+
+
+@pytest.mark.window
+def test_view_runs_frames_and_exits_0(tmp_path, display, graph_cache):
+    scene = tmp_path / "s.yaml"
+    scene.write_text(SCENE)
+    r = _run(
+        ["view", str(scene), "--frames", "5", "--size", "320x240"], {"CROWDFACE_CACHE": graph_cache}
+    )
+    assert r.returncode == 0, r.stderr

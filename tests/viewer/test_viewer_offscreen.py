@@ -82,3 +82,30 @@ def test_bad_mode_and_tracks_are_input_errors(tmp_path):
     with pytest.raises(InputError, match=r"expected positions of shape \(12, 2\)"):
         render_outputs(t, tmp_path, "x", "png")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_plaza_run_renders_a_video_and_a_poster_with_faces(tmp_path, graph_cache):
+    """End to end: ``crowdface run scenes/plaza.yaml --render mp4`` (the demo's path)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    out = tmp_path / "out"
+    r = subprocess.run(
+        [sys.executable, "-m", "sim", "run", str(root / "scenes" / "plaza.yaml")]
+        + ["--seconds", "1", "--render", "mp4", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=root,
+        env={**os.environ, "CROWDFACE_CACHE": graph_cache},
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    n, size, fps = read_video_info(out / "plaza.mp4")
+    assert (size, fps) == ((1280, 720), 30.0) and n == 30  # ticks 0..29 at 30 ticks/s
+    img = read_png(out / "plaza.png")[40:-40]
+    ink = ink_mask(img)
+    assert ink.mean() > 0.01
+    assert len(tints(img, ink)) >= 2

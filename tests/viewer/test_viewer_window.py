@@ -190,3 +190,22 @@ def test_escape_closes_the_loop(viewer):
     _key(v, glfw.KEY_ESCAPE)
     v.run(frames=100, frame_dt=1 / 60)
     assert v.frames == 0
+
+
+def test_real_world_window_click_and_stimulus(display, scene_file, graph_cache, monkeypatch):
+    """The same path on the real World (motion graphs of the built-in database)."""
+    monkeypatch.setenv("CROWDFACE_CACHE", graph_cache)
+    with Viewer(scene_file, size=(480, 360)) as v:
+        v.run(frames=4, frame_dt=1 / 20)
+        assert v.world.graphs is not None and not v.layout.degenerate
+        _click(v, *_screen_of(v, 2))
+        assert v.selected == 2
+        _key(v, glfw.KEY_2)  # insult
+        v.run(frames=3, frame_dt=1 / 20)
+        landed = [(e["target"], e["source"]) for e in v.world.events if e["stimulus"] == "insult"]
+        assert landed == [("cat", None)]
+        assert v.world.moods[2, v.world.emotions.index("anger")] > 0.1
+        v.draw()
+        x, y = (int(c * v._pixel_ratio()) for c in _screen_of(v, 2))
+        assert ink_mask(_pixels(v))[y - 30 : y + 30, x - 30 : x + 30].mean() > 0.01
+        assert v.ctx.error == "GL_NO_ERROR"
