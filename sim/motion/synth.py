@@ -40,7 +40,7 @@ SIGMOID_KINDS = frozenset({NEUTRAL_TO_PEAK, TO_NEUTRAL})
 #: Rules for the common region length (see ``Synthesizer``).
 LENGTH_RULES = ("precision", "longest")
 #: Floor (frames) added to a peak's length spread in the precision weights.
-LENGTH_STD_FLOOR = 0.5
+LENGTH_STD_FLOOR = 1.0
 #: Share of the graphs' 99.9th percentile node speed that variation may reach.
 SPEED_SHARE = 0.9
 #: Base clips kept before the cache is cleared.
@@ -92,8 +92,8 @@ class Synthesizer:
         (default): the regions' peak lengths averaged with weights
         ``1 / (std + 0.5 frames)^2``, so a peak whose samples agree on their duration
         counts most; ``"longest"``: the paper's longest region, which is the maximum of
-        noisy estimates and so runs long (on ``builtin`` at 90% compression: 1.6 +- 3.1
-        frames off the samples' lengths against 0.1 +- 0.45 for ``"precision"``).
+        noisy estimates and so runs long (on ``builtin`` at 90% compression: 1.66 +- 3.24
+        frames off the samples' lengths, against 0.96 +- 1.24 for ``"precision"``).
     max_speed : float or None
         Fastest landmark motion (px per database frame) a drawn duration may produce:
         variation never shortens a clip beyond it (a clip whose base is already faster
@@ -109,7 +109,7 @@ class Synthesizer:
         fps: float = 30.0,
         db_fps: float = 30.0,
         swap_prob: float = 0.3,
-        peak_swap_prob: float = 0.75,
+        peak_swap_prob: float = 0.9,
         length_rule: str = "precision",
         max_speed: float | None = None,
     ) -> None:
