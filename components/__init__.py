@@ -69,13 +69,11 @@ class Knowledge:
 
 @dataclass(slots=True)
 class FaceTrack:
-    """Its face: clip cursor, playing state and graph nodes are ``pools`` columns.
+    """Its face. Clip, cursor, state, shown action and graph nodes are ``pools`` columns.
 
-    ``action`` is the performing action whose clip plays now (None when idle) and
-    ``chain`` the actions queued after it (``then:`` chains), in order.
+    ``chain`` holds the actions queued after the one playing (``then:`` chains), in
+    order; it changes only on events.
     """
 
     row: int
-    action: str | None = None
-    label: str | None = None
     chain: list[str] = field(default_factory=list)

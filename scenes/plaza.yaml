@@ -66,10 +66,11 @@ characters:
     position: [3, 4]
     mindmap: child
     personality: {happiness: 0.5}
-  - name: gus                  # the gossip, standing in the crowd
-    position: [0.3, -5.2]
+  - name: gus                  # the gossip, at the front of the crowd; loud
+    position: [0, 0.4]
     mindmap: gossip
     personality: {surprise: 0.3, contempt: 0.2}
+    perception_radius: 2.6     # who perceives gus's actions (default: perception.radius)
 
 crowds:
   - name: townsfolk
@@ -79,9 +80,10 @@ crowds:
     center: [0, -5]
     size: [19, 9]              # width, height (ring: radius instead)
     personality:               # a value, or a range drawn per member with the seed
-      happiness: [0.15, 0.45]
-      surprise: [0.0, 0.15]
-      anger: [0.0, 0.1]
+      happiness: [0.1, 0.4]
+      surprise: [0.0, 0.2]
+      sadness: [0.0, 0.2]
+      anger: [0.0, 0.15]
     affection: {carl: {fear: 0.3}}
 
 events:
@@ -89,7 +91,8 @@ events:
   - {at: 3s, stimulus: gift, from: bob, to: dora}
   - {at: 4s, stimulus: insult, from: carl, to: [bob, dora]}
   - {at: 6s, stimulus: news, to: gus}           # gus whispers; neighbours copy `whisper`
-  - {at: 9s, stimulus: rumour, from: gus, to: {center: [0, -5], radius: 4}}
+  - {at: 9s, stimulus: rumour, from: gus, to: {center: [0, -3], radius: 4}}
+  - {at: 11s, stimulus: theft, to: [alice, carl]}   # no source: both must know it
   - at: 13s                                     # an explosion: a world stimulus
     world: blast
     center: [8, -8]

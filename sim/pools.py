@@ -40,6 +40,7 @@ class CrowdPools:
         self.decay_elapsed = np.zeros(n, np.float32)
         self.decay_duration = np.ones(n, np.float32)
         self.decaying = np.zeros(n, bool)
+        self.curve = np.zeros(n, np.int8)  # decay curve code (sim.behaviour.mindmap.CURVES)
         self.hint_interval = np.full(n, np.inf, np.float32)
         self.next_hint = np.full(n, np.inf, np.float32)
         # contagion
@@ -49,6 +50,8 @@ class CrowdPools:
         self.state = np.zeros(n, np.int8)
         self.kind = np.zeros(n, np.int8)
         self.clip_id = np.full(n, -1, np.int32)
+        self.action = np.full(n, -1, np.int32)  # code of the action shown (-1: none)
+        self.has_chain = np.zeros(n, bool)  # FaceTrack.chain is not empty
         self.cursor = np.zeros(n, np.float32)  # frames into the clip
         self.hold_left = np.zeros(n, np.float32)  # seconds left at the peak
         self.nodes = {r: np.zeros(n, np.int32) for r in regions}  # graph node per region
@@ -78,8 +81,16 @@ class FrameStore:
     keeps only the clips still referenced.
     """
 
-    def __init__(self, n_landmarks: int, capacity: int = 4096, max_frames: int = 1 << 16) -> None:
+    def __init__(
+        self,
+        n_landmarks: int,
+        regions: tuple[str, ...],
+        capacity: int = 4096,
+        max_frames: int = 1 << 16,
+    ) -> None:
+        self.regions = regions
         self.frames = np.zeros((capacity, n_landmarks, 2), np.float32)
+        self.end = np.zeros((0, len(regions)), np.int32)  # clip id -> end node per region
         self.used = 0
         self.max_frames = max_frames
         self.clips: list[StoredClip | None] = []
@@ -98,6 +109,8 @@ class FrameStore:
         self.clips.append(StoredClip(self.used, t, dict(end_nodes), label))
         self.offsets = np.append(self.offsets, self.used)
         self.lengths = np.append(self.lengths, t)
+        ends = np.array([[end_nodes[r] for r in self.regions]], np.int32)
+        self.end = np.concatenate([self.end, ends])
         self.used += t
         return len(self.clips) - 1
 
@@ -144,13 +157,17 @@ class Stimulus:
 
 
 @dataclass(slots=True)
-class Request:
-    """A clip to synthesise for a character."""
+class Requests:
+    """Clips to synthesise, as one batch: rows (n,), a kind, label and action codes (n,).
 
-    row: int
+    Label codes index ``sim.data.labels.LABELS``; action codes index the world's
+    action table (``World.action_names``).
+    """
+
+    rows: np.ndarray
     kind: int  # ACTION | HINT | NEUTRAL
-    label: str
-    action: str | None = None
+    labels: np.ndarray
+    actions: np.ndarray
 
 
 @dataclass(slots=True)
@@ -159,5 +176,34 @@ class TickQueues:
 
     stimuli: list[Stimulus] = field(default_factory=list)
     performed: list[tuple[int, str]] = field(default_factory=list)  # (row, action) to perceive
-    requests: list[Request] = field(default_factory=list)
+    requests: list[Requests] = field(default_factory=list)
     log: list[tuple] = field(default_factory=list)  # raw events.jsonl records
+
+
+class ActionTable:
+    """Every performing action of a scene's mind maps, by integer code.
+
+    Parameters
+    ----------
+    mindmaps : mind maps in ``pools.mindmap_id`` order.
+    emotions : the scene's emotions (E).
+    """
+
+    def __init__(self, mindmaps: list, emotions: tuple[str, ...]) -> None:
+        from sim.data.labels import LABELS
+
+        self.names: list[str] = []
+        labels: list[int] = []
+        self.code: list[dict[str, int]] = []
+        self.representative = np.full((len(mindmaps), len(emotions)), -1, np.int32)
+        for mid, mm in enumerate(mindmaps):
+            codes = {}
+            for name, action in mm.actions.items():
+                codes[name] = len(self.names)
+                self.names.append(name)
+                labels.append(LABELS.index(action.label))
+            self.code.append(codes)
+            for emotion, name in mm.representative.items():
+                if emotion in emotions and name in codes:
+                    self.representative[mid, emotions.index(emotion)] = codes[name]
+        self.labels = np.array(labels, np.int16)

@@ -25,7 +25,7 @@ from components import (
     Position,
 )
 from sim.errors import SceneError
-from sim.pools import Clock, CrowdPools, FrameStore, Stimulus, TickQueues
+from sim.pools import ActionTable, Clock, CrowdPools, FrameStore, Stimulus, TickQueues
 from sim.recorder import Tracks
 from sim.scene.schema import CrowdSpec, Scene
 from systems.decay import DecaySystem
@@ -170,7 +170,8 @@ class World:
 
     def current_action(self, i: int) -> str | None:
         """The performing action character ``i`` shows now (None when idle)."""
-        return self.tracks_by_row[i].action
+        code = int(self.pools.action[i])
+        return None if code < 0 else self.actions.names[code]
 
     def row_of(self, name: str) -> int:
         return self._row_of[name]
@@ -256,6 +257,7 @@ class World:
         p.personality[:] = np.concatenate(pers)
         p.mood[:] = np.concatenate(mood)
         p.decay_start[:] = p.mood
+        p.decaying[:] = np.any(p.mood != p.personality, axis=1)  # a starting mood fades too
         p.mindmap_id[:] = [mm_names.index(m) for m in maps]
         default_r = sc.perception.radius
         p.radius[:] = [default_r if r is None else r for chunk in radius for r in chunk]
@@ -269,8 +271,12 @@ class World:
             if chunk is not None:
                 p.context[row : row + size] = chunk
             row += size
+        from sim.behaviour.mindmap import CURVES
+
+        self.actions = ActionTable(self.mindmap_list, self.emotions)
         for mid, mm in enumerate(self.mindmap_list):
             sel = p.mindmap_id == mid
+            p.curve[sel] = CURVES.index(mm.params.decay_curve)
             p.decay_duration[sel] = max(float(mm.params.decay_duration), 1e-6)
             hint = mm.params.hint_interval
             p.hint_interval[sel] = np.inf if hint is None else float(hint)
@@ -301,7 +307,7 @@ class World:
             knows.append(k)
             tracks.append(t)
         self.tracks_by_row = tracks
-        self.store = FrameStore(p.pose.shape[1])
+        self.store = FrameStore(p.pose.shape[1], tuple(p.nodes))
         idle = None
         if sc.idle.enabled:
             if idle_motion is None:
@@ -331,13 +337,14 @@ class World:
                 affs,
                 knows,
                 tracks,
+                self.actions,
             ),
-            "decay": DecaySystem(p, self.queues, self.mindmap_list, self.emotions, tracks),
+            "decay": DecaySystem(p, self.queues, self.actions),
             "synthesis": SynthesisSystem(
-                p, self.store, self.synth, self.queues, self.rng, sc.face, tracks, idle
+                p, self.store, self.synth, self.queues, self.rng, sc.face, idle
             ),
             "playback": PlaybackSystem(
-                p, self.store, self.queues, sc.face, CLIP_FPS, self.mindmap_list, tracks, idle
+                p, self.store, self.queues, sc.face, CLIP_FPS, self.actions, tracks, idle
             ),
         }
         if idle is not None:
@@ -390,8 +397,8 @@ def _layout(cr: CrowdSpec, rng: np.random.Generator) -> np.ndarray:
         cols = max(1, int(np.ceil(np.sqrt(n * (w / h if h > 0 else n)))))
         rows = int(np.ceil(n / cols))
         gx = np.linspace(cx - w / 2, cx + w / 2, cols) if cols > 1 else np.array([cx])
-        gy = np.linspace(cy - h / 2, cy + h / 2, rows) if rows > 1 else np.array([cy])
-        xx, yy = np.meshgrid(gx, gy)
+        gy = np.linspace(cy + h / 2, cy - h / 2, rows) if rows > 1 else np.array([cy])
+        xx, yy = np.meshgrid(gx, gy)  # filled from the top row down, left to right
         xy = np.stack([xx.ravel(), yy.ravel()], 1)[:n]
     return xy.astype(np.float32)
 

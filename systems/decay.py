@@ -2,58 +2,64 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import esper
 import numpy as np
 
-from components import FaceTrack
 from sim.behaviour.decay import decay_mood
-from sim.pools import HINT, IDLE, CrowdPools, Request, TickQueues
+from sim.pools import HINT, IDLE, ActionTable, CrowdPools, Requests, TickQueues
 
 
 class DecaySystem(esper.Processor):
-    """Vectorised over every decaying character, one call per mind map.
+    """One vectorised ``decay_mood`` over every decaying character (per-row curves).
 
     Every ``hint_interval`` of a decay, an idle face plays the representative action
-    of its dominant emotion as a hint clip (mind maps without one give no hint).
+    of its dominant emotion as a hint clip (no representative action: no hint).
     """
 
-    def __init__(
-        self,
-        pools: CrowdPools,
-        queues: TickQueues,
-        mindmaps: Sequence,
-        emotions: tuple[str, ...],
-        tracks: Sequence[FaceTrack],
-    ) -> None:
-        self.pools, self.queues, self.mindmaps = pools, queues, list(mindmaps)
-        self.emotions, self.tracks = emotions, tracks
+    def __init__(self, pools: CrowdPools, queues: TickQueues, actions: ActionTable) -> None:
+        self.pools, self.queues, self.actions = pools, queues, actions
+
+    def all_rows(self, dt: float) -> None:
+        """Decay every row at once; rows at rest sit past their duration (mood = target)."""
+        p = self.pools
+        p.decay_elapsed[p.decaying] += dt
+        decay_mood(
+            p.decay_start,
+            p.personality,
+            np.where(p.decaying, p.decay_elapsed, np.inf),
+            p.decay_duration,
+            p.curve,
+            out=p.mood,
+        )
 
     def process(self, dt: float) -> None:
         p = self.pools
         active = np.nonzero(p.decaying)[0]
         if not len(active):
             return
-        p.decay_elapsed[active] += dt
-        mids = p.mindmap_id[active]
-        for mid in np.unique(mids).tolist():
-            r = active[mids == mid]
-            curve = self.mindmaps[mid].params.decay_curve
-            p.mood[r] = decay_mood(
-                p.decay_start[r], p.personality[r], p.decay_elapsed[r], p.decay_duration[r], curve
+        if 4 * len(active) > p.n:  # most rows decay: whole columns beat gathers
+            self.all_rows(dt)
+        else:
+            p.decay_elapsed[active] += dt
+            p.mood[active] = decay_mood(
+                p.decay_start[active],
+                p.personality[active],
+                p.decay_elapsed[active],
+                p.decay_duration[active],
+                p.curve[active],
             )
-        done = active[p.decay_elapsed[active] >= p.decay_duration[active]]
+        elapsed = p.decay_elapsed[active]
+        over = elapsed >= p.decay_duration[active]
+        done = active[over]
         if len(done):
             p.mood[done] = p.personality[done]
             p.decaying[done] = False
-        due = active[p.decaying[active] & (p.decay_elapsed[active] >= p.next_hint[active])]
-        for row in due.tolist():
-            p.next_hint[row] += p.hint_interval[row]
-            if p.state[row] != IDLE:
-                continue
-            mm = self.mindmaps[p.mindmap_id[row]]
-            emotion = self.emotions[int(np.argmax(p.mood[row]))]
-            name = mm.representative.get(emotion)
-            if name is not None and name in mm.actions:
-                self.queues.requests.append(Request(row, HINT, mm.actions[name].label, name))
+        due = active[~over & (elapsed >= p.next_hint[active])]
+        if not len(due):
+            return
+        p.next_hint[due] += p.hint_interval[due]
+        due = due[p.state[due] == IDLE]
+        code = self.actions.representative[p.mindmap_id[due], np.argmax(p.mood[due], axis=1)]
+        due, code = due[code >= 0], code[code >= 0]
+        if len(due):
+            self.queues.requests.append(Requests(due, HINT, self.actions.labels[code], code))

@@ -10,13 +10,15 @@ import numpy as np
 from components import FaceTrack
 from sim.pools import (
     ACTION,
+    HINT,
     HOLDING,
     IDLE,
     NEUTRAL,
     PLAYING,
+    ActionTable,
     CrowdPools,
     FrameStore,
-    Request,
+    Requests,
     TickQueues,
 )
 from sim.scene.schema import FaceSettings
@@ -26,9 +28,9 @@ from systems.idle import IdleLink
 class PlaybackSystem(esper.Processor):
     """Poses of playing faces are ``frames[offset + cursor]`` (one fancy-indexed gather).
 
-    A finished action or hint clip holds its peak for ``face.hold`` (idle motion keeps
-    it alive), plays the next action of its ``then:`` chain if any, then returns to
-    neutral; a finished return leaves the face idle.
+    A finished action or hint clip holds its peak for ``face.hold`` (half for hints;
+    idle motion keeps it alive), plays the next action of its ``then:`` chain if any,
+    then returns to neutral; a finished return leaves the face idle.
     """
 
     def __init__(
@@ -38,12 +40,12 @@ class PlaybackSystem(esper.Processor):
         queues: TickQueues,
         face: FaceSettings,
         fps: float,
-        mindmaps: Sequence,
+        actions: ActionTable,
         tracks: Sequence[FaceTrack],
         idle: IdleLink | None,
     ) -> None:
         self.pools, self.store, self.queues, self.face = pools, store, queues, face
-        self.fps, self.mindmaps, self.tracks, self.idle = fps, list(mindmaps), tracks, idle
+        self.fps, self.actions, self.tracks, self.idle = fps, actions, tracks, idle
 
     def process(self, dt: float) -> None:
         p, st = self.pools, self.store
@@ -56,31 +58,44 @@ class PlaybackSystem(esper.Processor):
             last = st.lengths[cid].astype(np.int64) - 1
             frame = np.minimum(p.cursor[playing].astype(np.int64), last)
             p.pose[playing] = st.frames[st.offsets[cid] + frame]
-            for row in playing[frame >= last].tolist():
-                self.finish(row)
+            done = frame >= last
+            if done.any():
+                self.finish(playing[done], cid[done])
         if len(holding):
             p.hold_left[holding] -= dt
-            for row in holding[p.hold_left[holding] <= 0].tolist():
-                p.hold_left[row] = np.inf  # asked once; the request waits in synthesis
-                self.queues.requests.append(Request(row, NEUTRAL, "neutral"))
+            expired = holding[p.hold_left[holding] <= 0]
+            if len(expired):
+                p.hold_left[expired] = np.inf  # asked once; the request waits in synthesis
+                zeros = np.zeros(len(expired), np.int16)
+                self.queues.requests.append(Requests(expired, NEUTRAL, zeros, zeros - 1))
 
-    def finish(self, row: int) -> None:
-        p, track = self.pools, self.tracks[row]
-        clip = self.store.clips[p.clip_id[row]]
-        for r, n in clip.end_nodes.items():
-            p.nodes[r][row] = n
+    def finish(self, rows: np.ndarray, cids: np.ndarray) -> None:
+        p = self.pools
+        end = self.store.end[cids]
+        for j, r in enumerate(self.store.regions):
+            p.nodes[r][rows] = end[:, j]
         if self.idle is not None:
-            self.idle.set_nodes(row, clip.end_nodes)
-        if p.kind[row] == NEUTRAL:
-            p.state[row] = IDLE
-            track.action = track.label = None
-            return
-        p.state[row] = HOLDING
-        if p.kind[row] == ACTION and track.chain:
+            self.idle.set_nodes(rows, {r: end[:, j] for j, r in enumerate(self.store.regions)})
+        kind = p.kind[rows]
+        back = rows[kind == NEUTRAL]
+        p.state[back], p.action[back] = IDLE, -1
+        peak = rows[kind != NEUTRAL]
+        p.state[peak] = HOLDING
+        p.hold_left[rows[kind == ACTION]] = self.face.hold
+        p.hold_left[rows[kind == HINT]] = 0.5 * self.face.hold
+        chained = rows[(kind == ACTION) & p.has_chain[rows]]
+        if len(chained):
+            self.chain(chained)
+
+    def chain(self, rows: np.ndarray) -> None:
+        """Queue the next action of each face's ``then:`` chain (an event per face)."""
+        p, table = self.pools, self.actions
+        codes = np.empty(len(rows), np.int32)
+        for i, row in enumerate(rows.tolist()):
+            track = self.tracks[row]
             name = track.chain.pop(0)
-            action = self.mindmaps[p.mindmap_id[row]].actions[name]
-            p.hold_left[row] = np.inf
-            self.queues.requests.append(Request(row, ACTION, action.label, name))
+            p.has_chain[row] = bool(track.chain)
+            codes[i] = table.code[p.mindmap_id[row]][name]
             self.queues.performed.append((row, name))
-            return
-        p.hold_left[row] = self.face.hold if p.kind[row] == ACTION else 0.5 * self.face.hold
+        p.hold_left[rows] = np.inf
+        self.queues.requests.append(Requests(rows, ACTION, table.labels[codes], codes))

@@ -11,7 +11,7 @@ from components import Affection, Character, FaceTrack, Knowledge
 from sim.behaviour.choose import choose_action
 from sim.behaviour.knowledge import resolve_stimulus
 from sim.behaviour.mood import ptraits, stimulus_vector, update_mood
-from sim.pools import ACTION, Clock, CrowdPools, Request, Stimulus, TickQueues
+from sim.pools import ACTION, ActionTable, Clock, CrowdPools, Requests, Stimulus, TickQueues
 
 
 class StimulusSystem(esper.Processor):
@@ -42,8 +42,10 @@ class StimulusSystem(esper.Processor):
         affection: Sequence[Affection],
         knowledge: Sequence[Knowledge],
         tracks: Sequence[FaceTrack],
+        actions: ActionTable,
     ) -> None:
         self.pools, self.clock, self.queues, self.rng = pools, clock, queues, rng
+        self.actions = actions
         self.mindmaps, self.emotions = list(mindmaps), emotions
         self.characters, self.affection = characters, affection
         self.knowledge, self.tracks = knowledge, tracks
@@ -113,16 +115,23 @@ class StimulusSystem(esper.Processor):
         p.decay_elapsed[rows] = -self.clock.dt  # the same tick's decay step lands on 0
         p.decaying[rows] = True
         p.next_hint[rows] = p.hint_interval[rows]
+        after = p.mood[rows]
+        acted_rows, acted_codes = [], []
         for k, (s, _, how) in enumerate(items):
             row = s.target
             mm = self.mindmaps[p.mindmap_id[row]]
-            action = choose_action(mm, p.mood[row], self.rng, mm.params.fuzziness)
+            action = choose_action(mm, after[k], self.rng, mm.params.fuzziness)
             if action is not None:
-                self.perform(row, action, mm, s.hop)
-            self.log(s, how, before[k], p.mood[row], action.name if action else None)
+                acted_codes.append(self.perform(row, action, mm, s.hop))
+                acted_rows.append(row)
+            self.log(s, how, before[k], after[k], action.name if action else None)
+        if acted_rows:
+            codes = np.array(acted_codes, np.int32)
+            rows = np.array(acted_rows, np.int64)
+            self.queues.requests.append(Requests(rows, ACTION, self.actions.labels[codes], codes))
 
-    def perform(self, row: int, action, mm, hop: int) -> None:
-        """Queue ``action``'s clip and chain; others perceive it next tick."""
+    def perform(self, row: int, action, mm, hop: int) -> int:
+        """Queue ``action``'s chain; others perceive it next tick. Returns its code."""
         p, track = self.pools, self.tracks[row]
         chain, nxt, guard = [], action.then, set()
         while nxt is not None and nxt in mm.actions and nxt not in guard:
@@ -130,14 +139,14 @@ class StimulusSystem(esper.Processor):
             chain.append(nxt)
             nxt = mm.actions[nxt].then
         track.chain = chain
+        p.has_chain[row] = bool(chain)
         p.hop[row] = hop
         p.last_perceived[row] = self.clock.time  # a performer ignores the echo of its act
-        self.queues.requests.append(Request(row, ACTION, action.label, action.name))
         self.queues.performed.append((row, action.name))
+        return self.actions.code[p.mindmap_id[row]][action.name]
 
     def log(self, s: Stimulus, how, before, after, action) -> None:
         """Keep the raw record; ``event_record`` formats it when someone reads it."""
-        after = None if after is None else after.copy()
         rec = (self.clock.tick, self.clock.time, s.target, s.source, s.name, how, s.hop)
         self.queues.log.append((*rec, before, after, action))
 

@@ -2,38 +2,27 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import esper
 import numpy as np
 
-from components import FaceTrack
-from sim.pools import (
-    ACTION,
-    HINT,
-    NEUTRAL,
-    PLAYING,
-    CrowdPools,
-    FrameStore,
-    Request,
-    TickQueues,
-)
+from sim.data.labels import LABELS
+from sim.pools import ACTION, HINT, NEUTRAL, PLAYING, CrowdPools, FrameStore, TickQueues
 from sim.scene.schema import FaceSettings
 from systems.idle import IdleLink
 
-_RANK = {ACTION: 2, HINT: 1, NEUTRAL: 0}
+_RANK = np.array([2, 1, 0, -1], np.int8)  # by kind ACTION, HINT, NEUTRAL; -1 = none pending
 
 
 class SynthesisSystem(esper.Processor):
-    """Serve clip requests of faces that are not mid-clip, up to a budget per tick.
+    """Serve clip requests of faces that are not mid-clip.
 
-    A face mid-clip keeps its request until the clip ends (no pose jumps); a newer
-    request of a higher rank (action > hint > return to neutral) replaces an older
-    one. Clips start from the face's current graph nodes and are cached by (kind,
-    label, start nodes, variant): a crowd shares ``variants`` clips per start, drawn
-    with the seeded rng, and the frames are stored once. At most
-    ``face.max_clips_per_tick`` new clips are synthesised per tick (cache hits are
-    free); the other requests wait, in order, for the next tick.
+    Requests are columns (one pending request per face): a face mid-clip keeps its
+    request until the clip ends (no pose jumps); a newer request of a higher or equal
+    rank (action > hint > return to neutral) replaces an older one. Clips start from
+    the face's current graph nodes and are cached by (kind, label, start nodes,
+    variant): faces share ``face.variants`` clips per start, drawn with the seeded
+    rng, stored once. At most ``face.max_clips_per_tick`` new clips are synthesised
+    per tick (cache hits are free); other requests wait, in order, for the next tick.
     """
 
     def __init__(
@@ -44,64 +33,91 @@ class SynthesisSystem(esper.Processor):
         queues: TickQueues,
         rng: np.random.Generator,
         face: FaceSettings,
-        tracks: Sequence[FaceTrack],
         idle: IdleLink | None,
     ) -> None:
         self.pools, self.store, self.synth, self.queues = pools, store, synth, queues
-        self.rng, self.face, self.tracks, self.idle = rng, face, tracks, idle
+        self.rng, self.face, self.idle = rng, face, idle
         self.regions = tuple(pools.nodes)
-        self.pending: dict[int, Request] = {}
+        n = pools.n
+        self.kind = np.full(n, 3, np.int8)  # 3 = nothing pending
+        self.label = np.zeros(n, np.int16)
+        self.action = np.full(n, -1, np.int32)
+        self.seq = np.zeros(n, np.int64)  # arrival order of the pending request
+        self.next_seq = 0
         self.cache: dict[tuple, int] = {}
         self.clips_made = 0
 
-    def process(self, dt: float) -> None:
-        pending = self.pending
+    @property
+    def pending(self) -> np.ndarray:
+        """Rows with a request waiting."""
+        return np.nonzero(self.kind != 3)[0]
+
+    def merge(self) -> None:
         for req in self.queues.requests:
-            old = pending.get(req.row)
-            if old is None or _RANK[req.kind] >= _RANK[old.kind]:
-                pending[req.row] = req
+            rows = np.asarray(req.rows, np.int64)
+            take = _RANK[req.kind] >= _RANK[self.kind[rows]]
+            r = rows[take]
+            fresh = r[self.kind[r] == 3]
+            self.seq[fresh] = self.next_seq + np.arange(len(fresh))
+            self.next_seq += len(fresh)
+            self.kind[r], self.label[r], self.action[r] = (
+                req.kind,
+                req.labels[take],
+                req.actions[take],
+            )
         self.queues.requests = []
-        if not pending:
+
+    def process(self, dt: float) -> None:
+        self.merge()
+        p = self.pools
+        cand = self.pending
+        ready = cand[p.state[cand] != PLAYING]
+        if not len(ready):
             return
+        ready = ready[np.argsort(self.seq[ready], kind="stable")]
         if self.store.full():
             self.compact()
-        p = self.pools
-        rows = np.fromiter(pending, np.int64, len(pending))
-        ready = rows[p.state[rows] != PLAYING].tolist()  # in request order
-        made = 0
-        for row in ready:
-            req = pending[row]
-            start = self.current_nodes(row)
-            variant = int(self.rng.integers(self.face.variants)) if self.face.variation else 0
-            key = (req.kind, req.label, tuple(start.values()), variant)
-            cid = self.cache.get(key)
+        nodes = self.idle.nodes() if self.idle is not None else p.nodes
+        start = np.stack([np.asarray(nodes[r])[ready] for r in self.regions], 1)
+        if self.face.variation:
+            variants = self.rng.integers(self.face.variants, size=len(ready)).tolist()
+        else:
+            variants = [0] * len(ready)
+        kinds, labels = self.kind[ready].tolist(), self.label[ready].tolist()
+        cids = np.full(len(ready), -1, np.int32)
+        made, cache = 0, self.cache
+        for i, key in enumerate(
+            zip(kinds, labels, map(tuple, start.tolist()), variants, strict=True)
+        ):
+            cid = cache.get(key)
             if cid is None:
                 if made >= self.face.max_clips_per_tick:
                     continue  # over this tick's synthesis budget: wait for the next
-                clip = self.make(req, start)
-                cid = self.cache[key] = self.store.add(clip.frames, clip.end_nodes, clip.label)
+                clip = self.make(
+                    key[0], LABELS[key[1]], dict(zip(self.regions, key[2], strict=True))
+                )
+                cid = cache[key] = self.store.add(clip.frames, clip.end_nodes, clip.label)
                 self.clips_made += 1
                 made += 1
-            del pending[row]
-            self.start(row, req, cid)
+            cids[i] = cid
+        ok = cids >= 0
+        rows = ready[ok]
+        p.state[rows], p.kind[rows], p.clip_id[rows], p.cursor[rows] = (
+            PLAYING,
+            self.kind[rows],
+            cids[ok],
+            0.0,
+        )
+        shown = rows[self.kind[rows] != NEUTRAL]
+        p.action[shown] = self.action[shown]
+        self.kind[rows] = 3
 
-    def current_nodes(self, row: int) -> dict[str, int]:
-        nodes = self.idle.nodes() if self.idle is not None else self.pools.nodes
-        return {r: int(nodes[r][row]) for r in self.regions}
-
-    def start(self, row: int, req: Request, cid: int) -> None:
-        p = self.pools
-        p.state[row], p.kind[row], p.clip_id[row], p.cursor[row] = PLAYING, req.kind, cid, 0.0
-        if req.kind != NEUTRAL:
-            track = self.tracks[row]
-            track.action, track.label = req.action, req.label
-
-    def make(self, req: Request, start: dict[str, int]):
+    def make(self, kind: int, label: str, start: dict[str, int]):
         variation = self.face.variation
-        if req.kind == ACTION:
-            return self.synth.clip(req.label, self.rng, start=start, variation=variation)
-        if req.kind == HINT:
-            return self.synth.hint(req.label, self.rng, start=start)
+        if kind == ACTION:
+            return self.synth.clip(label, self.rng, start=start, variation=variation)
+        if kind == HINT:
+            return self.synth.hint(label, self.rng, start=start)
         return self.synth.to_neutral(start, self.rng, variation=variation)
 
     def compact(self) -> None:

@@ -146,7 +146,7 @@ def test_interrupted_run_keeps_the_previous_files(env, tmp_path):
     out.mkdir()
     (out / "tracks.npz").write_bytes(b"previous run")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "sim", "run", str(PLAZA), "--seconds", 600, "--out", str(out)],
+        [sys.executable, "-m", "sim", "run", str(PLAZA), "--seconds", "600", "--out", str(out)],
         env=env,
         cwd=ROOT,
         stdout=subprocess.PIPE,

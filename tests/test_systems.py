@@ -80,15 +80,16 @@ def test_gift_raises_happiness_and_plays_a_happiness_clip(world):
     world.send_stimulus(ben, "gift", source=world.row_of("ann"))
     world.step()
     assert world.moods[ben, h] > before + 0.1
-    track = world.tracks_by_row[ben]
-    assert track.label == "happiness" and world.current_action(ben) in ("smile", "grin")
+    label = world.store.clips[world.pools.clip_id[ben]].label
+    assert label == "happiness" and world.current_action(ben) in ("smile", "grin")
     assert world.pools.state[ben] == PLAYING
     assert world.synth.calls[-1] == ("clip", "happiness")
     # the face moves along the clip: the fake's happiness clip runs x from 0 to k
     k = LABELS.index("happiness")
     assert 0 < world.poses[ben, 0, 0] <= k
     rec = world.events[-1]
-    assert rec["target"] == "ben" and rec["how"] == "known" and rec["action"] == track.action
+    assert rec["target"] == "ben" and rec["how"] == "known"
+    assert rec["action"] == world.current_action(ben)
 
 
 def test_clip_ends_holds_then_chains_and_returns_to_neutral(world):

@@ -66,7 +66,7 @@ def test_gift_makes_the_receiver_smile(world):
     assert world.moods[ann, h] > before
     assert world.pools.state[ann] == PLAYING
     clip = world.store.clips[world.pools.clip_id[ann]]
-    assert clip.label == "happiness" and world.tracks_by_row[ann].label == "happiness"
+    assert clip.label == "happiness" and world.current_action(ann) in ("smile", "beam")
     for _ in range(clip.length // 2 + 2):
         world.step()
     mouth = slice(48, 68)
@@ -82,7 +82,7 @@ def test_explosion_frightens_inside_only(world):
     outside = [world.row_of("ann"), world.row_of("ben")]
     assert np.all(world.moods[ring, f] > before[ring] + 0.3)
     np.testing.assert_array_equal(world.moods[outside, f], before[outside])
-    assert {world.tracks_by_row[i].label for i in ring} == {"fear"}
+    assert {world.store.clips[world.pools.clip_id[i]].label for i in ring} == {"fear"}
 
 
 def test_faces_move_without_jumps(world, graphs):
