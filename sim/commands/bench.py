@@ -6,6 +6,7 @@ import argparse
 import importlib
 import os
 import platform
+import subprocess
 import sys
 
 from sim.commands.common import print_json
@@ -20,6 +21,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+_ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+_CHILD = "CROWDFACE_BENCH_CHILD"
+
+
 def _pin_one_core() -> None:
     # Targets are "on one core": keep BLAS and friends from spreading out.
     if hasattr(os, "sched_setaffinity"):
@@ -27,7 +32,18 @@ def _pin_one_core() -> None:
         os.sched_setaffinity(0, {cpus[0]})
 
 
+def _rerun_single_threaded(argv: list[str]) -> int:
+    """BLAS sizes its thread pool when numpy is imported, so thread limits must be set
+    before that: run the benchmarks in a child process started with them."""
+    env = dict(os.environ, **{k: "1" for k in _ONE_THREAD}, **{_CHILD: "1"})
+    return subprocess.call([sys.executable, "-m", "sim", "bench", *argv], env=env)
+
+
 def run(args: argparse.Namespace) -> int:
+    if os.environ.get(_CHILD) != "1":
+        argv = (["--quick"] if args.quick else []) + (["--json"] if args.json else [])
+        argv += ["--only", *args.only] if args.only else []
+        return _rerun_single_threaded(argv)
     from bench.registry import MODULES
 
     benches = [b for m in MODULES for b in importlib.import_module(m).BENCHMARKS]
