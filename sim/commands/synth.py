@@ -96,7 +96,7 @@ def load_graphs_arg(args: argparse.Namespace):
                 f"expected a compression in (0, 1), got {args.compression}", "--compression"
             )
         spec = args.db or "builtin"
-        graphs = graphs_for(spec, compression=args.compression, seed=args.seed)
+        graphs = graphs_for(spec, compression=args.compression)  # --seed is the clip's
         where = spec
     if graphs.n_landmarks != N_LANDMARKS:
         raise GraphFileError(
