@@ -53,10 +53,14 @@ def open_window(
     Raises
     ------
     ViewerError
-        "no display: ..." when there is no display or glfw cannot open a window there.
+        "no display: ..." when there is no display or glfw cannot connect to it,
+        "no OpenGL 4.3 window ..." when the display has no such context to offer.
     """
     check_display()
-    import glfw
+    try:
+        import glfw
+    except ImportError as exc:  # the wheel bundles libglfw; a broken install lands here
+        raise ViewerError(f"no glfw: {exc}; {NO_DISPLAY_HINT}") from None
     import moderngl
 
     errors: list[str] = []
@@ -75,8 +79,9 @@ def open_window(
     window = glfw.create_window(width, height, title, None, None)
     if not window:
         glfw.terminate()
+        where = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
         raise ViewerError(
-            f"no display: cannot open an OpenGL {require // 100}.{require % 100 // 10} window "
+            f"no OpenGL {require // 100}.{require % 100 // 10} window on display {where!r} "
             f"({'; '.join(errors) or 'glfw.create_window failed'}); {NO_DISPLAY_HINT}"
         )
     glfw.make_context_current(window)

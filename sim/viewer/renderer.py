@@ -11,6 +11,7 @@ quads would be sub-pixel anyway: still one call, about a sixth of the vertices.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -42,7 +43,8 @@ class CrowdRenderer:
     """Draws N faces of L landmarks each.
 
     ``draw_calls`` counts the GL draw calls this renderer issued; ``last_upload_bytes``
-    is what the last ``draw`` wrote to GL buffers.
+    is what the last ``draw`` wrote to GL buffers, ``last_instances`` how many faces it
+    drew (after culling) and ``last_mode`` "quads" or "lines".
     """
 
     def __init__(self, ctx: Any, n_landmarks: int = 68) -> None:
@@ -71,6 +73,7 @@ class CrowdRenderer:
         self.draw_calls = 0
         self.last_upload_bytes = 0
         self.last_mode = "quads"
+        self.last_instances = 0
 
     def draw(
         self,
@@ -85,6 +88,7 @@ class CrowdRenderer:
         points: bool = True,
         lines: bool = True,
         lod: bool = True,
+        cull: bool = True,
     ) -> None:
         """Draw the crowd into the bound framebuffer (one draw call).
 
@@ -104,8 +108,22 @@ class CrowdRenderer:
             Which primitives to draw (still one call: a sub-range of the table).
         lod : bool
             Use lines mode for faces under ``LINES_BELOW_PX`` pixels tall.
+        cull : bool
+            Upload and draw only the faces near the viewport.
         """
         mgl = self._moderngl
+        poses, positions, colors = self._check(poses, positions, colors, layout)
+        self.last_instances = len(poses)
+        if cull:
+            keep = self.visible(positions, camera, layout, viewport)
+            if keep is not None:
+                idx = np.nonzero(keep)[0]
+                if selected is not None:
+                    hit = np.searchsorted(idx, selected)
+                    selected = int(hit) if hit < len(idx) and idx[hit] == selected else None
+                poses, positions, colors = poses[idx], positions[idx], colors[idx]
+                layout = replace(layout, anchors=layout.anchors[idx])
+                self.last_instances = len(idx)
         n = self._upload(poses, positions, colors, layout, selected)
         lines_mode = lod and lines and self.lines_mode(camera, layout)
         first = 0 if points and not lines_mode else self.n_points
@@ -127,6 +145,19 @@ class CrowdRenderer:
             )
         self.last_mode = "lines" if lines_mode else "quads"
         self.draw_calls += 1
+
+    @staticmethod
+    def visible(
+        positions: np.ndarray, camera: Camera, layout: Layout, viewport: tuple[int, int]
+    ) -> np.ndarray | None:
+        """(N,) bool of faces that may touch the viewport, or None when all may."""
+        w, h = viewport
+        lo = camera.screen_to_world(np.array([0.0, float(h)]), viewport)
+        hi = camera.screen_to_world(np.array([float(w), 0.0]), viewport)
+        margin = 1.5 * layout.half_extent * layout.face_scale  # head motion leaves the box
+        p = np.asarray(positions)
+        keep = np.all((p >= lo - margin) & (p <= hi + margin), axis=1)
+        return None if keep.all() else keep
 
     def lines_mode(self, camera: Camera, layout: Layout) -> bool:
         """Whether faces are small enough on screen for lines mode."""
@@ -178,8 +209,8 @@ class CrowdRenderer:
         self._tints.bind_to_storage_buffer(2)
         self._prims.bind_to_storage_buffer(3)
 
-    def _upload(self, poses, positions, colors, layout: Layout, selected: int | None) -> int:
-        q = np.ascontiguousarray(poses, dtype=np.float32)
+    def _check(self, poses, positions, colors, layout: Layout):
+        q = np.asarray(poses, dtype=np.float32)
         n = q.shape[0] if q.ndim == 3 else -1
         if q.ndim != 3 or q.shape[1:] != (self.n_landmarks, 2):
             raise ValueError(f"expected poses of shape (N, {self.n_landmarks}, 2), got {q.shape}")
@@ -190,6 +221,12 @@ class CrowdRenderer:
                 f"expected positions ({n}, 2), colors ({n}, 3) and {n} anchors for {n} poses, "
                 f"got {p.shape}, {c.shape} and {layout.anchors.shape}"
             )
+        return q, p, c
+
+    def _upload(self, poses, positions, colors, layout: Layout, selected: int | None) -> int:
+        q, p, c = self._check(poses, positions, colors, layout)
+        q = np.ascontiguousarray(q)
+        n = len(q)
         if n == 0:
             self.last_upload_bytes = 0
             return 0

@@ -38,6 +38,14 @@ def test_view_without_display_is_one_line_exit_2(tmp_path):
     assert r.stdout == ""
 
 
+def test_view_with_unreachable_display_is_one_line_exit_2(tmp_path):
+    scene = tmp_path / "s.yaml"
+    scene.write_text(SCENE)
+    r = _run(["view", str(scene)], {"DISPLAY": ":4321"}, drop=("WAYLAND_DISPLAY",))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert r.stderr.startswith("crowdface: error: no display: cannot open display ':4321'")
+
+
 def test_offscreen_without_egl_is_one_line_viewer_error(tmp_path):
     """No usable EGL driver (glvnd pointed at no vendor): 'no EGL: ...', exit code 2."""
     code = (

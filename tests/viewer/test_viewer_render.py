@@ -134,3 +134,28 @@ def test_bad_shapes_fail_early(ctx):
             np.zeros((2, 68, 2)), np.zeros((3, 2)), np.zeros((2, 3)), Camera(), lay, (32, 32)
         )
     canvas.release()
+
+
+def test_culling_draws_only_faces_near_the_view(ctx):
+    n, cols = 400, 20
+    grid = np.arange(n)
+    pos = np.stack([grid % cols, grid // cols], axis=1).astype(np.float32)
+    poses = np.repeat(known_pose()[None], n, axis=0)
+    lay = make_layout(pos, poses)
+    size = (200, 200)
+    cam = Camera(center=(5.0, 5.0), zoom=40.0)  # about 5 x 5 faces in view
+    colors = np.full((n, 3), 0.5, np.float32)
+    sel = 5 * cols + 5  # the face at the centre
+    canvas = Canvas(ctx, size)
+    canvas.begin()
+    canvas.crowd.draw(poses, pos, colors, cam, lay, size, selected=sel, cull=False)
+    full = canvas.read()
+    assert canvas.crowd.last_instances == n
+    canvas.begin()
+    canvas.crowd.draw(poses, pos, colors, cam, lay, size, selected=sel)
+    culled = canvas.read()
+    assert 25 <= canvas.crowd.last_instances <= 81
+    np.testing.assert_array_equal(culled, full)  # same picture, selection included
+    assert culled[80:120, 80:120].max() >= 180  # the selected face stays highlighted
+    assert culled[:40, :40].max() <= 130  # the others are not
+    canvas.release()
