@@ -34,6 +34,7 @@ drag            pan (any mouse button)
 scroll          zoom at the cursor
 click           select a face
 1-9, 0          send stimulus N to the selected face
+shift+1-9, 0    stimulus 11-20
 W               world stimulus at the cursor
 Tab             next world stimulus
 [ ]             world stimulus radius
@@ -270,7 +271,8 @@ class Viewer:
         digits = {getattr(glfw, f"KEY_{d}"): d for d in range(10)}
         digits.update({getattr(glfw, f"KEY_KP_{d}"): d for d in range(10)})
         if key in digits:
-            self.send_stimulus(digits[key] - 1 if digits[key] else 9)
+            k = digits[key] - 1 if digits[key] else 9
+            self.send_stimulus(k + (10 if mods & glfw.MOD_SHIFT else 0))
         elif key in (glfw.KEY_ESCAPE, glfw.KEY_Q):
             glfw.set_window_should_close(self.window, True)
         elif key == glfw.KEY_SPACE:
@@ -351,6 +353,7 @@ class Viewer:
     def _draw_overlay(self, vp: tuple[int, int]) -> None:
         o, w = self.overlay, self.world
         state = "paused" if self.paused else f"x{self.speed:g}"
+        o.box(0, 0, vp[0], 28, _PANEL)
         o.text(
             f"{w.scene.name}  t {w.time:7.2f} s  tick {w.tick}  {state}  "
             f"{len(w.names)} faces  {self._fps:4.0f} fps   H: help",
@@ -368,6 +371,7 @@ class Viewer:
             o.text(self.error[: max(vp[0] // 12 - 2, 10)], 10, y, _RED)
             y -= 30
         if self.flash and self.flash[1] >= self._now:
+            o.box(0, y - 6, len(self.flash[0]) * 12 + 20, 30, _PANEL)
             o.text(self.flash[0], 10, y, _WHITE)
         o.flush(vp)
 
@@ -389,14 +393,19 @@ class Viewer:
 
     def _help(self, o, vp: tuple[int, int]) -> None:
         names = self.world.stimulus_names()
-        keys = [f"{(k + 1) % 10}  {n}" for k, n in enumerate(names[:10])]
+        keys = [
+            f"{'shift+' if k >= 10 else ''}{(k + 1) % 10}  {n}" for k, n in enumerate(names[:20])
+        ]
         ws = self._world_stimulus_name()
-        text = HELP + "\n\nstimuli:\n" + ("\n".join(keys) or "(none)")
-        text += f"\nworld stimulus: {ws or '(none)'}, radius {self.world_radius:.2f}"
-        lines = text.split("\n")
-        w = max(len(s) for s in lines) * 12 + 24
-        o.box(10, 30, w, len(lines) * 18 + 16, _PANEL)
-        o.text(text, 22, 38, _WHITE)
+        stimuli = "stimuli (keys):\n" + ("\n".join(keys) or "(none)")
+        stimuli += f"\n\nW: {ws or '(none)'}\nradius {self.world_radius:.2f}"
+        x = 10
+        for text in (HELP, stimuli):
+            lines = text.split("\n")
+            w = max(len(s) for s in lines) * 12 + 24
+            o.box(x, 30, w, len(lines) * 20 + 16, _PANEL)
+            o.text(text, x + 12, 38, _WHITE)
+            x += w + 8
 
     def frame(self, frame_dt: float | None = None) -> None:
         """Poll input, advance the simulation, draw and present one frame."""
