@@ -36,8 +36,7 @@ def test_meets_or_beats_the_paper(rows):
         assert r["pose_diff_px"]["mean"] <= pm and r["pose_diff_px"]["std"] <= ps, r
         assert r["label_accuracy"] >= 0.95
         assert r["max_speed_px"] < r["db_speed_p999_px"]
-        # Known shortfall (reported): the 57.53% row spreads region peaks over 3 frames.
-        assert r["region_peak_spread_frames"] <= (2 if r["target"] > 0.6 else 3)
+        assert r["region_peak_spread_frames"] <= 2
 
 
 def test_pose_difference_definition():

@@ -70,20 +70,17 @@ def test_landmarks_outside_every_region_stay_neutral(setup):
 
 def test_same_rng_same_clip_two_seeds_differ_yet_keep_the_label(setup):
     _, _, synth, clf = setup
-    diffs = []
     for label in EMOTIONS:
         a = synth.clip(label, np.random.default_rng(7))
         b = synth.clip(label, np.random.default_rng(7))
         assert np.array_equal(a.frames, b.frames)
         d = []
-        for seed in range(8):
+        for seed in range(12):
             c = synth.clip(label, np.random.default_rng(seed))
             e = synth.clip(label, np.random.default_rng(seed + 100))
             d.append(_mean_diff(c.frames, e.frames))
             assert clf.predict(np.stack([c.frames[-1], e.frames[-1]])) == [label, label]
-        assert np.median(d) > 0.3, label  # measured medians 0.48 (anger) .. 1.45 (surprise)
-        diffs += d
-    assert np.median(diffs) >= 0.5
+        assert np.median(d) >= 0.5, (label, d)
 
 
 def test_variation_off_is_deterministic_and_the_base(setup):
@@ -117,9 +114,8 @@ def test_no_pose_jumps_and_region_peaks_together(setup):
         for _ in range(10):
             clip = synth.clip(label, rng)
             assert frame_speeds(clip.frames).max() < db_speed
-        base = synth.clip(label, None, variation=False)
-        peaks = region_peak_frames(base.frames, graphs.neutral, regions)
-        assert np.ptp(peaks) <= 2, (label, peaks)
+            peaks = region_peak_frames(clip.frames, graphs.neutral, regions)
+            assert np.ptp(peaks) <= 2, (label, peaks)
 
 
 def test_sequencing_peak_to_peak_to_neutral_and_hint(setup):

@@ -21,7 +21,8 @@ Per compression the row also holds the compression really reached, ``label_accur
 (clips made the way the crowd makes them, variation on, three per sample, whose last
 frame is classified by ``LabelClassifier``), the largest per-frame landmark speed of
 those clips against the database's 99.9th percentile speed, and the largest spread of
-region peak frames.
+region peak frames (``region_peak_frames``) over all clips made, with and without
+variation.
 """
 
 from __future__ import annotations
@@ -64,10 +65,21 @@ def frame_speeds(frames: np.ndarray) -> np.ndarray:
 
 #: A region whose mean landmark displacement never reaches this (px) has no peak.
 STILL_PX = 0.25
+#: Displacements within this share of a region's largest, or within ``PEAK_TOL_PX``
+#: (far below tracker precision, ~1 px), count as its peak.
+PEAK_TOL = 0.01
+PEAK_TOL_PX = 0.05
 
 
 def region_peak_frames(frames: np.ndarray, neutral: np.ndarray, regions) -> np.ndarray:
-    """Frame of largest mean displacement from ``neutral`` of each region that moves.
+    """Peak frame of each region that moves: the last frame at its largest displacement.
+
+    A region's displacement is its mean landmark distance from ``neutral``; its peak
+    frame is the last frame within ``PEAK_TOL`` (relative) or ``PEAK_TOL_PX`` of the
+    largest value, so a
+    region that reaches its pose early and holds it peaks at the end, while one that
+    overshoots and comes back (the paper's "distinguishable region timings") peaks
+    where it overshot.
 
     Parameters
     ----------
@@ -84,8 +96,10 @@ def region_peak_frames(frames: np.ndarray, neutral: np.ndarray, regions) -> np.n
     out = []
     for idx in regions.values():
         d = np.linalg.norm(frames[:, idx] - neutral[idx], axis=-1).mean(axis=1)
-        if d.max() >= STILL_PX:
-            out.append(int(np.argmax(d)))
+        top = d.max()
+        if top >= STILL_PX:
+            tol = max(top * PEAK_TOL, PEAK_TOL_PX)
+            out.append(int(np.flatnonzero(d >= top - tol)[-1]))
     return np.array(out or [0])
 
 
@@ -139,6 +153,7 @@ def evaluate_graphs(graphs, prepared, raw=None, *, seed: int = 0) -> dict[str, A
             clip = synth.clip(lab, rng)
             want.append(lab)
             ends.append(clip.frames[-1])
+            spreads.append(np.ptp(region_peak_frames(clip.frames, neutral, regions)))
             top_speed = max(top_speed, float(frame_speeds(clip.frames).max()))
     got = clf.predict(np.stack(ends))
     db_speed = np.concatenate([frame_speeds(prepared.sequences[i].frames).ravel() for i in fwd])

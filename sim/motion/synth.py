@@ -398,8 +398,9 @@ class Synthesizer:
             d = frames[:, r.lm] - frames[0, r.lm]
             e = d[-1]
             ee = float((e * e).sum())
-            if ee > 1e-9:
-                progress[:, i] = np.clip((d * e).sum(axis=(1, 2)) / ee, 0.0, 1.0)
+            if ee > 1e-9:  # monotone: the share of the way done so far
+                p = np.clip((d * e).sum(axis=(1, 2)) / ee, 0.0, 1.0)
+                progress[:, i] = np.maximum.accumulate(p)
             else:
                 progress[:, i] = np.linspace(0.0, 1.0, n)
         swap_label = -1 if kind == HINT else k
@@ -425,8 +426,15 @@ class Synthesizer:
 
     def _vary(self, base: _Base, rng: np.random.Generator) -> Clip:
         z = draw_z(rng)
-        lengths = np.maximum(base.lengths + z * base.stds, 0.5 * base.lengths)
-        n = self._n_out(self._common_length(lengths, base.stds))
+        if self.length_rule == "longest":
+            length = float(np.maximum(base.lengths + z * base.stds, 0.5 * base.lengths).max())
+        else:
+            # The mean is precision-weighted, but a peak met by two samples of equal
+            # length says little about how much the expression's duration varies: draw
+            # from the regions' typical spread instead (the speed cap below still holds).
+            mean = self._common_length(base.lengths, base.stds)
+            length = max(mean + z * float(np.mean(base.stds)), 0.5 * mean)
+        n = self._n_out(length)
         frames = resample(base.frames, n)
         if frames is base.frames:
             frames = frames.copy()
@@ -452,7 +460,13 @@ class Synthesizer:
                         d[sw[moved]] = r.disp[cand[moved]] - r.disp[path[sw[moved]]]
                         if delta is None:
                             delta = np.zeros_like(frames)
-                        delta[:, r.lm] += _interp_nodes(base.centres[i], d, x)
+                        if progress is None:
+                            progress = resample(base.progress, n)
+                        # Tapered by the clip's remaining progress: a swap near the peak
+                        # must not carry the region past its peak pose (it would peak
+                        # early and come back: the "distinguishable region timings").
+                        taper = (1.0 - progress[:, i])[:, None, None]
+                        delta[:, r.lm] += _interp_nodes(base.centres[i], d, x) * taper
             if peak_kind and path.size > 1 and u[0, -1] < self.peak_swap_prob:
                 alts = r.nbrs.peak_alternatives(int(path[-1]), base.label)
                 if alts.size:

@@ -20,7 +20,7 @@ import numpy as np
 #: rare draw cannot make a clip implausibly fast (or slow).
 Z_CLIP = 2.0
 #: Nearest same-label peaks a peak may be swapped for.
-PEAK_ALTERNATIVES = 16
+PEAK_ALTERNATIVES = 64
 
 
 def draw_z(rng: np.random.Generator) -> float:
