@@ -59,6 +59,11 @@ def test_show_json_and_out_file(tmp_path):
     r = crowdface("mindmap", "show", VILLAGER, "--format", "dot", "--out", out)
     assert r.returncode == 0 and r.stdout == ""
     assert out.read_text().startswith('digraph "villager"')
+    blocked = tmp_path / "v.dot" / "x.dot"  # under a file: cannot be written
+    r = crowdface("mindmap", "show", VILLAGER, "--out", blocked)
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert r.stderr.startswith(f"crowdface: error: --out {blocked}: cannot write"), r.stderr
 
 
 def test_include_relative_to_the_file_not_the_cwd(tmp_path):

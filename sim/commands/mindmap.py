@@ -70,8 +70,11 @@ def run_show(args: argparse.Namespace) -> int:
     render = to_dot if args.format == "dot" else to_text
     text = "\n".join(render(m) for m in maps.values())
     if args.out:
-        with atomic_open(args.out, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        try:
+            with atomic_open(args.out, "w", encoding="utf-8") as fh:
+                fh.write(text)
+        except OSError as exc:  # unwritable place: nothing was replaced
+            raise InputError(f"cannot write: {exc}", f"--out {args.out}") from None
     else:
         print(text, end="")
     return 0
