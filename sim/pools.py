@@ -15,6 +15,8 @@ import numpy as np
 IDLE, PLAYING, HOLDING = 0, 1, 2
 # Clip kinds (``CrowdPools.kind``): what plays and what follows it.
 ACTION, HINT, NEUTRAL = 0, 1, 2
+#: Frames over which a clip's start blends from the face's pose (no jumps).
+BLEND_FRAMES = 6.0
 
 
 class CrowdPools:
@@ -56,6 +58,8 @@ class CrowdPools:
         self.hold_left = np.zeros(n, np.float32)  # seconds left at the peak
         self.nodes = {r: np.zeros(n, np.int32) for r in regions}  # graph node per region
         self.pose = np.zeros((n, n_landmarks, 2), np.float32)
+        # pose at a clip's start minus its first frame, faded out over BLEND_FRAMES
+        self.offset = np.zeros((n, n_landmarks, 2), np.float32)
 
     def nbytes(self) -> int:
         """Bytes held by the columns."""

@@ -10,6 +10,7 @@ import numpy as np
 from components import FaceTrack
 from sim.pools import (
     ACTION,
+    BLEND_FRAMES,
     HINT,
     HOLDING,
     IDLE,
@@ -27,6 +28,9 @@ from systems.idle import IdleLink
 
 class PlaybackSystem(esper.Processor):
     """Poses of playing faces are ``frames[offset + cursor]`` (one fancy-indexed gather).
+
+    A clip's first ``BLEND_FRAMES`` fade from the pose the face had when it started
+    (an idle hop away from the clip's start node) into the clip.
 
     A finished action or hint clip holds its peak for ``face.hold`` (half for hints;
     idle motion keeps it alive), plays the next action of its ``then:`` chain if any,
@@ -57,7 +61,12 @@ class PlaybackSystem(esper.Processor):
             p.cursor[playing] += self.fps * dt
             last = st.lengths[cid].astype(np.int64) - 1
             frame = np.minimum(p.cursor[playing].astype(np.int64), last)
-            p.pose[playing] = st.frames[st.offsets[cid] + frame]
+            pose = st.frames[st.offsets[cid] + frame]
+            fresh = p.cursor[playing] < BLEND_FRAMES
+            if fresh.any():
+                w = 1.0 - p.cursor[playing[fresh]] / BLEND_FRAMES
+                pose[fresh] += p.offset[playing[fresh]] * w[:, None, None]
+            p.pose[playing] = pose
             done = frame >= last
             if done.any():
                 self.finish(playing[done], cid[done])

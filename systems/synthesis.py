@@ -19,10 +19,11 @@ class SynthesisSystem(esper.Processor):
     Requests are columns (one pending request per face): a face mid-clip keeps its
     request until the clip ends (no pose jumps); a newer request of a higher or equal
     rank (action > hint > return to neutral) replaces an older one. Clips start from
-    the face's current graph nodes and are cached by (kind, label, start nodes,
-    variant): faces share ``face.variants`` clips per start, drawn with the seeded
-    rng, stored once. At most ``face.max_clips_per_tick`` new clips are synthesised
-    per tick (cache hits are free); other requests wait, in order, for the next tick.
+    the face's anchor nodes (``pools.nodes``: the neutral source, or the node its last
+    clip ended on) and are cached by (kind, label, start nodes, variant): faces share
+    ``face.variants`` clips per start, drawn with the seeded rng, stored once. At most
+    ``face.max_clips_per_tick`` new clips are synthesised per tick (cache hits are
+    free); other requests wait, in order, for the next tick.
     """
 
     def __init__(
@@ -77,8 +78,9 @@ class SynthesisSystem(esper.Processor):
         ready = ready[np.argsort(self.seq[ready], kind="stable")]
         if self.store.full():
             self.compact()
-        nodes = self.idle.nodes() if self.idle is not None else p.nodes
-        start = np.stack([np.asarray(nodes[r])[ready] for r in self.regions], 1)
+        # clips start from the face's anchor (idle hops stay within a pixel or two of
+        # it): a crowd then shares a few clips per anchor; playback blends the offset
+        start = np.stack([p.nodes[r][ready] for r in self.regions], 1)
         if self.face.variation:
             variants = self.rng.integers(self.face.variants, size=len(ready)).tolist()
         else:
@@ -108,6 +110,7 @@ class SynthesisSystem(esper.Processor):
             cids[ok],
             0.0,
         )
+        p.offset[rows] = p.pose[rows] - self.store.frames[self.store.offsets[cids[ok]]]
         shown = rows[self.kind[rows] != NEUTRAL]
         p.action[shown] = self.action[shown]
         self.kind[rows] = 3

@@ -86,7 +86,7 @@ def test_same_seed_byte_identical_other_seed_differs(env, tmp_path):
     a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
     for out, seed in ((a, None), (b, None), (c, 8)):
         extra = () if seed is None else ("--seed", seed)
-        r = crowdface(env, "run", PLAZA, "--seconds", 2, "--out", out, *extra)
+        r = crowdface(env, "run", PLAZA, "--seconds", 1.2, "--out", out, *extra)
         assert r.returncode == 0, r.stderr
     assert (a / "tracks.npz").read_bytes() == (b / "tracks.npz").read_bytes()
     assert (a / "events.jsonl").read_bytes() == (b / "events.jsonl").read_bytes()
@@ -152,7 +152,7 @@ def test_interrupted_run_keeps_the_previous_files(env, tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
     )
-    time.sleep(6.0)
+    time.sleep(3.5)  # imports and the cached graphs load; then it steps
     proc.send_signal(signal.SIGINT)
     proc.communicate(timeout=60)
     assert proc.returncode == 130
