@@ -6,7 +6,8 @@ the faces (position and anchor) and the tints (RGBA8). The vertex shader turns
 contour segments), so points and lines come out of the same call: each primitive is an
 anti-aliased quad (4 indexed vertices). Faces under ``LINES_BELOW_PX`` on screen are
 drawn in lines mode instead (GL_LINES, contour segments only, 2 vertices each), where
-quads would be sub-pixel anyway: still one call, about a sixth of the vertices.
+quads would be sub-pixel anyway: still one call, indexed by landmark so each landmark
+is shaded once (68 vertices a face instead of 524 in quads mode).
 """
 
 from __future__ import annotations
@@ -68,7 +69,11 @@ class CrowdRenderer:
         self.vao = ctx.vertex_array(
             self.program, [], index_buffer=self._index, index_element_size=4
         )
-        self.vao_lines = ctx.vertex_array(self.program, [])
+        segments = prims[self.n_points :].astype(np.uint32)
+        self._line_index = ctx.buffer(segments.tobytes() if len(segments) else b"\0" * 8)
+        self.vao_lines = ctx.vertex_array(
+            self.program, [], index_buffer=self._line_index, index_element_size=4
+        )
         self._moderngl = moderngl
         self.draw_calls = 0
         self.last_upload_bytes = 0
@@ -135,7 +140,7 @@ class CrowdRenderer:
         self.ctx.enable(mgl.BLEND)
         self.ctx.blend_func = mgl.SRC_ALPHA, mgl.ONE_MINUS_SRC_ALPHA
         if lines_mode:
-            self.vao_lines.render(mgl.LINES, vertices=2 * count, first=2 * first, instances=n)
+            self.vao_lines.render(mgl.LINES, vertices=2 * count, instances=n)
         else:
             self.vao.render(
                 mgl.TRIANGLES,
@@ -249,6 +254,7 @@ class CrowdRenderer:
         for obj in (
             self.vao,
             self.vao_lines,
+            self._line_index,
             self._index,
             self._poses,
             self._faces,

@@ -105,8 +105,8 @@ def test_lines_mode_vertices_are_the_segment_ends(ctx):
     prims = primitive_table(68)
     segs = prims[68:]
     out = ctx.buffer(reserve=n * len(segs) * 2 * 16)
-    vao = ctx.vertex_array(prog, [])
-    vao.transform(out, moderngl.LINES, vertices=2 * len(segs), first=2 * 68, instances=n)
+    vao = ctx.vertex_array(prog, [], index_buffer=renderer._line_index, index_element_size=4)
+    vao.transform(out, moderngl.LINES, vertices=2 * len(segs), instances=n)
     ndc = np.frombuffer(out.read(), np.float32).reshape(n, len(segs), 2, 4)
     px = (ndc[..., :2] + 1.0) / 2.0 * np.asarray(viewport, np.float32)
     want = _window_px(cam, poses, positions, layout, viewport)

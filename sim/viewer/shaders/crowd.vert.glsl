@@ -2,7 +2,8 @@
 // The whole crowd in one instanced draw: instance = face. Primitive k of a face is
 // prim[k] = (a, b): a point when a == b, else a contour segment. Quads mode: each is a
 // screen-space quad with round ends (4 indexed vertices, 6 indices), so points and
-// lines come out of one draw. Lines mode (small faces): GL_LINES, 2 vertices per segment.
+// lines come out of one draw. Lines mode (small faces): GL_LINES indexed by landmark
+// (gl_VertexID = landmark), contour segments only, one vertex per landmark shaded.
 layout(std430, binding = 0) readonly buffer Poses { vec2 pose[]; };  // N * L, face px
 layout(std430, binding = 1) readonly buffer Faces { vec4 face[]; };  // xy position, zw anchor
 layout(std430, binding = 2) readonly buffer Tints { uint tint[]; };  // RGBA8; A bit 0 = selected
@@ -25,19 +26,28 @@ const vec2 CORNERS[4] = vec2[4](
     vec2(0.0, -1.0), vec2(1.0, -1.0), vec2(1.0, 1.0), vec2(0.0, 1.0));
 
 void main() {
-    int per = u_lines_mode ? 2 : 4;
-    ivec2 p = prim[gl_VertexID / per];
-    vec2 c = u_lines_mode ? vec2(float(gl_VertexID % 2), 0.0) : CORNERS[gl_VertexID % 4];
     vec4 f = face[gl_InstanceID];
     int base = gl_InstanceID * u_landmarks;
+    uint t = tint[gl_InstanceID];
+    bool selected = ((t >> 24) & 1u) != 0u;
+    vec3 rgb = unpackUnorm4x8(t).rgb;
+    v_color = selected ? mix(rgb, vec3(1.0), 0.45) : rgb;
+    if (u_lines_mode) {
+        vec2 w = world_to_window(face_to_world(pose[base + gl_VertexID], f.zw, f.xy));
+        v_px = vec2(0.0);
+        v_len = 0.0;
+        v_core = 1e6;  // no soft rim: alpha 1
+        gl_Position = vec4(w / u_viewport * 2.0 - 1.0, 0.0, 1.0);
+        return;
+    }
+    ivec2 p = prim[gl_VertexID / 4];
+    vec2 c = CORNERS[gl_VertexID % 4];
     vec2 a = world_to_window(face_to_world(pose[base + p.x], f.zw, f.xy));
     vec2 b = world_to_window(face_to_world(pose[base + p.y], f.zw, f.xy));
 
-    uint t = tint[gl_InstanceID];
-    bool selected = ((t >> 24) & 1u) != 0u;
     float width = (p.x == p.y ? u_point_px : u_line_px) * (selected ? 1.75 : 1.0);
-    float core = u_lines_mode ? 1e6 : 0.5 * width;  // lines mode: no rim, alpha 1
-    float half_w = u_lines_mode ? 0.0 : core + 0.5;  // plus half a pixel of soft rim
+    float core = 0.5 * width;
+    float half_w = core + 0.5;  // plus half a pixel of soft rim
 
     vec2 d = b - a;
     float len = length(d);
@@ -49,7 +59,5 @@ void main() {
     v_px = vec2(along, c.y * half_w);
     v_len = len;
     v_core = core;
-    vec3 rgb = unpackUnorm4x8(t).rgb;
-    v_color = selected ? mix(rgb, vec3(1.0), 0.45) : rgb;
     gl_Position = vec4(pos / u_viewport * 2.0 - 1.0, 0.0, 1.0);
 }
