@@ -150,12 +150,13 @@ def test_render_marks_empty_emotions_and_escapes_dot():
     mm = MindMap(
         'say "hi"',
         ("joy", "dread"),
-        stimuli={"wave": [0.5, 0.0]},
+        stimuli={"wave": [0.5, 0.0], "shrug": [0.0, 0.0]},
         actions={"beam": Action("beam", "happiness", "joy", 0.25)},
     )
     text = to_text(mm)
     assert "  dread  (no actions or stimuli)" in text
     assert "      beam   0.25  [happiness]" in text
+    assert text.endswith("\n  stimuli with no weights: shrug\n")  # not silently hidden
     dot = to_dot(mm)
     assert dot.startswith('digraph "say \\"hi\\"" {')
     assert '"e:joy" -> "s:wave" [label="0.50", dir=back];' in dot

@@ -205,6 +205,7 @@ BAD = [
     ("missing weight", "actions:\n  smile: {emotion: happiness}\n", r"^:2:10: .*'weight'"),
     ("not a mapping", "- a\n- b\n", r"^:1:1: mind map file: expected a mapping"),
     ("bad yaml", "stimuli: {gift: [}\n", r"^:1:\d+: invalid YAML"),
+    ("empty name", 'name: " "\n', r"^:1:7: name: expected a non-empty name"),
     (
         "duplicate emotion",
         "emotions: [happiness, happiness]\n",

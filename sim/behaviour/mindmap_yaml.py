@@ -204,6 +204,8 @@ def parse_mindmap(
         f.raw(key, None)
     f.done()
     own_name = f.str("name", None)
+    if own_name is not None and not own_name.strip():
+        raise MindMapError("name: expected a non-empty name", f.value_loc("name"))
     f.str("description", "")
     if name is None:
         name = own_name or (Path(node.loc.file).stem if getattr(node, "loc", None) else "mindmap")

@@ -62,6 +62,9 @@ def to_text(mm: MindMap) -> str:
             width = max(len(s) for s, _ in stimuli)
             for s, w in stimuli:
                 lines.append(f"      {s:<{width}}  {_w(w):>5}")
+    # all-zero stimuli hang under no emotion, but the author wrote them: show them
+    if silent := [s for s, w in mm.stimuli.items() if not w.any()]:
+        lines.append(f"  stimuli with no weights: {', '.join(silent)}")
     return "\n".join(lines) + "\n"
 
 
