@@ -62,7 +62,8 @@ class _Base:
     frames: np.ndarray  # (T0, L, 2) float32, smoothed
     paths: list[np.ndarray]  # per region, the walk
     lengths: np.ndarray  # (R,) neutral-to-peak (or transition) frames at the db rate
-    stds: np.ndarray  # (R,) their spread
+    stds: np.ndarray  # (R,) their spread, for variation
+    own_stds: np.ndarray  # (R,) the peaks' own spread, for the common length's weights
     centres: list[np.ndarray]  # per region (P,), node centres in normalised time
     progress: np.ndarray  # (T0, R) float32, 0 at the start pose .. 1 at the end pose
     label: int  # label index the swaps look for (-1: none)
@@ -90,10 +91,10 @@ class Synthesizer:
     length_rule : str
         The one length every region is resampled to (step 3). ``"precision"``
         (default): the regions' peak lengths averaged with weights
-        ``1 / (std + 0.5 frames)^2``, so a peak whose samples agree on their duration
+        ``1 / (own std + 1 frame)^2``, so a peak whose samples agree on their duration
         counts most; ``"longest"``: the paper's longest region, which is the maximum of
-        noisy estimates and so runs long (on ``builtin`` at 90% compression: 1.66 +- 3.24
-        frames off the samples' lengths, against 0.96 +- 1.24 for ``"precision"``).
+        noisy estimates and so runs long (on ``builtin`` at 90% compression: 1.74 +- 3.16
+        frames off the samples' lengths, against 0.07 +- 0.49 for ``"precision"``).
     max_speed : float or None
         Fastest landmark motion (px per database frame) a drawn duration may produce:
         variation never shortens a clip beyond it (a clip whose base is already faster
@@ -333,26 +334,31 @@ class Synthesizer:
         return self._vary(base, rng)
 
     def _plan(self, r: _Region, kind: str, k: int, s: int, t: int, fraction: float):
-        """Walk, length and length spread of one region (steps 1-2)."""
+        """Walk, length, its spread for variation and the peak's own spread (steps 1-2).
+
+        The own spread (0 for a peak one sample ended in) weighs the region in the
+        common length; the variation spread borrows the label's spread for such peaks.
+        """
         tm = r.timing
         path = r.paths.path(s, t)
         if kind == TO_NEUTRAL:
             length = tm.transition_length(path, self._neutral_to(r, s), 0.0)
-            std = float(
-                np.nan_to_num(
-                    np.nanmean(np.where(tm.peak[s], tm.len_std[s], np.nan))
-                    if tm.peak[s].any()
-                    else 0.0
+            std, own = (
+                (
+                    float(tm.len_std[s][tm.peak[s]].mean()),
+                    float(tm.len_std_own[s][tm.peak[s]].mean()),
                 )
+                if tm.peak[s].any()
+                else (0.0, 0.0)
             )
         else:
             length = float(tm.len_mean[t, k])
-            std = float(tm.len_std[t, k])
+            std, own = float(tm.len_std[t, k]), float(tm.len_std_own[t, k])
             if not math.isfinite(length):  # target is not a peak of k (clip_to misuse)
-                length, std = float(tm.n_poses(path)), 0.0
+                length, std, own = float(tm.n_poses(path)), 0.0, 0.0
             if s != 0:
                 length = tm.transition_length(path, self._neutral_to(r, s), length)
-        return path, length, std
+        return path, length, std, own
 
     def _neutral_to(self, r: _Region, node: int) -> float:
         """Neutral-to-``node`` frames: the peak's mean length, else the walk's pose count."""
@@ -373,11 +379,12 @@ class Synthesizer:
         ]
         lengths = np.array([p[1] for p in plans])
         stds = np.array([p[2] for p in plans])
-        n = self._n_out(self._common_length(lengths, stds))
+        own = np.array([p[3] for p in plans])
+        n = self._n_out(self._common_length(lengths, own))
         frames = np.empty((n, self.n_landmarks, 2), dtype=np.float32)
         frames[:] = self.neutral
         centres = []
-        for r, (path, _, _) in zip(self._regions, plans, strict=True):
+        for r, (path, *_) in zip(self._regions, plans, strict=True):
             seq = r.timing.sequence(path)
             frames[:, r.lm] += resample(seq, n)
             centres.append(_centres(r.timing.counts[path], seq.shape[0]))
@@ -386,7 +393,8 @@ class Synthesizer:
             m = max(2, math.ceil(fraction * (n - 1)) + 1)
             frames = np.concatenate([frames[:m], frames[m - 2 :: -1]])
             share = frames.shape[0] / n
-            lengths, stds, n = lengths * share, stds * share, frames.shape[0]
+            lengths, stds, own = lengths * share, stds * share, own * share
+            n = frames.shape[0]
             for i, c in enumerate(centres):
                 out = paths[i][: max(1, int(np.searchsorted(c, fraction, side="right")))]
                 paths[i] = np.concatenate([out, out[-2::-1]])
@@ -416,6 +424,7 @@ class Synthesizer:
             paths=paths,
             lengths=lengths,
             stds=stds,
+            own_stds=own,
             centres=centres,
             progress=progress,
             label=swap_label,
@@ -432,7 +441,7 @@ class Synthesizer:
             # The mean is precision-weighted, but a peak met by two samples of equal
             # length says little about how much the expression's duration varies: draw
             # from the regions' typical spread instead (the speed cap below still holds).
-            mean = self._common_length(base.lengths, base.stds)
+            mean = self._common_length(base.lengths, base.own_stds)
             length = max(mean + z * float(np.mean(base.stds)), 0.5 * mean)
         n = self._n_out(length)
         frames = resample(base.frames, n)

@@ -53,7 +53,8 @@ class RegionTiming:
             warnings.simplefilter("ignore", RuntimeWarning)
             label_std = np.nan_to_num(np.nanstd(self.len_mean, axis=0))
             self.node_len = np.nanmean(self.len_mean, axis=1)  # (N,) nan where no peak
-        self.len_std = np.where(peak & ~(std > 0), label_std[None, :], np.nan_to_num(std))
+        self.len_std_own = np.nan_to_num(std)  # (N, K) the peak's own spread (0 if 1 sample)
+        self.len_std = np.where(peak & ~(std > 0), label_std[None, :], self.len_std_own)
 
     def sequence(self, path: np.ndarray) -> np.ndarray:
         """Step 1: the poses of a walk, shape (n, Lr, 2) float32.
