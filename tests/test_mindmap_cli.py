@@ -129,8 +129,6 @@ def test_missing_file_and_bad_flag(tmp_path):
 
 def test_show_a_scenes_mind_maps():
     plaza = ROOT / "scenes" / "plaza.yaml"
-    if not plaza.is_file():
-        pytest.skip("scenes/plaza.yaml is not there yet")
     r = crowdface("mindmap", "show", plaza, "--name", "villager")
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("villager: ")

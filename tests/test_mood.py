@@ -113,6 +113,11 @@ def test_bad_parameters(kwargs, match):
         update_mood(np.zeros((4, 2)), np.zeros((4, 2)), np.zeros((4, 2)), **kwargs)
 
 
+def test_per_row_parameters_need_rows():
+    with pytest.raises(ValueError, match=r"alpha: expected a scalar for arrays of shape \(2,\)"):
+        update_mood(np.zeros(2), np.zeros(2), np.zeros(2), alpha=np.ones(2))
+
+
 def test_bad_shapes():
     with pytest.raises(ValueError, match=r"stimulus: expected shape \(4, 2\).*got \(4, 3\)"):
         update_mood(np.zeros((4, 2)), np.zeros((4, 3)), np.zeros((4, 2)))

@@ -71,11 +71,6 @@ def choose_action(
 
 
 def hint_action(mindmap: MindMap, mood: Any) -> Action | None:
-    """The representative action of the dominant emotion (a decay hint), or None."""
+    """The representative action of the dominant emotion of ``mood`` (E,), or None."""
     name = mindmap.representative.get(dominant_emotion(mindmap, mood))
     return None if name is None else mindmap.actions[name]
-
-
-def chain_of(mindmap: MindMap, action: Action) -> list[Action]:
-    """``action`` and the actions its ``then:`` chain queues, in firing order."""
-    return mindmap.chain(action.name)

@@ -107,6 +107,17 @@ def _merge(base: YMap, over: YMap) -> YMap:
     return out
 
 
+def _load_file(path: Path) -> YMap:
+    """A mind map file's top-level mapping."""
+    node = load_yaml(path, MindMapError)
+    if not isinstance(node, dict):
+        raise MindMapError(
+            f"mind map file: expected a mapping at the top, got {type_name(node)}",
+            getattr(node, "loc", Location(str(path), 1, 1)),
+        )
+    return node
+
+
 def _resolve(node: Any, what: str, base_dir: Path, seen: tuple[Path, ...], where: Any) -> YMap:
     """Follow ``include:`` (recursively, relative to each including file)."""
     if not isinstance(node, dict):
@@ -132,13 +143,7 @@ def _resolve(node: Any, what: str, base_dir: Path, seen: tuple[Path, ...], where
         raise MindMapError(f"include cycle {chain}", at)
     if not path.is_file():
         raise MindMapError(f"include: file not found: {path}", at)
-    loaded = load_yaml(path, MindMapError)
-    if not isinstance(loaded, dict):
-        raise MindMapError(
-            f"mind map file: expected a mapping at the top, got {type_name(loaded)}",
-            getattr(loaded, "loc", Location(str(path), 1, 1)),
-        )
-    base = _resolve(loaded, what, path.parent, (*seen, real), where)
+    base = _resolve(_load_file(path), what, path.parent, (*seen, real), where)
     return _merge(base, node)
 
 
@@ -336,12 +341,11 @@ def load_mindmap_file(
 ) -> MindMap:
     """Read one mind map file (see the module docstring); ``emotions=None``: its own list."""
     path = Path(path)
-    node = load_yaml(path, MindMapError)
-    if not isinstance(node, dict):
-        raise MindMapError(
-            f"mind map file: expected a mapping at the top, got {type_name(node)}",
-            getattr(node, "loc", Location(str(path), 1, 1)),
-        )
     return parse_mindmap(
-        node, None, emotions=emotions, labels=labels, base_dir=path.parent, tick_rate=tick_rate
+        _load_file(path),
+        None,
+        emotions=emotions,
+        labels=labels,
+        base_dir=path.parent,
+        tick_rate=tick_rate,
     )

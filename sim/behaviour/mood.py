@@ -43,8 +43,10 @@ def _param(value: ArrayLike, name: str, shape: tuple[int, ...], dtype: np.dtype)
         if not 0.0 <= v <= 1.0:
             raise ValueError(f"{name} must be in [0, 1], got {v}")
         return dtype.type(v)
-    n = shape[0] if len(shape) == 2 else None
-    if n is None or arr.shape not in ((n,), (n, 1)):
+    if len(shape) != 2:
+        raise ValueError(f"{name}: expected a scalar for arrays of shape {shape}, got {arr.shape}")
+    n = shape[0]
+    if arr.shape not in ((n,), (n, 1)):
         raise ValueError(
             f"{name}: expected a scalar or shape ({n},) / ({n}, 1) for arrays of shape "
             f"{shape}, got shape {arr.shape}"
