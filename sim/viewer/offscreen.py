@@ -6,7 +6,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -15,12 +15,12 @@ import numpy as np
 from sim.errors import InputError
 from sim.viewer.camera import Camera
 from sim.viewer.layout import Layout, make_layout
-from sim.viewer.palette import BACKGROUND, FULL, NEUTRAL, emotion_colors, mood_colors
+from sim.viewer.palette import BACKGROUND, NEUTRAL, emotion_colors, mood_colors
 from sim.viewer.png import write_png
+from sim.viewer.tracks import bracket, poster_tick, read_tracks
 from sim.viewer.video import FPS, SIZE, open_video
 
 MODES = ("png", "mp4")
-_KEYS = ("poses", "moods", "positions", "names", "emotions", "tick_rate", "times")
 _WHITE = (0.92, 0.93, 0.95, 1.0)
 _DIM = (0.62, 0.64, 0.68, 1.0)
 
@@ -96,7 +96,7 @@ def render_outputs(
         raise InputError(
             f"expected a render mode of {' or '.join(MODES)}, got {mode!r}", "--render"
         )
-    t = _read_tracks(tracks)
+    t = read_tracks(tracks)
     from sim.viewer.context import create_offscreen
 
     ctx = create_offscreen()
@@ -116,32 +116,6 @@ def render_outputs(
         return written
     finally:
         ctx.release()
-
-
-def poster_tick(poses: np.ndarray, moods: np.ndarray) -> int:
-    """The tick where the most faces are reacting (earliest on ties).
-
-    Parameters
-    ----------
-    poses : array_like, shape (T, N, L, 2)
-    moods : array_like, shape (T, N, E)
-
-    Returns
-    -------
-    int
-        argmax over t of sum over faces of ``tanh(d / 4 px) + min(1, dominance / FULL)``,
-        d = mean landmark distance from the face's first pose, dominance = max - mean mood.
-    """
-    p = np.asarray(poses)
-    m = np.asarray(moods, np.float32)
-    score = np.zeros(len(p), np.float64)
-    for s in range(0, len(p), 64):  # chunks keep temporaries small for long runs
-        d = np.linalg.norm(p[s : s + 64].astype(np.float32) - p[0].astype(np.float32), axis=-1)
-        score[s : s + 64] += np.tanh(np.nan_to_num(d).mean(axis=-1) / 4.0).sum(axis=-1)
-    if m.shape[-1] > 1:
-        dom = m.max(axis=-1) - m.mean(axis=-1)
-        score += np.clip(np.nan_to_num(dom) / FULL, 0.0, 1.0).sum(axis=-1)
-    return int(np.argmax(score)) if len(score) else 0
 
 
 def render_contact_sheet(
@@ -258,51 +232,9 @@ def _write_video(canvas: Canvas, view: _CrowdView, t: dict, path: Path, name: st
     with open_video(path, SIZE, FPS) as sink:
         for k in progress(range(n), total=n, desc=f"{name}.mp4"):
             ft = times[0] + k / FPS
-            i, w = _bracket(times, ft)
+            i, w = bracket(times, ft)
             j = min(i + 1, len(times) - 1)
             poses = (1.0 - w) * t["poses"][i] + w * t["poses"][j]
             moods = (1.0 - w) * t["moods"][i] + w * t["moods"][j]
             sink.write(view.render(canvas, poses, moods, ft, name))
     return path
-
-
-def _bracket(times: np.ndarray, ft: float) -> tuple[int, float]:
-    """Index i with times[i] <= ft < times[i+1] and the blend weight towards i+1."""
-    i = int(np.clip(np.searchsorted(times, ft, side="right") - 1, 0, len(times) - 1))
-    if i + 1 >= len(times):
-        return i, 0.0
-    span = times[i + 1] - times[i]
-    return i, float(np.clip((ft - times[i]) / span, 0.0, 1.0)) if span > 0 else 0.0
-
-
-def _read_tracks(tracks: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-    missing = [k for k in _KEYS if k not in tracks]
-    if missing:
-        raise InputError(
-            f"expected tracks with keys {', '.join(_KEYS)}; missing {', '.join(missing)}", "tracks"
-        )
-    t = {k: np.asarray(tracks[k]) for k in _KEYS}  # an NpzFile re-reads on every access
-    p, m, pos, times = t["poses"], t["moods"], t["positions"], t["times"]
-    if p.ndim != 4 or p.shape[3] != 2 or p.shape[0] == 0:
-        raise InputError(
-            f"expected poses of shape (T, N, L, 2) with T >= 1, got {p.shape}", "tracks"
-        )
-    T, N = p.shape[:2]
-    E = len(t["emotions"])
-    checks: Sequence[tuple[str, tuple, tuple]] = (
-        ("moods", m.shape, (T, N, E)),
-        ("positions", pos.shape, (N, 2)),
-        ("names", t["names"].shape, (N,)),
-        ("times", times.shape, (T,)),
-    )
-    for key, got, want in checks:
-        if got != want:
-            raise InputError(
-                f"expected {key} of shape {want} to match poses {p.shape}, got {got}", "tracks"
-            )
-    if T > 1 and not np.all(np.diff(times) > 0):
-        raise InputError("expected strictly increasing times", "tracks")
-    t["poses"] = p.astype(np.float32, copy=False)
-    t["moods"] = m.astype(np.float32, copy=False)
-    t["positions"] = pos.astype(np.float32, copy=False)
-    return t

@@ -16,9 +16,10 @@ from typing import Any
 
 import numpy as np
 
+from sim.viewer import hud
 from sim.viewer.camera import Camera
 from sim.viewer.layout import Layout, make_layout
-from sim.viewer.palette import BACKGROUND, emotion_colors, mood_colors
+from sim.viewer.palette import BACKGROUND, mood_colors
 
 SPEEDS = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
 #: Longest frame time fed to the accumulator (a stall does not fast-forward).
@@ -27,29 +28,6 @@ MAX_FRAME_S = 0.25
 MAX_STEPS = 32
 CLICK_SLOP_PX = 4.0
 FLASH_S = 2.5
-
-HELP = """\
-crowdface view - controls
-drag            pan (any mouse button)
-scroll          zoom at the cursor
-click           select a face
-1-9, 0          send stimulus N to the selected face
-shift+1-9, 0    stimulus 11-20
-W               world stimulus at the cursor
-Tab             next world stimulus
-[ ]             world stimulus radius
-space           pause / resume
-.               one tick (pauses)
-+ -             simulation speed
-R               reload the scene (camera kept)
-F               fit the crowd in view
-H               this help
-Esc, Q          quit"""
-
-_WHITE = (0.93, 0.94, 0.96, 1.0)
-_DIM = (0.62, 0.64, 0.68, 1.0)
-_RED = (1.0, 0.42, 0.38, 1.0)
-_PANEL = (0.0, 0.0, 0.0, 0.62)
 
 WorldFactory = Callable[[Any, "int | None"], Any]
 
@@ -353,59 +331,20 @@ class Viewer:
     def _draw_overlay(self, vp: tuple[int, int]) -> None:
         o, w = self.overlay, self.world
         state = "paused" if self.paused else f"x{self.speed:g}"
-        o.box(0, 0, vp[0], 28, _PANEL)
-        o.text(
+        hud.status(
+            o,
+            vp,
             f"{w.scene.name}  t {w.time:7.2f} s  tick {w.tick}  {state}  "
             f"{len(w.names)} faces  {self._fps:4.0f} fps   H: help",
-            10,
-            8,
-            _DIM,
         )
         if self.selected is not None:
-            self._readout(o, vp)
+            i = self.selected
+            hud.readout(o, vp, w.names[i], w.current_action(i), w.moods[i], list(w.emotions))
         if self.show_help:
-            self._help(o, vp)
-        y = vp[1] - 30
-        if self.error:
-            o.box(0, y - 6, vp[0], 30, _PANEL)
-            o.text(self.error[: max(vp[0] // 12 - 2, 10)], 10, y, _RED)
-            y -= 30
-        if self.flash and self.flash[1] >= self._now:
-            o.box(0, y - 6, len(self.flash[0]) * 12 + 20, 30, _PANEL)
-            o.text(self.flash[0], 10, y, _WHITE)
+            hud.help_panels(o, w.stimulus_names(), self._world_stimulus_name(), self.world_radius)
+        flash = self.flash[0] if self.flash and self.flash[1] >= self._now else None
+        hud.messages(o, vp, self.error, flash)
         o.flush(vp)
-
-    def _readout(self, o, vp: tuple[int, int]) -> None:
-        w, i = self.world, self.selected
-        emotions = list(w.emotions)
-        width, x = 300, vp[0] - 310
-        o.box(x - 8, 30, width + 4, 64 + 20 * len(emotions), _PANEL)
-        action = w.current_action(i) or "idle"
-        o.text(str(w.names[i])[:24], x, 38, _WHITE)
-        o.text(f"action: {action}"[:24], x, 60, _DIM)
-        colors = emotion_colors(emotions)
-        for k, (e, c) in enumerate(zip(emotions, colors, strict=True)):
-            y = 86 + 20 * k
-            v = float(np.clip(w.moods[i, k], 0.0, 1.0))
-            o.text(e[:10], x, y, _DIM)
-            o.box(x + 128, y + 2, 150, 12, (0.25, 0.26, 0.3, 1.0))
-            o.box(x + 128, y + 2, 150 * v, 12, (*map(float, c), 1.0))
-
-    def _help(self, o, vp: tuple[int, int]) -> None:
-        names = self.world.stimulus_names()
-        keys = [
-            f"{'shift+' if k >= 10 else ''}{(k + 1) % 10}  {n}" for k, n in enumerate(names[:20])
-        ]
-        ws = self._world_stimulus_name()
-        stimuli = "stimuli (keys):\n" + ("\n".join(keys) or "(none)")
-        stimuli += f"\n\nW: {ws or '(none)'}\nradius {self.world_radius:.2f}"
-        x = 10
-        for text in (HELP, stimuli):
-            lines = text.split("\n")
-            w = max(len(s) for s in lines) * 12 + 24
-            o.box(x, 30, w, len(lines) * 20 + 16, _PANEL)
-            o.text(text, x + 12, 38, _WHITE)
-            x += w + 8
 
     def frame(self, frame_dt: float | None = None) -> None:
         """Poll input, advance the simulation, draw and present one frame."""

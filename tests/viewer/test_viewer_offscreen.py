@@ -7,8 +7,9 @@ import pytest
 from viewer_helpers import fake_tracks, ink_mask, known_pose, tints
 
 from sim.errors import InputError
-from sim.viewer.offscreen import poster_tick, render_contact_sheet, render_outputs
+from sim.viewer.offscreen import render_contact_sheet, render_outputs
 from sim.viewer.png import read_png
+from sim.viewer.tracks import poster_tick
 from sim.viewer.video import read_video_info
 
 pytestmark = pytest.mark.gl

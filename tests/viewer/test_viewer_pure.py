@@ -137,3 +137,14 @@ def test_png_reader_handles_ffmpeg_filters(tmp_path):
     gen.send(img)
     gen.close()
     np.testing.assert_array_equal(read_png(path), img)
+
+
+def test_bracket_resamples_ticks_to_video_frames():
+    from sim.viewer.tracks import bracket
+
+    times = np.array([0.0, 0.1, 0.2, 0.3])
+    assert bracket(times, 0.0) == (0, 0.0)
+    i, w = bracket(times, 0.15)
+    assert i == 1 and w == pytest.approx(0.5)
+    assert bracket(times, 0.3) == (3, 0.0)
+    assert bracket(times, 9.0) == (3, 0.0)
