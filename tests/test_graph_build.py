@@ -161,6 +161,8 @@ def test_a_node_per_pose_graph_has_zero_compression():
         ({"compression": -0.5}, r"compression ratio in \(0, 1\)"),
         ({}, "thresholds or a target compression"),
         ({"compression": 0.5, "lam": -1.0}, "lambda"),
+        ({"compression": 0.5, "seed": -1}, "seed: expected a non-negative integer seed"),
+        ({"compression": 0.5, "seed": 1.5}, "non-negative integer seed, got 1.5"),
     ],
 )
 def test_bad_params(kwargs, match):

@@ -108,12 +108,29 @@ def test_build_with_thresholds_json(env, tmp_path):
         (["--compression", "0.5", "--merge-threshold", "1"], ["--merge-threshold"]),
         (["--compression", "0.5", "--sample-threshold", "1"], ["not allowed"]),
         (["--db", "nonsense:thing"], ["nonsense"]),
+        (["--seed", "-1"], ["--seed", "non-negative integer", "-1"]),
+        (["--seed", "x"], ["--seed", "non-negative integer"]),
+        (["--lam", "-0.5"], ["--lam", ">= 0"]),
     ],
 )
 def test_build_bad_input(env, tmp_path, args, words):
     out = tmp_path / "x.npz"
     one_line_error(crowdface(env, "graph", "build", *args, "--out", out), *words)
     assert not out.exists()
+
+
+def test_build_out_that_cannot_be_written(env, tmp_path, built):
+    _, _, cached_env = built
+    folder = tmp_path / "graphs"
+    folder.mkdir()
+    (folder / "keep.txt").write_text("mine")
+    one_line_error(crowdface(env, "graph", "build", "--out", folder), "--out", "folder")
+    assert [p.name for p in folder.iterdir()] == ["keep.txt"]
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    r = crowdface(cached_env, "graph", "build", "--out", blocker / "g.npz")  # a cache hit
+    one_line_error(r, "--out", "cannot write the graph file")
+    assert blocker.read_text() == "x"
 
 
 def test_info_bad_files(env, tmp_path, built):

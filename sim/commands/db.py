@@ -54,11 +54,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     export.set_defaults(func=run_export)
 
 
+def seed_arg(text: str) -> int:
+    """argparse ``type`` of ``--seed``: a non-negative integer (numpy's seed range)."""
+    try:
+        v = int(text)
+    except ValueError:
+        v = -1
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return v
+
+
 def _db_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--db", default="builtin", metavar="SPEC", help=f"database: {SPEC_HELP}")
     p.add_argument(
         "--seed",
-        type=int,
+        type=seed_arg,
         default=0,
         metavar="N",
         help="seed of the generated databases (builtin, builtin:ckplus); default 0",

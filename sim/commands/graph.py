@@ -4,47 +4,34 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from sim.commands.common import print_json
+from sim.commands.db import seed_arg
+from sim.data.spec import SPEC_HELP
 from sim.errors import CrowdfaceError, InputError
 
 
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return v
+def _number(expected: str, ok: Callable[[float], bool]) -> Callable[[str], float]:
+    """An argparse ``type`` reading a float that must pass ``ok`` (else: ``expected``)."""
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        if not ok(v):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+        return v
+
+    return parse
 
 
-def _ratio(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected a compression ratio in (0, 1), got {text!r}"
-        ) from None
-    if not (0.0 < v < 1.0):
-        raise argparse.ArgumentTypeError(f"expected a compression ratio in (0, 1), got {text!r}")
-    return v
-
-
-def _non_negative(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
-    if not (math.isfinite(v) and v >= 0):
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
-    return v
-
-
-#: Kept here (not imported) so that ``crowdface --help`` loads no database code.
-SPEC_HELP = "builtin, builtin:ckplus, ckplus:PATH, openface:PATH[,PATH..], npz:PATH"
+_positive = _number("a positive number", lambda v: math.isfinite(v) and v > 0)
+_ratio = _number("a compression ratio in (0, 1)", lambda v: 0.0 < v < 1.0)
+_non_negative = _number("a number >= 0", lambda v: math.isfinite(v) and v >= 0)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -71,7 +58,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="eq. 1 threshold merging samples (with --sample-threshold)",
     )
     b.add_argument("--lam", type=_non_negative, default=None, help="velocity weight of eq. 1")
-    b.add_argument("--seed", type=int, default=0, help="database and build seed (default 0)")
+    b.add_argument("--seed", type=seed_arg, default=0, help="database and build seed (default 0)")
     b.add_argument("--out", required=True, type=Path, metavar="FILE", help="graph file (.npz)")
     b.add_argument("--no-cache", action="store_true", help="build even if cached graphs exist")
     b.add_argument("--json", action="store_true", help="print the graph summary as JSON")
@@ -87,7 +74,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument(
         "--compression", type=_ratio, nargs="+", required=True, metavar="R", help="ratios"
     )
-    e.add_argument("--seed", type=int, default=0, help="database and build seed (default 0)")
+    e.add_argument("--seed", type=seed_arg, default=0, help="database and build seed (default 0)")
     e.add_argument("--json", action="store_true", help="print JSON rows")
     e.set_defaults(func=run_eval)
 
@@ -109,6 +96,8 @@ def run_build(args: argparse.Namespace) -> int:
     if (args.sample_threshold is None) != (args.merge_threshold is None):
         missing = "--merge-threshold" if args.merge_threshold is None else "--sample-threshold"
         raise InputError("needed too: give both thresholds or --compression", missing)
+    if args.out.is_dir():  # found out before the build, not after it
+        raise InputError("expected a graph file name, found a folder", f"--out {args.out}")
     compression = args.compression if args.compression is not None else 0.9
     graphs = graphs_for(
         args.db,
@@ -119,7 +108,10 @@ def run_build(args: argparse.Namespace) -> int:
         lam=DEFAULT_LAMBDA if args.lam is None else args.lam,
         use_cache=not args.no_cache,
     )
-    save_graphs(graphs, args.out)
+    try:
+        save_graphs(graphs, args.out)
+    except OSError as exc:  # unwritable place, disk full: an existing file is kept
+        raise InputError(f"cannot write the graph file: {exc}", f"--out {args.out}") from None
     info = _info(graphs, args.out)
     if args.json:
         print_json(info)

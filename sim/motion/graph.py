@@ -101,6 +101,12 @@ class BuildParams:
             raise InputError(f"expected lambda >= 0, got {self.lam!r}", "lam")
         if not (math.isfinite(self.ratio) and self.ratio > 0):
             raise InputError(f"expected a positive threshold ratio, got {self.ratio!r}", "ratio")
+        if (
+            isinstance(self.seed, bool)
+            or not isinstance(self.seed, int | np.integer)
+            or self.seed < 0
+        ):
+            raise InputError(f"expected a non-negative integer seed, got {self.seed!r}", "seed")
 
     @property
     def has_thresholds(self) -> bool:
