@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sim.data.labels import EMOTIONS
+
 INFO_KEYS = {"sequences", "subjects", "frames", "landmarks", "labels", "length"}
 
 
@@ -61,17 +63,8 @@ def test_info_builtin_json_counts():
     info = info_json("builtin")
     assert set(info) >= INFO_KEYS
     assert info["sequences"] == 70 and info["landmarks"] == 68
-    assert 18 <= info["subjects"] <= 22
-    assert sum(info["labels"].values()) == 70
-    assert set(info["labels"]) == {
-        "anger",
-        "contempt",
-        "disgust",
-        "fear",
-        "happiness",
-        "sadness",
-        "surprise",
-    }
+    assert info["subjects"] == 20
+    assert info["labels"] == {e: 10 for e in EMOTIONS}
     length = info["length"]
     assert 10 <= length["min"] <= length["mean"] <= length["max"] <= 60
     assert info["frames"] == pytest.approx(length["mean"] * 70, abs=0.05)
@@ -81,7 +74,12 @@ def test_info_builtin_json_counts():
 def test_info_builtin_ckplus_json_counts():
     info = info_json("builtin:ckplus")
     assert (info["sequences"], info["subjects"]) == (593, 123)
-    assert sum(info["labels"].values()) == 593
+    # CK+'s 327 labelled sequences (anger 45, contempt 18, ...) scaled to 593.
+    assert info["labels"] == {
+        "anger": 82, "contempt": 33, "disgust": 107, "fear": 45,
+        "happiness": 125, "sadness": 51, "surprise": 150,
+    }  # fmt: skip
+    assert info["length"]["min"] >= 10 and info["length"]["max"] <= 60
 
 
 def test_info_default_is_builtin_and_seed_is_used():
@@ -257,6 +255,18 @@ def test_bad_unknown_spec():
     line = assert_bad_input(crowdface("db", "info", "--db", "ckplsu:/data/ck"), "'ckplsu:/data/ck'")
     for kind in ("builtin", "builtin:ckplus", "ckplus:PATH", "openface:PATH", "npz:PATH"):
         assert kind in line
+
+
+@pytest.mark.parametrize("seed", ["-1", "x", "1.5"])
+def test_bad_seed_names_the_flag(seed):
+    assert_bad_input(crowdface("db", "info", "--seed", seed), "--seed", "non-negative integer")
+
+
+def test_bad_npz_that_is_text_is_not_called_pickled(tmp_path):
+    bad = tmp_path / "db.npz"
+    bad.write_text("frame,x_0\n1,2\n")
+    line = assert_bad_input(crowdface("db", "info", "--db", f"npz:{bad}"), str(bad))
+    assert "not an npz archive (starts with b'frame,')" in line and "pickle" not in line
 
 
 def test_bad_damaged_npz(tmp_path):

@@ -52,10 +52,8 @@ def export_npz(db: MotionDB, out: str | Path) -> Path:
     target = out if out.suffix.lower() == ".npz" else out / NPZ_NAME
     if target.is_dir():
         raise DatabaseError("output is a folder, expected an .npz file name", str(target))
-    with atomic_path(target) as tmp:
-        with open(tmp, "wb") as fh:
-            save_npz(db, fh)  # a file object: numpy does not append ".npz" to the temp name
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp made it private (0600)
+    with atomic_path(target) as tmp, open(tmp, "wb") as fh:
+        save_npz(db, fh)  # a file object: numpy does not append ".npz" to the temp name
     return target
 
 

@@ -32,6 +32,27 @@ FORMAT = "crowdface-motiondb"
 FORMAT_VERSION = 1
 _KEYS = ("format", "version", "frames", "lengths", "labels", "subjects", "sources", "reversed")
 _ARRAY_META = "meta."
+_PICKLED = "it holds pickled objects, which are never loaded (not a crowdface database?)"
+#: File magic numbers -> kind (``sniff``).
+_MAGIC = (
+    (b"PK\x03\x04", "zip"),
+    (b"PK\x05\x06", "zip"),  # an empty zip archive
+    (b"\x93NUMPY", "npy"),
+    (b"\x80", "pickle"),  # pickle protocol 2 and later
+)
+
+
+def sniff(path: str | Path) -> tuple[str, bytes]:
+    """What a file is by its first bytes: ``zip``, ``npy``, ``pickle`` or ``other``.
+
+    ``np.load(allow_pickle=False)`` reports any file that is neither zip nor npy as
+    pickled data; this tells a text file or an empty file apart first. Returns the kind
+    and the first six bytes; raises ``OSError`` when the file cannot be read.
+    """
+    with open(path, "rb") as fh:
+        head = fh.read(6)
+    kind = next((k for magic, k in _MAGIC if head.startswith(magic)), "other")
+    return kind, head
 
 
 def save_npz(db: MotionDB, file: str | Path | IO[bytes]) -> None:
@@ -80,6 +101,15 @@ def load_npz(path: str | Path) -> MotionDB:
     if not path.is_file():
         raise DatabaseError("npz database not found", where)
     try:
+        kind, head = sniff(path)
+    except OSError as exc:
+        raise DatabaseError(f"cannot read the npz database: {exc.strerror}", where) from None
+    if kind == "pickle":
+        raise DatabaseError(f"unreadable npz database: {_PICKLED}", where)
+    if kind == "other":
+        found = "an empty file" if not head else f"starts with {head!r}"
+        raise DatabaseError(f"not an npz archive ({found})", where)
+    try:
         npz = np.load(path, allow_pickle=False)
         if not isinstance(npz, np.lib.npyio.NpzFile):
             raise DatabaseError("not an npz archive (a single .npy array?)", where)
@@ -93,11 +123,7 @@ def load_npz(path: str | Path) -> MotionDB:
     except DatabaseError:
         raise
     except ValueError as exc:  # allow_pickle=False refusing object arrays, bad headers
-        why = (
-            "it holds pickled objects, which are never loaded (not a crowdface database?)"
-            if "pickle" in str(exc)
-            else str(exc)
-        )
+        why = _PICKLED if "pickle" in str(exc) else str(exc)
         raise DatabaseError(f"unreadable npz database: {why}", where) from None
     except (OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
         raise DatabaseError(f"damaged or unreadable npz database: {exc}", where) from None

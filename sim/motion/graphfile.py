@@ -38,6 +38,7 @@ import scipy.sparse
 
 from sim.commands.common import atomic_path
 from sim.data.labels import LABELS
+from sim.data.npzdb import sniff
 from sim.errors import GraphFileError, InputError
 from sim.motion.graph import BuildParams, MotionGraphs, RegionGraph
 
@@ -104,15 +105,14 @@ def load_graphs(path: str | Path) -> MotionGraphs:
     if path.is_dir():
         raise GraphFileError("expected a graph file, found a directory", path)
     try:
-        with open(path, "rb") as fh:
-            head = fh.read(6)
+        kind, head = sniff(path)
     except OSError as exc:
         raise GraphFileError(f"cannot read the graph file: {exc.strerror}", path) from None
-    if head.startswith(b"\x80"):
+    if kind == "pickle":
         raise GraphFileError(
             "not a graph file: it holds pickled data, which crowdface never loads", path
         )
-    if not head.startswith((b"PK\x03\x04", b"PK\x05\x06", b"\x93NUMPY")):
+    if kind == "other":
         found = "an empty file" if not head else f"starts with {head!r}"
         raise GraphFileError(f"not an npz graph archive ({found})", path)
     try:
