@@ -82,41 +82,25 @@ def search_scale(
     fx = f(x)
     if abs(fx) <= tol:
         return best()
-    # Bracket: lo has f < 0, hi has f > 0.
-    if fx < 0:
-        lo, flo = x, fx
-        while True:
-            x = x * _STEP
-            if x > x_max:
-                raise InputError(
-                    f"target {target:g} is out of reach for this database: the "
-                    f"largest thresholds give {seen[-1][1]:.4f}",
-                    "compression",
-                )
-            fx = f(x)
-            if abs(fx) <= tol:
-                return best()
-            if fx > 0:
-                hi, fhi = x, fx
-                break
-            lo, flo = x, fx
-    else:
-        hi, fhi = x, fx
-        while True:
-            x = x / _STEP
-            if x < x_min:
-                raise InputError(
-                    f"target {target:g} is out of reach for this database: even "
-                    f"the smallest thresholds give {seen[-1][1]:.4f}",
-                    "compression",
-                )
-            fx = f(x)
-            if abs(fx) <= tol:
-                return best()
-            if fx < 0:
-                lo, flo = x, fx
-                break
-            hi, fhi = x, fx
+    # Bracket: walk by x4 up (value too low) or down (too high) until the sign changes.
+    step = _STEP if fx < 0 else 1.0 / _STEP
+    while True:
+        px, pfx = x, fx
+        x *= step
+        if not (x_min <= x <= x_max):
+            which = (
+                "the largest thresholds give" if step > 1 else "even the smallest thresholds give"
+            )
+            raise InputError(
+                f"target {target:g} is out of reach for this database: {which} {seen[-1][1]:.4f}",
+                "compression",
+            )
+        fx = f(x)
+        if abs(fx) <= tol:
+            return best()
+        if (fx > 0) == (step > 1):
+            break
+    (lo, flo), (hi, fhi) = sorted([(px, pfx), (x, fx)])  # increasing: f(lo) < 0 < f(hi)
 
     a, b = math.log(lo), math.log(hi)
     fa, fb = flo, fhi
@@ -166,18 +150,17 @@ def search_thresholds(
     target = params.compression
     if target is None:
         raise InputError("a target compression is needed to search thresholds", "compression")
-    kept: dict[float, MotionGraphs] = {}  # only the closest build so far
+    closest: list[MotionGraphs] = []  # only the closest build so far
 
     def evaluate(x: float) -> float:
         g = build_from_inputs(inputs, build_params_with(params, x))
         c = g.compression()
-        if not kept or abs(c - target) < abs(next(iter(kept.values())).compression() - target):
-            kept.clear()
-            kept[x] = g
+        if not closest or abs(c - target) < abs(closest[0].compression() - target):
+            closest[:] = [g]
         return c
 
-    x, _, evals = search_scale(evaluate, target, initial_scale(inputs), tol)
-    graphs = kept[x]
+    _, _, evals = search_scale(evaluate, target, initial_scale(inputs), tol)
+    graphs = closest[0]
     graphs.params = replace(graphs.params, compression=target)
     graphs.meta["search_evals"] = evals
     return graphs
