@@ -244,8 +244,17 @@ class Viewer:
 
     def on_key(self, window, key: int, scancode: int, action: int, mods: int) -> None:
         glfw = self._glfw
-        if action not in (glfw.PRESS, glfw.REPEAT):
-            return
+        repeatable = (
+            glfw.KEY_PERIOD,
+            glfw.KEY_EQUAL,
+            glfw.KEY_KP_ADD,
+            glfw.KEY_MINUS,
+            glfw.KEY_KP_SUBTRACT,
+            glfw.KEY_LEFT_BRACKET,
+            glfw.KEY_RIGHT_BRACKET,
+        )
+        if action != glfw.PRESS and not (action == glfw.REPEAT and key in repeatable):
+            return  # a held number key sends its stimulus once
         digits = {getattr(glfw, f"KEY_{d}"): d for d in range(10)}
         digits.update({getattr(glfw, f"KEY_KP_{d}"): d for d in range(10)})
         if key in digits:
