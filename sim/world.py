@@ -9,6 +9,7 @@ viewer reads ``positions``, ``poses`` and ``moods`` and never writes them.
 from __future__ import annotations
 
 import itertools
+import weakref
 from collections.abc import Mapping
 
 import esper
@@ -184,11 +185,8 @@ class World:
         return np.sort(np.asarray(idx, np.int64))
 
     def close(self) -> None:
-        """Delete this world's esper context."""
-        if self._ctx in esper.list_worlds():
-            if esper.current_world == self._ctx:
-                esper.switch_world("default")
-            esper.delete_world(self._ctx)
+        """Delete this world's esper context (also done when the World is collected)."""
+        self._finalizer()
 
     def __enter__(self) -> World:
         return self
@@ -357,6 +355,7 @@ class World:
             esper.add_processor(proc, priority=PRIORITY[name])
         self.systems = procs
         esper.switch_world(previous)
+        self._finalizer = weakref.finalize(self, _drop_context, self._ctx)
 
     def _event_targets(self) -> tuple[list[np.ndarray], list[int]]:
         p = self.pools
@@ -381,6 +380,13 @@ class World:
             targets.append(rows.astype(np.int64))
             sources.append(-1 if ev.source is None else self._row_of[ev.source])
         return targets, sources
+
+
+def _drop_context(name: str) -> None:
+    if name in esper.list_worlds():
+        if esper.current_world == name:
+            esper.switch_world("default")
+        esper.delete_world(name)
 
 
 def _layout(cr: CrowdSpec, rng: np.random.Generator) -> np.ndarray:

@@ -178,3 +178,10 @@ def test_render_png_poster(env, tmp_path):
         pytest.skip(r.stderr.strip())
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "plaza.png").stat().st_size > 1000
+
+
+def test_demo_runs_the_plaza_into_out(env, tmp_path):
+    r = crowdface(env, "demo", "--seconds", 0.5, "--render", "none", "--out", tmp_path / "out")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("plaza: 205 characters")
+    assert (tmp_path / "out" / "tracks.npz").exists()

@@ -250,7 +250,12 @@ def test_each_world_has_its_own_esper_context(tmp_path):
     a.close()
     assert name not in esper.list_worlds()
     b.step()
-    b.close()
+    name = b._ctx
+    del b  # a world nobody holds drops its context too (the viewer's reloads)
+    import gc
+
+    gc.collect()
+    assert name not in esper.list_worlds()
 
 
 def test_holding_state_after_the_clip(world):

@@ -96,4 +96,4 @@ def test_faces_move_without_jumps(world, graphs):
         world.step()
         worst = max(worst, float(np.abs(world.poses - prev).max()))
         prev = world.poses.copy()
-    assert worst < 8.0, worst  # px per tick at 30 ticks/s, faces ~200 px wide
+    assert worst < 6.0, worst  # px per tick at 30 ticks/s, faces ~200 px wide
