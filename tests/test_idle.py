@@ -93,3 +93,23 @@ def test_bad_input():
     state = motion.start({"mouth": np.zeros(2, np.int64)}, rng)
     with pytest.raises(SynthesisError, match="pose array of shape"):
         motion.write_poses(state, np.zeros((3, 68, 2), np.float32), np.ones(2, bool))
+
+
+def test_precision_bound_on_skipped_writes():
+    graphs = toy_graphs()
+    exact = IdleMotion(graphs, hop_interval_s=0.5, hold_s=0.1, fps=60, precision_px=0.0)
+    lazy = IdleMotion(graphs, hop_interval_s=0.5, hold_s=0.1, fps=60, precision_px=0.1)
+    n = 50
+    ra, rb = np.random.default_rng(1), np.random.default_rng(1)
+    sa = exact.start({"mouth": np.zeros(n, np.int64)}, ra)
+    sb = lazy.start({"mouth": np.zeros(n, np.int64)}, rb)
+    oa, ob = np.zeros((n, 68, 2), np.float32), np.zeros((n, 68, 2), np.float32)
+    mask = np.ones(n, bool)
+    worst = 0.0
+    for _ in range(200):
+        exact.advance(sa, mask, 1 / 60, ra)
+        lazy.advance(sb, mask, 1 / 60, rb)
+        exact.write_poses(sa, oa, mask)
+        lazy.write_poses(sb, ob, mask)
+        worst = max(worst, float(np.abs(oa - ob).max()))
+    assert 0.0 < worst <= 0.1 + 1e-5

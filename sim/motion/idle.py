@@ -15,7 +15,8 @@ twitch in step.
 
 Speed: at a hop the face's start pose and its pose change are stored as (n, 2L)
 rows, so a tick is one blend ``base + w * delta`` over the moving faces' rows; faces
-that hold are not written at all (their pose is already in the output array).
+that hold are not written at all (their pose is already in the output array), and a
+moving face only once it has moved ``precision_px`` since its last write.
 """
 
 from __future__ import annotations
@@ -30,6 +31,10 @@ from sim.motion.variation import Neighbours
 
 #: Idle neighbours farther than this from the anchor (mean landmark px) are not used.
 MAX_OFFSET_PX = 1.5
+#: A moving face's pose is rewritten once it is this far (px, any coordinate) from
+#: the pose last written: far below tracker precision (~1 px), and it halves the rows
+#: a tick writes.
+PRECISION_PX = 0.1
 
 
 @dataclass(slots=True)
@@ -46,6 +51,10 @@ class IdleState:
         Seconds from the current hop's start to the next hop.
     base, delta : ndarray, shape (n, 2 L), float32
         Pose the current hop left (flattened x, y per landmark) and the change it makes.
+    reach : ndarray, shape (n,), float32
+        Largest coordinate change of the current hop (px).
+    written : ndarray, shape (n,), float32
+        Blend weight of the pose last written to the output.
     dirty : ndarray, shape (n,), bool
         Pose must be written even if not moving (just started or re-anchored).
     last_dt : float
@@ -59,6 +68,8 @@ class IdleState:
     interval: np.ndarray
     base: np.ndarray
     delta: np.ndarray
+    reach: np.ndarray
+    written: np.ndarray
     dirty: np.ndarray
     last_dt: float = 0.0
 
@@ -81,6 +92,9 @@ class IdleMotion:
         Frame rate of the simulation (sets the shortest move: two frames).
     max_offset_px : float
         Farthest (mean landmark px) an idle pose may be from the anchor.
+    precision_px : float
+        Largest error (px, any coordinate) ``write_poses`` leaves in the output to save
+        writes; 0 writes every moving face every tick.
     """
 
     def __init__(
@@ -91,6 +105,7 @@ class IdleMotion:
         hold_s: float,
         fps: float,
         max_offset_px: float = MAX_OFFSET_PX,
+        precision_px: float = PRECISION_PX,
     ) -> None:
         for name, v, lo in (("hop_interval_s", hop_interval_s, 0), ("fps", fps, 0)):
             if not (math.isfinite(v) and v > lo):
@@ -101,6 +116,9 @@ class IdleMotion:
             raise SynthesisError(
                 f"max_offset_px must be positive, got {max_offset_px!r}", "max_offset_px"
             )
+        if not (math.isfinite(precision_px) and precision_px >= 0):
+            raise SynthesisError(f"precision_px must be >= 0, got {precision_px!r}", "precision_px")
+        self.precision_px = float(precision_px)
         self.hop_interval_s = float(hop_interval_s)
         self.hold_s = float(hold_s)
         self.move_s = max(self.hop_interval_s - self.hold_s, 2.0 / fps)
@@ -138,6 +156,8 @@ class IdleMotion:
             interval=interval,
             base=np.empty((n, self._neutral.size), dtype=np.float32),
             delta=np.zeros((n, self._neutral.size), dtype=np.float32),
+            reach=np.zeros(n, dtype=np.float32),
+            written=np.zeros(n, dtype=np.float32),
             dirty=np.ones(n, dtype=bool),
         )
         state.t = np.maximum(state.t, self.move_s)  # everyone starts at rest on its anchor
@@ -196,8 +216,8 @@ class IdleMotion:
     ) -> None:
         """Write the idle poses of ``mask`` (n,) characters into ``out`` (n, L, 2).
 
-        Only faces whose pose changed since the last call are written (``all_rows``
-        writes every masked face).
+        Only faces whose pose moved by ``precision_px`` or more since they were last
+        written are written (``all_rows`` writes every masked face exactly).
         """
         n = state.n
         if out.shape != (n, self.n_landmarks, 2) or not out.flags.c_contiguous:
@@ -210,18 +230,31 @@ class IdleMotion:
         flat = out.reshape(n, -1)
         if all_rows:
             rows = np.flatnonzero(mask)
+            w = self._weights(state, rows)
         else:
             rows = np.flatnonzero(((state.t < self.move_s + state.last_dt) | state.dirty) & mask)
+            w = self._weights(state, rows)
+            # Rewrite a face only once its pose has moved by precision_px since the last
+            # write (or it arrives, or was re-anchored): the output is never further
+            # than that from the exact pose, and far fewer rows are written per tick.
+            keep = state.reach[rows] * np.abs(w - state.written[rows]) >= self.precision_px
+            keep |= (w >= 1.0) & (state.written[rows] < 1.0)
+            keep |= state.dirty[rows]
+            rows, w = rows[keep], w[keep]
         if rows.size:
-            u = np.minimum(state.t[rows] * (1.0 / self.move_s), 1.0).astype(np.float32)
-            w = (u * u * (3.0 - 2.0 * u))[:, None]  # smoothstep
             pose = state.delta.take(rows, axis=0)
-            pose *= w
+            pose *= w[:, None]
             pose += state.base.take(rows, axis=0)
             flat[rows] = pose
+            state.written[rows] = w
         state.dirty &= ~mask
 
     # -- helpers -------------------------------------------------------------------
+
+    def _weights(self, state: IdleState, rows: np.ndarray) -> np.ndarray:
+        """Smoothstep blend weights (float32) of the current hops of ``rows``."""
+        u = np.minimum(state.t[rows] * (1.0 / self.move_s), 1.0).astype(np.float32)
+        return u * u * (3.0 - 2.0 * u)
 
     def _rebase(self, state: IdleState, rows: np.ndarray) -> None:
         """Store the start pose and pose change of the current hop of ``rows``."""
@@ -233,6 +266,8 @@ class IdleMotion:
             delta[:, self._cols[r]] = self._poses[r].take(state.cur[r, rows], axis=0) - a
         state.base[rows] = base
         state.delta[rows] = delta
+        state.reach[rows] = np.abs(delta).max(axis=1)
+        state.written[rows] = 0.0  # the hop starts where the last one was written to end
 
     def _draw_intervals(self, rng: np.random.Generator, shape) -> np.ndarray:
         return np.maximum(rng.uniform(0.5, 1.5, shape) * self.hop_interval_s, self.move_s)
