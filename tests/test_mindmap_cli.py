@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -135,6 +136,14 @@ def test_show_a_scenes_mind_maps():
     r = crowdface("mindmap", "show", plaza, "--json")
     assert r.returncode == 0, r.stderr
     assert {"villager", "guard"} <= set(json.loads(r.stdout)["mindmaps"])
+    r = crowdface("mindmap", "show", plaza, "--format", "dot")
+    assert r.returncode == 0, r.stderr
+    dot = r.stdout
+    # one graph for the whole scene (dot renders only the first of several)
+    assert dot.count("digraph") == 1 and dot.count("{") == dot.count("}")
+    # ids prefixed by map: the villager's and the guard's `startle` stay two nodes
+    assert '"villager/a:startle" [' in dot and '"guard/a:startle" [' in dot
+    assert '"villager/a:startle" -> "villager/a:cower" [label="then"' in dot
     r = crowdface("mindmap", "show", plaza, "--name", "nobody")
     assert r.returncode == 2 and "no mind map 'nobody'" in r.stderr
     r = crowdface("mindmap", "show", VILLAGER, "--name", "villager")
@@ -158,3 +167,14 @@ def test_render_marks_empty_emotions_and_escapes_dot():
     dot = to_dot(mm)
     assert dot.startswith('digraph "say \\"hi\\"" {')
     assert '"e:joy" -> "s:wave" [label="0.50", dir=back];' in dot
+
+
+def test_dot_output_renders_with_graphviz(tmp_path):
+    if shutil.which("dot") is None:
+        pytest.skip("Graphviz `dot` is not installed")
+    for src in (VILLAGER, ROOT / "scenes" / "plaza.yaml"):
+        r = crowdface("mindmap", "show", src, "--format", "dot")
+        assert r.returncode == 0, r.stderr
+        svg = subprocess.run(["dot", "-Tsvg"], input=r.stdout, capture_output=True, text=True)
+        assert svg.returncode == 0 and not svg.stderr, svg.stderr
+        assert "<svg" in svg.stdout

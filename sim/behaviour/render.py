@@ -6,6 +6,7 @@ weights; chains (``then:``) and representative actions are marked.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import asdict
 from typing import Any
 
@@ -73,6 +74,44 @@ def _q(s: str) -> str:
     return '"' + s.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
 
 
+_HEAD = [
+    "  rankdir=LR;",
+    '  node [fontname="Helvetica"]; edge [fontname="Helvetica", fontsize=10];',
+]
+
+
+def _dot_body(mm: MindMap, prefix: str = "", indent: str = "  ") -> list[str]:
+    """Nodes and edges of one map; node ids carry ``prefix`` (unique across maps)."""
+
+    def n(kind: str, name: str) -> str:
+        return _q(f"{prefix}{kind}:{name}")
+
+    c = n("c", mm.name)
+    out = [f"{c} [label={_q(mm.name)}, shape=doubleoctagon];"]
+    for emotion in mm.emotions:
+        e = n("e", emotion)
+        out.append(f"{e} [label={_q(emotion)}, shape=ellipse];")
+        out.append(f"{c} -> {e};")
+        for a in mm.actions_of(emotion):
+            bold = ", penwidth=2.5" if mm.representative.get(emotion) == a.name else ""
+            out.append(
+                f"{n('a', a.name)} [label={_q(a.name + chr(10) + '[' + a.label + ']')}, "
+                "shape=box, style=rounded];"
+            )
+            out.append(f"{e} -> {n('a', a.name)} [label={_q(_w(a.weight))}{bold}];")
+        for s, w in _stimuli_of(mm, emotion):
+            out.append(f"{e} -> {n('s', s)} [label={_q(_w(w))}, dir=back];")
+    for s in mm.stimuli:
+        out.append(f"{n('s', s)} [label={_q(s)}, shape=diamond];")
+    for a in mm.actions.values():
+        if a.then:
+            out.append(
+                f"{n('a', a.name)} -> {n('a', a.then)} "
+                '[label="then", style=dashed, constraint=false];'
+            )
+    return [indent + line for line in out]
+
+
 def to_dot(mm: MindMap) -> str:
     """The map as a Graphviz digraph: character -> emotions -> actions and stimuli.
 
@@ -80,33 +119,19 @@ def to_dot(mm: MindMap) -> str:
     stimulus moves the emotion. Representative actions have bold edges; chains are
     dashed ``then`` edges between actions.
     """
-    out = [
-        f"digraph {_q(mm.name)} {{",
-        "  rankdir=LR;",
-        '  node [fontname="Helvetica"]; edge [fontname="Helvetica", fontsize=10];',
-        f"  {_q('c:' + mm.name)} [label={_q(mm.name)}, shape=doubleoctagon];",
-    ]
-    for emotion in mm.emotions:
-        e = _q("e:" + emotion)
-        out.append(f"  {e} [label={_q(emotion)}, shape=ellipse];")
-        out.append(f"  {_q('c:' + mm.name)} -> {e};")
-        for a in mm.actions_of(emotion):
-            bold = ", penwidth=2.5" if mm.representative.get(emotion) == a.name else ""
-            out.append(
-                f"  {_q('a:' + a.name)} [label={_q(a.name + chr(10) + '[' + a.label + ']')}, "
-                "shape=box, style=rounded];"
-            )
-            out.append(f"  {e} -> {_q('a:' + a.name)} [label={_q(_w(a.weight))}{bold}];")
-        for s, w in _stimuli_of(mm, emotion):
-            out.append(f"  {e} -> {_q('s:' + s)} [label={_q(_w(w))}, dir=back];")
-    for s in mm.stimuli:
-        out.append(f"  {_q('s:' + s)} [label={_q(s)}, shape=diamond];")
-    for a in mm.actions.values():
-        if a.then:
-            out.append(
-                f"  {_q('a:' + a.name)} -> {_q('a:' + a.then)} "
-                '[label="then", style=dashed, constraint=false];'
-            )
+    return "\n".join([f"digraph {_q(mm.name)} {{", *_HEAD, *_dot_body(mm), "}"]) + "\n"
+
+
+def to_dot_all(maps: Iterable[MindMap], title: str = "mindmaps") -> str:
+    """Several maps as one digraph, each rooted at its character node.
+
+    ``dot`` renders one graph per output file, so a scene's maps go in one. Node ids
+    are prefixed with the map's name, so maps sharing action or stimulus names stay
+    apart. (No clusters: dot's ranking fails on clusters with ``constraint=false``.)
+    """
+    out = [f"digraph {_q(title)} {{", *_HEAD]
+    for mm in maps:
+        out.extend(_dot_body(mm, prefix=mm.name + "/"))
     out.append("}")
     return "\n".join(out) + "\n"
 

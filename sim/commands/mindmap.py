@@ -3,7 +3,8 @@
 Loads one mind map file (with its includes), checks it against the database's
 expression labels and prints it as an indented tree or Graphviz DOT, so an author
 sees the map they wrote. FILE may also be a scene (a mapping with ``mindmaps:``):
-its mind maps, inline or included, are shown (``--name`` picks one). Any mistake in
+its mind maps, inline or included, are shown (``--name`` picks one; as DOT, in one
+graph). Any mistake in
 the file is one line naming file:line:column (exit 2).
 """
 
@@ -60,15 +61,18 @@ def _load(path: str, name: str | None) -> tuple[dict, bool]:
 
 
 def run_show(args: argparse.Namespace) -> int:
-    from sim.behaviour.render import to_dict, to_dot, to_text
+    from sim.behaviour.render import to_dict, to_dot, to_dot_all, to_text
 
     maps, scene = _load(args.file, args.name)
     if args.json:
         data = {n: to_dict(m) for n, m in maps.items()}
         print_json({"mindmaps": data} if scene else next(iter(data.values())))
         return 0
-    render = to_dot if args.format == "dot" else to_text
-    text = "\n".join(render(m) for m in maps.values())
+    if args.format == "dot" and scene:  # one graph: dot renders only one per output
+        text = to_dot_all(maps.values(), title=Path(args.file).stem)
+    else:
+        render = to_dot if args.format == "dot" else to_text
+        text = "\n".join(render(m) for m in maps.values())
     if args.out:
         try:
             with atomic_open(args.out, "w", encoding="utf-8") as fh:
