@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from sim.commands.common import print_json
 from sim.errors import InputError
 
 
@@ -17,6 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--size", default="1280x720", metavar="WxH", help="window size")
     p.add_argument("--speed", type=float, default=1.0, help="start speed (0.125 .. 8)")
     p.add_argument("--paused", action="store_true", help="start paused")
+    p.add_argument("--json", action="store_true", help="print a session summary as JSON")
     p.add_argument("--frames", type=int, default=None, help=argparse.SUPPRESS)  # automation
     p.set_defaults(func=cmd_view)
 
@@ -42,8 +44,13 @@ def cmd_view(args: argparse.Namespace) -> int:
         raise InputError(f"expected one of {choices}, got {args.speed:g}", "--speed")
     if args.seed is not None and args.seed < 0:
         raise InputError(f"expected a seed >= 0, got {args.seed}", "--seed")
+    if args.frames is not None and args.frames < 0:
+        raise InputError(f"expected a number of frames >= 0, got {args.frames}", "--frames")
     with Viewer(args.scene, seed=args.seed, size=size) as viewer:
         viewer.speed_index = SPEEDS.index(args.speed)
         viewer.paused = args.paused
         viewer.run(frames=args.frames)
+        summary = viewer.summary()
+    if args.json:
+        print_json(summary)
     return 0

@@ -101,6 +101,8 @@ class Viewer:
         self.world_stimulus_index = 0
         self.world_radius = 3.0
         self.accumulator = 0.0
+        self.sent: list[dict] = []  # what the player sent, in order (``--json`` summary)
+        self.reloads = 0
         self.frames = 0
         self.steps = 0
         self.closed = False
@@ -196,6 +198,7 @@ class Viewer:
         self.selected = names.index(old_name) if old_name in names else None
         self.accumulator = 0.0
         self.error = None
+        self.reloads += 1
         self.say(f"reloaded {self.scene_path.name}")
         return True
 
@@ -303,6 +306,13 @@ class Viewer:
             self.say("select a face first (click it)")
         else:
             self.world.send_stimulus(self.selected, names[k], source=None)
+            self.sent.append(
+                {
+                    "tick": int(self.world.tick),
+                    "stimulus": names[k],
+                    "target": self.world.names[self.selected],
+                }
+            )
             self.say(f"{names[k]} -> {self.world.names[self.selected]}")
 
     def _world_stimulus_name(self) -> str | None:
@@ -317,6 +327,14 @@ class Viewer:
             return
         at = self.cursor_world()
         self.world.world_stimulus(name, at, self.world_radius)
+        self.sent.append(
+            {
+                "tick": int(self.world.tick),
+                "world_stimulus": name,
+                "position": [round(float(v), 3) for v in at],
+                "radius": self.world_radius,
+            }
+        )
         self.say(f"{name} at ({at[0]:.1f}, {at[1]:.1f}), radius {self.world_radius:.2f}")
 
     # -- frames --------------------------------------------------------------------
@@ -370,6 +388,20 @@ class Viewer:
         self.draw()
         glfw.swap_buffers(self.window)
         self.frames += 1
+
+    def summary(self) -> dict:
+        """The session in numbers (``crowdface view --json``)."""
+        w = self.world
+        return {
+            "scene": str(self.scene_path),
+            "name": w.scene.name,
+            "characters": len(w.names),
+            "frames": self.frames,
+            "ticks": int(w.tick),
+            "time": round(float(w.time), 6),
+            "reloads": self.reloads,
+            "sent": list(self.sent),
+        }
 
     def should_close(self) -> bool:
         return bool(self._glfw.window_should_close(self.window))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -94,7 +95,9 @@ def test_view_bad_scene_and_bad_flags_exit_2(tmp_path, display):
 def test_view_runs_frames_and_exits_0(tmp_path, display, graph_cache):
     scene = tmp_path / "s.yaml"
     scene.write_text(SCENE)
-    r = _run(
-        ["view", str(scene), "--frames", "5", "--size", "320x240"], {"CROWDFACE_CACHE": graph_cache}
-    )
+    args = ["view", str(scene), "--frames", "5", "--size", "320x240", "--paused", "--json"]
+    r = _run(args, {"CROWDFACE_CACHE": graph_cache})
     assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["name"] == "square" and summary["characters"] == 4
+    assert (summary["frames"], summary["ticks"], summary["sent"]) == (5, 0, [])

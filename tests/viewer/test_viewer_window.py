@@ -71,6 +71,7 @@ def test_click_a_face_send_a_number_key_stimulus_and_close(viewer):
     assert [(e["target"], e["source"], e["how"]) for e in landed] == [("ben", None, "known")]
     assert v.world.moods[1, happy] > before + 0.05
     assert v.world.current_action(1) == "smile"
+    assert v.summary()["sent"] == [{"tick": 2, "stimulus": "gift", "target": "ben"}]
     v.on_key(v.window, glfw.KEY_1, 0, glfw.REPEAT, 0)  # held key: sent once only
     v.on_key(v.window, glfw.KEY_1, 0, glfw.PRESS, glfw.MOD_SHIFT)  # stimulus 11: none here
     assert v.flash[0] == "no stimulus 11 (the scene has 3)"
