@@ -85,8 +85,13 @@ def test_info_builtin_ckplus_json_counts():
 def test_info_default_is_builtin_and_seed_is_used():
     r = crowdface("db", "info", "--json")
     assert r.returncode == 0
-    assert json.loads(r.stdout) == info_json("builtin")
-    assert info_json("builtin", "--seed", "3") == info_json("builtin", "--seed", "3")
+    seed0 = info_json("builtin")
+    assert json.loads(r.stdout) == seed0
+    seed3 = info_json("builtin", "--seed", "3")
+    assert seed3 == info_json("builtin", "--seed", "3")
+    # Same plan (counts), other draws: the sequence lengths differ.
+    assert seed3["seed"] == 3 and seed3["labels"] == seed0["labels"]
+    assert (seed3["frames"], seed3["length"]) != (seed0["frames"], seed0["length"])
 
 
 def test_info_text_is_a_small_table():

@@ -131,6 +131,11 @@ def test_seeded_and_deterministic():
     for x, y in zip(a.regions.values(), b.regions.values(), strict=True):
         np.testing.assert_array_equal(x.disp, y.disp)
         assert (x.edges != y.edges).nnz == 0
+    # The seed picks the sample graph the final graph starts from: it matters.
+    other = build(db_of(*seqs), 1.5, seed=1).regions["all"]
+    assert other.disp.shape != a.regions["all"].disp.shape or not np.array_equal(
+        other.disp, a.regions["all"].disp
+    )
 
 
 def test_compression_matches_the_documented_layout():

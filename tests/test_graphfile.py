@@ -185,6 +185,7 @@ def test_plain_zip(tmp_path):
         ({"r1_weights": np.zeros(0, np.float32)}, "r1_weights' has shape"),
         ({"r0_labels": np.zeros((1, 8), np.float32)}, "r0_labels"),
         ({"meta": np.frombuffer(b"{not json", np.uint8)}, "unreadable meta"),
+        ({"meta": np.frombuffer(b"[1, 2]", np.uint8)}, "unreadable meta"),
         ({"kind": np.array("something-else")}, "kind"),
     ],
 )

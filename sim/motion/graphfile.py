@@ -217,6 +217,7 @@ def _read(archive: Any, path: Path) -> MotionGraphs:
         params = BuildParams.from_dict(dict(meta["params"]))
         db_hash = str(meta["db_hash"])
         n_poses, n_transitions = int(meta["n_poses"]), int(meta["n_transitions"])
+        extra = dict(meta.get("extra") or {})
     except (ValueError, KeyError, TypeError) as exc:
         if isinstance(exc, InputError):
             raise GraphFileError(f"bad build parameters: {exc}", path) from None
@@ -280,5 +281,5 @@ def _read(archive: Any, path: Path) -> MotionGraphs:
         db_hash=db_hash,
         n_poses=n_poses,
         n_transitions=n_transitions,
-        meta=dict(meta.get("extra") or {}),
+        meta=extra,
     )
