@@ -195,7 +195,11 @@ class DecayPool:
         curve: str | Sequence[str] | np.ndarray,
         hint_interval: Any = None,
     ) -> None:
-        """Set decay parameters of ``rows`` (e.g. from their mind map's ``MoodParams``)."""
+        """Set decay parameters of ``rows`` (e.g. from their mind map's ``MoodParams``).
+
+        ``rows`` is anything that indexes an (N,) array (indices, a mask, a slice);
+        ``duration`` and ``hint_interval`` are seconds, scalars or one per row.
+        """
         self.duration[rows] = duration
         self.curve[rows] = curve_codes(curve)
         self.hint_interval[rows] = np.inf if hint_interval is None else hint_interval

@@ -4,8 +4,7 @@ Loads one mind map file (with its includes), checks it against the database's
 expression labels and prints it as an indented tree or Graphviz DOT, so an author
 sees the map they wrote. FILE may also be a scene (a mapping with ``mindmaps:``):
 its mind maps, inline or included, are shown (``--name`` picks one; as DOT, in one
-graph). Any mistake in
-the file is one line naming file:line:column (exit 2).
+graph). Any mistake in the file is one line naming file:line:column (exit 2).
 """
 
 from __future__ import annotations
