@@ -51,7 +51,7 @@ class World:
     scene : a loaded ``Scene``.
     seed : overrides ``scene.seed``; the one rng of the world is drawn from it.
     graphs : ``MotionGraphs``; default ``graphs_for`` the scene's database (cached).
-    record : keep poses and moods of every tick in ``self.tracks``.
+    record : keep poses and moods in ``self.tracks`` (every ``record_stride``-th tick).
     synthesizer, idle_motion : stand-ins for tests (default: built from ``graphs``).
     """
 
@@ -62,6 +62,7 @@ class World:
         seed: int | None = None,
         graphs=None,
         record: bool = False,
+        record_stride: int = 1,
         synthesizer=None,
         idle_motion=None,
     ) -> None:
@@ -83,7 +84,7 @@ class World:
         if graphs is not None:
             _check_labels(scene, graphs)
         self._build_rows()
-        self._build_ecs(record, idle_motion)
+        self._build_ecs(record, max(1, int(record_stride)), idle_motion)
 
     # -- contract: what viewers and commands read --------------------------------------
     @property
@@ -284,26 +285,35 @@ class World:
         if neutral is not None:
             p.pose[:] = np.asarray(neutral, np.float32)
 
-    def _build_ecs(self, record: bool, idle_motion) -> None:
+    def _build_ecs(self, record: bool, stride: int, idle_motion) -> None:
         sc, p = self.scene, self.pools
         self._ctx = f"crowdface-world-{next(_ids)}"
         previous = esper.current_world
         esper.switch_world(self._ctx)
         self.queues = TickQueues()
         self._events: list[dict] = []
-        chars, affs, knows, tracks = [], [], [], []
+        mm_names = list(sc.mindmaps)
         for row, name in enumerate(self.names):
-            mm_name = list(sc.mindmaps)[p.mindmap_id[row]]
-            c = Character(name, mm_name, row, self._crowd_of[row])
+            c = Character(name, mm_names[p.mindmap_id[row]], row, self._crowd_of[row])
             a = Affection({k: tuple(v.tolist()) for k, v in self._affection[row].items()})
-            k, t = Knowledge(), FaceTrack(row)
             esper.create_entity(
-                c, Position(row), Perception(row), Mood(row), Personality(row), a, k, t
+                c,
+                Position(row),
+                Perception(row),
+                Mood(row),
+                Personality(row),
+                a,
+                Knowledge(),
+                FaceTrack(row),
             )
-            chars.append(c)
-            affs.append(a)
-            knows.append(k)
-            tracks.append(t)
+        # systems touch entities one by one only for events, through these row-ordered
+        # views of the components (esper's own query order is set order: never used)
+        rows = sorted(
+            esper.get_components(Character, Affection, Knowledge, FaceTrack),
+            key=lambda item: item[1][0].row,
+        )
+        chars, affs, knows, tracks = (list(col) for col in zip(*(c for _, c in rows), strict=True))
+        self.entities = [e for e, _ in rows]
         self.tracks_by_row = tracks
         self.store = FrameStore(p.pose.shape[1], tuple(p.nodes))
         idle = None
@@ -350,7 +360,7 @@ class World:
         self.tracks = None
         if record:
             self.tracks = Tracks()
-            procs["recorder"] = Recorder(p, self.clock, self.tracks)
+            procs["recorder"] = Recorder(p, self.clock, self.tracks, stride)
         for name, proc in procs.items():
             esper.add_processor(proc, priority=PRIORITY[name])
         self.systems = procs

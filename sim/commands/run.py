@@ -25,6 +25,7 @@ from sim.errors import InputError, ViewerError
 
 DEMO_SCENE = Path(__file__).resolve().parents[2] / "scenes" / "plaza.yaml"
 RENDER_MODES = ("none", "png", "mp4")
+MAX_TRACK_BYTES = 4 * 2**30  # what a run may hold in memory for tracks.npz
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -42,6 +43,7 @@ def _common(p: argparse.ArgumentParser, default_render: str) -> None:
     p.add_argument("--out", default="out", help="output folder (default: out)")
     p.add_argument("--seed", type=int, default=None, help="override the scene's seed")
     p.add_argument("--render", choices=RENDER_MODES, default=default_render, help="poster/video")
+    p.add_argument("--stride", type=int, default=1, help="record every N-th tick (default 1)")
     p.add_argument("--csv", action="store_true", help="also write csv/NAME.csv per character")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
 
@@ -59,14 +61,25 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise InputError(f"expected a number of seconds > 0, got {args.seconds:g}", "--seconds")
     if args.seed is not None and args.seed < 0:
         raise InputError(f"expected a seed >= 0, got {args.seed}", "--seed")
+    if args.stride < 1:
+        raise InputError(f"expected a stride >= 1, got {args.stride}", "--stride")
     scene = load_scene(args.scene)
     render = _renderer(args.render)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError("expected a folder, found a file", f"--out {out}")
     seconds = scene.duration if args.seconds is None else args.seconds
+    frames = int(round(seconds * scene.tick_rate)) // args.stride + 1
+    size = frames * scene.n_characters * (68 * 2 + len(scene.emotions)) * 4
+    if size > MAX_TRACK_BYTES:
+        raise InputError(
+            f"the tracks of {scene.n_characters} characters over {seconds:g} s would take "
+            f"{size / 2**30:.1f} GiB (limit {MAX_TRACK_BYTES / 2**30:.0f} GiB); "
+            "record fewer ticks with --stride N or a shorter --seconds",
+            args.scene,
+        )
     t0 = time.perf_counter()
-    world = World(scene, seed=args.seed, record=True)
+    world = World(scene, seed=args.seed, record=True, record_stride=args.stride)
     try:
         ticks = world.ticks_for(seconds)
         for _ in progress(range(ticks), total=ticks, desc=f"{scene.name}"):
