@@ -215,8 +215,25 @@ def parse_mindmap(
     if name is None:
         name = own_name or (Path(node.loc.file).stem if getattr(node, "loc", None) else "mindmap")
     ems = _emotions(f, emotions)
-    index = {e: i for i, e in enumerate(ems)}
+    stimuli = _stimuli(f, ems)
+    actions = _actions(f, ems, labels)
+    representative = _representative(f, ems, actions)
+    params = _params(f, tick_rate)
+    f.done()
+    return MindMap(
+        name=name,
+        emotions=ems,
+        stimuli=stimuli,
+        actions=actions,
+        representative=representative,
+        params=params,
+        description=node.get("description", ""),
+    )
 
+
+def _stimuli(f: Fields, ems: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """``stimuli:``: name -> (E,) weights over ``ems``."""
+    index = {e: i for i, e in enumerate(ems)}
     stimuli: dict[str, np.ndarray] = {}
     smap = f.map("stimuli", {})
     for key, weights in smap.items():
@@ -238,7 +255,11 @@ def parse_mindmap(
                 value, f"stimulus {sname!r}, {emotion}", _vloc(weights, emotion)
             )
         stimuli[sname] = w
+    return stimuli
 
+
+def _actions(f: Fields, ems: tuple[str, ...], labels: Collection[str]) -> dict[str, Action]:
+    """``actions:``, with ``then:`` targets and chain cycles checked."""
     actions: dict[str, Action] = {}
     then_at: dict[str, Location | None] = {}
     amap = f.map("actions", {})
@@ -246,7 +267,7 @@ def parse_mindmap(
         aname = _name(key, "action", _kloc(amap, key))
         a = Fields(spec, f"action {aname!r}", MindMapError, _vloc(amap, key))
         emotion = a.str("emotion")
-        if emotion not in index:
+        if emotion not in ems:
             raise MindMapError(
                 f"action {aname!r}: unknown emotion {emotion!r} {_known(emotion, ems)}",
                 a.value_loc("emotion"),
@@ -276,11 +297,15 @@ def parse_mindmap(
             )
     if cycle := find_chain_cycle(actions):
         raise MindMapError(f"chain cycle {' -> '.join(cycle)}", then_at[cycle[0]])
+    return actions
 
+
+def _representative(f: Fields, ems: tuple[str, ...], actions: dict[str, Action]) -> dict[str, str]:
+    """``representative:``: emotion -> one of its own actions."""
     representative: dict[str, str] = {}
     rmap = f.map("representative", {})
     for emotion, aname in rmap.items():
-        if emotion not in index:
+        if emotion not in ems:
             raise MindMapError(
                 f"representative: unknown emotion {emotion!r} {_known(str(emotion), ems)}",
                 _kloc(rmap, emotion),
@@ -299,18 +324,7 @@ def parse_mindmap(
                 _vloc(rmap, emotion),
             )
         representative[emotion] = aname
-
-    params = _params(f, tick_rate)
-    f.done()
-    return MindMap(
-        name=name,
-        emotions=ems,
-        stimuli=stimuli,
-        actions=actions,
-        representative=representative,
-        params=params,
-        description=node.get("description", ""),
-    )
+    return representative
 
 
 def _params(f: Fields, tick_rate: float | None) -> MoodParams:
