@@ -41,8 +41,9 @@ def curve_codes(curve: str | Sequence[str] | np.ndarray, n: int | None = None) -
         bad = sorted(set(arr.ravel().tolist()) - set(CURVES))
         if bad:
             raise ValueError(f"curve: expected one of {', '.join(CURVES)}, got {bad[0]!r}")
-        # CURVES is sorted alphabetically, so searchsorted gives the index.
-        arr = np.searchsorted(np.array(CURVES), arr).astype(np.int8)
+        names = np.array(CURVES)
+        order = np.argsort(names)  # searchsorted needs sorted names; CURVES need not be
+        arr = order[np.searchsorted(names[order], arr)].astype(np.int8)
     if arr.dtype.kind not in "iu" or (arr.size and (arr.min() < 0 or arr.max() >= len(CURVES))):
         raise ValueError(f"curve codes must be integers in [0, {len(CURVES)}), got {arr!r}")
     return arr.astype(np.int8, copy=False)
