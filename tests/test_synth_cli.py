@@ -16,6 +16,19 @@ def env(tmp_path_factory):
     return {**os.environ, "CROWDFACE_CACHE": str(tmp_path_factory.mktemp("cache"))}
 
 
+@pytest.fixture(scope="module")
+def graph_file(tmp_path_factory):
+    """The 90% graphs of ``builtin`` as a file (subprocesses then skip the database)."""
+    from sim.data.builtin import generate
+    from sim.data.prepare import prepare
+    from sim.motion.build import build_graphs
+    from sim.motion.graph import BuildParams
+    from sim.motion.graphfile import save_graphs
+
+    graphs = build_graphs(prepare(generate("builtin", 0)), BuildParams(compression=0.9))
+    return save_graphs(graphs, tmp_path_factory.mktemp("graphs") / "builtin.npz")
+
+
 def crowdface(env, *args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "sim", *args], capture_output=True, text=True, env=env
@@ -46,29 +59,34 @@ def test_csv_out_loads_back_through_the_openface_loader(env, tmp_path):
     assert db.sequences[0].frames.shape == (summary["frames"], 68, 2)
 
 
-def test_peak_to_peak_npz_and_no_variation_is_deterministic(env, tmp_path):
+def test_peak_to_peak_npz_without_variation(env, tmp_path, graph_file):
     from sim.export import read_clip_npz
+    from sim.motion.graphfile import load_graphs
+    from sim.motion.synth import Synthesizer
 
-    clips = []
-    for i in range(2):
-        out = tmp_path / f"p{i}.npz"
-        r = crowdface(
-            env,
-            "synth",
-            "--from",
-            "fear",
-            "--to",
-            "surprise",
-            "--no-variation",
-            "--seed",
-            str(i),
-            "--out",
-            str(out),
-        )
-        assert r.returncode == 0, r.stderr
-        clips.append(read_clip_npz(out))
-    assert clips[0].kind == "peak-to-peak"
-    assert np.array_equal(clips[0].frames, clips[1].frames)
+    out = tmp_path / "p.npz"
+    r = crowdface(
+        env,
+        "synth",
+        "--graphs",
+        str(graph_file),
+        "--from",
+        "fear",
+        "--to",
+        "surprise",
+        "--no-variation",
+        "--seed",
+        "5",
+        "--out",
+        str(out),
+    )
+    assert r.returncode == 0, r.stderr
+    clip = read_clip_npz(out)
+    synth = Synthesizer(load_graphs(graph_file))
+    fear = synth.clip("fear", None, variation=False)
+    want = synth.clip("surprise", None, start=fear.end_nodes, variation=False)
+    assert clip.kind == "peak-to-peak" and clip.label == "surprise"
+    np.testing.assert_array_equal(clip.frames, want.frames)
 
 
 @pytest.mark.parametrize(
@@ -80,10 +98,75 @@ def test_peak_to_peak_npz_and_no_variation_is_deterministic(env, tmp_path):
         (("--to", "anger", "--out", "x.txt"), "unknown output format"),
     ],
 )
-def test_bad_input_is_one_line_exit_2(env, tmp_path, args, message):
+def test_bad_input_is_one_line_exit_2(env, tmp_path, graph_file, args, message):
+    if "--graphs" not in args:
+        args = (*args, "--graphs", str(graph_file))
     if "--out" not in args:
         args = (*args, "--out", str(tmp_path / "c.csv"))
     r = crowdface(env, "synth", *args)
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert message in r.stderr
+
+
+@pytest.fixture(scope="module")
+def reduced_graph_file(tmp_path_factory):
+    """A graph file of a 51-landmark database (jaw line dropped)."""
+    from sim.data.builtin import generate
+    from sim.data.prepare import prepare
+    from sim.motion.build import build_graphs
+    from sim.motion.graph import BuildParams
+    from sim.motion.graphfile import save_graphs
+
+    db = generate("builtin", 0)
+    db.sequences = db.sequences[:14]
+    prepared = prepare(db, reduce=list(range(17, 68)))
+    graphs = build_graphs(
+        prepared,
+        BuildParams(sample_threshold=5.0, merge_threshold=5.0),
+        regions=prepared.meta["regions"],
+    )
+    return save_graphs(graphs, tmp_path_factory.mktemp("g") / "reduced.npz")
+
+
+def test_graph_file_for_another_landmark_count_is_exit_2(env, tmp_path, reduced_graph_file):
+    r = crowdface(
+        env,
+        "synth",
+        "--graphs",
+        str(reduced_graph_file),
+        "--to",
+        "happiness",
+        "--out",
+        str(tmp_path / "c.csv"),
+    )
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    assert "graphs are for 51 landmarks" in r.stderr and "reduced.npz" in r.stderr
+
+
+def test_label_no_peak_carries_is_exit_2(env, tmp_path):
+    from sim.data.builtin import generate
+    from sim.data.prepare import prepare
+    from sim.motion.build import build_graphs
+    from sim.motion.graph import BuildParams
+    from sim.motion.graphfile import save_graphs
+
+    db = generate("builtin", 0)
+    db.sequences = [s for s in db.sequences if s.label != "contempt"]
+    graphs = build_graphs(prepare(db), BuildParams(sample_threshold=5.0, merge_threshold=5.0))
+    path = save_graphs(graphs, tmp_path / "no_contempt.npz")
+    r = crowdface(
+        env, "synth", "--graphs", str(path), "--to", "contempt", "--out", str(tmp_path / "c.csv")
+    )
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    assert "no peak node of label 'contempt'" in r.stderr
+
+
+@pytest.mark.gl
+def test_png_contact_sheet(env, tmp_path, graph_file):
+    out = tmp_path / "sheet.png"
+    r = crowdface(env, "synth", "--graphs", str(graph_file), "--to", "surprise", "--out", str(out))
+    if r.returncode == 2 and "EGL" in r.stderr:
+        pytest.skip(f"no offscreen GL here: {r.stderr.strip()}")
+    assert r.returncode == 0, r.stderr
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
