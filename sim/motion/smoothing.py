@@ -16,8 +16,11 @@ joins the next without a jump.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
-from scipy.signal import savgol_filter
+from scipy.ndimage import convolve1d
+from scipy.signal import savgol_coeffs, savgol_filter
 
 from sim.data.sigmoid import fit_sigmoid
 
@@ -26,8 +29,15 @@ WINDOW = 7
 POLYORDER = 2
 
 
-def savgol(y: np.ndarray, window: int = WINDOW, polyorder: int = POLYORDER) -> np.ndarray:
+def savgol(
+    y: np.ndarray, window: int = WINDOW, polyorder: int = POLYORDER, *, mode: str = "interp"
+) -> np.ndarray:
     """Savitzky-Golay along axis 0 of (T, ...); windows shrink to fit short clips.
+
+    ``mode="interp"`` (polynomial fits at the ends) runs ``savgol_filter``; any other
+    mode is the same filter as ``savgol_filter(..., mode=mode)`` with the coefficients
+    cached per window (``savgol_filter`` recomputes them, a least-squares solve, on
+    every call: most of its cost on clip-sized arrays).
 
     Returns a new float32 array of ``y``'s shape; clips shorter than
     ``polyorder + 2`` frames come back unchanged (copied).
@@ -36,7 +46,14 @@ def savgol(y: np.ndarray, window: int = WINDOW, polyorder: int = POLYORDER) -> n
     w = min(window, t if t % 2 else t - 1)
     if w <= polyorder:
         return np.array(y, dtype=np.float32)
-    return savgol_filter(y, w, polyorder, axis=0, mode="interp").astype(np.float32, copy=False)
+    if mode == "interp":
+        return savgol_filter(y, w, polyorder, axis=0, mode="interp").astype(np.float32, copy=False)
+    return convolve1d(np.asarray(y, np.float32), _coeffs(w, polyorder), axis=0, mode=mode)
+
+
+@lru_cache(maxsize=64)
+def _coeffs(window: int, polyorder: int) -> np.ndarray:
+    return savgol_coeffs(window, polyorder).astype(np.float32)
 
 
 def pin_ends(y: np.ndarray, first: np.ndarray, last: np.ndarray) -> np.ndarray:

@@ -489,7 +489,9 @@ class Synthesizer:
                     frames[:, r.lm] += progress[:, i, None, None] * shift
             paths[r.name] = new
         if delta is not None:
-            flat = savgol(delta.reshape(n, -1)) if self.smoothing else delta.reshape(n, -1)
+            flat = delta.reshape(n, -1)
+            if self.smoothing:  # the ends are pinned to 0 below, so "nearest" edges do
+                flat = savgol(flat, mode="nearest")
             zero = np.zeros(flat.shape[1], dtype=np.float32)
             frames += pin_ends(flat, zero, zero).reshape(frames.shape)
         # A short draw (or a swap) must not move a landmark faster than max_speed (or
