@@ -147,6 +147,9 @@ def test_info_bad_files(env, tmp_path, built):
     arrays["format_version"] = np.array(99)
     np.savez(tmp_path / "new.npz", **arrays)
     one_line_error(crowdface(env, "graph", "info", tmp_path / "new.npz"), "newer")
+    arrays["format_version"] = np.array(0)
+    np.savez(tmp_path / "old.npz", **arrays)
+    one_line_error(crowdface(env, "graph", "info", tmp_path / "old.npz"), "older", "rebuild")
     evil = np.empty(1, dtype=object)
     evil[0] = ("os", "system")
     arrays["format_version"], arrays["meta"] = np.array(1), evil
