@@ -160,8 +160,12 @@ def test_interrupted_run_keeps_the_previous_files(env, tmp_path):
     assert [p.name for p in out.iterdir()] == ["tracks.npz"]
 
 
-def test_csv_per_character_reads_back(env, tmp_path):
-    r = crowdface(env, "run", PLAZA, "--seconds", 0.5, "--out", tmp_path, "--csv")
+def test_csv_per_character_and_png_poster(env, tmp_path):
+    r = crowdface(
+        env, "run", PLAZA, "--seconds", 0.5, "--out", tmp_path, "--csv", "--render", "png"
+    )
+    if r.returncode == 2 and "EGL" in r.stderr:
+        pytest.skip(r.stderr.strip())
     assert r.returncode == 0, r.stderr
     files = sorted((tmp_path / "csv").glob("*.csv"))
     assert len(files) == 205
@@ -170,13 +174,6 @@ def test_csv_per_character_reads_back(env, tmp_path):
     bob = list(tracks["names"]).index("bob")
     assert table.shape == (15, 5 + 136)
     np.testing.assert_allclose(table[:, 5:73], tracks["poses"][:, bob, :, 0], atol=1e-3)
-
-
-def test_render_png_poster(env, tmp_path):
-    r = crowdface(env, "run", PLAZA, "--seconds", 1, "--out", tmp_path, "--render", "png")
-    if r.returncode == 2 and "EGL" in r.stderr:
-        pytest.skip(r.stderr.strip())
-    assert r.returncode == 0, r.stderr
     assert (tmp_path / "plaza.png").stat().st_size > 1000
 
 

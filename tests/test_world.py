@@ -97,3 +97,21 @@ def test_faces_move_without_jumps(world, graphs):
         worst = max(worst, float(np.abs(world.poses - prev).max()))
         prev = world.poses.copy()
     assert worst < 6.0, worst  # px per tick at 30 ticks/s, faces ~200 px wide
+
+
+def test_without_idle_or_variation_faces_still_react(tmp_path, graphs):
+    path = tmp_path / "scene.yaml"
+    text = SCENE + "idle: {enabled: false}\nface: {variation: false, hold: 100ms}\n"
+    path.write_text(textwrap.dedent(text))
+    with World(load_scene(path), graphs=graphs) as w:
+        assert w.idle is None and "idle" not in w.systems
+        ann = w.row_of("ann")
+        w.send_stimulus(ann, "gift")
+        start = w.poses[ann].copy()
+        for _ in range(10):
+            w.step()
+        assert np.abs(w.poses[ann] - start).max() > 1.0
+        for _ in range(150):
+            w.step()
+        assert w.current_action(ann) is None and w.pools.state[ann] == 0
+        assert np.isfinite(w.poses).all()
