@@ -17,7 +17,7 @@ from sim.data.labels import CKPLUS_CODES
 from sim.data.npzdb import FORMAT_VERSION, load_npz, save_npz
 from sim.data.sequence import MotionDB, Sequence
 from sim.data.spec import load_db, split_spec
-from sim.data.tracks_csv import read_label_map, read_tracks
+from sim.data.tracks_csv import read_header, read_label_map, read_tracks
 from sim.errors import DatabaseError
 
 
@@ -482,6 +482,16 @@ def test_bad_mapping_files(tmp_path, name, text, match):
         read_label_map(tmp_path / name)
     with pytest.raises(DatabaseError, match=match):
         load_db(f"openface:{tmp_path / name}")
+
+
+def test_spreadsheet_byte_order_marks_are_skipped(tmp_path):
+    rng = np.random.default_rng(10)
+    track = openface_csv(tmp_path / "a.csv", face(rng, 3))
+    track.write_bytes(b"\xef\xbb\xbf" + track.read_bytes())
+    (tmp_path / "labels.csv").write_bytes(b"\xef\xbb\xbffile,label\na.csv,fear\n")
+    db = load_db(f"openface:{tmp_path / 'labels.csv'}")
+    assert [(s.label, s.n_frames) for s in db] == [("fear", 3)]
+    assert read_header(track)[0] == "frame"  # not "\ufeffframe"
 
 
 def test_folder_of_csvs_uses_its_mapping_and_skips_the_rest(tmp_path):

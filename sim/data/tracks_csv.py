@@ -4,6 +4,7 @@ All three write one row per frame (per face) with columns ``x_0..x_67`` and
 ``y_0..y_67`` in image pixels. What differs, and what is done about it:
 
 - OpenFace pads its header with spaces (``frame, face_id, ...``): names are stripped.
+  A UTF-8 byte-order mark (CSV files saved by spreadsheet programs) is skipped.
 - OpenFace marks failed frames with ``success`` = 0 (landmarks then are zeros): those
   rows are dropped. OpenFace 2 has a ``face_id`` column (several faces per file with
   FaceLandmarkVidMulti): each face becomes its own track. OpenFace 1.x has no face_id.
@@ -72,7 +73,7 @@ class LabelEntry:
 def read_header(path: Path) -> list[str]:
     """The stripped column names of a CSV file (``[]`` for an empty file)."""
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
+        with open(path, newline="", encoding="utf-8-sig") as fh:
             return [c.strip() for c in next(csv.reader(fh), [])]
     except FileNotFoundError:
         raise DatabaseError("file not found", str(path)) from None
@@ -97,7 +98,7 @@ def read_tracks(path: str | Path) -> list[Track]:
     """
     path = Path(path).expanduser()
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
+        with open(path, newline="", encoding="utf-8-sig") as fh:
             reader = csv.reader(fh)
             header = [c.strip() for c in next(reader, [])]
             cols = _columns(path, header)
@@ -294,7 +295,7 @@ def _entry_path(base: Path, name: str, where: Location) -> Path:
 
 def _read_csv_map(path: Path) -> list[LabelEntry]:
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
+        with open(path, newline="", encoding="utf-8-sig") as fh:
             reader = csv.reader(fh)
             header = [c.strip().lower() for c in next(reader, [])]
             if "file" not in header or "label" not in header:
