@@ -161,3 +161,23 @@ def test_errors(setup):
         synth.clip("anger", None)
     with pytest.raises(SynthesisError, match="hint fraction"):
         synth.hint("anger", None, fraction=0.0)
+
+
+def test_clip_from_an_idle_hop_is_neutral_to_peak(setup):
+    from sim.motion.idle import IdleMotion
+
+    _, graphs, synth, clf = setup
+    idle = IdleMotion(graphs, hop_interval_s=0.3, hold_s=0.1, fps=30)
+    rng = np.random.default_rng(11)
+    state = idle.start({r: np.zeros(4, np.int64) for r in graphs.regions}, rng)
+    for _ in range(40):
+        idle.advance(state, np.ones(4, bool), 1 / 30, rng)
+    nodes = idle.nodes(state)
+    start = {r: int(v[0]) for r, v in nodes.items()}
+    assert start != synth.source_nodes()
+    clip = synth.clip("happiness", rng, start=start)
+    assert clip.kind == "neutral-to-peak"
+    assert clf.predict(clip.frames[-1:]) == ["happiness"]
+    for name, g in graphs.regions.items():
+        pose = graphs.neutral[g.landmarks] + g.disp[start[name]]
+        np.testing.assert_allclose(clip.frames[0, g.landmarks], pose, atol=1e-3)

@@ -18,6 +18,7 @@ progress curve. All draws come from the caller's generator, in a fixed order.
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -43,8 +44,11 @@ LENGTH_RULES = ("precision", "longest")
 LENGTH_STD_FLOOR = 1.0
 #: Share of the graphs' 99.9th percentile node speed that variation may reach.
 SPEED_SHARE = 0.9
-#: Base clips kept before the cache is cleared.
-CACHE_SIZE = 4096
+#: Base clips kept (least recently used dropped first; ~16 kB each).
+CACHE_SIZE = 1024
+#: A start whose every region is within this (mean landmark px) of the neutral source,
+#: as idle hops leave a face, counts as neutral: its clip is neutral-to-peak.
+NEAR_NEUTRAL_PX = 1.5
 
 
 @dataclass(slots=True)
@@ -155,7 +159,7 @@ class Synthesizer:
         for g in graphs.regions.values():
             covered[np.asarray(g.landmarks, dtype=np.int64)] = True
         self._outside = np.flatnonzero(~covered)  # landmarks that stay at the neutral
-        self._cache: dict[tuple, _Base] = {}
+        self._cache: OrderedDict[tuple, _Base] = OrderedDict()
 
     def _region(self, g) -> _Region:
         lm = np.asarray(g.landmarks, dtype=np.int64)
@@ -196,8 +200,9 @@ class Synthesizer:
     ) -> Clip:
         """Walk from ``start`` (default: neutral) to the nearest peaks of ``to_label``.
 
-        From the neutral source this is a neutral-to-peak clip; from another
-        expression's peak, a peak-to-peak transition. ``to_label='neutral'`` is
+        From the neutral source (or nodes within ``NEAR_NEUTRAL_PX`` of it, where idle
+        hops leave a face) this is a neutral-to-peak clip; from another expression's
+        peak, a peak-to-peak transition. ``to_label='neutral'`` is
         ``to_neutral``. Raises ``SynthesisError`` for an unknown label, a label no
         peak carries, or an unknown start node.
         """
@@ -210,7 +215,7 @@ class Synthesizer:
         targets = tuple(
             r.paths.nearest_peak(s, k) for r, s in zip(self._regions, starts, strict=True)
         )
-        kind = NEUTRAL_TO_PEAK if starts == self._sources else PEAK_TO_PEAK
+        kind = self._kind(starts)
         return self._make(kind, k, starts, targets, rng, variation)
 
     def clip_to(
@@ -229,7 +234,7 @@ class Synthesizer:
         if missing:
             raise SynthesisError(f"no target node for region(s) {', '.join(missing)}", "targets")
         tg = tuple(r.paths.check_node(targets[r.name]) for r in self._regions)
-        kind = NEUTRAL_TO_PEAK if starts == self._sources else PEAK_TO_PEAK
+        kind = self._kind(starts)
         return self._make(kind, k, starts, tg, rng, variation)
 
     def to_neutral(
@@ -299,6 +304,14 @@ class Synthesizer:
             r.paths.check_node(start[r.name]) if r.name in start else 0 for r in self._regions
         )
 
+    def _kind(self, starts: tuple[int, ...]) -> str:
+        """Neutral-to-peak from (near) the source in every region, else peak-to-peak."""
+        near = all(
+            r.timing.mean_disp[s] <= NEAR_NEUTRAL_PX
+            for r, s in zip(self._regions, starts, strict=True)
+        )
+        return NEUTRAL_TO_PEAK if near else PEAK_TO_PEAK
+
     def _n_out(self, length: float) -> int:
         """Frames at ``fps`` for a motion of ``length`` frames at ``db_fps``."""
         return max(2, int(round((max(length, 1.0) - 1.0) * self.fps / self.db_fps)) + 1)
@@ -316,8 +329,10 @@ class Synthesizer:
         if base is None:
             base = self._build(kind, k, starts, targets, fraction)
             if len(self._cache) >= CACHE_SIZE:
-                self._cache.clear()
+                self._cache.popitem(last=False)
             self._cache[key] = base
+        else:
+            self._cache.move_to_end(key)
         if not variation:
             return Clip(
                 frames=base.frames.copy(),

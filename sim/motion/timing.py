@@ -43,6 +43,7 @@ class RegionTiming:
         )
         self.n_run = total
         self.norm = np.sqrt((disp.astype(np.float64) ** 2).sum(axis=(1, 2)))
+        self.mean_disp = np.linalg.norm(disp, axis=-1).mean(axis=1)  # (N,) mean landmark px
         peak = np.asarray(graph.peak, dtype=bool)
         self.peak = peak
         self.len_mean = np.where(peak, np.asarray(graph.peak_len_mean, np.float64), np.nan)
