@@ -108,8 +108,11 @@ class RegionPaths:
             return hit
         peaks = np.flatnonzero(self.peak[:, label])
         if peaks.size == 0:
+            have = [LABELS[k] for k in np.flatnonzero(self.peak.any(axis=0))]
             raise SynthesisError(
-                f"region {self.name!r} has no peak node of label {LABELS[label]!r}", "label"
+                f"region {self.name!r} has no peak node of label {LABELS[label]!r} "
+                f"(labels with peaks: {', '.join(have) or 'none'})",
+                "label",
             )
         dist, _ = self.tree(source)
         d = dist[peaks]
