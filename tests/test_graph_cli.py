@@ -133,6 +133,16 @@ def test_build_out_that_cannot_be_written(env, tmp_path, built):
     assert blocker.read_text() == "x"
 
 
+def test_build_from_a_database_of_another_layout(env, tmp_path):
+    from sim.data.export import export_npz
+    from sim.data.sequence import MotionDB, Sequence
+
+    frames = np.random.default_rng(0).uniform(100, 400, (4, 20, 2)).astype(np.float32)
+    db = export_npz(MotionDB([Sequence(frames, "fear", "S1", "t")]), tmp_path / "db20.npz")
+    r = crowdface(env, "graph", "build", "--db", f"npz:{db}", "--out", tmp_path / "g.npz")
+    one_line_error(r, str(db), "needs landmark 26", "has 20 landmarks")
+
+
 def test_info_bad_files(env, tmp_path, built):
     out, _, _ = built
     one_line_error(crowdface(env, "graph", "info", tmp_path / "nope.npz"), "no such graph file")

@@ -289,7 +289,8 @@ def test_reduce_keeps_landmarks_and_remaps_regions():
         ({"anchors": [30]}, "anchors: expected at least 2 anchor landmarks, got 1"),
         ({"head_window": -1}, "head_window: expected a non-negative frame count, got -1"),
         ({"iterations": 0}, "iterations: expected a positive iteration count, got 0"),
-        ({"regions": {"mouth": [48, 99]}}, "regions: region 'mouth'"),
+        ({"regions": {"mouth": [48, 99]}}, "test: region 'mouth' needs landmark 99, but the"),
+        ({"regions": {"mouth": [48, -1]}}, "regions: region 'mouth'"),
     ],
 )
 def test_bad_options_are_input_errors(kwargs, match):

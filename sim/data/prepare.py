@@ -121,6 +121,14 @@ def prepare(
             where,
         )
     n_lm = db.n_landmarks
+    for name, idx in regions.items():  # the usual cause: a database of another layout
+        beyond = [i for i in idx if isinstance(i, int | np.integer) and i >= n_lm]
+        if beyond:
+            raise DatabaseError(
+                f"region {name!r} needs landmark {max(beyond)}, but the database has {n_lm} "
+                "landmarks per frame (expected the iBUG 68-point layout, or regions for this one)",
+                where,
+            )
     table = check_regions(regions, n_lm)
     anchor_idx = _indices(
         anchors, n_lm, "anchors", default=STABLE_LANDMARKS if n_lm == 68 else range(n_lm)
