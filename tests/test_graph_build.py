@@ -148,7 +148,7 @@ def test_compression_matches_the_documented_layout():
     assert gs.compression() == pytest.approx(1 - gs.nbytes() / gs.baseline_nbytes())
 
 
-def test_a_node_per_pose_graph_has_zero_compression():
+def test_tiny_thresholds_leave_a_node_per_pose_but_the_shared_source():
     gs = build(db_of(seq([0, 5, 10, 15]), seq([0, -5, -10], subject="S2")), 1e-3)
     assert gs.regions["all"].n_nodes == 6  # 7 poses, both neutrals are the source
     base = 7 * node_bytes(1) + 5 * EDGE_BYTES
