@@ -100,10 +100,11 @@ class Synthesizer:
         noisy estimates and so runs long (on ``builtin`` at 90% compression: 1.74 +- 3.16
         frames off the samples' lengths, against 0.07 +- 0.49 for ``"precision"``).
     max_speed : float or None
-        Fastest landmark motion (px per database frame) a drawn duration may produce:
-        variation never shortens a clip beyond it (a clip whose base is already faster
-        is never shortened). Default: ``SPEED_SHARE`` of the 99.9th percentile of the
-        graphs' node landmark speeds, i.e. just under the fastest motion recorded.
+        Fastest landmark motion (px per database frame) variation may produce: a
+        varied clip that moves any landmark faster (a short draw, a swap) is stretched
+        in time until it does not (a base already faster is never made faster).
+        Default: ``SPEED_SHARE`` of the 99.9th percentile of the graphs' node landmark
+        speeds, i.e. just under the fastest motion recorded.
     """
 
     def __init__(
@@ -163,7 +164,9 @@ class Synthesizer:
 
     def _region(self, g) -> _Region:
         lm = np.asarray(g.landmarks, dtype=np.int64)
-        if lm.size == 0 or lm.min() < 0 or lm.max() >= self.n_landmarks:
+        if lm.size == 0:
+            raise SynthesisError(f"graphs: region {g.name!r} has no landmarks", "graphs")
+        if lm.min() < 0 or lm.max() >= self.n_landmarks:
             raise SynthesisError(
                 f"graphs: region {g.name!r} indexes landmarks {int(lm.min())}..{int(lm.max())} "
                 f"but the face has {self.n_landmarks}",
