@@ -11,12 +11,12 @@ import textwrap
 import esper
 import numpy as np
 import pytest
+from test_world_fakes import FakeIdle, FakeSynth
 
 from sim.data.labels import LABELS
 from sim.pools import HOLDING, IDLE, PLAYING
 from sim.scene import load_scene
 from sim.world import World
-from tests.test_world_fakes import FakeIdle, FakeSynth
 
 SCENE = """\
 seed: 1
