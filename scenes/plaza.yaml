@@ -90,6 +90,7 @@ events:
   - {at: 1s, stimulus: gift, from: alice, to: bob}
   - {at: 3s, stimulus: gift, from: bob, to: dora}
   - {at: 4s, stimulus: insult, from: carl, to: [bob, dora]}
+  - {at: 4500ms, stimulus: insult, from: carl, to: bob}     # twice: bob's smile turns
   - {at: 6s, stimulus: news, to: gus}           # gus whispers; neighbours copy `whisper`
   - {at: 9s, stimulus: rumour, from: gus, to: {center: [0, -3], radius: 4}}
   - {at: 11s, stimulus: theft, to: [alice, carl]}   # no source: both must know it
