@@ -35,7 +35,7 @@ from sim.data.labels import LABELS
 from sim.motion.classify import LabelClassifier
 from sim.motion.regions import DEFAULT_REGIONS
 from sim.motion.synth import Synthesizer
-from sim.motion.timing import resample
+from sim.motion.timing import peak_frame, resample
 
 #: Varied clips per training sample for ``label_accuracy`` and the speed check.
 VARIED_PER_SAMPLE = 3
@@ -63,23 +63,8 @@ def frame_speeds(frames: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.diff(frames, axis=0), axis=-1)
 
 
-#: A region whose mean landmark displacement never reaches this (px) has no peak.
-STILL_PX = 0.25
-#: Displacements within this share of a region's largest, or within ``PEAK_TOL_PX``
-#: (far below tracker precision, ~1 px), count as its peak.
-PEAK_TOL = 0.01
-PEAK_TOL_PX = 0.05
-
-
 def region_peak_frames(frames: np.ndarray, neutral: np.ndarray, regions) -> np.ndarray:
-    """Peak frame of each region that moves: the last frame at its largest displacement.
-
-    A region's displacement is its mean landmark distance from ``neutral``; its peak
-    frame is the last frame within ``PEAK_TOL`` (relative) or ``PEAK_TOL_PX`` of the
-    largest value, so a
-    region that reaches its pose early and holds it peaks at the end, while one that
-    overshoots and comes back (the paper's "distinguishable region timings") peaks
-    where it overshot.
+    """``timing.peak_frame`` of each region that moves (mean landmark displacement).
 
     Parameters
     ----------
@@ -90,16 +75,14 @@ def region_peak_frames(frames: np.ndarray, neutral: np.ndarray, regions) -> np.n
     Returns
     -------
     ndarray, shape (R',), int
-        One frame per region whose displacement reaches ``STILL_PX`` (a region the
-        expression leaves still has no peak to time).
+        One frame per region that moves (a region the expression leaves still has no
+        peak to time).
     """
     out = []
     for idx in regions.values():
-        d = np.linalg.norm(frames[:, idx] - neutral[idx], axis=-1).mean(axis=1)
-        top = d.max()
-        if top >= STILL_PX:
-            tol = max(top * PEAK_TOL, PEAK_TOL_PX)
-            out.append(int(np.flatnonzero(d >= top - tol)[-1]))
+        f = peak_frame(np.linalg.norm(frames[:, idx] - neutral[idx], axis=-1).mean(axis=1))
+        if f is not None:
+            out.append(f)
     return np.array(out or [0])
 
 

@@ -29,7 +29,7 @@ from sim.errors import SynthesisError
 from sim.motion.clip import Clip
 from sim.motion.paths import RegionPaths
 from sim.motion.smoothing import pin_ends, savgol, smooth
-from sim.motion.timing import RegionTiming, resample
+from sim.motion.timing import RegionTiming, peak_frame, resample
 from sim.motion.variation import Neighbours, draw_z
 
 NEUTRAL_TO_PEAK = "neutral-to-peak"
@@ -38,6 +38,8 @@ TO_NEUTRAL = "to-neutral"
 HINT = "hint"
 #: Kinds whose coordinates follow an onset curve, so the sigmoid fit applies.
 SIGMOID_KINDS = frozenset({NEUTRAL_TO_PEAK, TO_NEUTRAL})
+#: Frames before the end a varied neutral-to-peak region may peak (else its swap is undone).
+PEAK_SLACK = 2
 #: Rules for the common region length (see ``Synthesizer``).
 LENGTH_RULES = ("precision", "longest")
 #: Floor (frames) added to a peak's length spread in the precision weights.
@@ -462,9 +464,8 @@ class Synthesizer:
             mean = self._common_length(base.lengths, base.own_stds)
             length = max(mean + z * float(np.mean(base.stds)), 0.5 * mean)
         n = self._n_out(length)
-        frames = resample(base.frames, n)
-        if frames is base.frames:
-            frames = frames.copy()
+        plain = resample(base.frames, n)
+        frames = plain.copy()
         progress = None
         delta = None
         x = np.linspace(0.0, 1.0, n)
@@ -512,6 +513,17 @@ class Synthesizer:
                 flat = savgol(flat, mode="nearest")
             zero = np.zeros(flat.shape[1], dtype=np.float32)
             frames += pin_ends(flat, zero, zero).reshape(frames.shape)
+        if base.kind == NEUTRAL_TO_PEAK:
+            # A swap that makes a region peak before the end (and come back) is
+            # rejected: region peaks must stay together (sec. 5 step 3).
+            for i, r in enumerate(self._regions):
+                if paths[r.name] is base.paths[i]:
+                    continue
+                d = frames[:, r.lm] - self.neutral[r.lm]
+                f = peak_frame(np.sqrt((d * d).sum(axis=-1)).mean(axis=1))
+                if f is not None and f < n - 1 - PEAK_SLACK:
+                    frames[:, r.lm] = plain[:, r.lm]
+                    paths[r.name] = base.paths[i]
         # A short draw (or a swap) must not move a landmark faster than max_speed (or
         # the base clip's own top speed, if higher): stretch the clip in time if so.
         # Linear resampling cannot raise the top speed above v * (n - 1) / (m - 1).

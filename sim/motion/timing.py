@@ -112,6 +112,28 @@ class RegionTiming:
         return a_s * len_source + a_t * len_target
 
 
+#: A region whose mean landmark displacement never reaches this (px) has no peak.
+STILL_PX = 0.25
+#: Displacements within this share of a region's largest, or within ``PEAK_TOL_PX``
+#: (far below tracker precision, ~1 px), count as its peak.
+PEAK_TOL = 0.01
+PEAK_TOL_PX = 0.05
+
+
+def peak_frame(mag: np.ndarray) -> int | None:
+    """Peak frame of a region's displacement curve ``mag`` (T,): the last frame at its top.
+
+    The last frame within ``PEAK_TOL`` (relative) or ``PEAK_TOL_PX`` of the largest
+    value, so a region that reaches its pose early and holds it peaks at the end, while
+    one that overshoots and comes back peaks where it overshot. None for a region that
+    stays still (below ``STILL_PX``).
+    """
+    top = float(mag.max())
+    if top < STILL_PX:
+        return None
+    return int(np.flatnonzero(mag >= top - max(top * PEAK_TOL, PEAK_TOL_PX))[-1])
+
+
 def resample(seq: np.ndarray, n: int) -> np.ndarray:
     """Linear resampling in time of (m, ...) to (n, ...), keeping both ends."""
     m = seq.shape[0]
