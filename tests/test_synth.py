@@ -116,6 +116,12 @@ def test_no_pose_jumps_and_region_peaks_together(setup):
             assert frame_speeds(clip.frames).max() < db_speed
             peaks = region_peak_frames(clip.frames, graphs.neutral, regions)
             assert np.ptp(peaks) <= 2, (label, peaks)
+        for other in EMOTIONS:  # transitions and returns stay as smooth
+            if other != label:
+                p2p = synth.clip(other, rng, start=clip.end_nodes)
+                back = synth.to_neutral(p2p.end_nodes, rng)
+                assert frame_speeds(p2p.frames).max() < db_speed
+                assert frame_speeds(back.frames).max() < db_speed
 
 
 def test_sequencing_peak_to_peak_to_neutral_and_hint(setup):
