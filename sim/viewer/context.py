@@ -39,10 +39,39 @@ def create_offscreen(require: int = GL_REQUIRE) -> Any:
     return ctx
 
 
+def check_offscreen(require: int = GL_REQUIRE) -> None:
+    """Raise the "no EGL: ..." ``ViewerError`` now rather than after a long run."""
+    create_offscreen(require).release()
+
+
 def check_display() -> None:
     """Raise ``ViewerError`` when no X11/Wayland display is named in the environment."""
     if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         raise ViewerError(f"no display: DISPLAY is not set; {NO_DISPLAY_HINT}")
+
+
+def connect_display() -> Any:
+    """Check the environment and connect glfw to the display; return the glfw module.
+
+    Raises
+    ------
+    ViewerError
+        "no display: ..." when no display is named or glfw cannot connect to it.
+    """
+    check_display()
+    try:
+        import glfw
+    except ImportError as exc:  # the wheel bundles libglfw; a broken install lands here
+        raise ViewerError(f"no glfw: {exc}; {NO_DISPLAY_HINT}") from None
+    errors: list[str] = []
+    glfw.set_error_callback(lambda code, msg: errors.append(_text(msg)))
+    if not glfw.init():
+        where = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+        raise ViewerError(
+            f"no display: cannot open display {where!r} "
+            f"({'; '.join(errors) or 'glfw.init failed'}); {NO_DISPLAY_HINT}"
+        )
+    return glfw
 
 
 def open_window(
@@ -56,21 +85,11 @@ def open_window(
         "no display: ..." when there is no display or glfw cannot connect to it,
         "no OpenGL 4.3 window ..." when the display has no such context to offer.
     """
-    check_display()
-    try:
-        import glfw
-    except ImportError as exc:  # the wheel bundles libglfw; a broken install lands here
-        raise ViewerError(f"no glfw: {exc}; {NO_DISPLAY_HINT}") from None
+    glfw = connect_display()  # glfw.init again is a no-op
     import moderngl
 
     errors: list[str] = []
     glfw.set_error_callback(lambda code, msg: errors.append(_text(msg)))
-    if not glfw.init():
-        where = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
-        raise ViewerError(
-            f"no display: cannot open display {where!r} "
-            f"({'; '.join(errors) or 'glfw.init failed'}); {NO_DISPLAY_HINT}"
-        )
     glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, require // 100)
     glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, require % 100 // 10)
     glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)

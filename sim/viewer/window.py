@@ -65,14 +65,17 @@ class Viewer:
         world_factory: WorldFactory | None = None,
         visible: bool = True,
     ) -> None:
-        from sim.viewer.context import check_display
+        from sim.viewer.context import close_window, connect_display
 
-        check_display()  # before the (slow) world: say so at once
+        glfw = connect_display()  # before the (slow) world: no display is said at once
         self.scene_path = Path(scene_path)
         self.seed = seed
         self.world_factory = world_factory or default_world
-        self.world = self._build_world()  # a bad scene raises here: CLI exit 2
-        import glfw
+        try:
+            self.world = self._build_world()  # a bad scene raises here: CLI exit 2
+        except BaseException:
+            close_window(None)
+            raise
 
         from sim.viewer.context import open_window
         from sim.viewer.renderer import CrowdRenderer

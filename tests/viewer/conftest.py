@@ -46,41 +46,78 @@ def ctx(egl_context):
         assert context.error == "GL_NO_ERROR"
 
 
+class _Xvfb:
+    """A private Xvfb server, restarted if something killed it between tests."""
+
+    def __init__(self, exe: str, log_dir) -> None:
+        self.exe, self.log_dir = exe, log_dir
+        self.proc: subprocess.Popen | None = None
+        self.name: str | None = None
+        self.restarts = -1
+
+    def ensure(self) -> str:
+        if self.proc is not None and self.proc.poll() is None:
+            return self.name
+        self.restarts += 1
+        # Explicit numbers away from :0.. (other sessions' servers take the low ones with
+        # -displayfd); a number in use makes Xvfb exit, then the next one is tried.
+        first = 100 + os.getpid() % 400
+        for number in range(first, first + 20):
+            if self._start(number):
+                self.name = f":{number}"
+                os.environ["DISPLAY"] = self.name
+                return self.name
+        pytest.skip("Xvfb did not start (see its logs under the test tmp dir)")
+
+    def _start(self, number: int) -> bool:
+        read_fd, write_fd = os.pipe()
+        with open(self.log_dir / f"xvfb-{self.restarts}-{number}.log", "w") as log:
+            self.proc = subprocess.Popen(
+                [self.exe, f":{number}", "-displayfd", str(write_fd)]
+                + ["-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+                pass_fds=(write_fd,),
+                stdout=log,
+                stderr=log,
+            )
+        os.close(write_fd)
+        with os.fdopen(read_fd) as fh:
+            ready = fh.readline().strip()  # written once the server accepts clients
+        if ready == str(number) and self.proc.poll() is None:
+            return True
+        self.stop()
+        return False
+
+    def stop(self) -> None:
+        if self.proc is not None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+            self.proc = None
+
+
 @pytest.fixture(scope="session")
-def display() -> Iterator[str]:
-    """An X display: ``$DISPLAY`` if set, else a private ``Xvfb`` (skip if none)."""
+def _xserver(tmp_path_factory) -> Iterator[_Xvfb | None]:
     if os.environ.get("DISPLAY"):
-        yield os.environ["DISPLAY"]
+        yield None
         return
     xvfb = shutil.which("Xvfb")
     if xvfb is None:
         pytest.skip("no DISPLAY and no Xvfb (apt-get install xvfb)")
-    read_fd, write_fd = os.pipe()
-    proc = subprocess.Popen(
-        [xvfb, "-displayfd", str(write_fd), "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
-        pass_fds=(write_fd,),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    os.close(write_fd)
-    with os.fdopen(read_fd) as fh:
-        number = fh.readline().strip()  # Xvfb writes its display number once it is ready
-    if not number:
-        proc.kill()
-        proc.wait()
-        pytest.skip("Xvfb did not start")
-    name = f":{number}"
-    os.environ["DISPLAY"] = name
+    server = _Xvfb(xvfb, tmp_path_factory.mktemp("xvfb"))
     try:
-        yield name
+        yield server
     finally:
+        server.stop()
         os.environ.pop("DISPLAY", None)
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+
+
+@pytest.fixture
+def display(_xserver) -> str:
+    """An X display: ``$DISPLAY`` if set, else a private ``Xvfb`` (skip if neither)."""
+    return os.environ["DISPLAY"] if _xserver is None else _xserver.ensure()
 
 
 @pytest.fixture(scope="session")

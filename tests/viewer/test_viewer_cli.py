@@ -42,9 +42,11 @@ def test_view_without_display_is_one_line_exit_2(tmp_path):
 def test_view_with_unreachable_display_is_one_line_exit_2(tmp_path):
     scene = tmp_path / "s.yaml"
     scene.write_text(SCENE)
-    r = _run(["view", str(scene)], {"DISPLAY": ":4321"}, drop=("WAYLAND_DISPLAY",))
+    env = {"DISPLAY": ":4321", "CROWDFACE_CACHE": str(tmp_path / "cache")}
+    r = _run(["view", str(scene)], env, drop=("WAYLAND_DISPLAY",))
     assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
     assert r.stderr.startswith("crowdface: error: no display: cannot open display ':4321'")
+    assert not (tmp_path / "cache").exists()  # said before any world was built
 
 
 def test_offscreen_without_egl_is_one_line_viewer_error(tmp_path):
@@ -101,3 +103,26 @@ def test_view_runs_frames_and_exits_0(tmp_path, display, graph_cache):
     summary = json.loads(r.stdout)
     assert summary["name"] == "square" and summary["characters"] == 4
     assert (summary["frames"], summary["ticks"], summary["sent"]) == (5, 0, [])
+
+
+def test_run_render_without_egl_is_one_line_exit_2(tmp_path, graph_cache):
+    """Through ``crowdface run --render png``: the CLI prints the ViewerError, exit 2."""
+    scene = tmp_path / "s.yaml"
+    scene.write_text(SCENE)
+    env = {"CROWDFACE_CACHE": graph_cache}
+    env["__EGL_VENDOR_LIBRARY_FILENAMES"] = str(tmp_path / "none.json")
+    out = tmp_path / "out"
+    r = _run(["run", str(scene), "--seconds", "0.2", "--render", "png", "--out", str(out)], env)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.startswith("crowdface: error: no EGL: cannot create an OpenGL 4.3 context")
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+    assert not (out / "square.png").exists()
+
+
+def test_check_offscreen(tmp_path, egl_context):
+    code = "from sim.viewer.context import check_offscreen; check_offscreen()"
+    env = {**os.environ, "__EGL_VENDOR_LIBRARY_FILENAMES": str(tmp_path / "none.json")}
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert r.returncode == 1 and "ViewerError: no EGL" in r.stderr
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
