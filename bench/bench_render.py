@@ -4,7 +4,10 @@
 moods, the per-frame upload (poses, faces, tints), the one instanced draw and
 ``ctx.finish()`` (a sync without readback). Poses alternate between two arrays so no
 frame reuses the previous upload. ``render_upload_bytes_10k``: bytes written to GL
-buffers per frame at 10,000 faces. Records carry the GL renderer string.
+buffers per frame at 10,000 faces. Records carry the GL renderer string, the draw
+mode (faces of ~18 px at 1k and ~6 px at 10k are drawn in lines mode) and face height.
+``render_ms_1k_quads``: the 1k frame with lines mode off (every point and segment an
+anti-aliased quad, what faces of 32 px and more get).
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ def _crowd(n: int, seed: int = 0):
     return poses, positions, moods, EMOTIONS
 
 
-def _frame_fn(ctx, canvas, poses, positions, moods, emotions, layout, cam):
+def _frame_fn(ctx, canvas, poses, positions, moods, emotions, layout, cam, lod=True):
     """One full frame (tints, upload, draw, finish); alternates the two pose arrays."""
     from sim.viewer.palette import mood_colors
 
@@ -39,7 +42,7 @@ def _frame_fn(ctx, canvas, poses, positions, moods, emotions, layout, cam):
     def render() -> None:
         canvas.begin()
         colors = mood_colors(moods, emotions)
-        canvas.crowd.draw(poses[frame[0] % 2], positions, colors, cam, layout, SIZE)
+        canvas.crowd.draw(poses[frame[0] % 2], positions, colors, cam, layout, SIZE, lod=lod)
         ctx.finish()
         frame[0] += 1
 
@@ -57,20 +60,28 @@ def _render_records(quick: bool) -> list[Record]:
     records = []
     try:
         canvas = Canvas(ctx, SIZE)
-        for n, name in ((1000, "render_ms_1k"), (10000, "render_ms_10k")):
+        for n, name, lod in (
+            (1000, "render_ms_1k", True),
+            (10000, "render_ms_10k", True),
+            (1000, "render_ms_1k_quads", False),
+        ):
             poses, positions, moods, emotions = _crowd(n)
             layout = make_layout(positions, poses[0])
             cam = Camera()
             cam.fit(*layout.bounds(positions), SIZE)
-            render = _frame_fn(ctx, canvas, poses, positions, moods, emotions, layout, cam)
+            render = _frame_fn(ctx, canvas, poses, positions, moods, emotions, layout, cam, lod)
             calls = canvas.crowd.draw_calls
-            repeat = 5 if quick else (15 if n > 1000 else 30)
+            repeat = 5 if quick else (15 if n > 1000 or not lod else 30)
             t, times = median_time(render, repeat=repeat, warmup=2)
             draws = (canvas.crowd.draw_calls - calls) / (repeat + 2)
             detail = {
                 "faces": n,
                 "size": list(SIZE),
                 "draw_calls_per_frame": draws,
+                "mode": canvas.crowd.last_mode,
+                "face_px": round(
+                    2.0 * float(layout.half_extent[1]) * cam.zoom * layout.face_scale, 1
+                ),
                 "upload_bytes": canvas.crowd.last_upload_bytes,
                 "runs_ms": [round(x * 1e3, 2) for x in times],
                 **gl,
@@ -94,5 +105,8 @@ def _render_records(quick: bool) -> list[Record]:
 
 
 BENCHMARKS: list[Bench] = [
-    Bench(("render_ms_1k", "render_ms_10k", "render_upload_bytes_10k"), _render_records)
+    Bench(
+        ("render_ms_1k", "render_ms_10k", "render_upload_bytes_10k", "render_ms_1k_quads"),
+        _render_records,
+    )
 ]
