@@ -24,8 +24,10 @@ from sim.viewer.palette import BACKGROUND, mood_colors
 SPEEDS = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
 #: Longest frame time fed to the accumulator (a stall does not fast-forward).
 MAX_FRAME_S = 0.25
-#: Ticks per frame at most; a longer backlog is dropped (the view stays responsive).
+#: Ticks per frame at most, and wall time spent on them; a longer backlog is dropped
+#: (the view stays responsive; each tick is still the scene's fixed dt).
 MAX_STEPS = 32
+STEP_BUDGET_S = 0.1
 CLICK_SLOP_PX = 4.0
 FLASH_S = 2.5
 
@@ -171,8 +173,12 @@ class Viewer:
         self.accumulator -= n * dt
         if n > MAX_STEPS:
             n, self.accumulator = MAX_STEPS, 0.0
-        for _ in range(n):
+        start = time.perf_counter()
+        for k in range(n):
             self.world.step()
+            if time.perf_counter() - start > STEP_BUDGET_S and k + 1 < n:
+                n, self.accumulator = k + 1, 0.0  # too slow for this speed: drop the rest
+                break
         self.steps += n
         return n
 
@@ -200,6 +206,7 @@ class Viewer:
         names = list(world.names)
         self.selected = names.index(old_name) if old_name in names else None
         self.accumulator = 0.0
+        self._camera_moved = True  # kept as it is, even if the new poses need a new layout
         self.error = None
         self.reloads += 1
         self.say(f"reloaded {self.scene_path.name}")

@@ -215,3 +215,20 @@ def test_real_world_window_click_and_stimulus(display, scene_file, graph_cache, 
         x, y = (int(c * v._pixel_ratio()) for c in _screen_of(v, 2))
         assert ink_mask(_pixels(v))[y - 30 : y + 30, x - 30 : x + 30].mean() > 0.01
         assert v.ctx.error == "GL_NO_ERROR"
+
+
+def test_slow_ticks_drop_the_backlog_instead_of_freezing(viewer):
+    import time as _time
+
+    v = viewer
+    real_step = v.world.step
+
+    def slow_step():
+        _time.sleep(0.06)
+        real_step()
+
+    v.world.step = slow_step
+    v.speed_index = len(SPEEDS) - 1  # x8: 0.25 s frames ask for 40 ticks of 50 ms
+    n = v.advance(0.25)
+    assert 1 <= n <= 3 and v.accumulator == 0.0
+    assert v.world.tick == n
