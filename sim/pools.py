@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sim.behaviour.decay import DecayPool
+
 # Face states (``CrowdPools.state``).
 IDLE, PLAYING, HOLDING = 0, 1, 2
 # Clip kinds (``CrowdPools.kind``): what plays and what follows it.
@@ -34,17 +36,11 @@ class CrowdPools:
         self.position = np.zeros((n, 2), np.float32)  # metres
         self.radius = np.zeros(n, np.float32)  # perception radius, metres
         self.mindmap_id = np.zeros(n, np.int16)
-        # mood model (eq. 2-4 and decay)
+        # mood model (eq. 2-4); decay columns (start, elapsed, curve, hints) in ``decay``
         self.mood = np.zeros((n, e), np.float32)
         self.personality = np.zeros((n, e), np.float32)
         self.context = np.zeros((n, e), np.float32)
-        self.decay_start = np.zeros((n, e), np.float32)
-        self.decay_elapsed = np.zeros(n, np.float32)
-        self.decay_duration = np.ones(n, np.float32)
-        self.decaying = np.zeros(n, bool)
-        self.curve = np.zeros(n, np.int8)  # decay curve code (sim.behaviour.mindmap.CURVES)
-        self.hint_interval = np.full(n, np.inf, np.float32)
-        self.next_hint = np.full(n, np.inf, np.float32)
+        self.decay = DecayPool(n, e, np.float32)
         # contagion
         self.last_perceived = np.full(n, -np.inf, np.float64)
         self.hop = np.zeros(n, np.int16)  # hops of the stimulus behind the current reaction
@@ -63,8 +59,8 @@ class CrowdPools:
 
     def nbytes(self) -> int:
         """Bytes held by the columns."""
-        total = sum(v.nbytes for v in vars(self).values() if isinstance(v, np.ndarray))
-        return total + sum(v.nbytes for v in self.nodes.values())
+        cols = [*vars(self).values(), *vars(self.decay).values(), *self.nodes.values()]
+        return sum(v.nbytes for v in cols if isinstance(v, np.ndarray))
 
 
 @dataclass(slots=True)

@@ -255,8 +255,7 @@ class World:
         p.position[:] = np.concatenate(pos) if pos else np.zeros((0, 2))
         p.personality[:] = np.concatenate(pers)
         p.mood[:] = np.concatenate(mood)
-        p.decay_start[:] = p.mood
-        p.decaying[:] = np.any(p.mood != p.personality, axis=1)  # a starting mood fades too
+        p.decay.restart(np.any(p.mood != p.personality, axis=1), p.mood)  # a starting mood fades
         p.mindmap_id[:] = [mm_names.index(m) for m in maps]
         default_r = sc.perception.radius
         p.radius[:] = [default_r if r is None else r for chunk in radius for r in chunk]
@@ -270,15 +269,15 @@ class World:
             if chunk is not None:
                 p.context[row : row + size] = chunk
             row += size
-        from sim.behaviour.mindmap import CURVES
-
         self.actions = ActionTable(self.mindmap_list, self.emotions)
         for mid, mm in enumerate(self.mindmap_list):
-            sel = p.mindmap_id == mid
-            p.curve[sel] = CURVES.index(mm.params.decay_curve)
-            p.decay_duration[sel] = max(float(mm.params.decay_duration), 1e-6)
-            hint = mm.params.hint_interval
-            p.hint_interval[sel] = np.inf if hint is None else float(hint)
+            prm = mm.params
+            p.decay.configure(
+                p.mindmap_id == mid,
+                duration=prm.decay_duration,
+                curve=prm.decay_curve,
+                hint_interval=prm.hint_interval,
+            )
         for r, node in self.synth.source_nodes().items():
             p.nodes[r][:] = node
         neutral = getattr(self.graphs, "neutral", None)

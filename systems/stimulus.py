@@ -111,10 +111,8 @@ class StimulusSystem(esper.Processor):
             p.mood[r] = update_mood(
                 p.mood[r], stim, pt, alpha=prm.alpha, beta=prm.beta, form=prm.form
             )
-        p.decay_start[rows] = p.mood[rows]
-        p.decay_elapsed[rows] = -self.clock.dt  # the same tick's decay step lands on 0
-        p.decaying[rows] = True
-        p.next_hint[rows] = p.hint_interval[rows]
+        # the decay step later in this tick keeps the mood the stimulus left (lag = dt)
+        p.decay.restart(rows, p.mood, lag=self.clock.dt)
         after = p.mood[rows]
         acted_rows, acted_codes = [], []
         for k, (s, _, how) in enumerate(items):

@@ -180,9 +180,30 @@ def test_moods_decay_back_to_personality(world):
         if i == 9:
             mid = world.moods[ann].copy()
     np.testing.assert_array_equal(world.moods[ann], world.pools.personality[ann])
-    start = world.pools.decay_start[ann]
+    start = world.pools.decay.start[ann]
     np.testing.assert_allclose(mid, start + (world.pools.personality[ann] - start) * 0.5, atol=1e-5)
-    assert not world.pools.decaying[ann]
+    assert not world.pools.decay.active[ann]
+
+
+def test_a_new_stimulus_restarts_the_decay_from_the_current_mood(world):
+    ann = world.row_of("ann")
+    world.send_stimulus(ann, "insult")
+    for _ in range(10):  # 0.9 s into a 2 s decay
+        world.step()
+    assert not np.allclose(world.moods[ann], world.pools.personality[ann])
+    world.send_stimulus(ann, "gift")
+    world.step()
+    rec = world.events[-1]
+    # the tick a stimulus lands keeps the mood it left; the decay starts from there
+    np.testing.assert_allclose(list(rec["mood_after"].values()), world.moods[ann], atol=1e-6)
+    np.testing.assert_array_equal(world.pools.decay.start[ann], world.moods[ann])
+    for _ in range(19):  # 1.9 s after the restart: the first decay would be over
+        world.step()
+    assert world.pools.decay.active[ann]
+    assert not np.allclose(world.moods[ann], world.pools.personality[ann])
+    for _ in range(2):
+        world.step()
+    np.testing.assert_array_equal(world.moods[ann], world.pools.personality[ann])
 
 
 def test_decay_plays_representative_hints(world):

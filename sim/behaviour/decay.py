@@ -11,7 +11,8 @@ and exactly ``target`` at ``u = 1``). The curves:
   (midpoint 0.5): slow start, fast middle, slow settling.
 
 A zero duration means the mood is back at the target at once. A new stimulus restarts
-the decay from the current mood (``DecayPool.restart``). Every ``hint_interval``
+the decay from the current mood (``DecayPool.restart``; the crowd's ``DecaySystem``
+runs on this pool). Every ``hint_interval``
 seconds of a running decay the representative action of the dominant emotion is due
 as a hint (``hints_due``).
 """
@@ -173,7 +174,8 @@ class DecayPool:
     start : ndarray, shape (N, E)
         Mood when each decay (re)started.
     elapsed, duration, hint_interval : ndarray, shape (N,), float64
-        Seconds; ``hint_interval`` is ``inf`` where there are no hints.
+        Seconds (``elapsed`` is negative during a restart's ``lag``); ``hint_interval``
+        is ``inf`` where there are no hints.
     curve : ndarray, shape (N,), int8
         Codes into ``CURVES``.
     active : ndarray, shape (N,), bool
@@ -205,10 +207,18 @@ class DecayPool:
         self.curve[rows] = curve_codes(curve)
         self.hint_interval[rows] = np.inf if hint_interval is None else hint_interval
 
-    def restart(self, rows: Any, mood: np.ndarray) -> None:
-        """Start the decay of ``rows`` afresh from ``mood[rows]`` (after a stimulus)."""
+    def restart(self, rows: Any, mood: np.ndarray, *, lag: float = 0.0) -> None:
+        """Start the decay of ``rows`` afresh from ``mood[rows]`` (after a stimulus).
+
+        ``lag`` (seconds, >= 0) is how long the mood stays at ``mood[rows]`` before it
+        starts to fade: the crowd's world restarts a decay in the tick it then also
+        advances, and passes ``lag=dt`` so that tick keeps the mood the stimulus left.
+        Hints count from the end of the lag.
+        """
+        if not lag >= 0.0:
+            raise ValueError(f"lag must be >= 0, got {lag!r}")
         self.start[rows] = mood[rows]
-        self.elapsed[rows] = 0.0
+        self.elapsed[rows] = -float(lag)
         self.active[rows] = True
 
     def advance(self, dt: float, mood: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -233,6 +243,7 @@ class DecayPool:
         prev = self.elapsed[rows]
         now = prev + dt
         self.elapsed[rows] = now
+        prev, now = np.maximum(prev, 0.0), np.maximum(now, 0.0)  # still in a restart's lag
         dur = self.duration[rows]
         mood[rows] = decay_mood(self.start[rows], target[rows], now, dur, self.curve[rows])
         due = hints_due(prev, now, dur, self.hint_interval[rows])
