@@ -26,5 +26,5 @@ crowds:
       fear: [0.0, 0.1]
 events:
   - {at: 1s, stimulus: gift, to: {center: [0, 0], radius: 3}}
-  - {at: 3s, world: blast, center: [20, 20], radius: 6, weights: {fear: 0.95, surprise: 0.5}}
+  - {at: 3s, world: explosion, center: [20, 20], radius: 6, weights: {fear: 1.0, surprise: 0.3}}
   - {at: 5s, stimulus: joke, to: villagers}

@@ -41,8 +41,8 @@ contexts:
     circle: {center: [-6, 4], radius: 3}
     weights: {happiness: 0.3}
 
-world_stimuli:                 # mind maps that know a stimulus use their own weights;
-  blast: {fear: 0.95, surprise: 0.5}   # nobody knows `blast`: it lands with these
+world_stimuli:                 # events of the world: they land with these weights on
+  explosion: {fear: 1.0, surprise: 0.3}   # everyone they reach, whatever a mind map says
 
 characters:
   - name: alice                # the merchant
@@ -94,8 +94,8 @@ events:
   - {at: 6s, stimulus: news, to: gus}           # gus whispers; neighbours copy `whisper`
   - {at: 9s, stimulus: rumour, from: gus, to: {center: [0, -3], radius: 4}}
   - {at: 11s, stimulus: theft, to: [alice, carl]}   # no source: both must know it
-  - at: 13s                                     # an explosion: a world stimulus
-    world: blast
+  - at: 13s                                     # a world stimulus: no source
+    world: explosion
     center: [8, -8]
     radius: 4
   - {at: 16s, stimulus: joke, to: townsfolk}

@@ -17,8 +17,11 @@ from sim.pools import ACTION, ActionTable, Clock, CrowdPools, Requests, Stimulus
 class StimulusSystem(esper.Processor):
     """Deliver every queued stimulus.
 
-    Per stimulus (an event, so a Python loop): resolve its weights in the receiver's
-    mind map (known, learned, copied from the source, or a world stimulus). Then, in
+    Per stimulus (an event, so a Python loop): a world stimulus (an explosion) lands
+    with the weights the scene gave it, whatever a receiver's mind map says about that
+    name (it is one event, felt alike by everyone it reaches; ``how`` is ``world``).
+    Any other stimulus is resolved in the receiver's mind map (known, learned, or
+    copied from the source's). Then, in
     one vectorised call per mind map, eq. 2-4 over the batch; decay restarts from the
     new mood. Last, per receiver, choose the performing action, queue its clip and its
     ``then:`` chain, and log the event. Several stimuli for one receiver in a tick
@@ -71,6 +74,8 @@ class StimulusSystem(esper.Processor):
             live = rest
 
     def resolve(self, s: Stimulus) -> tuple[np.ndarray | None, str | None]:
+        if s.weights is not None:  # a world stimulus is the same event for everyone
+            return np.asarray(s.weights, np.float32), "world"
         p = self.pools
         receiver = self.mindmaps[p.mindmap_id[s.target]]
         learned = self.knowledge[s.target].learned

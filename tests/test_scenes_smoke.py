@@ -41,3 +41,18 @@ def test_scene_runs_seeded(path, graphs):
         assert len(world.tracks) == world.tick
         if scene.events:
             assert world.events, "the first event should have landed"
+
+
+def test_plaza_explosion_frightens_everyone_in_its_radius_and_no_one_outside(graphs):
+    scene = load_scene(ROOT / "scenes" / "plaza.yaml")
+    (ev,) = [e for e in scene.events if e.world]
+    assert ev.stimulus == "explosion" and ev.target.radius > 0
+    with World(scene, graphs=graphs) as world:
+        world.run(ev.at + 2 * world.dt)
+        d = np.linalg.norm(world.positions - np.asarray(ev.target.center), axis=1)
+        inside = {world.names[i] for i in np.nonzero(d <= ev.target.radius)[0]}
+        hit = [e for e in world.events if e["stimulus"] == "explosion"]
+    assert len(inside) >= 10 and {e["target"] for e in hit} == inside
+    assert all(e["how"] == "world" and e["tick"] == round(ev.at * scene.tick_rate) for e in hit)
+    gain = [e["mood_after"]["fear"] - e["mood_before"]["fear"] for e in hit]
+    assert min(gain) > 0.15, gain

@@ -31,6 +31,7 @@ mindmaps:
     stimuli:
       gift: {happiness: 0.9}
       insult: {anger: 0.8}
+      explosion: {happiness: 0.6}  # what the word means to folk; the world's blast differs
     actions:
       smile: {label: happiness, emotion: happiness, weight: 0.4, then: grin}
       grin: {label: happiness, emotion: happiness, weight: 0.7}
@@ -165,8 +166,11 @@ def test_explosion_frightens_inside_its_radius_only(world):
     inside = [world.row_of(n) for n in ("ann", "ben", "jo")]
     assert np.all(world.moods[inside, f] > before[inside] + 0.1)
     assert world.moods[world.row_of("cat"), f] == before[world.row_of("cat")]
+    # folk know a meaning of `explosion`; the world's own weights win (how: world)
     assert all(e["how"] == "world" for e in world.events)
     assert {e["target"] for e in world.events} == {"ann", "ben", "jo"}
+    folk = [world.row_of("ann"), world.row_of("ben")]
+    assert {world.current_action(r) for r in folk} == {"cower"}
 
 
 def test_moods_decay_back_to_personality(world):

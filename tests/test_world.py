@@ -17,7 +17,7 @@ tick_rate: 30
 duration: 20s
 perception: {radius: 2}
 world_stimuli:
-  blast: {fear: 0.95, surprise: 0.4}
+  explosion: {fear: 0.95, surprise: 0.4}
 mindmaps:
   folk:
     stimuli:
@@ -76,7 +76,7 @@ def test_gift_makes_the_receiver_smile(world):
 def test_explosion_frightens_inside_only(world):
     f = world.emotions.index("fear")
     before = world.moods[:, f].copy()
-    world.world_stimulus("blast", (20.0, 0.0), 4.0)
+    world.world_stimulus("explosion", (20.0, 0.0), 4.0)
     world.step()
     ring = [i for i, n in enumerate(world.names) if n.startswith("ring")]
     outside = [world.row_of("ann"), world.row_of("ben")]
@@ -92,7 +92,7 @@ def test_faces_move_without_jumps(world, graphs):
     prev, worst = world.poses.copy(), 0.0
     for k in range(240):
         if k == 60:
-            world.world_stimulus("blast", (20.0, 0.0), 4.0)
+            world.world_stimulus("explosion", (20.0, 0.0), 4.0)
         world.step()
         worst = max(worst, float(np.abs(world.poses - prev).max()))
         prev = world.poses.copy()
