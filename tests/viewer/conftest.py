@@ -61,6 +61,8 @@ class _Xvfb:
         self.restarts += 1
         # Explicit numbers away from :0.. (other sessions' servers take the low ones with
         # -displayfd); a number in use makes Xvfb exit, then the next one is tried.
+        # -noreset: by default the server resets when its last client leaves and refuses
+        # connections meanwhile (one test's window closes, the next one's fails to open).
         first = 100 + os.getpid() % 400
         for number in range(first, first + 20):
             if self._start(number):
@@ -74,7 +76,7 @@ class _Xvfb:
         with open(self.log_dir / f"xvfb-{self.restarts}-{number}.log", "w") as log:
             self.proc = subprocess.Popen(
                 [self.exe, f":{number}", "-displayfd", str(write_fd)]
-                + ["-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+                + ["-screen", "0", "1024x768x24", "-nolisten", "tcp", "-noreset"],
                 pass_fds=(write_fd,),
                 stdout=log,
                 stderr=log,
