@@ -91,22 +91,39 @@ def test_peak_to_peak_npz_without_variation(env, tmp_path, graph_file):
 
 @pytest.mark.parametrize(
     ("args", "message"),
-    [
-        (("--to", "joy"), "unknown label 'joy'"),
-        (("--start", "mouth=99999", "--to", "anger"), "unknown node 99999 in region 'mouth'"),
+    [  # one broken value for every flag
+        (("--to", "joy"), "--to: unknown label 'joy'"),
+        (("--from", "joy", "--to", "anger"), "--from: unknown label 'joy'"),
+        (("--to", "neutral"), "nothing to synthesise"),
+        (("--start", "mouth", "--to", "anger"), "--start: expected REGION=NODE, got 'mouth'"),
+        (("--start", "lips=3", "--to", "anger"), "--start: unknown region(s) 'lips'"),
+        (("--start", "mouth=99999", "--to", "anger"), "--start: unknown node 99999 in region"),
+        (("--start", "mouth=1", "--from", "fear", "--to", "anger"), "not both"),
         (("--to", "anger", "--graphs", "/nonexistent/g.npz"), "no such graph file"),
+        (("--to", "anger", "--db", "nosuch"), "unknown database SPEC 'nosuch'"),
+        (("--to", "anger", "--db", "builtin", "--compression", "1.5"), "--compression: expected"),
+        (("--to", "anger", "--seed", "-1"), "--seed: expected a non-negative integer"),
+        (("--to", "anger", "--fps", "0"), "--fps: expected a positive number"),
         (("--to", "anger", "--out", "x.txt"), "unknown output format"),
+        (("--to", "anger", "--out", "{tmp}/d.csv"), "is a folder"),
+        (("--to", "anger", "--out", "/proc/no/c.csv"), "cannot write the clip"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(env, tmp_path, graph_file, args, message):
-    if "--graphs" not in args:
+    keep = tmp_path / "c.csv"
+    keep.write_text("kept")
+    (tmp_path / "d.csv").mkdir()
+    args = tuple(a.replace("{tmp}", str(tmp_path)) for a in args)
+    if "--graphs" not in args and "--db" not in args:
         args = (*args, "--graphs", str(graph_file))
     if "--out" not in args:
-        args = (*args, "--out", str(tmp_path / "c.csv"))
+        args = (*args, "--out", str(keep))
     r = crowdface(env, "synth", *args)
-    assert r.returncode == 2
+    assert r.returncode == 2, r.stderr
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert message in r.stderr
+    assert keep.read_text() == "kept"  # nothing already written is lost
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.csv", "d.csv"]  # no temp files
 
 
 @pytest.fixture(scope="module")

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from sim.commands.common import print_json
+from sim.commands.db import seed_arg
+from sim.commands.graph import _positive, _ratio  # the CLI's one argparse number type
+from sim.data.spec import SPEC_HELP
 from sim.errors import GraphFileError, InputError, SynthesisError
 
-#: Kept here (not imported) so that ``crowdface --help`` loads no database code.
-SPEC_HELP = "builtin, builtin:ckplus, ckplus:PATH, openface:PATH[,PATH..], npz:PATH"
 SUFFIXES = (".csv", ".npz", ".json", ".png")
 #: The exporters and viewers speak the iBUG 68-point layout.
 N_LANDMARKS = 68
@@ -31,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--compression",
-        type=float,
+        type=_ratio,
         default=0.9,
         help="target compression of graphs built from --db (default 0.9)",
     )
@@ -54,9 +57,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="LABEL",
         help="target expression (neutral = return to neutral)",
     )
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=seed_arg, default=0, help="random seed (default 0)")
     p.add_argument("--no-variation", action="store_true", help="the deterministic base clip")
-    p.add_argument("--fps", type=float, default=30.0, help="frame rate (default 30)")
+    p.add_argument("--fps", type=_positive, default=30.0, help="frame rate (default 30)")
     p.add_argument(
         "--out",
         required=True,
@@ -81,6 +84,18 @@ def _parse_start(text: str) -> dict[str, int]:
     return out
 
 
+@contextmanager
+def _flags(label_flag: str) -> Iterator[None]:
+    """Name the flag a ``SynthesisError`` comes from (``--start``, ``--from``/``--to``)."""
+    try:
+        yield
+    except SynthesisError as exc:
+        flag = {"start": "--start", "label": label_flag}.get(str(exc.where))
+        if flag is None:
+            raise
+        raise SynthesisError(exc.message, flag) from None
+
+
 def load_graphs_arg(args: argparse.Namespace):
     """The graphs of ``--graphs FILE`` or ``--db SPEC`` (built or cached)."""
     if args.graphs is not None:
@@ -91,10 +106,6 @@ def load_graphs_arg(args: argparse.Namespace):
     else:
         from sim.motion.cache import graphs_for
 
-        if not 0.0 < args.compression < 1.0:
-            raise InputError(
-                f"expected a compression in (0, 1), got {args.compression}", "--compression"
-            )
         spec = args.db or "builtin"
         graphs = graphs_for(spec, compression=args.compression)  # --seed is the clip's
         where = spec
@@ -120,6 +131,8 @@ def run(args: argparse.Namespace) -> int:
             f"unknown output format {suffix or '(none)'!r} (expected {', '.join(SUFFIXES)})",
             "--out",
         )
+    if args.out.is_dir():  # found out before the synthesis, not after it
+        raise InputError("is a folder; expected a file name", f"--out {args.out}")
     labels = {}
     for flag, text in (("--from", args.from_label), ("--to", args.to_label)):
         labels[flag] = normalise_label(text)
@@ -128,26 +141,29 @@ def run(args: argparse.Namespace) -> int:
     start = _parse_start(args.start) if args.start else None
     if start is not None and labels["--from"] != NEUTRAL:
         raise InputError("give --from LABEL or --start NODES, not both", "--start")
+    if start is None and labels["--from"] == labels["--to"] == NEUTRAL:
+        raise SynthesisError("--from neutral --to neutral: nothing to synthesise", "--to")
     graphs = load_graphs_arg(args)
     synth = Synthesizer(graphs, fps=args.fps)
     rng = np.random.default_rng(args.seed)
     variation = not args.no_variation
     if labels["--from"] != NEUTRAL:
-        start = synth.clip(labels["--from"], rng, variation=variation).end_nodes
-    if start is not None:
-        start = {r: n for r, n in start.items()}
-    if labels["--to"] == NEUTRAL:
-        if start is None:
-            raise SynthesisError("--from neutral --to neutral: nothing to synthesise", "--to")
-        clip = synth.to_neutral(start, rng, variation=variation)
-    else:
-        clip = synth.clip(labels["--to"], rng, start=start, variation=variation)
-    if suffix == ".png":
-        from sim.viewer.offscreen import render_contact_sheet  # lazy: GL only here
+        with _flags("--from"):
+            start = synth.clip(labels["--from"], rng, variation=variation).end_nodes
+    with _flags("--to"):
+        if labels["--to"] == NEUTRAL:
+            clip = synth.to_neutral(start, rng, variation=variation)
+        else:
+            clip = synth.clip(labels["--to"], rng, start=start, variation=variation)
+    try:
+        if suffix == ".png":
+            from sim.viewer.offscreen import render_contact_sheet  # lazy: GL only here
 
-        render_contact_sheet(clip.frames, args.out)
-    else:
-        write_clip(args.out, clip)
+            render_contact_sheet(clip.frames, args.out)
+        else:
+            write_clip(args.out, clip)
+    except OSError as exc:  # unwritable place, disk full: an existing file is kept
+        raise InputError(f"cannot write the clip: {exc}", f"--out {args.out}") from None
     summary = {
         "out": str(args.out),
         "label": clip.label,
