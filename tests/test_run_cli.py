@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_world_fakes import graph_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAZA = ROOT / "scenes" / "plaza.yaml"
@@ -20,8 +21,7 @@ PLAZA = ROOT / "scenes" / "plaza.yaml"
 
 @pytest.fixture(scope="module")
 def env(tmp_path_factory):
-    cache = tmp_path_factory.mktemp("cache")
-    return {**os.environ, "CROWDFACE_CACHE": str(cache)}
+    return {**os.environ, "CROWDFACE_CACHE": str(graph_cache(tmp_path_factory))}
 
 
 def crowdface(env, *args, **kw) -> subprocess.CompletedProcess:

@@ -119,9 +119,9 @@ def test_bad_scene_is_one_positioned_error(tmp_path, old, new, message, line):
 def test_missing_include_names_the_scene_line(tmp_path):
     text = BASE.replace("  folk:\n", "  other: {include: mindmaps/nope.yaml}\n  folk:\n", 1)
     path = write(tmp_path, text)
-    with pytest.raises(SceneError, match=r"nope\.yaml") as info:
+    with pytest.raises(SceneError, match=r"include: file not found: .*nope\.yaml") as info:
         load_scene(path)
-    assert str(info.value).startswith(str(path) + ":5:") or "nope.yaml" in str(info.value)
+    assert str(info.value).startswith(f"{path}:5:20: "), str(info.value)
 
 
 def test_include_is_relative_to_the_scene(tmp_path):

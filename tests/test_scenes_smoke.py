@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_world_fakes import graph_cache
 
 from sim.scene import load_scene
 from sim.world import World
@@ -16,12 +17,11 @@ SCENES = sorted((ROOT / "scenes").glob("*.yaml"))
 
 @pytest.fixture(scope="module")
 def graphs(tmp_path_factory):
-    import os
-
-    os.environ["CROWDFACE_CACHE"] = str(tmp_path_factory.mktemp("cache"))
     from sim.motion.cache import graphs_for
 
-    return graphs_for("builtin", compression=0.9)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("CROWDFACE_CACHE", str(graph_cache(tmp_path_factory)))
+        yield graphs_for("builtin", compression=0.9)
 
 
 def test_there_are_scenes():

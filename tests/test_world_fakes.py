@@ -1,4 +1,5 @@
-"""Stand-ins for the synthesiser and idle motion in system tests (no tests here).
+"""Helpers of the crowd tests (no tests here): stand-ins for the synthesiser and idle
+motion in system tests, and one graph cache folder for the whole test session.
 
 They follow the contract of ``sim.motion.synth.Synthesizer`` and
 ``sim.motion.idle.IdleMotion`` with tiny, exact behaviour: a clip to label k is 10
@@ -8,6 +9,7 @@ frames moving every landmark by k px in x, ending on node k of every region.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -74,3 +76,13 @@ class FakeIdle:
     def set_nodes(self, state, rows, nodes) -> None:
         for r, v in nodes.items():
             state.nodes[r][rows] = v
+
+
+def graph_cache(tmp_path_factory) -> Path:
+    """A ``CROWDFACE_CACHE`` folder shared by every test module of this session.
+
+    The builtin graphs are then built once per session (seconds) and loaded after.
+    """
+    path = tmp_path_factory.getbasetemp() / "graph-cache"
+    path.mkdir(exist_ok=True)
+    return path
