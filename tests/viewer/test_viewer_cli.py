@@ -94,6 +94,7 @@ def test_view_bad_scene_and_bad_flags_exit_2(tmp_path, display):
 
 
 @pytest.mark.window
+@pytest.mark.slow
 def test_view_runs_frames_and_exits_0(tmp_path, display, graph_cache):
     scene = tmp_path / "s.yaml"
     scene.write_text(SCENE)

@@ -85,6 +85,7 @@ def test_bad_mode_and_tracks_are_input_errors(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_plaza_run_renders_a_video_and_a_poster_with_faces(tmp_path, graph_cache):
     """End to end: ``crowdface run scenes/plaza.yaml --render mp4`` (the demo's path)."""
     import os
