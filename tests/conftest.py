@@ -1,4 +1,4 @@
-"""Shared fixtures. GL contexts are created only in tests/gl_fixtures.py (see there)."""
+"""Shared fixtures. GL fixtures live in tests/viewer/conftest.py (contexts come from sim.viewer.context)."""
 
 from __future__ import annotations
 
