@@ -290,3 +290,29 @@ def test_holding_state_after_the_clip(world):
         world.step()
     assert world.pools.state[ann] == HOLDING
     np.testing.assert_array_equal(world.poses[ann, :, 0], LABELS.index("anger"))  # at the peak
+
+
+def test_decay_pool_dense_and_gathered_steps_agree():
+    """Most rows decaying takes the whole-column path; it must match the gathered one."""
+    from sim.behaviour.decay import DecayPool
+
+    rng = np.random.default_rng(3)
+    n, e = 40, 4
+    start, target = rng.random((n, e), np.float32), rng.random((n, e), np.float32)
+    duration = rng.uniform(0.5, 2.0, n)
+    results = []
+    for decaying in (np.arange(n) < 35, np.arange(n) < 5):  # dense, then gathered
+        pool = DecayPool(n, e, np.float32)
+        pool.configure(slice(None), duration=duration, curve="sigmoid")
+        pool.configure(slice(0, n, 3), duration=1.0, curve="quadratic", hint_interval=0.3)
+        mood = start.copy()
+        pool.restart(decaying, mood, lag=0.1)
+        hints = [pool.advance(0.1, mood, target).tolist() for _ in range(25)]
+        np.testing.assert_array_equal(mood[~decaying], start[~decaying])  # at rest: untouched
+        np.testing.assert_array_equal(mood[decaying], target[decaying])  # all came home
+        results.append((hints, pool.elapsed[:5].copy()))
+        assert not pool.active.any()
+    (dense_hints, dense_t), (gathered_hints, gathered_t) = results
+    # rows 0-4 decay in both runs: same hint ticks and elapsed times on either path
+    assert [[r for r in h if r < 5] for h in dense_hints] == gathered_hints
+    np.testing.assert_array_equal(dense_t, gathered_t)

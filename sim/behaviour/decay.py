@@ -237,15 +237,28 @@ class DecayPool:
         ndarray of int64
             Row indices, ascending, whose hint interval elapsed during this step.
         """
-        rows = np.flatnonzero(self.active)
+        active = self.active
+        rows = np.flatnonzero(active)
         if rows.size == 0:
             return rows
-        prev = self.elapsed[rows]
+        # most rows decaying (a crowd after a wave): whole columns beat gathers; rows
+        # at rest keep their elapsed time, so they cross no hint and keep their mood
+        dense = 4 * rows.size > 3 * active.size
+        sel = slice(None) if dense else rows
+        prev = self.elapsed[sel].copy()
         now = prev + dt
-        self.elapsed[rows] = now
+        if dense:
+            np.copyto(now, prev, where=~active)
+        self.elapsed[sel] = now
         prev, now = np.maximum(prev, 0.0), np.maximum(now, 0.0)  # still in a restart's lag
-        dur = self.duration[rows]
-        mood[rows] = decay_mood(self.start[rows], target[rows], now, dur, self.curve[rows])
-        due = hints_due(prev, now, dur, self.hint_interval[rows])
-        self.active[rows[now >= dur]] = False
+        dur = self.duration[sel]
+        res = decay_mood(self.start[sel], target[sel], now, dur, self.curve[sel])
+        due = hints_due(prev, now, dur, self.hint_interval[sel])
+        if dense:
+            np.copyto(mood, res, where=active[:, None])
+            due_rows = np.flatnonzero(due)
+            active &= now < dur
+            return due_rows
+        mood[rows] = res
+        active[rows[now >= dur]] = False
         return rows[due]
