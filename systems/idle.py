@@ -22,10 +22,9 @@ class IdleLink:
     def nodes(self) -> dict[str, np.ndarray]:
         return self.motion.nodes(self.state)
 
-    def set_nodes(self, row: int, nodes: dict[str, int]) -> None:
-        self.motion.set_nodes(
-            self.state, np.array([row]), {r: np.array([n]) for r, n in nodes.items()}
-        )
+    def set_nodes(self, rows: np.ndarray, nodes: dict[str, np.ndarray]) -> None:
+        """Re-anchor ``rows`` (k,) at ``nodes`` (region -> (k,) node ids)."""
+        self.motion.set_nodes(self.state, np.asarray(rows, np.int64), nodes)
 
 
 class IdleSystem(esper.Processor):
