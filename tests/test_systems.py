@@ -6,6 +6,7 @@ test sees only the behaviour of the systems under test.
 
 from __future__ import annotations
 
+import collections
 import textwrap
 
 import esper
@@ -156,6 +157,20 @@ def test_perception_reaches_neighbours_in_radius_only(world):
         world.step()
     # max_hops 1: ann and ben's reactions are not perceived in turn
     assert all(e["hop"] <= 1 for e in world.events[n:] if "hop" in e)
+
+
+@pytest.mark.parametrize(("refractory", "most"), [("5s", 1), ("0s", 4)])
+def test_refractory_and_max_hops_bound_the_echo(tmp_path, refractory, most):
+    text = SCENE.replace("refractory: 5s, max_hops: 1", f"refractory: {refractory}, max_hops: 4")
+    with make_world(tmp_path, text) as w:
+        w.send_stimulus(w.row_of("jo"), "joke")
+        w.run(3.0)
+        perceived = collections.Counter(e["target"] for e in w.events if e.get("hop"))
+        hops = {e["hop"] for e in w.events if e.get("hop")}
+    # with a refractory time ann and ben perceive jo once and the echo dies out; without
+    # one, neighbours keep answering each other until max_hops stops the wave
+    assert max(perceived.values()) == most and max(hops) == most
+    assert set(perceived) <= {"ann", "ben", "jo"}  # cat stands 9 m away
 
 
 def test_explosion_frightens_inside_its_radius_only(world):
