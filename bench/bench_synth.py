@@ -37,9 +37,48 @@ def bench_synth(quick: bool) -> list[Record]:
     med, _ = median_time(run, repeat=3 if quick else 7, warmup=1)
     per = med / batch
     detail = {"graphs": spec, "compression": 0.9, "variation": True, "smoothing": True}
+    # synth_clip_ms asks from the neutral source only, so after the warm-up every
+    # clip's deterministic base (walk, timing, Savitzky-Golay + sigmoid fit) is a cache
+    # hit and only variation runs. Two more records say what the crowd also pays:
+    # a base built for every clip (a start the cache has not seen, e.g. an idle hop),
+    # and chains where each clip starts at the last one's varied end nodes.
+    few = labels[: batch // 10]
+
+    def cold() -> None:
+        for lab in few:
+            synth.cache_clear()
+            synth.clip(lab, rng)
+
+    med_cold, _ = median_time(cold, repeat=3 if quick else 7, warmup=1)
+    end = synth.clip("fear", rng).end_nodes
+
+    def chain() -> None:
+        nonlocal end
+        for lab in labels:
+            end = synth.clip(lab, rng, start=end).end_nodes
+
+    med_chain, _ = median_time(chain, repeat=3 if quick else 7, warmup=1)
     return [
-        Record("synth_clip_ms", per * 1e3, "ms", target=1.0, detail=detail),
+        Record(
+            "synth_clip_ms",
+            per * 1e3,
+            "ms",
+            target=1.0,
+            detail={**detail, "start": "neutral source", "base": "cached"},
+        ),
         Record("synth_clips_per_s", 1.0 / per, "clips/s", better="higher", detail=detail),
+        Record(
+            "synth_clip_cold_ms",
+            med_cold / len(few) * 1e3,
+            "ms",
+            detail={**detail, "start": "neutral source", "base": "rebuilt every clip"},
+        ),
+        Record(
+            "synth_chain_ms",
+            med_chain / batch * 1e3,
+            "ms",
+            detail={**detail, "start": "the previous clip's end nodes", "base": "LRU cache"},
+        ),
     ]
 
 
@@ -69,6 +108,9 @@ def bench_idle(quick: bool) -> list[Record]:
 
 
 BENCHMARKS: list[Bench] = [
-    Bench(("synth_clip_ms", "synth_clips_per_s"), bench_synth),
+    Bench(
+        ("synth_clip_ms", "synth_clips_per_s", "synth_clip_cold_ms", "synth_chain_ms"),
+        bench_synth,
+    ),
     Bench(("idle_tick_ms_10k",), bench_idle),
 ]

@@ -84,3 +84,15 @@ def test_smoothing_pins_ends_and_removes_steps():
     np.testing.assert_array_equal(savgol(y), y)  # too short to filter
     z = pin_ends(np.zeros((5, 2), np.float32), np.ones(2), 3 * np.ones(2))
     np.testing.assert_allclose(z[:, 0], [1, 1.5, 2, 2.5, 3])
+
+
+@pytest.mark.parametrize("mode", ["interp", "nearest"])
+def test_savgol_is_scipys_filter_with_cached_coefficients(mode):
+    from scipy.signal import savgol_filter
+
+    rng = np.random.default_rng(0)
+    for t in range(4, 30):
+        y = rng.normal(size=(t, 3, 2)).astype(np.float32)
+        w = min(7, t if t % 2 else t - 1)
+        want = savgol_filter(y, w, 2, axis=0, mode=mode)
+        np.testing.assert_allclose(savgol(y, mode=mode), want, atol=2e-5)

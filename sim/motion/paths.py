@@ -33,7 +33,8 @@ class RegionPaths:
 
     def __init__(self, graph, max_trees: int = MAX_TREES) -> None:
         self.name: str = graph.name
-        self.edges = graph.edges.tocsr()
+        # float64 CSR up front: dijkstra would otherwise convert (copy) it on every run.
+        self.edges = graph.edges.tocsr().astype(np.float64)
         self.n_nodes = int(self.edges.shape[0])
         self.peak = np.asarray(graph.peak, dtype=bool)
         self.max_trees = max_trees

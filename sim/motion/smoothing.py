@@ -20,7 +20,7 @@ from functools import lru_cache
 
 import numpy as np
 from scipy.ndimage import convolve1d
-from scipy.signal import savgol_coeffs, savgol_filter
+from scipy.signal import savgol_coeffs
 
 from sim.data.sigmoid import fit_sigmoid
 
@@ -34,26 +34,54 @@ def savgol(
 ) -> np.ndarray:
     """Savitzky-Golay along axis 0 of (T, ...); windows shrink to fit short clips.
 
-    ``mode="interp"`` (polynomial fits at the ends) runs ``savgol_filter``; any other
-    mode is the same filter as ``savgol_filter(..., mode=mode)`` with the coefficients
-    cached per window (``savgol_filter`` recomputes them, a least-squares solve, on
-    every call: most of its cost on clip-sized arrays).
+    The same filter as ``scipy.signal.savgol_filter(y, w, polyorder, axis=0,
+    mode=mode)``, with its coefficients cached per window: ``savgol_filter``
+    recomputes them (least-squares solves, three of them for ``mode="interp"``'s
+    polynomial fits at the ends) on every call, most of its cost on clip-sized arrays.
+    ``mode="interp"`` evaluates the end fits as fixed (w // 2, w) matrices.
 
-    Returns a new float32 array of ``y``'s shape; clips shorter than
-    ``polyorder + 2`` frames come back unchanged (copied).
+    Parameters
+    ----------
+    y : ndarray, shape (T, ...)
+
+    Returns
+    -------
+    ndarray, shape (T, ...), float32
+        A new array; clips shorter than ``polyorder + 2`` frames come back unchanged.
     """
     t = y.shape[0]
     w = min(window, t if t % 2 else t - 1)
     if w <= polyorder:
         return np.array(y, dtype=np.float32)
-    if mode == "interp":
-        return savgol_filter(y, w, polyorder, axis=0, mode="interp").astype(np.float32, copy=False)
-    return convolve1d(np.asarray(y, np.float32), _coeffs(w, polyorder), axis=0, mode=mode)
+    y = np.asarray(y, np.float32)
+    if mode != "interp":
+        return convolve1d(y, _coeffs(w, polyorder), axis=0, mode=mode)
+    out = convolve1d(y, _coeffs(w, polyorder), axis=0, mode="constant")
+    head, tail = _edges(w, polyorder)
+    half = w // 2
+    flat_in, flat_out = y.reshape(t, -1), out.reshape(t, -1)
+    flat_out[:half] = head @ flat_in[:w]
+    flat_out[t - half :] = tail @ flat_in[t - w :]
+    return out
 
 
 @lru_cache(maxsize=64)
 def _coeffs(window: int, polyorder: int) -> np.ndarray:
     return savgol_coeffs(window, polyorder).astype(np.float32)
+
+
+@lru_cache(maxsize=64)
+def _edges(window: int, polyorder: int) -> tuple[np.ndarray, np.ndarray]:
+    """``mode="interp"`` ends: the window's polynomial fit evaluated at its first and
+    last ``window // 2`` positions, as (window // 2, window) matrices on the window."""
+    half = window // 2
+
+    def at(pos: int) -> np.ndarray:
+        return savgol_coeffs(window, polyorder, pos=pos, use="dot")
+
+    head = np.stack([at(i) for i in range(half)]).astype(np.float32)
+    tail = np.stack([at(window - half + i) for i in range(half)]).astype(np.float32)
+    return head, tail
 
 
 def pin_ends(y: np.ndarray, first: np.ndarray, last: np.ndarray) -> np.ndarray:
