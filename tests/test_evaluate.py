@@ -33,7 +33,11 @@ def test_meets_or_beats_the_paper(rows):
     for r in rows:
         fm, fs, pm, ps = PAPER[r["target"]]
         assert r["length_diff"]["mean"] <= fm and r["length_diff"]["std"] <= fs, r
-        assert r["pose_diff_px"]["mean"] <= pm and r["pose_diff_px"]["std"] <= ps, r
+        # stricter definitions of "against the sample" beat it too (see sim.motion.evaluate)
+        for key in ("pose_diff_px", "pose_diff_raw_px", "pose_diff_own_face_px"):
+            assert r[key]["mean"] <= pm and r[key]["std"] <= ps, (key, r)
+        # the paper's own step 3 (the longest region's length) is reported beside
+        assert set(r["length_diff_longest_rule"]) == {"mean", "std"}
         assert r["label_accuracy"] >= 0.95
         assert r["max_speed_px"] < r["db_speed_p999_px"]
         assert r["region_peak_spread_frames"] <= 2

@@ -15,7 +15,10 @@ compared with the sample:
   displacements from one mean neutral and synthesis never tries to reproduce a
   subject's face shape. The same distance against the *uncleaned* aligned sample
   (tracker jitter included, which no synthesis can reproduce) is reported as
-  ``pose_diff_raw_px``.
+  ``pose_diff_raw_px``, and against the uncleaned aligned sample in the subject's
+  own face (not re-based: face-shape differences from the mean face count as error
+  too, the strictest reading of "against the sample") as ``pose_diff_own_face_px``.
+  On ``builtin`` all three beat the paper's pose rows.
 
 Per compression the row also holds the compression really reached, ``label_accuracy``
 (clips made the way the crowd makes them, variation on, three per sample, whose last
@@ -114,7 +117,7 @@ def evaluate_graphs(graphs, prepared, raw=None, *, seed: int = 0) -> dict[str, A
     longest = Synthesizer(graphs, length_rule="longest")
     clf = LabelClassifier.from_db(prepared, regions, neutral)
     fwd = [i for i, s in enumerate(prepared.sequences) if not s.reversed and s.label in LABELS[1:]]
-    lens, lens_longest, poses, raws, spreads = [], [], [], [], []
+    lens, lens_longest, poses, raws, owns, spreads = [], [], [], [], [], []
     for i in fwd:
         s = prepared.sequences[i]
         k = LABELS.index(s.label)
@@ -126,6 +129,7 @@ def evaluate_graphs(graphs, prepared, raw=None, *, seed: int = 0) -> dict[str, A
         if raw is not None:
             r = raw.sequences[i].frames
             raws.append(pose_difference(clip.frames, neutral + (r - r[0])))
+            owns.append(pose_difference(clip.frames, r))
         spreads.append(np.ptp(region_peak_frames(clip.frames, neutral, regions)))
         lens_longest.append(abs(longest.clip_to(targets, s.label).n_frames - s.n_frames))
     rng = np.random.default_rng(seed)
@@ -157,6 +161,7 @@ def evaluate_graphs(graphs, prepared, raw=None, *, seed: int = 0) -> dict[str, A
     }
     if raws:
         row["pose_diff_raw_px"] = _stats(raws)
+        row["pose_diff_own_face_px"] = _stats(owns)
     return row
 
 

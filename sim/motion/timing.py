@@ -6,7 +6,8 @@ becomes that many poses, spread about the node's pose along its mean velocity
 velocity flipped to point where the path goes). Step 2: the walk is stretched to the
 neutral-to-peak length the peak node remembers (or, between two expressions, a length
 estimated from both). Step 3 lives in the synthesiser: every region is resampled to
-the longest region's length so region peaks coincide.
+one common length so region peaks coincide (the paper takes the longest region's;
+``Synthesizer`` defaults to a precision-weighted mean, see its ``length_rule``).
 """
 
 from __future__ import annotations
