@@ -83,6 +83,30 @@ def test_same_rng_same_clip_two_seeds_differ_yet_keep_the_label(setup):
         assert np.median(d) >= 0.5, (label, d)
 
 
+def test_two_seeds_differ_pair_by_pair_on_finer_graphs(setup, tmp_path_factory):
+    """Pair by pair, not only in the median: at 78% compression (peak nodes stay close
+    to the samples' own peaks) >= 85% of seed pairs differ by >= 0.5 px for every label.
+    At 90% the merged peaks are closer together: 53-98% of pairs, by label."""
+    from sim.motion.cache import cached_build
+    from sim.motion.graph import BuildParams
+
+    prepared, _, _, clf = setup
+    mp = pytest.MonkeyPatch()
+    mp.setenv("CROWDFACE_CACHE", str(tmp_path_factory.mktemp("cache78")))
+    try:
+        synth = Synthesizer(cached_build(prepared, BuildParams(compression=0.78, seed=0)))
+    finally:
+        mp.undo()
+    for label in EMOTIONS:
+        d = []
+        for seed in range(40):
+            c = synth.clip(label, np.random.default_rng(seed))
+            e = synth.clip(label, np.random.default_rng(seed + 1000))
+            d.append(_mean_diff(c.frames, e.frames))
+            assert clf.predict(np.stack([c.frames[-1], e.frames[-1]])) == [label, label]
+        assert np.mean(np.array(d) >= 0.5) >= 0.85, (label, sorted(d))
+
+
 def test_variation_off_is_deterministic_and_the_base(setup):
     _, _, synth, _ = setup
     a = synth.clip("fear", np.random.default_rng(1), variation=False)
