@@ -1,4 +1,7 @@
-"""Shared fixtures. GL fixtures live in tests/viewer/conftest.py (contexts come from sim.viewer.context)."""
+"""Shared fixtures.
+
+GL fixtures live in tests/viewer/conftest.py; contexts come from sim.viewer.context.
+"""
 
 from __future__ import annotations
 
