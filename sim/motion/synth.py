@@ -2,10 +2,12 @@
 
 A request (go to a label, return to neutral, hint) becomes, per region, a shortest
 walk through the region graph (``paths``), timed from the nodes' merge counts and the
-peaks' remembered durations (``timing``), with every region resampled to the longest
-region's length (step 3) and smoothed (``smoothing``). That deterministic *base* clip
-depends only on the start and target nodes, so it is cached: the crowd asks from few
-distinct starts, and a repeated request costs a lookup.
+peaks' remembered durations (``timing``), with every region resampled to one common
+length (step 3; ``length_rule``) and smoothed (``smoothing``). That deterministic
+*base* clip depends only on the start and target nodes, so it is cached (LRU): a
+repeated request costs a lookup, while a start not seen before (an idle hop, the
+varied end of the last clip) builds its base, sigmoid fit included (bench records
+``synth_clip_cold_ms`` and ``synth_chain_ms`` beside the cache-hit ``synth_clip_ms``).
 
 Variation (sec. 5.1) is applied on top of the base, per clip: the duration is drawn
 from the peak's normal distribution (the base is resampled in time), interior nodes
