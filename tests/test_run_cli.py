@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
+import pty
+import select
 import shutil
 import signal
+import struct
 import subprocess
 import sys
+import termios
 import time
 from pathlib import Path
 
@@ -142,19 +147,35 @@ def test_bad_flags(env, tmp_path):
 
 
 def test_interrupted_run_keeps_the_previous_files(env, tmp_path):
+    """On a terminal the run shows a progress bar; Ctrl-C mid-run loses no old file."""
     out = tmp_path / "out"
     out.mkdir()
     (out / "tracks.npz").write_bytes(b"previous run")
+    terminal, child_end = pty.openpty()
+    fcntl.ioctl(child_end, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # 100 cols
     proc = subprocess.Popen(
         [sys.executable, "-m", "sim", "run", str(PLAZA), "--seconds", "600", "--out", str(out)],
         env=env,
         cwd=ROOT,
         stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
+        stderr=child_end,
     )
-    time.sleep(3.5)  # imports and the cached graphs load; then it steps
-    proc.send_signal(signal.SIGINT)
-    proc.communicate(timeout=60)
+    os.close(child_end)
+    seen = b""
+    try:
+        deadline = time.monotonic() + 120
+        while b"/18000" not in seen and time.monotonic() < deadline:  # the tick bar is up
+            if select.select([terminal], [], [], 0.5)[0]:
+                try:
+                    seen += os.read(terminal, 4096)
+                except OSError:  # the child closed the terminal: it ended early
+                    break
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+        os.close(terminal)
+    assert b"plaza:" in seen and b"/18000" in seen, seen[-300:]
     assert proc.returncode == 130
     assert (out / "tracks.npz").read_bytes() == b"previous run"
     assert [p.name for p in out.iterdir()] == ["tracks.npz"]
