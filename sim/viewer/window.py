@@ -91,8 +91,13 @@ class Viewer:
         except BaseException:
             getattr(self.world, "close", lambda: None)()
             raise
-        self.renderer = CrowdRenderer(self.ctx, self.world.poses.shape[1])
-        self.overlay = TextOverlay(self.ctx)
+        try:  # a shader that fails to compile must not leave the window open
+            self.renderer = CrowdRenderer(self.ctx, self.world.poses.shape[1])
+            self.overlay = TextOverlay(self.ctx)
+        except BaseException:
+            getattr(self.world, "close", lambda: None)()
+            close_window(self.window)
+            raise
         self.camera = Camera()
         self._camera_moved = False
         self.layout: Layout = self._layout()

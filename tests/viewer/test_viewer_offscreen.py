@@ -86,25 +86,27 @@ def test_bad_mode_and_tracks_are_input_errors(tmp_path):
 
 
 @pytest.mark.slow
-def test_plaza_run_renders_a_video_and_a_poster_with_faces(tmp_path, graph_cache):
-    """End to end: ``crowdface run scenes/plaza.yaml --render mp4`` (the demo's path)."""
+def test_demo_writes_out_plaza_mp4_and_a_poster_with_faces(tmp_path, graph_cache):
+    """End to end: ``crowdface demo`` in a fresh folder writes out/plaza.mp4 and
+    out/plaza.png (the demo renders mp4 by default into ./out)."""
     import os
     import subprocess
     import sys
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[2]
-    out = tmp_path / "out"
+    env = {**os.environ, "CROWDFACE_CACHE": graph_cache}
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(root), env.get("PYTHONPATH")]))
     r = subprocess.run(
-        [sys.executable, "-m", "sim", "run", str(root / "scenes" / "plaza.yaml")]
-        + ["--seconds", "1", "--render", "mp4", "--out", str(out)],
+        [sys.executable, "-m", "sim", "demo", "--seconds", "1"],
         capture_output=True,
         text=True,
-        cwd=root,
-        env={**os.environ, "CROWDFACE_CACHE": graph_cache},
+        cwd=tmp_path,
+        env=env,
         timeout=120,
     )
     assert r.returncode == 0, r.stderr
+    out = tmp_path / "out"
     n, size, fps = read_video_info(out / "plaza.mp4")
     assert (size, fps) == ((1280, 720), 30.0) and n == 30  # ticks 0..29 at 30 ticks/s
     img = read_png(out / "plaza.png")[40:-40]

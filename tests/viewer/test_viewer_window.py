@@ -217,6 +217,27 @@ def test_real_world_window_click_and_stimulus(display, scene_file, graph_cache, 
         assert v.ctx.error == "GL_NO_ERROR"
 
 
+def test_a_failing_renderer_closes_the_window(display, scene_file, monkeypatch):
+    import sim.viewer.context as context
+    import sim.viewer.renderer as renderer
+
+    closed = []
+    real_close = context.close_window
+
+    def spy(window):
+        closed.append(window)
+        real_close(window)
+
+    def broken(self, ctx, n_landmarks=68):
+        raise RuntimeError("shader failed to compile")
+
+    monkeypatch.setattr(context, "close_window", spy)
+    monkeypatch.setattr(renderer.CrowdRenderer, "__init__", broken)
+    with pytest.raises(RuntimeError, match="shader failed"):
+        Viewer(scene_file, size=(160, 120), world_factory=fake_world)
+    assert len(closed) == 1 and closed[0]  # the window that was open, destroyed
+
+
 def test_slow_ticks_drop_the_backlog_instead_of_freezing(viewer):
     import time as _time
 
