@@ -64,8 +64,10 @@ def poster_tick(poses: np.ndarray, moods: np.ndarray) -> int:
     Returns
     -------
     int
-        argmax over t of sum over faces of ``tanh(d / 4 px) + min(1, dominance / FULL)``,
-        d = mean landmark distance from the face's first pose, dominance = max - mean mood.
+        argmax over t of sum over faces of ``tanh(d / 4 px) + min(1, c / FULL)``,
+        d = mean landmark distance from the face's first pose, c = largest change of one
+        mood component from the face's first mood (a crowd resting in a strong mood is
+        not reacting; one that swaps emotions is).
     """
     p = np.asarray(poses)
     m = np.asarray(moods, np.float32)
@@ -73,9 +75,9 @@ def poster_tick(poses: np.ndarray, moods: np.ndarray) -> int:
     for s in range(0, len(p), 64):  # chunks keep temporaries small for long runs
         d = np.linalg.norm(p[s : s + 64].astype(np.float32) - p[0].astype(np.float32), axis=-1)
         score[s : s + 64] += np.tanh(np.nan_to_num(d).mean(axis=-1) / 4.0).sum(axis=-1)
-    if m.shape[-1] > 1:
-        dom = m.max(axis=-1) - m.mean(axis=-1)
-        score += np.clip(np.nan_to_num(dom) / FULL, 0.0, 1.0).sum(axis=-1)
+        if m.shape[-1]:
+            change = np.abs(np.nan_to_num(m[s : s + 64] - m[0])).max(axis=-1)
+            score[s : s + 64] += np.clip(change / FULL, 0.0, 1.0).sum(axis=-1)
     return int(np.argmax(score)) if len(score) else 0
 
 

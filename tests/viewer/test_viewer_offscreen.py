@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from viewer_helpers import fake_tracks, ink_mask, known_pose, tints
 
+from sim.data.labels import EMOTIONS
 from sim.errors import InputError
 from sim.viewer.offscreen import render_contact_sheet, render_outputs
 from sim.viewer.png import read_png
@@ -51,6 +52,12 @@ def test_poster_tick_is_where_most_faces_react():
     poses = np.repeat(t["poses"][:1], 21, axis=0).copy()
     poses[4, :3, 50] += 30.0  # three faces twitch at tick 4, everyone else is still
     assert poster_tick(poses, calm) == 4
+    still = np.repeat(t["poses"][:1], 21, axis=0)
+    cheerful = np.zeros_like(t["moods"])
+    cheerful[..., EMOTIONS.index("happiness")] = 0.8  # the whole crowd rests in a strong mood
+    cheerful[7, :3] = 0.0
+    cheerful[7, :3, EMOTIONS.index("anger")] = 0.8  # three faces turn angry at tick 7
+    assert poster_tick(still, cheerful) == 7
 
 
 def test_contact_sheet(ctx, tmp_path):
