@@ -46,6 +46,17 @@ def ctx(egl_context):
         assert context.error == "GL_NO_ERROR"
 
 
+def _die_with_parent() -> None:
+    """In the Xvfb child: SIGTERM when pytest dies, even by a segfault (Linux prctl;
+    elsewhere only the fixture's teardown stops the server)."""
+    import contextlib
+    import ctypes
+    import signal
+
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
 class _Xvfb:
     """A private Xvfb server, restarted if something killed it between tests."""
 
@@ -80,6 +91,7 @@ class _Xvfb:
                 pass_fds=(write_fd,),
                 stdout=log,
                 stderr=log,
+                preexec_fn=_die_with_parent,
             )
         os.close(write_fd)
         with os.fdopen(read_fd) as fh:
