@@ -92,6 +92,14 @@ class _Reader:
             xy.append(check_number(v, lambda m, i=i: SceneError(f"{key}[{i}]: {m}", where)))
         return (xy[0], xy[1])
 
+    @staticmethod
+    def section(top: Fields, key: str) -> Fields | None:
+        """The optional section ``key``, or None when the scene leaves it out."""
+        if not top.has(key):
+            top.raw(key, None)  # still listed among the known keys of a typo's error
+            return None
+        return top.sub(key)
+
     # -- sections ----------------------------------------------------------------
     def scene(self) -> Scene:
         top = self.top
@@ -144,10 +152,9 @@ class _Reader:
         )
 
     def database(self, top: Fields) -> DatabaseSettings:
-        if not top.has("database"):
-            top.raw("database", None)
+        f = self.section(top, "database")
+        if f is None:
             return DatabaseSettings()
-        f = top.sub("database")
         out = DatabaseSettings(
             spec=f.str("spec", "builtin"),
             sample_threshold=f.float("sample_threshold", None, min=0.0, min_exclusive=True),
@@ -206,11 +213,9 @@ class _Reader:
         return out
 
     def perception(self, top: Fields) -> PerceptionSettings:
-        if not top.has("perception"):
-            top.raw("perception", None)
-            return PerceptionSettings()
-        f = top.sub("perception")
-        d = PerceptionSettings()
+        f, d = self.section(top, "perception"), PerceptionSettings()
+        if f is None:
+            return d
         out = PerceptionSettings(
             enabled=f.bool("enabled", d.enabled),
             radius=f.float("radius", d.radius, min=0.0),
@@ -221,11 +226,9 @@ class _Reader:
         return out
 
     def idle(self, top: Fields) -> IdleSettings:
-        if not top.has("idle"):
-            top.raw("idle", None)
-            return IdleSettings()
-        f = top.sub("idle")
-        d = IdleSettings()
+        f, d = self.section(top, "idle"), IdleSettings()
+        if f is None:
+            return d
         out = IdleSettings(
             enabled=f.bool("enabled", d.enabled),
             hop_interval=f.time(
@@ -237,11 +240,9 @@ class _Reader:
         return out
 
     def face(self, top: Fields) -> FaceSettings:
-        if not top.has("face"):
-            top.raw("face", None)
-            return FaceSettings()
-        f = top.sub("face")
-        d = FaceSettings()
+        f, d = self.section(top, "face"), FaceSettings()
+        if f is None:
+            return d
         out = FaceSettings(
             hold=f.time("hold", d.hold, tick_rate=self.tick_rate),
             variation=f.bool("variation", d.variation),
