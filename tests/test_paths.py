@@ -93,6 +93,12 @@ def test_lru_bound_evicts_old_trees():
     for s in (0, 1, 2, 0):
         p.tree(s)
     assert p.dijkstra_runs == 4 and len(p._trees) == 2
+    p.path_to_label(2, HAPPY)  # cached trees: 0, 2 (most recent last)
+    p.tree(0)  # 2, 0
+    p.tree(1)  # evicts source 2's tree, and its paths and nearest peaks with it
+    assert 2 not in p._paths and 2 not in p._nearest and list(p._trees) == [0, 1]
+    np.testing.assert_array_equal(p.path_to_label(2, HAPPY), [2, 3])
+    assert p.dijkstra_runs == 6
 
 
 def test_errors_name_region_and_node():

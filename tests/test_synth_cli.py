@@ -102,6 +102,7 @@ def test_peak_to_peak_npz_without_variation(env, tmp_path, graph_file):
         (("--to", "anger", "--graphs", "/nonexistent/g.npz"), "no such graph file"),
         (("--to", "anger", "--db", "nosuch"), "unknown database SPEC 'nosuch'"),
         (("--to", "anger", "--db", "builtin", "--compression", "1.5"), "--compression: expected"),
+        (("--to", "anger", "--compression", "0.8"), "--compression: not allowed with --graphs"),
         (("--to", "anger", "--seed", "-1"), "--seed: expected a non-negative integer"),
         (("--to", "anger", "--fps", "0"), "--fps: expected a positive number"),
         (("--to", "anger", "--out", "x.txt"), "unknown output format"),

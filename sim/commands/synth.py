@@ -35,7 +35,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--compression",
         type=_ratio,
-        default=0.9,
         help="target compression of graphs built from --db (default 0.9)",
     )
     p.add_argument(
@@ -101,13 +100,19 @@ def load_graphs_arg(args: argparse.Namespace):
     if args.graphs is not None:
         from sim.motion.graphfile import load_graphs
 
+        if args.compression is not None:  # a graph file has its own compression
+            raise InputError(
+                "not allowed with --graphs (the file's graphs are used)", "--compression"
+            )
+
         graphs = load_graphs(args.graphs)
         where = str(args.graphs)
     else:
         from sim.motion.cache import graphs_for
 
         spec = args.db or "builtin"
-        graphs = graphs_for(spec, compression=args.compression)  # --seed is the clip's
+        compression = 0.9 if args.compression is None else args.compression
+        graphs = graphs_for(spec, compression=compression)  # --seed is the clip's
         where = spec
     if graphs.n_landmarks != N_LANDMARKS:
         raise GraphFileError(

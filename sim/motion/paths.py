@@ -39,8 +39,9 @@ class RegionPaths:
         self.peak = np.asarray(graph.peak, dtype=bool)
         self.max_trees = max_trees
         self._trees: OrderedDict[int, tuple[np.ndarray, np.ndarray]] = OrderedDict()
-        self._paths: dict[tuple[int, int], np.ndarray] = {}
-        self._nearest: dict[tuple[int, int], int] = {}
+        # per source node, so that evicting a tree drops its paths in one step
+        self._paths: dict[int, dict[int, np.ndarray]] = {}
+        self._nearest: dict[int, dict[int, int]] = {}
         self.dijkstra_runs = 0  # for tests and benchmarks: how often the cache missed
 
     def check_node(self, node: int) -> int:
@@ -74,16 +75,15 @@ class RegionPaths:
         self._trees[source] = (dist, pred)
         if len(self._trees) > self.max_trees:
             old, _ = self._trees.popitem(last=False)
-            self._paths = {k: v for k, v in self._paths.items() if k[0] != old}
-            self._nearest = {k: v for k, v in self._nearest.items() if k[0] != old}
+            self._paths.pop(old, None)
+            self._nearest.pop(old, None)
         return dist, pred
 
     def path(self, source: int, target: int) -> np.ndarray:
         """Nodes from ``source`` to ``target`` inclusive, shape (P,), int64 (read-only)."""
         source = self.check_node(source)
         target = self.check_node(target)
-        key = (source, target)
-        hit = self._paths.get(key)
+        hit = self._paths.get(source, {}).get(target)
         if hit is not None:
             return hit
         dist, pred = self.tree(source)
@@ -97,14 +97,13 @@ class RegionPaths:
             nodes.append(int(pred[nodes[-1]]))
         out = np.array(nodes[::-1], dtype=np.int64)
         out.setflags(write=False)
-        self._paths[key] = out
+        self._paths.setdefault(source, {})[target] = out
         return out
 
     def nearest_peak(self, source: int, label: int) -> int:
         """The reachable peak node of label index ``label`` nearest to ``source``."""
         source = self.check_node(source)
-        key = (source, label)
-        hit = self._nearest.get(key)
+        hit = self._nearest.get(source, {}).get(label)
         if hit is not None:
             return hit
         peaks = np.flatnonzero(self.peak[:, label])
@@ -123,7 +122,7 @@ class RegionPaths:
                 "graph",
             )
         best = int(peaks[int(np.argmin(d))])
-        self._nearest[key] = best
+        self._nearest.setdefault(source, {})[label] = best
         return best
 
     def path_to_label(self, source: int, label: int) -> np.ndarray:
