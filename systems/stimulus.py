@@ -21,7 +21,9 @@ class StimulusSystem(esper.Processor):
     with the weights the scene gave it, whatever a receiver's mind map says about that
     name (it is one event, felt alike by everyone it reaches; ``how`` is ``world``).
     Any other stimulus is resolved in the receiver's mind map (known, learned, or
-    copied from the source's). Then, in
+    copied from the source's). A stimulus without a source uses lambda = 0 in eq. 2:
+    there is nobody to feel affection towards, so the action's emotion counts whole
+    (scaling it by 1 - lambda would weaken every world event for no reason). Then, in
     one vectorised call per mind map, eq. 2-4 over the batch; decay restarts from the
     new mood. Last, per receiver, choose the performing action, queue its clip and its
     ``then:`` chain, and log the event. Several stimuli for one receiver in a tick
@@ -74,8 +76,6 @@ class StimulusSystem(esper.Processor):
             live = rest
 
     def resolve(self, s: Stimulus) -> tuple[np.ndarray | None, str | None]:
-        if s.weights is not None:  # a world stimulus is the same event for everyone
-            return np.asarray(s.weights, np.float32), "world"
         p = self.pools
         receiver = self.mindmaps[p.mindmap_id[s.target]]
         learned = self.knowledge[s.target].learned
@@ -106,12 +106,16 @@ class StimulusSystem(esper.Processor):
         before = p.mood[rows].copy()
         emot = np.stack([w for _, w, _ in items])
         affect = np.stack([self.affect(s) for s, _, _ in items])
+        sourced = np.fromiter((s.source >= 0 for s, _, _ in items), bool, len(items))
         mids = p.mindmap_id[rows]
         for mid in np.unique(mids).tolist():
             sel = np.nonzero(mids == mid)[0]
             prm = self.mindmaps[mid].params
             r = rows[sel]
-            stim = stimulus_vector(emot[sel], affect[sel], lam=prm.lam)
+            # eq. 2 weighs the action against affection towards its source; a stimulus
+            # with no source (a world event, a scripted one) has no second term.
+            lam = np.where(sourced[sel], np.float32(prm.lam), np.float32(0.0))
+            stim = stimulus_vector(emot[sel], affect[sel], lam=lam)
             pt = ptraits(p.personality[r], p.context[r])
             p.mood[r] = update_mood(
                 p.mood[r], stim, pt, alpha=prm.alpha, beta=prm.beta, form=prm.form

@@ -41,6 +41,10 @@ def test_lookup_order(guard, villager):
     w, how = resolve_stimulus("meteor", guard, {}, None, None, world)
     assert how == "world"
     np.testing.assert_array_equal(w, world)
+    # a world event is felt alike by everyone: its weights win over a known meaning
+    w, how = resolve_stimulus("insult", guard, {}, None, None, world)
+    assert how == "world"
+    np.testing.assert_array_equal(w, world)
 
 
 def test_copy_from_the_source_stimuli_learned_and_actions(guard, villager):

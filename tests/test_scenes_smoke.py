@@ -56,3 +56,7 @@ def test_plaza_explosion_frightens_everyone_in_its_radius_and_no_one_outside(gra
     assert all(e["how"] == "world" and e["tick"] == round(ev.at * scene.tick_rate) for e in hit)
     gain = [e["mood_after"]["fear"] - e["mood_before"]["fear"] for e in hit]
     assert min(gain) > 0.15, gain
+    # frightened, not just less happy: fear dominates and they perform a fear action
+    dominant = [max(e["mood_after"], key=e["mood_after"].get) for e in hit]
+    assert dominant == ["fear"] * len(hit), dominant
+    assert all(e["action"] is not None for e in hit)

@@ -2,10 +2,12 @@
 
 Lookup order for stimulus ``name`` reaching a receiver:
 
-1. ``known``: the receiver's own mind map (a stimulus, or one of its own performing
+1. ``world``: weights carried by a world stimulus (an explosion), used as they are,
+   whatever the receiver's mind map says about that name: it is one event, felt alike
+   by everyone it reaches;
+2. ``known``: the receiver's own mind map (a stimulus, or one of its own performing
    actions read as a stimulus: one-hot on the action's emotion times its weight);
-2. ``learned``: what this receiver copied before (its own ``learned`` dict);
-3. ``world``: weights carried by a world stimulus (an explosion), used as they are;
+3. ``learned``: what this receiver copied before (its own ``learned`` dict);
 4. ``copied``: the source character's mind map (its stimulus, what it learned, or
    its performing action as a stimulus), copied so the receiver reacts as the source
    would. The caller keeps the copy in the receiver's ``learned`` dict
@@ -27,7 +29,7 @@ import numpy as np
 from sim.behaviour.mindmap import MindMap
 
 #: Values of the ``how`` result, in lookup order.
-HOW: tuple[str, ...] = ("known", "learned", "world", "copied")
+HOW: tuple[str, ...] = ("world", "known", "learned", "copied")
 
 
 def _frozen(w: np.ndarray) -> np.ndarray:
@@ -88,13 +90,13 @@ def resolve_stimulus(
         when nobody knows the stimulus.
     """
     n = len(receiver.emotions)
+    if world_weights is not None:
+        return _frozen(_check_weights(world_weights, n, f"world stimulus {name!r}")), "world"
     own = receiver.as_stimulus(name)
     if own is not None:
         return own, "known"
     if name in learned:
         return _frozen(_check_weights(learned[name], n, f"learned stimulus {name!r}")), "learned"
-    if world_weights is not None:
-        return _frozen(_check_weights(world_weights, n, f"world stimulus {name!r}")), "world"
     if source is not None:
         if name in source.stimuli:
             w = source.stimuli[name]
