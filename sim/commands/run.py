@@ -101,11 +101,13 @@ def _renderer(mode: str):
     if mode == "none":
         return None
     try:
+        from sim.viewer.context import check_offscreen
         from sim.viewer.offscreen import render_outputs
     except ImportError as exc:
         raise ViewerError(
             f"--render {mode}: the offscreen renderer is unavailable ({exc})"
         ) from None
+    check_offscreen()  # "no EGL" now, not after the whole simulation has run
     return render_outputs
 
 
