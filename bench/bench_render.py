@@ -51,7 +51,7 @@ def _frame_fn(ctx, canvas, poses, positions, moods, emotions, layout, cam, lod=T
 
 def _render_records(quick: bool) -> list[Record]:
     from sim.viewer.camera import Camera
-    from sim.viewer.context import create_offscreen
+    from sim.viewer.context import create_offscreen, release_offscreen
     from sim.viewer.layout import make_layout
     from sim.viewer.offscreen import Canvas
 
@@ -100,7 +100,7 @@ def _render_records(quick: bool) -> list[Record]:
                 )
         canvas.release()
     finally:
-        ctx.release()
+        release_offscreen(ctx)
     return records
 
 

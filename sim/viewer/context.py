@@ -39,9 +39,35 @@ def create_offscreen(require: int = GL_REQUIRE) -> Any:
     return ctx
 
 
+def release_offscreen(ctx: Any) -> None:
+    """Release a ``create_offscreen`` context and leave no EGL context current.
+
+    A released context that is still current lingers on the thread, and libglvnd then
+    refuses to make a GLX (window) context current: an X ``BadAccess`` error on which
+    Xlib exits the whole process.
+    """
+    ctx.release()
+    unbind_egl()
+
+
+def unbind_egl() -> None:
+    """Make no EGL context current on this thread (a no-op without libEGL)."""
+    import ctypes
+
+    try:
+        egl = ctypes.CDLL("libEGL.so.1")
+    except OSError:
+        return
+    egl.eglGetCurrentContext.restype = ctypes.c_void_p
+    egl.eglGetCurrentDisplay.restype = ctypes.c_void_p
+    egl.eglMakeCurrent.argtypes = [ctypes.c_void_p] * 4
+    if egl.eglGetCurrentContext():
+        egl.eglMakeCurrent(egl.eglGetCurrentDisplay(), None, None, None)
+
+
 def check_offscreen(require: int = GL_REQUIRE) -> None:
     """Raise the "no EGL: ..." ``ViewerError`` now rather than after a long run."""
-    create_offscreen(require).release()
+    release_offscreen(create_offscreen(require))
 
 
 def check_display() -> None:
@@ -87,6 +113,8 @@ def open_window(
     """
     glfw = connect_display()  # glfw.init again is a no-op
     import moderngl
+
+    unbind_egl()  # an offscreen context left current would make GLX fail (see above)
 
     errors: list[str] = []
     glfw.set_error_callback(lambda code, msg: errors.append(_text(msg)))

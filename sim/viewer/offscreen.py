@@ -97,7 +97,7 @@ def render_outputs(
             f"expected a render mode of {' or '.join(MODES)}, got {mode!r}", "--render"
         )
     t = read_tracks(tracks)
-    from sim.viewer.context import create_offscreen
+    from sim.viewer.context import create_offscreen, release_offscreen
 
     ctx = create_offscreen()
     try:
@@ -115,7 +115,7 @@ def render_outputs(
         canvas.release()
         return written
     finally:
-        ctx.release()
+        release_offscreen(ctx)
 
 
 def render_contact_sheet(
@@ -167,7 +167,7 @@ def render_contact_sheet(
         from sim.viewer.palette import EMOTION_COLORS
 
         tint = EMOTION_COLORS.get(label, NEUTRAL)
-    from sim.viewer.context import create_offscreen
+    from sim.viewer.context import create_offscreen, release_offscreen
 
     ctx = create_offscreen()
     try:
@@ -184,7 +184,7 @@ def render_contact_sheet(
         image = canvas.read()
         canvas.release()
     finally:
-        ctx.release()
+        release_offscreen(ctx)
     return write_png(path, image)
 
 

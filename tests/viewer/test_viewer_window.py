@@ -253,3 +253,36 @@ def test_slow_ticks_drop_the_backlog_instead_of_freezing(viewer):
     n = v.advance(0.25)
     assert 1 <= n <= 3 and v.accumulator == 0.0
     assert v.world.tick == n
+
+
+def test_window_opens_after_offscreen_rendering_in_the_same_process(display, tmp_path):
+    """An EGL context left current (or released while current) made glvnd refuse the
+    window's GLX context: X BadAccess, and Xlib exits the process. In a child process,
+    so a regression fails this test instead of killing the test run."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "from sim.viewer.context import close_window, create_offscreen, open_window\n"
+        "from sim.viewer.contours import template_face\n"
+        "from sim.viewer.offscreen import render_contact_sheet\n"
+        "render_contact_sheet(np.repeat(template_face()[None], 2, axis=0), sys.argv[1])\n"
+        "kept = create_offscreen()  # still current\n"
+        "window, ctx = open_window(160, 120, 't', visible=False)\n"
+        "ok = ctx.error == 'GL_NO_ERROR'\n"
+        "close_window(window)\n"
+        "with kept:\n"
+        "    fbo = kept.simple_framebuffer((4, 4))\n"
+        "    fbo.use()\n"
+        "    fbo.clear(1.0, 0.0, 0.0, 1.0)\n"
+        "    ok = ok and fbo.read()[:3] == bytes([255, 0, 0]) and kept.error == 'GL_NO_ERROR'\n"
+        "print('ok' if ok else 'bad')\n"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path / "sheet.png")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert (r.returncode, r.stdout) == (0, "ok\n"), r.stderr
