@@ -5,12 +5,14 @@ GL fixtures live in tests/viewer/conftest.py; contexts come from sim.viewer.cont
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-REAL_DATA = ROOT.parent / "shared" / "data" / "real"
+# ../shared/data/real beside the checkout; CROWDFACE_REAL_DATA points elsewhere.
+REAL_DATA = Path(os.environ.get("CROWDFACE_REAL_DATA", ROOT.parent / "shared" / "data" / "real"))
 
 
 @pytest.fixture(scope="session")
