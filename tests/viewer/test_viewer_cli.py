@@ -127,3 +127,35 @@ def test_check_offscreen(tmp_path, egl_context):
     assert r.returncode == 1 and "ViewerError: no EGL" in r.stderr
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+def test_the_simulation_never_imports_gl(tmp_path, graph_cache):
+    """Every module outside sim/viewer imported, the CLI built and a real headless run:
+    no moderngl, glfw or glcontext, and no sim.viewer module, gets loaded."""
+    scene = tmp_path / "s.yaml"
+    scene.write_text(SCENE)
+    code = (
+        "import importlib, sys\n"
+        "from pathlib import Path\n"
+        "for pkg in ('sim', 'components', 'systems'):\n"
+        "    for f in sorted(Path(pkg).rglob('*.py')):\n"
+        "        name = '.'.join(f.with_suffix('').parts).removesuffix('.__init__')\n"
+        "        if not name.startswith(('sim.viewer', 'sim.__main__')):\n"
+        "            importlib.import_module(name)\n"
+        "from sim.cli import main\n"
+        "rc = main(['run', sys.argv[1], '--seconds', '0.5', '--out', sys.argv[2], '--json'])\n"
+        "gl = ('moderngl', 'glfw', 'glcontext', 'sim.viewer')\n"
+        "print(rc, sorted(m for m in sys.modules if m.split('.')[0] in gl or m.startswith(gl)))\n"
+    )
+    env = {**os.environ, "CROWDFACE_CACHE": graph_cache}
+    r = subprocess.run(
+        [sys.executable, "-c", code, str(scene), str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[-1] == "0 []"
+    assert (tmp_path / "out" / "tracks.npz").exists()
