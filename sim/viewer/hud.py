@@ -37,11 +37,13 @@ PANEL = (0.0, 0.0, 0.0, 0.62)
 _TRACK = (0.25, 0.26, 0.3, 1.0)
 #: Glyph advance and line height at the overlay's scale 2, pixels.
 CHAR_PX, LINE_PX = 12, 20
+#: Height of the status strip along the top, pixels.
+STATUS_PX = 28
 
 
 def status(o, vp: tuple[int, int], text: str) -> None:
     """A dark strip along the top with ``text``."""
-    o.box(0, 0, vp[0], 28, PANEL)
+    o.box(0, 0, vp[0], STATUS_PX, PANEL)
     o.text(text, 10, 8, DIM)
 
 

@@ -159,9 +159,10 @@ class Viewer:
         return make_layout(self.world.positions, self.world.poses)
 
     def fit(self) -> None:
-        """Frame the whole crowd."""
+        """Frame the whole crowd, clear of the status strip (and of the messages below)."""
         lo, hi = self.layout.bounds(self.world.positions)
-        self.camera.fit(lo, hi, self.viewport)
+        w, h = self.viewport
+        self.camera.fit(lo, hi, (w, max(h - 2 * hud.STATUS_PX, 1)))
 
     def say(self, text: str) -> None:
         """A short message at the bottom of the window."""

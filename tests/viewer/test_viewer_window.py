@@ -191,6 +191,18 @@ def test_reload_keeps_camera_and_shows_errors_keeping_the_old_scene(viewer, scen
     assert v.ctx.error == "GL_NO_ERROR"
 
 
+def test_fit_keeps_faces_clear_of_the_status_strip(viewer):
+    from sim.viewer.hud import STATUS_PX
+
+    v = viewer
+    v.run(frames=1, frame_dt=1 / 60)
+    v.on_key(v.window, glfw.KEY_F, 0, glfw.PRESS, 0)
+    half = v.layout.half_extent * v.layout.face_scale
+    top = v.camera.world_to_screen(v.world.positions + [0.0, half[1]], v.viewport)[:, 1]
+    bottom = v.camera.world_to_screen(v.world.positions - [0.0, half[1]], v.viewport)[:, 1]
+    assert top.min() >= STATUS_PX and bottom.max() <= v.viewport[1] - STATUS_PX
+
+
 def test_escape_closes_the_loop(viewer):
     v = viewer
     _key(v, glfw.KEY_ESCAPE)
