@@ -164,7 +164,7 @@ def run(args: argparse.Namespace) -> int:
         if suffix == ".png":
             from sim.viewer.offscreen import render_contact_sheet  # lazy: GL only here
 
-            render_contact_sheet(clip.frames, args.out)
+            render_contact_sheet(clip.frames, args.out, label=clip.label, fps=clip.fps)
         else:
             write_clip(args.out, clip)
     except OSError as exc:  # unwritable place, disk full: an existing file is kept
