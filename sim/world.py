@@ -439,13 +439,11 @@ def _n_landmarks(graphs, synth) -> int:
 
 def _check_labels(scene: Scene, graphs) -> None:
     """Every expression a mind map asks for must have a peak in every region graph."""
-    from sim.data.labels import LABELS
-
+    peaks = {region: g.peak_counts() for region, g in graphs.regions.items()}
     for mm_name, mm in scene.mindmaps.items():
         for action in mm.actions.values():
-            k = LABELS.index(action.label) if action.label in LABELS else -1
-            for region, g in graphs.regions.items():
-                if k < 0 or not np.asarray(g.peak)[:, k].any():
+            for region, have in peaks.items():
+                if action.label not in have:
                     raise SceneError(
                         f"mind map {mm_name!r}: action {action.name!r} needs expression "
                         f"{action.label!r}, which no peak of region {region!r} of database "

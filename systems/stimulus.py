@@ -10,6 +10,7 @@ import numpy as np
 from components import Affection, Character, FaceTrack, Knowledge
 from sim.behaviour.choose import choose_action
 from sim.behaviour.knowledge import resolve_stimulus
+from sim.behaviour.mindmap import Action, MindMap
 from sim.behaviour.mood import ptraits, stimulus_vector, update_mood
 from sim.pools import ACTION, ActionTable, Clock, CrowdPools, Requests, Stimulus, TickQueues
 
@@ -41,7 +42,7 @@ class StimulusSystem(esper.Processor):
         clock: Clock,
         queues: TickQueues,
         rng: np.random.Generator,
-        mindmaps: Sequence,
+        mindmaps: Sequence[MindMap],
         emotions: tuple[str, ...],
         characters: Sequence[Character],
         affection: Sequence[Affection],
@@ -137,14 +138,11 @@ class StimulusSystem(esper.Processor):
             rows = np.array(acted_rows, np.int64)
             self.queues.requests.append(Requests(rows, ACTION, self.actions.labels[codes], codes))
 
-    def perform(self, row: int, action, mm, hop: int) -> int:
+    def perform(self, row: int, action: Action, mm: MindMap, hop: int) -> int:
         """Queue ``action``'s chain; others perceive it next tick. Returns its code."""
         p, track = self.pools, self.tracks[row]
-        chain, nxt, guard = [], action.then, set()
-        while nxt is not None and nxt in mm.actions and nxt not in guard:
-            guard.add(nxt)  # mind maps refuse cycles; this only bounds a bad one
-            chain.append(nxt)
-            nxt = mm.actions[nxt].then
+        # MindMap checks every then: target and refuses cycles, so the walk is bounded
+        chain = [a.name for a in mm.chain(action.name)[1:]]
         track.chain = chain
         p.has_chain[row] = bool(chain)
         p.hop[row] = hop
@@ -152,7 +150,14 @@ class StimulusSystem(esper.Processor):
         self.queues.performed.append((row, action.name))
         return self.actions.code[p.mindmap_id[row]][action.name]
 
-    def log(self, s: Stimulus, how, before, after, action) -> None:
+    def log(
+        self,
+        s: Stimulus,
+        how: str | None,
+        before: np.ndarray | None,
+        after: np.ndarray | None,
+        action: str | None,
+    ) -> None:
         """Keep the raw record; ``event_record`` formats it when someone reads it."""
         rec = (self.clock.tick, self.clock.time, s.target, s.source, s.name, how, s.hop)
         self.queues.log.append((*rec, before, after, action))
