@@ -14,8 +14,6 @@ from sim.data.spec import SPEC_HELP
 from sim.errors import GraphFileError, InputError, SynthesisError
 
 SUFFIXES = (".csv", ".npz", ".json", ".png")
-#: The exporters and viewers speak the iBUG 68-point layout.
-N_LANDMARKS = 68
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -114,6 +112,8 @@ def load_graphs_arg(args: argparse.Namespace):
         compression = 0.9 if args.compression is None else args.compression
         graphs = graphs_for(spec, compression=compression)  # --seed is the clip's
         where = spec
+    from sim.data.sequence import N_LANDMARKS  # the exporters and viewers speak iBUG 68
+
     if graphs.n_landmarks != N_LANDMARKS:
         raise GraphFileError(
             f"graphs are for {graphs.n_landmarks} landmarks; synth writes the "

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-N_LANDMARKS = 68
+from sim.data.sequence import N_LANDMARKS
 
 #: Per-subject proportion parameters: name -> (mean, standard deviation), face units.
 SHAPE_PARAMS: dict[str, tuple[float, float]] = {
