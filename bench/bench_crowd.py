@@ -44,10 +44,9 @@ def _scene(n: int):
 
 
 def _graphs(scene):
-    from sim.motion.cache import graphs_for
+    from sim.world import scene_graphs
 
-    db = scene.database
-    return graphs_for(db.spec, compression=db.compression, seed=db.seed)
+    return scene_graphs(scene)
 
 
 def _tick_times(n: int, seconds: float) -> tuple[list[float], dict]:

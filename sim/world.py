@@ -11,6 +11,7 @@ from __future__ import annotations
 import itertools
 import weakref
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import esper
 import numpy as np
@@ -38,6 +39,9 @@ from systems.playback import PlaybackSystem
 from systems.recorder import Recorder
 from systems.stimulus import StimulusSystem, event_record
 from systems.synthesis import SynthesisSystem
+
+if TYPE_CHECKING:
+    from sim.motion.graph import MotionGraphs
 
 _ids = itertools.count(1)
 CLIP_FPS = 30.0
@@ -74,7 +78,7 @@ class World:
         self.emotions = tuple(scene.emotions)
         self.clock = Clock(self.dt)
         if graphs is None and synthesizer is None:
-            graphs = _graphs_for(scene)
+            graphs = scene_graphs(scene)
         self.graphs = graphs
         if synthesizer is None:
             from sim.motion.synth import Synthesizer
@@ -418,7 +422,8 @@ def _layout(cr: CrowdSpec, rng: np.random.Generator) -> np.ndarray:
     return xy.astype(np.float32)
 
 
-def _graphs_for(scene: Scene):
+def scene_graphs(scene: Scene) -> MotionGraphs:
+    """The motion graphs of the scene's ``database:`` settings (built or cached)."""
     from sim.motion.cache import graphs_for
 
     db = scene.database
