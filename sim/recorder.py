@@ -10,8 +10,12 @@ import io
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from sim.world import World
 
 #: Order of the keys in tracks.npz (the briefing's contract).
 TRACK_KEYS = ("poses", "moods", "positions", "names", "emotions", "tick_rate", "times")
@@ -34,7 +38,7 @@ class Tracks:
     def __len__(self) -> int:
         return len(self.times)
 
-    def arrays(self, world) -> dict[str, np.ndarray]:
+    def arrays(self, world: World) -> dict[str, np.ndarray]:
         """The tracks.npz arrays, keyed and ordered as ``TRACK_KEYS``."""
         n, e = len(world.names), len(world.emotions)
         shape = world.poses.shape[1:]

@@ -64,7 +64,7 @@ class World:
         scene: Scene,
         *,
         seed: int | None = None,
-        graphs=None,
+        graphs: MotionGraphs | None = None,
         record: bool = False,
         record_stride: int = 1,
         synthesizer=None,
@@ -153,7 +153,7 @@ class World:
     def world_stimulus(
         self,
         name: str,
-        position,
+        position: np.ndarray | tuple[float, float],
         radius: float,
         weights: Mapping[str, float] | None = None,
     ) -> None:
@@ -182,7 +182,7 @@ class World:
     def row_of(self, name: str) -> int:
         return self._row_of[name]
 
-    def rows_within(self, position, radius: float) -> np.ndarray:
+    def rows_within(self, position: np.ndarray | tuple[float, float], radius: float) -> np.ndarray:
         """Rows (sorted) of characters within ``radius`` of ``position``."""
         idx = self._perception.tree.query_ball_point(
             np.asarray(position, np.float64), float(radius)

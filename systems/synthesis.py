@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import esper
 import numpy as np
 
@@ -9,6 +11,10 @@ from sim.data.labels import LABELS
 from sim.pools import ACTION, HINT, NEUTRAL, PLAYING, CrowdPools, FrameStore, TickQueues
 from sim.scene.schema import FaceSettings
 from systems.idle import IdleLink
+
+if TYPE_CHECKING:
+    from sim.motion.clip import Clip
+    from sim.motion.synth import Synthesizer
 
 _RANK = np.array([2, 1, 0, -1], np.int8)  # by kind ACTION, HINT, NEUTRAL; -1 = none pending
 
@@ -30,7 +36,7 @@ class SynthesisSystem(esper.Processor):
         self,
         pools: CrowdPools,
         store: FrameStore,
-        synth,
+        synth: Synthesizer,
         queues: TickQueues,
         rng: np.random.Generator,
         face: FaceSettings,
@@ -115,7 +121,7 @@ class SynthesisSystem(esper.Processor):
         p.action[shown] = self.action[shown]
         self.kind[rows] = 3
 
-    def make(self, kind: int, label: str, start: dict[str, int]):
+    def make(self, kind: int, label: str, start: dict[str, int]) -> Clip:
         variation = self.face.variation
         if kind == ACTION:
             return self.synth.clip(label, self.rng, start=start, variation=variation)

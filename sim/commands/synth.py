@@ -6,12 +6,16 @@ import argparse
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from sim.commands.common import print_json
 from sim.commands.db import seed_arg
 from sim.commands.graph import _positive, _ratio  # the CLI's one argparse number type
 from sim.data.spec import SPEC_HELP
 from sim.errors import GraphFileError, InputError, SynthesisError
+
+if TYPE_CHECKING:
+    from sim.motion.graph import MotionGraphs
 
 SUFFIXES = (".csv", ".npz", ".json", ".png")
 
@@ -93,7 +97,7 @@ def _flags(label_flag: str) -> Iterator[None]:
         raise SynthesisError(exc.message, flag) from None
 
 
-def load_graphs_arg(args: argparse.Namespace):
+def load_graphs_arg(args: argparse.Namespace) -> MotionGraphs:
     """The graphs of ``--graphs FILE`` or ``--db SPEC`` (built or cached)."""
     if args.graphs is not None:
         from sim.motion.graphfile import load_graphs

@@ -12,11 +12,15 @@ to the label with the smallest summed, per-region normalised distance.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from sim.data.labels import LABELS, NEUTRAL
 from sim.errors import InputError
+
+if TYPE_CHECKING:
+    from sim.data.sequence import MotionDB
 
 
 class LabelClassifier:
@@ -45,7 +49,7 @@ class LabelClassifier:
 
     @classmethod
     def from_db(
-        cls, db, regions: Mapping[str, np.ndarray], neutral: np.ndarray | None = None
+        cls, db: MotionDB, regions: Mapping[str, np.ndarray], neutral: np.ndarray | None = None
     ) -> LabelClassifier:
         """Centroids of the forward samples' peaks of a *prepared* database."""
         fwd = [s for s in db.sequences if not s.reversed and s.label != NEUTRAL]

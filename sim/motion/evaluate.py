@@ -30,7 +30,8 @@ variation.
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -39,6 +40,10 @@ from sim.motion.classify import LabelClassifier
 from sim.motion.regions import DEFAULT_REGIONS
 from sim.motion.synth import Synthesizer
 from sim.motion.timing import peak_frame, resample
+
+if TYPE_CHECKING:
+    from sim.data.sequence import MotionDB
+    from sim.motion.graph import MotionGraphs
 
 #: Varied clips per training sample for ``label_accuracy`` and the speed check.
 VARIED_PER_SAMPLE = 3
@@ -66,7 +71,9 @@ def frame_speeds(frames: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.diff(frames, axis=0), axis=-1)
 
 
-def region_peak_frames(frames: np.ndarray, neutral: np.ndarray, regions) -> np.ndarray:
+def region_peak_frames(
+    frames: np.ndarray, neutral: np.ndarray, regions: Mapping[str, np.ndarray]
+) -> np.ndarray:
     """``timing.peak_frame`` of each region that moves (mean landmark displacement).
 
     Parameters
@@ -89,7 +96,7 @@ def region_peak_frames(frames: np.ndarray, neutral: np.ndarray, regions) -> np.n
     return np.array(out or [0])
 
 
-def sample_targets(graphs, sample_disp: np.ndarray, label: int) -> dict[str, int]:
+def sample_targets(graphs: MotionGraphs, sample_disp: np.ndarray, label: int) -> dict[str, int]:
     """Per region, the ``label`` peak node nearest in pose to a sample's peak displacement.
 
     Parameters
@@ -105,7 +112,9 @@ def sample_targets(graphs, sample_disp: np.ndarray, label: int) -> dict[str, int
     return out
 
 
-def evaluate_graphs(graphs, prepared, raw=None, *, seed: int = 0) -> dict[str, Any]:
+def evaluate_graphs(
+    graphs: MotionGraphs, prepared: MotionDB, raw: MotionDB | None = None, *, seed: int = 0
+) -> dict[str, Any]:
     """One row of the table for built ``graphs`` of the ``prepared`` database.
 
     ``raw`` is the same database prepared with ``clean=False`` (for

@@ -48,14 +48,18 @@ class Camera:
         """Move the view so the world follows a drag of ``(dx, dy)`` screen pixels."""
         self.center = self.center + np.array([-dx, dy]) / self.zoom
 
-    def zoom_at(self, factor: float, screen: tuple[float, float], viewport: tuple[int, int]):
+    def zoom_at(
+        self, factor: float, screen: tuple[float, float], viewport: tuple[int, int]
+    ) -> None:
         """Zoom by ``factor`` keeping the world point under ``screen`` fixed."""
         before = self.screen_to_world(np.asarray(screen), viewport)
         self.zoom = float(np.clip(self.zoom * factor, MIN_ZOOM, MAX_ZOOM))
         after = self.screen_to_world(np.asarray(screen), viewport)
         self.center = self.center + (before - after)
 
-    def fit(self, lo: np.ndarray, hi: np.ndarray, viewport: tuple[int, int], margin=0.05):
+    def fit(
+        self, lo: np.ndarray, hi: np.ndarray, viewport: tuple[int, int], margin: float = 0.05
+    ) -> None:
         """Frame the world box ``lo..hi`` (each shape (2,)) in the viewport."""
         lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
         size = np.maximum(hi - lo, 1e-6)
