@@ -182,6 +182,10 @@ class World:
     def row_of(self, name: str) -> int:
         return self._row_of[name]
 
+    def crowd_rows(self, crowd: str) -> np.ndarray:
+        """Rows (sorted, int64) of the members of the generated crowd ``crowd``."""
+        return np.flatnonzero(self._crowd_names == crowd)
+
     def rows_within(self, position: np.ndarray | tuple[float, float], radius: float) -> np.ndarray:
         """Rows (sorted) of characters within ``radius`` of ``position``."""
         idx = self._perception.tree.query_ball_point(
@@ -250,6 +254,7 @@ class World:
         self.names = names
         self._row_of = {nm: i for i, nm in enumerate(names)}
         self._crowd_of = crowd_of
+        self._crowd_names = np.array([c or "" for c in crowd_of])
         self._affection = [a for chunk in aff for a in chunk]
         mm_names = list(sc.mindmaps)
         self.mindmap_list = [sc.mindmaps[m] for m in mm_names]
@@ -373,7 +378,6 @@ class World:
     def _event_targets(self) -> tuple[list[np.ndarray], list[int]]:
         p = self.pools
         xy = p.position.astype(np.float64)
-        crowd = np.array([c or "" for c in self._crowd_of])
         targets, sources = [], []
         for ev in self.scene.events:
             t = ev.target
@@ -388,7 +392,7 @@ class World:
                     if nm in self._row_of:
                         parts.append(np.array([self._row_of[nm]]))
                     else:
-                        parts.append(np.nonzero(crowd == nm)[0])
+                        parts.append(self.crowd_rows(nm))
                 rows = np.unique(np.concatenate(parts))
             targets.append(rows.astype(np.int64))
             sources.append(-1 if ev.source is None else self._row_of[ev.source])

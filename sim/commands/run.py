@@ -157,7 +157,7 @@ def _summary(world, seconds: float, sim_s: float, total_s: float, written: list[
         i = world.row_of(nm)
         rows.append(_row(world, nm, [i], received[nm], acted[nm]))
     for cr in world.scene.crowds:
-        members = [i for i, c in enumerate(world._crowd_of) if c == cr.name]
+        members = world.crowd_rows(cr.name).tolist()
         got = sum(received[world.names[i]] for i in members)
         react = sum(1 for i in members if acted[world.names[i]])
         rows.append(_row(world, f"{cr.name} ({cr.count})", members, got, react))

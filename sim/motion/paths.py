@@ -126,5 +126,5 @@ class RegionPaths:
         return best
 
     def path_to_label(self, source: int, label: int) -> np.ndarray:
-        """Shortest path from ``source`` to the nearest peak of label index ``label``."""
+        """Nodes from ``source`` to the nearest peak of label index ``label``: (P,) int64."""
         return self.path(source, self.nearest_peak(source, label))
