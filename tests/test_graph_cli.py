@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
+import pty
 import re
+import select
+import struct
 import subprocess
 import sys
+import termios
+import time
 
 import numpy as np
 import pytest
@@ -32,6 +38,39 @@ def one_line_error(r, *words):
         assert w in lines[0], lines[0]
 
 
+def on_terminal(env, *args, timeout=120):
+    """Run ``crowdface ARGS`` with stderr on a pseudo-terminal (100 columns), stdout
+    piped; returns (exit code, stdout, everything written to the terminal)."""
+    terminal, child_end = pty.openpty()
+    fcntl.ioctl(child_end, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sim", *map(str, args)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=child_end,
+    )
+    os.close(child_end)
+    seen = b""
+    try:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if select.select([terminal], [], [], 0.5)[0]:
+                try:
+                    chunk = os.read(terminal, 4096)
+                except OSError:  # the child closed the terminal: it ended
+                    break
+                if not chunk:
+                    break
+                seen += chunk
+            elif proc.poll() is not None:
+                break
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+        os.close(terminal)
+    return proc.returncode, out.decode(), seen.decode(errors="replace")
+
+
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("cli")
@@ -44,6 +83,7 @@ def built(tmp_path_factory):
 
 def test_build_compression_and_info_json(built):
     out, r, env = built
+    assert r.stderr == ""  # piped: no progress bar, nothing else either
     assert str(out) in r.stdout
     assert abs(float(re.search(r"compression (\S+) ", r.stdout).group(1)) - 0.9) <= 0.01
     info = crowdface(env, "graph", "info", out, "--json")
@@ -86,10 +126,79 @@ def test_build_with_thresholds_json(env, tmp_path):
         "--seed", "1", "--out", out, "--json", "--no-cache",
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
+    assert r.stderr == ""
     d = json.loads(r.stdout)
     assert d["params"]["sample_threshold"] == 3.0 and d["params"]["merge_threshold"] == 4.0
     assert d["params"]["seed"] == 1 and d["params"]["compression"] is None
     assert not (tmp_path / "cache").exists()
+
+
+def test_build_shows_progress_on_a_terminal(env, tmp_path):
+    out = tmp_path / "g.npz"
+    rc, stdout, seen = on_terminal(env, "graph", "build", "--out", out, "--no-cache")
+    assert rc == 0, seen[-500:]
+    assert stdout.startswith(f"wrote {out}")  # stdout stays clean: the bar is on stderr
+    assert "graph build:" in seen and "preparing builtin" in seen, seen[-500:]
+    assert re.search(r"graph build: \d+ regions .*build 2 \(target 0\.9, last 0\.\d{4}\)", seen)
+    assert "mouth" in seen and out.is_file()
+
+
+def test_synth_cache_miss_shows_the_build_bar(env, tmp_path):
+    # synth (like run and demo) builds through sim.motion.cache.graphs_for without a
+    # reporter of its own: the default the command line installs shows the build.
+    clip = tmp_path / "clip.json"
+    rc, _, seen = on_terminal(env, "synth", "--to", "happiness", "--out", clip)
+    assert rc == 0, seen[-500:]
+    assert "graph build:" in seen and "build 1 (target 0.9" in seen, seen[-500:]
+    assert clip.is_file()
+
+
+class Recorder:
+    def __init__(self):
+        self.calls = []
+
+    def __call__(self, done, total, note):
+        self.calls.append((done, total, note))
+
+
+def test_a_threshold_search_reports_its_progress():
+    from sim.motion.cache import graphs_for
+
+    rec = Recorder()
+    g = graphs_for("builtin", compression=0.9, use_cache=False, progress=rec)
+    evals = g.meta["search_evals"]
+    done = [c[0] for c in rec.calls]
+    assert done == sorted(done) and done[0] == 0 and len(done) == 2 + 5 * evals
+    assert rec.calls[0] == (0, None, "preparing builtin")
+    assert rec.calls[1] == (0, None, "build 1 (target 0.9): eyebrows")
+    assert all(total is None for _, total, _ in rec.calls[:-1])  # a search has no total
+    assert rec.calls[-2][2].startswith(f"build {evals} (target 0.9, last ")
+    assert rec.calls[-1] == (5 * evals, 5 * evals, f"compression {g.compression():.4f}")
+
+
+def test_graphs_for_uses_the_default_reporter(tmp_path, monkeypatch):
+    from sim.motion.cache import graphs_for, set_default_progress
+
+    monkeypatch.setenv("CROWDFACE_CACHE", str(tmp_path))
+    rec = Recorder()
+    previous = set_default_progress(rec)
+    try:
+        graphs_for("builtin", sample_threshold=3.0, merge_threshold=4.0)
+        regions = ["eyebrows", "eyes", "nose", "mouth", "jaw"]
+        assert rec.calls == [
+            (0, None, "preparing builtin"),
+            *[(k, 5, name) for k, name in enumerate(regions)],
+            (5, 5, "built"),
+        ]
+        rec.calls.clear()
+        graphs_for("builtin", sample_threshold=3.0, merge_threshold=4.0)  # a cache hit
+        assert rec.calls == [(0, None, "preparing builtin"), (0, 0, "cached")]
+        mine = Recorder()  # an explicit reporter wins over the default
+        graphs_for("builtin", sample_threshold=3.0, merge_threshold=4.0, progress=mine)
+        assert rec.calls == [(0, None, "preparing builtin"), (0, 0, "cached")]
+        assert mine.calls[-1] == (0, 0, "cached")
+    finally:
+        set_default_progress(previous)
 
 
 @pytest.mark.parametrize(

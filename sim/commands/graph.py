@@ -1,4 +1,9 @@
-"""``crowdface graph build|info|eval``: region motion graphs on the command line."""
+"""``crowdface graph build|info|eval``: region motion graphs on the command line.
+
+Graph builds report to ``BuildBar``, a bar on a terminal that stays quiet when piped.
+``register`` makes it the default reporter of ``sim.motion.cache``, so the builds
+that ``run``, ``demo`` and ``synth`` start on a cache miss show it too.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from sim.commands.common import print_json
+from sim.commands.common import print_json, progress
 from sim.commands.db import seed_arg
 from sim.data.spec import SPEC_HELP
 from sim.errors import CrowdfaceError, InputError
@@ -34,7 +39,37 @@ _ratio = _number("a compression ratio in (0, 1)", lambda v: 0.0 < v < 1.0)
 _non_negative = _number("a number >= 0", lambda v: math.isfinite(v) and v >= 0)
 
 
+class BuildBar:
+    """``sim.motion.build.Progress`` of the command line: one ``progress`` bar per
+    build (stderr on a terminal, nothing when piped), closed when the build ends."""
+
+    def __init__(self, desc: str = "graph build") -> None:
+        self.desc = desc
+        self._bar: Any = None
+
+    def __call__(self, done: int, total: int | None, note: str) -> None:
+        if total is not None and done >= total:
+            self.close()
+            return
+        if self._bar is None:
+            self._bar = progress(total=total, desc=self.desc)
+            self._bar.unit = " regions"
+        bar = self._bar
+        bar.total = total  # None during a threshold search: a counter, no bar
+        bar.n = done
+        bar.set_postfix_str(note, refresh=False)
+        bar.refresh()
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+
 def register(sub: argparse._SubParsersAction) -> None:
+    from sim.motion.cache import set_default_progress  # light: the builder loads on use
+
+    set_default_progress(BuildBar())
     p = sub.add_parser("graph", help="build, inspect and evaluate region motion graphs")
     gsub = p.add_subparsers(dest="graph_command", metavar="ACTION", parser_class=type(p))
     p.set_defaults(func=lambda args: _usage(p))
@@ -99,15 +134,20 @@ def run_build(args: argparse.Namespace) -> int:
     if args.out.is_dir():  # found out before the build, not after it
         raise InputError("expected a graph file name, found a folder", f"--out {args.out}")
     compression = args.compression if args.compression is not None else 0.9
-    graphs = graphs_for(
-        args.db,
-        compression=compression,
-        sample_threshold=args.sample_threshold,
-        merge_threshold=args.merge_threshold,
-        seed=args.seed,
-        lam=DEFAULT_LAMBDA if args.lam is None else args.lam,
-        use_cache=not args.no_cache,
-    )
+    bar = BuildBar()
+    try:
+        graphs = graphs_for(
+            args.db,
+            compression=compression,
+            sample_threshold=args.sample_threshold,
+            merge_threshold=args.merge_threshold,
+            seed=args.seed,
+            lam=DEFAULT_LAMBDA if args.lam is None else args.lam,
+            use_cache=not args.no_cache,
+            progress=bar,
+        )
+    finally:  # a failed or interrupted build leaves no bar behind
+        bar.close()
     try:
         save_graphs(graphs, args.out)
     except OSError as exc:  # unwritable place, disk full: an existing file is kept

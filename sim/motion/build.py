@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import hashlib
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -62,6 +62,12 @@ _BATCH_FRAMES = 256 * 64
 _K = len(LABELS)
 #: m * n * k below which OpenBLAS keeps a product on one thread (65536 * 4).
 _GEMM_ONE_THREAD = 262_144
+
+#: A build's progress reporter, ``progress(done, total, note)``: called before each
+#: step with the steps done so far (region builds), ``total`` None while unknown (a
+#: threshold search) and ``note`` saying what runs now; the last call of a finished
+#: build has ``done == total``. The caller draws it (the CLI: a bar on a terminal).
+Progress = Callable[[int, int | None, str], None]
 
 
 @dataclass
@@ -197,6 +203,8 @@ def build_graphs(
     db: MotionDB,
     params: BuildParams,
     regions: Mapping[str, tuple[int, ...] | list[int]] = DEFAULT_REGIONS,
+    *,
+    progress: Progress | None = None,
 ) -> MotionGraphs:
     """Build one motion graph per region from a prepared database.
 
@@ -208,27 +216,35 @@ def build_graphs(
         Thresholds, or a target compression to search the thresholds for.
     regions : mapping of str to sequence of int
         Region name -> landmark indices.
+    progress : Progress or None
+        Told about every region build (``Progress``); None: silent.
 
     Returns
     -------
     MotionGraphs
     """
-    return build_from_inputs(BuildInputs.from_db(db, regions), params)
+    return build_from_inputs(BuildInputs.from_db(db, regions), params, progress=progress)
 
 
-def build_from_inputs(inputs: BuildInputs, params: BuildParams) -> MotionGraphs:
+def build_from_inputs(
+    inputs: BuildInputs, params: BuildParams, *, progress: Progress | None = None
+) -> MotionGraphs:
     """``build_graphs`` on precomputed inputs (the threshold search reuses them)."""
     if not params.has_thresholds:
         from sim.motion.thresholds import search_thresholds
 
-        return search_thresholds(inputs, params)
+        return search_thresholds(inputs, params, progress=progress)
     t0 = time.perf_counter()
     rng = np.random.default_rng(params.seed)
     first = int(rng.integers(int((inputs.twin < 0).sum())))  # among samples built on their own
-    graphs = {
-        name: _build_region(inputs, name, idx, params, first)
-        for name, idx in inputs.regions.items()
-    }
+    graphs = {}
+    n = len(inputs.regions)
+    for k, (name, idx) in enumerate(inputs.regions.items()):
+        if progress is not None:
+            progress(k, n, name)
+        graphs[name] = _build_region(inputs, name, idx, params, first)
+    if progress is not None:
+        progress(n, n, "built")
     return MotionGraphs(
         regions=graphs,
         neutral=inputs.neutral.copy(),

@@ -5,6 +5,15 @@ request (``BuildParams``: thresholds or target compression, lambda, seed, ratio)
 region table and the graph file format and build algorithm versions. Files live in
 ``$CROWDFACE_CACHE/graphs/`` (default ``~/.cache/crowdface/graphs/``), written
 atomically. A damaged or outdated cache file is rebuilt, never an error.
+
+Progress: ``graphs_for`` and ``cached_build`` tell a ``sim.motion.build.Progress``
+reporter how the preparation and build go, the one passed as ``progress=`` or else
+the process default (``set_default_progress``; none in a library, the ``crowdface``
+command installs its terminal bar), so the builds that ``run``, ``demo`` and ``synth``
+start on a cache miss show it without every caller handing it down.
+
+This module is imported by the command line's start-up path: the builder, the graph
+classes and the graph file module (numpy, scipy.sparse) load on first use only.
 """
 
 from __future__ import annotations
@@ -14,17 +23,31 @@ import json
 import os
 from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from sim.data.sequence import MotionDB
-from sim.errors import GraphFileError
-from sim.motion import build
-from sim.motion.graph import BuildParams, MotionGraphs
-from sim.motion.graphfile import FORMAT_VERSION, load_graphs, save_graphs
 from sim.motion.regions import DEFAULT_REGIONS
 from sim.motion.similarity import DEFAULT_LAMBDA
 
+if TYPE_CHECKING:
+    from sim.data.sequence import MotionDB
+    from sim.motion.build import Progress
+    from sim.motion.graph import BuildParams, MotionGraphs
+
 #: Bump when the build algorithm changes what it produces (invalidates cached graphs).
 BUILD_VERSION = 1
+
+_default_progress: Progress | None = None
+
+
+def set_default_progress(progress: Progress | None) -> Progress | None:
+    """Make ``progress`` the reporter of builds that get none; returns the previous one."""
+    global _default_progress
+    previous, _default_progress = _default_progress, progress
+    return previous
+
+
+def _reporter(progress: Progress | None) -> Progress | None:
+    return progress if progress is not None else _default_progress
 
 
 def cache_dir() -> Path:
@@ -35,6 +58,8 @@ def cache_dir() -> Path:
 
 def cache_key(db_hash: str, params: BuildParams, regions: Mapping[str, object]) -> str:
     """Hex digest naming the cached graphs of one database and build request."""
+    from sim.motion.graphfile import FORMAT_VERSION
+
     text = json.dumps(
         {
             "format": FORMAT_VERSION,
@@ -58,10 +83,20 @@ def cached_build(
     regions: Mapping[str, tuple[int, ...] | list[int]] = DEFAULT_REGIONS,
     *,
     use_cache: bool = True,
+    progress: Progress | None = None,
 ) -> MotionGraphs:
-    """``build.build_graphs`` through the cache (``use_cache=False`` skips it)."""
+    """``build.build_graphs`` through the cache (``use_cache=False`` skips it).
+
+    ``progress`` (else the default reporter) follows the build; a cache hit ends it
+    at once with ``progress(0, 0, "cached")``.
+    """
+    from sim.errors import GraphFileError
+    from sim.motion import build
+    from sim.motion.graphfile import load_graphs, save_graphs
+
+    progress = _reporter(progress)
     if not use_cache:
-        return build.build_graphs(db_prepared, params, regions)
+        return build.build_graphs(db_prepared, params, regions, progress=progress)
     db_hash = db_prepared.content_hash()
     path = cache_path(db_hash, params, regions)
     if path.is_file():
@@ -69,10 +104,12 @@ def cached_build(
             graphs = load_graphs(path)
             if graphs.db_hash == db_hash and list(graphs.regions) == list(regions):
                 graphs.meta["cache"] = str(path)
+                if progress is not None:
+                    progress(0, 0, "cached")
                 return graphs
         except GraphFileError:
             pass  # damaged or outdated: rebuild below and overwrite it
-    graphs = build.build_graphs(db_prepared, params, regions)
+    graphs = build.build_graphs(db_prepared, params, regions, progress=progress)
     graphs.meta["spec"] = db_prepared.meta.get("spec")
     try:
         save_graphs(graphs, path)
@@ -92,6 +129,7 @@ def graphs_for(
     lam: float = DEFAULT_LAMBDA,
     regions: Mapping[str, tuple[int, ...] | list[int]] = DEFAULT_REGIONS,
     use_cache: bool = True,
+    progress: Progress | None = None,
 ) -> MotionGraphs:
     """Load database ``spec``, prepare it, and build (or fetch cached) region graphs.
 
@@ -111,6 +149,9 @@ def graphs_for(
         Region name -> landmark indices.
     use_cache : bool
         False: always build, never read or write the cache.
+    progress : Progress or None
+        Told about the preparation and every region build; None: the default
+        reporter (``set_default_progress``), if any.
 
     Returns
     -------
@@ -118,6 +159,7 @@ def graphs_for(
     """
     from sim.data.prepare import prepare
     from sim.data.spec import load_db
+    from sim.motion.graph import BuildParams
 
     if sample_threshold is not None or merge_threshold is not None:
         compression = None
@@ -128,5 +170,8 @@ def graphs_for(
         seed=seed,
         compression=compression,
     )
+    progress = _reporter(progress)
+    if progress is not None:
+        progress(0, None, f"preparing {spec}")
     db = prepare(load_db(spec, seed=seed), regions=regions)
-    return cached_build(db, params, regions, use_cache=use_cache)
+    return cached_build(db, params, regions, use_cache=use_cache, progress=progress)

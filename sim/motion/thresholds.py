@@ -22,7 +22,7 @@ import numpy as np
 from sim.errors import InputError
 
 if TYPE_CHECKING:
-    from sim.motion.build import BuildInputs
+    from sim.motion.build import BuildInputs, Progress
     from sim.motion.graph import BuildParams, MotionGraphs
 
 #: Default distance to the target compression at which the search stops.
@@ -138,12 +138,18 @@ def initial_scale(inputs: BuildInputs) -> float:
 
 
 def search_thresholds(
-    inputs: BuildInputs, params: BuildParams, tol: float = DEFAULT_TOL
+    inputs: BuildInputs,
+    params: BuildParams,
+    tol: float = DEFAULT_TOL,
+    *,
+    progress: Progress | None = None,
 ) -> MotionGraphs:
     """Build the graphs whose compression is closest to ``params.compression``.
 
     Returns the graphs of the best thresholds found; their ``params`` hold those
     thresholds and the target, ``meta["search_evals"]`` the number of builds.
+    ``progress`` (``sim.motion.build.Progress``) counts the region builds of every
+    trial build, with no total until the search ends.
     """
     from sim.motion.build import build_from_inputs, build_params_with
 
@@ -151,10 +157,19 @@ def search_thresholds(
     if target is None:
         raise InputError("a target compression is needed to search thresholds", "compression")
     closest: list[MotionGraphs] = []  # only the closest build so far
+    done: list[float] = []  # compression of every trial build so far
+    n_regions = len(inputs.regions)
+
+    def step(k: int, n: int, region: str) -> None:
+        if progress is not None and k < n:  # a trial's own end is not the search's
+            last = f", last {done[-1]:.4f}" if done else ""
+            note = f"build {len(done) + 1} (target {target:g}{last}): {region}"
+            progress(len(done) * n_regions + k, None, note)
 
     def evaluate(x: float) -> float:
-        g = build_from_inputs(inputs, build_params_with(params, x))
+        g = build_from_inputs(inputs, build_params_with(params, x), progress=step)
         c = g.compression()
+        done.append(c)
         if not closest or abs(c - target) < abs(closest[0].compression() - target):
             closest[:] = [g]
         return c
@@ -163,4 +178,7 @@ def search_thresholds(
     graphs = closest[0]
     graphs.params = replace(graphs.params, compression=target)
     graphs.meta["search_evals"] = evals
+    if progress is not None:
+        total = evals * n_regions
+        progress(total, total, f"compression {graphs.compression():.4f}")
     return graphs
