@@ -14,6 +14,7 @@ import numpy as np
 
 from sim.errors import InputError
 from sim.viewer.camera import Camera
+from sim.viewer.hud import DIM
 from sim.viewer.layout import Layout, make_layout
 from sim.viewer.palette import BACKGROUND, NEUTRAL, emotion_colors, mood_colors
 from sim.viewer.png import write_png
@@ -22,7 +23,6 @@ from sim.viewer.video import FPS, SIZE, open_video
 
 MODES = ("png", "mp4")
 _WHITE = (0.92, 0.93, 0.95, 1.0)
-_DIM = (0.62, 0.64, 0.68, 1.0)
 
 
 class Canvas:
@@ -177,7 +177,7 @@ def render_contact_sheet(
         canvas.crowd.draw(f[idx], positions, colors, cam, layout, size)
         for j, i in enumerate(idx):
             x, y = (j % cols) * cell + 6, (j // cols) * cell + 6
-            canvas.text.text(f"#{i}  {i / fps:.2f} s", x, y, _DIM, scale=1)
+            canvas.text.text(f"#{i}  {i / fps:.2f} s", x, y, DIM, scale=1)
         if label:
             canvas.text.text(f"{label}  ({len(f)} frames)", 6, size[1] - 16, _WHITE, scale=1)
         canvas.text.flush(size)
@@ -220,7 +220,7 @@ class _CrowdView:
             if x + width > self.size[0]:
                 break
             text.box(x, y, 14, 14, (*map(float, c), 1.0))
-            text.text(e, x + 22, y, _DIM)
+            text.text(e, x + 22, y, DIM)
             x += width
 
 

@@ -7,10 +7,8 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from sim.errors import InputError
+from sim.recorder import TRACK_KEYS as KEYS  # the renderer reads every tracks.npz key
 from sim.viewer.palette import FULL
-
-#: ``tracks.npz`` keys the renderer reads.
-KEYS = ("poses", "moods", "positions", "names", "emotions", "tick_rate", "times")
 
 
 def read_tracks(tracks: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
