@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 import esper
 import numpy as np
+from scipy.spatial import cKDTree
 
 from components import (
     Affection,
@@ -188,9 +189,9 @@ class World:
 
     def rows_within(self, position: np.ndarray | tuple[float, float], radius: float) -> np.ndarray:
         """Rows (sorted) of characters within ``radius`` of ``position``."""
-        idx = self._perception.tree.query_ball_point(
-            np.asarray(position, np.float64), float(radius)
-        )
+        if self.index is None:
+            return np.zeros(0, np.int64)
+        idx = self.index.query_ball_point(np.asarray(position, np.float64), float(radius))
         return np.sort(np.asarray(idx, np.int64))
 
     def close(self) -> None:
@@ -262,6 +263,8 @@ class World:
         n_landmarks = _n_landmarks(self.graphs, self.synth)
         p = self.pools = CrowdPools(n, e, n_landmarks, regions)
         p.position[:] = np.concatenate(pos) if pos else np.zeros((0, 2))
+        # characters stand still: one spatial index for perception and world stimuli
+        self.index = cKDTree(p.position.astype(np.float64)) if n else None
         p.personality[:] = np.concatenate(pers)
         p.mood[:] = np.concatenate(mood)
         p.decay.restart(np.any(p.mood != p.personality, axis=1), p.mood)  # a starting mood fades
@@ -338,10 +341,9 @@ class World:
             idle = IdleLink(idle_motion, p.nodes, self.rng)
         self.idle = idle
         targets, sources = self._event_targets()
-        self._perception = PerceptionSystem(p, self.clock, self.queues, sc.perception)
         procs = {
             "events": EventSystem(sc.events, targets, sources, self.clock, self.queues),
-            "perception": self._perception,
+            "perception": PerceptionSystem(p, self.clock, self.queues, sc.perception, self.index),
             "stimulus": StimulusSystem(
                 p,
                 self.clock,

@@ -17,6 +17,10 @@ class PerceptionSystem(esper.Processor):
     know the action copies it from the performer's mind map. A receiver perceives at
     most one action per tick and none for ``refractory`` seconds after one; a wave of
     reactions travels at most ``max_hops`` reactions from a scripted stimulus.
+
+    Parameters
+    ----------
+    tree : the world's spatial index over ``pools.position`` (None for an empty crowd).
     """
 
     def __init__(
@@ -25,9 +29,10 @@ class PerceptionSystem(esper.Processor):
         clock: Clock,
         queues: TickQueues,
         settings: PerceptionSettings,
+        tree: cKDTree | None,
     ) -> None:
         self.pools, self.clock, self.queues, self.settings = pools, clock, queues, settings
-        self.tree = cKDTree(pools.position.astype(np.float64)) if pools.n else None
+        self.tree = tree
 
     def process(self, dt: float) -> None:
         performed, self.queues.performed = self.queues.performed, []
