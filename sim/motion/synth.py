@@ -9,12 +9,16 @@ repeated request costs a lookup, while a start not seen before (an idle hop, the
 varied end of the last clip) builds its base, sigmoid fit included (bench records
 ``synth_clip_cold_ms`` and ``synth_chain_ms`` beside the cache-hit ``synth_clip_ms``).
 
-Variation (sec. 5.1) is applied on top of the base, per clip: the duration is drawn
-from the peak's normal distribution (the base is resampled in time), interior nodes
-swapped for labelled neighbours add their pose difference (interpolated at the nodes'
-times and Savitzky-Golay smoothed, so the sigmoid fit does not erase it), and a peak
-swapped for a nearby peak of the same label shifts the region along the clip's own
-progress curve. All draws come from the caller's generator, in a fixed order.
+Variation (sec. 5.1) is applied on top of the base, per clip and per region: the
+peak is swapped for another peak of the same label (another sample's version of the
+expression, also where the nearest peak is the start itself, as for a region a label
+leaves still) and shifts the region along the clip's progress curve; the duration is
+drawn from the chosen peaks' normal distributions (the base is resampled in time);
+interior nodes swapped for labelled neighbours add their pose difference
+(interpolated at the nodes' times and Savitzky-Golay smoothed, so the sigmoid fit
+does not erase it); and each region's onset is warped in time on its own, ends fixed.
+A warp or swap that would make a neutral-to-peak region peak early is undone. All
+draws come from the caller's generator, in a fixed order.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from sim.errors import SynthesisError
 from sim.motion.clip import Clip
 from sim.motion.paths import RegionPaths
 from sim.motion.smoothing import pin_ends, savgol, smooth
-from sim.motion.timing import RegionTiming, peak_frame, resample
+from sim.motion.timing import RegionTiming, peak_frames, resample
 from sim.motion.variation import Neighbours, draw_z
 
 NEUTRAL_TO_PEAK = "neutral-to-peak"
@@ -46,6 +50,9 @@ PEAK_SLACK = 2
 LENGTH_RULES = ("precision", "longest")
 #: Floor (frames) added to a peak's length spread in the precision weights.
 LENGTH_STD_FLOOR = 1.0
+#: Largest per-region onset warp (see ``_warp``): the onset centre moves by up to a
+#: quarter of this share of the clip, earlier or later, each region drawn on its own.
+ONSET_WARP = 0.8
 #: Share of the graphs' 99.9th percentile node speed that variation may reach.
 SPEED_SHARE = 0.9
 #: Base clips kept (least recently used dropped first; ~16 kB each).
@@ -161,8 +168,14 @@ class Synthesizer:
         self._index = {r.name: i for i, r in enumerate(self._regions)}
         self._sources = tuple(0 for _ in self._regions)
         covered = np.zeros(self.n_landmarks, dtype=bool)
-        for g in graphs.regions.values():
-            covered[np.asarray(g.landmarks, dtype=np.int64)] = True
+        # (L, R) region means of per-landmark values; each landmark's region (-1: none)
+        self._region_mean = np.zeros((self.n_landmarks, len(self._regions)), np.float32)
+        self._region_of = np.full(self.n_landmarks, -1, dtype=np.int64)
+        for i, g in enumerate(graphs.regions.values()):
+            lm = np.asarray(g.landmarks, dtype=np.int64)
+            covered[lm] = True
+            self._region_mean[lm, i] = 1.0 / lm.size
+            self._region_of[lm] = i
         self._outside = np.flatnonzero(~covered)  # landmarks that stay at the neutral
         self._cache: OrderedDict[tuple, _Base] = OrderedDict()
 
@@ -424,6 +437,7 @@ class Synthesizer:
             frames = smooth(frames, sigmoid=kind in SIGMOID_KINDS)
             frames[:, self._outside] = self.neutral[self._outside]  # exactly, not ~1e-6 off
         progress = np.empty((n, len(self._regions)), dtype=np.float32)
+        moving = np.zeros(len(self._regions), dtype=bool)
         for i, r in enumerate(self._regions):
             d = frames[:, r.lm] - frames[0, r.lm]
             e = d[-1]
@@ -431,8 +445,12 @@ class Synthesizer:
             if ee > 1e-9:  # monotone: the share of the way done so far
                 p = np.clip((d * e).sum(axis=(1, 2)) / ee, 0.0, 1.0)
                 progress[:, i] = np.maximum.accumulate(p)
-            else:
-                progress[:, i] = np.linspace(0.0, 1.0, n)
+                moving[i] = True
+        # A region that stays put (its nearest peak is where it starts, e.g. the source
+        # for a label some samples leave still) follows the moving regions' mean
+        # progress, so a swap to another peak of the label peaks with the rest.
+        shared = progress[:, moving].mean(axis=1) if moving.any() else np.linspace(0.0, 1.0, n)
+        progress[:, ~moving] = shared[:, None]
         swap_label = -1 if kind == HINT else k
         if kind == TO_NEUTRAL:  # swaps keep to the expression being undone
             votes = sum(
@@ -455,59 +473,107 @@ class Synthesizer:
             fastest=fastest,
         )
 
+    def _peaks_early(self, frames: np.ndarray, n: int) -> np.ndarray:
+        """(R,) bool: regions of a neutral-to-peak clip that peak before the end's slack."""
+        d = frames - self.neutral
+        f = peak_frames(np.sqrt((d * d).sum(axis=-1)) @ self._region_mean)
+        return (f >= 0) & (f < n - 1 - PEAK_SLACK)
+
+    def _warp(self, frames: np.ndarray, x: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """``frames`` (n, L, 2) with region i replayed at times ``x + a[i] x (1 - x)``.
+
+        ``x`` (n,) runs 0..1. Monotone for ``|a| < 1`` with both ends fixed: ``a > 0``
+        moves a region's onset earlier, ``a < 0`` later, by at most ``|a| / 4`` of the
+        clip at its middle. Landmarks outside every region are left as they are.
+        """
+        n = frames.shape[0]
+        a_lm = np.where(self._region_of >= 0, a[self._region_of], 0.0)
+        pos = (x[:, None] + (x * (1.0 - x))[:, None] * a_lm[None]) * (n - 1)  # (n, L)
+        i0 = np.minimum(pos.astype(np.int64), n - 2)
+        w = (pos - i0).astype(np.float32)[..., None]
+        col = np.arange(frames.shape[1])
+        a0 = frames[i0, col]
+        return a0 + (frames[i0 + 1, col] - a0) * w
+
     def _vary(self, base: _Base, rng: np.random.Generator) -> Clip:
         z = draw_z(rng)
+        peak_kind = base.kind in (NEUTRAL_TO_PEAK, PEAK_TO_PEAK)
+        # Pass 1: every random choice, in a fixed order (the duration draw, then per
+        # region its interior swaps and its peak).
+        lengths, stds, own = base.lengths, base.stds, base.own_stds
+        choices = []
+        for i, r in enumerate(self._regions):
+            path = base.paths[i]
+            u = rng.random((2, path.size))
+            new, swaps, alt = path, None, -1
+            if path.size > 2 and base.label >= 0:
+                sw = np.flatnonzero(u[0, 1:-1] < self.swap_prob) + 1
+                if sw.size:
+                    cand = r.nbrs.pick(r.nbrs.with_label(base.label), path[sw], u[1, sw])
+                    moved = cand != path[sw]
+                    if moved.any():
+                        new = path.copy()
+                        new[sw] = cand
+                        swaps = (sw[moved], cand[moved])
+            if peak_kind and u[0, -1] < self.peak_swap_prob:
+                alts = r.nbrs.peak_alternatives(int(path[-1]), base.label)
+                if alts.size:
+                    alt = int(alts[min(int(u[1, -1] * alts.size), alts.size - 1)])
+                    if path.size == 1:  # already on a peak of the label: go to another
+                        new = np.array([path[0], alt], dtype=np.int64)
+                    else:
+                        if new is path:
+                            new = path.copy()
+                        new[-1] = alt
+                    if base.kind == NEUTRAL_TO_PEAK:
+                        # Another sample's version of the expression comes with that
+                        # sample's duration (its peak's mean onset length).
+                        if lengths is base.lengths:
+                            lengths, stds, own = lengths.copy(), stds.copy(), own.copy()
+                        tm = r.timing
+                        lengths[i] = tm.len_mean[alt, base.label]
+                        stds[i] = tm.len_std[alt, base.label]
+                        own[i] = tm.len_std_own[alt, base.label]
+            choices.append((new, swaps, alt))
+        # Each region's onset is warped in time on its own (ends fixed): real samples'
+        # regions do not move in lockstep. Hints only vary in duration (see hint).
+        warps = None if base.kind == HINT else (2.0 * rng.random(len(self._regions)) - 1.0)
         if self.length_rule == "longest":
-            length = float(np.maximum(base.lengths + z * base.stds, 0.5 * base.lengths).max())
+            length = float(np.maximum(lengths + z * stds, 0.5 * lengths).max())
         else:
             # The mean is precision-weighted, but a peak met by two samples of equal
             # length says little about how much the expression's duration varies: draw
             # from the regions' typical spread instead (the speed cap below still holds).
-            mean = self._common_length(base.lengths, base.own_stds)
-            length = max(mean + z * float(np.mean(base.stds)), 0.5 * mean)
+            mean = self._common_length(lengths, own)
+            length = max(mean + z * float(np.mean(stds)), 0.5 * mean)
         n = self._n_out(length)
         plain = resample(base.frames, n)
         frames = plain.copy()
         progress = None
         delta = None
         x = np.linspace(0.0, 1.0, n)
-        peak_kind = base.kind in (NEUTRAL_TO_PEAK, PEAK_TO_PEAK)
         paths: dict[str, np.ndarray] = {}
-        for i, r in enumerate(self._regions):
+        # Pass 2: the chosen swaps as pose changes on the base resampled to n frames.
+        for i, (r, (new, swaps, alt)) in enumerate(zip(self._regions, choices, strict=True)):
             path = base.paths[i]
-            u = rng.random((2, path.size))
-            new = path
-            if path.size > 2 and base.label >= 0:
-                sw = np.flatnonzero(u[0, 1:-1] < self.swap_prob) + 1
-                if sw.size:
-                    table = r.nbrs.with_label(base.label)
-                    cand = r.nbrs.pick(table, path[sw], u[1, sw])
-                    moved = cand != path[sw]
-                    if moved.any():
-                        new = path.copy()
-                        new[sw] = cand
-                        d = np.zeros((path.size,) + r.disp.shape[1:], dtype=np.float32)
-                        d[sw[moved]] = r.disp[cand[moved]] - r.disp[path[sw[moved]]]
-                        if delta is None:
-                            delta = np.zeros_like(frames)
-                        if progress is None:
-                            progress = resample(base.progress, n)
-                        # Tapered by the clip's remaining progress: a swap near the peak
-                        # must not carry the region past its peak pose (it would peak
-                        # early and come back: the "distinguishable region timings").
-                        taper = (1.0 - progress[:, i])[:, None, None]
-                        delta[:, r.lm] += _interp_nodes(base.centres[i], d, x) * taper
-            if peak_kind and path.size > 1 and u[0, -1] < self.peak_swap_prob:
-                alts = r.nbrs.peak_alternatives(int(path[-1]), base.label)
-                if alts.size:
-                    alt = int(alts[min(int(u[1, -1] * alts.size), alts.size - 1)])
-                    if new is path:
-                        new = path.copy()
-                    new[-1] = alt
-                    if progress is None:
-                        progress = resample(base.progress, n)
-                    shift = r.disp[alt] - r.disp[path[-1]]
-                    frames[:, r.lm] += progress[:, i, None, None] * shift
+            if swaps is not None:
+                at, cand = swaps
+                d = np.zeros((path.size,) + r.disp.shape[1:], dtype=np.float32)
+                d[at] = r.disp[cand] - r.disp[path[at]]
+                if delta is None:
+                    delta = np.zeros_like(frames)
+                if progress is None:
+                    progress = resample(base.progress, n)
+                # Tapered by the clip's remaining progress: a swap near the peak
+                # must not carry the region past its peak pose (it would peak
+                # early and come back: the "distinguishable region timings").
+                taper = (1.0 - progress[:, i])[:, None, None]
+                delta[:, r.lm] += _interp_nodes(base.centres[i], d, x) * taper
+            if alt >= 0:
+                if progress is None:
+                    progress = resample(base.progress, n)
+                shift = r.disp[alt] - r.disp[path[-1]]
+                frames[:, r.lm] += progress[:, i, None, None] * shift
             paths[r.name] = new
         if delta is not None:
             flat = delta.reshape(n, -1)
@@ -515,17 +581,23 @@ class Synthesizer:
                 flat = savgol(flat, mode="nearest")
             zero = np.zeros(flat.shape[1], dtype=np.float32)
             frames += pin_ends(flat, zero, zero).reshape(frames.shape)
+        unwarped = None
+        if warps is not None and n > 2:
+            unwarped = frames
+            frames = self._warp(frames, x, ONSET_WARP * warps)
         if base.kind == NEUTRAL_TO_PEAK:
-            # A swap that makes a region peak before the end (and come back) is
-            # rejected: region peaks must stay together (sec. 5 step 3).
-            for i, r in enumerate(self._regions):
-                if paths[r.name] is base.paths[i]:
-                    continue
-                d = frames[:, r.lm] - self.neutral[r.lm]
-                f = peak_frame(np.sqrt((d * d).sum(axis=-1)).mean(axis=1))
-                if f is not None and f < n - 1 - PEAK_SLACK:
-                    frames[:, r.lm] = plain[:, r.lm]
-                    paths[r.name] = base.paths[i]
+            # A warp or swap that makes a region peak before the end (and come back) is
+            # undone (the warp first, then the swaps): region peaks must stay together
+            # (sec. 5 step 3).
+            early = self._peaks_early(frames, n)
+            if early.any() and unwarped is not None:
+                for i in np.flatnonzero(early):
+                    frames[:, self._regions[i].lm] = unwarped[:, self._regions[i].lm]
+                early = self._peaks_early(frames, n)
+            for i in np.flatnonzero(early):
+                r = self._regions[i]
+                frames[:, r.lm] = plain[:, r.lm]
+                paths[r.name] = base.paths[i]
         # A short draw (or a swap) must not move a landmark faster than max_speed (or
         # the base clip's own top speed, if higher): stretch the clip in time if so.
         # Linear resampling cannot raise the top speed above v * (n - 1) / (m - 1).

@@ -135,6 +135,14 @@ def peak_frame(mag: np.ndarray) -> int | None:
     return int(np.flatnonzero(mag >= top - max(top * PEAK_TOL, PEAK_TOL_PX))[-1])
 
 
+def peak_frames(mag: np.ndarray) -> np.ndarray:
+    """``peak_frame`` of every column of ``mag`` (T, R) at once: (R,) int, -1 if still."""
+    top = mag.max(axis=0)
+    hit = mag >= (top - np.maximum(top * PEAK_TOL, PEAK_TOL_PX))
+    last = mag.shape[0] - 1 - np.argmax(hit[::-1], axis=0)
+    return np.where(top < STILL_PX, -1, last)
+
+
 def resample(seq: np.ndarray, n: int) -> np.ndarray:
     """Linear resampling in time of (m, ...) to (n, ...), keeping both ends."""
     m = seq.shape[0]
