@@ -11,16 +11,12 @@ from sim.pools import PLAYING, CrowdPools
 class IdleLink:
     """The crowd's ``IdleMotion`` and its columnar state, as one resource.
 
-    Systems read the current nodes through ``nodes()`` and hand a finished clip's end
-    nodes over with ``set_nodes``.
+    Playback hands a finished clip's end nodes over with ``set_nodes``.
     """
 
     def __init__(self, motion, nodes: dict[str, np.ndarray], rng: np.random.Generator) -> None:
         self.motion = motion
         self.state = motion.start({r: v.copy() for r, v in nodes.items()}, rng)
-
-    def nodes(self) -> dict[str, np.ndarray]:
-        return self.motion.nodes(self.state)
 
     def set_nodes(self, rows: np.ndarray, nodes: dict[str, np.ndarray]) -> None:
         """Re-anchor ``rows`` (k,) at ``nodes`` (region -> (k,) node ids)."""
