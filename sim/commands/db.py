@@ -9,12 +9,14 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sim.commands.common import print_json, progress
-from sim.data.sequence import MotionDB
 from sim.data.spec import SPEC_HELP
 from sim.errors import InputError
+
+if TYPE_CHECKING:
+    from sim.data.sequence import MotionDB
 
 #: Why a sequence or file was skipped -> what to tell the user about it.
 _SKIP_NOTES = {

@@ -34,7 +34,6 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from sim.data.procrustes import (
     fit_similarity,
@@ -244,6 +243,8 @@ def _smooth_in_time(
     x: np.ndarray, starts: np.ndarray, lengths: np.ndarray, window: int
 ) -> np.ndarray:
     """Savitzky-Golay smoothing of a complex per-frame series within each sequence."""
+    from scipy.signal import savgol_filter  # ~1 s to import: only when preparing
+
     if window <= HEAD_ORDER:
         return x
     out = x.copy()
