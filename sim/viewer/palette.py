@@ -8,7 +8,6 @@ import numpy as np
 
 BACKGROUND = (0.07, 0.08, 0.10)
 NEUTRAL = (0.72, 0.72, 0.72)
-SELECTED = (1.0, 1.0, 1.0)
 
 #: Linear RGB in [0, 1] of the CK+ emotions; other emotion names get hues by index.
 EMOTION_COLORS: dict[str, tuple[float, float, float]] = {
