@@ -122,7 +122,6 @@ def _usage(p: argparse.ArgumentParser) -> int:
 def run_build(args: argparse.Namespace) -> int:
     from sim.motion.cache import graphs_for
     from sim.motion.graphfile import save_graphs
-    from sim.motion.similarity import DEFAULT_LAMBDA
 
     if args.compression is not None and args.merge_threshold is not None:
         raise InputError(
@@ -142,7 +141,7 @@ def run_build(args: argparse.Namespace) -> int:
             sample_threshold=args.sample_threshold,
             merge_threshold=args.merge_threshold,
             seed=args.seed,
-            lam=DEFAULT_LAMBDA if args.lam is None else args.lam,
+            lam=args.lam,  # None: the default
             use_cache=not args.no_cache,
             progress=bar,
         )

@@ -12,8 +12,9 @@ the process default (``set_default_progress``; none in a library, the ``crowdfac
 command installs its terminal bar), so the builds that ``run``, ``demo`` and ``synth``
 start on a cache miss show it without every caller handing it down.
 
-This module is imported by the command line's start-up path: the builder, the graph
-classes and the graph file module (numpy, scipy.sparse) load on first use only.
+This module is imported by the command line's start-up path (to install that bar):
+it needs no numpy on import, the builder, the graph classes and the graph file
+module (numpy, scipy.sparse) load on first use.
 """
 
 from __future__ import annotations
@@ -24,9 +25,6 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
-
-from sim.motion.regions import DEFAULT_REGIONS
-from sim.motion.similarity import DEFAULT_LAMBDA
 
 if TYPE_CHECKING:
     from sim.data.sequence import MotionDB
@@ -80,20 +78,23 @@ def cache_path(db_hash: str, params: BuildParams, regions: Mapping[str, object])
 def cached_build(
     db_prepared: MotionDB,
     params: BuildParams,
-    regions: Mapping[str, tuple[int, ...] | list[int]] = DEFAULT_REGIONS,
+    regions: Mapping[str, tuple[int, ...] | list[int]] | None = None,
     *,
     use_cache: bool = True,
     progress: Progress | None = None,
 ) -> MotionGraphs:
     """``build.build_graphs`` through the cache (``use_cache=False`` skips it).
 
-    ``progress`` (else the default reporter) follows the build; a cache hit ends it
-    at once with ``progress(0, 0, "cached")``.
+    ``regions`` None means ``DEFAULT_REGIONS``. ``progress`` (else the default
+    reporter) follows the build; a cache hit ends it at once with
+    ``progress(0, 0, "cached")``.
     """
     from sim.errors import GraphFileError
     from sim.motion import build
     from sim.motion.graphfile import load_graphs, save_graphs
+    from sim.motion.regions import DEFAULT_REGIONS
 
+    regions = DEFAULT_REGIONS if regions is None else regions
     progress = _reporter(progress)
     if not use_cache:
         return build.build_graphs(db_prepared, params, regions, progress=progress)
@@ -126,8 +127,8 @@ def graphs_for(
     sample_threshold: float | None = None,
     merge_threshold: float | None = None,
     seed: int = 0,
-    lam: float = DEFAULT_LAMBDA,
-    regions: Mapping[str, tuple[int, ...] | list[int]] = DEFAULT_REGIONS,
+    lam: float | None = None,
+    regions: Mapping[str, tuple[int, ...] | list[int]] | None = None,
     use_cache: bool = True,
     progress: Progress | None = None,
 ) -> MotionGraphs:
@@ -143,10 +144,10 @@ def graphs_for(
         Both, to build with these thresholds instead of searching.
     seed : int
         Seeds the database generation (``builtin`` specs) and the build.
-    lam : float
-        Velocity weight of eq. 1.
-    regions : mapping
-        Region name -> landmark indices.
+    lam : float or None
+        Velocity weight of eq. 1; None: ``DEFAULT_LAMBDA``.
+    regions : mapping or None
+        Region name -> landmark indices; None: ``DEFAULT_REGIONS``.
     use_cache : bool
         False: always build, never read or write the cache.
     progress : Progress or None
@@ -160,13 +161,16 @@ def graphs_for(
     from sim.data.prepare import prepare
     from sim.data.spec import load_db
     from sim.motion.graph import BuildParams
+    from sim.motion.regions import DEFAULT_REGIONS
+    from sim.motion.similarity import DEFAULT_LAMBDA
 
+    regions = DEFAULT_REGIONS if regions is None else regions
     if sample_threshold is not None or merge_threshold is not None:
         compression = None
     params = BuildParams(
         sample_threshold=sample_threshold,
         merge_threshold=merge_threshold,
-        lam=lam,
+        lam=DEFAULT_LAMBDA if lam is None else lam,
         seed=seed,
         compression=compression,
     )
