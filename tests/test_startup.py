@@ -16,11 +16,11 @@ import pytest
 HEAVY = ("scipy.signal", "scipy.sparse", "moderngl", "glfw", "tqdm")
 
 
-def loaded_after(code: str) -> set[str]:
-    """The modules of ``HEAVY`` (or below them) that ``code`` leaves in ``sys.modules``."""
+def loaded_after(code: str, heavy: tuple[str, ...] = HEAVY) -> set[str]:
+    """The modules of ``heavy`` (or below them) that ``code`` leaves in ``sys.modules``."""
     probe = (
         f"{code}\nimport json, sys\n"
-        f"print(json.dumps(sorted(m for m in sys.modules if m.startswith({HEAVY!r}))))"
+        f"print(json.dumps(sorted(m for m in sys.modules if m.startswith({heavy!r}))))"
     )
     r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
@@ -52,6 +52,11 @@ def test_db_info_loads_nothing_heavy():
 )
 def test_importing_loads_no_heavy_module(module, heavy):
     assert not loaded_after(f"import {module}") & heavy
+
+
+def test_the_graph_cache_needs_no_numpy_on_import():
+    # sim.commands.graph imports it at start-up to install the build bar.
+    assert loaded_after("import sim.motion.cache", ("numpy", "scipy")) == set()
 
 
 def test_the_lazy_modules_still_work():
