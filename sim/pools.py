@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim.behaviour.decay import DecayPool
+from sim.behaviour.mindmap import MindMap
+from sim.data.labels import LABELS
 
 # Face states (``CrowdPools.state``).
 IDLE, PLAYING, HOLDING = 0, 1, 2
@@ -189,9 +191,7 @@ class ActionTable:
     emotions : the scene's emotions (E).
     """
 
-    def __init__(self, mindmaps: list, emotions: tuple[str, ...]) -> None:
-        from sim.data.labels import LABELS
-
+    def __init__(self, mindmaps: list[MindMap], emotions: tuple[str, ...]) -> None:
         self.names: list[str] = []
         labels: list[int] = []
         self.code: list[dict[str, int]] = []
