@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from sim.data.labels import EMOTIONS, LABELS
-from sim.errors import Location, SceneError
+from sim.errors import DatabaseError, Location, SceneError
 from sim.scene.schema import (
     CharacterSpec,
     CrowdSpec,
@@ -167,6 +167,12 @@ class _Reader:
         if thresholds and f.has("compression"):
             raise f.fail("compression", "give either compression or thresholds, not both")
         f.done()
+        from sim.data.spec import split_spec  # lazy: it imports every loader
+
+        try:
+            split_spec(out.spec)  # a bad SPEC is named here, not when the world loads it
+        except DatabaseError as exc:
+            raise f.fail("spec", f"database.spec: {exc.message}") from None
         return out
 
     def emotion_list(self, top: Fields) -> tuple[str, ...]:
