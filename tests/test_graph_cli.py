@@ -201,6 +201,26 @@ def test_graphs_for_uses_the_default_reporter(tmp_path, monkeypatch):
         set_default_progress(previous)
 
 
+def test_a_failed_build_ends_its_report():
+    from sim.errors import DatabaseError
+    from sim.motion.cache import graphs_for
+
+    rec = Recorder()
+    with pytest.raises(DatabaseError, match="nonsense"):
+        graphs_for("nonsense:thing", use_cache=False, progress=rec)
+    assert rec.calls == [(0, None, "preparing nonsense:thing"), (0, 0, "stopped")]
+
+
+def test_a_failed_run_on_a_terminal_clears_the_bar_first(env, tmp_path):
+    # crowdface synth --db with a bad SPEC fails after the bar is up (in graphs_for).
+    rc, _, seen = on_terminal(env, "synth", "--db", "nonsense:x", "--to", "happiness",
+                              "--out", tmp_path / "c.json")  # fmt: skip
+    assert rc == 2, seen
+    assert "preparing nonsense:x" in seen
+    last = seen.replace("\r\n", "\n").split("\n")[-2].split("\r")[-1]
+    assert last.startswith("crowdface: error:") and "nonsense" in last, repr(seen[-300:])
+
+
 @pytest.mark.parametrize(
     "args, words",
     [

@@ -66,7 +66,8 @@ _GEMM_ONE_THREAD = 262_144
 #: A build's progress reporter, ``progress(done, total, note)``: called before each
 #: step with the steps done so far (region builds), ``total`` None while unknown (a
 #: threshold search) and ``note`` saying what runs now; the last call of a finished
-#: build has ``done == total``. The caller draws it (the CLI: a bar on a terminal).
+#: build has ``done == total`` (``sim.motion.cache`` also ends a cache hit or a failure
+#: so). The caller draws it (the CLI: a bar on a terminal).
 Progress = Callable[[int, int | None, str], None]
 
 

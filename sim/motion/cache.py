@@ -22,7 +22,8 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -46,6 +47,18 @@ def set_default_progress(progress: Progress | None) -> Progress | None:
 
 def _reporter(progress: Progress | None) -> Progress | None:
     return progress if progress is not None else _default_progress
+
+
+@contextmanager
+def _ended_on_failure(progress: Progress | None) -> Iterator[None]:
+    """A failed or interrupted build ends its report with ``progress(0, 0, "stopped")``
+    (a terminal bar is cleared before the error message, not left under it)."""
+    try:
+        yield
+    except BaseException:
+        if progress is not None:
+            progress(0, 0, "stopped")
+        raise
 
 
 def cache_dir() -> Path:
@@ -87,15 +100,26 @@ def cached_build(
 
     ``regions`` None means ``DEFAULT_REGIONS``. ``progress`` (else the default
     reporter) follows the build; a cache hit ends it at once with
-    ``progress(0, 0, "cached")``.
+    ``progress(0, 0, "cached")``, a failure with ``progress(0, 0, "stopped")``.
     """
+    progress = _reporter(progress)
+    with _ended_on_failure(progress):
+        return _cached_build(db_prepared, params, regions, use_cache, progress)
+
+
+def _cached_build(
+    db_prepared: MotionDB,
+    params: BuildParams,
+    regions: Mapping[str, tuple[int, ...] | list[int]] | None,
+    use_cache: bool,
+    progress: Progress | None,
+) -> MotionGraphs:
     from sim.errors import GraphFileError
     from sim.motion import build
     from sim.motion.graphfile import load_graphs, save_graphs
     from sim.motion.regions import DEFAULT_REGIONS
 
     regions = DEFAULT_REGIONS if regions is None else regions
-    progress = _reporter(progress)
     if not use_cache:
         return build.build_graphs(db_prepared, params, regions, progress=progress)
     db_hash = db_prepared.content_hash()
@@ -151,8 +175,9 @@ def graphs_for(
     use_cache : bool
         False: always build, never read or write the cache.
     progress : Progress or None
-        Told about the preparation and every region build; None: the default
-        reporter (``set_default_progress``), if any.
+        Told about the preparation and every region build (a cache hit ends with
+        ``(0, 0, "cached")``, a failure with ``(0, 0, "stopped")``); None: the
+        default reporter (``set_default_progress``), if any.
 
     Returns
     -------
@@ -175,7 +200,8 @@ def graphs_for(
         compression=compression,
     )
     progress = _reporter(progress)
-    if progress is not None:
-        progress(0, None, f"preparing {spec}")
-    db = prepare(load_db(spec, seed=seed), regions=regions)
-    return cached_build(db, params, regions, use_cache=use_cache, progress=progress)
+    with _ended_on_failure(progress):
+        if progress is not None:
+            progress(0, None, f"preparing {spec}")
+        db = prepare(load_db(spec, seed=seed), regions=regions)
+        return _cached_build(db, params, regions, use_cache, progress)
