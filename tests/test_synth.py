@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.data.labels import EMOTIONS
+from sim.data.labels import EMOTIONS, LABELS
 from sim.errors import SynthesisError
 from sim.motion.classify import LabelClassifier
 from sim.motion.evaluate import frame_speeds, region_peak_frames
@@ -69,24 +69,29 @@ def test_landmarks_outside_every_region_stay_neutral(setup):
 
 
 def test_same_rng_same_clip_two_seeds_differ_yet_keep_the_label(setup):
+    """Pair by pair at 90% compression (the crowd's default): for every label >= 75% of
+    seed pairs differ by >= 0.5 px (87-100% over 300 pairs, by label; 54-96% before
+    still regions swapped peaks, durations followed the chosen peaks and onsets were
+    warped), the median pair by >= 0.6 px, and every clip keeps its label."""
     _, _, synth, clf = setup
     for label in EMOTIONS:
         a = synth.clip(label, np.random.default_rng(7))
         b = synth.clip(label, np.random.default_rng(7))
-        assert np.array_equal(a.frames, b.frames)
-        d = []
-        for seed in range(12):
+        assert np.array_equal(a.frames, b.frames) and a.end_nodes == b.end_nodes
+        d, ends = [], []
+        for seed in range(80):
             c = synth.clip(label, np.random.default_rng(seed))
-            e = synth.clip(label, np.random.default_rng(seed + 100))
+            e = synth.clip(label, np.random.default_rng(seed + 1000))
             d.append(_mean_diff(c.frames, e.frames))
-            assert clf.predict(np.stack([c.frames[-1], e.frames[-1]])) == [label, label]
-        assert np.median(d) >= 0.5, (label, d)
+            ends += [c.frames[-1], e.frames[-1]]
+        assert clf.predict(np.stack(ends)) == [label] * len(ends)
+        assert np.mean(np.array(d) >= 0.5) >= 0.75, (label, sorted(d))
+        assert np.median(d) >= 0.6, (label, sorted(d))
 
 
 def test_two_seeds_differ_pair_by_pair_on_finer_graphs(setup, tmp_path_factory):
-    """Pair by pair, not only in the median: at 78% compression (peak nodes stay close
-    to the samples' own peaks) >= 85% of seed pairs differ by >= 0.5 px for every label.
-    At 90% the merged peaks are closer together: 53-98% of pairs, by label."""
+    """At 78% compression (peak nodes stay close to the samples' own peaks) >= 90% of
+    seed pairs differ by >= 0.5 px for every label (95-100% over 300 pairs)."""
     from sim.motion.cache import cached_build
     from sim.motion.graph import BuildParams
 
@@ -104,7 +109,44 @@ def test_two_seeds_differ_pair_by_pair_on_finer_graphs(setup, tmp_path_factory):
             e = synth.clip(label, np.random.default_rng(seed + 1000))
             d.append(_mean_diff(c.frames, e.frames))
             assert clf.predict(np.stack([c.frames[-1], e.frames[-1]])) == [label, label]
-        assert np.mean(np.array(d) >= 0.5) >= 0.85, (label, sorted(d))
+        assert np.mean(np.array(d) >= 0.5) >= 0.9, (label, sorted(d))
+
+
+def test_regions_starting_on_a_label_peak_vary_too(setup):
+    """A region whose nearest peak of the label is the source (a region some samples
+    leave still) is swapped to the label's other peaks too, peaking with the rest."""
+    _, graphs, synth, clf = setup
+    regions = {n: g.landmarks for n, g in graphs.regions.items()}
+    checked = 0
+    for label in EMOTIONS:
+        k = LABELS.index(label)
+        base = synth.clip(label, None, variation=False)
+        still = [r for r, p in base.paths.items() if p.size == 1]
+        for seed in range(20):
+            clip = synth.clip(label, np.random.default_rng(seed))
+            assert np.ptp(region_peak_frames(clip.frames, graphs.neutral, regions)) <= 2
+            for r in still:
+                g = graphs.regions[r]
+                end = clip.end_nodes[r]
+                assert g.peak[end, k]
+                np.testing.assert_allclose(
+                    clip.frames[-1, g.landmarks],
+                    graphs.neutral[g.landmarks] + g.disp[end],
+                    atol=1e-3,
+                )
+                checked += end != base.end_nodes[r]
+    assert checked >= 20  # anger's and fear's nose, contempt's eyebrows ... (0 before)
+
+
+def test_varied_durations_spread_like_the_database(setup):
+    """Durations come from the chosen peaks (another sample's version of the expression
+    brings that sample's onset length) plus the normal draw: their spread per label is
+    close to the spread of the database's samples (>= 60%; 85-105% on builtin)."""
+    prepared, _, synth, _ = setup
+    for label in EMOTIONS:
+        real = [s.n_frames for s in prepared.sequences if s.label == label and not s.reversed]
+        ours = [synth.clip(label, np.random.default_rng(s)).n_frames for s in range(100)]
+        assert np.std(ours) >= 0.6 * np.std(real), (label, np.std(ours), np.std(real))
 
 
 def test_variation_off_is_deterministic_and_the_base(setup):

@@ -50,9 +50,15 @@ PEAK_SLACK = 2
 LENGTH_RULES = ("precision", "longest")
 #: Floor (frames) added to a peak's length spread in the precision weights.
 LENGTH_STD_FLOOR = 1.0
-#: Largest per-region onset warp (see ``_warp``): the onset centre moves by up to a
-#: quarter of this share of the clip, earlier or later, each region drawn on its own.
-ONSET_WARP = 0.8
+#: Onset warps (see ``Synthesizer._warp``): region i gets ``a = GLOBAL_WARP * u0 +
+#: REGION_WARP * ui`` (u uniform in [-1, 1], ``|a| <= MAX_WARP``), which moves its
+#: onset centre by about a / 4 of the clip. Measured on ``builtin`` (time at which a
+#: region is half way, as a share of the clip): across samples it varies by 0.085
+#: (std; base clips 0.04) and across one sample's regions by 0.064 (sigmoid-cleaned;
+#: 0.089 raw; base clips 0.056); these warps give 0.089 and 0.076.
+GLOBAL_WARP = 0.6
+REGION_WARP = 0.4
+MAX_WARP = 0.95
 #: Share of the graphs' 99.9th percentile node speed that variation may reach.
 SPEED_SHARE = 0.9
 #: Base clips kept (least recently used dropped first; ~16 kB each).
@@ -535,9 +541,14 @@ class Synthesizer:
                         stds[i] = tm.len_std[alt, base.label]
                         own[i] = tm.len_std_own[alt, base.label]
             choices.append((new, swaps, alt))
-        # Each region's onset is warped in time on its own (ends fixed): real samples'
-        # regions do not move in lockstep. Hints only vary in duration (see hint).
-        warps = None if base.kind == HINT else (2.0 * rng.random(len(self._regions)) - 1.0)
+        # Onsets are warped in time (ends fixed), the whole face by one draw and each
+        # region by a smaller one of its own: real samples differ in when their onset
+        # happens and their regions do not move in lockstep. Hints only vary in
+        # duration (see hint).
+        warps = None
+        if base.kind != HINT:
+            wu = 2.0 * rng.random(len(self._regions) + 1) - 1.0
+            warps = np.clip(GLOBAL_WARP * wu[0] + REGION_WARP * wu[1:], -MAX_WARP, MAX_WARP)
         if self.length_rule == "longest":
             length = float(np.maximum(lengths + z * stds, 0.5 * lengths).max())
         else:
@@ -584,7 +595,7 @@ class Synthesizer:
         unwarped = None
         if warps is not None and n > 2:
             unwarped = frames
-            frames = self._warp(frames, x, ONSET_WARP * warps)
+            frames = self._warp(frames, x, warps)
         if base.kind == NEUTRAL_TO_PEAK:
             # A warp or swap that makes a region peak before the end (and come back) is
             # undone (the warp first, then the swaps): region peaks must stay together
