@@ -12,7 +12,7 @@ from sim.commands.common import print_json
 from sim.commands.db import seed_arg
 from sim.commands.graph import _positive, _ratio  # the CLI's one argparse number type
 from sim.data.spec import SPEC_HELP
-from sim.errors import GraphFileError, InputError, SynthesisError
+from sim.errors import DatabaseError, GraphFileError, InputError, SynthesisError
 
 if TYPE_CHECKING:
     from sim.motion.graph import MotionGraphs
@@ -114,7 +114,12 @@ def load_graphs_arg(args: argparse.Namespace) -> MotionGraphs:
 
         spec = args.db or "builtin"
         compression = 0.9 if args.compression is None else args.compression
-        graphs = graphs_for(spec, compression=compression)  # --seed is the clip's
+        try:
+            graphs = graphs_for(spec, compression=compression)  # --seed is the clip's
+        except DatabaseError as exc:
+            if exc.where is not None:  # already names its file
+                raise
+            raise DatabaseError(exc.message, "--db") from None
         where = spec
     from sim.data.sequence import N_LANDMARKS  # the exporters and viewers speak iBUG 68
 
