@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 
 @dataclass(frozen=True, slots=True)
@@ -30,6 +31,7 @@ class Similarity:
 
     @property
     def scale(self) -> np.ndarray:
+        """Uniform scale, shape (...,)."""
         return np.abs(self.c)
 
     @property
@@ -49,7 +51,7 @@ def to_complex(points: np.ndarray) -> np.ndarray:
     return p[..., 0] + 1j * p[..., 1]
 
 
-def to_real(z: np.ndarray, dtype=np.float64) -> np.ndarray:
+def to_real(z: np.ndarray, dtype: npt.DTypeLike = np.float64) -> np.ndarray:
     """(..., n) complex points -> (..., n, 2) real array of ``dtype``."""
     out = np.empty(z.shape + (2,), dtype=dtype)
     out[..., 0] = z.real
