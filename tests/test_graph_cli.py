@@ -135,12 +135,15 @@ def test_build_with_thresholds_json(env, tmp_path):
 
 def test_build_shows_progress_on_a_terminal(env, tmp_path):
     out = tmp_path / "g.npz"
-    rc, stdout, seen = on_terminal(env, "graph", "build", "--out", out, "--no-cache")
+    rc, stdout, seen = on_terminal(
+        env, "graph", "build", "--sample-threshold", "3", "--merge-threshold", "4",
+        "--out", out, "--no-cache",
+    )  # fmt: skip
     assert rc == 0, seen[-500:]
     assert stdout.startswith(f"wrote {out}")  # stdout stays clean: the bar is on stderr
     assert "graph build:" in seen and "preparing builtin" in seen, seen[-500:]
-    assert re.search(r"graph build: \d+ regions .*build 2 \(target 0\.9, last 0\.\d{4}\)", seen)
-    assert "mouth" in seen and out.is_file()
+    assert re.search(r"graph build: +\d+%\|.*\| 3/5 .*mouth", seen), seen[-500:]  # a bar
+    assert out.is_file()
 
 
 def test_synth_cache_miss_shows_the_build_bar(env, tmp_path):
