@@ -79,9 +79,7 @@ def _render_records(quick: bool) -> list[Record]:
                 "size": list(SIZE),
                 "draw_calls_per_frame": draws,
                 "mode": canvas.crowd.last_mode,
-                "face_px": round(
-                    2.0 * float(layout.half_extent[1]) * cam.zoom * layout.face_scale, 1
-                ),
+                "face_px": round(layout.face_px(cam.zoom), 1),
                 "upload_bytes": canvas.crowd.last_upload_bytes,
                 "runs_ms": [round(x * 1e3, 2) for x in times],
                 **gl,

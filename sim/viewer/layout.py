@@ -39,6 +39,10 @@ class Layout:
             return -r, r
         return p.min(axis=0) - r, p.max(axis=0) + r
 
+    def face_px(self, zoom: float) -> float:
+        """On-screen height (pixels) of the largest face at camera ``zoom`` (px per unit)."""
+        return 2.0 * float(self.half_extent[1]) * zoom * self.face_scale
+
 
 def make_layout(positions: np.ndarray, poses: np.ndarray) -> Layout:
     """Anchor each face at the centre of its box; size faces to their spacing.

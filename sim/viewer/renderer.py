@@ -166,8 +166,7 @@ class CrowdRenderer:
 
     def lines_mode(self, camera: Camera, layout: Layout) -> bool:
         """Whether faces are small enough on screen for lines mode."""
-        face_h = 2.0 * float(layout.half_extent[1]) * camera.zoom * layout.face_scale
-        return self.n_prims > self.n_points and face_h < LINES_BELOW_PX
+        return self.n_prims > self.n_points and layout.face_px(camera.zoom) < LINES_BELOW_PX
 
     def set_uniforms(
         self,
@@ -179,8 +178,7 @@ class CrowdRenderer:
         lines_mode: bool = False,
     ) -> None:
         """Camera, layout and line widths into ``program`` (the crowd shader or a copy)."""
-        ppf = camera.zoom * layout.face_scale  # window pixels per face pixel
-        face_h = 2.0 * float(layout.half_extent[1]) * ppf
+        face_h = layout.face_px(camera.zoom)
         values = {
             "u_cam_center": tuple(float(v) for v in camera.center),
             "u_zoom": float(camera.zoom),
