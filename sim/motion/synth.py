@@ -174,14 +174,12 @@ class Synthesizer:
         self._index = {r.name: i for i, r in enumerate(self._regions)}
         self._sources = tuple(0 for _ in self._regions)
         covered = np.zeros(self.n_landmarks, dtype=bool)
-        # (L, R) region means of per-landmark values; each landmark's region (-1: none)
+        # (L, R): region means of per-landmark values
         self._region_mean = np.zeros((self.n_landmarks, len(self._regions)), np.float32)
-        self._region_of = np.full(self.n_landmarks, -1, dtype=np.int64)
         for i, g in enumerate(graphs.regions.values()):
             lm = np.asarray(g.landmarks, dtype=np.int64)
             covered[lm] = True
             self._region_mean[lm, i] = 1.0 / lm.size
-            self._region_of[lm] = i
         self._outside = np.flatnonzero(~covered)  # landmarks that stay at the neutral
         self._cache: OrderedDict[tuple, _Base] = OrderedDict()
 
@@ -491,15 +489,20 @@ class Synthesizer:
         ``x`` (n,) runs 0..1. Monotone for ``|a| < 1`` with both ends fixed: ``a > 0``
         moves a region's onset earlier, ``a < 0`` later, by at most ``|a| / 4`` of the
         clip at its middle. Landmarks outside every region are left as they are.
+        Each region's linear interpolation is one (n, n) matrix product.
         """
-        n = frames.shape[0]
-        a_lm = np.where(self._region_of >= 0, a[self._region_of], 0.0)
-        pos = (x[:, None] + (x * (1.0 - x))[:, None] * a_lm[None]) * (n - 1)  # (n, L)
+        n, r = frames.shape[0], a.size
+        pos = (x[None] + (x * (1.0 - x))[None] * a[:, None]) * (n - 1)  # (R, n)
         i0 = np.minimum(pos.astype(np.int64), n - 2)
-        w = (pos - i0).astype(np.float32)[..., None]
-        col = np.arange(frames.shape[1])
-        a0 = frames[i0, col]
-        return a0 + (frames[i0 + 1, col] - a0) * w
+        w = (pos - i0).astype(np.float32)
+        m = np.zeros((r, n, n), dtype=np.float32)
+        ri, ti = np.arange(r)[:, None], np.arange(n)[None]
+        m[ri, ti, i0] = 1.0 - w
+        m[ri, ti, i0 + 1] += w
+        out = frames.copy()
+        for i, reg in enumerate(self._regions):
+            out[:, reg.lm] = (m[i] @ frames[:, reg.lm].reshape(n, -1)).reshape(n, -1, 2)
+        return out
 
     def _vary(self, base: _Base, rng: np.random.Generator) -> Clip:
         z = draw_z(rng)
