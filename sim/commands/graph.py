@@ -67,9 +67,6 @@ class BuildBar:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from sim.motion.cache import set_default_progress  # light: the builder loads on use
-
-    set_default_progress(BuildBar())
     p = sub.add_parser("graph", help="build, inspect and evaluate region motion graphs")
     gsub = p.add_subparsers(dest="graph_command", metavar="ACTION", parser_class=type(p))
     p.set_defaults(func=lambda args: _usage(p))
