@@ -276,6 +276,25 @@ def test_graphs_for_builtin_is_cached(spy, tmp_path):
     assert b.params.compression == 0.9
 
 
+def test_cache_hit_skips_preparation(spy, monkeypatch):
+    import sim.data.prepare as prepare_mod
+
+    prepared = []
+    real = prepare_mod.prepare
+
+    def counting(*args, **kwargs):
+        prepared.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(prepare_mod, "prepare", counting)
+    a = cache.graphs_for("builtin", compression=0.9)
+    b = cache.graphs_for("builtin", compression=0.9)
+    assert (len(prepared), len(spy)) == (1, 1)  # the hit neither prepares nor builds
+    assert b.db_hash == a.db_hash
+    cache.graphs_for("builtin", compression=0.9, seed=1)  # another database: prepared
+    assert len(prepared) == 2
+
+
 def test_cache_dir_default(monkeypatch, tmp_path):
     monkeypatch.delenv("CROWDFACE_CACHE", raising=False)
     monkeypatch.setenv("HOME", str(tmp_path))

@@ -5,6 +5,8 @@ request (``BuildParams``: thresholds or target compression, lambda, seed, ratio)
 region table and the graph file format and build algorithm versions. Files live in
 ``$CROWDFACE_CACHE/graphs/`` (default ``~/.cache/crowdface/graphs/``), written
 atomically. A damaged or outdated cache file is rebuilt, never an error.
+``graphs_for`` also remembers (``prepared-*.txt``) which prepared hash a raw
+database's hash becomes, so a cache hit costs loading the database, not preparing it.
 
 Progress: ``graphs_for`` and ``cached_build`` tell a ``sim.motion.build.Progress``
 reporter how the preparation and build go, the one passed as ``progress=`` or else
@@ -34,6 +36,9 @@ if TYPE_CHECKING:
 
 #: Bump when the build algorithm changes what it produces (invalidates cached graphs).
 BUILD_VERSION = 1
+#: Bump when ``sim.data.prepare`` changes its output: ``graphs_for`` remembers which
+#: prepared database a raw one becomes, so a cache hit skips preparation.
+PREPARE_VERSION = 1
 
 _default_progress: Progress | None = None
 
@@ -88,6 +93,38 @@ def cache_path(db_hash: str, params: BuildParams, regions: Mapping[str, object])
     return cache_dir() / "graphs" / f"graphs-{cache_key(db_hash, params, regions)[:40]}.npz"
 
 
+def _prepared_index(raw_hash: str, regions: Mapping[str, object]) -> Path:
+    """File holding the prepared content hash of the raw database ``raw_hash``."""
+    text = json.dumps(
+        {
+            "prepare": PREPARE_VERSION,
+            "raw": raw_hash,
+            "regions": {str(k): [int(i) for i in v] for k, v in regions.items()},
+        },
+        sort_keys=True,
+    )
+    key = hashlib.sha256(text.encode()).hexdigest()[:40]
+    return cache_dir() / "graphs" / f"prepared-{key}.txt"
+
+
+def _cached_hit(db_hash: str, params: BuildParams, regions: Mapping[str, object]):
+    """The cached graphs of ``db_hash`` and this request, or None."""
+    from sim.errors import GraphFileError
+    from sim.motion.graphfile import load_graphs
+
+    path = cache_path(db_hash, params, regions)
+    if not path.is_file():
+        return None
+    try:
+        graphs = load_graphs(path)
+    except GraphFileError:
+        return None  # damaged or outdated: the caller rebuilds and overwrites it
+    if graphs.db_hash != db_hash or list(graphs.regions) != list(regions):
+        return None
+    graphs.meta["cache"] = str(path)
+    return graphs
+
+
 def cached_build(
     db_prepared: MotionDB,
     params: BuildParams,
@@ -114,9 +151,8 @@ def _cached_build(
     use_cache: bool,
     progress: Progress | None,
 ) -> MotionGraphs:
-    from sim.errors import GraphFileError
     from sim.motion import build
-    from sim.motion.graphfile import load_graphs, save_graphs
+    from sim.motion.graphfile import save_graphs
     from sim.motion.regions import DEFAULT_REGIONS
 
     regions = DEFAULT_REGIONS if regions is None else regions
@@ -124,16 +160,11 @@ def _cached_build(
         return build.build_graphs(db_prepared, params, regions, progress=progress)
     db_hash = db_prepared.content_hash()
     path = cache_path(db_hash, params, regions)
-    if path.is_file():
-        try:
-            graphs = load_graphs(path)
-            if graphs.db_hash == db_hash and list(graphs.regions) == list(regions):
-                graphs.meta["cache"] = str(path)
-                if progress is not None:
-                    progress(0, 0, "cached")
-                return graphs
-        except GraphFileError:
-            pass  # damaged or outdated: rebuild below and overwrite it
+    graphs = _cached_hit(db_hash, params, regions)
+    if graphs is not None:
+        if progress is not None:
+            progress(0, 0, "cached")
+        return graphs
     graphs = build.build_graphs(db_prepared, params, regions, progress=progress)
     graphs.meta["spec"] = db_prepared.meta.get("spec")
     try:
@@ -203,5 +234,27 @@ def graphs_for(
     with _ended_on_failure(progress):
         if progress is not None:
             progress(0, None, f"preparing {spec}")
-        db = prepare(load_db(spec, seed=seed), regions=regions)
-        return _cached_build(db, params, regions, use_cache, progress)
+        raw = load_db(spec, seed=seed)
+        index = _prepared_index(raw.content_hash(), regions) if use_cache else None
+        if index is not None and index.is_file():
+            # seen before: fetch by the prepared hash without preparing again
+            graphs = _cached_hit(index.read_text().strip(), params, regions)
+            if graphs is not None:
+                if progress is not None:
+                    progress(0, 0, "cached")
+                return graphs
+        db = prepare(raw, regions=regions)
+        graphs = _cached_build(db, params, regions, use_cache, progress)
+        if index is not None:
+            _remember(index, db.content_hash())
+        return graphs
+
+
+def _remember(index: Path, prepared_hash: str) -> None:
+    from sim.commands.common import atomic_open
+
+    try:
+        with atomic_open(index, "w", encoding="utf-8") as fh:
+            fh.write(prepared_hash + "\n")
+    except OSError:
+        pass  # a read-only cache only costs a preparation next time
