@@ -126,7 +126,7 @@ class SynthesisSystem(esper.Processor):
         if kind == ACTION:
             return self.synth.clip(label, self.rng, start=start, variation=variation)
         if kind == HINT:
-            return self.synth.hint(label, self.rng, start=start)
+            return self.synth.hint(label, self.rng, start=start, variation=variation)
         return self.synth.to_neutral(start, self.rng, variation=variation)
 
     def compact(self) -> None:

@@ -135,3 +135,15 @@ def test_weights_from_a_mapping(guard):
     assert w.sum() == 1.5
     with pytest.raises(ValueError, match="unknown emotion 'joy'"):
         guard.weights({"joy": 1.0})
+
+
+def test_a_stimulus_without_a_source_counts_whole(guard):
+    """No source, no affection term: eq. 2 uses lambda = 0, not a (1 - lambda) discount."""
+    rng = np.random.default_rng(0)
+    r = react(guard, np.zeros(7), np.zeros(7), "insult", rng, learned={})
+    np.testing.assert_allclose(r.stimulus, guard.stimuli["insult"])
+    world = np.zeros(7)
+    world[EMOTIONS.index("fear")] = 1.0
+    r = react(guard, np.zeros(7), np.zeros(7), "blast", rng, learned={}, world_weights=world)
+    assert r.how == "world"
+    np.testing.assert_allclose(r.stimulus, world)

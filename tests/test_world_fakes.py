@@ -44,7 +44,7 @@ class FakeSynth:
         start = start or self.source_nodes()
         return self._clip(to_label, start, LABELS.index(to_label), "clip")
 
-    def hint(self, to_label, rng, *, start=None, fraction=0.35) -> Clip:
+    def hint(self, to_label, rng, *, start=None, fraction=0.35, variation=True) -> Clip:
         start = start or self.source_nodes()
         return self._clip(to_label, start, LABELS.index(to_label), "hint")
 

@@ -55,7 +55,8 @@ def react(
     if how == "copied":
         learned[name] = weights
     p = receiver.params
-    stim = stimulus_vector(weights, affect, p.lam)
+    # no source, no affection term in eq. 2 (as the crowd's StimulusSystem does)
+    stim = stimulus_vector(weights, affect, p.lam if source is not None else 0.0)
     traits = ptraits(np.asarray(personality, dtype=np.float64), context)
     new = update_mood(
         np.asarray(mood, dtype=np.float64), stim, traits, alpha=p.alpha, beta=p.beta, form=p.form

@@ -116,7 +116,7 @@ class FaceSynth:
 
         return self._clip(to_label, start, LABELS.index(to_label))
 
-    def hint(self, to_label, rng, *, start=None, fraction=0.35):
+    def hint(self, to_label, rng, *, start=None, fraction=0.35, variation=True):
         return self.clip(to_label, rng, start=start)
 
     def to_neutral(self, start, rng, *, variation=True):
