@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from sim.commands.common import atomic_open, atomic_path
+from sim.atomic import atomic_open, atomic_path
 from sim.errors import InputError
 from sim.motion.clip import Clip
 

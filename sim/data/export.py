@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from sim.commands.common import atomic_path
+from sim.atomic import atomic_path, current_umask
 from sim.data.ckplus import EMOTION_SUFFIX, LANDMARK_SUFFIX
 from sim.data.labels import CKPLUS_CODE_OF
 from sim.data.npzdb import save_npz
@@ -111,7 +111,7 @@ def atomic_dir(path: Path) -> Iterator[Path]:
     """
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.part-", dir=path.parent))
-    os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp made it private (0700)
+    os.chmod(tmp, 0o777 & ~current_umask())  # mkdtemp made it private (0700)
     try:
         yield tmp
         if path.exists():
@@ -131,9 +131,3 @@ def _replaceable_ckplus(path: Path) -> bool:
         return False
     entries = {p.name for p in path.iterdir()}
     return not entries or "Landmarks" in entries
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask

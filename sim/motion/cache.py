@@ -251,7 +251,7 @@ def graphs_for(
 
 
 def _remember(index: Path, prepared_hash: str) -> None:
-    from sim.commands.common import atomic_open
+    from sim.atomic import atomic_open
 
     try:
         with atomic_open(index, "w", encoding="utf-8") as fh:

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse
 
-from sim.commands.common import atomic_path
+from sim.atomic import atomic_path
 from sim.data.labels import LABELS
 from sim.data.npzdb import sniff
 from sim.errors import GraphFileError, InputError

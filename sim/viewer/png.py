@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.commands.common import atomic_path
+from sim.atomic import atomic_path
 
 _SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
