@@ -27,6 +27,7 @@ from components import (
     Personality,
     Position,
 )
+from sim.behaviour.mindmap import MindMap
 from sim.errors import SceneError
 from sim.pools import ActionTable, Clock, CrowdPools, FrameStore, Stimulus, TickQueues
 from sim.recorder import Tracks
@@ -174,6 +175,67 @@ class World:
             raise SceneError(f"world stimulus {name!r}: radius must be >= 0, got {radius}")
         for row in self.rows_within(position, radius).tolist():
             self.queues.stimuli.append(Stimulus(row, name, -1, vec))
+
+    def update_mindmap(self, name: str, mindmap: MindMap) -> np.ndarray:
+        """Swap mind map ``name`` for ``mindmap`` (an edit), live, for every character
+        using it; return their rows.
+
+        The world's tables are updated in place, no rebuild: the map list the systems
+        read, the action table (codes renumbered; each face's current action keeps its
+        name, a removed one reads as none), queued ``then:`` chains (removed actions
+        dropped) and the decay parameters of those rows. Moods, faces and what each
+        character learned are kept. The map must have the scene's emotions.
+        """
+        names = list(self.scene.mindmaps)
+        if name not in names:
+            raise SceneError(f"no mind map {name!r} (known: {', '.join(names)})")
+        if tuple(mindmap.emotions) != self.emotions:
+            raise SceneError(f"mind map {name!r}: emotions differ from the scene's")
+        mid = names.index(name)
+        old = self.mindmap_list[mid]
+        self.scene.mindmaps[name] = mindmap
+        try:
+            if self.graphs is not None:
+                _check_labels(self.scene, self.graphs)
+        except SceneError:
+            self.scene.mindmaps[name] = old  # refused: nothing changed
+            raise
+        p = self.pools
+        rows = np.flatnonzero(p.mindmap_id == mid)
+        old_names = list(self.actions.names)
+        self.mindmap_list[mid] = mindmap
+        for proc in self.systems.values():  # systems hold their own list of the maps
+            maps = getattr(proc, "mindmaps", None)
+            if isinstance(maps, list) and len(maps) == len(self.mindmap_list):
+                maps[mid] = mindmap
+        fresh = ActionTable(self.mindmap_list, self.emotions)
+        remap = np.full(len(old_names) + 1, -1, np.int32)  # old code (-1 last) -> new
+        for m, codes in enumerate(self.actions.code):
+            for aname, code in codes.items():
+                remap[code] = fresh.code[m].get(aname, -1)
+        p.action[:] = remap[p.action]
+        vars(self.actions).update(vars(fresh))  # systems keep their reference to the table
+        for row in rows.tolist():
+            track = self.tracks_by_row[row]
+            track.chain = [a for a in track.chain if a in mindmap.actions]
+            p.has_chain[row] = bool(track.chain)
+        if old.params != mindmap.params:
+            prm = mindmap.params
+            p.decay.configure(
+                rows,
+                duration=prm.decay_duration,
+                curve=prm.decay_curve,
+                hint_interval=prm.hint_interval,
+            )
+        return rows
+
+    def set_personality(self, row: int, personality: np.ndarray) -> None:
+        """Character ``row``'s personality (E,), in [0, 1], from now on (a live edit)."""
+        self._check_row(row, "row")
+        v = np.asarray(personality, np.float32)
+        if v.shape != (len(self.emotions),) or not np.all((v >= 0) & (v <= 1)):
+            raise SceneError(f"personality: expected {len(self.emotions)} values in [0, 1]")
+        self.pools.personality[row] = v
 
     def current_action(self, i: int) -> str | None:
         """The performing action character ``i`` shows now (None when idle)."""

@@ -15,6 +15,7 @@ express a removal.
 
 from __future__ import annotations
 
+import difflib
 import io
 from collections.abc import Collection
 from dataclasses import dataclass
@@ -138,11 +139,46 @@ def render_saved(text: str, target: SaveTarget, old: Spec, new: Spec) -> str:
     """``text`` (the file) with the map at ``target.keys`` changed from ``old`` to ``new``."""
     y = _yaml_like(text)
     doc = y.load(text)
+    baseline = _dump(y, doc)
     node = doc
     for key in target.keys:
         node = node[key]
     apply_diff(node, old, new)
-    return _dump(y, doc)
+    return splice(text, baseline, _dump(y, doc))
+
+
+def splice(text: str, baseline: str, edited: str) -> str:
+    """``edited``'s changes to ``baseline`` (ruamel's dump before and after the edit)
+    applied to the user's ``text``, line by line.
+
+    ruamel rewrites a few things it reads (a flow mapping split over lines is joined);
+    only the lines the edit changed are taken from its dump, the rest stay the user's.
+    When a changed line has no counterpart in ``text``, the whole dump is used.
+    """
+    if baseline == text:
+        return edited
+    b, t, e = (s.splitlines(keepends=True) for s in (baseline, text, edited))
+    at: dict[int, int] = {}  # baseline line -> the same line in text
+    for block in difflib.SequenceMatcher(None, b, t, autojunk=False).get_matching_blocks():
+        at.update({block.a + k: block.b + k for k in range(block.size)})
+    out = list(t)
+    hunks = difflib.SequenceMatcher(None, b, e, autojunk=False).get_opcodes()
+    for tag, i1, i2, j1, j2 in reversed(hunks):
+        if tag == "equal":
+            continue
+        if i1 < i2:
+            span = [at.get(i) for i in range(i1, i2)]
+            if None in span or span != list(range(span[0], span[0] + len(span))):
+                return edited
+            t1, t2 = span[0], span[-1] + 1
+        elif i1 - 1 in at:
+            t1 = t2 = at[i1 - 1] + 1
+        elif i1 in at:
+            t1 = t2 = at[i1]
+        else:
+            return edited
+        out[t1:t2] = e[j1:j2]
+    return "".join(out)
 
 
 def save_mindmap(
