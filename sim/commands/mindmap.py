@@ -1,10 +1,12 @@
-"""``crowdface mindmap show FILE [--format text|dot] [--name NAME] [--out PATH] [--json]``.
+"""``crowdface mindmap show FILE [--format text|dot|png] [--name NAME] [--out PATH] [--json]``.
 
 Loads one mind map file (with its includes), checks it against the database's
 expression labels and prints it as an indented tree or Graphviz DOT, so an author
-sees the map they wrote. FILE may also be a scene (a mapping with ``mindmaps:``):
-its mind maps, inline or included, are shown (``--name`` picks one; as DOT, in one
-graph). Any mistake in the file is one line naming file:line:column (exit 2).
+sees the map they wrote; ``--format png --out map.png`` draws it (rings: character,
+emotions, actions, stimuli) offscreen through EGL, no Graphviz needed. FILE may also
+be a scene (a mapping with ``mindmaps:``): its mind maps, inline or included, are
+shown (``--name`` picks one; as DOT or PNG, in one picture). Any mistake in the file
+is one line naming file:line:column (exit 2).
 """
 
 from __future__ import annotations
@@ -27,7 +29,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     show.add_argument("file", metavar="FILE", help="mind map YAML file, or a scene file")
     show.add_argument(
-        "--format", choices=("text", "dot"), default="text", help="output format (text)"
+        "--format",
+        choices=("text", "dot", "png"),
+        default="text",
+        help="output format (text); png needs --out and EGL",
     )
     show.add_argument("--name", help="with a scene: the mind map to show (default: all)")
     show.add_argument("--out", metavar="PATH", help="write to PATH instead of stdout")
@@ -62,7 +67,11 @@ def _load(path: str, name: str | None) -> tuple[dict, bool]:
 def run_show(args: argparse.Namespace) -> int:
     from sim.behaviour.render import to_dict, to_dot, to_dot_all, to_text
 
+    if args.format == "png" and not args.out:
+        raise InputError("--format png writes a file: add --out map.png", "--format")
     maps, scene = _load(args.file, args.name)
+    if args.format == "png" and not args.json:
+        return _show_png(args.file, maps, scene, args.out)
     if args.json:
         data = {n: to_dict(m) for n, m in maps.items()}
         print_json({"mindmaps": data} if scene else next(iter(data.values())))
@@ -81,3 +90,31 @@ def run_show(args: argparse.Namespace) -> int:
     else:
         print(text, end="")
     return 0
+
+
+def _show_png(path: str, maps: dict, scene: bool, out: str) -> int:
+    from sim.viewer.mindmap_png import render_mindmaps
+
+    personality = _scene_personality(path) if scene else None
+    try:
+        render_mindmaps(list(maps.values()), out, personality=personality)
+    except OSError as exc:  # unwritable place: nothing was replaced
+        raise InputError(f"cannot write: {exc}", f"--out {out}") from None
+    print(f"wrote {out}")
+    return 0
+
+
+def _scene_personality(path: str) -> dict:
+    """Mean personality (E,) of the characters using each mind map of a scene."""
+    import numpy as np
+
+    from sim.scene import load_scene
+
+    sc = load_scene(path)
+    sums: dict[str, list] = {}
+    for c in sc.characters:
+        sums.setdefault(c.mindmap, []).append(np.asarray(c.personality, np.float64))
+    for cr in sc.crowds:
+        mid = (np.asarray(cr.personality_lo) + np.asarray(cr.personality_hi)) / 2
+        sums.setdefault(cr.mindmap, []).extend([mid] * cr.count)
+    return {name: np.mean(v, axis=0) for name, v in sums.items()}

@@ -1,0 +1,7 @@
+#version 430
+in vec4 v_color;
+out vec4 f_color;
+
+void main() {
+    f_color = v_color;
+}
