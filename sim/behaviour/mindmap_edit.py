@@ -148,6 +148,16 @@ class MindMapEditor:
     def _edit(self) -> Spec:
         return copy.deepcopy(self.spec)
 
+    @property
+    def last_edit(self) -> str | None:
+        """Description of the edit ``undo`` would step back, or None."""
+        return self._undo[-1][2] if self._undo else None
+
+    def revert(self) -> None:
+        """Drop the last edit for good (its caller could not apply it): no redo."""
+        if self._undo:
+            self.spec, self.mindmap, _ = self._undo.pop()
+
     def undo(self) -> str | None:
         """Step back one edit; its description, or None when there is none."""
         if not self._undo:

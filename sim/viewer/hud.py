@@ -27,6 +27,7 @@ space           pause / resume
 + -             simulation speed
 R               reload the scene (camera kept)
 F               fit the crowd in view
+M               mind map panel of the selected face (H there: its keys)
 H               this help
 Esc, Q          quit"""
 

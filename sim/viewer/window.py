@@ -80,6 +80,7 @@ class Viewer:
             raise
 
         from sim.viewer.context import open_window
+        from sim.viewer.mindmap_panel import MindMapPanel
         from sim.viewer.renderer import CrowdRenderer
         from sim.viewer.text import TextOverlay
 
@@ -94,6 +95,7 @@ class Viewer:
         try:  # a shader that fails to compile must not leave the window open
             self.renderer = CrowdRenderer(self.ctx, self.world.poses.shape[1])
             self.overlay = TextOverlay(self.ctx)
+            self.panel = MindMapPanel(self.ctx, self.scene_path)  # M: the mind-map panel
         except BaseException:
             getattr(self.world, "close", lambda: None)()
             close_window(self.window)
@@ -122,6 +124,8 @@ class Viewer:
         self._cursor = (0.0, 0.0)
         self._press: tuple[float, float] | None = None
         self._dragging = False
+        self._press_in_panel = False
+        self._drag_px = 0.0  # vertical drag over the panel not yet turned into a step
         for setter, handler in (
             (glfw.set_mouse_button_callback, self.on_mouse_button),
             (glfw.set_cursor_pos_callback, self.on_cursor_pos),
@@ -211,6 +215,9 @@ class Viewer:
         self.layout = self._layout()
         names = list(world.names)
         self.selected = names.index(old_name) if old_name in names else None
+        self.panel.reset(world)
+        if self.panel.open:
+            self.panel.open_for(world, self.selected)
         self.accumulator = 0.0
         self._camera_moved = True  # kept as it is, even if the new poses need a new layout
         self.error = None
@@ -241,7 +248,9 @@ class Viewer:
         if not self._dragging and np.hypot(x - self._press[0], y - self._press[1]) > CLICK_SLOP_PX:
             self._dragging = True
             dx, dy = x - self._press[0], y - self._press[1]
-        if self._dragging:
+        if self._dragging and self._press_in_panel:
+            self._drag_panel(dy * self._pixel_ratio())
+        elif self._dragging:
             r = self._pixel_ratio()
             self.camera.pan_pixels(dx * r, dy * r)
             self._camera_moved = True
@@ -250,12 +259,32 @@ class Viewer:
         glfw = self._glfw
         if action == glfw.PRESS:
             self._press, self._dragging = self._cursor, False
+            self._press_in_panel = self.panel.contains(self.viewport, self._cursor_px())
+            self._drag_px = 0.0
         elif action == glfw.RELEASE and self._press is not None:
             if not self._dragging and button == glfw.MOUSE_BUTTON_LEFT:
-                self.selected = self.pick(self._cursor)
+                if self._press_in_panel:
+                    self.panel.click(self.world, self.viewport, self._cursor_px())
+                else:
+                    self.selected = self.pick(self._cursor)
             self._press, self._dragging = None, False
 
+    def _cursor_px(self) -> tuple[float, float]:
+        r = self._pixel_ratio()
+        return self._cursor[0] * r, self._cursor[1] * r
+
+    def _drag_panel(self, dy_px: float) -> None:
+        """Every 10 px of vertical drag over the panel is one weight step (one undo)."""
+        self._drag_px += dy_px
+        while abs(self._drag_px) >= 10.0:
+            step = float(np.sign(self._drag_px)) * 10.0
+            self.panel.drag(self.world, step)
+            self._drag_px -= step
+
     def on_scroll(self, window, dx: float, dy: float) -> None:
+        if self.panel.contains(self.viewport, self._cursor_px()):
+            self.panel.scroll(self.world, dy)
+            return
         r = self._pixel_ratio()
         at = (self._cursor[0] * r, self._cursor[1] * r)
         self.camera.zoom_at(1.15 ** float(dy), at, self.viewport)
@@ -271,9 +300,29 @@ class Viewer:
             glfw.KEY_KP_SUBTRACT,
             glfw.KEY_LEFT_BRACKET,
             glfw.KEY_RIGHT_BRACKET,
+            glfw.KEY_UP,
+            glfw.KEY_DOWN,
+            glfw.KEY_LEFT,
+            glfw.KEY_RIGHT,
         )
         if action != glfw.PRESS and not (action == glfw.REPEAT and key in repeatable):
             return  # a held number key sends its stimulus once
+        if key == glfw.KEY_M:
+            if self.panel.open:
+                self.panel.open = False
+            else:
+                self.panel.open_for(self.world, self.selected)
+                if not self.panel.open:
+                    self.say(self.panel.status)
+            return
+        if self.panel.open and key == glfw.KEY_S and mods & glfw.MOD_CONTROL:
+            failed = self.panel.save(self.world)
+            self.error = failed  # shown in the window too; the file on disk is unchanged
+            if failed is None:
+                self.say(self.panel.status)
+            return
+        if self.panel.open and self.panel.key(self.world, glfw, key, mods):
+            return
         digits = {getattr(glfw, f"KEY_{d}"): d for d in range(10)}
         digits.update({getattr(glfw, f"KEY_KP_{d}"): d for d in range(10)})
         if key in digits:
@@ -369,6 +418,7 @@ class Viewer:
         self.renderer.draw(
             w.poses, w.positions, colors, self.camera, self.layout, vp, selected=self.selected
         )
+        self.panel.draw(w, vp, self._now)
         self._draw_overlay(vp)
 
     def _draw_overlay(self, vp: tuple[int, int]) -> None:
@@ -380,11 +430,19 @@ class Viewer:
             f"{w.scene.name}  t {w.time:7.2f} s  tick {w.tick}  {state}  "
             f"{len(w.names)} faces  {self._fps:4.0f} fps   H: help",
         )
-        if self.selected is not None:
+        if self.selected is not None and not self.panel.open:  # the panel has its own bars
             i = self.selected
             hud.readout(o, vp, w.names[i], w.current_action(i), w.moods[i], list(w.emotions))
         if self.show_help:
             hud.help_panels(o, w.stimulus_names(), self._world_stimulus_name(), self.world_radius)
+            if self.panel.open:
+                from sim.viewer.mindmap_panel import HELP as PANEL_HELP
+
+                lines = PANEL_HELP.split("\n")
+                top = 30 + (len(hud.HELP.split("\n")) + 1) * hud.LINE_PX + 8  # below the help
+                width = max(map(len, lines)) * hud.CHAR_PX + 24
+                o.box(10, top, width, len(lines) * hud.LINE_PX + 16, hud.PANEL)
+                o.text(PANEL_HELP, 22, top + 8, hud.WHITE)
         flash = self.flash[0] if self.flash and self.flash[1] >= self._now else None
         hud.messages(o, vp, self.error, flash)
         o.flush(vp)
@@ -401,6 +459,7 @@ class Viewer:
             self._fps = 0.9 * self._fps + 0.1 / frame_dt if self._fps else 1.0 / frame_dt
         glfw.poll_events()
         self.advance(frame_dt)
+        self.panel.follow(self.world, self._now)
         self.draw()
         glfw.swap_buffers(self.window)
         self.frames += 1
@@ -437,6 +496,7 @@ class Viewer:
         self.closed = True
         self.renderer.release()
         self.overlay.release()
+        self.panel.release()
         close = getattr(self.world, "close", None)
         if close is not None:
             close()

@@ -1,0 +1,80 @@
+"""The mind map's ring layout: deterministic, complete, and in the paper's hierarchy."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from sim.behaviour.mindmap_edit import MindMapEditor
+from sim.behaviour.mindmap_yaml import load_mindmap_file
+from sim.viewer.mindmap_layout import (
+    ACTION,
+    CHARACTER,
+    E_CHAIN,
+    E_STIMULUS,
+    EMOTION,
+    RINGS,
+    STIMULUS,
+    layout_mindmap,
+    nearest_edge,
+    nearest_node,
+)
+
+VILLAGER = Path(__file__).resolve().parents[1] / "scenes" / "mindmaps" / "villager.yaml"
+
+
+def test_same_map_same_layout_bit_for_bit():
+    a = layout_mindmap(load_mindmap_file(VILLAGER))
+    b = layout_mindmap(load_mindmap_file(VILLAGER))  # a fresh load: no shared state
+    assert a.names == b.names
+    for field in ("kind", "pos", "edges", "weight", "edge_kind", "representative"):
+        assert np.array_equal(getattr(a, field), getattr(b, field)), field
+    assert a.pos.tobytes() == b.pos.tobytes()
+
+
+def test_rings_hold_the_hierarchy_and_every_edge():
+    mm = load_mindmap_file(VILLAGER)
+    lay = layout_mindmap(mm)
+    r = np.hypot(*lay.pos.T)
+    assert lay.count(CHARACTER) == 1 and np.allclose(r[lay.kind == CHARACTER], 0)
+    for kind, ring in zip((EMOTION, ACTION, STIMULUS), RINGS, strict=True):
+        assert np.allclose(r[lay.kind == kind], ring)
+    assert (lay.count(EMOTION), lay.count(ACTION), lay.count(STIMULUS)) == (7, 11, 8)
+    n_stim_edges = sum(int((w > 0).sum()) for w in mm.stimuli.values())
+    assert int((lay.edge_kind == E_STIMULUS).sum()) == n_stim_edges
+    chains = {(lay.names[i], lay.names[j]) for i, j in lay.edges[lay.edge_kind == E_CHAIN]}
+    assert chains == {("gasp", "smile"), ("startle", "cower")}
+    flagged = {lay.names[i] for i in np.flatnonzero(lay.representative)}
+    assert flagged == set(mm.representative.values())
+    # no two nodes on top of each other
+    d = np.hypot(*(lay.pos[:, None] - lay.pos[None]).transpose(2, 0, 1))
+    assert d[~np.eye(len(d), dtype=bool)].min() > 0.1
+    # an action sits in its emotion's direction (within its sector)
+    for i in np.flatnonzero(lay.kind == ACTION):
+        e = lay.pos[1 + lay.emotion_of[i]]
+        cos = lay.pos[i] @ e / np.hypot(*lay.pos[i]) / np.hypot(*e)
+        assert cos > np.cos(np.pi / 2), lay.names[i]
+
+
+def test_copied_stimuli_become_marked_nodes_and_edits_move_nothing_else():
+    mm = load_mindmap_file(VILLAGER)
+    w = np.zeros(len(mm.emotions))
+    w[mm.emotion_index("fear")] = 0.4
+    lay = layout_mindmap(mm, [("rumour", w, "gus")])
+    i = lay.index(STIMULUS, "rumour")
+    assert lay.copied[i] == "gus" and lay.count(STIMULUS) == 9
+    ed = MindMapEditor(mm)
+    ed.set_action_weight("grin", 0.5)  # a weight edit changes thickness, not places
+    after = layout_mindmap(ed.mindmap)
+    assert np.array_equal(after.pos, layout_mindmap(mm).pos)
+
+
+def test_picking_finds_the_nearest_node_and_edge():
+    lay = layout_mindmap(load_mindmap_file(VILLAGER))
+    k = lay.index(ACTION, "smile")
+    assert nearest_node(lay, lay.pos[k] + 0.01)[0] == k
+    e = lay.index(EMOTION, "happiness")
+    mid = (lay.pos[e] + lay.pos[k]) / 2
+    edge, dist = nearest_edge(lay, mid)
+    assert tuple(lay.edges[edge]) == (e, k) and dist < 1e-9

@@ -1,0 +1,157 @@
+"""The viewer's mind-map panel for real under Xvfb: open it, edit a weight, save."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+from scipy import ndimage
+from viewer_helpers import SCENE, fake_world, ink_mask
+
+from sim.viewer.mindmap_draw import map_square, node_pixels
+from sim.viewer.mindmap_layout import ACTION, EMOTION, STIMULUS
+from sim.viewer.palette import emotion_colors
+from sim.viewer.png import write_png
+from sim.viewer.window import Viewer
+
+pytestmark = [pytest.mark.window, pytest.mark.gl]
+glfw = pytest.importorskip("glfw")
+pytest.importorskip("ruamel.yaml")
+
+
+@pytest.fixture
+def viewer(display, tmp_path):
+    path = tmp_path / "square.yaml"
+    path.write_text(SCENE)
+    v = Viewer(path, size=(1024, 768), world_factory=fake_world)
+    yield v
+    v.close()
+
+
+def _to_window(v: Viewer, px) -> tuple[float, float]:
+    r = v._pixel_ratio()
+    return float(px[0] / r), float(px[1] / r)
+
+
+def _click_px(v: Viewer, px) -> None:
+    v.on_cursor_pos(v.window, *_to_window(v, px))
+    v.on_mouse_button(v.window, glfw.MOUSE_BUTTON_LEFT, glfw.PRESS, 0)
+    v.on_mouse_button(v.window, glfw.MOUSE_BUTTON_LEFT, glfw.RELEASE, 0)
+
+
+def _key(v: Viewer, key: int, mods: int = 0) -> None:
+    v.on_key(v.window, key, glfw.get_key_scancode(key), glfw.PRESS, mods)
+
+
+def _pixels(v: Viewer) -> np.ndarray:
+    w, h = v.viewport
+    fbo = v.ctx.simple_framebuffer((w, h))
+    v.ctx.copy_framebuffer(fbo, v.ctx.screen)
+    data = fbo.read(components=3, alignment=1)
+    v.ctx.screen.use()
+    fbo.release()
+    return np.frombuffer(data, np.uint8).reshape(h, w, 3)[::-1]
+
+
+def _blobs(image: np.ndarray, rgb) -> int:
+    """Connected patches of exactly colour ``rgb`` (opaque node fills and rings)."""
+    want = np.round(np.asarray(rgb[:3]) * 255).astype(np.int16)
+    mask = np.abs(image.astype(np.int16) - want).max(axis=-1) <= 2
+    labels, n = ndimage.label(mask)
+    sizes = np.bincount(labels.ravel())[1:]
+    return int((sizes >= 12).sum())
+
+
+def test_open_the_panel_edit_a_weight_undo_redo_and_save(viewer):
+    v = viewer
+    v.run(frames=2, frame_dt=1 / 60)
+    s = v.camera.world_to_screen(v.world.positions[1], v.viewport)
+    _click_px(v, s)
+    assert v.selected == 1
+    _key(v, glfw.KEY_M)
+    assert v.panel.open and v.panel.row == 1
+    v.run(frames=1, frame_dt=1 / 60)
+    assert v.ctx.error == "GL_NO_ERROR"
+
+    # the screenshot: ink in the panel, and one blob per node
+    x, y, w, h = (int(round(c)) for c in v.panel.rect(v.viewport))
+    shot = _pixels(v)[y : y + h, x : x + w]
+    ink = ink_mask(shot).mean()
+    assert 0.02 < ink < 0.5, ink  # nodes, edges and labels on the panel's dark backdrop
+    if dump := os.environ.get("CROWDFACE_PANEL_PNG"):
+        write_png(dump, shot)
+    lay = v.panel.layout(v.world)
+    mm = v.world.scene.mindmaps["folk"]
+    cx, cy, half = map_square((0, 0, w, h), v.panel.scale)
+    shot = shot[int(cy - half) : int(cy + half)]  # the map (the bars below share colours)
+    for j, col in enumerate(emotion_colors(mm.emotions)):
+        n_actions = len(mm.actions_of(mm.emotions[j]))
+        assert _blobs(shot, col) == 1 + n_actions, mm.emotions[j]  # emotion disc + rings
+    # stimulus diamonds and the character ring share one light grey
+    assert _blobs(shot, (0.85, 0.86, 0.9)) == lay.count(STIMULUS) + 1
+
+    # click the edge happiness -> smile, scroll: weight 0.4 -> 0.45, live for everyone
+    pos = node_pixels(lay, v.panel.rect(v.viewport), v.panel.scale)
+    e, a = lay.index(EMOTION, "happiness"), lay.index(ACTION, "smile")
+    _click_px(v, (pos[e] + pos[a]) / 2)
+    assert v.panel.selected_edge is not None
+    assert tuple(lay.edges[v.panel.selected_edge]) == (e, a)
+    v.on_scroll(v.window, 0.0, 1.0)
+    assert v.world.scene.mindmaps["folk"].actions["smile"].weight == 0.45
+    assert v.world.systems["stimulus"].mindmaps[0].actions["smile"].weight == 0.45
+    v.run(frames=1, frame_dt=1 / 60)
+    assert "0.45" in v.panel._selection_text(v.panel.layout(v.world))
+
+    _key(v, glfw.KEY_Z, glfw.MOD_CONTROL)
+    assert v.world.scene.mindmaps["folk"].actions["smile"].weight == 0.4
+    _key(v, glfw.KEY_Y, glfw.MOD_CONTROL)
+    assert v.world.scene.mindmaps["folk"].actions["smile"].weight == 0.45
+
+    # a weight above 1 is refused with the loader's words, the map unchanged
+    v.panel.selected_edge = v.panel._find_edge(v.world, 1, "happiness", "smile")
+    for _ in range(12):
+        v.on_key(v.window, glfw.KEY_UP, 0, glfw.REPEAT, 0)
+    assert v.world.scene.mindmaps["folk"].actions["smile"].weight == 1.0
+    assert "weight must be a number in [0, 1]" in v.panel.error
+
+    _key(v, glfw.KEY_S, glfw.MOD_CONTROL)
+    assert v.error is None, v.error
+    saved = v.scene_path.read_text()
+    assert saved == SCENE.replace(
+        "smile: {label: happiness, emotion: happiness, weight: 0.4}",
+        "smile: {label: happiness, emotion: happiness, weight: 1.0}",
+    )
+    v.run(frames=1, frame_dt=1 / 60)
+    assert v.ctx.error == "GL_NO_ERROR"
+
+
+def test_a_reaction_lights_its_path_and_a_failed_save_shows_in_the_window(viewer, monkeypatch):
+    v = viewer
+    v.run(frames=2, frame_dt=1 / 60)
+    v.selected = 0
+    _key(v, glfw.KEY_M)
+    _key(v, glfw.KEY_1)  # gift to ann, from the player
+    v.run(frames=3, frame_dt=1 / 20)
+    assert v.panel.reaction.startswith("gift (known) -> happiness ")
+    assert v.panel.reaction.endswith("-> smile")
+    nodes, edges = v.panel._lit
+    lay = v.panel.layout(v.world)
+    lit = {lay.names[i] for i in np.flatnonzero(nodes)}
+    assert {"gift", "happiness", "smile"} <= lit
+    assert edges.sum() == 2  # gift -> happiness, happiness -> smile
+    if dump := os.environ.get("CROWDFACE_PANEL_PNG"):
+        write_png(dump.replace(".png", "-lit.png"), _pixels(v))
+
+    v.panel.selected_edge = v.panel._find_edge(v.world, 1, "happiness", "smile")
+    _key(v, glfw.KEY_DOWN)
+
+    def refuse(src, dst):
+        raise PermissionError(13, "Permission denied", str(dst))
+
+    monkeypatch.setattr("sim.atomic.os.replace", refuse)
+    _key(v, glfw.KEY_S, glfw.MOD_CONTROL)
+    assert v.error.startswith("save failed: ") and "Permission denied" in v.error
+    assert v.scene_path.read_text() == SCENE
+    v.run(frames=1, frame_dt=1 / 60)
+    assert v.ctx.error == "GL_NO_ERROR"
