@@ -78,3 +78,32 @@ def test_picking_finds_the_nearest_node_and_edge():
     mid = (lay.pos[e] + lay.pos[k]) / 2
     edge, dist = nearest_edge(lay, mid)
     assert tuple(lay.edges[edge]) == (e, k) and dist < 1e-9
+
+
+def test_svg_has_a_shape_per_node_and_escapes_names(tmp_path):
+    import subprocess
+    import sys
+    import xml.etree.ElementTree as ET
+
+    mm = load_mindmap_file(VILLAGER)
+    out = tmp_path / "v.svg"
+    r = subprocess.run(
+        [sys.executable, "-m", "sim", "mindmap", "show", str(VILLAGER), "--format", "svg"]
+        + ["--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0, r.stderr
+    root = ET.parse(out).getroot()
+    ns = "{http://www.w3.org/2000/svg}"
+    circles = root.findall(f"{ns}circle")
+    # character, emotions, actions, plus a gold ring per representative action
+    assert len(circles) == 1 + 7 + len(mm.actions) + len(mm.representative)
+    assert len(root.findall(f"{ns}polygon")) == len(mm.stimuli)
+    hostile = tmp_path / "odd.yaml"
+    hostile.write_text('name: "<b>&x"\nstimuli:\n  "a<script>": {fear: 0.5}\n')
+    from sim.viewer.mindmap_svg import to_svg
+
+    text = to_svg([load_mindmap_file(hostile)])
+    ET.fromstring(text)  # still well-formed
+    assert "&lt;script&gt;" in text and "<script>" not in text

@@ -1,4 +1,4 @@
-"""``crowdface mindmap show FILE [--format text|dot|png] [--name NAME] [--out PATH] [--json]``.
+"""``crowdface mindmap show FILE [--format text|dot|png|svg] [--name NAME] [--out PATH] [--json]``.
 
 Loads one mind map file (with its includes), checks it against the database's
 expression labels and prints it as an indented tree or Graphviz DOT, so an author
@@ -30,9 +30,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     show.add_argument("file", metavar="FILE", help="mind map YAML file, or a scene file")
     show.add_argument(
         "--format",
-        choices=("text", "dot", "png"),
+        choices=("text", "dot", "png", "svg"),
         default="text",
-        help="output format (text); png needs --out and EGL",
+        help="output format (text); png needs --out and EGL; svg needs neither",
     )
     show.add_argument("--name", help="with a scene: the mind map to show (default: all)")
     show.add_argument("--out", metavar="PATH", help="write to PATH instead of stdout")
@@ -68,7 +68,7 @@ def run_show(args: argparse.Namespace) -> int:
     from sim.behaviour.render import to_dict, to_dot, to_dot_all, to_text
 
     if args.format == "png" and not args.out:
-        raise InputError("--format png writes a file: add --out map.png", "--format")
+        raise InputError("png writes a file: add --out map.png", "--format")
     maps, scene = _load(args.file, args.name)
     if args.format == "png" and not args.json:
         return _show_png(args.file, maps, scene, args.out)
@@ -76,7 +76,11 @@ def run_show(args: argparse.Namespace) -> int:
         data = {n: to_dict(m) for n, m in maps.items()}
         print_json({"mindmaps": data} if scene else next(iter(data.values())))
         return 0
-    if args.format == "dot" and scene:  # one graph: dot renders only one per output
+    if args.format == "svg":
+        from sim.viewer.mindmap_svg import to_svg
+
+        text = to_svg(list(maps.values()))
+    elif args.format == "dot" and scene:  # one graph: dot renders only one per output
         text = to_dot_all(maps.values(), title=Path(args.file).stem)
     else:
         render = to_dot if args.format == "dot" else to_text
