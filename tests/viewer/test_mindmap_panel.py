@@ -155,3 +155,67 @@ def test_a_reaction_lights_its_path_and_a_failed_save_shows_in_the_window(viewer
     assert v.scene_path.read_text() == SCENE
     v.run(frames=1, frame_dt=1 / 60)
     assert v.ctx.error == "GL_NO_ERROR"
+
+
+TELLER = """\
+  teller:
+    stimuli:
+      rumour: {surprise: 0.8, fear: 0.3}
+    actions:
+      hush: {label: surprise, emotion: surprise, weight: 0.5}
+characters:
+  - {name: eve, position: [6, 0], mindmap: teller, personality: {surprise: 0.1}}
+"""
+
+
+def test_panel_keys_edit_the_map_and_a_copied_stimulus_appears(display, tmp_path):
+    path = tmp_path / "square.yaml"
+    path.write_text(SCENE.replace("characters:\n", TELLER, 1))
+    with Viewer(path, size=(1024, 768), world_factory=fake_world) as v:
+        v.run(frames=1, frame_dt=1 / 60)
+        w = v.world
+        ben, eve = w.row_of("ben"), w.row_of("eve")
+        v.selected = ben
+        _key(v, glfw.KEY_M)
+        w.send_stimulus(ben, "rumour", source=eve)  # ben's map has no rumour: he copies it
+        v.run(frames=2, frame_dt=1 / 20)
+        lay = v.panel.layout(w)
+        k = lay.index(STIMULUS, "rumour")
+        assert lay.copied[k] == "eve" and v.panel.copied["rumour"][1] == "eve"
+        assert v.panel.reaction.startswith("rumour (copied from eve) -> surprise")
+        assert "rumour" not in w.scene.mindmaps["folk"].stimuli  # the map itself is shared
+        v.run(frames=1, frame_dt=1 / 60)
+        shot = _pixels(v)
+        assert _blobs(shot, (1.0, 0.45, 0.85)) == 1  # the copied node, in its own colour
+
+        happy = lay.index(EMOTION, "happiness")
+        v.panel.selected_node = happy
+        _key(v, glfw.KEY_A)  # a new action under happiness
+        assert "happiness_act1" in w.scene.mindmaps["folk"].actions
+        v.panel.selected_node = v.panel.layout(w).index(ACTION, "happiness_act1")
+        _key(v, glfw.KEY_P)  # flagged as representative
+        assert w.scene.mindmaps["folk"].representative["happiness"] == "happiness_act1"
+        assert w.actions.representative[0, w.emotions.index("happiness")] >= 0
+        _key(v, glfw.KEY_L)  # link it to smile: a then: chain
+        lay = v.panel.layout(w)
+        pos = node_pixels(lay, v.panel.rect(v.viewport), v.panel.scale)
+        _click_px(v, pos[lay.index(ACTION, "smile")])
+        assert w.scene.mindmaps["folk"].actions["happiness_act1"].then == "smile"
+        _key(v, glfw.KEY_C)  # decay curve: linear -> quadratic, live in the decay table
+        assert w.scene.mindmaps["folk"].params.decay_curve == "quadratic"
+        _key(v, glfw.KEY_RIGHT)
+        assert w.pools.decay.duration[ben] == 3.5
+        v.panel.selected_node = v.panel.layout(w).index(EMOTION, "happiness")
+        before = float(w.pools.personality[ben, w.emotions.index("happiness")])
+        _key(v, glfw.KEY_UP)  # an emotion selected: the character's personality
+        assert w.pools.personality[ben, w.emotions.index("happiness")] == pytest.approx(
+            before + 0.05
+        )
+        assert w.pools.personality[w.row_of("ann"), w.emotions.index("happiness")] == before
+        for _ in range(6):
+            _key(v, glfw.KEY_Z, glfw.MOD_CONTROL)
+        assert "happiness_act1" not in w.scene.mindmaps["folk"].actions
+        assert w.pools.personality[ben, w.emotions.index("happiness")] == before
+        assert w.scene.mindmaps["folk"].params.decay_curve == "linear"
+        v.run(frames=1, frame_dt=1 / 60)
+        assert v.ctx.error == "GL_NO_ERROR"
