@@ -102,10 +102,15 @@ class Shapes:
         self._tris.append(out)
 
     def segment(self, a, b, width: float, color) -> None:
+        self.segments(np.asarray(a)[None], np.asarray(b)[None], width, color)
+
+    def segments(self, a: np.ndarray, b: np.ndarray, width: float, color) -> None:
+        """Thick segments ``a[k] -> b[k]``, shapes (K, 2), as two triangles each."""
         a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
         d = b - a
-        n = np.array([-d[1], d[0]]) / max(float(np.hypot(*d)), 1e-9) * width / 2
-        self.triangles([a + n, a - n, b + n, b + n, a - n, b - n], color)
+        n = np.stack([-d[:, 1], d[:, 0]], 1)
+        n *= (width / 2) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]
+        self.triangles(np.stack([a + n, a - n, b + n, b + n, a - n, b - n], 1), color)
 
     def polygon(self, center, radius: float, color, sides: int = 24, turn: float = 0.0) -> None:
         """A filled regular polygon (a disc with many sides, a diamond with 4)."""
@@ -127,8 +132,7 @@ class Shapes:
         )
 
     def polyline(self, xy: np.ndarray, width: float, color) -> None:
-        for a, b in zip(xy[:-1], xy[1:], strict=True):
-            self.segment(a, b, width, color)
+        self.segments(xy[:-1], xy[1:], width, color)
 
     def flush(self, viewport: tuple[int, int]) -> None:
         import moderngl
@@ -236,10 +240,10 @@ class MindMapPainter:
         end = b - u * (r_end + 2)
         dash = max(6.0, width * 4)
         n_dash = max(int((length - r_end) / (2 * dash)), 1)
-        for k in range(n_dash):
-            p0 = a + u * (2 * k * dash)
-            p1 = a + u * min(2 * k * dash + dash, length - r_end - 2)
-            self.shapes.segment(p0, p1, width, col)
+        k = np.arange(n_dash)[:, None]
+        p0 = a + u * (2 * k * dash)
+        p1 = a + u * np.minimum(2 * k * dash + dash, length - r_end - 2)
+        self.shapes.segments(p0, p1, width, col)
         n = np.array([-u[1], u[0]])
         head = max(8.0, width * 5)
         self.shapes.triangles(
