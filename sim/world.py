@@ -215,7 +215,7 @@ class World:
                 remap[code] = fresh.code[m].get(aname, -1)
         p.action[:] = remap[p.action]
         vars(self.actions).update(vars(fresh))  # systems keep their reference to the table
-        for row in rows.tolist():
+        for row in rows[p.has_chain[rows]].tolist():  # only faces with a chain queued
             track = self.tracks_by_row[row]
             track.chain = [a for a in track.chain if a in mindmap.actions]
             p.has_chain[row] = bool(track.chain)
