@@ -124,7 +124,7 @@ def test_missing_file_and_bad_flag(tmp_path):
     r = crowdface("mindmap", "show", tmp_path / "nope.yaml")
     assert r.returncode == 2 and "file not found" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
-    r = crowdface("mindmap", "show", VILLAGER, "--format", "svg")
+    r = crowdface("mindmap", "show", VILLAGER, "--format", "pdf")
     assert r.returncode == 2 and "invalid choice" in r.stderr
 
 
