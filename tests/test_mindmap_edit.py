@@ -245,3 +245,24 @@ def test_update_mindmap_refuses_unknown_maps_and_other_emotions(world):
         world.set_personality(0, np.full(len(world.emotions), 2.0))
     world.set_personality(0, np.full(len(world.emotions), 0.2))
     assert np.allclose(world.pools.personality[0], 0.2)
+
+
+def test_a_live_edit_on_the_real_graphs_refuses_an_expression_they_lack(files, tmp_path_factory):
+    from test_world_fakes import graph_cache
+
+    from sim.motion.cache import graphs_for
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("CROWDFACE_CACHE", str(graph_cache(tmp_path_factory)))
+        graphs = graphs_for("builtin", compression=0.9)
+    with World(load_scene(files / "scene.yaml"), graphs=graphs) as w:
+        e = MindMapEditor(w.scene.mindmaps["folk"])
+        before = w.scene.mindmaps["folk"]
+        with pytest.raises(SceneError, match="needs expression 'neutral'"):
+            w.update_mindmap("folk", e.add_action("blank", "happiness", 0.5, label="neutral"))
+        assert w.scene.mindmaps["folk"] is before
+        e.revert()
+        w.update_mindmap("folk", e.set_action_weight("smile", 0.6))
+        assert _react(w, w.row_of("ben"), "gift") == "smile"  # real synthesis of the clip
+        w.run(1.0)
+        assert w.current_action(w.row_of("ben")) in ("smile", None)

@@ -67,7 +67,7 @@ def _load(path: str, name: str | None) -> tuple[dict, bool]:
 def run_show(args: argparse.Namespace) -> int:
     from sim.behaviour.render import to_dict, to_dot, to_dot_all, to_text
 
-    if args.format == "png" and not args.out:
+    if args.format == "png" and not args.out and not args.json:
         raise InputError("png writes a file: add --out map.png", "--format")
     maps, scene = _load(args.file, args.name)
     if args.format == "png" and not args.json:
