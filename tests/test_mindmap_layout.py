@@ -107,3 +107,35 @@ def test_svg_has_a_shape_per_node_and_escapes_names(tmp_path):
     text = to_svg([load_mindmap_file(hostile)])
     ET.fromstring(text)  # still well-formed
     assert "&lt;script&gt;" in text and "<script>" not in text
+
+
+def _event(mm, stimulus, action, **after):
+    zero = dict.fromkeys(mm.emotions, 0.0)
+    return {
+        "stimulus": stimulus,
+        "how": "known",
+        "mood_before": zero,
+        "mood_after": {**zero, **after},
+        "action": action,
+    }
+
+
+def test_a_reaction_lights_stimulus_emotions_action_and_chain_and_names_the_draw():
+    from sim.viewer.mindmap_layout import E_ACTION
+    from sim.viewer.mindmap_live import reaction_path
+
+    mm = load_mindmap_file(VILLAGER)
+    lay = layout_mindmap(mm)
+    # happiness 0.40: smile (0.30) and grin (0.45) are within fuzziness 0.05 of the best
+    path = reaction_path(lay, mm, _event(mm, "joke", "grin", happiness=0.4, surprise=0.1))
+    assert path.text == "joke (known) -> happiness 0.40 -> drew grin of smile, grin"
+    lit = {lay.names[i] for i in np.flatnonzero(path.nodes)}
+    assert lit == {"joke", "happiness", "surprise", "grin"}
+    kinds = sorted(lay.edge_kind[path.edges].tolist())
+    assert kinds == [E_ACTION, E_STIMULUS, E_STIMULUS]  # joke -> 2 emotions, -> grin
+    path = reaction_path(lay, mm, _event(mm, "gift", "gasp", surprise=0.35))
+    assert path.text == "gift (known) -> surprise 0.35 -> gasp"
+    chain = [tuple(lay.names[k] for k in lay.edges[e]) for e in np.flatnonzero(path.edges)]
+    assert ("gasp", "smile") in chain and "smile" in {
+        lay.names[i] for i in np.flatnonzero(path.nodes)
+    }

@@ -34,6 +34,7 @@ from sim.viewer.mindmap_layout import (
     nearest_edge,
     nearest_node,
 )
+from sim.viewer.mindmap_live import reaction_path
 
 HELP = """\
 mind map panel (M opens it for the selected face)
@@ -164,51 +165,9 @@ class MindMapPanel:
         return np.zeros(len(world.emotions)) if w is None else np.asarray(w, np.float64)
 
     def _light(self, world, ev: dict, now: float) -> None:
-        if not self.open:
-            return
-        lay, mm = self.layout(world), self.mindmap(world)
-        nodes = np.zeros(len(lay.names), bool)
-        edges = np.zeros(len(lay.edges), bool)
-        names = np.array(lay.names, dtype=object)
-        stim = np.flatnonzero((lay.kind == STIMULUS) & (names == ev["stimulus"]))
-        nodes[stim] = True
-        if len(stim):
-            edges |= (lay.edge_kind == E_STIMULUS) & np.isin(lay.edges[:, 0], stim)
-        text = f"{ev['stimulus']} ({ev['how']}"
-        text += f" from {ev['copied_from']})" if ev.get("copied_from") else ")"
-        if "mood_after" in ev:
-            after = np.array([ev["mood_after"][e] for e in mm.emotions])
-            before = np.array([ev["mood_before"][e] for e in mm.emotions])
-            nodes[1 + np.flatnonzero(after - before > 1e-3)] = True
-            j = int(np.argmax(after))
-            nodes[1 + j] = True
-            text += f" -> {mm.emotions[j]} {after[j]:.2f}"
-            cands = self._candidates(mm, j, after[j])
-            if len(cands) > 1:
-                text += f" -> drew {ev['action']} of {', '.join(cands)}"
-            else:
-                text += f" -> {ev['action'] or 'no action'}"
-        if ev.get("action"):
-            acts = np.flatnonzero((lay.kind == ACTION) & (names == ev["action"]))
-            nodes[acts] = True
-            edges |= (lay.edge_kind == E_ACTION) & np.isin(lay.edges[:, 1], acts)
-            chain = [a.name for a in mm.chain(ev["action"])] if ev["action"] in mm.actions else []
-            for a, b in zip(chain[:-1], chain[1:], strict=False):
-                ia, ib = lay.index(ACTION, a), lay.index(ACTION, b)
-                nodes[ib] = True
-                edges |= (
-                    (lay.edge_kind == E_CHAIN) & (lay.edges[:, 0] == ia) & (lay.edges[:, 1] == ib)
-                )
-        self._lit, self._lit_at, self.reaction = (nodes, edges), now, text
-
-    @staticmethod
-    def _candidates(mm: MindMap, j: int, value: float) -> list[str]:
-        acts = mm.actions_of(mm.emotions[j])
-        if not acts:
-            return []
-        dist = np.abs(np.array([a.weight for a in acts]) - value)
-        keep = dist <= dist.min() + mm.params.fuzziness + 1e-12
-        return [a.name for a, k in zip(acts, keep, strict=True) if k]
+        if self.open:
+            path = reaction_path(self.layout(world), self.mindmap(world), ev)
+            self._lit, self._lit_at, self.reaction = (path.nodes, path.edges), now, path.text
 
     # -- drawing ---------------------------------------------------------------------
     def draw(self, world, viewport: tuple[int, int], now: float) -> None:

@@ -317,8 +317,11 @@ class Viewer:
             return
         if self.panel.open and key == glfw.KEY_S and mods & glfw.MOD_CONTROL:
             failed = self.panel.save(self.world)
-            self.error = failed  # shown in the window too; the file on disk is unchanged
-            if failed is None:
+            if failed is not None:
+                self.error = failed  # in the window too; the file on disk is unchanged
+            else:
+                if self.error and self.error.startswith("save failed"):
+                    self.error = None
                 self.say(self.panel.status)
             return
         if self.panel.open and self.panel.key(self.world, glfw, key, mods):
