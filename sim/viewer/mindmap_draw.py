@@ -290,7 +290,10 @@ class MindMapPainter:
             x, y = c[0] - width / 2, c[1] + r + 4
         elif kind == EMOTION:
             x, y = c[0] - width / 2, c[1] + r + 3
-        else:  # outer rings: the label sits outside the node, away from the centre
+        elif kind == ACTION:  # above or below, away from the centre: clear of stimulus labels
+            x = c[0] - width / 2
+            y = c[1] - 1.6 * r - 2 - ch if unit[1] > 0 else c[1] + 1.6 * r + 2
+        else:  # stimuli: the label sits outside the node, away from the centre
             ux, uy = unit / max(float(np.hypot(*unit)), 1e-9)
             gap = r + 4 * scale
             x = c[0] + ux * gap - (width if ux < -0.25 else width / 2 if ux <= 0.25 else 0)
@@ -313,13 +316,14 @@ class MindMapPainter:
         # decay curve: the mood's way back to personality over the duration
         gw, gh = 90 * scale, 34 * scale
         gx, gy = x + 10, top + ch + 4
-        t.text(f"decay {p.decay_duration:g}s {p.decay_curve}", gx, top, DIM, scale=scale)
+        decay_label = f"decay {p.decay_duration:g}s {p.decay_curve}"
+        t.text(decay_label, gx, top, DIM, scale=scale)
         s.box(gx, gy, gw, gh, TRACK)
         u = np.linspace(0.0, 1.0, 32)
         curve = 1.0 - decay_fraction(u, p.decay_curve)
         s.polyline(np.stack([gx + u * gw, gy + gh - curve * gh], 1), 1.5 * scale, WHITE)
         # mood model parameters as small bars
-        bx = gx + gw + 16 * scale
+        bx = gx + max(gw, (len(decay_label) + 1) * CELL_W * scale) + 10 * scale
         t.text("mood model", bx, top, DIM, scale=scale)
         bars = (("alpha", p.alpha), ("beta", p.beta), ("lambda", p.lam), ("fuzz", p.fuzziness))
         for k, (name, val) in enumerate(bars):
