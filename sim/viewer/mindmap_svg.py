@@ -100,6 +100,9 @@ def _one(mm: MindMap, ox: float, oy: float) -> list[str]:
             lx, ly = x + ux * (r + 8), y - uy * (r + 8) + 4
             anchor = "end" if ux < -0.25 else "start" if ux > 0.25 else "middle"
             ly += 10 if uy < -0.25 else -6 if uy > 0.25 else 0
+            if kind == ACTION:  # above or below, as in the PNG
+                lx, anchor = x, "middle"
+                ly = y - 1.6 * r - 4 if uy > 0 else y + 1.6 * r + 13
         out.append(
             f'<text x="{lx:.1f}" y="{ly:.1f}" text-anchor="{anchor}" class="{cls}">'
             f"{escape(name)}</text>"
