@@ -267,6 +267,8 @@ class Viewer:
                     self.panel.click(self.world, self.viewport, self._cursor_px())
                 else:
                     self.selected = self.pick(self._cursor)
+                    if self.panel.open and self.selected is not None:
+                        self.panel.open_for(self.world, self.selected)  # follows the selection
             self._press, self._dragging = None, False
 
     def _cursor_px(self) -> tuple[float, float]:

@@ -115,6 +115,8 @@ def test_open_the_panel_edit_a_weight_undo_redo_and_save(viewer):
     assert v.world.scene.mindmaps["folk"].actions["smile"].weight == 1.0
     assert "weight must be a number in [0, 1]" in v.panel.error
 
+    _click_px(v, v.camera.world_to_screen(v.world.positions[2], v.viewport))  # another face
+    assert v.selected == 2 and v.panel.row == 2 and v.panel.open
     _key(v, glfw.KEY_S, glfw.MOD_CONTROL)
     assert v.error is None, v.error
     saved = v.scene_path.read_text()
