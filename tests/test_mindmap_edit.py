@@ -266,3 +266,28 @@ def test_a_live_edit_on_the_real_graphs_refuses_an_expression_they_lack(files, t
         assert _react(w, w.row_of("ben"), "gift") == "smile"  # real synthesis of the clip
         w.run(1.0)
         assert w.current_action(w.row_of("ben")) in ("smile", None)
+
+
+def test_live_edits_share_one_history_of_map_and_personality_edits(world, files):
+    from sim.behaviour.live_edits import LiveEdits
+
+    w, live = world, LiveEdits()
+    ann, happy = w.row_of("ann"), w.emotions.index("happiness")
+    assert live.apply(w, "folk", lambda ed: ed.set_action_weight("smile", 0.6)) == (
+        "smile weight = 0.60"
+    )
+    assert live.personality(w, ann, happy, 0.25) == "personality happiness = 0.45"
+    live.apply(w, "inline", lambda ed: ed.set_action_weight("smile", 0.9))
+    assert live.undo(w) == "undo: smile weight = 0.90"
+    assert w.scene.mindmaps["inline"].actions["smile"].weight == 0.4
+    assert live.undo(w) == "undo: personality of ann"
+    assert w.pools.personality[ann, happy] == pytest.approx(0.2)
+    assert live.redo(w) == "redo: personality of ann"
+    assert w.pools.personality[ann, happy] == pytest.approx(0.45)
+    with pytest.raises(MindMapError, match="chain cycle"):
+        live.apply(w, "folk", lambda ed: ed.set_then("smile", "gasp"))
+    assert live.undo(w) == "undo: personality of ann"  # the refused edit left no entry
+    assert live.undo(w) == "undo: smile weight = 0.60" and live.undo(w) is None
+    live.apply(w, "folk", lambda ed: ed.set_param("duration", 2.0))
+    assert live.save(w, files / "scene.yaml", "folk") == (files / "folk.yaml").resolve()
+    assert "duration: 2s" in (files / "folk.yaml").read_text()

@@ -3,8 +3,8 @@
 The panel shows the map of one character (``open_for``) with its mood and personality
 bars, lights the path of each stimulus that reaches that character (stimulus ->
 emotions it moves -> the action chosen, with the fuzziness draw) and shows stimuli it
-copied from others as extra nodes. Edits go through a ``MindMapEditor`` per map and
-are applied at once to every character using that map (``World.update_mindmap``);
+copied from others as extra nodes. Edits go through ``LiveEdits`` (one editor per map,
+one undo history) and apply at once to every character using that map;
 personality edits change the shown character only (personality is per character,
 in the scene, not in the map). Ctrl+S saves the map to its YAML file.
 
@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from sim.behaviour.live_edits import LiveEdits
 from sim.behaviour.mindmap import MindMap
 from sim.behaviour.mindmap_edit import MindMapEditor
 from sim.errors import CrowdfaceError
@@ -72,9 +73,7 @@ class MindMapPanel:
         self.scene_path = Path(scene_path)
         self.open = False
         self.row: int | None = None
-        self.editors: dict[str, MindMapEditor] = {}
-        self._history: list[tuple] = []  # ("map", name) | ("personality", row, old, new)
-        self._future: list[tuple] = []
+        self.edits = LiveEdits()
         self.selected_node: int | None = None
         self.selected_edge: int | None = None
         self.linking = False
@@ -98,10 +97,7 @@ class MindMapPanel:
         return world.scene.mindmaps[self.map_name(world, self.row)]
 
     def editor(self, world) -> MindMapEditor:
-        name = self.map_name(world, self.row)
-        if name not in self.editors:
-            self.editors[name] = MindMapEditor(world.scene.mindmaps[name])
-        return self.editors[name]
+        return self.edits.editor(world, self.map_name(world, self.row))
 
     def layout(self, world) -> MapLayout:
         if self._layout is None:
@@ -136,9 +132,7 @@ class MindMapPanel:
 
     def reset(self, world) -> None:
         """After a reload: the maps are the files' again; nothing to undo."""
-        self.editors.clear()
-        self._history.clear()
-        self._future.clear()
+        self.edits.reset()
         self.open = self.open and self.row is not None and self.row < len(world.names)
         self._layout, self._lit, self.copied = None, None, {}
         self._seen_events = 0
@@ -212,22 +206,13 @@ class MindMapPanel:
 
     # -- editing ---------------------------------------------------------------------
     def _apply(self, world, edit) -> bool:
-        """Run ``edit(editor)``; on success apply the new map to the world, live."""
-        ed = self.editor(world)
+        """Run ``edit(editor)`` on the shown map and apply it live; errors are shown."""
         try:
-            mm = edit(ed)
+            self.status = self.edits.apply(world, self.map_name(world, self.row), edit)
         except CrowdfaceError as exc:
             self.error = " ".join(str(exc).split())
             return False
-        try:
-            world.update_mindmap(ed.name, mm)
-        except CrowdfaceError as exc:  # e.g. an expression the database lacks
-            ed.revert()
-            self.error = " ".join(str(exc).split())
-            return False
-        self._history.append(("map", ed.name))
-        self._future.clear()
-        self.error, self.status = "", ed.last_edit or ""
+        self.error = ""
         self._relayout()
         return True
 
@@ -243,43 +228,17 @@ class MindMapPanel:
             self.selected_edge = None
 
     def undo(self, world) -> None:
-        if not self._history:
-            self.status = "nothing to undo"
-            return
-        item = self._history.pop()
-        self._future.append(item)
-        self._step(world, item, back=True)
+        self.status = self.edits.undo(world) or "nothing to undo"
+        self.error = ""
+        self._relayout()
 
     def redo(self, world) -> None:
-        if not self._future:
-            self.status = "nothing to redo"
-            return
-        item = self._future.pop()
-        self._history.append(item)
-        self._step(world, item, back=False)
-
-    def _step(self, world, item: tuple, back: bool) -> None:
-        if item[0] == "map":
-            ed = self.editors[item[1]]
-            what = ed.undo() if back else ed.redo()
-            world.update_mindmap(ed.name, ed.mindmap)
-            self.status = f"{'undo' if back else 'redo'}: {what}"
-            self._relayout()
-        else:
-            _, row, old, new = item
-            world.set_personality(row, old if back else new)
-            self.status = f"{'undo' if back else 'redo'}: personality"
+        self.status = self.edits.redo(world) or "nothing to redo"
         self.error = ""
+        self._relayout()
 
     def set_personality(self, world, emotion: int, delta: float) -> None:
-        row = self.row
-        old = np.asarray(world.pools.personality[row], np.float32).copy()
-        new = old.copy()
-        new[emotion] = np.clip(round(float(old[emotion]) + delta, 2), 0.0, 1.0)
-        world.set_personality(row, new)
-        self._history.append(("personality", row, old, new))
-        self._future.clear()
-        self.status = f"personality {world.emotions[emotion]} = {new[emotion]:.2f}"
+        self.status = self.edits.personality(world, self.row, emotion, delta)
 
     def change_weight(self, world, delta: float) -> None:
         """Change the selected edge's weight by ``delta`` (refused outside [0, 1])."""
@@ -385,16 +344,13 @@ class MindMapPanel:
 
     def save(self, world) -> str | None:
         """Save the shown map to its file; the error message, or None."""
-        from sim.behaviour.mindmap_save import locate, save_mindmap
-
-        ed = self.editor(world)
+        name = self.map_name(world, self.row)
         try:
-            target = locate(self.scene_path, ed.name)
-            path = save_mindmap(ed, target, emotions=world.emotions)
+            path = self.edits.save(world, self.scene_path, name)
         except CrowdfaceError as exc:
             self.error = f"save failed: {' '.join(str(exc).split())}"
             return self.error
-        self.error, self.status = "", f"saved {ed.name} to {path.name}"
+        self.error, self.status = "", f"saved {name} to {path.name}"
         return None
 
     # -- input (framebuffer pixels) ----------------------------------------------------
