@@ -85,6 +85,7 @@ class MindMapPanel:
         self._seen_events = 0
         self.copied: dict[str, tuple[np.ndarray, str]] = {}
         self._layout: MapLayout | None = None
+        self._pending: tuple | None = None  # selection to find again after a relayout
         self.scale = 1
 
     # -- what is shown ----------------------------------------------------------------
@@ -103,6 +104,7 @@ class MindMapPanel:
         if self._layout is None:
             copied = [(n, w, src) for n, (w, src) in self.copied.items()]
             self._layout = layout_mindmap(self.mindmap(world), copied)
+            self._reselect(self._layout)
         return self._layout
 
     def rect(self, viewport: tuple[int, int]) -> tuple[float, float, float, float]:
@@ -126,7 +128,7 @@ class MindMapPanel:
             self.reaction = ""
             self._seen_events = len(world.events)
         self.row, self.open = row, True
-        self.selected_node = self.selected_edge = None
+        self.selected_node = self.selected_edge = self._pending = None
         self.error = ""
         self._layout = None
 
@@ -134,7 +136,8 @@ class MindMapPanel:
         """After a reload: the maps are the files' again; nothing to undo."""
         self.edits.reset()
         self.open = self.open and self.row is not None and self.row < len(world.names)
-        self._layout, self._lit, self.copied = None, None, {}
+        self._layout, self._lit, self.copied, self._pending = None, None, {}, None
+        self.selected_node = self.selected_edge = None
         self._seen_events = 0
 
     # -- live: reactions of the shown character ------------------------------------------
@@ -217,15 +220,31 @@ class MindMapPanel:
         return True
 
     def _relayout(self) -> None:
-        old = self._layout
-        self._layout = None
-        self._lit = None
-        if (
-            old is not None
-            and self.selected_edge is not None
-            and self.selected_edge >= len(old.edges)
-        ):
-            self.selected_edge = None
+        """The map changed: lay it out again on next use, keeping the selection by name."""
+        old, self._layout, self._lit = self._layout, None, None
+        node, edge = self.selected_node, self.selected_edge
+        self.selected_node = self.selected_edge = None
+        if old is None:
+            return
+        if node is not None:
+            self._pending = ("node", int(old.kind[node]), old.names[node])
+        elif edge is not None:
+            i, j = old.edges[edge].tolist()
+            self._pending = ("edge", int(old.edge_kind[edge]), old.names[i], old.names[j])
+
+    def _reselect(self, lay: MapLayout) -> None:
+        pending, self._pending = self._pending, None
+        if pending is None:
+            return
+        if pending[0] == "node":
+            hits = [
+                k
+                for k, (kd, n) in enumerate(zip(lay.kind.tolist(), lay.names, strict=True))
+                if kd == pending[1] and n == pending[2]
+            ]
+            self.selected_node = hits[0] if hits else None
+        else:
+            self.selected_edge = _edge_index(lay, *pending[1:])
 
     def undo(self, world) -> None:
         self.status = self.edits.undo(world) or "nothing to undo"
@@ -257,14 +276,9 @@ class MindMapPanel:
         else:
             self.status = "this edge has no weight to change"
             return
-        self.selected_edge = self._find_edge(world, kind, lay.names[i], lay.names[j])
 
     def _find_edge(self, world, kind: int, a: str, b: str) -> int | None:
-        lay = self.layout(world)
-        for k, (i, j) in enumerate(lay.edges.tolist()):
-            if lay.edge_kind[k] == kind and lay.names[i] == a and lay.names[j] == b:
-                return k
-        return None
+        return _edge_index(self.layout(world), kind, a, b)
 
     def remove_selected(self, world) -> None:
         lay = self.layout(world)
@@ -418,6 +432,14 @@ class MindMapPanel:
 
     def release(self) -> None:
         self.painter.release()
+
+
+def _edge_index(lay: MapLayout, kind: int, a: str, b: str) -> int | None:
+    """Index of the edge ``a -> b`` of ``kind`` in ``lay``, or None."""
+    for k, (i, j) in enumerate(lay.edges.tolist()):
+        if lay.edge_kind[k] == kind and lay.names[i] == a and lay.names[j] == b:
+            return k
+    return None
 
 
 def _fresh(stem: str, taken) -> str:

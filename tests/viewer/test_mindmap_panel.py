@@ -194,6 +194,8 @@ def test_panel_keys_edit_the_map_and_a_copied_stimulus_appears(display, tmp_path
         v.panel.selected_node = happy
         _key(v, glfw.KEY_A)  # a new action under happiness
         assert "happiness_act1" in w.scene.mindmaps["folk"].actions
+        lay = v.panel.layout(w)  # laid out again: the selection is kept by name
+        assert lay.names[v.panel.selected_node] == "happiness"
         v.panel.selected_node = v.panel.layout(w).index(ACTION, "happiness_act1")
         _key(v, glfw.KEY_P)  # flagged as representative
         assert w.scene.mindmaps["folk"].representative["happiness"] == "happiness_act1"
