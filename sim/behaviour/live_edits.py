@@ -21,6 +21,17 @@ from sim.errors import CrowdfaceError
 Edit = Callable[[MindMapEditor], MindMap]
 
 
+# The two reads of a world's tables the live edits need, in one place.
+def mindmap_name_of(world, row: int) -> str:
+    """Name of the mind map character ``row`` uses."""
+    return list(world.scene.mindmaps)[int(world.pools.mindmap_id[row])]
+
+
+def personality_of(world, row: int) -> np.ndarray:
+    """Character ``row``'s personality, shape (E,) float32 (a copy)."""
+    return np.array(world.pools.personality[row], np.float32)
+
+
 class LiveEdits:
     """Editors of a world's mind maps and the shared undo/redo history.
 
@@ -60,7 +71,7 @@ class LiveEdits:
 
     def personality(self, world, row: int, emotion: int, delta: float) -> str:
         """Character ``row``'s personality on emotion column ``emotion`` + ``delta``."""
-        old = np.asarray(world.pools.personality[row], np.float32).copy()
+        old = personality_of(world, row)
         new = old.copy()
         new[emotion] = np.clip(round(float(old[emotion]) + delta, 2), 0.0, 1.0)
         world.set_personality(row, new)

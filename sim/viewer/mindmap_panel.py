@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from sim.behaviour.live_edits import LiveEdits
+from sim.behaviour.live_edits import LiveEdits, mindmap_name_of, personality_of
 from sim.behaviour.mindmap import MindMap
 from sim.behaviour.mindmap_edit import MindMapEditor
 from sim.errors import CrowdfaceError
@@ -92,7 +92,7 @@ class MindMapPanel:
     @staticmethod
     def map_name(world, row: int) -> str:
         """Name of the mind map character ``row`` uses."""
-        return list(world.scene.mindmaps)[int(world.pools.mindmap_id[row])]
+        return mindmap_name_of(world, row)
 
     def mindmap(self, world) -> MindMap:
         return world.scene.mindmaps[self.map_name(world, self.row)]
@@ -183,7 +183,7 @@ class MindMapPanel:
         view = PanelView(
             title=title,
             mood=np.asarray(world.moods[row]),
-            personality=np.asarray(world.pools.personality[row]),
+            personality=personality_of(world, row),
             lit_nodes=lit_n,
             lit_edges=lit_e,
             glow=glow,
