@@ -291,3 +291,13 @@ def test_live_edits_share_one_history_of_map_and_personality_edits(world, files)
     live.apply(w, "folk", lambda ed: ed.set_param("duration", 2.0))
     assert live.save(w, files / "scene.yaml", "folk") == (files / "folk.yaml").resolve()
     assert "duration: 2s" in (files / "folk.yaml").read_text()
+
+
+def test_saving_without_ruamel_names_the_extra(files, editor, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "ruamel.yaml", None)  # as if not installed
+    editor.set_action_weight("smile", 0.6)
+    with pytest.raises(InputError, match=r"needs ruamel.yaml: pip install 'crowdface\[edit\]'"):
+        save_mindmap(editor, locate(files / "folk.yaml", "folk"))
+    assert (files / "folk.yaml").read_text() == MAP

@@ -83,3 +83,13 @@ def test_png_needs_out():
     r = _show(VILLAGER, "--format", "png")
     assert r.returncode == 2
     assert r.stderr == "crowdface: error: --format: png writes a file: add --out map.png\n"
+
+
+@pytest.mark.gl
+def test_png_to_an_unwritable_place_is_one_line(tmp_path, egl_context):
+    (tmp_path / "file").write_text("x")
+    r = _show(VILLAGER, "--format", "png", "--out", tmp_path / "file" / "map.png")
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert r.stderr.startswith(
+        f"crowdface: error: --out {tmp_path / 'file' / 'map.png'}: cannot write"
+    )
