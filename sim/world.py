@@ -29,7 +29,7 @@ from components import (
 )
 from sim.behaviour.mindmap import MindMap
 from sim.errors import SceneError
-from sim.pools import ActionTable, Clock, CrowdPools, FrameStore, Stimulus, TickQueues
+from sim.pools import NEUTRAL, ActionTable, Clock, CrowdPools, FrameStore, Stimulus, TickQueues
 from sim.recorder import Tracks
 from sim.scene.schema import CrowdSpec, Scene
 from systems.decay import DecaySystem
@@ -214,6 +214,15 @@ class World:
             for aname, code in codes.items():
                 remap[code] = fresh.code[m].get(aname, -1)
         p.action[:] = remap[p.action]
+        # clips asked for but not made yet carry codes too: renumber them, drop removed ones
+        for req in self.queues.requests:
+            req.actions = remap[req.actions]
+            keep = (req.actions >= 0) | (req.kind == NEUTRAL)
+            req.rows, req.labels, req.actions = req.rows[keep], req.labels[keep], req.actions[keep]
+        synth = self.systems.get("synthesis")
+        if isinstance(getattr(synth, "action", None), np.ndarray):
+            synth.action[:] = remap[synth.action]
+            synth.kind[(synth.action < 0) & (synth.kind != NEUTRAL)] = 3  # 3: none pending
         vars(self.actions).update(vars(fresh))  # systems keep their reference to the table
         for row in rows[p.has_chain[rows]].tolist():  # only faces with a chain queued
             track = self.tracks_by_row[row]

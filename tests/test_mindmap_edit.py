@@ -301,3 +301,23 @@ def test_saving_without_ruamel_names_the_extra(files, editor, monkeypatch):
     with pytest.raises(InputError, match=r"needs ruamel.yaml: pip install 'crowdface\[edit\]'"):
         save_mindmap(editor, locate(files / "folk.yaml", "folk"))
     assert (files / "folk.yaml").read_text() == MAP
+
+
+def test_a_clip_asked_for_before_an_edit_plays_the_action_it_was_asked_for(world):
+    w = world
+    e = MindMapEditor(w.scene.mindmaps["folk"])
+    e.add_stimulus("boo", {"surprise": 0.9})
+    w.update_mindmap("folk", e.set_then("gasp", "frown"))
+    ann = w.row_of("ann")
+    assert _react(w, ann, "boo") == "gasp"
+    frown = w.actions.code[0]["frown"]
+    for _ in range(200):  # until gasp ends and its chain asks for frown's clip
+        w.step()
+        if any(ann in r.rows.tolist() and frown in r.actions.tolist() for r in w.queues.requests):
+            break
+    else:
+        pytest.fail("the chain never asked for frown")
+    w.update_mindmap("folk", e.remove_action("beam"))  # frown's code changes
+    assert w.actions.code[0]["frown"] != frown
+    w.step()
+    assert w.current_action(ann) == "frown"
