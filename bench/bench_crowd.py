@@ -44,16 +44,16 @@ def _scene(n: int):
 
 
 def _graphs(scene):
-    from sim.world import scene_graphs
+    from sim.assembly import scene_graphs
 
     return scene_graphs(scene)
 
 
 def _tick_times(n: int, seconds: float) -> tuple[list[float], dict]:
-    from sim.world import World
+    from sim.assembly import build_world
 
     scene = _scene(n)
-    world = World(scene, graphs=_graphs(scene))
+    world = build_world(scene, graphs=_graphs(scene))
     try:
         rng = np.random.default_rng(0)
         per_tick, acc = n * 0.01 / world.tick_rate, 0.0
@@ -100,12 +100,12 @@ def _ticks(quick: bool) -> list[Record]:
 
 
 def _allocated(n: int, graphs) -> tuple[int, int]:
-    from sim.world import World
+    from sim.assembly import build_world
 
     scene = _scene(n)
     tracemalloc.start()
     base = tracemalloc.get_traced_memory()[0]
-    world = World(scene, graphs=graphs)
+    world = build_world(scene, graphs=graphs)
     used = tracemalloc.get_traced_memory()[0] - base
     tracemalloc.stop()
     pools = world.nbytes()

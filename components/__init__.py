@@ -1,19 +1,28 @@
 """Components of the crowd's esper world: plain data, no behaviour.
 
-Hot per-character values (mood, personality, context, decay state, clip cursor,
-current pose, current graph node per region) live in the world's columnar pools
-(``sim.pools.CrowdPools``); a component that refers to them holds its ``row``.
-Components never change set after the world is built (no per-tick add/remove).
+esper is the registry of characters: one entity per character. The hot values live
+in the world's columnar tables (``sim.tables``); ``Mood``, ``Personality`` and
+``FaceTrack`` are handles on the character's row of them (their fields read and
+write the table, never a copy), so ``esper.component_for_entity(e, Mood).values``
+is ``world.moods[row]``. Sparse, event-time data (who a character is, whom it likes,
+what it learned) is held by the component itself. Components never change set after
+the world is built (no per-tick add/remove).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from sim.tables import FaceTable, MoodTable
 
 
 @dataclass(slots=True)
 class Character:
-    """Who an entity is: its name, its mind map's name and its row in the pools."""
+    """Who an entity is: its name, its mind map's name and its row in the tables."""
 
     name: str
     mindmap: str
@@ -22,31 +31,46 @@ class Character:
 
 
 @dataclass(slots=True)
-class Position:
-    """Where it stands (metres, x right, y up); the values live in ``pools.position``."""
-
-    row: int
-
-
-@dataclass(slots=True)
-class Perception:
-    """How far it sees and hears others' actions (metres); ``pools.radius`` holds it."""
-
-    row: int
-
-
-@dataclass(slots=True)
 class Mood:
-    """Its mood over the scene's emotions: ``pools.mood[row]`` (E,)."""
+    """Its mood over the scene's emotions: a handle on ``MoodTable.mood[row]``."""
 
+    table: MoodTable
     row: int
+
+    @property
+    def values(self) -> np.ndarray:
+        """(E,) float32 view of the row: writes go to the table."""
+        return self.table.mood[self.row]
+
+    @values.setter
+    def values(self, v: np.ndarray) -> None:
+        self.table.mood[self.row] = v
 
 
 @dataclass(slots=True)
 class Personality:
-    """Where its mood decays to: ``pools.personality[row]``; context in ``pools.context``."""
+    """Where its mood decays to, and its background context (eq. 3): ``MoodTable`` rows."""
 
+    table: MoodTable
     row: int
+
+    @property
+    def values(self) -> np.ndarray:
+        """(E,) float32 view of ``MoodTable.personality[row]``."""
+        return self.table.personality[self.row]
+
+    @values.setter
+    def values(self, v: np.ndarray) -> None:
+        self.table.personality[self.row] = v
+
+    @property
+    def context(self) -> np.ndarray:
+        """(E,) float32 view of ``MoodTable.context[row]``."""
+        return self.table.context[self.row]
+
+    @context.setter
+    def context(self, v: np.ndarray) -> None:
+        self.table.context[self.row] = v
 
 
 @dataclass(slots=True)
@@ -69,11 +93,37 @@ class Knowledge:
 
 @dataclass(slots=True)
 class FaceTrack:
-    """Its face. Clip, cursor, state, shown action and graph nodes are ``pools`` columns.
+    """Its face: a handle on ``FaceTable`` row ``row`` (read the fields; systems write)."""
 
-    ``chain`` holds the actions queued after the one playing (``then:`` chains), in
-    order; it changes only on events.
-    """
-
+    table: FaceTable
     row: int
-    chain: list[str] = field(default_factory=list)
+
+    @property
+    def state(self) -> int:
+        """A ``sim.tables.FaceState`` code."""
+        return int(self.table.state[self.row])
+
+    @property
+    def clip_id(self) -> int:
+        return int(self.table.clip_id[self.row])
+
+    @property
+    def cursor(self) -> float:
+        """Frames into the clip."""
+        return float(self.table.cursor[self.row])
+
+    @property
+    def action(self) -> int:
+        """Code of the action shown (``sim.tables.NO_ACTION`` when none)."""
+        return int(self.table.action[self.row])
+
+    @property
+    def anchor(self) -> dict[str, int]:
+        """Region -> the graph node the face rests on."""
+        t = self.table
+        return {r: int(t.anchor[j, self.row]) for j, r in enumerate(t.regions)}
+
+    @property
+    def pose(self) -> np.ndarray:
+        """(L, 2) float32 view of ``FaceTable.pose[row]``."""
+        return self.table.pose[self.row]

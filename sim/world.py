@@ -1,8 +1,9 @@
-"""The crowd's esper world, built from a ``Scene``; a fixed-step clock.
+"""The crowd's ``World``: one esper context, the columnar tables and the tick's systems.
 
-Each ``World`` is its own esper context (a unique name, switched to on every step
-and deleted by ``close``), so several worlds (tests, a reloaded scene) never share
-entities. Hot per-character state lives in ``self.pools`` (``sim.pools``); the
+A ``World`` is assembled, not built here: ``sim.assembly.build_world`` turns a scene
+into layout rows, tables, a clip source and systems and hands them over. Each World
+is its own esper context (a unique name, switched to on every step and deleted by
+``close``), so several worlds (tests, a reloaded scene) never share entities. The
 viewer reads ``positions``, ``poses`` and ``moods`` and never writes them.
 """
 
@@ -11,85 +12,96 @@ from __future__ import annotations
 import itertools
 import weakref
 from collections.abc import Mapping
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import esper
 import numpy as np
 from scipy.spatial import cKDTree
 
-from components import (
-    Affection,
-    Character,
-    FaceTrack,
-    Knowledge,
-    Mood,
-    Perception,
-    Personality,
-    Position,
-)
+from sim.actions import ActionTable
 from sim.errors import SceneError
-from sim.pools import ActionTable, Clock, CrowdPools, FrameStore, Stimulus, TickQueues
-from sim.recorder import Tracks
-from sim.scene.schema import CrowdSpec, Scene
-from systems.decay import DecaySystem
-from systems.events import EventSystem
-from systems.idle import IdleLink, IdleSystem
-from systems.order import PRIORITY
-from systems.perception import PerceptionSystem
-from systems.playback import PlaybackSystem
-from systems.recorder import Recorder
-from systems.stimulus import StimulusSystem, event_record
-from systems.synthesis import SynthesisSystem
+from sim.eventlog import event_record
+from sim.frames import FrameStore
+from sim.layout import Layout
+from sim.scene.schema import Scene
+from sim.tables import NO_ACTION, Tables
+from sim.tick import Clock, Stimulus, TickQueues
 
 if TYPE_CHECKING:
-    from sim.motion.graph import MotionGraphs
+    from sim.motion.source import ClipSource
+    from sim.recorder import Tracks
 
 _ids = itertools.count(1)
-CLIP_FPS = 30.0
 
 
 class World:
-    """A running scene.
+    """A running scene (make one with ``sim.assembly.build_world``).
 
     Parameters
     ----------
-    scene : a loaded ``Scene``.
-    seed : overrides ``scene.seed``; the one rng of the world is drawn from it.
-    graphs : ``MotionGraphs``; default ``graphs_for`` the scene's database (cached).
-    record : keep poses and moods in ``self.tracks`` (every ``record_stride``-th tick).
-    synthesizer, idle_motion : stand-ins for tests (default: built from ``graphs``).
+    scene : the loaded ``Scene``.
+    seed : the seed of ``rng``.
+    rng : the world's one generator (the systems hold the same object).
+    layout : the characters' starting rows.
+    tables : the columnar state, filled from ``layout``.
+    index : spatial index over the positions (None without characters).
+    clock, queues : shared with the systems.
+    actions : every performing action by code.
+    store : the clip frame store.
+    clips : the clip source.
+    components : per row, the character's components (``Character`` first).
+    systems : step name (``systems.order.PRIORITY``) -> processor, in tick order.
+    priority : step name -> esper priority.
+    tracks : the recording (None when not recording).
+    mindmaps : mind maps by ``mindmap_id``.
     """
 
     def __init__(
         self,
-        scene: Scene,
         *,
-        seed: int | None = None,
-        graphs: MotionGraphs | None = None,
-        record: bool = False,
-        record_stride: int = 1,
-        synthesizer=None,
-        idle_motion=None,
+        scene: Scene,
+        seed: int,
+        rng: np.random.Generator,
+        layout: Layout,
+        tables: Tables,
+        index: cKDTree | None,
+        clock: Clock,
+        queues: TickQueues,
+        actions: ActionTable,
+        store: FrameStore,
+        clips: ClipSource,
+        components: list[tuple[Any, ...]],
+        systems: dict[str, esper.Processor],
+        priority: Mapping[str, int],
+        tracks: Tracks | None,
+        mindmaps: list,
     ) -> None:
-        self.scene = scene
-        self.seed = scene.seed if seed is None else int(seed)
-        self.rng = np.random.default_rng(self.seed)
+        self.scene, self.seed, self.rng = scene, seed, rng
         self.tick_rate = float(scene.tick_rate)
         self.dt = 1.0 / self.tick_rate
         self.emotions = tuple(scene.emotions)
-        self.clock = Clock(self.dt)
-        if graphs is None and synthesizer is None:
-            graphs = scene_graphs(scene)
-        self.graphs = graphs
-        if synthesizer is None:
-            from sim.motion.synth import Synthesizer
+        self.layout, self.tables, self.index = layout, tables, index
+        self.clock, self.queues, self.actions = clock, queues, actions
+        self.store, self.synth, self.tracks = store, clips, tracks
+        self.systems = dict(systems)
+        self.mindmap_list = mindmaps
+        self.names = layout.names
+        self._row_of = {nm: i for i, nm in enumerate(self.names)}
+        self._crowd_names = np.array([c or "" for c in layout.crowd])
+        self._events: list[dict] = []
+        self._ctx = f"crowdface-world-{next(_ids)}"
+        previous = esper.current_world
+        esper.switch_world(self._ctx)
+        self.entities = [esper.create_entity(*comps) for comps in components]
+        for name, proc in self.systems.items():
+            esper.add_processor(proc, priority=priority[name])
+        esper.switch_world(previous)
+        self._finalizer = weakref.finalize(self, _drop_context, self._ctx)
 
-            synthesizer = Synthesizer(graphs, fps=CLIP_FPS)
-        self.synth = synthesizer
-        if graphs is not None:
-            _check_labels(scene, graphs)
-        self._build_rows()
-        self._build_ecs(record, max(1, int(record_stride)), idle_motion)
+    @property
+    def idle(self):
+        """The idle-motion state table (None when the scene turns idle motion off)."""
+        return self.tables.idle
 
     # -- contract: what viewers and commands read --------------------------------------
     @property
@@ -102,15 +114,18 @@ class World:
 
     @property
     def positions(self) -> np.ndarray:
-        return self.pools.position
+        """(N, 2) float32 metres."""
+        return self.tables.placement.position
 
     @property
     def poses(self) -> np.ndarray:
-        return self.pools.pose
+        """(N, L, 2) float32 face pixels."""
+        return self.tables.face.pose
 
     @property
     def moods(self) -> np.ndarray:
-        return self.pools.mood
+        """(N, E) float32."""
+        return self.tables.mood.mood
 
     @property
     def events(self) -> list[dict]:
@@ -177,8 +192,8 @@ class World:
 
     def current_action(self, i: int) -> str | None:
         """The performing action character ``i`` shows now (None when idle)."""
-        code = int(self.pools.action[i])
-        return None if code < 0 else self.actions.names[code]
+        code = int(self.tables.face.action[i])
+        return None if code == NO_ACTION else self.actions.names[code]
 
     def row_of(self, name: str) -> int:
         return self._row_of[name]
@@ -205,200 +220,12 @@ class World:
         self.close()
 
     def nbytes(self) -> int:
-        return self.pools.nbytes()
+        """Bytes held by the tables' columns."""
+        return self.tables.nbytes()
 
-    # -- building -------------------------------------------------------------------
     def _check_row(self, i: int, what: str) -> None:
         if not 0 <= int(i) < len(self.names):
             raise SceneError(f"{what}: no character {i} (the scene has {len(self.names)})")
-
-    def _build_rows(self) -> None:
-        sc, rng = self.scene, self.rng
-        e = len(self.emotions)
-        names, crowd_of, maps, pos, pers, mood, ctx_own, aff, radius = (
-            [],
-            [],
-            [],
-            [],
-            [],
-            [],
-            [],
-            [],
-            [],
-        )
-        for c in sc.characters:
-            names.append(c.name)
-            crowd_of.append(None)
-            maps.append(c.mindmap)
-            pos.append(np.asarray(c.position, np.float32)[None])
-            pers.append(c.personality[None])
-            mood.append(c.mood[None])
-            ctx_own.append(None if c.context is None else c.context[None])
-            aff.append([c.affection])
-            radius.append([c.perception_radius])
-        for cr in sc.crowds:
-            width = len(str(cr.count))
-            names.extend(f"{cr.name}-{i + 1:0{max(width, 3)}d}" for i in range(cr.count))
-            crowd_of.extend([cr.name] * cr.count)
-            maps.extend([cr.mindmap] * cr.count)
-            pos.append(_layout(cr, rng))
-            p = rng.uniform(cr.personality_lo, cr.personality_hi, (cr.count, e)).astype(np.float32)
-            pers.append(p)
-            if cr.mood_lo is None:
-                mood.append(p.copy())
-            else:
-                mood.append(rng.uniform(cr.mood_lo, cr.mood_hi, (cr.count, e)).astype(np.float32))
-            ctx_own.append(None if cr.context is None else np.tile(cr.context, (cr.count, 1)))
-            aff.append([cr.affection] * cr.count)
-            radius.append([cr.perception_radius] * cr.count)
-        n = len(names)
-        self.names = names
-        self._row_of = {nm: i for i, nm in enumerate(names)}
-        self._crowd_of = crowd_of
-        self._crowd_names = np.array([c or "" for c in crowd_of])
-        self._affection = [a for chunk in aff for a in chunk]
-        mm_names = list(sc.mindmaps)
-        self.mindmap_list = [sc.mindmaps[m] for m in mm_names]
-        regions = tuple(self.synth.source_nodes())
-        n_landmarks = _n_landmarks(self.graphs, self.synth)
-        p = self.pools = CrowdPools(n, e, n_landmarks, regions)
-        p.position[:] = np.concatenate(pos) if pos else np.zeros((0, 2))
-        # characters stand still: one spatial index for perception and world stimuli
-        self.index = cKDTree(p.position.astype(np.float64)) if n else None
-        p.personality[:] = np.concatenate(pers)
-        p.mood[:] = np.concatenate(mood)
-        p.decay.restart(np.any(p.mood != p.personality, axis=1), p.mood)  # a starting mood fades
-        p.mindmap_id[:] = [mm_names.index(m) for m in maps]
-        default_r = sc.perception.radius
-        p.radius[:] = [default_r if r is None else r for chunk in radius for r in chunk]
-        # background context: the last listed zone holding the character wins; own beats zones
-        for zone in sc.contexts:
-            p.context[zone.contains(p.position.astype(np.float64))] = zone.weights
-        row = 0
-        for chunk, size in zip(
-            ctx_own, [1] * len(sc.characters) + [c.count for c in sc.crowds], strict=True
-        ):
-            if chunk is not None:
-                p.context[row : row + size] = chunk
-            row += size
-        self.actions = ActionTable(self.mindmap_list, self.emotions)
-        for mid, mm in enumerate(self.mindmap_list):
-            prm = mm.params
-            p.decay.configure(
-                p.mindmap_id == mid,
-                duration=prm.decay_duration,
-                curve=prm.decay_curve,
-                hint_interval=prm.hint_interval,
-            )
-        for r, node in self.synth.source_nodes().items():
-            p.nodes[r][:] = node
-        neutral = getattr(self.graphs, "neutral", None)
-        if neutral is not None:
-            p.pose[:] = np.asarray(neutral, np.float32)
-
-    def _build_ecs(self, record: bool, stride: int, idle_motion) -> None:
-        sc, p = self.scene, self.pools
-        self._ctx = f"crowdface-world-{next(_ids)}"
-        previous = esper.current_world
-        esper.switch_world(self._ctx)
-        self.queues = TickQueues()
-        self._events: list[dict] = []
-        mm_names = list(sc.mindmaps)
-        for row, name in enumerate(self.names):
-            c = Character(name, mm_names[p.mindmap_id[row]], row, self._crowd_of[row])
-            a = Affection({k: tuple(v.tolist()) for k, v in self._affection[row].items()})
-            esper.create_entity(
-                c,
-                Position(row),
-                Perception(row),
-                Mood(row),
-                Personality(row),
-                a,
-                Knowledge(),
-                FaceTrack(row),
-            )
-        # systems touch entities one by one only for events, through these row-ordered
-        # views of the components (esper's own query order is set order: never used)
-        rows = sorted(
-            esper.get_components(Character, Affection, Knowledge, FaceTrack),
-            key=lambda item: item[1][0].row,
-        )
-        chars, affs, knows, tracks = (list(col) for col in zip(*(c for _, c in rows), strict=True))
-        self.entities = [e for e, _ in rows]
-        self.tracks_by_row = tracks
-        self.store = FrameStore(p.pose.shape[1], tuple(p.nodes))
-        idle = None
-        if sc.idle.enabled:
-            if idle_motion is None:
-                from sim.motion.idle import IdleMotion
-
-                idle_motion = IdleMotion(
-                    self.graphs,
-                    hop_interval_s=sc.idle.hop_interval,
-                    hold_s=sc.idle.hold,
-                    fps=CLIP_FPS,
-                )
-            idle = IdleLink(idle_motion, p.nodes, self.rng)
-        self.idle = idle
-        targets, sources = self._event_targets()
-        procs = {
-            "events": EventSystem(sc.events, targets, sources, self.clock, self.queues),
-            "perception": PerceptionSystem(p, self.clock, self.queues, sc.perception, self.index),
-            "stimulus": StimulusSystem(
-                p,
-                self.clock,
-                self.queues,
-                self.rng,
-                self.mindmap_list,
-                self.emotions,
-                chars,
-                affs,
-                knows,
-                tracks,
-                self.actions,
-            ),
-            "decay": DecaySystem(p, self.queues, self.actions),
-            "synthesis": SynthesisSystem(
-                p, self.store, self.synth, self.queues, self.rng, sc.face, idle
-            ),
-            "playback": PlaybackSystem(
-                p, self.store, self.queues, sc.face, CLIP_FPS, self.actions, tracks, idle
-            ),
-        }
-        if idle is not None:
-            procs["idle"] = IdleSystem(p, idle, self.rng)
-        self.tracks = None
-        if record:
-            self.tracks = Tracks()
-            procs["recorder"] = Recorder(p, self.clock, self.tracks, stride)
-        for name, proc in procs.items():
-            esper.add_processor(proc, priority=PRIORITY[name])
-        self.systems = procs
-        esper.switch_world(previous)
-        self._finalizer = weakref.finalize(self, _drop_context, self._ctx)
-
-    def _event_targets(self) -> tuple[list[np.ndarray], list[int]]:
-        p = self.pools
-        xy = p.position.astype(np.float64)
-        targets, sources = [], []
-        for ev in self.scene.events:
-            t = ev.target
-            if t.everyone:
-                rows = np.arange(len(self.names))
-            elif t.center is not None:
-                d = xy - np.asarray(t.center)
-                rows = np.nonzero(np.einsum("ij,ij->i", d, d) <= t.radius**2)[0]
-            else:
-                parts = []
-                for nm in t.names:
-                    if nm in self._row_of:
-                        parts.append(np.array([self._row_of[nm]]))
-                    else:
-                        parts.append(self.crowd_rows(nm))
-                rows = np.unique(np.concatenate(parts))
-            targets.append(rows.astype(np.int64))
-            sources.append(-1 if ev.source is None else self._row_of[ev.source])
-        return targets, sources
 
 
 def _drop_context(name: str) -> None:
@@ -406,58 +233,3 @@ def _drop_context(name: str) -> None:
         if esper.current_world == name:
             esper.switch_world("default")
         esper.delete_world(name)
-
-
-def _layout(cr: CrowdSpec, rng: np.random.Generator) -> np.ndarray:
-    """Positions (count, 2) of a crowd's members."""
-    n, (cx, cy), (w, h) = cr.count, cr.center, cr.size
-    if cr.layout == "ring":
-        a = 2 * np.pi * np.arange(n) / n
-        xy = np.stack([cx + cr.radius * np.cos(a), cy + cr.radius * np.sin(a)], 1)
-    elif cr.layout == "random":
-        xy = np.stack(
-            [rng.uniform(cx - w / 2, cx + w / 2, n), rng.uniform(cy - h / 2, cy + h / 2, n)], 1
-        )
-    else:
-        cols = max(1, int(np.ceil(np.sqrt(n * (w / h if h > 0 else n)))))
-        rows = int(np.ceil(n / cols))
-        gx = np.linspace(cx - w / 2, cx + w / 2, cols) if cols > 1 else np.array([cx])
-        gy = np.linspace(cy + h / 2, cy - h / 2, rows) if rows > 1 else np.array([cy])
-        xx, yy = np.meshgrid(gx, gy)  # filled from the top row down, left to right
-        xy = np.stack([xx.ravel(), yy.ravel()], 1)[:n]
-    return xy.astype(np.float32)
-
-
-def scene_graphs(scene: Scene) -> MotionGraphs:
-    """The motion graphs of the scene's ``database:`` settings (built or cached)."""
-    from sim.motion.cache import graphs_for
-
-    db = scene.database
-    return graphs_for(
-        db.spec,
-        compression=db.compression,
-        sample_threshold=db.sample_threshold,
-        merge_threshold=db.merge_threshold,
-        seed=db.seed,
-    )
-
-
-def _n_landmarks(graphs, synth) -> int:
-    if graphs is not None:
-        return int(graphs.n_landmarks)
-    return int(getattr(synth, "n_landmarks", 68))
-
-
-def _check_labels(scene: Scene, graphs) -> None:
-    """Every expression a mind map asks for must have a peak in every region graph."""
-    peaks = {region: g.peak_counts() for region, g in graphs.regions.items()}
-    for mm_name, mm in scene.mindmaps.items():
-        for action in mm.actions.values():
-            for region, have in peaks.items():
-                if action.label not in have:
-                    raise SceneError(
-                        f"mind map {mm_name!r}: action {action.name!r} needs expression "
-                        f"{action.label!r}, which no peak of region {region!r} of database "
-                        f"{scene.database.spec!r} carries",
-                        scene.path,
-                    )

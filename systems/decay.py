@@ -3,28 +3,55 @@
 from __future__ import annotations
 
 import esper
+import numpy as np
 
-from sim.pools import HINT, IDLE, ActionTable, CrowdPools, Requests, TickQueues
+from sim.actions import ActionTable
+from sim.behaviour.decay import DecayPool
+from sim.tables import ClipKind, FaceState, FaceTable, MoodTable, PlacementTable
+from sim.tick import Clock, Requests, TickQueues
+
+_DECAY = ("start", "elapsed", "duration", "hint_interval", "curve", "active")
 
 
 class DecaySystem(esper.Processor):
-    """Advance the crowd's ``DecayPool`` (``pools.decay``): one vectorised step.
+    """Restart the decay of moods a stimulus moved, then advance every decay one step.
 
-    Every ``hint_interval`` of a decay, an idle face plays the representative action
-    of its dominant emotion as a hint clip (no representative action: no hint; a face
-    mid-clip skips that hint).
+    Decay restarts from the mood a stimulus left this tick, with a lag of one tick so
+    this tick keeps that mood. Every ``hint_interval`` of a decay, an idle face plays
+    the representative action of its dominant emotion as a hint clip (no
+    representative action: no hint; a face mid-clip skips that hint).
     """
 
-    def __init__(self, pools: CrowdPools, queues: TickQueues, actions: ActionTable) -> None:
-        self.pools, self.queues, self.actions = pools, queues, actions
+    READS = frozenset(
+        {"placement.mindmap_id", "mood.mood", "mood.personality", "face.state"}
+        | {f"decay.{c}" for c in _DECAY}
+    )
+    WRITES = frozenset({"mood.mood"} | {f"decay.{c}" for c in ("start", "elapsed", "active")})
+
+    def __init__(
+        self,
+        placement: PlacementTable,
+        mood: MoodTable,
+        decay: DecayPool,
+        face: FaceTable,
+        clock: Clock,
+        queues: TickQueues,
+        actions: ActionTable,
+    ) -> None:
+        self.placement, self.mood, self.decay, self.face = placement, mood, decay, face
+        self.clock, self.queues, self.actions = clock, queues, actions
 
     def process(self, dt: float) -> None:
-        p = self.pools
-        due = p.decay.advance(dt, p.mood, p.personality)
-        due = due[p.state[due] == IDLE]
+        m, q = self.mood, self.queues
+        if q.restarted:
+            rows, q.restarted = np.concatenate(q.restarted), []
+            self.decay.restart(rows, m.mood, lag=self.clock.dt)
+        due = self.decay.advance(dt, m.mood, m.personality)
+        due = due[self.face.state[due] == FaceState.IDLE]
         if not len(due):
             return
-        code = self.actions.representative[p.mindmap_id[due], p.mood[due].argmax(axis=1)]
+        mids = self.placement.mindmap_id[due]
+        code = self.actions.representative[mids, m.mood[due].argmax(axis=1)]
         due, code = due[code >= 0], code[code >= 0]
         if len(due):
-            self.queues.requests.append(Requests(due, HINT, self.actions.labels[code], code))
+            q.requests.append(Requests(due, ClipKind.HINT, self.actions.labels[code], code))

@@ -5,8 +5,8 @@ from __future__ import annotations
 import esper
 import numpy as np
 
-from sim.pools import Clock, Stimulus, TickQueues
 from sim.scene.schema import EventSpec
+from sim.tick import Clock, Stimulus, TickQueues
 
 
 class EventSystem(esper.Processor):
@@ -18,6 +18,9 @@ class EventSystem(esper.Processor):
     targets : per event, the rows it reaches (int64 arrays, sorted).
     sources : per event, the source row or -1.
     """
+
+    READS: frozenset[str] = frozenset()
+    WRITES: frozenset[str] = frozenset()
 
     def __init__(
         self,

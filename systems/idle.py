@@ -5,33 +5,42 @@ from __future__ import annotations
 import esper
 import numpy as np
 
-from sim.pools import PLAYING, CrowdPools
+from sim.motion.idle import IdleMotion, IdleState
+from sim.tables import FaceState, FaceTable
+from sim.tick import TickQueues
 
-
-class IdleLink:
-    """The crowd's ``IdleMotion`` and its columnar state, as one resource.
-
-    Playback hands a finished clip's end nodes over with ``set_nodes``.
-    """
-
-    def __init__(self, motion, nodes: dict[str, np.ndarray], rng: np.random.Generator) -> None:
-        self.motion = motion
-        self.state = motion.start({r: v.copy() for r, v in nodes.items()}, rng)
-
-    def set_nodes(self, rows: np.ndarray, nodes: dict[str, np.ndarray]) -> None:
-        """Re-anchor ``rows`` (k,) at ``nodes`` (region -> (k,) node ids)."""
-        self.motion.set_nodes(self.state, np.asarray(rows, np.int64), nodes)
+_IDLE = ("prev", "cur", "t", "interval", "base", "delta", "reach", "written", "dirty")
 
 
 class IdleSystem(esper.Processor):
-    """Advance idle motion of every face not playing a clip; write their poses."""
+    """Advance the idle motion of every face not playing a clip; write their poses.
 
-    def __init__(self, pools: CrowdPools, link: IdleLink, rng: np.random.Generator) -> None:
-        self.pools, self.link, self.rng = pools, link, rng
+    Faces whose clip ended last tick (``queues.reanchored``) first come to rest on
+    their new anchors.
+    """
+
+    READS = frozenset({"face.state", "face.anchor", "face.pose"} | {f"idle.{c}" for c in _IDLE})
+    WRITES = frozenset({"face.pose"} | {f"idle.{c}" for c in _IDLE})
+
+    def __init__(
+        self,
+        face: FaceTable,
+        idle: IdleState,
+        motion: IdleMotion,
+        queues: TickQueues,
+        rng: np.random.Generator,
+    ) -> None:
+        self.face, self.idle, self.motion, self.queues, self.rng = face, idle, motion, queues, rng
 
     def process(self, dt: float) -> None:
-        mask = self.pools.state != PLAYING
+        f, q = self.face, self.queues
+        if q.reanchored:
+            rows, q.reanchored = np.concatenate(q.reanchored), []
+            anchor = f.anchor
+            nodes = {r: anchor[j, rows] for j, r in enumerate(f.regions)}
+            self.motion.set_nodes(self.idle, rows, nodes)
+        mask = f.state != FaceState.PLAYING
         if not mask.any():
             return
-        self.link.motion.advance(self.link.state, mask, dt, self.rng)
-        self.link.motion.write_poses(self.link.state, self.pools.pose, mask)
+        self.motion.advance(self.idle, mask, dt, self.rng, anchor=f.anchor)
+        self.motion.write_poses(self.idle, f.pose, mask)

@@ -6,8 +6,9 @@ import esper
 import numpy as np
 from scipy.spatial import cKDTree
 
-from sim.pools import Clock, CrowdPools, Stimulus, TickQueues
 from sim.scene.schema import PerceptionSettings
+from sim.tables import ContagionTable, PlacementTable
+from sim.tick import Clock, Stimulus, TickQueues
 
 
 class PerceptionSystem(esper.Processor):
@@ -20,42 +21,49 @@ class PerceptionSystem(esper.Processor):
 
     Parameters
     ----------
-    tree : the world's spatial index over ``pools.position`` (None for an empty crowd).
+    tree : the world's spatial index over ``placement.position`` (None for no characters).
     """
+
+    READS = frozenset(
+        {"placement.position", "placement.radius", "contagion.hop", "contagion.last_perceived"}
+    )
+    WRITES = frozenset({"contagion.last_perceived"})
 
     def __init__(
         self,
-        pools: CrowdPools,
+        placement: PlacementTable,
+        contagion: ContagionTable,
         clock: Clock,
         queues: TickQueues,
         settings: PerceptionSettings,
         tree: cKDTree | None,
     ) -> None:
-        self.pools, self.clock, self.queues, self.settings = pools, clock, queues, settings
+        self.placement, self.contagion = placement, contagion
+        self.clock, self.queues, self.settings = clock, queues, settings
         self.tree = tree
 
     def process(self, dt: float) -> None:
         performed, self.queues.performed = self.queues.performed, []
         if not performed or not self.settings.enabled or self.tree is None:
             return
-        p, s = self.pools, self.settings
+        pl, c, s = self.placement, self.contagion, self.settings
         performed.sort(key=lambda x: x[0])  # by row: never rely on arrival order
         rows = np.fromiter((r for r, _ in performed), np.int64, len(performed))
-        hops = p.hop[rows].astype(np.int64) + 1
+        hops = c.hop[rows].astype(np.int64) + 1
         keep = hops <= s.max_hops
         if not keep.any():
             return
         rows = rows[keep]
         names = [n for (_, n), k in zip(performed, keep, strict=True) if k]
         hops = hops[keep]
-        near = self.tree.query_ball_point(p.position[rows].astype(np.float64), p.radius[rows])
+        near = self.tree.query_ball_point(pl.position[rows].astype(np.float64), pl.radius[rows])
         now = self.clock.time
-        free = (now - p.last_perceived) >= s.refractory
+        free = (now - c.last_perceived) >= s.refractory
         for row, name, hop, idx in zip(rows.tolist(), names, hops.tolist(), near, strict=True):
             idx = np.sort(np.asarray(idx, np.int64))
             idx = idx[free[idx] & (idx != row)]
             if not len(idx):
                 continue
             free[idx] = False
-            p.last_perceived[idx] = now
+            c.last_perceived[idx] = now
             self.queues.stimuli.extend(Stimulus(int(t), name, row, None, hop) for t in idx)

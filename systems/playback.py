@@ -2,28 +2,20 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import esper
 import numpy as np
 
-from components import FaceTrack
-from sim.pools import (
-    ACTION,
-    BLEND_FRAMES,
-    HINT,
-    HOLDING,
-    IDLE,
-    NEUTRAL,
-    PLAYING,
-    ActionTable,
-    CrowdPools,
-    FrameStore,
-    Requests,
-    TickQueues,
-)
+from sim.actions import ActionTable
+from sim.frames import FrameStore
 from sim.scene.schema import FaceSettings
-from systems.idle import IdleLink
+from sim.tables import (
+    BLEND_FRAMES,
+    NO_ACTION,
+    ClipKind,
+    FaceState,
+    FaceTable,
+)
+from sim.tick import Requests, TickQueues
 
 
 class PlaybackSystem(esper.Processor):
@@ -34,77 +26,84 @@ class PlaybackSystem(esper.Processor):
 
     A finished action or hint clip holds its peak for ``face.hold`` (half for hints;
     idle motion keeps it alive), plays the next action of its ``then:`` chain if any,
-    then returns to neutral; a finished return leaves the face idle.
+    then returns to neutral; a finished return leaves the face idle. A finished clip's
+    end nodes become the face's anchors; with idle motion on, the rows are handed to
+    ``IdleSystem`` (``queues.reanchored``).
     """
+
+    READS = frozenset(
+        {"face.state", "face.kind", "face.clip_id", "face.cursor", "face.offset"}
+        | {"face.hold_left", "face.chain_next"}
+    )
+    WRITES = frozenset(
+        {"face.cursor", "face.pose", "face.state", "face.action", "face.anchor"}
+        | {"face.hold_left", "face.chain_next"}
+    )
 
     def __init__(
         self,
-        pools: CrowdPools,
+        face: FaceTable,
         store: FrameStore,
         queues: TickQueues,
-        face: FaceSettings,
+        settings: FaceSettings,
         fps: float,
         actions: ActionTable,
-        tracks: Sequence[FaceTrack],
-        idle: IdleLink | None,
+        idle: bool,
     ) -> None:
-        self.pools, self.store, self.queues, self.face = pools, store, queues, face
-        self.fps, self.actions, self.tracks, self.idle = fps, actions, tracks, idle
+        self.face, self.store, self.queues = face, store, queues
+        self.settings, self.fps, self.actions, self.idle = settings, fps, actions, idle
 
     def process(self, dt: float) -> None:
-        p, st = self.pools, self.store
+        f, st = self.face, self.store
         # faces that reach their peak this tick start holding next tick
-        holding = np.nonzero((p.state == HOLDING) & np.isfinite(p.hold_left))[0]
-        playing = np.nonzero(p.state == PLAYING)[0]
+        holding = np.nonzero(f.state == FaceState.HOLDING)[0]
+        playing = np.nonzero(f.state == FaceState.PLAYING)[0]
         if len(playing):
-            cid = p.clip_id[playing]
-            p.cursor[playing] += self.fps * dt
+            cid = f.clip_id[playing]
+            f.cursor[playing] += self.fps * dt
             last = st.lengths[cid].astype(np.int64) - 1
-            frame = np.minimum(p.cursor[playing].astype(np.int64), last)
+            frame = np.minimum(f.cursor[playing].astype(np.int64), last)
             pose = st.frames[st.offsets[cid] + frame]
-            fresh = p.cursor[playing] < BLEND_FRAMES
+            fresh = f.cursor[playing] < BLEND_FRAMES
             if fresh.any():
-                w = 1.0 - p.cursor[playing[fresh]] / BLEND_FRAMES
-                pose[fresh] += p.offset[playing[fresh]] * w[:, None, None]
-            p.pose[playing] = pose
+                w = 1.0 - f.cursor[playing[fresh]] / BLEND_FRAMES
+                pose[fresh] += f.offset[playing[fresh]] * w[:, None, None]
+            f.pose[playing] = pose
             done = frame >= last
             if done.any():
                 self.finish(playing[done], cid[done])
         if len(holding):
-            p.hold_left[holding] -= dt
-            expired = holding[p.hold_left[holding] <= 0]
+            f.hold_left[holding] -= dt
+            expired = holding[f.hold_left[holding] <= 0]
             if len(expired):
-                p.hold_left[expired] = np.inf  # asked once; the request waits in synthesis
+                f.state[expired] = FaceState.WAITING  # asked once; the request waits
                 zeros = np.zeros(len(expired), np.int16)
-                self.queues.requests.append(Requests(expired, NEUTRAL, zeros, zeros - 1))
+                self.queues.requests.append(
+                    Requests(expired, ClipKind.NEUTRAL, zeros, zeros + NO_ACTION)
+                )
 
     def finish(self, rows: np.ndarray, cids: np.ndarray) -> None:
-        p = self.pools
-        end = self.store.end[cids]
-        for j, r in enumerate(self.store.regions):
-            p.nodes[r][rows] = end[:, j]
-        if self.idle is not None:
-            self.idle.set_nodes(rows, {r: end[:, j] for j, r in enumerate(self.store.regions)})
-        kind = p.kind[rows]
-        back = rows[kind == NEUTRAL]
-        p.state[back], p.action[back] = IDLE, -1
-        peak = rows[kind != NEUTRAL]
-        p.state[peak] = HOLDING
-        p.hold_left[rows[kind == ACTION]] = self.face.hold
-        p.hold_left[rows[kind == HINT]] = 0.5 * self.face.hold
-        chained = rows[(kind == ACTION) & p.has_chain[rows]]
+        f = self.face
+        f.anchor[:, rows] = self.store.end[cids].T
+        if self.idle:
+            self.queues.reanchored.append(rows)
+        kind = f.kind[rows]
+        back = rows[kind == ClipKind.NEUTRAL]
+        f.state[back], f.action[back] = FaceState.IDLE, NO_ACTION
+        peak = rows[kind != ClipKind.NEUTRAL]
+        f.state[peak] = FaceState.HOLDING
+        f.hold_left[rows[kind == ClipKind.ACTION]] = self.settings.hold
+        f.hold_left[rows[kind == ClipKind.HINT]] = 0.5 * self.settings.hold
+        chained = rows[(kind == ClipKind.ACTION) & (f.chain_next[rows] != NO_ACTION)]
         if len(chained):
             self.chain(chained)
 
     def chain(self, rows: np.ndarray) -> None:
-        """Queue the next action of each face's ``then:`` chain (an event per face)."""
-        p, table = self.pools, self.actions
-        codes = np.empty(len(rows), np.int32)
-        for i, row in enumerate(rows.tolist()):
-            track = self.tracks[row]
-            name = track.chain.pop(0)
-            p.has_chain[row] = bool(track.chain)
-            codes[i] = table.code[p.mindmap_id[row]][name]
-            self.queues.performed.append((row, name))
-        p.hold_left[rows] = np.inf
-        self.queues.requests.append(Requests(rows, ACTION, table.labels[codes], codes))
+        """Queue the next action of each face's ``then:`` chain; others perceive it."""
+        f, table = self.face, self.actions
+        codes = f.chain_next[rows]
+        f.chain_next[rows] = table.then[codes]
+        names = [table.names[code] for code in codes.tolist()]
+        self.queues.performed.extend(zip(rows.tolist(), names, strict=True))
+        f.state[rows] = FaceState.WAITING
+        self.queues.requests.append(Requests(rows, ClipKind.ACTION, table.labels[codes], codes))

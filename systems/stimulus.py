@@ -7,12 +7,14 @@ from collections.abc import Sequence
 import esper
 import numpy as np
 
-from components import Affection, Character, FaceTrack, Knowledge
+from components import Affection, Character, Knowledge
+from sim.actions import ActionTable
 from sim.behaviour.choose import choose_action
 from sim.behaviour.knowledge import resolve_stimulus
 from sim.behaviour.mindmap import Action, MindMap
 from sim.behaviour.mood import ptraits, stimulus_vector, update_mood
-from sim.pools import ACTION, ActionTable, Clock, CrowdPools, Requests, Stimulus, TickQueues
+from sim.tables import ClipKind, ContagionTable, FaceTable, MoodTable, PlacementTable
+from sim.tick import Clock, Requests, Stimulus, TickQueues
 
 
 class StimulusSystem(esper.Processor):
@@ -25,20 +27,31 @@ class StimulusSystem(esper.Processor):
     copied from the source's). A stimulus without a source uses lambda = 0 in eq. 2:
     there is nobody to feel affection towards, so the action's emotion counts whole
     (scaling it by 1 - lambda would weaken every world event for no reason). Then, in
-    one vectorised call per mind map, eq. 2-4 over the batch; decay restarts from the
-    new mood. Last, per receiver, choose the performing action, queue its clip and its
+    one vectorised call per mind map, eq. 2-4 over the batch; the receivers' decay
+    restarts from the new mood (``queues.restarted``, done by ``DecaySystem``). Last, per
+    receiver, choose the performing action, queue its clip and its
     ``then:`` chain, and log the event. Several stimuli for one receiver in a tick
     apply in order (one round each).
 
     Parameters
     ----------
-    characters, affection, knowledge, tracks : components by row.
-    mindmaps : mind maps by ``pools.mindmap_id``.
+    characters, affection, knowledge : components by row.
+    mindmaps : mind maps by ``placement.mindmap_id``.
     """
+
+    READS = frozenset(
+        {"placement.mindmap_id", "mood.mood", "mood.personality", "mood.context"}
+    )
+    WRITES = frozenset(
+        {"mood.mood", "contagion.hop", "contagion.last_perceived", "face.chain_next"}
+    )
 
     def __init__(
         self,
-        pools: CrowdPools,
+        placement: PlacementTable,
+        mood: MoodTable,
+        contagion: ContagionTable,
+        face: FaceTable,
         clock: Clock,
         queues: TickQueues,
         rng: np.random.Generator,
@@ -47,14 +60,14 @@ class StimulusSystem(esper.Processor):
         characters: Sequence[Character],
         affection: Sequence[Affection],
         knowledge: Sequence[Knowledge],
-        tracks: Sequence[FaceTrack],
         actions: ActionTable,
     ) -> None:
-        self.pools, self.clock, self.queues, self.rng = pools, clock, queues, rng
+        self.placement, self.mood, self.contagion, self.face = placement, mood, contagion, face
+        self.clock, self.queues, self.rng = clock, queues, rng
         self.actions = actions
         self.mindmaps, self.emotions = list(mindmaps), emotions
         self.characters, self.affection = characters, affection
-        self.knowledge, self.tracks = knowledge, tracks
+        self.knowledge = knowledge
         self.zero = np.zeros(len(emotions), np.float32)
 
     def process(self, dt: float) -> None:
@@ -77,12 +90,12 @@ class StimulusSystem(esper.Processor):
             live = rest
 
     def resolve(self, s: Stimulus) -> tuple[np.ndarray | None, str | None]:
-        p = self.pools
-        receiver = self.mindmaps[p.mindmap_id[s.target]]
+        mindmap_id = self.placement.mindmap_id
+        receiver = self.mindmaps[mindmap_id[s.target]]
         learned = self.knowledge[s.target].learned
         source = source_learned = None
         if s.source >= 0:
-            source = self.mindmaps[p.mindmap_id[s.source]]
+            source = self.mindmaps[mindmap_id[s.source]]
             source_learned = self.knowledge[s.source].learned
         w, how = resolve_stimulus(s.name, receiver, learned, source, source_learned, s.weights)
         if w is not None and how == "copied":
@@ -102,13 +115,13 @@ class StimulusSystem(esper.Processor):
         return self.zero if vec is None else np.asarray(vec, np.float32)
 
     def apply(self, items: list[tuple[Stimulus, np.ndarray, str]]) -> None:
-        p = self.pools
+        m, mindmap_id = self.mood, self.placement.mindmap_id
         rows = np.fromiter((s.target for s, _, _ in items), np.int64, len(items))
-        before = p.mood[rows].copy()
+        before = m.mood[rows].copy()
         emot = np.stack([w for _, w, _ in items])
         affect = np.stack([self.affect(s) for s, _, _ in items])
         sourced = np.fromiter((s.source >= 0 for s, _, _ in items), bool, len(items))
-        mids = p.mindmap_id[rows]
+        mids = mindmap_id[rows]
         for mid in np.unique(mids).tolist():
             sel = np.nonzero(mids == mid)[0]
             prm = self.mindmaps[mid].params
@@ -117,17 +130,16 @@ class StimulusSystem(esper.Processor):
             # with no source (a world event, a scripted one) has no second term.
             lam = np.where(sourced[sel], np.float32(prm.lam), np.float32(0.0))
             stim = stimulus_vector(emot[sel], affect[sel], lam=lam)
-            pt = ptraits(p.personality[r], p.context[r])
-            p.mood[r] = update_mood(
-                p.mood[r], stim, pt, alpha=prm.alpha, beta=prm.beta, form=prm.form
+            pt = ptraits(m.personality[r], m.context[r])
+            m.mood[r] = update_mood(
+                m.mood[r], stim, pt, alpha=prm.alpha, beta=prm.beta, form=prm.form
             )
-        # the decay step later in this tick keeps the mood the stimulus left (lag = dt)
-        p.decay.restart(rows, p.mood, lag=self.clock.dt)
-        after = p.mood[rows]
+        self.queues.restarted.append(rows)
+        after = m.mood[rows]
         acted_rows, acted_codes = [], []
         for k, (s, _, how) in enumerate(items):
             row = s.target
-            mm = self.mindmaps[p.mindmap_id[row]]
+            mm = self.mindmaps[mindmap_id[row]]
             action = choose_action(mm, after[k], self.rng, mm.params.fuzziness)
             if action is not None:
                 acted_codes.append(self.perform(row, action, mm, s.hop))
@@ -136,19 +148,19 @@ class StimulusSystem(esper.Processor):
         if acted_rows:
             codes = np.array(acted_codes, np.int32)
             rows = np.array(acted_rows, np.int64)
-            self.queues.requests.append(Requests(rows, ACTION, self.actions.labels[codes], codes))
+            self.queues.requests.append(
+                Requests(rows, ClipKind.ACTION, self.actions.labels[codes], codes)
+            )
 
     def perform(self, row: int, action: Action, mm: MindMap, hop: int) -> int:
-        """Queue ``action``'s chain; others perceive it next tick. Returns its code."""
-        p, track = self.pools, self.tracks[row]
-        # MindMap checks every then: target and refuses cycles, so the walk is bounded
-        chain = [a.name for a in mm.chain(action.name)[1:]]
-        track.chain = chain
-        p.has_chain[row] = bool(chain)
-        p.hop[row] = hop
-        p.last_perceived[row] = self.clock.time  # a performer ignores the echo of its act
+        """Start ``action``'s ``then:`` chain; others perceive it next tick. Returns its code."""
+        code = self.actions.code[self.placement.mindmap_id[row]][action.name]
+        # MindMap checks every then: target and refuses cycles, so chains end
+        self.face.chain_next[row] = self.actions.then[code]
+        self.contagion.hop[row] = hop
+        self.contagion.last_perceived[row] = self.clock.time  # a performer ignores its echo
         self.queues.performed.append((row, action.name))
-        return self.actions.code[p.mindmap_id[row]][action.name]
+        return code
 
     def log(
         self,
@@ -161,29 +173,3 @@ class StimulusSystem(esper.Processor):
         """Keep the raw record; ``event_record`` formats it when someone reads it."""
         rec = (self.clock.tick, self.clock.time, s.target, s.source, s.name, how, s.hop)
         self.queues.log.append((*rec, before, after, action))
-
-
-def event_record(raw: tuple, names: list[str], emotions: tuple[str, ...]) -> dict:
-    """One events.jsonl record from a raw log entry of ``StimulusSystem``."""
-    tick, time, target, source, name, how, hop, before, after, action = raw
-    rec = {
-        "tick": tick,
-        "time": round(time, 6),
-        "target": names[target],
-        "source": names[source] if source >= 0 else None,
-        "stimulus": name,
-        "how": how if how is not None else "unknown",
-    }
-    if how == "copied":
-        rec["copied_from"] = names[source]
-    if hop:
-        rec["hop"] = hop
-    if before is not None:
-        rec["mood_before"] = _mood(emotions, before)
-        rec["mood_after"] = _mood(emotions, after)
-    rec["action"] = action
-    return rec
-
-
-def _mood(emotions: tuple[str, ...], v: np.ndarray) -> dict[str, float]:
-    return {e: round(float(x), 6) for e, x in zip(emotions, v.tolist(), strict=True)}

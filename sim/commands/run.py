@@ -54,8 +54,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from sim.assembly import build_world
     from sim.scene import load_scene
-    from sim.world import World
 
     if args.seconds is not None and not args.seconds > 0:
         raise InputError(f"expected a number of seconds > 0, got {args.seconds:g}", "--seconds")
@@ -79,7 +79,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             args.scene,
         )
     t0 = time.perf_counter()
-    world = World(scene, seed=args.seed, record=True, record_stride=args.stride)
+    world = build_world(scene, seed=args.seed, record=True, record_stride=args.stride)
     try:
         ticks = world.ticks_for(seconds)
         for _ in progress(range(ticks), total=ticks, desc=f"{scene.name}"):

@@ -41,10 +41,13 @@ PRECISION_PX = 0.1
 class IdleState:
     """Columnar idle state of n characters (R regions, in the graphs' order).
 
+    The anchors (the node each face hops around, per region) are not part of it: the
+    caller owns them (the crowd's ``FaceTable.anchor``) and passes them to ``advance``.
+
     Attributes
     ----------
-    anchor, prev, cur : ndarray, shape (R, n), int64
-        Anchor node, node the current hop left, node it goes to.
+    prev, cur : ndarray, shape (R, n), int64
+        Node the current hop left, node it goes to.
     t : ndarray, shape (n,), float64
         Seconds since the current hop started.
     interval : ndarray, shape (n,), float64
@@ -61,7 +64,6 @@ class IdleState:
         The ``dt`` of the last ``advance`` (faces that moved during it are written).
     """
 
-    anchor: np.ndarray
     prev: np.ndarray
     cur: np.ndarray
     t: np.ndarray
@@ -144,12 +146,11 @@ class IdleMotion:
     # -- state ---------------------------------------------------------------------
 
     def start(self, nodes: dict[str, np.ndarray], rng: np.random.Generator) -> IdleState:
-        """Idle state for characters anchored at ``nodes`` (region -> (n,) node)."""
-        cur = self._node_array(nodes)
+        """Idle state for characters at rest on ``nodes`` (region -> (n,) node)."""
+        cur = self.node_array(nodes)
         n = cur.shape[1]
         interval = self._draw_intervals(rng, n)
         state = IdleState(
-            anchor=cur.copy(),
             prev=cur.copy(),
             cur=cur.copy(),
             t=rng.random(n) * interval,
@@ -165,12 +166,12 @@ class IdleMotion:
         return state
 
     def set_nodes(self, state: IdleState, rows: np.ndarray, nodes: dict[str, np.ndarray]) -> None:
-        """Re-anchor characters ``rows`` at ``nodes`` (e.g. the end nodes of a clip)."""
+        """Put characters ``rows`` at rest on ``nodes`` (the end nodes of a clip, their
+        new anchors)."""
         rows = np.asarray(rows, dtype=np.int64)
         for name, v in nodes.items():
             r = self._region_index(name)
             v = self._check_nodes(r, np.asarray(v, dtype=np.int64).reshape(-1))
-            state.anchor[r, rows] = v
             state.prev[r, rows] = v
             state.cur[r, rows] = v
         state.t[rows] = np.maximum(state.t[rows], self.move_s)  # at rest; the hold runs on
@@ -185,9 +186,18 @@ class IdleMotion:
     # -- per tick ------------------------------------------------------------------
 
     def advance(
-        self, state: IdleState, mask: np.ndarray, dt: float, rng: np.random.Generator
+        self,
+        state: IdleState,
+        mask: np.ndarray,
+        dt: float,
+        rng: np.random.Generator,
+        *,
+        anchor: np.ndarray,
     ) -> None:
-        """Move the clock of the idling characters (``mask`` (n,) bool) by ``dt`` s."""
+        """Move the clock of the idling characters (``mask`` (n,) bool) by ``dt`` s.
+
+        ``anchor`` (R, n) int64 is the node each face hops around (``node_array``).
+        """
         mask = np.asarray(mask, dtype=bool)
         state.t += dt * mask
         state.last_dt = float(dt)
@@ -196,7 +206,7 @@ class IdleMotion:
             return
         for r in range(len(self.names)):
             indptr, indices = self._cand[r]
-            a = state.anchor[r, rows]
+            a = anchor[r, rows]
             cur = state.cur[r, rows]
             lo = indptr[a]
             deg = indptr[a + 1] - lo
@@ -290,7 +300,8 @@ class IdleMotion:
             )
         return v
 
-    def _node_array(self, nodes: dict[str, np.ndarray]) -> np.ndarray:
+    def node_array(self, nodes: dict[str, np.ndarray]) -> np.ndarray:
+        """(R, n) int64 nodes in the graphs' region order from region -> (n,) nodes."""
         missing = [name for name in self.names if name not in nodes]
         if missing:
             raise SynthesisError(f"no start nodes for region(s) {', '.join(missing)}", "nodes")

@@ -36,9 +36,9 @@ WorldFactory = Callable[[Any, "int | None"], Any]
 
 def default_world(scene, seed: int | None):
     """The real World of ``scene`` (motion graphs from the cache)."""
-    from sim.world import World
+    from sim.assembly import build_world
 
-    return World(scene, seed=seed)
+    return build_world(scene, seed=seed)
 
 
 class Viewer:

@@ -1,0 +1,268 @@
+"""Assembly: a scene -> a ready ``World`` (layout rows, tables, clip source, systems).
+
+The one place that wires the simulation together; the CLI, the viewer, the tests and
+the benchmarks call ``build_world``. ``sim.world`` and the systems never import this
+module (the layering test, ``tests/test_layers.py``, keeps it so).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from components import Affection, Character, FaceTrack, Knowledge, Mood, Personality
+from sim.actions import ActionTable
+from sim.behaviour.decay import DecayPool
+from sim.errors import SceneError
+from sim.frames import FrameStore
+from sim.layout import Layout, layout_rows
+from sim.recorder import Tracks
+from sim.scene.schema import Scene
+from sim.tables import (
+    ContagionTable,
+    FaceTable,
+    MoodTable,
+    PlacementTable,
+    RequestTable,
+    Tables,
+)
+from sim.tick import Clock, TickQueues
+from sim.world import World
+from systems.decay import DecaySystem
+from systems.events import EventSystem
+from systems.idle import IdleSystem
+from systems.order import PRIORITY
+from systems.perception import PerceptionSystem
+from systems.playback import PlaybackSystem
+from systems.recorder import Recorder
+from systems.stimulus import StimulusSystem
+from systems.synthesis import SynthesisSystem
+
+if TYPE_CHECKING:
+    from sim.motion.graph import MotionGraphs
+    from sim.motion.source import ClipSource, IdleSource
+
+#: Frame rate clips are synthesised for (playback advances cursors at this rate).
+CLIP_FPS = 30.0
+
+
+def build_world(
+    scene: Scene,
+    *,
+    seed: int | None = None,
+    graphs: MotionGraphs | None = None,
+    clips: ClipSource | None = None,
+    idle: IdleSource | None = None,
+    record: bool = False,
+    record_stride: int = 1,
+) -> World:
+    """A ``World`` running ``scene``.
+
+    Parameters
+    ----------
+    scene : a loaded ``Scene``.
+    seed : overrides ``scene.seed``; the world's one rng is drawn from it.
+    graphs : ``MotionGraphs``; default: ``scene_graphs(scene)`` (built or cached),
+        loaded only when ``clips`` or ``idle`` need them.
+    clips : the clip source (default: a ``Synthesizer`` on ``graphs``).
+    idle : the idle motion (default: ``IdleMotion`` on ``graphs``; unused when the
+        scene turns idle off).
+    record : keep poses and moods in ``world.tracks`` (every ``record_stride``-th tick).
+    """
+    seed = scene.seed if seed is None else int(seed)
+    rng = np.random.default_rng(seed)
+    need_idle = scene.idle.enabled and idle is None
+    if graphs is None and (clips is None or need_idle):
+        graphs = scene_graphs(scene)
+    if graphs is not None:
+        check_labels(scene, graphs)
+    if clips is None:
+        from sim.motion.synth import Synthesizer
+
+        clips = Synthesizer(graphs, fps=CLIP_FPS)
+    layout = layout_rows(scene, rng)
+    tables = _tables(scene, layout, clips)
+    actions = ActionTable([scene.mindmaps[m] for m in layout.mindmaps], tuple(scene.emotions))
+    _configure_decay(scene, layout, tables.decay)
+    if scene.idle.enabled:
+        if idle is None:
+            from sim.motion.idle import IdleMotion
+
+            idle = IdleMotion(
+                graphs, hop_interval_s=scene.idle.hop_interval, hold_s=scene.idle.hold, fps=CLIP_FPS
+            )
+        f = tables.face
+        tables.idle = idle.start({r: f.anchor[j].copy() for j, r in enumerate(f.regions)}, rng)
+    else:
+        idle = None
+    index = cKDTree(layout.position.astype(np.float64)) if layout.n else None
+    clock, queues = Clock(1.0 / float(scene.tick_rate)), TickQueues()
+    store = FrameStore(tables.face.pose.shape[1], tables.face.regions)
+    components = _components(layout, tables, scene)
+    mindmaps = [scene.mindmaps[m] for m in layout.mindmaps]
+    tracks = Tracks() if record else None
+    systems = _systems(
+        scene, layout, tables, index, clock, queues, rng, actions, store, clips, idle, components,
+        tracks, max(1, int(record_stride)),
+    )
+    return World(
+        scene=scene,
+        seed=seed,
+        rng=rng,
+        layout=layout,
+        tables=tables,
+        index=index,
+        clock=clock,
+        queues=queues,
+        actions=actions,
+        store=store,
+        clips=clips,
+        components=components,
+        systems=systems,
+        priority=PRIORITY,
+        tracks=tracks,
+        mindmaps=mindmaps,
+    )
+
+
+def _tables(scene: Scene, layout: Layout, clips: ClipSource) -> Tables:
+    n, e = layout.n, len(scene.emotions)
+    regions = tuple(clips.source_nodes())
+    placement = PlacementTable(n)
+    placement.position[:] = layout.position
+    placement.radius[:] = layout.radius
+    placement.mindmap_id[:] = layout.mindmap_id
+    mood = MoodTable(n, e)
+    mood.personality[:] = layout.personality
+    mood.mood[:] = layout.mood
+    mood.context[:] = layout.context
+    decay = DecayPool(n, e, np.float32)
+    decay.restart(np.any(mood.mood != mood.personality, axis=1), mood.mood)  # a start mood fades
+    face = FaceTable(n, int(clips.n_landmarks), regions)
+    for j, node in enumerate(clips.source_nodes().values()):
+        face.anchor[j] = node
+    face.pose[:] = np.asarray(clips.neutral, np.float32)
+    return Tables(
+        placement=placement,
+        mood=mood,
+        decay=decay,
+        contagion=ContagionTable(n, scene.perception.refractory),
+        face=face,
+        requests=RequestTable(n),
+    )
+
+
+def _configure_decay(scene: Scene, layout: Layout, decay: DecayPool) -> None:
+    for mid, name in enumerate(layout.mindmaps):
+        prm = scene.mindmaps[name].params
+        decay.configure(
+            layout.mindmap_id == mid,
+            duration=prm.decay_duration,
+            curve=prm.decay_curve,
+            hint_interval=prm.hint_interval,
+        )
+
+
+def _components(layout: Layout, tables: Tables, scene: Scene) -> list[tuple]:
+    """Per row: Character, Mood, Personality, Affection, Knowledge, FaceTrack."""
+    out = []
+    for row, name in enumerate(layout.names):
+        c = Character(name, layout.mindmaps[layout.mindmap_id[row]], row, layout.crowd[row])
+        a = Affection({k: tuple(v.tolist()) for k, v in layout.affection[row].items()})
+        out.append(
+            (
+                c,
+                Mood(tables.mood, row),
+                Personality(tables.mood, row),
+                a,
+                Knowledge(),
+                FaceTrack(tables.face, row),
+            )
+        )
+    return out
+
+
+def _systems(
+    scene, layout, tables, index, clock, queues, rng, actions, store, clips, idle, components,
+    tracks, stride,
+) -> dict:
+    t = tables
+    targets, sources = event_targets(scene, layout)
+    by_row = list(zip(*components, strict=True)) if components else [(), (), (), (), (), ()]
+    chars, _, _, affs, knows, _ = by_row
+    mindmaps = [scene.mindmaps[m] for m in layout.mindmaps]
+    procs = {
+        "events": EventSystem(scene.events, targets, sources, clock, queues),
+        "perception": PerceptionSystem(
+            t.placement, t.contagion, clock, queues, scene.perception, index
+        ),
+        "stimulus": StimulusSystem(
+            t.placement, t.mood, t.contagion, t.face, clock, queues, rng, mindmaps,
+            tuple(scene.emotions), chars, affs, knows, actions,
+        ),
+        "decay": DecaySystem(t.placement, t.mood, t.decay, t.face, clock, queues, actions),
+        "synthesis": SynthesisSystem(t.face, t.requests, store, clips, queues, rng, scene.face),
+        "playback": PlaybackSystem(
+            t.face, store, queues, scene.face, CLIP_FPS, actions, idle is not None
+        ),
+    }
+    if idle is not None:
+        procs["idle"] = IdleSystem(t.face, t.idle, idle, queues, rng)
+    if tracks is not None:
+        procs["recorder"] = Recorder(t.face, t.mood, clock, tracks, stride)
+    return procs
+
+
+def event_targets(scene: Scene, layout: Layout) -> tuple[list[np.ndarray], list[int]]:
+    """Per scene event: the rows it reaches (sorted int64) and its source row (or -1)."""
+    xy = layout.position.astype(np.float64)
+    row_of = {nm: i for i, nm in enumerate(layout.names)}
+    crowd = np.array([c or "" for c in layout.crowd])
+    targets, sources = [], []
+    for ev in scene.events:
+        t = ev.target
+        if t.everyone:
+            rows = np.arange(layout.n)
+        elif t.center is not None:
+            d = xy - np.asarray(t.center)
+            rows = np.nonzero(np.einsum("ij,ij->i", d, d) <= t.radius**2)[0]
+        else:
+            parts = [
+                np.array([row_of[nm]]) if nm in row_of else np.flatnonzero(crowd == nm)
+                for nm in t.names
+            ]
+            rows = np.unique(np.concatenate(parts))
+        targets.append(rows.astype(np.int64))
+        sources.append(-1 if ev.source is None else row_of[ev.source])
+    return targets, sources
+
+
+def scene_graphs(scene: Scene) -> MotionGraphs:
+    """The motion graphs of the scene's ``database:`` settings (built or cached)."""
+    from sim.motion.cache import graphs_for
+
+    db = scene.database
+    return graphs_for(
+        db.spec,
+        compression=db.compression,
+        sample_threshold=db.sample_threshold,
+        merge_threshold=db.merge_threshold,
+        seed=db.seed,
+    )
+
+
+def check_labels(scene: Scene, graphs: MotionGraphs) -> None:
+    """Every expression a mind map asks for must have a peak in every region graph."""
+    peaks = {region: g.peak_counts() for region, g in graphs.regions.items()}
+    for mm_name, mm in scene.mindmaps.items():
+        for action in mm.actions.values():
+            for region, have in peaks.items():
+                if action.label not in have:
+                    raise SceneError(
+                        f"mind map {mm_name!r}: action {action.name!r} needs expression "
+                        f"{action.label!r}, which no peak of region {region!r} of database "
+                        f"{scene.database.spec!r} carries",
+                        scene.path,
+                    )

@@ -1,0 +1,31 @@
+"""events.jsonl records from the raw stimulus log that ``StimulusSystem`` keeps."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def event_record(raw: tuple, names: list[str], emotions: tuple[str, ...]) -> dict:
+    """One events.jsonl record from a raw log entry of ``StimulusSystem``."""
+    tick, time, target, source, name, how, hop, before, after, action = raw
+    rec = {
+        "tick": tick,
+        "time": round(time, 6),
+        "target": names[target],
+        "source": names[source] if source >= 0 else None,
+        "stimulus": name,
+        "how": how if how is not None else "unknown",
+    }
+    if how == "copied":
+        rec["copied_from"] = names[source]
+    if hop:
+        rec["hop"] = hop
+    if before is not None:
+        rec["mood_before"] = _mood(emotions, before)
+        rec["mood_after"] = _mood(emotions, after)
+    rec["action"] = action
+    return rec
+
+
+def _mood(emotions: tuple[str, ...], v: np.ndarray) -> dict[str, float]:
+    return {e: round(float(x), 6) for e, x in zip(emotions, v.tolist(), strict=True)}

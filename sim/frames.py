@@ -1,0 +1,80 @@
+"""The shared clip frame store: every live clip's frames in one growing array."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(slots=True)
+class StoredClip:
+    """A clip in the frame store: frames ``offset:offset+length``; where it ends."""
+
+    offset: int
+    length: int
+    end_nodes: dict[str, int]
+    label: str
+
+
+class FrameStore:
+    """One growing (F, L, 2) float32 array holding the frames of every live clip.
+
+    Playback of the whole crowd is one gather ``frames[offset + cursor]``. Clips are
+    registered once and may be shared by many characters. When full, ``compact``
+    keeps only the clips still referenced.
+    """
+
+    def __init__(
+        self,
+        n_landmarks: int,
+        regions: tuple[str, ...],
+        capacity: int = 4096,
+        max_frames: int = 1 << 16,
+    ) -> None:
+        self.regions = regions
+        self.frames = np.zeros((capacity, n_landmarks, 2), np.float32)
+        self.end = np.zeros((0, len(regions)), np.int32)  # clip id -> end node per region
+        self.used = 0
+        self.max_frames = max_frames
+        self.clips: list[StoredClip | None] = []
+        self.offsets = np.zeros(0, np.int64)  # clip id -> offset (mirrors clips)
+        self.lengths = np.zeros(0, np.int32)
+
+    def add(self, frames: np.ndarray, end_nodes: dict[str, int], label: str) -> int:
+        """Store ``frames`` (T, L, 2); return the new clip id."""
+        t = len(frames)
+        if self.used + t > len(self.frames):
+            grow = max(len(self.frames) * 2, self.used + t)
+            bigger = np.zeros((grow, *self.frames.shape[1:]), np.float32)
+            bigger[: self.used] = self.frames[: self.used]
+            self.frames = bigger
+        self.frames[self.used : self.used + t] = frames
+        self.clips.append(StoredClip(self.used, t, dict(end_nodes), label))
+        self.offsets = np.append(self.offsets, self.used)
+        self.lengths = np.append(self.lengths, t)
+        ends = np.array([[end_nodes[r] for r in self.regions]], np.int32)
+        self.end = np.concatenate([self.end, ends])
+        self.used += t
+        return len(self.clips) - 1
+
+    def full(self) -> bool:
+        return self.used > self.max_frames
+
+    def compact(self, live: np.ndarray) -> None:
+        """Drop every clip not in ``live`` (clip ids); ids of live clips stay valid."""
+        keep = np.unique(live[live >= 0]).tolist()
+        keep_set = set(keep)
+        for cid in range(len(self.clips)):
+            if cid not in keep_set:
+                self.clips[cid] = None
+                self.lengths[cid] = 0
+        new = np.zeros_like(self.frames)
+        used = 0
+        for cid in keep:
+            c = self.clips[cid]
+            new[used : used + c.length] = self.frames[c.offset : c.offset + c.length]
+            c.offset = used
+            self.offsets[cid] = used
+            used += c.length
+        self.frames, self.used = new, used

@@ -1,0 +1,129 @@
+"""Scene -> layout rows: one row per character, in scene order (named, then crowds).
+
+Pure numpy: what every character starts with, drawn from the world's one rng in a
+fixed order (crowd by crowd: positions, personality, mood), so the same scene and
+seed give the same rows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.scene.schema import CrowdSpec, Scene
+
+
+@dataclass(slots=True)
+class Layout:
+    """The starting rows of a scene's N characters (E emotions).
+
+    Attributes
+    ----------
+    names : N unique names (crowd members are ``crowd-001`` ...).
+    crowd : per row, the generated crowd it belongs to, or None.
+    mindmap_id : (N,) int16, index into ``mindmaps`` (the scene's mind map names).
+    position : (N, 2) float32 metres.
+    personality, mood, context : (N, E) float32.
+    radius : (N,) float32 perception radius, metres.
+    affection : per row, source name -> (E,) weights.
+    """
+
+    names: list[str]
+    crowd: list[str | None]
+    mindmaps: list[str]
+    mindmap_id: np.ndarray
+    position: np.ndarray
+    personality: np.ndarray
+    mood: np.ndarray
+    context: np.ndarray
+    radius: np.ndarray
+    affection: list[dict[str, np.ndarray]]
+
+    @property
+    def n(self) -> int:
+        return len(self.names)
+
+
+def layout_rows(scene: Scene, rng: np.random.Generator) -> Layout:
+    """The rows of ``scene``'s characters, crowd values drawn from ``rng``."""
+    e = len(scene.emotions)
+    names: list[str] = []
+    crowd: list[str | None] = []
+    maps: list[str] = []
+    pos, pers, mood, own_ctx, aff, radius = [], [], [], [], [], []
+    for c in scene.characters:
+        names.append(c.name)
+        crowd.append(None)
+        maps.append(c.mindmap)
+        pos.append(np.asarray(c.position, np.float32)[None])
+        pers.append(c.personality[None])
+        mood.append(c.mood[None])
+        own_ctx.append(None if c.context is None else c.context[None])
+        aff.append(c.affection)
+        radius.append(c.perception_radius)
+    for cr in scene.crowds:
+        width = max(len(str(cr.count)), 3)
+        names.extend(f"{cr.name}-{i + 1:0{width}d}" for i in range(cr.count))
+        crowd.extend([cr.name] * cr.count)
+        maps.extend([cr.mindmap] * cr.count)
+        pos.append(crowd_positions(cr, rng))
+        p = rng.uniform(cr.personality_lo, cr.personality_hi, (cr.count, e)).astype(np.float32)
+        pers.append(p)
+        if cr.mood_lo is None:
+            mood.append(p.copy())
+        else:
+            mood.append(rng.uniform(cr.mood_lo, cr.mood_hi, (cr.count, e)).astype(np.float32))
+        own_ctx.append(None if cr.context is None else np.tile(cr.context, (cr.count, 1)))
+        aff.extend([cr.affection] * cr.count)
+        radius.extend([cr.perception_radius] * cr.count)
+    n = len(names)
+    position = np.concatenate(pos).astype(np.float32) if pos else np.zeros((0, 2), np.float32)
+    context = np.zeros((n, e), np.float32)
+    # background context: the last listed zone holding the character wins; own beats zones
+    for zone in scene.contexts:
+        context[zone.contains(position.astype(np.float64))] = zone.weights
+    row = 0
+    sizes = [1] * len(scene.characters) + [c.count for c in scene.crowds]
+    for chunk, size in zip(own_ctx, sizes, strict=True):
+        if chunk is not None:
+            context[row : row + size] = chunk
+        row += size
+    mindmaps = list(scene.mindmaps)
+    default_r = scene.perception.radius
+    return Layout(
+        names=names,
+        crowd=crowd,
+        mindmaps=mindmaps,
+        mindmap_id=np.array([mindmaps.index(m) for m in maps], np.int16),
+        position=position,
+        personality=_rows(pers, e),
+        mood=_rows(mood, e),
+        context=context,
+        radius=np.array([default_r if r is None else r for r in radius], np.float32),
+        affection=aff,
+    )
+
+
+def _rows(chunks: list[np.ndarray], e: int) -> np.ndarray:
+    return np.concatenate(chunks).astype(np.float32) if chunks else np.zeros((0, e), np.float32)
+
+
+def crowd_positions(cr: CrowdSpec, rng: np.random.Generator) -> np.ndarray:
+    """Positions (count, 2) float32 of a crowd's members."""
+    n, (cx, cy), (w, h) = cr.count, cr.center, cr.size
+    if cr.layout == "ring":
+        a = 2 * np.pi * np.arange(n) / n
+        xy = np.stack([cx + cr.radius * np.cos(a), cy + cr.radius * np.sin(a)], 1)
+    elif cr.layout == "random":
+        xy = np.stack(
+            [rng.uniform(cx - w / 2, cx + w / 2, n), rng.uniform(cy - h / 2, cy + h / 2, n)], 1
+        )
+    else:
+        cols = max(1, int(np.ceil(np.sqrt(n * (w / h if h > 0 else n)))))
+        rows = int(np.ceil(n / cols))
+        gx = np.linspace(cx - w / 2, cx + w / 2, cols) if cols > 1 else np.array([cx])
+        gy = np.linspace(cy + h / 2, cy - h / 2, rows) if rows > 1 else np.array([cy])
+        xx, yy = np.meshgrid(gx, gy)  # filled from the top row down, left to right
+        xy = np.stack([xx.ravel(), yy.ravel()], 1)[:n]
+    return xy.astype(np.float32)
