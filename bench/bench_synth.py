@@ -90,15 +90,16 @@ def bench_idle(quick: bool) -> list[Record]:
     motion = IdleMotion(graphs, hop_interval_s=1.5, hold_s=0.6, fps=60.0)
     rng = np.random.default_rng(0)
     state = motion.start({r: np.zeros(n, np.int64) for r in graphs.regions}, rng)
+    anchor = np.zeros((len(graphs.regions), n), np.int64)
     out = np.repeat(graphs.neutral[None], n, axis=0)
     mask = np.ones(n, dtype=bool)
     for _ in range(120):  # reach the steady mix of moving and holding faces
-        motion.advance(state, mask, 1 / 60, rng)
+        motion.advance(state, mask, 1 / 60, rng, anchor=anchor)
         motion.write_poses(state, out, mask)
     times = []
     for _ in range(60 if quick else 300):
         t0 = time.perf_counter()
-        motion.advance(state, mask, 1 / 60, rng)
+        motion.advance(state, mask, 1 / 60, rng, anchor=anchor)
         motion.write_poses(state, out, mask)
         times.append(time.perf_counter() - t0)
     detail = {"characters": n, "hop_interval_s": 1.5, "hold_s": 0.6, "tick_hz": 60}

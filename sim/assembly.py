@@ -124,6 +124,7 @@ def build_world(
         priority=PRIORITY,
         tracks=tracks,
         mindmaps=mindmaps,
+        graphs=graphs,
     )
 
 

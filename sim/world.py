@@ -28,6 +28,7 @@ from sim.tables import NO_ACTION, Tables
 from sim.tick import Clock, Stimulus, TickQueues
 
 if TYPE_CHECKING:
+    from sim.motion.graph import MotionGraphs
     from sim.motion.source import ClipSource
     from sim.recorder import Tracks
 
@@ -54,6 +55,7 @@ class World:
     priority : step name -> esper priority.
     tracks : the recording (None when not recording).
     mindmaps : mind maps by ``mindmap_id``.
+    graphs : the motion graphs behind ``clips`` (None when a stand-in makes the clips).
     """
 
     def __init__(
@@ -75,6 +77,7 @@ class World:
         priority: Mapping[str, int],
         tracks: Tracks | None,
         mindmaps: list,
+        graphs: MotionGraphs | None = None,
     ) -> None:
         self.scene, self.seed, self.rng = scene, seed, rng
         self.tick_rate = float(scene.tick_rate)
@@ -82,7 +85,7 @@ class World:
         self.emotions = tuple(scene.emotions)
         self.layout, self.tables, self.index = layout, tables, index
         self.clock, self.queues, self.actions = clock, queues, actions
-        self.store, self.synth, self.tracks = store, clips, tracks
+        self.store, self.synth, self.tracks, self.graphs = store, clips, tracks, graphs
         self.systems = dict(systems)
         self.mindmap_list = mindmaps
         self.names = layout.names

@@ -21,3 +21,15 @@ def real_data() -> Path:
     if not REAL_DATA.is_dir():
         pytest.skip(f"real landmark data not found at {REAL_DATA}")
     return REAL_DATA
+
+
+@pytest.fixture(scope="session")
+def builtin_graphs(tmp_path_factory):
+    """The ``builtin`` graphs at 90% compression, built once per session (cached)."""
+    from fakes import graph_cache
+
+    from sim.motion.cache import graphs_for
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("CROWDFACE_CACHE", str(graph_cache(tmp_path_factory)))
+        yield graphs_for("builtin", compression=0.9)

@@ -26,12 +26,13 @@ def toy_graphs() -> MotionGraphs:
 def _run(motion, n=200, ticks=240, seed=0):
     rng = np.random.default_rng(seed)
     state = motion.start({"mouth": np.zeros(n, np.int64)}, rng)
+    anchor = np.zeros((1, n), np.int64)  # the caller owns the anchors: all on the source
     out = np.zeros((n, 68, 2), np.float32)
     mask = np.ones(n, bool)
     mask[::4] = False  # a quarter of the crowd plays clips: idle leaves them alone
     seen = []
     for _ in range(ticks):
-        motion.advance(state, mask, 1 / 30, rng)
+        motion.advance(state, mask, 1 / 30, rng, anchor=anchor)
         motion.write_poses(state, out, mask)
         seen.append(motion.nodes(state)["mouth"].copy())
     return state, out, mask, np.array(seen)
@@ -104,11 +105,11 @@ def test_precision_bound_on_skipped_writes():
     sa = exact.start({"mouth": np.zeros(n, np.int64)}, ra)
     sb = lazy.start({"mouth": np.zeros(n, np.int64)}, rb)
     oa, ob = np.zeros((n, 68, 2), np.float32), np.zeros((n, 68, 2), np.float32)
-    mask = np.ones(n, bool)
+    mask, anchor = np.ones(n, bool), np.zeros((1, n), np.int64)
     worst = 0.0
     for _ in range(200):
-        exact.advance(sa, mask, 1 / 60, ra)
-        lazy.advance(sb, mask, 1 / 60, rb)
+        exact.advance(sa, mask, 1 / 60, ra, anchor=anchor)
+        lazy.advance(sb, mask, 1 / 60, rb, anchor=anchor)
         exact.write_poses(sa, oa, mask)
         lazy.write_poses(sb, ob, mask)
         worst = max(worst, float(np.abs(oa - ob).max()))

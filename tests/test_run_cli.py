@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_world_fakes import graph_cache
+from fakes import graph_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAZA = ROOT / "scenes" / "plaza.yaml"

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_world_fakes import graph_cache
+from fakes import graph_cache
 
+from sim.assembly import build_world
 from sim.scene import load_scene
-from sim.world import World
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = sorted((ROOT / "scenes").glob("*.yaml"))
@@ -32,7 +32,7 @@ def test_there_are_scenes():
 def test_scene_runs_seeded(path, graphs):
     scene = load_scene(path)
     first = min([e.at for e in scene.events] + [scene.duration])
-    with World(scene, seed=42, graphs=graphs, record=True) as world:
+    with build_world(scene, seed=42, graphs=graphs, record=True) as world:
         n = scene.n_characters
         assert world.poses.shape == (n, 68, 2) and world.moods.shape == (n, len(scene.emotions))
         world.run(min(first + 0.5, scene.duration))
@@ -47,7 +47,7 @@ def test_plaza_explosion_frightens_everyone_in_its_radius_and_no_one_outside(gra
     scene = load_scene(ROOT / "scenes" / "plaza.yaml")
     (ev,) = [e for e in scene.events if e.world]
     assert ev.stimulus == "explosion" and ev.target.radius > 0
-    with World(scene, graphs=graphs) as world:
+    with build_world(scene, graphs=graphs) as world:
         world.run(ev.at + 2 * world.dt)
         d = np.linalg.norm(world.positions - np.asarray(ev.target.center), axis=1)
         inside = {world.names[i] for i in np.nonzero(d <= ev.target.radius)[0]}

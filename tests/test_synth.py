@@ -242,8 +242,9 @@ def test_clip_from_an_idle_hop_is_neutral_to_peak(setup):
     idle = IdleMotion(graphs, hop_interval_s=0.3, hold_s=0.1, fps=30)
     rng = np.random.default_rng(11)
     state = idle.start({r: np.zeros(4, np.int64) for r in graphs.regions}, rng)
+    anchor = np.zeros((len(graphs.regions), 4), np.int64)
     for _ in range(40):
-        idle.advance(state, np.ones(4, bool), 1 / 30, rng)
+        idle.advance(state, np.ones(4, bool), 1 / 30, rng, anchor=anchor)
     nodes = idle.nodes(state)
     start = {r: int(v[0]) for r, v in nodes.items()}
     assert start != synth.source_nodes()

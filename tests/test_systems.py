@@ -1,6 +1,6 @@
 """The tick's systems in Bevy's test shape: a minimal world, fake input, one step, assert.
 
-The face side uses the stand-ins of ``test_world_fakes`` (exact, tiny clips) so each
+The face side uses the shared fakes of ``tests/fakes.py`` (exact, tiny clips) so each
 test sees only the behaviour of the systems under test.
 """
 
@@ -12,11 +12,12 @@ import textwrap
 import esper
 import numpy as np
 import pytest
-from test_world_fakes import FakeIdle, FakeSynth
+from fakes import fake_parts
 
+from sim.assembly import build_world
 from sim.data.labels import LABELS
-from sim.pools import HOLDING, IDLE, PLAYING
 from sim.scene import load_scene
+from sim.tables import FaceState
 from sim.world import World
 
 SCENE = """\
@@ -62,7 +63,7 @@ characters:
 def make_world(tmp_path, text: str = SCENE, **kw) -> World:
     path = tmp_path / "scene.yaml"
     path.write_text(textwrap.dedent(text))
-    return World(load_scene(path), synthesizer=FakeSynth(), idle_motion=FakeIdle(), **kw)
+    return build_world(load_scene(path), **fake_parts(), **kw)
 
 
 @pytest.fixture
@@ -82,9 +83,9 @@ def test_gift_raises_happiness_and_plays_a_happiness_clip(world):
     world.send_stimulus(ben, "gift", source=world.row_of("ann"))
     world.step()
     assert world.moods[ben, h] > before + 0.1
-    label = world.store.clips[world.pools.clip_id[ben]].label
+    label = world.store.clips[world.tables.face.clip_id[ben]].label
     assert label == "happiness" and world.current_action(ben) in ("smile", "grin")
-    assert world.pools.state[ben] == PLAYING
+    assert world.tables.face.state[ben] == FaceState.PLAYING
     assert world.synth.calls[-1] == ("clip", "happiness")
     # the face moves along the clip: the fake's happiness clip runs x from 0 to k
     k = LABELS.index("happiness")
@@ -104,7 +105,7 @@ def test_clip_ends_holds_then_chains_and_returns_to_neutral(world):
     assert world.current_action(ann) == "grin"  # the then: chain played next
     for _ in range(60):
         world.step()
-    assert world.pools.state[ann] == IDLE and world.current_action(ann) is None
+    assert world.tables.face.state[ann] == FaceState.IDLE and world.current_action(ann) is None
     assert [c[0] for c in world.synth.calls].count("neutral") >= 1
     assert world.poses[ann, 0, 0] == pytest.approx(0.0)  # back on the neutral node
 
@@ -114,7 +115,7 @@ def test_affection_friend_and_foe_differ(world):
     world.send_stimulus(ben, "gift", source=world.row_of("ann"))  # a friend
     world.step()
     from_friend = world.moods[ben].copy()
-    world.pools.mood[ben] = world.pools.personality[ben]
+    world.tables.mood.mood[ben] = world.tables.mood.personality[ben]
     world.send_stimulus(ben, "gift", source=world.row_of("cat"))  # a foe
     world.step()
     from_foe = world.moods[ben].copy()
@@ -192,16 +193,16 @@ def test_moods_decay_back_to_personality(world):
     ann = world.row_of("ann")
     world.send_stimulus(ann, "insult")
     world.step()
-    assert not np.allclose(world.moods[ann], world.pools.personality[ann])
+    assert not np.allclose(world.moods[ann], world.tables.mood.personality[ann])
     mid = None
     for i in range(25):  # linear over 2 s at 10 ticks/s
         world.step()
         if i == 9:
             mid = world.moods[ann].copy()
-    np.testing.assert_array_equal(world.moods[ann], world.pools.personality[ann])
-    start = world.pools.decay.start[ann]
-    np.testing.assert_allclose(mid, start + (world.pools.personality[ann] - start) * 0.5, atol=1e-5)
-    assert not world.pools.decay.active[ann]
+    np.testing.assert_array_equal(world.moods[ann], world.tables.mood.personality[ann])
+    start, home = world.tables.decay.start[ann], world.tables.mood.personality[ann]
+    np.testing.assert_allclose(mid, start + (home - start) * 0.5, atol=1e-5)
+    assert not world.tables.decay.active[ann]
 
 
 def test_a_new_stimulus_restarts_the_decay_from_the_current_mood(world):
@@ -209,25 +210,25 @@ def test_a_new_stimulus_restarts_the_decay_from_the_current_mood(world):
     world.send_stimulus(ann, "insult")
     for _ in range(10):  # 0.9 s into a 2 s decay
         world.step()
-    assert not np.allclose(world.moods[ann], world.pools.personality[ann])
+    assert not np.allclose(world.moods[ann], world.tables.mood.personality[ann])
     world.send_stimulus(ann, "gift")
     world.step()
     rec = world.events[-1]
     # the tick a stimulus lands keeps the mood it left; the decay starts from there
     np.testing.assert_allclose(list(rec["mood_after"].values()), world.moods[ann], atol=1e-6)
-    np.testing.assert_array_equal(world.pools.decay.start[ann], world.moods[ann])
+    np.testing.assert_array_equal(world.tables.decay.start[ann], world.moods[ann])
     for _ in range(19):  # 1.9 s after the restart: the first decay would be over
         world.step()
-    assert world.pools.decay.active[ann]
-    assert not np.allclose(world.moods[ann], world.pools.personality[ann])
+    assert world.tables.decay.active[ann]
+    assert not np.allclose(world.moods[ann], world.tables.mood.personality[ann])
     for _ in range(2):
         world.step()
-    np.testing.assert_array_equal(world.moods[ann], world.pools.personality[ann])
+    np.testing.assert_array_equal(world.moods[ann], world.tables.mood.personality[ann])
 
 
 def test_decay_plays_representative_hints(world):
     ann = world.row_of("ann")
-    world.pools.mood[ann, col(world, "happiness")] = 0.9
+    world.tables.mood.mood[ann, col(world, "happiness")] = 0.9
     world.send_stimulus(ann, "gift")
     for _ in range(25):
         world.step()
@@ -249,7 +250,7 @@ def test_playback_is_one_gather_from_the_shared_store(world):
     for r in rows:
         world.send_stimulus(r, "gift")
     world.step()
-    p = world.pools
+    p = world.tables.face
     assert p.clip_id[rows[0]] == p.clip_id[rows[1]] or len(world.store.clips) == 2
     cid = p.clip_id[rows]
     frame = p.cursor[rows].astype(int)
@@ -303,7 +304,7 @@ def test_holding_state_after_the_clip(world):
     world.send_stimulus(ann, "insult")
     for _ in range(4):
         world.step()
-    assert world.pools.state[ann] == HOLDING
+    assert world.tables.face.state[ann] == FaceState.HOLDING
     np.testing.assert_array_equal(world.poses[ann, :, 0], LABELS.index("anger"))  # at the peak
 
 

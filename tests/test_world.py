@@ -6,11 +6,11 @@ import textwrap
 
 import numpy as np
 import pytest
-from test_world_fakes import graph_cache
+from fakes import graph_cache
 
-from sim.pools import PLAYING
+from sim.assembly import build_world
 from sim.scene import load_scene
-from sim.world import World
+from sim.tables import FaceState
 
 SCENE = """\
 seed: 2
@@ -52,7 +52,7 @@ def graphs(tmp_path_factory):
 def world(tmp_path, graphs):
     path = tmp_path / "scene.yaml"
     path.write_text(textwrap.dedent(SCENE))
-    with World(load_scene(path), graphs=graphs) as w:
+    with build_world(load_scene(path), graphs=graphs) as w:
         yield w
 
 
@@ -64,8 +64,8 @@ def test_gift_makes_the_receiver_smile(world):
     world.send_stimulus(ann, "gift", source=world.row_of("ben"))
     world.step()
     assert world.moods[ann, h] > before
-    assert world.pools.state[ann] == PLAYING
-    clip = world.store.clips[world.pools.clip_id[ann]]
+    assert world.tables.face.state[ann] == FaceState.PLAYING
+    clip = world.store.clips[world.tables.face.clip_id[ann]]
     assert clip.label == "happiness" and world.current_action(ann) in ("smile", "beam")
     for _ in range(clip.length // 2 + 2):
         world.step()
@@ -82,7 +82,7 @@ def test_explosion_frightens_inside_only(world):
     outside = [world.row_of("ann"), world.row_of("ben")]
     assert np.all(world.moods[ring, f] > before[ring] + 0.3)
     np.testing.assert_array_equal(world.moods[outside, f], before[outside])
-    assert {world.store.clips[world.pools.clip_id[i]].label for i in ring} == {"fear"}
+    assert {world.store.clips[world.tables.face.clip_id[i]].label for i in ring} == {"fear"}
 
 
 def test_faces_move_without_jumps(world, graphs):
@@ -103,7 +103,7 @@ def test_without_idle_or_variation_faces_still_react(tmp_path, graphs):
     path = tmp_path / "scene.yaml"
     text = SCENE + "idle: {enabled: false}\nface: {variation: false, hold: 100ms}\n"
     path.write_text(textwrap.dedent(text))
-    with World(load_scene(path), graphs=graphs) as w:
+    with build_world(load_scene(path), graphs=graphs) as w:
         assert w.idle is None and "idle" not in w.systems
         ann = w.row_of("ann")
         w.send_stimulus(ann, "gift")
@@ -113,5 +113,5 @@ def test_without_idle_or_variation_faces_still_react(tmp_path, graphs):
         assert np.abs(w.poses[ann] - start).max() > 1.0
         for _ in range(150):
             w.step()
-        assert w.current_action(ann) is None and w.pools.state[ann] == 0
+        assert w.current_action(ann) is None and w.tables.face.state[ann] == FaceState.IDLE
         assert np.isfinite(w.poses).all()

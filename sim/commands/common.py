@@ -1,4 +1,4 @@
-"""Helpers shared by sub-commands: JSON output, progress bars (atomic writes re-exported)."""
+"""Helpers shared by sub-commands: JSON output (atomic writes and progress re-exported)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import sys
 from typing import Any
 
 from sim.atomic import atomic_open, atomic_path
+from sim.progress import progress
 
 __all__ = ["atomic_open", "atomic_path", "print_json", "progress"]
 
@@ -14,17 +15,3 @@ __all__ = ["atomic_open", "atomic_path", "print_json", "progress"]
 def print_json(obj: Any) -> None:
     json.dump(obj, sys.stdout, indent=2, sort_keys=False)
     sys.stdout.write("\n")
-
-
-def progress(iterable: Any = None, total: int | None = None, desc: str = "") -> Any:
-    """A tqdm bar on a terminal (stderr), silent when piped."""
-    from tqdm import tqdm
-
-    return tqdm(
-        iterable,
-        total=total,
-        desc=desc,
-        disable=not sys.stderr.isatty(),
-        leave=False,
-        file=sys.stderr,
-    )

@@ -225,7 +225,7 @@ class _CrowdView:
 
 
 def _write_video(canvas: Canvas, view: _CrowdView, t: dict, path: Path, name: str) -> Path:
-    from sim.commands.common import progress
+    from sim.progress import progress
 
     times = t["times"].astype(np.float64)
     n = int(np.floor((times[-1] - times[0]) * FPS + 1e-6)) + 1 if len(times) > 1 else 1

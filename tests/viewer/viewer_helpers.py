@@ -90,61 +90,13 @@ characters:
 """
 
 
-class FaceSynth:
-    """Synthesiser stand-in (``sim.motion.synth.Synthesizer`` contract): a clip to label
-    k opens the template face's mouth by 2k px over 10 frames."""
-
-    n_landmarks = 68
-    regions = ("upper", "lower")
-
-    def source_nodes(self) -> dict[str, int]:
-        return dict.fromkeys(self.regions, 0)
-
-    def _clip(self, label: str, start, end: int):
-        from sim.motion.clip import Clip
-
-        start = start or self.source_nodes()
-        a = float(start[self.regions[0]])
-        t = np.linspace(0.0, 1.0, 10, dtype=np.float32)
-        frames = np.repeat(template_face()[None], 10, axis=0)
-        frames[:, 48:68, 1] += (2.0 * (a + (end - a) * t))[:, None]
-        paths = {r: np.array([start[r], end]) for r in self.regions}
-        return Clip(frames, paths, dict.fromkeys(self.regions, end), label)
-
-    def clip(self, to_label, rng, *, start=None, variation=True):
-        from sim.data.labels import LABELS
-
-        return self._clip(to_label, start, LABELS.index(to_label))
-
-    def hint(self, to_label, rng, *, start=None, fraction=0.35, variation=True):
-        return self.clip(to_label, rng, start=start)
-
-    def to_neutral(self, start, rng, *, variation=True):
-        return self._clip("neutral", start, 0)
-
-
-class FaceIdle:
-    """Idle-motion stand-in: idle faces show the template face."""
-
-    def start(self, nodes, rng):
-        return {r: np.asarray(v).copy() for r, v in nodes.items()}
-
-    def advance(self, state, mask, dt, rng) -> None:
-        pass
-
-    def write_poses(self, state, out, mask) -> None:
-        out[mask] = template_face()
-
-    def nodes(self, state):
-        return state
-
-    def set_nodes(self, state, rows, nodes) -> None:
-        for r, v in nodes.items():
-            state[r][rows] = v
-
-
 def fake_world(scene, seed):
-    """A real World over ``scene`` with the face stand-ins (no motion graphs needed)."""
-    from sim.world import World
+    """A real World over ``scene`` on the shared face fakes: the template face, whose
+    mouth opens 2 px per label index (no motion graphs needed)."""
+    from fakes import fake_parts
 
-    return World(scene, seed=seed, synthesizer=FaceSynth(), idle_motion=FaceIdle())
+    from sim.assembly import build_world
+
+    step = np.zeros((68, 2), np.float32)
+    step[48:68, 1] = 2.0
+    return build_world(scene, seed=seed, **fake_parts(template_face(), step))
