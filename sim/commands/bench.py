@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
         argv = (["--quick"] if args.quick else []) + (["--json"] if args.json else [])
         argv += ["--only", *args.only] if args.only else []
         return _rerun_single_threaded(argv)
-    from bench.registry import MODULES
+    from sim.bench.registry import MODULES
 
     benches = [b for m in MODULES for b in importlib.import_module(m).BENCHMARKS]
     known = {n for b in benches for n in b.names}

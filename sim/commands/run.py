@@ -23,7 +23,7 @@ import numpy as np
 from sim.commands.common import print_json, progress
 from sim.errors import InputError, ViewerError
 
-DEMO_SCENE = Path(__file__).resolve().parents[2] / "scenes" / "plaza.yaml"
+DEMO_SCENE = "plaza.yaml"  # a shipped scene (sim.scene.shipped)
 RENDER_MODES = ("none", "png", "mp4")
 MAX_TRACK_BYTES = 4 * 2**30  # what a run may hold in memory for tracks.npz
 
@@ -49,7 +49,9 @@ def _common(p: argparse.ArgumentParser, default_render: str) -> None:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    args.scene = str(DEMO_SCENE)
+    from sim.scene.shipped import shipped_scene
+
+    args.scene = str(shipped_scene(DEMO_SCENE))
     return cmd_run(args)
 
 

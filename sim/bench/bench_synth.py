@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from bench.core import Bench, Record, median_time
+from sim.bench.core import Bench, Record, median_time
 
 LABELS7 = ("anger", "contempt", "disgust", "fear", "happiness", "sadness", "surprise")
 

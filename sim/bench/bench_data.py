@@ -7,7 +7,7 @@ cleaning, reversed copies). Generating the database is not timed.
 
 from __future__ import annotations
 
-from bench.core import Bench, Record, median_time
+from sim.bench.core import Bench, Record, median_time
 
 
 def _prepare_ckplus(quick: bool) -> list[Record]:

@@ -10,7 +10,7 @@ the loaded database's landmark bytes.
 
 from __future__ import annotations
 
-from bench.core import Bench, Record, median_time
+from sim.bench.core import Bench, Record, median_time
 
 
 def _setup(spec: str):

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bench.core import Bench, Record, median_time
+from sim.bench.core import Bench, Record, median_time
 
 SIZE = (1280, 720)
 

@@ -22,21 +22,21 @@ import dataclasses
 import statistics
 import time
 import tracemalloc
-from pathlib import Path
 
 import numpy as np
 
-from bench.core import Bench, Record
+from sim.bench.core import Bench, Record
 
-SCENE = Path(__file__).resolve().parents[1] / "scenes" / "crowd10k.yaml"
+SCENE = "crowd10k.yaml"  # a shipped scene
 WARMUP_S = 3.0
 TARGET_10K_MS = 1000.0 / 60.0
 
 
 def _scene(n: int):
     from sim.scene import load_scene
+    from sim.scene.shipped import shipped_scene
 
-    scene = load_scene(SCENE)
+    scene = load_scene(shipped_scene(SCENE))
     side = float(np.sqrt(n) - 1)  # 1 m apart
     scene.crowds[0] = dataclasses.replace(scene.crowds[0], count=n, size=(side, side))
     scene.events = []  # the bench drives the stimuli itself

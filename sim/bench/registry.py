@@ -1,0 +1,10 @@
+"""The benchmark modules ``crowdface bench`` runs, in order."""
+
+MODULES = (
+    "sim.bench.bench_data",
+    "sim.bench.bench_graph",
+    "sim.bench.bench_synth",
+    "sim.bench.bench_mood",
+    "sim.bench.bench_crowd",
+    "sim.bench.bench_render",
+)
