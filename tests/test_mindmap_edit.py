@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_world_fakes import FakeIdle, FakeSynth
+from fakes import fake_parts
 
+from sim.assembly import build_world
 from sim.behaviour.mindmap_edit import MindMapEditor, to_spec
 from sim.behaviour.mindmap_save import locate, save_mindmap
 from sim.behaviour.mindmap_yaml import load_mindmap_file
 from sim.errors import InputError, MindMapError, SceneError
 from sim.scene import load_scene
-from sim.world import World
+from sim.tables import NO_ACTION
 
 pytest.importorskip("ruamel.yaml")
 
@@ -191,13 +192,11 @@ def test_a_failed_write_keeps_the_old_file(files, editor, monkeypatch):
 # -- live edits in a World -------------------------------------------------------------
 @pytest.fixture
 def world(files):
-    with World(
-        load_scene(files / "scene.yaml"), synthesizer=FakeSynth(), idle_motion=FakeIdle()
-    ) as w:
+    with build_world(load_scene(files / "scene.yaml"), **fake_parts()) as w:
         yield w
 
 
-def _react(w: World, row: int, stimulus: str) -> str | None:
+def _react(w, row: int, stimulus: str) -> str | None:
     w.send_stimulus(row, stimulus)
     w.step()
     return w.events[-1]["action"]
@@ -221,7 +220,7 @@ def test_a_live_edit_changes_the_next_reaction_of_every_character_using_the_map(
     assert _react(w, w.row_of("ben"), "gift") == "smile"
     assert _react(w, w.crowd_rows("ring")[0], "gift") == "smile"
     assert _react(w, w.row_of("cat"), "gift") == "smile"  # the other map: untouched
-    assert np.all(w.pools.decay.duration[rows] == 9.0)
+    assert np.all(w.tables.decay.duration[rows] == 9.0)
     assert w.current_action(w.row_of("ann")) == "beam"  # codes renumbered, names kept
 
 
@@ -231,10 +230,11 @@ def test_a_live_edit_drops_removed_actions_from_queued_chains(world):
     e.add_stimulus("boo", {"surprise": 0.9})
     w.update_mindmap("folk", e.mindmap)
     assert _react(w, w.row_of("ann"), "boo") == "gasp"
-    assert w.tracks_by_row[w.row_of("ann")].chain == ["smile"]
+    ann = w.row_of("ann")
+    assert w.actions.names[w.tables.face.chain_next[ann]] == "smile"
     e.remove_action("smile")
     w.update_mindmap("folk", e.mindmap)
-    assert w.tracks_by_row[w.row_of("ann")].chain == []
+    assert w.tables.face.chain_next[ann] == NO_ACTION
     w.run(3.0)  # playback never asks for the removed action
 
 
@@ -244,18 +244,18 @@ def test_update_mindmap_refuses_unknown_maps_and_other_emotions(world):
     with pytest.raises(SceneError, match="personality: expected"):
         world.set_personality(0, np.full(len(world.emotions), 2.0))
     world.set_personality(0, np.full(len(world.emotions), 0.2))
-    assert np.allclose(world.pools.personality[0], 0.2)
+    assert np.allclose(world.tables.mood.personality[0], 0.2)
 
 
 def test_a_live_edit_on_the_real_graphs_refuses_an_expression_they_lack(files, tmp_path_factory):
-    from test_world_fakes import graph_cache
+    from fakes import graph_cache
 
     from sim.motion.cache import graphs_for
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("CROWDFACE_CACHE", str(graph_cache(tmp_path_factory)))
         graphs = graphs_for("builtin", compression=0.9)
-    with World(load_scene(files / "scene.yaml"), graphs=graphs) as w:
+    with build_world(load_scene(files / "scene.yaml"), graphs=graphs) as w:
         e = MindMapEditor(w.scene.mindmaps["folk"])
         before = w.scene.mindmaps["folk"]
         with pytest.raises(SceneError, match="needs expression 'neutral'"):
@@ -281,9 +281,9 @@ def test_live_edits_share_one_history_of_map_and_personality_edits(world, files)
     assert live.undo(w) == "undo: smile weight = 0.90"
     assert w.scene.mindmaps["inline"].actions["smile"].weight == 0.4
     assert live.undo(w) == "undo: personality of ann"
-    assert w.pools.personality[ann, happy] == pytest.approx(0.2)
+    assert w.tables.mood.personality[ann, happy] == pytest.approx(0.2)
     assert live.redo(w) == "redo: personality of ann"
-    assert w.pools.personality[ann, happy] == pytest.approx(0.45)
+    assert w.tables.mood.personality[ann, happy] == pytest.approx(0.45)
     with pytest.raises(MindMapError, match="chain cycle"):
         live.apply(w, "folk", lambda ed: ed.set_then("smile", "gasp"))
     assert live.undo(w) == "undo: personality of ann"  # the refused edit left no entry

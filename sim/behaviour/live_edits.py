@@ -24,12 +24,12 @@ Edit = Callable[[MindMapEditor], MindMap]
 # The two reads of a world's tables the live edits need, in one place.
 def mindmap_name_of(world, row: int) -> str:
     """Name of the mind map character ``row`` uses."""
-    return list(world.scene.mindmaps)[int(world.pools.mindmap_id[row])]
+    return world.layout.mindmaps[int(world.tables.placement.mindmap_id[row])]
 
 
 def personality_of(world, row: int) -> np.ndarray:
     """Character ``row``'s personality, shape (E,) float32 (a copy)."""
-    return np.array(world.pools.personality[row], np.float32)
+    return np.array(world.tables.mood.personality[row], np.float32)
 
 
 class LiveEdits:

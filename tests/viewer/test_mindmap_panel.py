@@ -99,7 +99,7 @@ def test_open_the_panel_edit_a_weight_undo_redo_and_save(viewer):
     assert tuple(lay.edges[v.panel.selected_edge]) == (e, a)
     v.on_scroll(v.window, 0.0, 1.0)
     assert v.world.scene.mindmaps["folk"].actions["smile"].weight == 0.45
-    assert v.world.systems["stimulus"].mindmaps[0].actions["smile"].weight == 0.45
+    assert v.world.systems["stimulus"].mindmaps[0].actions["smile"].weight == 0.45  # live
     v.run(frames=1, frame_dt=1 / 60)
     assert "0.45" in v.panel._selection_text(v.panel.layout(v.world))
 
@@ -208,18 +208,18 @@ def test_panel_keys_edit_the_map_and_a_copied_stimulus_appears(display, tmp_path
         _key(v, glfw.KEY_C)  # decay curve: linear -> quadratic, live in the decay table
         assert w.scene.mindmaps["folk"].params.decay_curve == "quadratic"
         _key(v, glfw.KEY_RIGHT)
-        assert w.pools.decay.duration[ben] == 3.5
+        assert w.tables.decay.duration[ben] == 3.5
         v.panel.selected_node = v.panel.layout(w).index(EMOTION, "happiness")
-        before = float(w.pools.personality[ben, w.emotions.index("happiness")])
+        before = float(w.tables.mood.personality[ben, w.emotions.index("happiness")])
         _key(v, glfw.KEY_UP)  # an emotion selected: the character's personality
-        assert w.pools.personality[ben, w.emotions.index("happiness")] == pytest.approx(
+        assert w.tables.mood.personality[ben, w.emotions.index("happiness")] == pytest.approx(
             before + 0.05
         )
-        assert w.pools.personality[w.row_of("ann"), w.emotions.index("happiness")] == before
+        assert w.tables.mood.personality[w.row_of("ann"), w.emotions.index("happiness")] == before
         for _ in range(6):
             _key(v, glfw.KEY_Z, glfw.MOD_CONTROL)
         assert "happiness_act1" not in w.scene.mindmaps["folk"].actions
-        assert w.pools.personality[ben, w.emotions.index("happiness")] == before
+        assert w.tables.mood.personality[ben, w.emotions.index("happiness")] == before
         assert w.scene.mindmaps["folk"].params.decay_curve == "linear"
         v.run(frames=1, frame_dt=1 / 60)
         assert v.ctx.error == "GL_NO_ERROR"

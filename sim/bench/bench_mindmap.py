@@ -12,17 +12,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from bench.core import Bench, Record, median_time
-
-VILLAGER = "scenes/mindmaps/villager.yaml"
+from sim.bench.core import Bench, Record, median_time
 
 
 def _villager():
-    from pathlib import Path
-
     from sim.behaviour.mindmap_yaml import load_mindmap_file
+    from sim.scene.shipped import shipped_scene
 
-    return load_mindmap_file(Path(__file__).resolve().parents[1] / VILLAGER)
+    return load_mindmap_file(shipped_scene("plaza.yaml").parent / "mindmaps" / "villager.yaml")
 
 
 def _panel_records(quick: bool) -> list[Record]:
@@ -55,13 +52,13 @@ def _panel_records(quick: bool) -> list[Record]:
 
 
 def _edit_records(quick: bool) -> list[Record]:
-    from bench.bench_crowd import _graphs, _scene
+    from sim.assembly import build_world
     from sim.behaviour.mindmap_edit import MindMapEditor
-    from sim.world import World
+    from sim.bench.bench_crowd import _graphs, _scene
 
     n = 10000
     scene = _scene(n)
-    world = World(scene, graphs=_graphs(scene))
+    world = build_world(scene, graphs=_graphs(scene))
     try:
         editor = MindMapEditor(world.scene.mindmaps["villager"])
         step = [0]
