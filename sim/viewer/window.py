@@ -166,7 +166,9 @@ class Viewer:
         """Frame the whole crowd, clear of the status strip (and of the messages below)."""
         lo, hi = self.layout.bounds(self.world.positions)
         w, h = self.viewport
-        self.camera.fit(lo, hi, (w, max(h - 2 * hud.STATUS_PX, 1)))
+        side = self.panel.rect((w, h))[2] if self.panel.open else 0.0  # left of the panel
+        self.camera.fit(lo, hi, (max(w - side, 1), max(h - 2 * hud.STATUS_PX, 1)))
+        self.camera.pan_pixels(-side / 2, 0.0)
 
     def say(self, text: str) -> None:
         """A short message at the bottom of the window."""
@@ -316,6 +318,8 @@ class Viewer:
                 self.panel.open_for(self.world, self.selected)
                 if not self.panel.open:
                     self.say(self.panel.status)
+            if not self._camera_moved:
+                self.fit()  # the crowd beside the panel, or the whole window again
             return
         if self.panel.open and key == glfw.KEY_S and mods & glfw.MOD_CONTROL:
             failed = self.panel.save(self.world)
