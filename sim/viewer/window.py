@@ -263,14 +263,15 @@ class Viewer:
             self._press, self._dragging = self._cursor, False
             self._press_in_panel = self.panel.contains(self.viewport, self._cursor_px())
             self._drag_px = 0.0
+            if self._press_in_panel and button == glfw.MOUSE_BUTTON_LEFT:
+                # select on press, so a drag that starts on an edge changes that edge
+                self.panel.click(self.world, self.viewport, self._cursor_px())
         elif action == glfw.RELEASE and self._press is not None:
-            if not self._dragging and button == glfw.MOUSE_BUTTON_LEFT:
-                if self._press_in_panel:
-                    self.panel.click(self.world, self.viewport, self._cursor_px())
-                else:
-                    self.selected = self.pick(self._cursor)
-                    if self.panel.open and self.selected is not None:
-                        self.panel.open_for(self.world, self.selected)  # follows the selection
+            clicked = not self._dragging and button == glfw.MOUSE_BUTTON_LEFT
+            if clicked and not self._press_in_panel:
+                self.selected = self.pick(self._cursor)
+                if self.panel.open and self.selected is not None:
+                    self.panel.open_for(self.world, self.selected)  # follows the selection
             self._press, self._dragging = None, False
 
     def _cursor_px(self) -> tuple[float, float]:

@@ -223,3 +223,23 @@ def test_panel_keys_edit_the_map_and_a_copied_stimulus_appears(display, tmp_path
         assert w.scene.mindmaps["folk"].params.decay_curve == "linear"
         v.run(frames=1, frame_dt=1 / 60)
         assert v.ctx.error == "GL_NO_ERROR"
+
+
+def test_a_drag_that_starts_on_an_edge_changes_its_weight(viewer):
+    v = viewer
+    v.run(frames=1, frame_dt=1 / 60)
+    v.selected = 0
+    _key(v, glfw.KEY_M)
+    lay = v.panel.layout(v.world)
+    pos = node_pixels(lay, v.panel.rect(v.viewport), v.panel.scale)
+    e, a = lay.index(EMOTION, "anger"), lay.index(ACTION, "frown")
+    x, y = _to_window(v, (pos[e] + pos[a]) / 2)
+    center = v.camera.center.copy()
+    v.on_cursor_pos(v.window, x, y)
+    v.on_mouse_button(v.window, glfw.MOUSE_BUTTON_LEFT, glfw.PRESS, 0)
+    for k in range(1, 5):  # 40 px up, in small moves: 4 steps of 0.05
+        v.on_cursor_pos(v.window, x, y - 10 * k / v._pixel_ratio())
+    v.on_mouse_button(v.window, glfw.MOUSE_BUTTON_LEFT, glfw.RELEASE, 0)
+    assert v.world.scene.mindmaps["folk"].actions["frown"].weight == pytest.approx(0.6)
+    assert np.array_equal(v.camera.center, center)  # the drag was the panel's, not a pan
+    assert v.panel.edits.undo(v.world) == "undo: frown weight = 0.60"
