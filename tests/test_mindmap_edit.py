@@ -321,3 +321,12 @@ def test_a_clip_asked_for_before_an_edit_plays_the_action_it_was_asked_for(world
     assert w.actions.code[0]["frown"] != frown
     w.step()
     assert w.current_action(ann) == "frown"
+
+
+def test_an_include_with_overrides_is_not_saved(tmp_path):
+    (tmp_path / "folk.yaml").write_text(MAP)
+    scene = tmp_path / "scene.yaml"
+    scene.write_text("mindmaps:\n  folk:\n    include: folk.yaml\n    fuzziness: 0.1\n")
+    with pytest.raises(MindMapError, match="an include with overrides") as exc:
+        locate(scene, "folk")
+    assert str(exc.value).startswith(f"{scene}:3:")  # at the include line
