@@ -1,0 +1,231 @@
+"""FACS action units from 68-point landmarks: a per-region non-negative least-squares fit.
+
+Each frame's displacement from the face's own neutral is explained as a non-negative
+combination of the AU basis (``sim.rig.basis``): ``d ~ sum_k w_k B_k``, ``w >= 0``.
+The AUs are grouped by the region they mainly move, and each side of the face is its
+own block (``basis.blocks``); the fit is block coordinate descent on the joint least
+squares: each block in turn is solved *exactly* given the others, by evaluating the
+least-squares solution of every subset of its AUs (at most 2^6 here) and keeping the
+feasible one of least residual, which is the block's NNLS optimum. All of it runs on
+the normal equations (``B^T d`` and ``B^T B``), vectorised over frames and faces:
+no per-frame Python loop.
+
+Intensities: 1.0 is the basis at full intensity (FACS "E"); OpenFace's 0-5 scale is
+``5 * w`` clipped to [0, 5], and an AU counts as present (``_c``) from 1.0 (FACS "A").
+Inputs must be head-aligned to the neutral (``align_to_neutral`` for raw tracks).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import product
+
+import numpy as np
+
+from sim.rig import basis as rb
+
+#: OpenFace 2's intensity AUs (``AUxx_r``) and presence AUs (``AUxx_c``), its order.
+OPENFACE_AU_R: tuple[int, ...] = (1, 2, 4, 5, 6, 7, 9, 10, 12, 14, 15, 17, 20, 23, 25, 26, 45)
+OPENFACE_AU_C: tuple[int, ...] = (1, 2, 4, 5, 6, 7, 9, 10, 12, 14, 15, 17, 20, 23, 25, 26, 28, 45)
+#: OpenFace-scale intensity from which an AU counts as present (FACS trace "A").
+PRESENCE = 1.0
+#: Block coordinate-descent sweeps (the fit changes by < 1e-3 intensity after these).
+SWEEPS = 3
+#: A subset's solution counts as non-negative down to this (float32 rounding).
+FEASIBLE_TOL = 1e-5
+#: Frames per chunk: keeps the per-subset arrays in cache.
+CHUNK = 2048
+
+
+def au_name(au: int) -> str:
+    return f"AU{au:02d}"
+
+
+@dataclass(frozen=True, slots=True)
+class Solver:
+    """The fit's precomputed matrices for ``n`` faces (see ``make_solver``).
+
+    Attributes
+    ----------
+    basis : ndarray, shape (n, K, 136)
+        The flattened AU basis of each face.
+    gram : ndarray, shape (n, K, K)
+        ``basis @ basis^T``.
+    blocks : list of (cols, solve, quad)
+        Per block: its columns (Kb,); ``solve`` (n, Kb, Kb * S): ``c_b @ solve``
+        reshaped to (Kb, S) holds every subset's least-squares solution (zeros
+        outside the subset); ``quad`` (n, Kb * Kb, S): ``outer(c_b, c_b) @ quad`` is
+        every subset's ``c_S^T G_S^-1 c_S``, the residual it removes.
+    """
+
+    basis: np.ndarray
+    gram: np.ndarray
+    blocks: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+    @property
+    def n_faces(self) -> int:
+        return self.basis.shape[0]
+
+
+def make_solver(neutral: np.ndarray) -> Solver:
+    """Precompute the fit for neutrals of shape (n, 68, 2) (or one (68, 2))."""
+    neutral = np.asarray(neutral, dtype=np.float64).reshape(-1, 68, 2)
+    b = rb.au_basis(neutral).reshape(len(neutral), rb.K, 136)
+    gram = b @ b.transpose(0, 2, 1)
+    # the fit runs in float32 (twice the speed); weights are 0..1, so rounding is ~1e-6
+    out = []
+    for cols in rb.blocks():
+        kb = len(cols)
+        g = gram[:, cols][:, :, cols]  # (n, Kb, Kb)
+        masks = np.array(list(product((0, 1), repeat=kb)), dtype=bool)  # (S, Kb)
+        solve = np.zeros((len(neutral), masks.shape[0], kb, kb))
+        for s, m in enumerate(masks):
+            idx = np.flatnonzero(m)
+            if idx.size:
+                solve[:, s, idx[:, None], idx[None, :]] = np.linalg.inv(g[:, idx][:, :, idx])
+        # x_S = P_S c (P_S symmetric), laid out so the subset axis is last: the
+        # feasibility test then runs over contiguous rows
+        flat = solve.transpose(0, 2, 3, 1).reshape(len(neutral), kb, kb * masks.shape[0])
+        quad = solve.transpose(0, 2, 3, 1).reshape(len(neutral), kb * kb, masks.shape[0])
+        out.append((cols, flat.astype(np.float32), quad.astype(np.float32)))
+    return Solver(basis=b, gram=gram.astype(np.float32), blocks=out)
+
+
+def solve_weights(disp: np.ndarray, solver: Solver) -> np.ndarray:
+    """AU weights of neutral-relative displacements.
+
+    Parameters
+    ----------
+    disp : ndarray, shape (n, T, 68, 2)
+        Each face's aligned frames minus its neutral (``n`` = ``solver.n_faces``).
+    solver : Solver
+
+    Returns
+    -------
+    ndarray, shape (n, T, K), float64
+        Non-negative weights per basis column (``basis.COLUMNS``), 1.0 = full intensity.
+    """
+    disp = np.asarray(disp, dtype=np.float64)
+    n, t = disp.shape[:2]
+    if disp.shape[2:] != (68, 2) or n != solver.n_faces:
+        raise ValueError(
+            f"expected displacements of shape ({solver.n_faces}, T, 68, 2), got {disp.shape}"
+        )
+    out = np.empty((n, t, rb.K))
+    bt = solver.basis.transpose(0, 2, 1)  # (n, 136, K)
+    for lo in range(0, t, CHUNK):
+        c = (disp[:, lo : lo + CHUNK].reshape(n, -1, 136) @ bt).astype(np.float32)  # (n, t', K)
+        out[:, lo : lo + CHUNK] = _block_descent(c, solver)
+    return out
+
+
+def _block_descent(c: np.ndarray, solver: Solver) -> np.ndarray:
+    """Block coordinate descent on ``min |d - w B|^2, w >= 0`` from ``c = B d``."""
+    w = np.zeros_like(c)
+    gram = solver.gram
+    for _ in range(SWEEPS):
+        for cols, solve, quad in solver.blocks:
+            kb = len(cols)
+            # the block's right-hand side given every other block's current weights
+            w[..., cols] = 0.0
+            rhs = c[..., cols] - w @ gram[:, :, cols]  # (n, t, Kb)
+            if kb == 1:  # one AU: the clipped 1D least squares
+                w[..., cols] = np.maximum(rhs * solve[:, :, -1:], 0.0)
+                continue
+            x = (rhs @ solve).reshape(*rhs.shape[:-1], kb, -1)  # (n, t, Kb, S)
+            ok = np.logical_and.reduce(x >= -FEASIBLE_TOL, axis=-2)  # (n, t, S)
+            outer = (rhs[..., :, None] * rhs[..., None, :]).reshape(*rhs.shape[:-1], kb * kb)
+            score = outer @ quad  # residual removed by each subset's solution
+            score[~ok] = -np.inf
+            best = np.argmax(score, axis=-1)  # the empty subset (score 0) is always feasible
+            w[..., cols] = np.take_along_axis(x, best[..., None, None], axis=-1)[..., 0]
+    return np.maximum(w, 0.0)
+
+
+def solve_aus(frames: np.ndarray, neutral: np.ndarray) -> np.ndarray:
+    """AU weights of aligned landmark frames.
+
+    Parameters
+    ----------
+    frames : ndarray, shape (..., T, 68, 2)
+        Frames head-aligned to their neutral (same frame and size as ``neutral``).
+    neutral : ndarray, shape (..., 68, 2)
+        One neutral per leading index (the face at rest).
+
+    Returns
+    -------
+    ndarray, shape (..., T, K)
+        Weights per basis column, 1.0 = full intensity.
+    """
+    frames = np.asarray(frames, dtype=np.float64)
+    neutral = np.asarray(neutral, dtype=np.float64)
+    if frames.ndim < 3 or frames.shape[-2:] != (68, 2):
+        raise ValueError(f"expected frames of shape (..., T, 68, 2), got {frames.shape}")
+    lead = frames.shape[:-3]
+    neutral = np.broadcast_to(neutral, (*lead, 68, 2)).reshape(-1, 68, 2)
+    disp = frames.reshape(-1, *frames.shape[-3:]) - neutral[:, None]
+    return solve_weights(disp, make_solver(neutral)).reshape(*lead, frames.shape[-3], rb.K)
+
+
+def resynthesise(weights: np.ndarray, neutral: np.ndarray) -> np.ndarray:
+    """Landmarks from AU weights: ``neutral + weights @ basis``, shape (..., T, 68, 2)."""
+    b = rb.au_basis(neutral)  # (..., K, 68, 2)
+    flat = b.reshape(*b.shape[:-3], 1, rb.K, 136)
+    d = (np.asarray(weights)[..., None, :] @ flat)[..., 0, :]
+    return np.asarray(neutral)[..., None, :, :] + d.reshape(*d.shape[:-1], 68, 2)
+
+
+def bilateral(weights: np.ndarray) -> np.ndarray:
+    """Per-AU intensity (0..1 scale) from sided weights: the stronger side.
+
+    Returns shape (..., len(basis.BASIS_AUS)), in ``BASIS_AUS`` order. FACS scores a
+    one-sided AU at its intensity, so the stronger side is the AU's intensity.
+    """
+    w = np.asarray(weights)
+    cols = []
+    for au in rb.BASIS_AUS:
+        if au in rb.BILATERAL_ONLY:
+            cols.append(w[..., rb.COLUMN_INDEX[(au, "B")]])
+        else:
+            cols.append(np.maximum(w[..., rb.COLUMN_INDEX[(au, "R")]], w[..., rb.COLUMN_INDEX[(au, "L")]]))
+    return np.stack(cols, axis=-1)
+
+
+def lip_gap(frames: np.ndarray, neutral: np.ndarray) -> np.ndarray:
+    """How far the lips are parted beyond the neutral, in face units, shape (..., T)."""
+    _, c = rb.to_face_units(np.asarray(neutral, dtype=np.float64).reshape(-1, 68, 2))
+    scale = np.abs(c).reshape(np.shape(neutral)[:-2])
+    inner = np.asarray(frames)[..., [67, 66, 65], 1] - np.asarray(frames)[..., [61, 62, 63], 1]
+    rest = np.asarray(neutral)[..., None, [67, 66, 65], 1] - np.asarray(neutral)[..., None, [61, 62, 63], 1]
+    return np.maximum(inner - rest, 0.0).mean(-1) / np.asarray(scale)[..., None]
+
+
+#: Lip gap (face units) read as AU25 at full intensity: the gap the full jaw drop gives.
+LIP_GAP_FULL = 0.08
+
+
+def openface_aus(weights: np.ndarray, gap: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """OpenFace's AU columns from sided weights.
+
+    Parameters
+    ----------
+    weights : ndarray, shape (..., K)
+    gap : ndarray, shape (...), optional
+        ``lip_gap`` of the same frames; gives AU25 (lips part), which has no field.
+
+    Returns
+    -------
+    r : ndarray, shape (..., 17)
+        Intensities 0-5 in ``OPENFACE_AU_R`` order; AU10 and AU17, which the basis has
+        no field for, are 0.
+    c : ndarray, shape (..., 18)
+        Presence 0/1 in ``OPENFACE_AU_C`` order (AU28 always 0).
+    """
+    per_au = dict(zip(rb.BASIS_AUS, np.moveaxis(bilateral(weights), -1, 0), strict=True))
+    zero = np.zeros(np.shape(weights)[:-1])
+    if gap is not None:
+        per_au[25] = np.asarray(gap) / LIP_GAP_FULL
+    r = np.stack([np.clip(5.0 * per_au.get(au, zero), 0.0, 5.0) for au in OPENFACE_AU_R], -1)
+    by_au = dict(zip(OPENFACE_AU_R, np.moveaxis(r, -1, 0), strict=True))
+    c = np.stack([(by_au.get(au, zero) >= PRESENCE).astype(np.float64) for au in OPENFACE_AU_C], -1)
+    return r, c
