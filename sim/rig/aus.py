@@ -31,6 +31,9 @@ OPENFACE_AU_C: tuple[int, ...] = (1, 2, 4, 5, 6, 7, 9, 10, 12, 14, 15, 17, 20, 2
 PRESENCE = 1.0
 #: Block coordinate-descent sweeps (the fit changes by < 1e-3 intensity after these).
 SWEEPS = 3
+#: Ridge weight, relative to each basis column's squared norm.
+RIDGE = 0.05
+RIDGE_AUS = frozenset({5, 7, 45})
 #: A subset's solution counts as non-negative down to this (float32 rounding).
 FEASIBLE_TOL = 1e-5
 #: Frames per chunk: keeps the per-subset arrays in cache.
@@ -72,6 +75,10 @@ def make_solver(neutral: np.ndarray) -> Solver:
     neutral = np.asarray(neutral, dtype=np.float64).reshape(-1, 68, 2)
     b = rb.au_basis(neutral).reshape(len(neutral), rb.K, 136)
     gram = b @ b.transpose(0, 2, 1)
+    # A small ridge on the lid AUs: AU5 lifts the lid that AU45 and AU7 lower, and
+    # tracker jitter would otherwise be read as large opposing pairs.
+    ridge = np.array([RIDGE if au in RIDGE_AUS else 0.0 for au, _ in rb.COLUMNS])
+    gram = gram + np.eye(rb.K) * ridge * np.diagonal(gram, axis1=1, axis2=2)[:, None, :]
     # the fit runs in float32 (twice the speed); weights are 0..1, so rounding is ~1e-6
     out = []
     for cols in rb.blocks():
@@ -229,3 +236,42 @@ def openface_aus(weights: np.ndarray, gap: np.ndarray | None = None) -> tuple[np
     by_au = dict(zip(OPENFACE_AU_R, np.moveaxis(r, -1, 0), strict=True))
     c = np.stack([(by_au.get(au, zero) >= PRESENCE).astype(np.float64) for au in OPENFACE_AU_C], -1)
     return r, c
+
+
+def align_to_neutral(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Remove head motion from a raw track (pixels), relative to its first frame.
+
+    The same alignment as database preparation (``prepare.remove_head_motion``: a
+    similarity on the stable landmarks, reweighted and smoothed over time).
+
+    Parameters
+    ----------
+    frames : ndarray, shape (T, 68, 2)
+
+    Returns
+    -------
+    aligned : ndarray, shape (T, 68, 2)
+        Frames mapped onto the first frame's head position and size.
+    neutral : ndarray, shape (68, 2)
+        The first aligned frame, the face's neutral.
+    head : ndarray, shape (T, 4)
+        The head motion removed, per frame: roll (radians, y down, clockwise on
+        screen), scale, x and y shift of the face centre (pixels).
+    """
+    from sim.data.prepare import STABLE_LANDMARKS, remove_head_motion
+    from sim.data.procrustes import fit_similarity
+
+    frames = np.asarray(frames, dtype=np.float64)
+    aligned = remove_head_motion(frames)
+    anchors = list(STABLE_LANDMARKS)
+    sim = fit_similarity(aligned[:, anchors], frames[:, anchors])  # neutral frame -> raw
+    centre = aligned[0].mean(axis=0)
+    moved = sim.c * (centre[0] + 1j * centre[1]) + sim.t - (centre[0] + 1j * centre[1])
+    head = np.stack([sim.rotation, sim.scale, moved.real, moved.imag], axis=-1)
+    return aligned, aligned[0].copy(), head
+
+
+def iod(neutral: np.ndarray) -> np.ndarray:
+    """Inter-ocular distance (outer eye corners 36-45) of (..., 68, 2) faces, shape (...)."""
+    n = np.asarray(neutral)
+    return np.linalg.norm(n[..., 45, :] - n[..., 36, :], axis=-1)
