@@ -55,6 +55,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     export.add_argument("--json", action="store_true", help="print what was written as JSON")
     export.set_defaults(func=run_export)
 
+    from sim.commands.db_aus import register as register_aus
+
+    register_aus(dbsub, _db_args)
+
 
 def seed_arg(text: str) -> int:
     """argparse ``type`` of ``--seed``: a non-negative integer (numpy's seed range)."""

@@ -262,7 +262,7 @@ def align_to_neutral(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
     from sim.data.procrustes import fit_similarity
 
     frames = np.asarray(frames, dtype=np.float64)
-    aligned = remove_head_motion(frames)
+    aligned = remove_head_motion(frames, window=0)
     anchors = list(STABLE_LANDMARKS)
     sim = fit_similarity(aligned[:, anchors], frames[:, anchors])  # neutral frame -> raw
     centre = aligned[0].mean(axis=0)
