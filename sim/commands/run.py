@@ -46,6 +46,16 @@ def _common(p: argparse.ArgumentParser, default_render: str) -> None:
     p.add_argument("--stride", type=int, default=1, help="record every N-th tick (default 1)")
     p.add_argument("--csv", action="store_true", help="also write csv/NAME.csv per character")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument(
+        "--export",
+        action="append",
+        default=None,
+        metavar="KIND",
+        help="rig exports: openface, livelink, gltf, aus (repeat for several)",
+    )
+    p.add_argument(
+        "--stream", default=None, metavar="URL", help="publish AUs live: zmq://HOST:PORT, osc://HOST:PORT"
+    )
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -63,6 +73,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise InputError(f"expected a seed >= 0, got {args.seed}", "--seed")
     if args.stride < 1:
         raise InputError(f"expected a stride >= 1, got {args.stride}", "--stride")
+    from sim.rig.exports import check_kinds
+
+    kinds = check_kinds(getattr(args, "export", None) or [])
     scene = load_scene(args.scene)
     render = _renderer(args.render)
     out = Path(args.out)
@@ -80,15 +93,31 @@ def cmd_run(args: argparse.Namespace) -> int:
         )
     t0 = time.perf_counter()
     world = World(scene, seed=args.seed, record=True, record_stride=args.stride)
+    stream = None
     try:
+        if getattr(args, "stream", None):
+            from sim.rig.stream import open_stream
+
+            stream = open_stream(args.stream, _neutral(world))
         ticks = world.ticks_for(seconds)
         for _ in progress(range(ticks), total=ticks, desc=f"{scene.name}"):
             world.step()
+            if stream is not None:
+                stream.publish(world.time, world.tick, world.names, world.poses)
         sim_s = time.perf_counter() - t0
-        written = _write_outputs(world, out, scene.name, args.csv, render, args.render)
+        try:
+            written = _write_outputs(
+                world, out, scene.name, args.csv, render, args.render, kinds, args.stride
+            )
+        except OSError as exc:  # unwritable folder, disk full: the previous files stay
+            raise InputError(f"cannot write the outputs: {exc}", f"--out {out}") from None
     finally:
+        if stream is not None:
+            stream.close()
         world.close()
     summary = _summary(world, seconds, sim_s, time.perf_counter() - t0, written)
+    if stream is not None:
+        summary["stream"] = {"url": args.stream, "sent": stream.sent, "dropped": stream.dropped}
     if args.json:
         print_json(summary)
     else:
@@ -111,7 +140,22 @@ def _renderer(mode: str):
     return render_outputs
 
 
-def _write_outputs(world, out: Path, name: str, csv: bool, render, mode: str) -> list[str]:
+def _neutral(world) -> np.ndarray:
+    """The faces at rest the AU solver measures from: the graphs' mean neutral."""
+    neutral = getattr(world.graphs, "neutral", None)
+    return np.asarray(world.poses[0] if neutral is None else neutral, dtype=np.float64)
+
+
+def _write_outputs(
+    world,
+    out: Path,
+    name: str,
+    csv: bool,
+    render,
+    mode: str,
+    kinds: list[str] = (),
+    stride: int = 1,
+) -> list[str]:
     out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".run-", dir=out))
     try:
@@ -130,6 +174,14 @@ def _write_outputs(world, out: Path, name: str, csv: bool, render, mode: str) ->
                 write_openface_csv(
                     tmp / "csv" / f"{nm}.csv", arrays["poses"][:, i], world.tick_rate
                 )
+        if kinds:
+            from sim.rig.exports import write_exports
+            from sim.rig.take import takes_from_aligned
+
+            takes = takes_from_aligned(
+                list(world.names), arrays["poses"], _neutral(world), arrays["times"]
+            )
+            write_exports(tmp, kinds, takes, world.tick_rate / stride)
         if render is not None:
             render(arrays, tmp, name, mode)
         written = []
