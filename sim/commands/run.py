@@ -74,6 +74,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.stride < 1:
         raise InputError(f"expected a stride >= 1, got {args.stride}", "--stride")
     from sim.rig.exports import check_kinds
+    from sim.rig.live import world_neutral
 
     kinds = check_kinds(getattr(args, "export", None) or [])
     scene = load_scene(args.scene)
@@ -98,7 +99,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         if getattr(args, "stream", None):
             from sim.rig.stream import open_stream
 
-            stream = open_stream(args.stream, _neutral(world))
+            stream = open_stream(args.stream, world_neutral(world))
         ticks = world.ticks_for(seconds)
         for _ in progress(range(ticks), total=ticks, desc=f"{scene.name}"):
             world.step()
@@ -140,12 +141,6 @@ def _renderer(mode: str):
     return render_outputs
 
 
-def _neutral(world) -> np.ndarray:
-    """The faces at rest the AU solver measures from: the graphs' mean neutral."""
-    neutral = getattr(world.graphs, "neutral", None)
-    return np.asarray(world.poses[0] if neutral is None else neutral, dtype=np.float64)
-
-
 def _write_outputs(
     world,
     out: Path,
@@ -176,10 +171,11 @@ def _write_outputs(
                 )
         if kinds:
             from sim.rig.exports import write_exports
+            from sim.rig.live import world_neutral
             from sim.rig.take import takes_from_aligned
 
             takes = takes_from_aligned(
-                list(world.names), arrays["poses"], _neutral(world), arrays["times"]
+                list(world.names), arrays["poses"], world_neutral(world), arrays["times"]
             )
             write_exports(tmp, kinds, takes, world.tick_rate / stride)
         if render is not None:

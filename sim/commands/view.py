@@ -19,6 +19,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--speed", type=float, default=1.0, help="start speed (0.125 .. 8)")
     p.add_argument("--paused", action="store_true", help="start paused")
     p.add_argument("--json", action="store_true", help="print a session summary as JSON")
+    p.add_argument(
+        "--stream", default=None, metavar="URL", help="publish AUs live: zmq://HOST:PORT, osc://HOST:PORT"
+    )
     p.add_argument("--frames", type=int, default=None, help=argparse.SUPPRESS)  # automation
     p.set_defaults(func=cmd_view)
 
@@ -35,6 +38,27 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
+def _streaming_factory(url: str):
+    """A world factory whose worlds publish every tick on one stream (opened once)."""
+    from sim.rig.live import StreamingWorld, world_neutral
+    from sim.rig.stream import open_stream
+    from sim.viewer.window import default_world
+
+    holder: dict = {}
+
+    def factory(scene, seed):
+        world = default_world(scene, seed)
+        if "stream" not in holder:
+            try:
+                holder["stream"] = open_stream(url, world_neutral(world))
+            except BaseException:
+                world.close()
+                raise
+        return StreamingWorld(world, holder["stream"])
+
+    return factory, holder
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     from sim.viewer.window import SPEEDS, Viewer
 
@@ -46,11 +70,25 @@ def cmd_view(args: argparse.Namespace) -> int:
         raise InputError(f"expected a seed >= 0, got {args.seed}", "--seed")
     if args.frames is not None and args.frames < 0:
         raise InputError(f"expected a number of frames >= 0, got {args.frames}", "--frames")
-    with Viewer(args.scene, seed=args.seed, size=size) as viewer:
-        viewer.speed_index = SPEEDS.index(args.speed)
-        viewer.paused = args.paused
-        viewer.run(frames=args.frames)
-        summary = viewer.summary()
+    factory, stream = None, None
+    if args.stream:
+        from sim.rig.stream import parse_url
+
+        parse_url(args.stream)  # a bad URL is said before the window opens
+        factory, holder = _streaming_factory(args.stream)
+    try:
+        with Viewer(args.scene, seed=args.seed, size=size, world_factory=factory) as viewer:
+            viewer.speed_index = SPEEDS.index(args.speed)
+            viewer.paused = args.paused
+            viewer.run(frames=args.frames)
+            summary = viewer.summary()
+    finally:
+        if factory is not None:
+            stream = holder.get("stream")
+            if stream is not None:
+                stream.close()
+    if stream is not None:
+        summary["stream"] = {"url": args.stream, "sent": stream.sent, "dropped": stream.dropped}
     if args.json:
         print_json(summary)
     return 0
