@@ -80,7 +80,9 @@ def run_aus(args: argparse.Namespace) -> int:
                 "name": take.name,
                 "label": seq.label,
                 "frames": take.n_frames,
-                "peak": {au_name(a): round(float(v), 2) for a, v in zip(OPENFACE_AU_R, peak, strict=True)},
+                "peak": {
+                    au_name(a): round(float(v), 2) for a, v in zip(OPENFACE_AU_R, peak, strict=True)
+                },
             }
         )
     written: list[str] = []
@@ -97,7 +99,11 @@ def run_aus(args: argparse.Namespace) -> int:
     shown = [au_name(a) for a in OPENFACE_AU_R]
     w(f"{'sequence':<28} {'label':<10} " + " ".join(f"{a[2:]:>4}" for a in shown) + "\n")
     for r in rows:
-        w(f"{r['name'][:28]:<28} {r['label']:<10} " + " ".join(f"{r['peak'][a]:4.1f}" for a in shown) + "\n")
+        w(
+            f"{r['name'][:28]:<28} {r['label']:<10} "
+            + " ".join(f"{r['peak'][a]:4.1f}" for a in shown)
+            + "\n"
+        )
     if written:
         w(f"wrote {len(written)} files into {out}\n")
     return 0

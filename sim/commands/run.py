@@ -54,7 +54,10 @@ def _common(p: argparse.ArgumentParser, default_render: str) -> None:
         help="rig exports: openface, livelink, gltf, aus (repeat for several)",
     )
     p.add_argument(
-        "--stream", default=None, metavar="URL", help="publish AUs live: zmq://HOST:PORT, osc://HOST:PORT"
+        "--stream",
+        default=None,
+        metavar="URL",
+        help="publish AUs live: zmq://HOST:PORT, osc://HOST:PORT",
     )
 
 

@@ -66,7 +66,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         required=True,
         type=Path,
         metavar="FILE",
-        help="output: .csv (OpenFace-style), .npz, .json or .png",
+        help="output: .csv (OpenFace-style), .npz, .json, .png, or for rigs .openface.csv "
+        "(complete OpenFace 2), .livelink.csv, .glb, .aus.npz",
     )
     p.add_argument("--json", action="store_true", help="print a summary as JSON")
     p.set_defaults(func=run)
@@ -138,12 +139,14 @@ def run(args: argparse.Namespace) -> int:
     from sim.data.labels import NEUTRAL, normalise_label
     from sim.export import write_clip
     from sim.motion.synth import Synthesizer
+    from sim.rig.exports import FILE_SUFFIXES, kind_of_file
 
     suffix = args.out.suffix.lower()
-    if suffix not in SUFFIXES:
+    rig_kind = kind_of_file(args.out)
+    if suffix not in SUFFIXES and rig_kind is None:
+        known = ", ".join([*SUFFIXES, *FILE_SUFFIXES])
         raise InputError(
-            f"unknown output format {suffix or '(none)'!r} (expected {', '.join(SUFFIXES)})",
-            "--out",
+            f"unknown output format {suffix or '(none)'!r} (expected {known})", "--out"
         )
     if args.out.is_dir():  # found out before the synthesis, not after it
         raise InputError("is a folder; expected a file name", f"--out {args.out}")
@@ -170,7 +173,14 @@ def run(args: argparse.Namespace) -> int:
         else:
             clip = synth.clip(labels["--to"], rng, start=start, variation=variation)
     try:
-        if suffix == ".png":
+        if rig_kind is not None:
+            from sim.rig.exports import write_file
+            from sim.rig.take import takes_from_aligned
+
+            times = np.arange(clip.n_frames) / clip.fps
+            take = takes_from_aligned([clip.label], clip.frames[:, None], synth.neutral, times)
+            write_file(args.out, rig_kind, take, clip.fps)
+        elif suffix == ".png":
             from sim.viewer.offscreen import render_contact_sheet  # lazy: GL only here
 
             render_contact_sheet(clip.frames, args.out, label=clip.label, fps=clip.fps)

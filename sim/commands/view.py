@@ -20,7 +20,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--paused", action="store_true", help="start paused")
     p.add_argument("--json", action="store_true", help="print a session summary as JSON")
     p.add_argument(
-        "--stream", default=None, metavar="URL", help="publish AUs live: zmq://HOST:PORT, osc://HOST:PORT"
+        "--stream",
+        default=None,
+        metavar="URL",
+        help="publish AUs live: zmq://HOST:PORT, osc://HOST:PORT",
     )
     p.add_argument("--frames", type=int, default=None, help=argparse.SUPPRESS)  # automation
     p.set_defaults(func=cmd_view)

@@ -29,19 +29,50 @@ OPENFACE_AU_R: tuple[int, ...] = (1, 2, 4, 5, 6, 7, 9, 10, 12, 14, 15, 17, 20, 2
 OPENFACE_AU_C: tuple[int, ...] = (1, 2, 4, 5, 6, 7, 9, 10, 12, 14, 15, 17, 20, 23, 25, 26, 28, 45)
 #: OpenFace-scale intensity from which an AU counts as present (FACS trace "A").
 PRESENCE = 1.0
-#: Block coordinate-descent sweeps (the fit changes by < 1e-3 intensity after these).
+#: Block coordinate-descent sweeps at most (later sweeps change weights by < 1e-3).
 SWEEPS = 3
 #: Ridge weight, relative to each basis column's squared norm.
 RIDGE = 0.05
 RIDGE_AUS = frozenset({5, 7, 45})
 #: A subset's solution counts as non-negative down to this (float32 rounding).
 FEASIBLE_TOL = 1e-5
+#: A sweep that changes no weight by more than this ends the descent.
+CONVERGED = 1e-4
 #: Frames per chunk: keeps the per-subset arrays in cache.
 CHUNK = 2048
 
 
 def au_name(au: int) -> str:
     return f"AU{au:02d}"
+
+
+@dataclass(frozen=True, slots=True)
+class Block:
+    """One block of the fit (a region on one side) for ``n`` faces.
+
+    Attributes
+    ----------
+    cols : ndarray, shape (Kb,)
+        Its basis columns.
+    masks : ndarray, shape (S, Kb), bool
+        Every subset of its columns (S = 2^Kb; subset 0 is the empty one).
+    solve : ndarray, shape (n, Kb, Kb * S)
+        ``c_b @ solve`` reshaped to (Kb, S) holds every subset's least-squares solution
+        (zeros outside the subset).
+    quad : ndarray, shape (n, Kb * Kb, S)
+        ``outer(c_b, c_b) @ quad``: every subset's ``c_S^T G_S^-1 c_S``, the residual
+        its solution removes.
+    inverse : ndarray, shape (n, S, Kb, Kb)
+        The subsets' padded inverses ``G_S^-1`` (for re-checking a known subset).
+    gram : ndarray, shape (n, Kb, Kb)
+    """
+
+    cols: np.ndarray
+    masks: np.ndarray
+    solve: np.ndarray
+    quad: np.ndarray
+    inverse: np.ndarray
+    gram: np.ndarray
 
 
 @dataclass(frozen=True, slots=True)
@@ -53,17 +84,13 @@ class Solver:
     basis : ndarray, shape (n, K, 136)
         The flattened AU basis of each face.
     gram : ndarray, shape (n, K, K)
-        ``basis @ basis^T``.
-    blocks : list of (cols, solve, quad)
-        Per block: its columns (Kb,); ``solve`` (n, Kb, Kb * S): ``c_b @ solve``
-        reshaped to (Kb, S) holds every subset's least-squares solution (zeros
-        outside the subset); ``quad`` (n, Kb * Kb, S): ``outer(c_b, c_b) @ quad`` is
-        every subset's ``c_S^T G_S^-1 c_S``, the residual it removes.
+        ``basis @ basis^T`` (plus the lid ridge).
+    blocks : list of Block
     """
 
     basis: np.ndarray
     gram: np.ndarray
-    blocks: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
+    blocks: list[Block]
 
     @property
     def n_faces(self) -> int:
@@ -73,29 +100,33 @@ class Solver:
 def make_solver(neutral: np.ndarray) -> Solver:
     """Precompute the fit for neutrals of shape (n, 68, 2) (or one (68, 2))."""
     neutral = np.asarray(neutral, dtype=np.float64).reshape(-1, 68, 2)
-    b = rb.au_basis(neutral).reshape(len(neutral), rb.K, 136)
+    n = len(neutral)
+    b = rb.au_basis(neutral).reshape(n, rb.K, 136)
     gram = b @ b.transpose(0, 2, 1)
     # A small ridge on the lid AUs: AU5 lifts the lid that AU45 and AU7 lower, and
     # tracker jitter would otherwise be read as large opposing pairs.
     ridge = np.array([RIDGE if au in RIDGE_AUS else 0.0 for au, _ in rb.COLUMNS])
     gram = gram + np.eye(rb.K) * ridge * np.diagonal(gram, axis1=1, axis2=2)[:, None, :]
     # the fit runs in float32 (twice the speed); weights are 0..1, so rounding is ~1e-6
+    f32 = np.float32
     out = []
     for cols in rb.blocks():
         kb = len(cols)
         g = gram[:, cols][:, :, cols]  # (n, Kb, Kb)
         masks = np.array(list(product((0, 1), repeat=kb)), dtype=bool)  # (S, Kb)
-        solve = np.zeros((len(neutral), masks.shape[0], kb, kb))
+        inv = np.zeros((n, masks.shape[0], kb, kb))
         for s, m in enumerate(masks):
             idx = np.flatnonzero(m)
             if idx.size:
-                solve[:, s, idx[:, None], idx[None, :]] = np.linalg.inv(g[:, idx][:, :, idx])
-        # x_S = P_S c (P_S symmetric), laid out so the subset axis is last: the
+                inv[:, s, idx[:, None], idx[None, :]] = np.linalg.inv(g[:, idx][:, :, idx])
+        # x_S = G_S^-1 c (symmetric), laid out so the subset axis is last: the
         # feasibility test then runs over contiguous rows
-        flat = solve.transpose(0, 2, 3, 1).reshape(len(neutral), kb, kb * masks.shape[0])
-        quad = solve.transpose(0, 2, 3, 1).reshape(len(neutral), kb * kb, masks.shape[0])
-        out.append((cols, flat.astype(np.float32), quad.astype(np.float32)))
-    return Solver(basis=b, gram=gram.astype(np.float32), blocks=out)
+        flat = inv.transpose(0, 2, 3, 1).reshape(n, kb, kb * masks.shape[0])
+        quad = inv.transpose(0, 2, 3, 1).reshape(n, kb * kb, masks.shape[0])
+        out.append(
+            Block(cols, masks, flat.astype(f32), quad.astype(f32), inv.astype(f32), g.astype(f32))
+        )
+    return Solver(basis=b, gram=gram.astype(f32), blocks=out)
 
 
 def solve_weights(disp: np.ndarray, solver: Solver) -> np.ndarray:
@@ -121,31 +152,71 @@ def solve_weights(disp: np.ndarray, solver: Solver) -> np.ndarray:
     out = np.empty((n, t, rb.K))
     bt = solver.basis.transpose(0, 2, 1)  # (n, 136, K)
     for lo in range(0, t, CHUNK):
-        c = (disp[:, lo : lo + CHUNK].reshape(n, -1, 136) @ bt).astype(np.float32)  # (n, t', K)
+        c = (disp[:, lo : lo + CHUNK].reshape(n, -1, 136) @ bt).astype(np.float32)
         out[:, lo : lo + CHUNK] = _block_descent(c, solver)
     return out
+
+
+def _enumerate(rhs: np.ndarray, block: Block) -> tuple[np.ndarray, np.ndarray]:
+    """Exact block NNLS by trying every subset: (n, t, Kb) -> weights and subset index."""
+    kb = len(block.cols)
+    x = (rhs @ block.solve).reshape(*rhs.shape[:-1], kb, -1)  # (n, t, Kb, S)
+    ok = x[..., 0, :] >= -FEASIBLE_TOL  # (n, t, S): all of a subset's weights >= 0
+    for k in range(1, kb):  # a loop over Kb rows beats a strided reduce
+        ok &= x[..., k, :] >= -FEASIBLE_TOL
+    outer = (rhs[..., :, None] * rhs[..., None, :]).reshape(*rhs.shape[:-1], kb * kb)
+    score = outer @ block.quad  # >= 0: the residual each subset's solution removes
+    # an infeasible subset scores 0, as the (always feasible) empty subset 0 does, and
+    # argmax keeps the first of equal scores
+    best = np.argmax(score * ok, axis=-1)
+    return np.take_along_axis(x, best[..., None, None], axis=-1)[..., 0], best
+
+
+def _recheck(rhs: np.ndarray, block: Block, best: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Re-solve on the last sweep's subsets; returns weights and where that stays optimal.
+
+    A subset's solution is the block's NNLS optimum when it is non-negative and no
+    column outside it would lower the residual (KKT: gradient <= 0 there).
+    """
+    n = rhs.shape[0]
+    inv = block.inverse[np.arange(n)[:, None], best]  # (n, t, Kb, Kb)
+    x = np.einsum("ntk,ntkj->ntj", rhs, inv)
+    grad = rhs - x @ block.gram  # (n, t, Kb); gram symmetric
+    inside = block.masks[best]
+    ok = np.where(inside, x >= -FEASIBLE_TOL, grad <= FEASIBLE_TOL * (1 + np.abs(rhs))).all(-1)
+    return x, ok
 
 
 def _block_descent(c: np.ndarray, solver: Solver) -> np.ndarray:
     """Block coordinate descent on ``min |d - w B|^2, w >= 0`` from ``c = B d``."""
     w = np.zeros_like(c)
     gram = solver.gram
-    for _ in range(SWEEPS):
-        for cols, solve, quad in solver.blocks:
-            kb = len(cols)
+    subsets: list[np.ndarray | None] = [None] * len(solver.blocks)
+    for sweep in range(SWEEPS):
+        before = w.copy() if sweep else None
+        for b, block in enumerate(solver.blocks):
+            cols = block.cols
             # the block's right-hand side given every other block's current weights
             w[..., cols] = 0.0
             rhs = c[..., cols] - w @ gram[:, :, cols]  # (n, t, Kb)
-            if kb == 1:  # one AU: the clipped 1D least squares
-                w[..., cols] = np.maximum(rhs * solve[:, :, -1:], 0.0)
+            if len(cols) == 1:  # one AU: the clipped 1D least squares
+                w[..., cols] = np.maximum(rhs / block.gram[:, :, 0][:, None], 0.0)
                 continue
-            x = (rhs @ solve).reshape(*rhs.shape[:-1], kb, -1)  # (n, t, Kb, S)
-            ok = np.logical_and.reduce(x >= -FEASIBLE_TOL, axis=-2)  # (n, t, S)
-            outer = (rhs[..., :, None] * rhs[..., None, :]).reshape(*rhs.shape[:-1], kb * kb)
-            score = outer @ quad  # residual removed by each subset's solution
-            score[~ok] = -np.inf
-            best = np.argmax(score, axis=-1)  # the empty subset (score 0) is always feasible
-            w[..., cols] = np.take_along_axis(x, best[..., None, None], axis=-1)[..., 0]
+            if subsets[b] is None:
+                x, subsets[b] = _enumerate(rhs, block)
+            else:  # most frames keep last sweep's subset: only the others are searched
+                x, ok = _recheck(rhs, block, subsets[b])
+                redo = np.nonzero(~ok)
+                if redo[0].size:
+                    if solver.n_faces == 1:
+                        xr, br = _enumerate(rhs[redo][None], block)
+                        x[redo], subsets[b][redo] = xr[0], br[0]
+                    else:
+                        xr, br = _enumerate(rhs, block)
+                        x, subsets[b] = xr, br
+            w[..., cols] = x
+        if before is not None and np.abs(w - before).max() < CONVERGED:
+            break
     return np.maximum(w, 0.0)
 
 
@@ -194,7 +265,9 @@ def bilateral(weights: np.ndarray) -> np.ndarray:
         if au in rb.BILATERAL_ONLY:
             cols.append(w[..., rb.COLUMN_INDEX[(au, "B")]])
         else:
-            cols.append(np.maximum(w[..., rb.COLUMN_INDEX[(au, "R")]], w[..., rb.COLUMN_INDEX[(au, "L")]]))
+            cols.append(
+                np.maximum(w[..., rb.COLUMN_INDEX[(au, "R")]], w[..., rb.COLUMN_INDEX[(au, "L")]])
+            )
     return np.stack(cols, axis=-1)
 
 
@@ -203,7 +276,10 @@ def lip_gap(frames: np.ndarray, neutral: np.ndarray) -> np.ndarray:
     _, c = rb.to_face_units(np.asarray(neutral, dtype=np.float64).reshape(-1, 68, 2))
     scale = np.abs(c).reshape(np.shape(neutral)[:-2])
     inner = np.asarray(frames)[..., [67, 66, 65], 1] - np.asarray(frames)[..., [61, 62, 63], 1]
-    rest = np.asarray(neutral)[..., None, [67, 66, 65], 1] - np.asarray(neutral)[..., None, [61, 62, 63], 1]
+    rest = (
+        np.asarray(neutral)[..., None, [67, 66, 65], 1]
+        - np.asarray(neutral)[..., None, [61, 62, 63], 1]
+    )
     return np.maximum(inner - rest, 0.0).mean(-1) / np.asarray(scale)[..., None]
 
 
@@ -211,7 +287,9 @@ def lip_gap(frames: np.ndarray, neutral: np.ndarray) -> np.ndarray:
 LIP_GAP_FULL = 0.08
 
 
-def openface_aus(weights: np.ndarray, gap: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def openface_aus(
+    weights: np.ndarray, gap: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """OpenFace's AU columns from sided weights.
 
     Parameters

@@ -102,7 +102,9 @@ def write_file(path: Path, kind: str, takes: list[FaceTake], fps: float) -> Path
     raise InputError(f"unknown export kind {kind!r}", "--export")
 
 
-def write_exports(folder: Path, kinds: Iterable[str], takes: list[FaceTake], fps: float) -> list[Path]:
+def write_exports(
+    folder: Path, kinds: Iterable[str], takes: list[FaceTake], fps: float
+) -> list[Path]:
     """Write every kind into ``folder`` (see the module table); returns the files."""
     folder = Path(folder)
     written: list[Path] = []
@@ -110,11 +112,11 @@ def write_exports(folder: Path, kinds: Iterable[str], takes: list[FaceTake], fps
         if kind in ("openface", "livelink"):
             (folder / kind).mkdir(parents=True, exist_ok=True)
             for t in takes:
-                written.append(write_file(folder / kind / f"{file_name(t.name)}.csv", kind, [t], fps))
+                written.append(
+                    write_file(folder / kind / f"{file_name(t.name)}.csv", kind, [t], fps)
+                )
         elif kind == "gltf":
             written.append(write_file(folder / "faces.glb", kind, takes, fps))
         else:
             written.append(write_file(folder / "aus.npz", kind, takes, fps))
     return written
-
-

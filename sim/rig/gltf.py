@@ -80,7 +80,12 @@ class _Buffer:
         self.data.extend(raw)
         self.views.append(view)
         count = array.shape[0] if kind != "SCALAR" or array.ndim == 1 else array.size
-        acc = {"bufferView": len(self.views) - 1, "componentType": comp, "count": int(count), "type": kind}
+        acc = {
+            "bufferView": len(self.views) - 1,
+            "componentType": comp,
+            "count": int(count),
+            "type": kind,
+        }
         if minmax:
             flat = array.reshape(int(count), -1)
             acc["min"] = [float(v) for v in flat.min(axis=0)]
@@ -114,7 +119,9 @@ def glb_bytes(takes: list[FaceTake], spacing: float = 0.25) -> bytes:
         meshes.append(
             {
                 "name": take.name,
-                "primitives": [{"attributes": {"POSITION": pos}, "indices": idx, "targets": targets}],
+                "primitives": [
+                    {"attributes": {"POSITION": pos}, "indices": idx, "targets": targets}
+                ],
                 "weights": [0.0] * len(ARKIT_52),
                 "extras": {"targetNames": list(ARKIT_52)},
             }

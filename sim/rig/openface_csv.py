@@ -72,12 +72,24 @@ def openface2_table(take: FaceTake, face_id: int = 0) -> np.ndarray:
         take.times[:, None],
         np.ones((t, 2)),  # confidence, success
         np.tile([0.0, 0.0, -1.0, 0.0, 0.0, -1.0, 0.0, 0.0], (t, 1)),  # gaze ahead
-        eyes[..., 0], eyes[..., 1], zeros((t, 3 * N_EYE_LANDMARKS)),
-        take.head[:, 2:4], zeros((t, 3)), take.head[:, :1],  # Tx Ty, Tz Rx Ry, Rz
-        fr[..., 0], fr[..., 1], fr[..., 0], fr[..., 1], zeros((t, n)),
-        take.head[:, 1:2], zeros((t, 2)), take.head[:, :1], centre,
+        eyes[..., 0],
+        eyes[..., 1],
+        zeros((t, 3 * N_EYE_LANDMARKS)),
+        take.head[:, 2:4],
+        zeros((t, 3)),
+        take.head[:, :1],  # Tx Ty, Tz Rx Ry, Rz
+        fr[..., 0],
+        fr[..., 1],
+        fr[..., 0],
+        fr[..., 1],
+        zeros((t, n)),
+        take.head[:, 1:2],
+        zeros((t, 2)),
+        take.head[:, :1],
+        centre,
         zeros((t, N_SHAPE_MODES)),
-        r, c,
+        r,
+        c,
     ]
     return np.concatenate(parts, axis=1)
 
@@ -92,5 +104,7 @@ def write_openface2_csv(path: str | Path, take: FaceTake, face_id: int = 0) -> P
     fmt += ["%.2f"] * len(OPENFACE_AU_R) + ["%.1f"] * len(OPENFACE_AU_C)
     path = Path(path)
     with atomic_open(path, "w", newline="") as fh:
-        np.savetxt(fh, table, fmt=fmt, delimiter=SEPARATOR, header=SEPARATOR.join(header), comments="")
+        np.savetxt(
+            fh, table, fmt=fmt, delimiter=SEPARATOR, header=SEPARATOR.join(header), comments=""
+        )
     return path

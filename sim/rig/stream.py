@@ -24,6 +24,7 @@ Both need optional extras: ``pip install crowdface[stream]`` (pyzmq, python-osc)
 
 from __future__ import annotations
 
+import contextlib
 import json
 import queue
 import threading
@@ -126,10 +127,8 @@ class Publisher:
 
     def close(self, timeout: float = 2.0) -> None:
         """Send what is queued (up to ``timeout`` s), then stop the worker and the socket."""
-        try:
+        with contextlib.suppress(queue.Full):
             self._queue.put(None, timeout=timeout)
-        except queue.Full:
-            pass
         self._thread.join(timeout)
         closer = getattr(self._send, "close", None)
         if closer is not None:
@@ -142,7 +141,9 @@ class Publisher:
         self.close()
 
 
-def body(name: str, tick: int, time: float, r: np.ndarray, shapes: np.ndarray, head: np.ndarray) -> dict:
+def body(
+    name: str, tick: int, time: float, r: np.ndarray, shapes: np.ndarray, head: np.ndarray
+) -> dict:
     """The JSON body of one character's ZeroMQ message."""
     return {
         "name": name,
@@ -150,7 +151,9 @@ def body(name: str, tick: int, time: float, r: np.ndarray, shapes: np.ndarray, h
         "time": round(time, 6),
         "aus": {au_name(a): round(float(v), 4) for a, v in zip(OPENFACE_AU_R, r, strict=True)},
         "blendshapes": {n: round(float(v), 4) for n, v in zip(ARKIT_52, shapes, strict=True)},
-        "head": dict(zip(("roll", "scale", "x", "y"), (round(float(v), 5) for v in head), strict=True)),
+        "head": dict(
+            zip(("roll", "scale", "x", "y"), (round(float(v), 5) for v in head), strict=True)
+        ),
     }
 
 

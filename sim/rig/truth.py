@@ -56,7 +56,11 @@ def au_sequences(
     out = []
     for i in range(n):
         label = labels[i % len(labels)]
-        peak = fm.expression_weights(label) * rng.uniform(0.5, 1.0) * rng.uniform(0.85, 1.15, len(fm.AU_CODES))
+        peak = (
+            fm.expression_weights(label)
+            * rng.uniform(0.5, 1.0)
+            * rng.uniform(0.85, 1.15, len(fm.AU_CODES))
+        )
         rise = rng.uniform(0.3, 0.7, len(fm.AU_CODES))
         width = rng.uniform(0.06, 0.12, len(fm.AU_CODES))
         ramp = 1 / (1 + np.exp(-(t - rise) / width))
@@ -64,7 +68,12 @@ def au_sequences(
         f = fields[i]
         truth = np.zeros((frames, rb.K))
         if label in fm.UNILATERAL:
-            f = f * fm.side_weights(neutral[i : i + 1], np.array([fm.UNILATERAL_SIDE]))[0][None, :, None]
+            f = (
+                f
+                * fm.side_weights(neutral[i : i + 1], np.array([fm.UNILATERAL_SIDE]))[0][
+                    None, :, None
+                ]
+            )
             sides = ("L",) if fm.UNILATERAL_SIDE > 0 else ("R",)  # image right = subject's left
         else:
             sides = ("R", "L", "B")
@@ -88,9 +97,11 @@ def au_sequences(
         head = Truth(
             no_head=noisy,
             clean=clean,
-            rotation=np.deg2rad(rng.uniform(-2, 2)) * np.sin(2 * np.pi * rng.uniform(0.2, 0.6) * tt),
+            rotation=np.deg2rad(rng.uniform(-2, 2))
+            * np.sin(2 * np.pi * rng.uniform(0.2, 0.6) * tt),
             scale=1.0 + 0.01 * np.sin(2 * np.pi * rng.uniform(0.2, 0.6) * tt),
-            translation=rng.uniform(-3, 3, 2) * np.sin(2 * np.pi * rng.uniform(0.2, 0.6) * tt)[:, None],
+            translation=rng.uniform(-3, 3, 2)
+            * np.sin(2 * np.pi * rng.uniform(0.2, 0.6) * tt)[:, None],
             center=centre,
         )
         out.append(AUSequence(frames=head.head(noisy), aus=truth, label=label))
