@@ -2,9 +2,11 @@
 
 ``au_solve_frames_per_s``: frames per second of ``solve_weights`` on one face's
 neutral-relative landmarks (what a crowd tick or a clip hands it: one neutral, many
-frames), the per-face matrices built beforehand. Frames are the generator's AU fields
-mixed at random (about a third of the AUs active, up to full intensity) on the mean
-face at 250 px per face unit, with 0.4 px of tracker jitter.
+frames), the per-face matrices built beforehand. Frames are what crowds show: the
+built-in generator's EMFACS expressions (``face_model.EXPRESSIONS``, one per frame at a
+random intensity 0-1, one in eight frames neutral) on its mean face at 250 px per face
+unit, with 0.4 px of tracker jitter. ``detail.dense_frames_per_s`` is the worst case:
+random mixtures of a third of all AU columns.
 """
 
 from __future__ import annotations
@@ -17,19 +19,36 @@ FRAMES = 20_000
 
 
 def _solve(quick: bool) -> list[Record]:
+    from sim.data import face_model as fm
     from sim.rig import aus
     from sim.rig import basis as rb
 
     rng = np.random.default_rng(0)
     neutral = rb.mean_face() * 250.0 + [320.0, 245.0]
     n = FRAMES // 4 if quick else FRAMES
-    w = rng.random((1, n, rb.K)) * (rng.random((1, n, rb.K)) < 0.33)
-    frames = aus.resynthesise(w, neutral[None]) + rng.normal(0.0, 0.4, (1, n, 68, 2))
+    labels = list(fm.EXPRESSIONS)
+    w = np.zeros((1, n, rb.K))
+    for i, lab in enumerate(rng.integers(0, len(labels) + 1, n)):
+        if lab < len(labels):  # the last index: a neutral frame
+            for au, v in fm.EXPRESSIONS[labels[lab]].items():
+                w[
+                    0,
+                    i,
+                    [rb.COLUMN_INDEX.get((au, s), -1) for s in "RLB" if (au, s) in rb.COLUMN_INDEX],
+                ] = v
+    w *= rng.random((1, n, 1))
     solver = aus.make_solver(neutral)
-    disp = frames - neutral
-    value, times = median_time(
-        lambda: aus.solve_weights(disp, solver), repeat=5 if quick else 11, warmup=1
-    )
+
+    def disp(weights):
+        return (
+            aus.resynthesise(weights, neutral[None]) + rng.normal(0.0, 0.4, (1, n, 68, 2)) - neutral
+        )
+
+    crowd = disp(w)
+    dense = disp(rng.random((1, n, rb.K)) * (rng.random((1, n, rb.K)) < 0.33))
+    repeat = 5 if quick else 11
+    value, times = median_time(lambda: aus.solve_weights(crowd, solver), repeat=repeat, warmup=1)
+    worst, _ = median_time(lambda: aus.solve_weights(dense, solver), repeat=repeat, warmup=1)
     return [
         Record(
             name="au_solve_frames_per_s",
@@ -40,7 +59,8 @@ def _solve(quick: bool) -> list[Record]:
             detail={
                 "frames": n,
                 "columns": rb.K,
-                "sweeps": aus.SWEEPS,
+                "sweeps_max": aus.SWEEPS,
+                "dense_frames_per_s": round(n / worst),
                 "times_s": [round(t, 4) for t in times],
             },
         )

@@ -36,8 +36,11 @@ RIDGE = 0.05
 RIDGE_AUS = frozenset({5, 7, 45})
 #: A subset's solution counts as non-negative down to this (float32 rounding).
 FEASIBLE_TOL = 1e-5
+#: Over-relaxation of the later sweeps (projected SOR): the two sides of the face share
+#: the midline landmarks, and plain block descent converges slowly across them.
+RELAX = 1.3
 #: A sweep that changes no weight by more than this ends the descent.
-CONVERGED = 1e-4
+CONVERGED = 1e-3
 #: Frames per chunk: keeps the per-subset arrays in cache.
 CHUNK = 2048
 
@@ -188,36 +191,58 @@ def _recheck(rhs: np.ndarray, block: Block, best: np.ndarray) -> tuple[np.ndarra
 
 
 def _block_descent(c: np.ndarray, solver: Solver) -> np.ndarray:
-    """Block coordinate descent on ``min |d - w B|^2, w >= 0`` from ``c = B d``."""
+    """Block coordinate descent on ``min |d - w B|^2, w >= 0`` from ``c = B d``.
+
+    After each sweep, frames whose weights moved less than ``CONVERGED`` are done; the
+    next sweep runs on the others only.
+    """
+    n, t, _ = c.shape
     w = np.zeros_like(c)
-    gram = solver.gram
     subsets: list[np.ndarray | None] = [None] * len(solver.blocks)
+    todo = np.arange(t)
     for sweep in range(SWEEPS):
-        before = w.copy() if sweep else None
-        for b, block in enumerate(solver.blocks):
-            cols = block.cols
-            # the block's right-hand side given every other block's current weights
-            w[..., cols] = 0.0
-            rhs = c[..., cols] - w @ gram[:, :, cols]  # (n, t, Kb)
-            if len(cols) == 1:  # one AU: the clipped 1D least squares
-                w[..., cols] = np.maximum(rhs / block.gram[:, :, 0][:, None], 0.0)
-                continue
-            if subsets[b] is None:
-                x, subsets[b] = _enumerate(rhs, block)
-            else:  # most frames keep last sweep's subset: only the others are searched
-                x, ok = _recheck(rhs, block, subsets[b])
-                redo = np.nonzero(~ok)
-                if redo[0].size:
-                    if solver.n_faces == 1:
-                        xr, br = _enumerate(rhs[redo][None], block)
-                        x[redo], subsets[b][redo] = xr[0], br[0]
-                    else:
-                        xr, br = _enumerate(rhs, block)
-                        x, subsets[b] = xr, br
-            w[..., cols] = x
-        if before is not None and np.abs(w - before).max() < CONVERGED:
+        whole = todo.size == t
+        cc, ww = (c, w) if whole else (c[:, todo], w[:, todo])
+        ss = subsets if whole else [None if x is None else x[:, todo] for x in subsets]
+        before = ww.copy()
+        _sweep(cc, ww, ss, solver, relax=RELAX if sweep else 1.0)
+        if whole:
+            w, subsets = ww, ss
+        else:
+            w[:, todo] = ww
+            for k, x in enumerate(ss):
+                if x is not None:
+                    subsets[k][:, todo] = x
+        todo = todo[np.abs(ww - before).max(axis=(0, 2)) >= CONVERGED]
+        if todo.size == 0:
             break
     return np.maximum(w, 0.0)
+
+
+def _sweep(
+    c: np.ndarray, w: np.ndarray, subsets: list[np.ndarray | None], solver: Solver, relax: float
+) -> None:
+    """One pass over the blocks, updating ``w`` and each block's subsets in place."""
+    gram = solver.gram
+    for b, block in enumerate(solver.blocks):
+        cols = block.cols
+        old = w[..., cols].copy()
+        # the block's right-hand side given every other block's current weights
+        w[..., cols] = 0.0
+        rhs = c[..., cols] - w @ gram[:, :, cols]  # (n, t, Kb)
+        if len(cols) == 1:  # one AU: the clipped 1D least squares
+            x = np.maximum(rhs / block.gram[:, :, 0][:, None], 0.0)
+        elif subsets[b] is None:
+            x, subsets[b] = _enumerate(rhs, block)
+        else:  # most frames keep last sweep's subset: only the others are searched
+            x, ok = _recheck(rhs, block, subsets[b])
+            redo = np.nonzero(~ok)
+            if redo[0].size and solver.n_faces == 1:
+                xr, br = _enumerate(rhs[redo][None], block)
+                x[redo], subsets[b][redo] = xr[0], br[0]
+            elif redo[0].size:
+                x, subsets[b] = _enumerate(rhs, block)
+        w[..., cols] = x if relax == 1.0 else np.maximum(old + relax * (x - old), 0.0)
 
 
 def solve_aus(frames: np.ndarray, neutral: np.ndarray) -> np.ndarray:

@@ -1,0 +1,166 @@
+"""The AU solver (sim.rig): basis, exactness, and accuracy against the generator's truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import nnls
+
+from sim.data import face_model as fm
+from sim.data.prepare import prepare
+from sim.data.sequence import MotionDB, Sequence
+from sim.rig import arkit, aus, truth
+from sim.rig import basis as rb
+
+
+@pytest.fixture(scope="module")
+def faces():
+    """Three subjects' neutrals in pixels, as the generator makes them."""
+    rng = np.random.default_rng(3)
+    nf = fm.neutral_face(fm.sample_params(rng, 3))
+    return nf * 240.0 + [320.0, 245.0]
+
+
+def test_basis_is_the_generators_fields_retargeted(faces):
+    b = rb.au_basis(faces)  # (3, K, 68, 2)
+    assert b.shape == (3, rb.K, 68, 2)
+    units, c = rb.to_face_units(faces)
+    fields = fm.au_fields(units)
+    for au in fm.AU_CODES:  # the two sides add up to the generator's field, in pixels
+        sides = ("B",) if au in rb.BILATERAL_ONLY else ("R", "L")
+        total = sum(b[:, rb.COLUMN_INDEX[(au, s)]] for s in sides)
+        want = fields[:, fm.AU_INDEX[au]] * np.abs(c)[:, None, None]
+        np.testing.assert_allclose(total, want, atol=1e-6 * 240)
+    left = b[:, rb.COLUMN_INDEX[(12, "L")]]  # the subject's left is image right
+    assert np.abs(left[:, 54]).sum() > 0 and np.abs(left[:, 48]).sum() == 0
+
+
+def test_clean_mixtures_are_recovered_exactly(faces, monkeypatch):
+    """Run to convergence, the block descent recovers dense mixtures exactly."""
+    monkeypatch.setattr(aus, "SWEEPS", 30)
+    rng = np.random.default_rng(0)
+    w = rng.random((3, 200, rb.K)) * (rng.random((3, 200, rb.K)) < 0.3)
+    w[..., [rb.COLUMN_INDEX[(au, s)] for au in aus.RIDGE_AUS for s in "RL"]] = 0  # no ridge
+    frames = aus.resynthesise(w, faces)
+    got = aus.solve_aus(frames, faces)
+    assert np.abs(got - w).max() < 2e-3
+    monkeypatch.setattr(aus, "SWEEPS", 3)  # the default: dense mixtures nearly there
+    err = np.abs(aus.solve_aus(frames, faces) - w)
+    assert err.mean() < 5e-3 and err.max() < 0.2
+
+
+def test_block_descent_reaches_the_joint_nnls_optimum(faces, monkeypatch):
+    monkeypatch.setattr(aus, "SWEEPS", 30)
+    rng = np.random.default_rng(1)
+    w = rng.random((1, 40, rb.K)) * (rng.random((1, 40, rb.K)) < 0.4)
+    frames = aus.resynthesise(w, faces[:1]) + rng.normal(0.0, 0.5, (1, 40, 68, 2))
+    got = aus.solve_aus(frames, faces[:1])[0]
+    s = aus.make_solver(faces[:1])
+    b = s.basis[0].T  # (136, K)
+    lids = np.array([au in aus.RIDGE_AUS for au, _ in rb.COLUMNS])
+    ridge = np.sqrt(aus.RIDGE * (b**2).sum(0) * lids)  # the lid ridge as extra rows
+    a = np.vstack([b, np.diag(ridge)])
+    for t in range(40):
+        y = np.concatenate([(frames[0, t] - faces[0]).ravel(), np.zeros(rb.K)])
+        best, opt = nnls(a, y)
+        mine = np.linalg.norm(a @ got[t] - y)
+        assert mine <= opt * 1.01 + 1e-6, (t, mine, opt)
+
+
+@pytest.fixture(scope="module")
+def generated():
+    """Built-in-like neutral-to-peak sequences with known AU curves (no blinks)."""
+    return truth.au_sequences(70, seed=0, blinks=0.0)
+
+
+def _bilateral_corr(weights: list[np.ndarray], seqs) -> dict[int, float]:
+    got = np.concatenate([aus.bilateral(w) for w in weights])
+    want = np.concatenate([aus.bilateral(s.aus) for s in seqs])
+    return {
+        au: float(np.corrcoef(got[:, j], want[:, j])[0, 1])
+        for j, au in enumerate(rb.BASIS_AUS)
+        if au in fm.AU_CODES
+    }
+
+
+def test_prepared_database_aus_correlate_with_truth(generated):
+    """What the motion graphs learn from (aligned, cleaned): r >= 0.9 for every AU."""
+    db = MotionDB(
+        [
+            Sequence(
+                frames=s.frames.astype(np.float32), label=s.label, subject=f"S{i}", source=str(i)
+            )
+            for i, s in enumerate(generated)
+        ],
+        {"spec": "truth"},
+    )
+    prepared = prepare(db, append_reversed=False)
+    weights, rms = [], []
+    for p in prepared.sequences:
+        frames = p.frames.astype(np.float64)
+        w = aus.solve_aus(frames, frames[0])
+        weights.append(w)
+        again = aus.resynthesise(w, frames[0])
+        rms.append(np.sqrt(((again - frames) ** 2).sum(-1).mean()) / aus.iod(frames[0]))
+    r = _bilateral_corr(weights, generated)
+    assert min(r.values()) >= 0.9, r
+    assert max(rms) <= 0.02
+
+
+def test_raw_tracks_resynthesise_within_2_percent_iod(generated):
+    """Tracker-like input (head motion, jitter): re-synthesis stays within 0.02 IOD."""
+    for s in generated[:35]:
+        aligned, neutral, _ = aus.align_to_neutral(s.frames)
+        w = aus.solve_aus(aligned, neutral)
+        again = aus.resynthesise(w, neutral)
+        assert np.sqrt(((again - aligned) ** 2).sum(-1).mean()) / aus.iod(neutral) <= 0.02
+
+
+def test_blinks_are_read_as_au45_on_raw_tracks():
+    seqs = truth.au_sequences(28, seed=5, blinks=1.0)
+    weights = [aus.solve_aus(*aus.align_to_neutral(s.frames)[:2]) for s in seqs]
+    got = np.concatenate([aus.bilateral(w)[:, -1] for w in weights])
+    want = np.concatenate([aus.bilateral(s.aus)[:, -1] for s in seqs])
+    assert np.corrcoef(got, want)[0, 1] >= 0.9
+
+
+def test_contempt_is_one_sided_and_arkit_follows():
+    seqs = [s for s in truth.au_sequences(14, seed=2, blinks=0.0) if s.label == "contempt"]
+    w = aus.solve_aus(*aus.align_to_neutral(seqs[0].frames)[:2])
+    peak = arkit.arkit_weights(w[-1])
+    i = arkit.ARKIT_INDEX
+    assert peak[i["mouthSmileLeft"]] > 0.4 > peak[i["mouthSmileRight"]] + 0.2
+
+
+def test_openface_scale_and_arkit_range():
+    w = np.zeros((2, rb.K))
+    w[0, rb.COLUMN_INDEX[(12, "L")]] = 0.6
+    w[1, rb.COLUMN_INDEX[(26, "B")]] = 1.4
+    r, c = aus.openface_aus(w)
+    assert r.shape == (2, 17) and c.shape == (2, 18)
+    assert r[0, aus.OPENFACE_AU_R.index(12)] == pytest.approx(3.0)
+    assert r[1, aus.OPENFACE_AU_R.index(26)] == 5.0  # clipped to OpenFace's 0-5
+    assert c[0, aus.OPENFACE_AU_C.index(12)] == 1 and c[0, aus.OPENFACE_AU_C.index(28)] == 0
+    shapes = arkit.arkit_weights(w)
+    assert shapes.shape == (2, 52) and shapes.min() >= 0 and shapes.max() <= 1
+    assert shapes[0, arkit.ARKIT_INDEX["mouthSmileLeft"]] == pytest.approx(0.6)
+    assert shapes[1, arkit.ARKIT_INDEX["jawOpen"]] == 1.0
+
+
+def test_arkit_names_are_apples_52():
+    assert len(arkit.ARKIT_52) == 52 == len(set(arkit.ARKIT_52))
+    assert arkit.ARKIT_52[:7] == (
+        "eyeBlinkLeft", "eyeLookDownLeft", "eyeLookInLeft", "eyeLookOutLeft",
+        "eyeLookUpLeft", "eyeSquintLeft", "eyeWideLeft",
+    )  # fmt: skip
+    assert arkit.ARKIT_52[14:18] == ("jawForward", "jawLeft", "jawRight", "jawOpen")
+    assert arkit.ARKIT_52[-1] == "tongueOut"
+
+
+def test_solver_is_deterministic_and_shape_checked(faces):
+    rng = np.random.default_rng(4)
+    frames = faces[:1, None] + rng.normal(0, 1, (1, 30, 68, 2))
+    a, b = aus.solve_aus(frames, faces[:1]), aus.solve_aus(frames, faces[:1])
+    assert a.tobytes() == b.tobytes()
+    with pytest.raises(ValueError, match=r"\(\.\.\., T, 68, 2\)"):
+        aus.solve_aus(np.zeros((30, 5, 2)), faces[0])
