@@ -96,13 +96,20 @@ def cmd_run(args: argparse.Namespace) -> int:
             args.scene,
         )
     t0 = time.perf_counter()
-    world = World(scene, seed=args.seed, record=True, record_stride=args.stride)
     stream = None
-    try:
-        if getattr(args, "stream", None):
-            from sim.rig.stream import open_stream
+    if getattr(args, "stream", None):  # a bad URL or a port in use is said before the run
+        from sim.rig.stream import open_stream
 
-            stream = open_stream(args.stream, world_neutral(world))
+        stream = open_stream(args.stream)
+    try:
+        world = World(scene, seed=args.seed, record=True, record_stride=args.stride)
+    except BaseException:
+        if stream is not None:
+            stream.close()
+        raise
+    try:
+        if stream is not None:
+            stream.neutral = world_neutral(world)
         ticks = world.ticks_for(seconds)
         for _ in progress(range(ticks), total=ticks, desc=f"{scene.name}"):
             world.step()

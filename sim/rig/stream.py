@@ -79,9 +79,10 @@ def parse_url(url: str) -> Endpoint:
 class Publisher:
     """Sends ticks from a worker thread; ``publish`` only enqueues (see module doc)."""
 
-    def __init__(self, endpoint: Endpoint, sender, neutral: np.ndarray) -> None:
+    def __init__(self, endpoint: Endpoint, sender, neutral: np.ndarray | None) -> None:
         self.endpoint = endpoint
-        self.neutral = np.asarray(neutral, dtype=np.float64)  # (68, 2) shared, or (N, 68, 2)
+        #: (68, 2) shared by all, or (N, 68, 2); may be set after opening, before publishing
+        self.neutral = None if neutral is None else np.asarray(neutral, dtype=np.float64)
         self.sent = 0  # messages handed to the socket
         self.dropped = 0  # ticks or messages dropped
         self._send = sender
@@ -113,6 +114,7 @@ class Publisher:
             if item is None:
                 return
             time, tick, names, poses, head = item
+            self.neutral = np.asarray(self.neutral, dtype=np.float64)
             if self.neutral.ndim == 2:  # one neutral: the crowd is T = N frames of one face
                 solver = solver or make_solver(self.neutral)
                 w = solve_weights(poses[None] - self.neutral, solver)[0]
@@ -246,7 +248,7 @@ class _OscSender:
         self.udp.close()
 
 
-def open_stream(url: str, neutral: np.ndarray) -> Publisher:
+def open_stream(url: str, neutral: np.ndarray | None = None) -> Publisher:
     """A publisher for ``url`` (see module doc); errors are one-line ``InputError``s.
 
     ``neutral`` (68, 2), or (N, 68, 2) one per character: the faces at rest.
