@@ -58,7 +58,7 @@ def test_api_reads_arrays_and_is_deterministic(cache, tmp_path):
     assert data == data2 and poses.tobytes() == poses2.tobytes()
     np.testing.assert_array_equal(aus, aus2)
     assert aus.shape == (17,) and shapes.shape == (52,) and poses.shape == (205, 68, 2)
-    assert 0 <= shapes.min() and shapes.max() <= 1 and aus.max() <= 5
+    assert shapes.min() >= 0 and shapes.max() <= 1 and aus.max() <= 5
 
 
 def test_api_errors_are_input_errors(cache, tmp_path):

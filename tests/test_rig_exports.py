@@ -30,18 +30,62 @@ def takes():
 def _openface_documented() -> list[str]:
     """OpenFace 2.2 FeatureExtraction's columns, written out group by group as its wiki
     (Output-Format) and RecorderCSV list them."""
-    cols = "frame face_id timestamp confidence success".split()
-    cols += (
-        "gaze_0_x gaze_0_y gaze_0_z gaze_1_x gaze_1_y gaze_1_z gaze_angle_x gaze_angle_y".split()
-    )
-    for a in "x y X Y Z".split():
+    cols = ["frame", "face_id", "timestamp", "confidence", "success"]
+    cols += [
+        "gaze_0_x",
+        "gaze_0_y",
+        "gaze_0_z",
+        "gaze_1_x",
+        "gaze_1_y",
+        "gaze_1_z",
+        "gaze_angle_x",
+        "gaze_angle_y",
+    ]
+    for a in ["x", "y", "X", "Y", "Z"]:
         cols += [f"eye_lmk_{a}_{i}" for i in range(56)]
-    cols += "pose_Tx pose_Ty pose_Tz pose_Rx pose_Ry pose_Rz".split()
-    for a in "x y X Y Z".split():
+    cols += ["pose_Tx", "pose_Ty", "pose_Tz", "pose_Rx", "pose_Ry", "pose_Rz"]
+    for a in ["x", "y", "X", "Y", "Z"]:
         cols += [f"{a}_{i}" for i in range(68)]
-    cols += "p_scale p_rx p_ry p_rz p_tx p_ty".split() + [f"p_{i}" for i in range(34)]
-    r = "01 02 04 05 06 07 09 10 12 14 15 17 20 23 25 26 45".split()
-    c = "01 02 04 05 06 07 09 10 12 14 15 17 20 23 25 26 28 45".split()
+    cols += ["p_scale", "p_rx", "p_ry", "p_rz", "p_tx", "p_ty"] + [f"p_{i}" for i in range(34)]
+    r = [
+        "01",
+        "02",
+        "04",
+        "05",
+        "06",
+        "07",
+        "09",
+        "10",
+        "12",
+        "14",
+        "15",
+        "17",
+        "20",
+        "23",
+        "25",
+        "26",
+        "45",
+    ]
+    c = [
+        "01",
+        "02",
+        "04",
+        "05",
+        "06",
+        "07",
+        "09",
+        "10",
+        "12",
+        "14",
+        "15",
+        "17",
+        "20",
+        "23",
+        "25",
+        "26",
+        "28",
+        "45",
+    ]
     return cols + [f"AU{a}_r" for a in r] + [f"AU{a}_c" for a in c]
 
 
@@ -72,19 +116,71 @@ def test_livelink_csv_has_live_link_faces_columns(takes, tmp_path):
     path = livelink.write_livelink_csv(tmp_path / "l.csv", takes[0], fps=30.0)
     lines = path.read_text().splitlines()
     head = lines[0].split(",")
-    expected = (
-        "Timecode,BlendShapeCount,EyeBlinkLeft,EyeLookDownLeft,EyeLookInLeft,EyeLookOutLeft,"
-        "EyeLookUpLeft,EyeSquintLeft,EyeWideLeft,EyeBlinkRight,EyeLookDownRight,EyeLookInRight,"
-        "EyeLookOutRight,EyeLookUpRight,EyeSquintRight,EyeWideRight,JawForward,JawRight,JawLeft,"
-        "JawOpen,MouthClose,MouthFunnel,MouthPucker,MouthRight,MouthLeft,MouthSmileLeft,"
-        "MouthSmileRight,MouthFrownLeft,MouthFrownRight,MouthDimpleLeft,MouthDimpleRight,"
-        "MouthStretchLeft,MouthStretchRight,MouthRollLower,MouthRollUpper,MouthShrugLower,"
-        "MouthShrugUpper,MouthPressLeft,MouthPressRight,MouthLowerDownLeft,MouthLowerDownRight,"
-        "MouthUpperUpLeft,MouthUpperUpRight,BrowDownLeft,BrowDownRight,BrowInnerUp,"
-        "BrowOuterUpLeft,BrowOuterUpRight,CheekPuff,CheekSquintLeft,CheekSquintRight,"
-        "NoseSneerLeft,NoseSneerRight,TongueOut,HeadYaw,HeadPitch,HeadRoll,LeftEyeYaw,"
-        "LeftEyePitch,LeftEyeRoll,RightEyeYaw,RightEyePitch,RightEyeRoll"
-    ).split(",")
+    expected = [
+        "Timecode",
+        "BlendShapeCount",
+        "EyeBlinkLeft",
+        "EyeLookDownLeft",
+        "EyeLookInLeft",
+        "EyeLookOutLeft",
+        "EyeLookUpLeft",
+        "EyeSquintLeft",
+        "EyeWideLeft",
+        "EyeBlinkRight",
+        "EyeLookDownRight",
+        "EyeLookInRight",
+        "EyeLookOutRight",
+        "EyeLookUpRight",
+        "EyeSquintRight",
+        "EyeWideRight",
+        "JawForward",
+        "JawRight",
+        "JawLeft",
+        "JawOpen",
+        "MouthClose",
+        "MouthFunnel",
+        "MouthPucker",
+        "MouthRight",
+        "MouthLeft",
+        "MouthSmileLeft",
+        "MouthSmileRight",
+        "MouthFrownLeft",
+        "MouthFrownRight",
+        "MouthDimpleLeft",
+        "MouthDimpleRight",
+        "MouthStretchLeft",
+        "MouthStretchRight",
+        "MouthRollLower",
+        "MouthRollUpper",
+        "MouthShrugLower",
+        "MouthShrugUpper",
+        "MouthPressLeft",
+        "MouthPressRight",
+        "MouthLowerDownLeft",
+        "MouthLowerDownRight",
+        "MouthUpperUpLeft",
+        "MouthUpperUpRight",
+        "BrowDownLeft",
+        "BrowDownRight",
+        "BrowInnerUp",
+        "BrowOuterUpLeft",
+        "BrowOuterUpRight",
+        "CheekPuff",
+        "CheekSquintLeft",
+        "CheekSquintRight",
+        "NoseSneerLeft",
+        "NoseSneerRight",
+        "TongueOut",
+        "HeadYaw",
+        "HeadPitch",
+        "HeadRoll",
+        "LeftEyeYaw",
+        "LeftEyePitch",
+        "LeftEyeRoll",
+        "RightEyeYaw",
+        "RightEyePitch",
+        "RightEyeRoll",
+    ]
     assert head == expected
     rows = [line.split(",") for line in lines[1:]]
     assert [r[0] for r in rows[:3]] == ["00:00:00:00.000", "00:00:00:01.000", "00:00:00:02.000"]
