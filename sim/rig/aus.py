@@ -260,14 +260,20 @@ def solve_aus(frames: np.ndarray, neutral: np.ndarray) -> np.ndarray:
     ndarray, shape (..., T, K)
         Weights per basis column, 1.0 = full intensity.
     """
-    frames = np.asarray(frames, dtype=np.float64)
+    frames = np.asarray(frames)  # float32 tracks stay float32 until a chunk is solved
     neutral = np.asarray(neutral, dtype=np.float64)
     if frames.ndim < 3 or frames.shape[-2:] != (68, 2):
         raise ValueError(f"expected frames of shape (..., T, 68, 2), got {frames.shape}")
-    lead = frames.shape[:-3]
+    lead, t = frames.shape[:-3], frames.shape[-3]
     neutral = np.broadcast_to(neutral, (*lead, 68, 2)).reshape(-1, 68, 2)
-    disp = frames.reshape(-1, *frames.shape[-3:]) - neutral[:, None]
-    return solve_weights(disp, make_solver(neutral)).reshape(*lead, frames.shape[-3], rb.K)
+    flat = frames.reshape(-1, t, 68, 2)
+    solver = make_solver(neutral)
+    out = np.empty((flat.shape[0], t, rb.K))
+    step = max(CHUNK, CHUNK * 64 // flat.shape[0])  # bounded memory for long crowd takes
+    for lo in range(0, t, step):
+        disp = flat[:, lo : lo + step].astype(np.float64) - neutral[:, None]
+        out[:, lo : lo + step] = solve_weights(disp, solver)
+    return out.reshape(*lead, t, rb.K)
 
 
 def resynthesise(weights: np.ndarray, neutral: np.ndarray) -> np.ndarray:

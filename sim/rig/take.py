@@ -77,7 +77,7 @@ def takes_from_aligned(
     neutral : ndarray, shape (68, 2) or (N, 68, 2)
     times : ndarray, shape (T,)
     """
-    frames = np.asarray(frames, dtype=np.float64)
+    frames = np.asarray(frames)  # recorded tracks are float32: no float64 copy of them all
     t, n = frames.shape[:2]
     neutral = np.broadcast_to(np.asarray(neutral, dtype=np.float64), (n, 68, 2))
     by_face = frames.transpose(1, 0, 2, 3)  # (N, T, 68, 2)
