@@ -232,9 +232,11 @@ def _sweep(
         rhs = c[..., cols] - w @ gram[:, :, cols]  # (n, t, Kb)
         if len(cols) == 1:  # one AU: the clipped 1D least squares
             x = np.maximum(rhs / block.gram[:, :, 0][:, None], 0.0)
-        elif subsets[b] is None:
-            x, subsets[b] = _enumerate(rhs, block)
         else:  # most frames keep last sweep's subset: only the others are searched
+            if subsets[b] is None:  # first sweep: guess the unconstrained solution's support
+                full = rhs @ block.inverse[:, -1]  # subset S-1 holds every column
+                bits = 1 << np.arange(len(cols) - 1, -1, -1)  # product() order of masks
+                subsets[b] = ((full > 0) * bits).sum(-1)
             x, ok = _recheck(rhs, block, subsets[b])
             redo = np.nonzero(~ok)
             if redo[0].size and solver.n_faces == 1:
