@@ -132,7 +132,7 @@ class Crowd:
 
 def load(scene: str | Path, seed: int | None = None, record: bool = True) -> Crowd:
     """Load a scene YAML and build its world (motion graphs from the cache)."""
+    from sim.assembly import build_world
     from sim.scene import load_scene
-    from sim.world import World
 
-    return Crowd(World(load_scene(scene), seed=seed, record=record))
+    return Crowd(build_world(load_scene(scene), seed=seed, record=record))

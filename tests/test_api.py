@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_world_fakes import graph_cache
+from fakes import graph_cache
 
 from sim.errors import InputError
 

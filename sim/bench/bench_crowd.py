@@ -22,21 +22,21 @@ import dataclasses
 import statistics
 import time
 import tracemalloc
-from pathlib import Path
 
 import numpy as np
 
-from bench.core import Bench, Record
+from sim.bench.core import Bench, Record
 
-SCENE = Path(__file__).resolve().parents[1] / "scenes" / "crowd10k.yaml"
+SCENE = "crowd10k.yaml"  # a shipped scene
 WARMUP_S = 3.0
 TARGET_10K_MS = 1000.0 / 60.0
 
 
 def _scene(n: int):
     from sim.scene import load_scene
+    from sim.scene.shipped import shipped_scene
 
-    scene = load_scene(SCENE)
+    scene = load_scene(shipped_scene(SCENE))
     side = float(np.sqrt(n) - 1)  # 1 m apart
     scene.crowds[0] = dataclasses.replace(scene.crowds[0], count=n, size=(side, side))
     scene.events = []  # the bench drives the stimuli itself
@@ -44,16 +44,16 @@ def _scene(n: int):
 
 
 def _graphs(scene):
-    from sim.world import scene_graphs
+    from sim.assembly import scene_graphs
 
     return scene_graphs(scene)
 
 
 def _tick_times(n: int, seconds: float) -> tuple[list[float], dict]:
-    from sim.world import World
+    from sim.assembly import build_world
 
     scene = _scene(n)
-    world = World(scene, graphs=_graphs(scene))
+    world = build_world(scene, graphs=_graphs(scene))
     try:
         rng = np.random.default_rng(0)
         per_tick, acc = n * 0.01 / world.tick_rate, 0.0
@@ -100,12 +100,12 @@ def _ticks(quick: bool) -> list[Record]:
 
 
 def _allocated(n: int, graphs) -> tuple[int, int]:
-    from sim.world import World
+    from sim.assembly import build_world
 
     scene = _scene(n)
     tracemalloc.start()
     base = tracemalloc.get_traced_memory()[0]
-    world = World(scene, graphs=graphs)
+    world = build_world(scene, graphs=graphs)
     used = tracemalloc.get_traced_memory()[0] - base
     tracemalloc.stop()
     pools = world.nbytes()

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bench.core import Bench, Record, median_time
+from sim.bench.core import Bench, Record, median_time
 
 FRAMES = 20_000
 
