@@ -104,8 +104,20 @@ def build_world(
     mindmaps = [scene.mindmaps[m] for m in layout.mindmaps]
     tracks = Tracks() if record else None
     systems = _systems(
-        scene, layout, tables, index, clock, queues, rng, actions, store, clips, idle, components,
-        tracks, max(1, int(record_stride)),
+        scene,
+        layout,
+        tables,
+        index,
+        clock,
+        queues,
+        rng,
+        actions,
+        store,
+        clips,
+        idle,
+        components,
+        tracks,
+        max(1, int(record_stride)),
     )
     return World(
         scene=scene,
@@ -186,8 +198,20 @@ def _components(layout: Layout, tables: Tables, scene: Scene) -> list[tuple]:
 
 
 def _systems(
-    scene, layout, tables, index, clock, queues, rng, actions, store, clips, idle, components,
-    tracks, stride,
+    scene,
+    layout,
+    tables,
+    index,
+    clock,
+    queues,
+    rng,
+    actions,
+    store,
+    clips,
+    idle,
+    components,
+    tracks,
+    stride,
 ) -> dict:
     t = tables
     targets, sources = event_targets(scene, layout)
@@ -200,8 +224,19 @@ def _systems(
             t.placement, t.contagion, clock, queues, scene.perception, index
         ),
         "stimulus": StimulusSystem(
-            t.placement, t.mood, t.contagion, t.face, clock, queues, rng, mindmaps,
-            tuple(scene.emotions), chars, affs, knows, actions,
+            t.placement,
+            t.mood,
+            t.contagion,
+            t.face,
+            clock,
+            queues,
+            rng,
+            mindmaps,
+            tuple(scene.emotions),
+            chars,
+            affs,
+            knows,
+            actions,
         ),
         "decay": DecaySystem(t.placement, t.mood, t.decay, t.face, clock, queues, actions),
         "synthesis": SynthesisSystem(t.face, t.requests, store, clips, queues, rng, scene.face),

@@ -334,3 +334,11 @@ def test_export_kinds_and_names_are_checked(takes, tmp_path):
     )
     z = np.load(tmp_path / "aus.npz", allow_pickle=False)
     assert z["au_r"].shape == (3, takes[0].n_frames, 17) and z["arkit"].shape[-1] == 52
+
+
+def test_glb_size_is_bounded(takes, monkeypatch):
+    size = len(gltf.glb_bytes(takes))
+    assert 0.8 < gltf.glb_size(takes) / size < 1.25  # the estimate the limit is checked on
+    monkeypatch.setattr(gltf, "MAX_GLB_BYTES", size // 2)
+    with pytest.raises(InputError, match="would take about .* GiB"):
+        gltf.glb_bytes(takes)

@@ -137,3 +137,9 @@ def test_a_missing_extra_names_it(clip, monkeypatch):
         stream.open_stream("zmq://127.0.0.1:5999", clip[1])
     with pytest.raises(InputError, match=r"python-osc is not installed.*crowdface\[stream\]"):
         stream.open_stream("osc://127.0.0.1:5999", clip[1])
+
+
+def test_osc_addresses_escape_reserved_characters():
+    assert stream.osc_name("ann") == "ann"
+    assert stream.osc_name("a b/c#d") == "a_b_c_d"
+    assert stream.osc_name("") == "_"

@@ -39,8 +39,12 @@ def test_wheel_holds_the_three_packages_and_the_scenes(wheel):
     names = zipfile.ZipFile(wheel).namelist()
     top = {n.split("/")[0] for n in names if not n.split("/")[0].endswith(".dist-info")}
     assert top == {"sim", "systems", "components"}  # no tests, no top-level bench
-    for need in ("sim/scenes/plaza.yaml", "sim/scenes/mindmaps/villager.yaml",
-                 "sim/bench/registry.py", "sim/viewer/shaders/crowd.vert.glsl"):
+    for need in (
+        "sim/scenes/plaza.yaml",
+        "sim/scenes/mindmaps/villager.yaml",
+        "sim/bench/registry.py",
+        "sim/viewer/shaders/crowd.vert.glsl",
+    ):
         assert need in names
 
 
@@ -50,7 +54,9 @@ def test_installed_wheel_runs_the_demo(wheel, tmp_path, tmp_path_factory):
     py = venv / "bin" / "python"
     site = subprocess.run(
         [py, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-        check=True, capture_output=True, text=True,
+        check=True,
+        capture_output=True,
+        text=True,
     ).stdout.strip()
     (Path(site) / "borrowed-deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
     pip = [sys.executable, "-m", "pip", "--python", str(py), "install", "-q", "--no-deps"]
@@ -61,12 +67,20 @@ def test_installed_wheel_runs_the_demo(wheel, tmp_path, tmp_path_factory):
     env.pop("PYTHONPATH", None)
     where = subprocess.run(
         [py, "-c", "import sim; print(sim.__file__)"],
-        cwd=elsewhere, env=env, check=True, capture_output=True, text=True,
+        cwd=elsewhere,
+        env=env,
+        check=True,
+        capture_output=True,
+        text=True,
     ).stdout
     assert where.startswith(site), where  # the wheel's sim, not the checkout's
     r = subprocess.run(
         [venv / "bin" / "crowdface", "demo", "--seconds", "1", "--render", "none", "--json"],
-        cwd=elsewhere, env=env, capture_output=True, text=True, timeout=300,
+        cwd=elsewhere,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert r.returncode == 0, r.stderr
     assert (elsewhere / "out" / "tracks.npz").is_file()

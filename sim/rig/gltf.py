@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.atomic import atomic_path
+from sim.errors import InputError
 from sim.rig import basis as rb
 from sim.rig.arkit import ARKIT_52, TABLE
 from sim.rig.take import FaceTake
@@ -103,8 +104,25 @@ def _to_3d(points: np.ndarray, origin: np.ndarray, metres_per_unit: float) -> np
     return out
 
 
+#: Largest .glb written (a GLB's length field is 32-bit; importers choke well before).
+MAX_GLB_BYTES = 1 << 30
+
+
+def glb_size(takes: list[FaceTake]) -> int:
+    """About how many bytes ``glb_bytes(takes)`` takes (targets and weights dominate)."""
+    per = 68 * 12 * (1 + len(ARKIT_52)) + 600  # positions, targets, indices
+    return sum(per + t.n_frames * 4 * (1 + len(ARKIT_52)) for t in takes) + 4000 * len(takes)
+
+
 def glb_bytes(takes: list[FaceTake], spacing: float = 0.25) -> bytes:
     """The .glb file of ``takes`` (one node, mesh and animation each), as bytes."""
+    if glb_size(takes) > MAX_GLB_BYTES:
+        raise InputError(
+            f"a glTF of {len(takes)} characters would take about {glb_size(takes) / 2**30:.1f} "
+            f"GiB (limit {MAX_GLB_BYTES / 2**30:.0f} GiB); export fewer frames (--stride) or "
+            "use --export livelink / aus",
+            "--export gltf",
+        )
     buf = _Buffer()
     nodes, meshes, animations = [], [], []
     for i, take in enumerate(takes):

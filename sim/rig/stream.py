@@ -16,8 +16,9 @@ JSON body ``{"name", "tick", "time", "aus": {"AU01": r, ...}, "blendshapes":
 ``osc://HOST:PORT`` sends OSC bundles over UDP: per tick ``/crowdface/tick`` (int tick,
 float time), then per character ``/crowdface/NAME/aus`` (17 floats, OpenFace's AU_r
 order), ``/crowdface/NAME/arkit`` (52 floats, Apple's order) and ``/crowdface/NAME/head``
-(roll, scale, x, y). A tick's messages are packed into bundles of at most
-``OSC_BUNDLE_BYTES`` (UDP datagrams), in order; small crowds get one bundle per tick.
+(roll, scale, x, y); OSC's reserved characters in NAME become ``_``. A tick's messages
+are packed into bundles of at most ``OSC_BUNDLE_BYTES`` (UDP datagrams), in order; small
+crowds get one bundle per tick.
 
 Both need optional extras: ``pip install crowdface[stream]`` (pyzmq, python-osc).
 """
@@ -197,6 +198,14 @@ class _ZmqSender:
         self.ctx.term()
 
 
+_OSC_RESERVED = str.maketrans({c: "_" for c in " #*,/?[]{}"})
+
+
+def osc_name(name: str) -> str:
+    """``name`` as one OSC address part (OSC reserves `` #*,/?[]{}``: each becomes ``_``)."""
+    return name.translate(_OSC_RESERVED) or "_"
+
+
 class _OscSender:
     def __init__(self, ep: Endpoint) -> None:
         try:
@@ -224,7 +233,8 @@ class _OscSender:
 
     def __call__(self, pub: Publisher, time, tick, names, r, shapes, head) -> None:
         msgs = [self._message("/crowdface/tick", [int(tick), float(time)])]
-        for i, nm in enumerate(names):
+        for i, name in enumerate(names):
+            nm = osc_name(name)
             msgs.append(self._message(f"/crowdface/{nm}/aus", [float(v) for v in r[i]]))
             msgs.append(self._message(f"/crowdface/{nm}/arkit", [float(v) for v in shapes[i]]))
             msgs.append(self._message(f"/crowdface/{nm}/head", [float(v) for v in head[i]]))
