@@ -164,3 +164,19 @@ def test_solver_is_deterministic_and_shape_checked(faces):
     assert a.tobytes() == b.tobytes()
     with pytest.raises(ValueError, match=r"\(\.\.\., T, 68, 2\)"):
         aus.solve_aus(np.zeros((30, 5, 2)), faces[0])
+
+
+def test_builtin_database_peaks_match_the_generators_intensities():
+    """The built-in database itself, as a tracker would give it (head motion, jitter):
+    each sequence ends at its AUs' peak, which ``builtin.Truth.intensity`` records."""
+    from sim.data.builtin import generate_with_truth
+
+    db, truths = generate_with_truth("builtin", 0)
+    got, want = [], []
+    for seq, t in zip(db.sequences, truths, strict=True):
+        aligned, neutral, _ = aus.align_to_neutral(seq.frames)
+        got.append(aus.bilateral(aus.solve_aus(aligned[-1:], neutral))[0, : len(fm.AU_CODES)])
+        want.append(t.intensity)
+    got, want = np.array(got), np.array(want)
+    r = {au: np.corrcoef(got[:, j], want[:, j])[0, 1] for j, au in enumerate(fm.AU_CODES)}
+    assert min(r.values()) >= 0.9, r
