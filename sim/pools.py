@@ -14,13 +14,12 @@ import numpy as np
 from sim.behaviour.decay import DecayPool
 from sim.behaviour.mindmap import MindMap
 from sim.data.labels import LABELS
+from sim.motion.playback import BLEND_FRAMES  # noqa: F401  (re-exported)
 
 # Face states (``CrowdPools.state``).
 IDLE, PLAYING, HOLDING = 0, 1, 2
 # Clip kinds (``CrowdPools.kind``): what plays and what follows it.
 ACTION, HINT, NEUTRAL = 0, 1, 2
-#: Frames over which a clip's start blends from the face's pose (no jumps).
-BLEND_FRAMES = 6.0
 
 
 class CrowdPools:

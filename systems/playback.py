@@ -10,7 +10,6 @@ import numpy as np
 from components import FaceTrack
 from sim.pools import (
     ACTION,
-    BLEND_FRAMES,
     HINT,
     HOLDING,
     IDLE,
@@ -22,6 +21,7 @@ from sim.pools import (
     Requests,
     TickQueues,
 )
+from sim.motion.playback import play_clips
 from sim.scene.schema import FaceSettings
 from systems.idle import IdleLink
 
@@ -58,16 +58,11 @@ class PlaybackSystem(esper.Processor):
         playing = np.nonzero(p.state == PLAYING)[0]
         if len(playing):
             cid = p.clip_id[playing]
-            p.cursor[playing] += self.fps * dt
-            last = st.lengths[cid].astype(np.int64) - 1
-            frame = np.minimum(p.cursor[playing].astype(np.int64), last)
-            pose = st.frames[st.offsets[cid] + frame]
-            fresh = p.cursor[playing] < BLEND_FRAMES
-            if fresh.any():
-                w = 1.0 - p.cursor[playing[fresh]] / BLEND_FRAMES
-                pose[fresh] += p.offset[playing[fresh]] * w[:, None, None]
+            pose, done = play_clips(
+                st.frames, st.offsets, st.lengths, p.clip_id, p.cursor, p.offset, playing,
+                self.fps * dt,
+            )
             p.pose[playing] = pose
-            done = frame >= last
             if done.any():
                 self.finish(playing[done], cid[done])
         if len(holding):

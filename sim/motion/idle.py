@@ -22,7 +22,7 @@ moving face only once it has moved ``precision_px`` since its last write.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -59,6 +59,8 @@ class IdleState:
         Pose must be written even if not moving (just started or re-anchored).
     last_dt : float
         The ``dt`` of the last ``advance`` (faces that moved during it are written).
+    last_rows, last_w : ndarray, shape (k,)
+        Rows the last ``write_poses`` wrote and their blend weights (what a bake records).
     """
 
     anchor: np.ndarray
@@ -72,6 +74,8 @@ class IdleState:
     written: np.ndarray
     dirty: np.ndarray
     last_dt: float = 0.0
+    last_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    last_w: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
 
     @property
     def n(self) -> int:
@@ -127,14 +131,12 @@ class IdleMotion:
         self._neutral = neutral.reshape(-1)
         self.names: list[str] = []
         self.n_nodes: list[int] = []
-        self._cols: list[slice | np.ndarray] = []
+        self._cols: list[slice | np.ndarray] = []  # per region: its columns of a flat pose
         self._poses: list[np.ndarray] = []  # (N, Lr * 2) absolute node poses
         self._cand: list[tuple[np.ndarray, np.ndarray]] = []
         for name, g in graphs.regions.items():
             lm = np.asarray(g.landmarks, dtype=np.int64)
-            cols = np.stack([2 * lm, 2 * lm + 1], axis=1).ravel()
-            contiguous = bool(np.all(np.diff(cols) == 1))
-            self._cols.append(slice(int(cols[0]), int(cols[-1]) + 1) if contiguous else cols)
+            self._cols.append(column_index(np.stack([2 * lm, 2 * lm + 1], axis=1).ravel()))
             disp = np.asarray(g.disp, dtype=np.float32)
             self._poses.append((neutral[lm][None] + disp).reshape(len(disp), -1))
             self._cand.append(_candidates(Neighbours(g), disp, max_offset_px))
@@ -242,12 +244,14 @@ class IdleMotion:
             keep |= state.dirty[rows]
             rows, w = rows[keep], w[keep]
         if rows.size:
-            pose = state.delta.take(rows, axis=0)
-            pose *= w[:, None]
-            pose += state.base.take(rows, axis=0)
-            flat[rows] = pose
+            flat[rows] = blend(state.base.take(rows, axis=0), state.delta.take(rows, axis=0), w)
             state.written[rows] = w
+        state.last_rows, state.last_w = rows, w
         state.dirty &= ~mask
+
+    def tables(self) -> IdleTables:
+        """The node pose tables idle poses are made from (what a bake's face pass needs)."""
+        return IdleTables(self._neutral, tuple(self._cols), tuple(self._poses))
 
     # -- helpers -------------------------------------------------------------------
 
@@ -258,12 +262,7 @@ class IdleMotion:
 
     def _rebase(self, state: IdleState, rows: np.ndarray) -> None:
         """Store the start pose and pose change of the current hop of ``rows``."""
-        base = np.repeat(self._neutral[None], rows.size, axis=0)
-        delta = np.zeros_like(base)
-        for r in range(len(self.names)):
-            a = self._poses[r].take(state.prev[r, rows], axis=0)
-            base[:, self._cols[r]] = a
-            delta[:, self._cols[r]] = self._poses[r].take(state.cur[r, rows], axis=0) - a
+        base, delta = self.tables().hop(state.prev[:, rows], state.cur[:, rows])
         state.base[rows] = base
         state.delta[rows] = delta
         state.reach[rows] = np.abs(delta).max(axis=1)
@@ -300,6 +299,51 @@ class IdleMotion:
         if len({len(v) for v in rows}) != 1:
             raise SynthesisError("start nodes of different lengths per region", "nodes")
         return np.stack([self._check_nodes(r, v) for r, v in enumerate(rows)])
+
+
+@dataclass(frozen=True, slots=True)
+class IdleTables:
+    """Absolute node poses per region: all an idle pose is made of.
+
+    Attributes
+    ----------
+    neutral : ndarray, shape (2 L,), float32
+        The mean neutral face, flattened (x, y per landmark).
+    cols : tuple of slice or ndarray, shape (2 Lr,), int64
+        Per region, its columns of a flat pose (``column_index``).
+    poses : tuple of ndarray, shape (N_r, 2 Lr), float32
+        Per region, the absolute pose of each of its graph nodes.
+    """
+
+    neutral: np.ndarray
+    cols: tuple[slice | np.ndarray, ...]
+    poses: tuple[np.ndarray, ...]
+
+    def hop(self, prev: np.ndarray, cur: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Start pose and pose change (k, 2 L) of hops ``prev`` -> ``cur`` (R, k) nodes."""
+        k = prev.shape[1]
+        base = np.repeat(self.neutral[None], k, axis=0)
+        delta = np.zeros_like(base)
+        for r, (cols, poses) in enumerate(zip(self.cols, self.poses, strict=True)):
+            a = poses.take(prev[r], axis=0)
+            base[:, cols] = a
+            delta[:, cols] = poses.take(cur[r], axis=0) - a
+        return base, delta
+
+
+def column_index(cols: np.ndarray) -> slice | np.ndarray:
+    """``cols`` (m,) as a slice when contiguous (assignments through a slice are faster)."""
+    cols = np.asarray(cols, dtype=np.int64)
+    if cols.size and bool(np.all(np.diff(cols) == 1)):
+        return slice(int(cols[0]), int(cols[-1]) + 1)
+    return cols
+
+
+def blend(base: np.ndarray, delta: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Idle poses ``base + w * delta``: base, delta (k, 2 L) float32 (delta reused), w (k,)."""
+    delta *= w[:, None]
+    delta += base
+    return delta
 
 
 def _candidates(nb: Neighbours, disp: np.ndarray, max_px: float) -> tuple[np.ndarray, np.ndarray]:
