@@ -8,6 +8,7 @@ import esper
 import numpy as np
 
 from components import FaceTrack
+from sim.motion.playback import play_clips
 from sim.pools import (
     ACTION,
     HINT,
@@ -21,7 +22,6 @@ from sim.pools import (
     Requests,
     TickQueues,
 )
-from sim.motion.playback import play_clips
 from sim.scene.schema import FaceSettings
 from systems.idle import IdleLink
 
@@ -59,7 +59,13 @@ class PlaybackSystem(esper.Processor):
         if len(playing):
             cid = p.clip_id[playing]
             pose, done = play_clips(
-                st.frames, st.offsets, st.lengths, p.clip_id, p.cursor, p.offset, playing,
+                st.frames,
+                st.offsets,
+                st.lengths,
+                p.clip_id,
+                p.cursor,
+                p.offset,
+                playing,
                 self.fps * dt,
             )
             p.pose[playing] = pose
