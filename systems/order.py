@@ -14,6 +14,8 @@ PRIORITY: dict[str, int] = {
     "decay": 50,
     "synthesis": 40,
     "idle": 30,
+    "bake_schedule": 25,  # bakes only: reads this tick's starts and idle writes
     "playback": 20,
     "recorder": 10,
+    "bake_keyframes": 5,  # bakes only: moods and keyframes once the tick is done
 }

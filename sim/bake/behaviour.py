@@ -1,0 +1,61 @@
+"""The behaviour pass of a bake: the normal world, watched by the recording systems."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import esper
+import numpy as np
+
+from sim.bake.schedule import Schedule, ScheduleBuilder
+from sim.world import CLIP_FPS, World
+from systems.bake import BakeSink, KeyframeRecorder, ScheduleRecorder
+from systems.order import PRIORITY
+
+
+class MemorySink:
+    """Keeps keyframes and moods in memory (small bakes, tests)."""
+
+    def __init__(self) -> None:
+        self.keyframes: dict[int, dict[str, np.ndarray]] = {}
+        self.moods: list[np.ndarray] = []
+
+    def keyframe(self, index: int, columns: dict[str, np.ndarray]) -> None:
+        self.keyframes[index] = columns
+
+    def mood(self, tick: int, mood: np.ndarray) -> None:
+        self.moods.append(mood.copy())
+
+
+def behaviour_pass(
+    world: World,
+    ticks: int,
+    keyframe_every: int,
+    sink: BakeSink,
+    on_tick: Callable[[int], None] | None = None,
+) -> Schedule:
+    """Run ``world`` (fresh, at tick 0) for ``ticks`` ticks; return its face schedule.
+
+    Keyframe 0 (the state before the first tick) and every ``keyframe_every``-th one
+    after it, and each tick's moods, go to ``sink``.
+    """
+    if world.tick != 0:
+        raise ValueError(f"a behaviour pass starts at tick 0, the world is at {world.tick}")
+    p = world.pools
+    regions = 0 if world.idle is None else int(world.idle.state.prev.shape[0])
+    step = CLIP_FPS * world.dt  # the step PlaybackSystem advances cursors by
+    builder = ScheduleBuilder(len(world.names), p.pose.shape[1], regions, step, keyframe_every)
+    sched = ScheduleRecorder(p, world.store, world.idle, world.clock, builder)
+    keys = KeyframeRecorder(p, world.idle, world.clock, keyframe_every, sink)
+    sink.keyframe(0, keys.snapshot())
+    previous = esper.current_world
+    esper.switch_world(world._ctx)  # the world's own esper context
+    esper.add_processor(sched, priority=PRIORITY["bake_schedule"])
+    esper.add_processor(keys, priority=PRIORITY["bake_keyframes"])
+    esper.switch_world(previous)
+    for _ in range(ticks):
+        world.step()
+        if on_tick is not None:
+            on_tick(world.tick)
+    tables = None if world.idle is None else world.idle.motion.tables()
+    return builder.build(ticks, tables)
