@@ -17,7 +17,7 @@ from sim import __version__
 from sim.errors import CrowdfaceError
 
 #: Sub-command modules, in the order ``crowdface --help`` lists them.
-COMMANDS = ("run", "view", "db", "graph", "synth", "mindmap", "bench")
+COMMANDS = ("run", "view", "db", "graph", "synth", "mindmap", "bake", "bench")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -64,6 +64,10 @@ class MindMapError(SceneError):
     """A mind map (inline in a scene or in its own YAML file) is invalid."""
 
 
+class BakeError(InputError):
+    """A bake cannot go on: extra missing, scheduler unreachable, store full or foreign."""
+
+
 class ViewerError(CrowdfaceError):
     """No display or no EGL: the viewer cannot start. CLI exit code 2."""
 

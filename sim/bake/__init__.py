@@ -1,0 +1,1 @@
+"""Film-scale bakes: behaviour pass, face pass on Dask, Zarr store (``crowdface bake``)."""

@@ -1,0 +1,280 @@
+"""The Zarr store of a bake: its layout, the schedule inside it, and one face-pass task.
+
+Layout of ``DIR.zarr`` (a Zarr v3 group; arrays carry dimension names for xarray)::
+
+    landmarks       (tick, character, landmark, xy)  float32 | float16, chunks (ct, cn, L, 2)
+    moods           (tick, character, emotion)       float32, chunks (ct, cn, E)
+    times           (tick,)  seconds                 positions (character, xy) metres
+    names, crowd    (character,) strings             emotions (emotion,) strings
+    events          (event,) one JSON record per stimulus received (events.jsonl's lines)
+    chunk_checksum  (tick chunk, character chunk) uint64: 0 = not written yet
+    schedule/       what the face pass reads: clip bank, event tables, keyframes, idle poses
+    attrs           scene, seed, crowdface version, tick_rate, chunk, dtype, digest, complete
+
+A landmark chunk counts as written once its checksum (blake2b of its bytes) is in
+``chunk_checksum``; the checksum is stored after the chunk, and every chunk file is
+written to a temporary name and renamed (Zarr's local store), so a reader can trust
+any chunk whose checksum is set and matches, during a bake, after a crash and after
+it. ``attrs["complete"]`` is true once every chunk is written and verified.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sim.bake.face import EVENTS, ChunkInput, face_chunk, select_events
+from sim.bake.schedule import KEYFRAME_FIELDS, Schedule
+from sim.motion.idle import IdleTables, column_index
+
+FORMAT = 1
+DTYPES = ("float32", "float16")
+
+
+@dataclass(frozen=True, slots=True)
+class Layout:
+    """Sizes and chunking of a bake: T ticks, N characters, L landmarks, E emotions."""
+
+    ticks: int
+    chars: int
+    landmarks: int
+    emotions: int
+    regions: int
+    chunk_ticks: int
+    chunk_chars: int
+    dtype: str = "float32"
+
+    @property
+    def grid(self) -> tuple[int, int]:
+        """Number of (tick, character) chunks."""
+        return -(-self.ticks // self.chunk_ticks), -(-self.chars // self.chunk_chars)
+
+    def bounds(self, ti: int, ci: int) -> tuple[int, int, int, int]:
+        """t0, t1, c0, c1 of chunk (ti, ci)."""
+        t0, c0 = ti * self.chunk_ticks, ci * self.chunk_chars
+        return (
+            t0,
+            min(self.ticks, t0 + self.chunk_ticks),
+            c0,
+            min(self.chars, c0 + self.chunk_chars),
+        )
+
+    @property
+    def keyframes(self) -> int:
+        return self.grid[0]
+
+
+def checksum(data: np.ndarray) -> int:
+    """A nonzero 64-bit checksum of an array's bytes (C order)."""
+    h = hashlib.blake2b(np.ascontiguousarray(data).view(np.uint8).reshape(-1), digest_size=8)
+    return int.from_bytes(h.digest(), "little") or 1
+
+
+def create(path: Path, layout: Layout, attrs: dict[str, Any], static: dict[str, np.ndarray]):
+    """Create a fresh store (overwriting ``path``) with empty output arrays."""
+    import zarr
+
+    g = zarr.open_group(str(path), mode="w", zarr_format=3)
+    lo = layout
+    ct, cn = lo.chunk_ticks, lo.chunk_chars
+    g.create_array(
+        "landmarks", shape=(lo.ticks, lo.chars, lo.landmarks, 2), chunks=(ct, cn, lo.landmarks, 2),
+        dtype=lo.dtype, fill_value=np.nan, dimension_names=["tick", "character", "landmark", "xy"],
+    )  # fmt: skip
+    g.create_array(
+        "moods", shape=(lo.ticks, lo.chars, lo.emotions), chunks=(ct, cn, lo.emotions),
+        dtype="float32", fill_value=np.nan, dimension_names=["tick", "character", "emotion"],
+    )  # fmt: skip
+    g.create_array(
+        "chunk_checksum", shape=lo.grid, chunks=(1, 1), dtype="uint64", fill_value=0,
+        dimension_names=["tick_chunk", "character_chunk"],
+    )  # fmt: skip
+    dims = {
+        "times": ["tick"], "positions": ["character", "xy"], "names": ["character"],
+        "crowd": ["character"], "emotions": ["emotion"],
+    }  # fmt: skip
+    for name, arr in static.items():
+        _put(g, name, arr, dims[name])
+    sg = g.create_group("schedule")
+    n = lo.chars
+    kf = {
+        "pose": ((n, lo.landmarks, 2), "float32"), "offset": ((n, lo.landmarks, 2), "float32"),
+        "cursor": ((n,), "float32"), "clip": ((n,), "int32"), "playing": ((n,), "bool"),
+        "prev": ((n, lo.regions), "int32"), "cur": ((n, lo.regions), "int32"),
+    }  # fmt: skip
+    for name, (shape, dt) in kf.items():
+        sg.create_array(
+            f"kf_{name}", shape=(lo.keyframes, *shape), chunks=(1, cn, *shape[1:]), dtype=dt,
+        )  # fmt: skip
+    g.attrs.update({**attrs, "complete": False, "digest": None})
+    return g
+
+
+def _put(g, name: str, arr: np.ndarray, dims: list[str] | None = None) -> None:
+    arr = np.asarray(arr)
+    if arr.dtype.kind in "US":
+        a = g.create_array(name, shape=arr.shape, dtype=str, dimension_names=dims, overwrite=True)
+        if arr.size:
+            a[...] = arr.astype(object)
+        return
+    g.create_array(name, data=arr, chunks=_chunks_1m(arr), dimension_names=dims, overwrite=True)
+
+
+def _chunks_1m(arr: np.ndarray) -> tuple[int, ...]:
+    """Chunks of about 1M elements along the first axis (event tables, clip bank)."""
+    if arr.ndim == 0:
+        return ()
+    inner = int(np.prod(arr.shape[1:])) or 1
+    return (max(1, min(len(arr), (1 << 20) // inner)), *arr.shape[1:])
+
+
+class StoreSink:
+    """Behaviour-pass sink: writes moods and keyframes into the store (when ``write``)
+    and hashes everything the face pass depends on into ``digest``."""
+
+    def __init__(self, group, layout: Layout, write: bool) -> None:
+        self.g, self.layout, self.write = group, layout, write
+        self.hash = hashlib.blake2b(digest_size=16)
+        self.buffer: list[np.ndarray] = []
+        self.start = 0
+
+    def keyframe(self, index: int, columns: dict[str, np.ndarray]) -> None:
+        if index >= self.layout.keyframes:
+            return  # the state after the last tick: no chunk starts there
+        for name in KEYFRAME_FIELDS:
+            self.hash.update(np.ascontiguousarray(columns[name]).view(np.uint8).reshape(-1))
+            if self.write:
+                self.g["schedule"][f"kf_{name}"][index] = columns[name]
+
+    def mood(self, tick: int, mood: np.ndarray) -> None:
+        self.buffer.append(mood.copy())
+        if len(self.buffer) == self.layout.chunk_ticks or tick == self.layout.ticks - 1:
+            block = np.stack(self.buffer)
+            self.hash.update(block.view(np.uint8).reshape(-1))
+            if self.write:
+                self.g["moods"][self.start : self.start + len(block)] = block
+            self.start += len(block)
+            self.buffer = []
+
+    def finish(self, schedule: Schedule, events: list[str]) -> str:
+        """Hash the schedule's tables and the event log; return the bake's digest."""
+        for name, arr in schedule.tables_dict().items():
+            self.hash.update(name.encode())
+            self.hash.update(np.ascontiguousarray(arr).view(np.uint8).reshape(-1))
+        for line in events:
+            self.hash.update(line.encode())
+        return self.hash.hexdigest()
+
+
+def write_schedule(group, schedule: Schedule, events: list[str]) -> None:
+    """Save the schedule's tables (with per-tick pointers) and the event log."""
+    sg = group["schedule"]
+    for name, arr in schedule.tables_dict().items():
+        _put(sg, name, arr)
+    ticks = np.arange(schedule.n_ticks + 1)
+    for kind, names in EVENTS.items():
+        ptr = np.searchsorted(getattr(schedule, names[0]), ticks).astype(np.int64)
+        _put(sg, f"{kind}_ptr", ptr)
+    if schedule.tables is not None:
+        t = schedule.tables
+        _put(sg, "idle_neutral", t.neutral)
+        for r, (cols, poses) in enumerate(zip(t.cols, t.poses, strict=True)):
+            idx = np.arange(cols.start, cols.stop) if isinstance(cols, slice) else cols
+            _put(sg, f"idle_cols_{r}", np.asarray(idx, np.int64))
+            _put(sg, f"idle_poses_{r}", poses)
+    ev = np.array(events, dtype=object) if events else np.zeros(0, dtype="U1")
+    a = group.create_array(
+        "events", shape=(len(events),), dtype=str, dimension_names=["event"], overwrite=True
+    )
+    if events:
+        a[...] = ev
+
+
+@functools.lru_cache(maxsize=4)
+def _bank(path: str, digest: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, IdleTables | None]:
+    """The clip bank and idle tables of a store, read once per worker process and digest."""
+    import zarr
+
+    sg = zarr.open_group(path, mode="r")["schedule"]
+    tables = None
+    if "idle_neutral" in sg:
+        r = 0
+        cols, poses = [], []
+        while f"idle_cols_{r}" in sg:
+            cols.append(column_index(sg[f"idle_cols_{r}"][:]))
+            poses.append(sg[f"idle_poses_{r}"][:])
+            r += 1
+        tables = IdleTables(sg["idle_neutral"][:], tuple(cols), tuple(poses))
+    return sg["clip_frames"][:], sg["clip_offsets"][:], sg["clip_lengths"][:], tables
+
+
+def read_chunk(group, path: str, c0: int, c1: int, t0: int, t1: int) -> ChunkInput:
+    """Everything the face pass needs for rows ``c0:c1`` and ticks ``t0:t1``."""
+    a = group.attrs
+    every = int(a["chunk"][0])
+    k = t0 // every
+    tk = k * every
+    sg = group["schedule"]
+    kf = {name: sg[f"kf_{name}"][k, c0:c1] for name in KEYFRAME_FIELDS}
+    events = {}
+    for kind, names in EVENTS.items():
+        lo, hi = (int(v) for v in sg[f"{kind}_ptr"][[tk, t1]])
+        cols = {nm: sg[nm][lo:hi] for nm in names}
+        events[kind] = select_events(cols, kind, c0, c1)
+    frames, offsets, lengths, tables = _bank(path, a["digest"])
+    return ChunkInput(
+        c0, c1, tk, t0, t1, kf, events, frames, offsets, lengths, tables, float(a["step"])
+    )
+
+
+def bake_chunk(path: str, ti: int, ci: int) -> dict[str, Any]:
+    """Face-pass task: compute, write and checksum landmark chunk (ti, ci) of the store.
+
+    A chunk already written with a matching checksum is kept (resume). Idempotent: a
+    rerun (Dask retrying after a lost worker) writes the same bytes.
+    """
+    import zarr
+
+    t_start = time.perf_counter()
+    g = zarr.open_group(path, mode="r+")
+    layout = layout_of(g.attrs)
+    t0, t1, c0, c1 = layout.bounds(ti, ci)
+    land, sums = g["landmarks"], g["chunk_checksum"]
+    old = int(sums[ti, ci])
+    frames = (t1 - t0) * (c1 - c0)
+    if old and checksum(land[t0:t1, c0:c1]) == old:
+        return {"chunk": (ti, ci), "frames": frames, "skipped": True, "seconds": 0.0}
+    data = face_chunk(read_chunk(g, path, c0, c1, t0, t1)).astype(layout.dtype, copy=False)
+    land[t0:t1, c0:c1] = data
+    sums[ti, ci] = checksum(data)
+    took = time.perf_counter() - t_start
+    return {"chunk": (ti, ci), "frames": frames, "skipped": False, "seconds": took}
+
+
+def layout_of(attrs) -> Layout:
+    lo = attrs["layout"]
+    return Layout(**lo)
+
+
+def verified(group) -> np.ndarray:
+    """(tick chunks, character chunks) bool: chunks whose checksum is set and matches."""
+    layout = layout_of(group.attrs)
+    sums = group["chunk_checksum"][:]
+    land = group["landmarks"]
+    ok = np.zeros(layout.grid, bool)
+    for ti, ci in zip(*np.nonzero(sums), strict=True):
+        t0, t1, c0, c1 = layout.bounds(int(ti), int(ci))
+        ok[ti, ci] = checksum(land[t0:t1, c0:c1]) == int(sums[ti, ci])
+    return ok
+
+
+def event_lines(records: list[dict]) -> list[str]:
+    """events.jsonl's lines (the same JSON ``crowdface run`` writes)."""
+    return [json.dumps(rec, separators=(",", ":")) for rec in records]
