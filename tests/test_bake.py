@@ -1,0 +1,168 @@
+"""Bakes in this process: the face pass replays the world bit for bit, the store resumes,
+a full disk keeps finished chunks, bad options fail in one line (``crowdface bake``)."""
+
+from __future__ import annotations
+
+import errno
+from pathlib import Path
+
+import numpy as np
+import pytest
+from bake_helpers import SECONDS, run_poses, store_files, write_scene
+from test_world_fakes import graph_cache
+
+zarr = pytest.importorskip("zarr", reason="the [bake] extra is not installed")
+pytest.importorskip("distributed", reason="the [bake] extra is not installed")
+
+from sim.bake import store as bstore  # noqa: E402
+from sim.bake.runner import BakeOptions, bake  # noqa: E402
+from sim.errors import BakeError, InputError  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("CROWDFACE_CACHE", str(graph_cache(tmp_path_factory)))
+        yield write_scene(tmp_path_factory.mktemp("bake-scene"))
+
+
+@pytest.fixture(scope="module")
+def reference(scene):
+    return run_poses(scene)
+
+
+def _local(scene, out, **kw) -> dict:
+    return bake(BakeOptions(str(scene), str(out), seconds=SECONDS, workers=0, **kw))
+
+
+def test_face_pass_replays_the_world_bit_for_bit_for_any_chunking(scene, reference):
+    from sim.bake.behaviour import MemorySink, behaviour_pass
+    from sim.bake.face import EVENTS, ChunkInput, face_chunk, select_events
+    from sim.scene import load_scene
+    from sim.world import World
+
+    ref = reference["poses"]
+    for every, (cn, ct) in ((20, (16, 20)), (7, (5, 13))):
+        with World(load_scene(scene)) as world:
+            sink = MemorySink()
+            s = behaviour_pass(world, len(ref), every, sink)
+        assert len(s.start_tick) > 20 and len(s.idle_tick) > 100 and len(s.hop_tick) > 20
+        cols = s.tables_dict()
+        out = np.full_like(ref, np.nan)
+        n, t = ref.shape[1], ref.shape[0]
+        for c0 in range(0, n, cn):
+            for t0 in range(0, t, ct):
+                c1, t1 = min(n, c0 + cn), min(t, t0 + ct)
+                k = t0 // every
+                ev = {}
+                for kind, names in EVENTS.items():
+                    cut = (cols[names[0]] >= k * every) & (cols[names[0]] < t1)
+                    ev[kind] = select_events({nm: cols[nm][cut] for nm in names}, kind, c0, c1)
+                kf = {f: v[c0:c1] for f, v in sink.keyframes[k].items()}
+                inp = ChunkInput(
+                    c0, c1, k * every, t0, t1, kf, ev, s.clip_frames, s.clip_offsets,
+                    s.clip_lengths, s.tables, s.step,
+                )  # fmt: skip
+                out[t0:t1, c0:c1] = face_chunk(inp)
+        assert np.array_equal(out, ref)
+        assert np.array_equal(np.stack(sink.moods), reference["moods"])
+
+
+def test_store_equals_run_and_a_rerun_redoes_only_missing_or_damaged_chunks(
+    scene, reference, tmp_path
+):
+    out = tmp_path / "a.zarr"
+    first = _local(scene, out, chunk=(16, 20))
+    assert first["chunks"] == first["chunks_written"] == 12 and not first["resumed"]
+    g = zarr.open_group(str(out), mode="r")
+    assert np.array_equal(g["landmarks"][:], reference["poses"])
+    assert np.array_equal(g["moods"][:], reference["moods"])
+    assert list(g["names"][:]) == list(reference["names"])
+    assert g.attrs["complete"] and g.attrs["seed"] == 5 and g.attrs["crowdface_version"]
+    assert g["landmarks"].metadata.dimension_names == ("tick", "character", "landmark", "xy")
+    before = store_files(out)
+    # lose one chunk's checksum and damage another chunk's bytes
+    g = zarr.open_group(str(out), mode="r+")
+    g["chunk_checksum"][0, 1] = 0
+    g["landmarks"][20:40, 16:32] = 0.0
+    again = _local(scene, out, chunk=(16, 20))
+    assert again["resumed"] and again["chunks_written"] == 2 and again["chunks_kept"] == 10
+    assert store_files(out) == before  # identical bytes, file for file
+
+
+def test_same_seed_same_bytes_other_seed_other_faces_and_float16(scene, reference, tmp_path):
+    a = _local(scene, tmp_path / "a.zarr", chunk=(16, 20))
+    b = _local(scene, tmp_path / "b.zarr", chunk=(16, 20))
+    assert a["digest"] == b["digest"]
+    assert store_files(tmp_path / "a.zarr") == store_files(tmp_path / "b.zarr")
+    _local(scene, tmp_path / "c.zarr", chunk=(16, 20), seed=6)
+    other = zarr.open_group(str(tmp_path / "c.zarr"), mode="r")["landmarks"][:]
+    assert not np.array_equal(other, reference["poses"])
+    half = _local(scene, tmp_path / "h.zarr", chunk=(16, 20), dtype="float16")
+    h = zarr.open_group(str(tmp_path / "h.zarr"), mode="r")["landmarks"]
+    assert h.dtype == np.float16
+    assert np.array_equal(h[:], reference["poses"].astype(np.float16))
+    assert half["landmark_bytes"] < a["landmark_bytes"]
+
+
+def test_disk_full_keeps_finished_chunks_and_the_rerun_completes(
+    scene, reference, tmp_path, monkeypatch
+):
+    real, calls = bstore.bake_chunk, []
+
+    def filling_up(path, ti, ci):
+        calls.append((ti, ci))
+        if len(calls) > 5:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(path, ti, ci)
+
+    monkeypatch.setattr(bstore, "bake_chunk", filling_up)
+    out = tmp_path / "full.zarr"
+    with pytest.raises(BakeError, match=r"disk full writing the store; 5 of 12 chunks are written"):
+        _local(scene, out, chunk=(16, 20))
+    monkeypatch.setattr(bstore, "bake_chunk", real)
+    done = _local(scene, out, chunk=(16, 20))
+    assert done["chunks_kept"] == 5 and done["chunks_written"] == 7
+    assert np.array_equal(zarr.open_group(str(out), mode="r")["landmarks"][:], reference["poses"])
+
+
+def test_a_store_of_other_settings_or_not_a_bake_is_refused(scene, tmp_path):
+    out = tmp_path / "a.zarr"
+    _local(scene, out, chunk=(16, 20))
+    with pytest.raises(BakeError, match=r"--out .*a.zarr: holds a bake made with other settings"):
+        _local(scene, out, chunk=(16, 20), seed=9)
+    foreign = tmp_path / "photos"
+    foreign.mkdir()
+    (foreign / "cat.jpg").write_bytes(b"x")
+    with pytest.raises(BakeError, match="is not a crowdface bake store"):
+        _local(scene, foreign)
+    assert (foreign / "cat.jpg").read_bytes() == b"x"
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--chunk", "16"], "--chunk: expected CHARS,TICKS (two integers), got '16'"),
+        (["--chunk", "0,5"], "--chunk: expected two positive integers, got 0,5"),
+        (["--chunk", "100000,100000"], "--chunk: a 100000 x 100000 chunk holds"),
+        (["--dtype", "int8"], "--dtype: expected one of float32, float16, got int8"),
+        (["--scheduler", "nowhere"], "--scheduler: expected a scheduler address like tcp://"),
+        (["--workers", "2", "--scheduler", "tcp://h:1"], "--workers: give --workers N or"),
+        (["--seconds", "0"], "--seconds: expected a number of seconds > 0, got 0"),
+    ],
+)
+def test_bad_options_give_one_line_and_exit_2(scene, tmp_path, capsys, argv, message):
+    from sim.cli import main
+
+    code = main(["bake", str(scene), "--out", str(tmp_path / "x.zarr"), *argv])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and err.count("\n") == 1, err
+    assert not (tmp_path / "x.zarr").exists()
+
+
+def test_chunk_checksums_change_with_every_byte():
+    a = np.zeros((3, 4), np.float32)
+    b = a.copy()
+    b[2, 3] = 1e-30
+    assert bstore.checksum(a) != bstore.checksum(b) and bstore.checksum(a) != 0
+    assert isinstance(InputError("x"), ValueError)
