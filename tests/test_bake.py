@@ -4,7 +4,6 @@ a full disk keeps finished chunks, bad options fail in one line (``crowdface bak
 from __future__ import annotations
 
 import errno
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -90,19 +89,17 @@ def test_store_equals_run_and_a_rerun_redoes_only_missing_or_damaged_chunks(
     assert store_files(out) == before  # identical bytes, file for file
 
 
-def test_same_seed_same_bytes_other_seed_other_faces_and_float16(scene, reference, tmp_path):
-    a = _local(scene, tmp_path / "a.zarr", chunk=(16, 20))
-    b = _local(scene, tmp_path / "b.zarr", chunk=(16, 20))
-    assert a["digest"] == b["digest"]
-    assert store_files(tmp_path / "a.zarr") == store_files(tmp_path / "b.zarr")
+def test_another_seed_other_faces_and_float16_halves_the_landmarks(scene, reference, tmp_path):
+    # same seed, same bytes: tests/test_bake_dask.py (stores of 2 and 3 workers, file for file)
     _local(scene, tmp_path / "c.zarr", chunk=(16, 20), seed=6)
     other = zarr.open_group(str(tmp_path / "c.zarr"), mode="r")["landmarks"][:]
+    assert other.shape == reference["poses"].shape
     assert not np.array_equal(other, reference["poses"])
     half = _local(scene, tmp_path / "h.zarr", chunk=(16, 20), dtype="float16")
     h = zarr.open_group(str(tmp_path / "h.zarr"), mode="r")["landmarks"]
     assert h.dtype == np.float16
     assert np.array_equal(h[:], reference["poses"].astype(np.float16))
-    assert half["landmark_bytes"] < a["landmark_bytes"]
+    assert half["landmark_bytes"] < 0.7 * other.nbytes
 
 
 def test_disk_full_keeps_finished_chunks_and_the_rerun_completes(
@@ -110,11 +107,11 @@ def test_disk_full_keeps_finished_chunks_and_the_rerun_completes(
 ):
     real, calls = bstore.bake_chunk, []
 
-    def filling_up(path, ti, ci):
+    def filling_up(path, digest, ti, ci):
         calls.append((ti, ci))
         if len(calls) > 5:
             raise OSError(errno.ENOSPC, "No space left on device")
-        return real(path, ti, ci)
+        return real(path, digest, ti, ci)
 
     monkeypatch.setattr(bstore, "bake_chunk", filling_up)
     out = tmp_path / "full.zarr"

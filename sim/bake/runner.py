@@ -111,7 +111,7 @@ def bake(
         group, layout, resumed = _behaviour(scene, opt, out)
         behaviour_s = time.perf_counter() - t0
         t1 = time.perf_counter()
-        results = _face_pass(str(out), layout, client, progress)
+        results = _face_pass(str(out), group.attrs["digest"], layout, client, progress)
         face_s = time.perf_counter() - t1
     finally:
         if own_client and client is not None:
@@ -272,7 +272,9 @@ def _disk_error(exc: OSError, out: Path, what: str, done: int = 0, total: int = 
     return BakeError(f"cannot write the store ({exc.strerror or exc})", out)
 
 
-def _face_pass(path: str, layout: bstore.Layout, client, progress) -> list[dict[str, Any]]:
+def _face_pass(
+    path: str, digest: str, layout: bstore.Layout, client, progress
+) -> list[dict[str, Any]]:
     nt, nc = layout.grid
     todo = [(ti, ci) for ti in range(nt) for ci in range(nc)]
     bar = progress(None, len(todo)) if progress else None
@@ -290,9 +292,9 @@ def _face_pass(path: str, layout: bstore.Layout, client, progress) -> list[dict[
     try:
         if client is None:
             for ti, ci in todo:
-                done(bstore.bake_chunk(path, ti, ci))
+                done(bstore.bake_chunk(path, digest, ti, ci))
         else:
-            _on_dask(client, path, todo, done)
+            _on_dask(client, path, digest, todo, done)
     except OSError as exc:
         raise _disk_error(exc, Path(path), "writing", _written(path), len(todo)) from None
     finally:
@@ -301,13 +303,18 @@ def _face_pass(path: str, layout: bstore.Layout, client, progress) -> list[dict[
     return results
 
 
-def _on_dask(client, path: str, todo: list[tuple[int, int]], done) -> None:
+def _on_dask(client, path: str, digest: str, todo: list[tuple[int, int]], done) -> None:
     from distributed import as_completed
 
     run = uuid.uuid4().hex[:12]  # keys unique per bake, even on a shared cluster
     keys = [f"crowdface-bake-{run}-{ti}-{ci}" for ti, ci in todo]
     futures = client.map(
-        bstore.bake_chunk, [path] * len(todo), *zip(*todo, strict=True), key=keys, pure=False
+        bstore.bake_chunk,
+        [path] * len(todo),
+        [digest] * len(todo),
+        *zip(*todo, strict=True),
+        key=keys,
+        pure=False,
     )
     try:
         for fut in as_completed(futures):

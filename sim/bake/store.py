@@ -32,6 +32,7 @@ import numpy as np
 
 from sim.bake.face import EVENTS, ChunkInput, face_chunk, select_events
 from sim.bake.schedule import KEYFRAME_FIELDS, Schedule
+from sim.errors import BakeError
 from sim.motion.idle import IdleTables, column_index
 
 FORMAT = 1
@@ -198,60 +199,72 @@ def write_schedule(group, schedule: Schedule, events: list[str]) -> None:
 
 
 @functools.lru_cache(maxsize=4)
-def _bank(path: str, digest: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, IdleTables | None]:
-    """The clip bank and idle tables of a store, read once per worker process and digest."""
+def _opened(path: str, digest: str) -> dict[str, Any]:
+    """A store's arrays, clip bank and idle tables, opened once per worker process and bake.
+
+    ``digest`` names the bake: a task of another bake (or a store rebuilt under the same
+    path) never reuses what was opened for this one.
+    """
     import zarr
 
-    sg = zarr.open_group(path, mode="r")["schedule"]
+    g = zarr.open_group(path, mode="r+")
+    if g.attrs.get("digest") != digest:
+        raise BakeError(f"the store was replaced during the bake (digest {digest})", path)
+    sg = g["schedule"]
+    arrays = {name: arr for name, arr in sg.arrays()}
     tables = None
-    if "idle_neutral" in sg:
-        r = 0
-        cols, poses = [], []
-        while f"idle_cols_{r}" in sg:
-            cols.append(column_index(sg[f"idle_cols_{r}"][:]))
-            poses.append(sg[f"idle_poses_{r}"][:])
+    if "idle_neutral" in arrays:
+        r, cols, poses = 0, [], []
+        while f"idle_cols_{r}" in arrays:
+            cols.append(column_index(arrays[f"idle_cols_{r}"][:]))
+            poses.append(arrays[f"idle_poses_{r}"][:])
             r += 1
-        tables = IdleTables(sg["idle_neutral"][:], tuple(cols), tuple(poses))
-    return sg["clip_frames"][:], sg["clip_offsets"][:], sg["clip_lengths"][:], tables
+        tables = IdleTables(arrays["idle_neutral"][:], tuple(cols), tuple(poses))
+    return {
+        "layout": layout_of(g.attrs),
+        "step": float(g.attrs["step"]),
+        "landmarks": g["landmarks"],
+        "checksum": g["chunk_checksum"],
+        "schedule": arrays,
+        "bank": (arrays["clip_frames"][:], arrays["clip_offsets"][:], arrays["clip_lengths"][:]),
+        "tables": tables,
+    }
 
 
-def read_chunk(group, path: str, c0: int, c1: int, t0: int, t1: int) -> ChunkInput:
+def read_chunk(opened: dict[str, Any], c0: int, c1: int, t0: int, t1: int) -> ChunkInput:
     """Everything the face pass needs for rows ``c0:c1`` and ticks ``t0:t1``."""
-    a = group.attrs
-    every = int(a["chunk"][0])
+    every = opened["layout"].chunk_ticks  # keyframes come every chunk of ticks
     k = t0 // every
     tk = k * every
-    sg = group["schedule"]
+    sg = opened["schedule"]
     kf = {name: sg[f"kf_{name}"][k, c0:c1] for name in KEYFRAME_FIELDS}
     events = {}
     for kind, names in EVENTS.items():
         lo, hi = (int(v) for v in sg[f"{kind}_ptr"][[tk, t1]])
         cols = {nm: sg[nm][lo:hi] for nm in names}
         events[kind] = select_events(cols, kind, c0, c1)
-    frames, offsets, lengths, tables = _bank(path, a["digest"])
+    frames, offsets, lengths = opened["bank"]
     return ChunkInput(
-        c0, c1, tk, t0, t1, kf, events, frames, offsets, lengths, tables, float(a["step"])
+        c0, c1, tk, t0, t1, kf, events, frames, offsets, lengths, opened["tables"], opened["step"]
     )
 
 
-def bake_chunk(path: str, ti: int, ci: int) -> dict[str, Any]:
+def bake_chunk(path: str, digest: str, ti: int, ci: int) -> dict[str, Any]:
     """Face-pass task: compute, write and checksum landmark chunk (ti, ci) of the store.
 
     A chunk already written with a matching checksum is kept (resume). Idempotent: a
     rerun (Dask retrying after a lost worker) writes the same bytes.
     """
-    import zarr
-
     t_start = time.perf_counter()
-    g = zarr.open_group(path, mode="r+")
-    layout = layout_of(g.attrs)
+    opened = _opened(path, digest)
+    layout = opened["layout"]
     t0, t1, c0, c1 = layout.bounds(ti, ci)
-    land, sums = g["landmarks"], g["chunk_checksum"]
+    land, sums = opened["landmarks"], opened["checksum"]
     old = int(sums[ti, ci])
     frames = (t1 - t0) * (c1 - c0)
     if old and checksum(land[t0:t1, c0:c1]) == old:
         return {"chunk": (ti, ci), "frames": frames, "skipped": True, "seconds": 0.0}
-    data = face_chunk(read_chunk(g, path, c0, c1, t0, t1)).astype(layout.dtype, copy=False)
+    data = face_chunk(read_chunk(opened, c0, c1, t0, t1)).astype(layout.dtype, copy=False)
     land[t0:t1, c0:c1] = data
     sums[ti, ci] = checksum(data)
     took = time.perf_counter() - t_start
