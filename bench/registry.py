@@ -7,4 +7,5 @@ MODULES = (
     "bench.bench_mood",
     "bench.bench_crowd",
     "bench.bench_render",
+    "bench.bench_bake",
 )

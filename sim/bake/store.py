@@ -24,6 +24,7 @@ import functools
 import hashlib
 import json
 import time
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -73,9 +74,21 @@ class Layout:
 
 
 def checksum(data: np.ndarray) -> int:
-    """A nonzero 64-bit checksum of an array's bytes (C order)."""
-    h = hashlib.blake2b(np.ascontiguousarray(data).view(np.uint8).reshape(-1), digest_size=8)
-    return int.from_bytes(h.digest(), "little") or 1
+    """A nonzero 64-bit checksum of an array's bytes (C order): size << 32 | CRC-32.
+
+    CRC-32 catches torn and damaged chunks (it is what zarr's crc32c codec and zip use)
+    at about three times the speed of a cryptographic hash; the size can never be 0.
+    """
+    raw = np.ascontiguousarray(data).view(np.uint8).reshape(-1)
+    return (raw.size << 32) | zlib.crc32(raw)
+
+
+def _fast():
+    """Blosc LZ4 with byte shuffle: a third of the bytes of float32 faces (held poses
+    repeat) at about the cost of writing them raw; zstd takes 2.5x longer to write."""
+    from zarr.codecs import BloscCodec
+
+    return (BloscCodec(cname="lz4", clevel=5, shuffle="shuffle"),)
 
 
 def create(path: Path, layout: Layout, attrs: dict[str, Any], static: dict[str, np.ndarray]):
@@ -88,10 +101,12 @@ def create(path: Path, layout: Layout, attrs: dict[str, Any], static: dict[str, 
     g.create_array(
         "landmarks", shape=(lo.ticks, lo.chars, lo.landmarks, 2), chunks=(ct, cn, lo.landmarks, 2),
         dtype=lo.dtype, fill_value=np.nan, dimension_names=["tick", "character", "landmark", "xy"],
+        compressors=_fast(),
     )  # fmt: skip
     g.create_array(
         "moods", shape=(lo.ticks, lo.chars, lo.emotions), chunks=(ct, cn, lo.emotions),
         dtype="float32", fill_value=np.nan, dimension_names=["tick", "character", "emotion"],
+        compressors=_fast(),
     )  # fmt: skip
     g.create_array(
         "chunk_checksum", shape=lo.grid, chunks=(1, 1), dtype="uint64", fill_value=0,
@@ -113,6 +128,7 @@ def create(path: Path, layout: Layout, attrs: dict[str, Any], static: dict[str, 
     for name, (shape, dt) in kf.items():
         sg.create_array(
             f"kf_{name}", shape=(lo.keyframes, *shape), chunks=(1, cn, *shape[1:]), dtype=dt,
+            compressors=_fast(),
         )  # fmt: skip
     g.attrs.update({**attrs, "complete": False, "digest": None})
     return g
