@@ -4,10 +4,10 @@
 pass writes to the Zarr store with a LocalCluster of 1 and 2 worker processes (one
 thread each, each pinned to its own core), median of repeated passes over the same
 behaviour pass (every chunk's checksum is cleared before a pass, so every chunk is
-recomputed and rewritten). The behaviour pass (one process) is timed once, in
-``detail``. ``bake_bytes_per_frame``: bytes of the whole store (landmarks, moods,
-schedule, keyframes, checksums) per face frame at float32; target 1.1 x the raw
-68 x 2 float32 landmarks (544 B).
+recomputed and rewritten), 1- and 2-worker passes alternating. The behaviour pass
+(one process) is timed once, in ``detail``. ``bake_bytes_per_frame``: bytes of the
+whole store (landmarks, moods, schedule, keyframes, checksums) per face frame at
+float32; target 1.1 x the raw 68 x 2 float32 landmarks (544 B).
 """
 
 from __future__ import annotations
@@ -40,23 +40,15 @@ def _cluster(n: int):
     return client, cluster
 
 
-def _passes(path: str, digest: str, layout, n_workers: int, repeat: int) -> list[float]:
+def _pass(path: str, digest: str, layout, client) -> float:
     import zarr
 
     from sim.bake.runner import _face_pass
 
-    client, cluster = _cluster(n_workers)
-    try:
-        times = []
-        for _ in range(repeat + 1):  # the first pass warms the workers up
-            zarr.open_group(path, mode="r+")["chunk_checksum"][...] = 0
-            t0 = time.perf_counter()
-            _face_pass(path, digest, layout, client, None)
-            times.append(time.perf_counter() - t0)
-        return times[1:]
-    finally:
-        client.close()
-        cluster.close()
+    zarr.open_group(path, mode="r+")["chunk_checksum"][...] = 0  # every chunk is redone
+    t0 = time.perf_counter()
+    _face_pass(path, digest, layout, client, None)
+    return time.perf_counter() - t0
 
 
 def bench_bake(quick: bool) -> list[Record]:
@@ -72,8 +64,20 @@ def bench_bake(quick: bool) -> list[Record]:
         behaviour_s = time.perf_counter() - t0
         digest = group.attrs["digest"]
         frames = layout.ticks * layout.chars
-        one = _passes(str(out), digest, layout, 1, repeat)
-        two = _passes(str(out), digest, layout, 2, repeat)
+        # both clusters up at once, passes alternating: a load that comes and goes on a
+        # shared machine falls on both figures alike
+        (c1, k1), (c2, k2) = _cluster(1), _cluster(2)
+        try:
+            one, two = [], []
+            for i in range(repeat + 1):  # the first round warms the workers up
+                t1 = _pass(str(out), digest, layout, c1)
+                t2 = _pass(str(out), digest, layout, c2)
+                if i:
+                    one.append(t1)
+                    two.append(t2)
+        finally:
+            for c in (c1, c2, k1, k2):
+                c.close()
         size = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
         land = sum(f.stat().st_size for f in (out / "landmarks").rglob("*") if f.is_file())
     fps1, fps2 = frames / statistics.median(one), frames / statistics.median(two)

@@ -108,7 +108,7 @@ def bake(
         client, cluster = _local_cluster(opt.workers)
     try:
         t0 = time.perf_counter()
-        group, layout, resumed = _behaviour(scene, opt, out)
+        group, layout, resumed = _behaviour(scene, opt, out, progress)
         behaviour_s = time.perf_counter() - t0
         t1 = time.perf_counter()
         results = _face_pass(str(out), group.attrs["digest"], layout, client, progress)
@@ -152,7 +152,7 @@ def _local_cluster(workers: int):
     return Client(cluster), cluster
 
 
-def _behaviour(scene, opt: BakeOptions, out: Path):
+def _behaviour(scene, opt: BakeOptions, out: Path, progress=None):
     """Run the behaviour pass into the store (or check it against a store to resume)."""
     import numpy as np
     import zarr
@@ -199,9 +199,15 @@ def _behaviour(scene, opt: BakeOptions, out: Path):
             }
             group = _disk(lambda: bstore.create(out, layout, attrs, static), out, "creating")
         sink = bstore.StoreSink(group, layout, write=not resume)
-        sched = _disk(
-            lambda: behaviour_pass(world, ticks, layout.chunk_ticks, sink), out, "writing"
-        )
+        bar = progress(None, ticks) if progress else None
+        tick = None if bar is None else (lambda _t: bar.update(1))
+        try:
+            sched = _disk(
+                lambda: behaviour_pass(world, ticks, layout.chunk_ticks, sink, tick), out, "writing"
+            )
+        finally:
+            if bar is not None:
+                bar.close()
         events = bstore.event_lines(world.events)
         digest = sink.finish(sched, events)
         if resume:

@@ -61,6 +61,7 @@ def cmd_bake(args: argparse.Namespace) -> int:
         dtype=args.dtype,
         connect_timeout=args.connect_timeout,
     )
+    # two bars on a terminal: the behaviour pass (ticks), then the face pass (chunks)
     summary = bake(opt, progress=lambda it, n: progress(it, total=n, desc="bake"))
     if args.json:
         print_json(summary)
