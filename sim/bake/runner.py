@@ -194,7 +194,7 @@ def _behaviour(scene, opt: BakeOptions, out: Path, progress=None):
                 "scene": str(Path(opt.scene)),
                 "tick_rate": world.tick_rate,
                 "seconds": ticks / world.tick_rate,
-                "chunk": [layout.chunk_ticks, layout.chunk_chars],
+                "chunk": {"characters": layout.chunk_chars, "ticks": layout.chunk_ticks},
                 "dtype": opt.dtype,
             }
             group = _disk(lambda: bstore.create(out, layout, attrs, static), out, "creating")
