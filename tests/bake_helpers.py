@@ -48,10 +48,10 @@ def write_scene(folder: Path, text: str = SMALL_SCENE) -> Path:
 
 def run_poses(path: Path, seconds: float = SECONDS, seed: int | None = None) -> dict:
     """What ``crowdface run`` writes into tracks.npz (the same World and Tracks)."""
+    from sim.assembly import build_world
     from sim.scene import load_scene
-    from sim.world import World
 
-    with World(load_scene(path), seed=seed, record=True) as world:
+    with build_world(load_scene(path), seed=seed, record=True) as world:
         world.run(seconds)
         return {k: np.asarray(v) for k, v in world.tracks.arrays(world).items()}
 

@@ -8,7 +8,7 @@ import errno
 import numpy as np
 import pytest
 from bake_helpers import SECONDS, run_poses, store_files, write_scene
-from test_world_fakes import graph_cache
+from fakes import graph_cache
 
 zarr = pytest.importorskip("zarr", reason="the [bake] extra is not installed")
 pytest.importorskip("distributed", reason="the [bake] extra is not installed")
@@ -35,14 +35,14 @@ def _local(scene, out, **kw) -> dict:
 
 
 def test_face_pass_replays_the_world_bit_for_bit_for_any_chunking(scene, reference):
+    from sim.assembly import build_world
     from sim.bake.behaviour import MemorySink, behaviour_pass
     from sim.bake.face import EVENTS, ChunkInput, face_chunk, select_events
     from sim.scene import load_scene
-    from sim.world import World
 
     ref = reference["poses"]
     for every, (cn, ct) in ((20, (16, 20)), (7, (5, 13))):
-        with World(load_scene(scene)) as world:
+        with build_world(load_scene(scene)) as world:
             sink = MemorySink()
             s = behaviour_pass(world, len(ref), every, sink)
         assert len(s.start_tick) > 20 and len(s.idle_tick) > 100 and len(s.hop_tick) > 20
@@ -163,3 +163,27 @@ def test_chunk_checksums_change_with_every_byte():
     b[2, 3] = 1e-30
     assert bstore.checksum(a) != bstore.checksum(b) and bstore.checksum(a) != 0
     assert isinstance(InputError("x"), ValueError)
+
+
+def test_the_recorders_only_read_what_they_declare(scene):
+    from test_access import violations, watch
+
+    from sim.assembly import build_world
+    from sim.bake.behaviour import MemorySink
+    from sim.bake.schedule import ScheduleBuilder
+    from sim.scene import load_scene
+    from systems.bake import KeyframeRecorder, ScheduleRecorder
+
+    with build_world(load_scene(scene)) as world:
+        t = world.tables
+        builder = ScheduleBuilder(len(world.names), 68, 5, 1.0, 8)
+        world.systems["bake_schedule"] = ScheduleRecorder(
+            t.face, world.store, t.idle, world.clock, builder
+        )
+        world.systems["bake_keyframes"] = KeyframeRecorder(
+            t.face, t.mood, t.idle, world.clock, 8, MemorySink()
+        )
+        seen = watch(world, 1.0)
+        assert violations(world, seen) == []
+        assert seen["bake_schedule"][1] == seen["bake_keyframes"][1] == set()  # no writes
+        assert builder.starts and builder.idle and builder.hops

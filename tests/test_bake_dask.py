@@ -14,7 +14,7 @@ import time
 import numpy as np
 import pytest
 from bake_helpers import SECONDS, run_poses, store_files, write_scene
-from test_world_fakes import graph_cache
+from fakes import graph_cache
 
 zarr = pytest.importorskip("zarr", reason="the [bake] extra is not installed")
 distributed = pytest.importorskip("distributed", reason="the [bake] extra is not installed")

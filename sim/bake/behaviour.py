@@ -1,4 +1,8 @@
-"""The behaviour pass of a bake: the normal world, watched by the recording systems."""
+"""The behaviour pass of a bake: the normal world, watched by the recording systems.
+
+An assembly-level module (like ``sim.assembly``): it adds ``systems/bake.py``'s two
+recorders to a built world.
+"""
 
 from __future__ import annotations
 
@@ -7,8 +11,9 @@ from collections.abc import Callable
 import esper
 import numpy as np
 
+from sim.assembly import CLIP_FPS
 from sim.bake.schedule import Schedule, ScheduleBuilder
-from sim.world import CLIP_FPS, World
+from sim.world import World
 from systems.bake import BakeSink, KeyframeRecorder, ScheduleRecorder
 from systems.order import PRIORITY
 
@@ -41,12 +46,13 @@ def behaviour_pass(
     """
     if world.tick != 0:
         raise ValueError(f"a behaviour pass starts at tick 0, the world is at {world.tick}")
-    p = world.pools
-    regions = 0 if world.idle is None else int(world.idle.state.prev.shape[0])
+    t = world.tables
+    idle = t.idle
+    regions = 0 if idle is None else int(idle.prev.shape[0])
     step = CLIP_FPS * world.dt  # the step PlaybackSystem advances cursors by
-    builder = ScheduleBuilder(len(world.names), p.pose.shape[1], regions, step, keyframe_every)
-    sched = ScheduleRecorder(p, world.store, world.idle, world.clock, builder)
-    keys = KeyframeRecorder(p, world.idle, world.clock, keyframe_every, sink)
+    builder = ScheduleBuilder(len(world.names), t.face.pose.shape[1], regions, step, keyframe_every)
+    sched = ScheduleRecorder(t.face, world.store, idle, world.clock, builder)
+    keys = KeyframeRecorder(t.face, t.mood, idle, world.clock, keyframe_every, sink)
     sink.keyframe(0, keys.snapshot())
     previous = esper.current_world
     esper.switch_world(world._ctx)  # the world's own esper context
@@ -57,5 +63,5 @@ def behaviour_pass(
         world.step()
         if on_tick is not None:
             on_tick(world.tick)
-    tables = None if world.idle is None else world.idle.motion.tables()
-    return builder.build(ticks, tables)
+    motion = world.systems["idle"].motion if idle is not None else None
+    return builder.build(ticks, None if motion is None else motion.tables())

@@ -157,10 +157,10 @@ def _behaviour(scene, opt: BakeOptions, out: Path, progress=None):
     import numpy as np
     import zarr
 
+    from sim.assembly import build_world
     from sim.bake.behaviour import behaviour_pass
-    from sim.world import World
 
-    world = World(scene, seed=opt.seed)
+    world = build_world(scene, seed=opt.seed)
     try:
         seconds = scene.duration if opt.seconds is None else opt.seconds
         ticks = world.ticks_for(seconds)
@@ -168,7 +168,7 @@ def _behaviour(scene, opt: BakeOptions, out: Path, progress=None):
             raise InputError(f"{seconds:g} s is less than one tick", "--seconds")
         chars, chunk_ticks = opt.chunk
         n = len(world.names)
-        regions = 0 if world.idle is None else int(world.idle.state.prev.shape[0])
+        regions = 0 if world.idle is None else int(world.idle.prev.shape[0])
         layout = bstore.Layout(
             ticks, n, world.poses.shape[1], len(world.emotions), regions,
             min(chunk_ticks, ticks), min(chars, max(n, 1)), opt.dtype,
@@ -186,7 +186,7 @@ def _behaviour(scene, opt: BakeOptions, out: Path, progress=None):
                 "times": np.arange(ticks, dtype=np.float64) * world.dt,
                 "positions": world.positions.astype(np.float32),
                 "names": np.array(world.names, dtype=str),
-                "crowd": np.array([c or "" for c in world._crowd_of], dtype=str),
+                "crowd": np.array([c or "" for c in world.layout.crowd], dtype=str),
                 "emotions": np.array(world.emotions, dtype=str),
             }
             attrs = {

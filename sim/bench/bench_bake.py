@@ -19,9 +19,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench.core import Bench, Record
+from sim.bench.core import Bench, Record
 
-SCENE = Path(__file__).resolve().parents[1] / "scenes" / "crowd10k.yaml"
+SCENE = "crowd10k.yaml"  # a shipped scene
 RAW_BYTES = 68 * 2 * 4
 
 
@@ -54,13 +54,15 @@ def _pass(path: str, digest: str, layout, client) -> float:
 def bench_bake(quick: bool) -> list[Record]:
     from sim.bake.runner import BakeOptions, _behaviour
     from sim.scene import load_scene
+    from sim.scene.shipped import shipped_scene
 
     seconds, repeat = (1.0, 1) if quick else (2.0, 3)
     with tempfile.TemporaryDirectory(prefix="crowdface-bench-bake-") as tmp:
         out = Path(tmp) / "crowd10k.zarr"
-        opt = BakeOptions(str(SCENE), str(out), seconds=seconds, workers=0)
+        path = shipped_scene(SCENE)
+        opt = BakeOptions(str(path), str(out), seconds=seconds, workers=0)
         t0 = time.perf_counter()
-        group, layout, _ = _behaviour(load_scene(SCENE), opt, out)
+        group, layout, _ = _behaviour(load_scene(path), opt, out)
         behaviour_s = time.perf_counter() - t0
         digest = group.attrs["digest"]
         frames = layout.ticks * layout.chars
