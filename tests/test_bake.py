@@ -187,3 +187,14 @@ def test_the_recorders_only_read_what_they_declare(scene):
         assert violations(world, seen) == []
         assert seen["bake_schedule"][1] == seen["bake_keyframes"][1] == set()  # no writes
         assert builder.starts and builder.idle and builder.hops
+
+
+def test_a_scene_without_idle_motion_bakes_too(tmp_path, scene):
+    from bake_helpers import SMALL_SCENE
+
+    text = SMALL_SCENE.replace("idle: {hop_interval: 400ms, hold: 100ms}", "idle: {enabled: false}")
+    path = write_scene(tmp_path / "still", text)
+    ref = run_poses(path)
+    _local(path, tmp_path / "still.zarr", chunk=(16, 20))
+    got = zarr.open_group(str(tmp_path / "still.zarr"), mode="r")["landmarks"][:]
+    assert np.array_equal(got, ref["poses"])

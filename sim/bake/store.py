@@ -37,6 +37,8 @@ from sim.errors import BakeError
 from sim.motion.idle import IdleTables, column_index
 
 FORMAT = 1
+#: Elements per chunk of the event tables and their pointers (what one task reads).
+EVENT_CHUNK = 16384
 DTYPES = ("float32", "float16")
 
 
@@ -134,14 +136,17 @@ def create(path: Path, layout: Layout, attrs: dict[str, Any], static: dict[str, 
     return g
 
 
-def _put(g, name: str, arr: np.ndarray, dims: list[str] | None = None) -> None:
+def _put(
+    g, name: str, arr: np.ndarray, dims: list[str] | None = None, chunks: tuple | None = None
+) -> None:
     arr = np.asarray(arr)
     if arr.dtype.kind in "US":
         a = g.create_array(name, shape=arr.shape, dtype=str, dimension_names=dims, overwrite=True)
         if arr.size:
             a[...] = arr.astype(object)
         return
-    g.create_array(name, data=arr, chunks=_chunks_1m(arr), dimension_names=dims, overwrite=True)
+    chunks = _chunks_1m(arr) if chunks is None else chunks
+    g.create_array(name, data=arr, chunks=chunks, dimension_names=dims, overwrite=True)
 
 
 def _chunks_1m(arr: np.ndarray) -> tuple[int, ...]:
@@ -191,14 +196,30 @@ class StoreSink:
 
 
 def write_schedule(group, schedule: Schedule, events: list[str]) -> None:
-    """Save the schedule's tables (with per-tick pointers) and the event log."""
+    """Save the schedule (event tables indexed by block and row) and the event log.
+
+    Each event table is stored sorted by (tick block, row, tick), blocks being the
+    keyframe intervals that are also the chunks' tick ranges, with pointers
+    ``{kind}_ptr`` (blocks, N + 1): a chunk reads exactly its rows' events of its block
+    (one contiguous slice), whatever the crowd's size.
+    """
     sg = group["schedule"]
-    for name, arr in schedule.tables_dict().items():
-        _put(sg, name, arr)
-    ticks = np.arange(schedule.n_ticks + 1)
+    k, n = schedule.keyframe_every, schedule.n_chars
+    blocks = -(-schedule.n_ticks // k)
     for kind, names in EVENTS.items():
-        ptr = np.searchsorted(getattr(schedule, names[0]), ticks).astype(np.int64)
-        _put(sg, f"{kind}_ptr", ptr)
+        tick, row = getattr(schedule, names[0]), getattr(schedule, names[1])
+        key = (tick // k).astype(np.int64) * n + row
+        order = np.lexsort((tick, key))
+        for nm in names:
+            col = getattr(schedule, nm)[order]
+            _put(sg, nm, col, chunks=(EVENT_CHUNK, *col.shape[1:]))  # small: tasks read slices
+        bounds = np.arange(blocks * n + 1, dtype=np.int64)
+        ptr = np.searchsorted(key[order], bounds).astype(np.int64)
+        # row r of block b starts at ptr[b, r]; ptr[b, n] == ptr[b + 1, 0]
+        full = np.concatenate([ptr[:-1].reshape(blocks, n), ptr[n::n, None]], axis=1)
+        _put(sg, f"{kind}_ptr", full, chunks=(1, min(n + 1, EVENT_CHUNK)))
+    for name in ("clip_frames", "clip_offsets", "clip_lengths"):
+        _put(sg, name, getattr(schedule, name))
     if schedule.tables is not None:
         t = schedule.tables
         _put(sg, "idle_neutral", t.neutral)
@@ -248,7 +269,7 @@ def _opened(path: str, digest: str) -> dict[str, Any]:
 
 
 def read_chunk(opened: dict[str, Any], c0: int, c1: int, t0: int, t1: int) -> ChunkInput:
-    """Everything the face pass needs for rows ``c0:c1`` and ticks ``t0:t1``."""
+    """Everything the face pass needs for rows ``c0:c1`` and ticks ``t0:t1`` (one block)."""
     every = opened["layout"].chunk_ticks  # keyframes come every chunk of ticks
     k = t0 // every
     tk = k * every
@@ -256,9 +277,13 @@ def read_chunk(opened: dict[str, Any], c0: int, c1: int, t0: int, t1: int) -> Ch
     kf = {name: sg[f"kf_{name}"][k, c0:c1] for name in KEYFRAME_FIELDS}
     events = {}
     for kind, names in EVENTS.items():
-        lo, hi = (int(v) for v in sg[f"{kind}_ptr"][[tk, t1]])
+        ptr = sg[f"{kind}_ptr"][k, [c0, c1]]
+        lo, hi = int(ptr[0]), int(ptr[1])
         cols = {nm: sg[nm][lo:hi] for nm in names}
-        events[kind] = select_events(cols, kind, c0, c1)
+        by_tick = np.argsort(cols[names[0]], kind="stable")  # (row, tick) -> (tick, row)
+        cols = {nm: v[by_tick] for nm, v in cols.items()}
+        cut = cols[names[0]] < t1
+        events[kind] = select_events({nm: v[cut] for nm, v in cols.items()}, kind, c0, c1)
     frames, offsets, lengths = opened["bank"]
     return ChunkInput(
         c0, c1, tk, t0, t1, kf, events, frames, offsets, lengths, opened["tables"], opened["step"]
