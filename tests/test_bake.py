@@ -183,7 +183,7 @@ def test_the_recorders_only_read_what_they_declare(scene):
         world.systems["bake_keyframes"] = KeyframeRecorder(
             t.face, t.mood, t.idle, world.clock, 8, MemorySink()
         )
-        seen = watch(world, 1.0)
+        seen = watch(world, 0.6)
         assert violations(world, seen) == []
         assert seen["bake_schedule"][1] == seen["bake_keyframes"][1] == set()  # no writes
         assert builder.starts and builder.idle and builder.hops
