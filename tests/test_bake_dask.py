@@ -82,9 +82,16 @@ def test_cli_bake_on_two_workers_equals_run_and_one_or_three_workers_give_the_sa
     assert summary["chunks_written"] == 12 and summary["frames"] == 60 * 49
     g = zarr.open_group(str(two), mode="r")
     assert np.array_equal(g["landmarks"][:], reference["poses"])
-    # three workers, same chunking: the same files, byte for byte
+    # three workers of a running cluster, by address: the same files, byte for byte
     three = tmp_path / "three.zarr"
-    _bake(scene, three, cluster3, (16, 20), monkeypatch, env)
+    address = cluster3.scheduler.address
+    r = _cli(
+        ["bake", str(scene), "--out", str(three), "--scheduler", address, "--chunk", "16,20",
+         "--seconds", str(SECONDS)],
+        env,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert "12 written" in r.stdout
     assert store_files(three) == store_files(two)
     # one worker of bake's own LocalCluster, another chunk shape: the same landmarks
     one = tmp_path / "one.zarr"
