@@ -1,7 +1,8 @@
 """Import layering: the simulation core never imports its assembly, the CLI or GL.
 
 core (``sim`` minus the layers below) <- ``components``, ``systems`` <- ``sim.assembly``
-<- ``sim.viewer``, ``sim.commands``, ``sim.cli``, ``sim.bench``. Checked on the source
+<- ``sim.viewer``, ``sim.commands``, ``sim.cli``, ``sim.bench``, ``sim.api`` (the Python
+API: an entry point like the CLI). Checked on the source
 (every import statement, lazy ones inside functions included).
 """
 
@@ -12,9 +13,16 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 TOP = (
-    "sim.assembly", "sim.viewer", "sim.commands", "sim.cli", "sim.bench", "sim.__main__",
-    "sim.bake.behaviour", "sim.bake.runner",  # a bake's assembly: world + recorders, Dask
-)  # fmt: skip
+    "sim.assembly",
+    "sim.viewer",
+    "sim.commands",
+    "sim.cli",
+    "sim.bench",
+    "sim.__main__",
+    "sim.api",
+    "sim.bake.behaviour",  # a bake's assembly: world + recorders
+    "sim.bake.runner",  # and its Dask runner
+)
 
 
 def _module(path: Path) -> str:

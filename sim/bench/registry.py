@@ -7,5 +7,6 @@ MODULES = (
     "sim.bench.bench_mood",
     "sim.bench.bench_crowd",
     "sim.bench.bench_render",
+    "sim.bench.bench_rig",
     "sim.bench.bench_bake",
 )
