@@ -10,6 +10,7 @@ from sim.tables import FaceState, FaceTable
 from sim.tick import TickQueues
 
 _IDLE = ("prev", "cur", "t", "interval", "base", "delta", "reach", "written", "dirty")
+_IDLE += ("last_rows", "last_w")  # what the last write wrote (a bake records it)
 
 
 class IdleSystem(esper.Processor):
