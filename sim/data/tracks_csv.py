@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,6 +37,10 @@ from sim.yamlio import Fields, YMap, load_yaml
 EMOTION_TAIL = 3
 X_COLUMNS = tuple(f"x_{i}" for i in range(N_LANDMARKS))
 Y_COLUMNS = tuple(f"y_{i}" for i in range(N_LANDMARKS))
+#: Numeric columns kept beside the landmarks (``Track.columns``): AU intensities
+#: (OpenFace ``AU12_r``, py-feat ``AU12``) and head rotation (OpenFace ``pose_R*``,
+#: py-feat ``Pitch/Yaw/Roll``), for segmentation and quality checks.
+EXTRA_COLUMNS = re.compile(r"AU\d\d(_r)?|pose_R[xyz]|Pitch|Yaw|Roll")
 
 
 @dataclass(slots=True)
@@ -50,6 +55,8 @@ class Track:
     tool : ``openface2``, ``openface1``, ``py-feat`` or ``csv``.
     emotion_label : label of the strongest emotion column at the end, or None.
     dropped : rows dropped, by reason (``success=0``, ``no face``, ``extra faces``).
+    columns : ``EXTRA_COLUMNS`` present in the file -> (T,) float64 values per frame.
+    lines : ndarray, shape (T,), int: the 1-based file line of each frame's row.
     """
 
     frames: np.ndarray
@@ -58,6 +65,8 @@ class Track:
     tool: str
     emotion_label: str | None
     dropped: dict[str, int] = field(default_factory=dict)
+    columns: dict[str, np.ndarray] = field(default_factory=dict)
+    lines: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
 
 @dataclass(slots=True)
@@ -150,6 +159,7 @@ def _columns(path: Path, header: list[str]) -> dict[str, list[int] | int | None]
         "frame": index.get("frame"),
         "score": index.get("FaceScore"),
         "emotions": emotions,
+        "extra": {n: i for i, n in enumerate(header) if EXTRA_COLUMNS.fullmatch(n)},
     }
 
 
@@ -177,8 +187,10 @@ def _tracks(path: Path, header: list[str], cols: dict, rows: list) -> list[Track
     xy_idx: list[int] = cols["xy"]
     emotions: dict[str, int] = cols["emotions"]
     tool = _tool(header, emotions)
+    extra: dict[str, int] = cols["extra"]
     dropped: Counter[str] = Counter()
-    # face -> list of (frame number, row order, score, (136,) landmarks, emotion scores)
+    # face -> list of (frame number, row order, score, (136,) landmarks, emotion scores,
+    # file line, extra column values)
     faces: dict[str, list] = {}
     for order, (lineno, row) in enumerate(rows):
         if cols["success"] is not None:
@@ -214,7 +226,8 @@ def _tracks(path: Path, header: list[str], cols: dict, rows: list) -> list[Track
             else 0.0
         )
         emo = [_number(path, lineno, header[i], row[i]) for i in emotions.values()]
-        faces.setdefault(face, []).append((frame, order, score, xy, emo))
+        more = [_number(path, lineno, header[i], row[i]) for i in extra.values()]
+        faces.setdefault(face, []).append((frame, order, score, xy, emo, lineno, more))
     tracks = []
     for face, items in faces.items():
         if tool == "py-feat" and cols["frame"] is not None:
@@ -226,6 +239,7 @@ def _tracks(path: Path, header: list[str], cols: dict, rows: list) -> list[Track
         xy = np.stack([it[3] for it in items])  # (T, 136): x_0..x_67, y_0..y_67
         frames = np.stack([xy[:, :N_LANDMARKS], xy[:, N_LANDMARKS:]], axis=-1)
         scores = np.array([it[4] for it in items], dtype=np.float64).reshape(len(items), -1)
+        more = np.array([it[6] for it in items], dtype=np.float64).reshape(len(items), -1)
         tracks.append(
             Track(
                 frames=frames.astype(np.float32),
@@ -234,6 +248,8 @@ def _tracks(path: Path, header: list[str], cols: dict, rows: list) -> list[Track
                 tool=tool,
                 emotion_label=_strongest(list(emotions), scores),
                 dropped={},
+                columns={name: more[:, k] for k, name in enumerate(extra)},
+                lines=np.array([it[5] for it in items], dtype=np.int64),
             )
         )
     if not tracks:
