@@ -44,6 +44,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     _install_build_progress()
+    _install_warnings()
     try:
         return int(args.func(args) or 0)
     except CrowdfaceError as exc:
@@ -54,6 +55,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+
+
+def _install_warnings() -> None:
+    """Library ``DataWarning``s become one ``crowdface: warning:`` line each on stderr."""
+    import warnings
+
+    from sim.errors import DataWarning
+
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        if issubclass(category, DataWarning):
+            print(f"crowdface: warning: {message}", file=sys.stderr)
+        else:
+            default(message, category, filename, lineno, file, line)
+
+    default = warnings.showwarning
+    warnings.showwarning = show
+    warnings.simplefilter("always", DataWarning)
 
 
 def _install_build_progress() -> None:

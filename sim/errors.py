@@ -68,3 +68,8 @@ class ViewerError(CrowdfaceError):
     """No display or no EGL: the viewer cannot start. CLI exit code 2."""
 
     exit_code = 2
+
+
+class DataWarning(UserWarning):
+    """Suspect but usable input (a clip that never leaves neutral, an apex that disagrees
+    with its label): the CLI prints one ``crowdface: warning:`` line on stderr."""

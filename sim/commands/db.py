@@ -106,7 +106,7 @@ def summary(db: MotionDB) -> dict[str, Any]:
     if "seed" in db.meta:
         info["seed"] = db.meta["seed"]
     info["skipped"] = dict(db.meta.get("skipped", {}))
-    for key in ("dropped_rows", "label_sources"):
+    for key in ("dropped_rows", "label_sources", "warnings"):
         if db.meta.get(key):
             info[key] = dict(db.meta[key])
     return info
@@ -133,6 +133,9 @@ def format_info(info: dict[str, Any]) -> str:
     if dropped:
         what = ", ".join(f"{n} {why}" for why, n in dropped.items())
         lines.append(f"dropped    rows: {what}")
+    warned = info.get("warnings", {})
+    if warned:
+        lines.append("warnings   " + ", ".join(f"{n} {kind}" for kind, n in warned.items()))
     sources = info.get("label_sources", {})
     if sources:
         what = ", ".join(f"{n} from {how}" for how, n in sources.items())

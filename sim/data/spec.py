@@ -26,10 +26,18 @@ Labels of CSV tracks. Each ITEM is one of
 
 A label written in the SPEC beats a mapping file, which beats the emotion columns.
 Subjects default to the file's stem (plus ``#face<id>`` for multi-face OpenFace files).
+
+Recordings (``sim.data.recording``): a track without a given label that has AU
+columns is segmented into expression episodes; labelled clips are cut at their apex
+when they return to neutral. Items ``segment.KEY=VALUE`` set the thresholds
+(``sim.data.segment.SegmentOptions``: on, neutral, min_frames, max_rotation, mode,
+labels as ``a/b/c``; any of them also makes tracks without AU columns segmented);
+``segment=off`` labels unlabelled py-feat tracks by their emotion columns instead.
 """
 
 from __future__ import annotations
 
+import warnings
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,7 +53,7 @@ from sim.data.tracks_csv import (
     read_label_map,
     read_tracks,
 )
-from sim.errors import DatabaseError, Location
+from sim.errors import DatabaseError, DataWarning, Location
 
 #: SPEC kinds -> what they read (for error messages and ``--help``).
 KINDS: dict[str, str] = {
@@ -116,10 +124,15 @@ def load_tracks(items: str, spec: str | None = None) -> MotionDB:
     """Load CSV tracks from the comma-separated ITEMs of an ``openface:`` SPEC."""
     collected: dict[Path, _Item] = {}
     skipped: Counter[str] = Counter()
+    seg_pairs: dict[str, str] = {}
     for raw in items.split(","):
         part = raw.strip()
         if not part:
             raise DatabaseError(f"empty item in SPEC {spec or items!r}", None)
+        key, eq, value = part.partition("=")
+        if eq and (key.strip().lower() == "segment" or key.lower().startswith("segment.")):
+            seg_pairs[key.strip().lower().removeprefix("segment").lstrip(".") or "="] = value
+            continue
         name, label = part, None
         if "=" in part:  # the last "=": folder names may hold one
             name, _, label_text = part.rpartition("=")
@@ -131,7 +144,17 @@ def load_tracks(items: str, spec: str | None = None) -> MotionDB:
                     None,
                 )
         _collect(Path(name.strip()).expanduser(), label, collected, skipped)
-    return _read_items(list(collected.values()), skipped, spec or f"openface:{items}")
+    where = f"SPEC {spec or items!r}"
+    switch = seg_pairs.pop("=", "auto").strip().lower()
+    if switch not in ("auto", "off"):
+        raise DatabaseError(f"segment: expected auto or off, got {switch!r}", where)
+    from sim.data.segment import SegmentOptions
+
+    segment = None if switch == "off" else SegmentOptions.parse(seg_pairs, where)
+    forced = bool(seg_pairs)
+    return _read_items(
+        list(collected.values()), skipped, spec or f"openface:{items}", segment, forced
+    )
 
 
 def _collect(path: Path, label: str | None, out: dict[Path, _Item], skipped: Counter) -> None:
@@ -184,15 +207,33 @@ def _add_mapping(path: Path, out: dict[Path, _Item]) -> None:
         item.subject = entry.subject or item.subject
 
 
-def _read_items(items: list[_Item], skipped: Counter, spec: str) -> MotionDB:
+def _read_items(
+    items: list[_Item], skipped: Counter, spec: str, segment=None, forced: bool = False
+) -> MotionDB:
+    from sim.data.recording import from_clip, from_recording
+
     sequences: list[Sequence] = []
     dropped: Counter[str] = Counter()
     label_sources: Counter[str] = Counter()
+    warned: Counter[str] = Counter()
+    notes: dict[str, dict] = {}
     for item in items:
         tracks = read_tracks(item.path)
         for track in tracks:
             dropped.update(track.dropped)
             label, source = item.label, item.label_from
+            face = f"#face{track.face}" if track.face is not None else ""
+            subject = (item.subject or item.path.stem) + face
+            where = f"{item.path}{face}"
+            has_aus = any(name.startswith("AU") for name in track.columns)
+            if segment is not None and label is None and (has_aus or forced):
+                got = from_recording(track, segment, where)
+                _note(got, dropped, skipped, warned)
+                for (frames, lab, suffix), note in zip(got.pieces, got.notes, strict=True):
+                    sequences.append(Sequence(frames, lab, subject, where + suffix))
+                    notes[where + suffix] = note
+                    label_sources["segmentation"] += 1
+                continue
             if label is None and track.emotion_label is not None:
                 label, source = track.emotion_label, "emotion columns"
             if label is None:
@@ -201,12 +242,19 @@ def _read_items(items: list[_Item], skipped: Counter, spec: str) -> MotionDB:
                     continue
                 raise DatabaseError(
                     f"no label for this {track.tool} track: write {item.path.name}=LABEL in "
-                    "the SPEC or list it in a mapping file (labels.csv / labels.yaml)",
+                    "the SPEC, list it in a mapping file (labels.csv / labels.yaml), or "
+                    "segment it by landmarks with segment.labels=A/B/..",
                     str(item.path),
                 )
-            face = f"#face{track.face}" if track.face is not None else ""
-            subject = (item.subject or item.path.stem) + face
-            sequences.append(Sequence(track.frames, label, subject, f"{item.path}{face}"))
+            frames = track.frames
+            if segment is not None:
+                got = from_clip(track, label, segment, where)
+                _note(got, dropped, skipped, warned)
+                if not got.pieces:
+                    continue
+                frames = got.pieces[0][0]
+                notes[where] = got.notes[0]
+            sequences.append(Sequence(frames, label, subject, where))
             label_sources[source] += 1
     if not sequences:
         why = ", ".join(f"{n} {k}" for k, n in sorted(skipped.items())) or "no CSV files"
@@ -216,8 +264,19 @@ def _read_items(items: list[_Item], skipped: Counter, spec: str) -> MotionDB:
         "skipped": dict(sorted(skipped.items())),
         "dropped_rows": dict(sorted(dropped.items())),
         "label_sources": dict(sorted(label_sources.items())),
+        "warnings": dict(sorted(warned.items())),
+        "recording": notes,
     }
     return MotionDB(sequences, meta)
+
+
+def _note(got, dropped: Counter, skipped: Counter, warned: Counter) -> None:
+    """Count what a recording or clip left out; warn once per doubt (``DataWarning``)."""
+    dropped.update({k: v for k, v in got.dropped.items() if v})
+    skipped.update(got.skipped)
+    for kind, message in got.warnings:
+        warned[kind] += 1
+        warnings.warn(message, DataWarning, stacklevel=2)
 
 
 def _guess_kind(path: Path) -> str | None:
