@@ -4,6 +4,7 @@
 
     crowdface db info [--db SPEC] [--seed N] [--json]
     crowdface db export [--db SPEC] [--seed N] --format ckplus|npz --out DIR [--json]
+    crowdface db segment|check ...   (sim.commands.db_recording)
 """
 
 from __future__ import annotations
@@ -54,6 +55,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     export.add_argument("--json", action="store_true", help="print what was written as JSON")
     export.set_defaults(func=run_export)
+
+    from sim.commands import db_recording  # segment, check
+
+    db_recording.register(dbsub, _db_args)
 
 
 def seed_arg(text: str) -> int:

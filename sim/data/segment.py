@@ -72,8 +72,9 @@ class SegmentOptions:
     mode: str = "auto"
     labels: tuple[str, ...] = ()
 
-    def check(self, where: str) -> None:
-        """Raise ``DatabaseError`` naming the field for a value out of range."""
+    def check(self, where: str | None, flags: bool = False) -> None:
+        """Raise ``DatabaseError`` naming the field (``flags``: the ``--flag``) when out
+        of range."""
         rules = [
             ("on", 0.0 < self.on <= 1.0, "in (0, 1]"),
             ("neutral", 0.0 <= self.neutral < self.on, f"in [0, on={self.on:g})"),
@@ -83,9 +84,9 @@ class SegmentOptions:
         ]
         for name, ok, expected in rules:
             if not ok:
+                what = "--" + name.replace("_", "-") if flags else f"segment option {name}"
                 raise DatabaseError(
-                    f"segment option {name}: expected {expected}, got {getattr(self, name)!r}",
-                    where,
+                    f"{what}: expected {expected}, got {getattr(self, name)!r}", where
                 )
         bad = [lab for lab in self.labels if lab not in LABELS]
         if bad:
