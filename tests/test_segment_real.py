@@ -245,7 +245,8 @@ def test_bad_inputs_exit_2_with_one_line(env, real_data, tmp_path):
         crowdface(env, "db", "segment", str(short)), str(short), "too few frames to segment: 5"
     )
     assert_bad_input(
-        crowdface(env, "db", "info", "--db", f"openface:{short}"), "too few frames to segment"
+        crowdface(env, "db", "info", "--db", f"openface:{short},segment=on"),
+        "too few frames to segment",
     )
     # no AU columns and no labels: nothing to learn from
     bare = tmp_path / "bare.csv"

@@ -228,6 +228,7 @@ def remove_head_motion(
         _smooth_in_time(sim.c, starts, lengths, window),
         _smooth_in_time(sim.t, starts, lengths, window),
     )
+    c, t = _follow_fast_motion(sim.c, sim.t, c, t, part, target, starts, lengths)
     if reweight:
         err = np.abs(c[:, None] * part + t[:, None] - target) ** 2
         var = np.add.reduceat(err, starts, axis=0) / lengths[:, None]  # (S, A)
@@ -235,8 +236,37 @@ def remove_head_motion(
         sim = fit_similarity(pts, ref, np.repeat(1.0 / var, lengths, axis=0))
         c = _smooth_in_time(sim.c, starts, lengths, window)
         t = _smooth_in_time(sim.t, starts, lengths, window)
+        c, t = _follow_fast_motion(sim.c, sim.t, c, t, part, target, starts, lengths)
     z = to_complex(frames)
     return to_real(c[:, None] * z + t[:, None])
+
+
+#: A smoothed head transform is replaced by the frame's own fit where it leaves the
+#: anchors this many times (squared) further off than the own fit, or than the
+#: sequence's typical (median) own-fit residual, whichever is larger: jitter is what
+#: smoothing is for; a fast real head movement (a nod within a few samples of a track
+#: sampled at 15 fps) is not, and smoothing it away leaves it in the face as expression.
+FAST_MOTION_FACTOR = 4.0
+
+
+def _follow_fast_motion(
+    c_raw: np.ndarray,
+    t_raw: np.ndarray,
+    c: np.ndarray,
+    t: np.ndarray,
+    part: np.ndarray,
+    target: np.ndarray,
+    starts: np.ndarray,
+    lengths: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame (N,) transforms: smoothed, or the raw fit where smoothing lags motion."""
+    err_raw = (np.abs(c_raw[:, None] * part + t_raw[:, None] - target) ** 2).mean(axis=1)
+    err = (np.abs(c[:, None] * part + t[:, None] - target) ** 2).mean(axis=1)
+    typical = np.repeat(
+        [np.median(err_raw[a : a + n]) for a, n in zip(starts, lengths, strict=True)], lengths
+    )
+    fast = err > FAST_MOTION_FACTOR * np.maximum(err_raw, typical)
+    return np.where(fast, c_raw, c), np.where(fast, t_raw, t)
 
 
 def _smooth_in_time(

@@ -8,7 +8,7 @@
   one that goes neutral -> apex -> neutral is cut at its apex and the return is
   dropped (preparation appends the reversed, apex-to-neutral copy, which is the
   return the graphs learn); a clip that never leaves neutral, or whose apex the
-  prototypes label differently (AU columns only), keeps its frames and raises a
+  prototypes label differently (AU columns only), is kept whole and raises a
   ``DataWarning``.
 - Frames turned out of the image plane by more than ``max_rotation`` degrees
   (``sim.data.headpose``) are dropped from every sequence and counted.
@@ -22,7 +22,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim.data.headpose import head_rotation
-from sim.data.segment import SegmentOptions, label_at, profile, segment_arrays
+from sim.data.segment import (
+    MIN_TRACK_FRAMES,
+    SegmentOptions,
+    label_at,
+    profile,
+    segment_arrays,
+)
 from sim.data.tracks_csv import Track
 
 #: A clip "returns" when its last frames fall below this share of its apex activation.
@@ -94,11 +100,13 @@ def from_clip(track: Track, label: str, options: SegmentOptions, where: str) -> 
     """Check a labelled clip: cut a return to neutral at the apex, warn about doubts."""
     out = Learned()
     frames = track.frames
-    if len(frames) < 3:
+    if len(frames) < MIN_TRACK_FRAMES:  # too short to show an apex and a return
         out.pieces.append((frames, label, ""))
         out.notes.append(_note(None, {}, {}, []))
         return out
     prof = profile(frames, track.columns, options.mode, options.neutral, starts_neutral=True)
+    first = np.zeros(len(frames), dtype=bool)
+    first[:2] = True  # a cut clip's head pose is measured from its first frames
     act = prof.activation
     apex = int(np.argmax(act))
     best, _, scores = label_at(prof, apex)
@@ -126,9 +134,11 @@ def from_clip(track: Track, label: str, options: SegmentOptions, where: str) -> 
                     "apex disagrees with label",
                     f"{where}: clip labelled {label} peaks (frame {apex}) as "
                     f"{best} by its AUs ({label} {scores.get(label, 0.0):.2f}, "
-                    f"{best} {scores[best]:.2f})",
+                    f"{best} {scores[best]:.2f}); kept whole",
                 )
             )
+            # our apex is not the label's: keep the clip whole rather than cut it there
+            return _whole(out, track, frames, label, options, first, best, scores)
         tail = act[apex + 1 :]
         if len(tail) and tail.min() <= options.neutral + RETURN_SHARE * (
             act[apex] - options.neutral
@@ -136,7 +146,22 @@ def from_clip(track: Track, label: str, options: SegmentOptions, where: str) -> 
             returned = len(frames) - apex - 1
             out.dropped["return to neutral after the apex"] += returned
             frames = frames[: apex + 1]
-    rotation, _ = head_rotation(track.frames, track.columns, prof.calm)
+    return _whole(out, track, frames, label, options, first, best, scores, returned)
+
+
+def _whole(
+    out: Learned,
+    track: Track,
+    frames: np.ndarray,
+    label: str,
+    options: SegmentOptions,
+    reference: np.ndarray,
+    best: str | None,
+    scores: dict,
+    returned: int = 0,
+) -> Learned:
+    """Add ``frames`` (the clip, maybe cut) without its out-of-plane frames."""
+    rotation, _ = head_rotation(track.frames, track.columns, reference)
     kept, off = _keep_in_plane(frames, rotation[: len(frames)], options, out)
     if len(kept) < 2:
         out.skipped["clips too short once out-of-plane frames are dropped"] += 1

@@ -28,11 +28,13 @@ A label written in the SPEC beats a mapping file, which beats the emotion column
 Subjects default to the file's stem (plus ``#face<id>`` for multi-face OpenFace files).
 
 Recordings (``sim.data.recording``): a track without a given label that has AU
-columns is segmented into expression episodes; labelled clips are cut at their apex
-when they return to neutral. Items ``segment.KEY=VALUE`` set the thresholds
-(``sim.data.segment.SegmentOptions``: on, neutral, min_frames, max_rotation, mode,
-labels as ``a/b/c``; any of them also makes tracks without AU columns segmented);
-``segment=off`` labels unlabelled py-feat tracks by their emotion columns instead.
+columns and at least ``RECORDING_FRAMES`` frames is a recording and is segmented into
+expression episodes (shorter ones are cut clips, labelled as above); labelled clips are
+cut at their apex when they return to neutral. Items ``segment.KEY=VALUE`` set the
+thresholds (``sim.data.segment.SegmentOptions``: on, neutral, min_frames,
+max_rotation, mode, labels as ``a/b/c``); ``segment=on``, or any ``segment.KEY``,
+segments every unlabelled track (with AU columns or by landmarks); ``segment=off``
+segments nothing and cuts no clip.
 """
 
 from __future__ import annotations
@@ -64,6 +66,8 @@ KINDS: dict[str, str] = {
 }
 ALIASES: dict[str, str] = {"py-feat": "openface", "pyfeat": "openface"}
 BUILTIN_SIZES: dict[str, str] = {"": "builtin", "builtin": "builtin", "ckplus": "ckplus"}
+#: An unlabelled AU track this long (5 s at 30 fps) is a recording, not a cut clip.
+RECORDING_FRAMES = 150
 SPEC_HELP = "builtin, builtin:ckplus, ckplus:PATH, openface:PATH[,PATH..] (or py-feat:), npz:PATH"
 
 
@@ -146,12 +150,12 @@ def load_tracks(items: str, spec: str | None = None) -> MotionDB:
         _collect(Path(name.strip()).expanduser(), label, collected, skipped)
     where = f"SPEC {spec or items!r}"
     switch = seg_pairs.pop("=", "auto").strip().lower()
-    if switch not in ("auto", "off"):
-        raise DatabaseError(f"segment: expected auto or off, got {switch!r}", where)
+    if switch not in ("auto", "on", "off"):
+        raise DatabaseError(f"segment: expected auto, on or off, got {switch!r}", where)
     from sim.data.segment import SegmentOptions
 
     segment = None if switch == "off" else SegmentOptions.parse(seg_pairs, where)
-    forced = bool(seg_pairs)
+    forced = switch == "on" or bool(seg_pairs)
     return _read_items(
         list(collected.values()), skipped, spec or f"openface:{items}", segment, forced
     )
@@ -226,7 +230,8 @@ def _read_items(
             subject = (item.subject or item.path.stem) + face
             where = f"{item.path}{face}"
             has_aus = any(name.startswith("AU") for name in track.columns)
-            if segment is not None and label is None and (has_aus or forced):
+            recording = has_aus and len(track.frames) >= RECORDING_FRAMES
+            if segment is not None and label is None and (recording or forced):
                 got = from_recording(track, segment, where)
                 _note(got, dropped, skipped, warned)
                 for (frames, lab, suffix), note in zip(got.pieces, got.notes, strict=True):
