@@ -41,10 +41,21 @@ def align(frames: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return apply_similarity(sim, frames)
 
 
+#: Medians over frames use at most this many, evenly spaced (a 10-minute take has
+#: 18,000): the neutral of a recording does not need every frame.
+MEDIAN_FRAMES = 1500
+
+
+def median_frame(frames: np.ndarray) -> np.ndarray:
+    """Per-landmark median over (at most ``MEDIAN_FRAMES`` evenly spaced) frames, (L, 2)."""
+    step = max(1, -(-len(frames) // MEDIAN_FRAMES))
+    return np.median(frames[::step], axis=0)
+
+
 def neutral_of(aligned: np.ndarray, calm: np.ndarray | None = None) -> np.ndarray:
     """The actor's neutral: per-landmark median of the calm frames (default all), (68, 2)."""
     pick = aligned if calm is None or not calm.any() else aligned[calm]
-    return np.median(pick, axis=0)
+    return median_frame(pick)
 
 
 def region_displacement(aligned: np.ndarray, neutral: np.ndarray) -> dict[str, np.ndarray]:

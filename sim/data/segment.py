@@ -35,7 +35,13 @@ from typing import Any
 
 import numpy as np
 
-from sim.data.faceframe import align, corner_asymmetry, neutral_of, region_displacement
+from sim.data.faceframe import (
+    align,
+    corner_asymmetry,
+    median_frame,
+    neutral_of,
+    region_displacement,
+)
 from sim.data.labels import LABELS
 from sim.data.prototypes import PROTOTYPES, UNILATERAL
 from sim.errors import DatabaseError
@@ -295,7 +301,9 @@ def profile(
     t = len(frames)
     head = np.zeros(t, dtype=bool)
     head[:2] = True
-    aligned = align(frames, np.median(frames[head] if starts_neutral else frames, axis=0))
+    aligned = align(
+        frames, np.median(frames[head], axis=0) if starts_neutral else median_frame(frames)
+    )
     if mode == "aus":
         if starts_neutral:
             calmest = head
