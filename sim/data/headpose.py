@@ -6,8 +6,8 @@ expression. Frames turned further than a threshold are dropped from learning
 (``sim.data.recording``).
 
 Sources, best first: OpenFace's ``pose_Rx`` (pitch) and ``pose_Ry`` (yaw), radians;
-else an estimate from the landmarks: the nose tip (30) seen from the eye axis moves by
-about ``NOSE_DEPTH`` * sin(angle) IOD when the head turns or nods. py-feat's
+else an estimate from where the nose tip (30) lies against the eye axis
+(``rotation_from_landmarks``). py-feat's
 ``Pitch/Yaw`` columns are not used: their unit is not documented with the files.
 """
 
@@ -35,11 +35,21 @@ def nose_in_eye_frame(frames: np.ndarray) -> np.ndarray:
 
 
 def rotation_from_landmarks(frames: np.ndarray, calm: np.ndarray | None = None) -> np.ndarray:
-    """(T,) estimated out-of-plane rotation in degrees against the calm frames' median."""
+    """(T,) estimated out-of-plane rotation in degrees against the calm frames' median.
+
+    In eye-axis units the nose tip sits at ``x0 + i y0`` on the calm face and at a depth
+    ``NOSE_DEPTH`` in front of the eyes. Turning by ``yaw`` moves it sideways by
+    ``NOSE_DEPTH * tan(yaw)`` (the eye axis foreshortens with it); nodding by ``pitch``
+    puts it at ``y0 cos(pitch) + NOSE_DEPTH sin(pitch)``. Both are solved per frame and
+    combined as ``hypot(yaw, pitch)``. Orthographic, so rough beyond ~30 degrees.
+    """
     z = nose_in_eye_frame(np.asarray(frames, dtype=np.float64))
     ref = z[calm] if calm is not None and calm.any() else z
-    z0 = np.median(ref.real) + 1j * np.median(ref.imag)
-    return np.degrees(np.arcsin(np.clip(np.abs(z - z0) / NOSE_DEPTH, 0.0, 1.0)))
+    x0, y0 = np.median(ref.real), np.median(ref.imag)
+    yaw = np.arctan(np.abs(z.real - x0) / NOSE_DEPTH)
+    radius, alpha = np.hypot(y0, NOSE_DEPTH), np.arctan2(NOSE_DEPTH, y0)
+    pitch = np.abs(alpha - np.arccos(np.clip(z.imag / radius, -1.0, 1.0)))
+    return np.degrees(np.hypot(yaw, pitch))
 
 
 def head_rotation(
