@@ -47,3 +47,24 @@ def test_real_smile_keeps_its_open_eyes_through_preparation(real_data):
     raw_end = eye_aperture(db.sequences[0].frames[-1].astype(np.float64))
     prepared = prepare(db).sequences[0].frames.astype(np.float64)
     assert abs(eye_aperture(prepared[-1]) - raw_end) <= 0.2 * raw_end
+
+
+def test_the_cleaning_fit_has_no_exponential_tails_or_one_frame_steps():
+    """A flat track whose last (or first) sample jumps: the sigmoid fit used to explain
+    it by a step on that one frame interval or an exponential tail past it (|b| ~ 8000
+    px on clip 008's eyelids). Now |b| <= 3 x the observed range and at most 40% of the
+    step lies within the first or the last interval."""
+    from sim.data.sigmoid import AMPLITUDE_BOUND, END_SHARE, fit_sigmoid, fit_sigmoid_params
+
+    rng = np.random.default_rng(0)
+    y = 500.0 + 0.5 * rng.standard_normal((18, 2))
+    y[-1, 0] += 15.0  # the last sample alone
+    y[0, 1] -= 15.0  # the first sample alone
+    p = fit_sigmoid_params(y)
+    assert (np.abs(p.b) <= AMPLITUDE_BOUND * np.ptp(y, axis=0) + 1e-9).all(), p
+    fit = fit_sigmoid(y)
+    assert abs(fit[-1, 0] - fit[-2, 0]) <= END_SHARE * abs(p.b[0]) + 1e-6, fit[:, 0]
+    assert abs(fit[1, 1] - fit[0, 1]) <= END_SHARE * abs(p.b[1]) + 1e-6, fit[:, 1]
+    # a real rise over the last frames is still followed
+    z = 500.0 + np.concatenate([np.zeros(12), np.linspace(3, 15, 6)])[:, None]
+    assert fit_sigmoid(z)[-1, 0] > 512.0

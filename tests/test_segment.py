@@ -192,3 +192,20 @@ def test_same_track_same_episodes():
     b = segment_arrays(frames.copy(), {k: v.copy() for k, v in columns.items()}, OPTS)
     assert [e.as_dict() for e in a.episodes] == [e.as_dict() for e in b.episodes]
     assert np.array_equal(a.activation, b.activation)
+
+
+@pytest.mark.parametrize(("sides", "label"), [((54,), "contempt"), ((48, 54), "happiness")])
+def test_contempt_needs_one_sided_lip_corners(face, sides, label):
+    """AU12 + AU14 with one lip corner pulled: contempt; both corners: happiness."""
+    t = 80
+    neutral = face.sequences[0].frames[0].astype(np.float64)
+    curve = bump(t, 20, 10, 10)
+    frames = np.repeat(neutral[None], t, axis=0)
+    pull = 0.1 * iod(neutral)
+    for k in sides:  # outwards: 48 to the image left, 54 to the right
+        frames[:, k, 0] += (1 if k == 54 else -1) * pull * curve
+    aus = {f"AU{au:02d}": np.full(t, 0.1) for au in PROTOTYPE_AUS}
+    aus["AU12"] = 0.1 + 0.8 * curve
+    aus["AU14"] = 0.1 + 0.8 * curve
+    (ep,) = segment_arrays(frames, aus, OPTS).episodes
+    assert ep.label == label, ep.as_dict()

@@ -159,6 +159,12 @@ def test_write_dir_gives_episode_csvs_and_a_mapping_the_db_reads(env, long_track
     again = crowdface(env, "db", "segment", str(track), "--write", str(out))
     assert_bad_input(again, f"--write {out}", "not an empty folder")
     assert (out / "labels.csv").is_file()
+    # same track, same bytes
+    twin = tmp_path / "twin"
+    assert crowdface(env, "db", "segment", str(track), "--write", str(twin)).returncode == 0
+    assert sorted(p.name for p in twin.iterdir()) == sorted(p.name for p in out.iterdir())
+    for p in out.iterdir():
+        assert (twin / p.name).read_bytes() == p.read_bytes()
 
 
 def test_the_raw_recording_builds_graphs_whose_smile_matches_the_real_ones(

@@ -37,6 +37,16 @@ _K_RANGE = (0.25, 400.0)
 _T0_RANGE = (-1.0, 2.0)
 _COLUMN_CHUNK = 8192
 _GAIN_TOL = 1e-8  # squared error per frame a useful LM step must remove (px^2 for pixels)
+#: Guards against fits that explain an end sample alone. A sigmoid centred on an end
+#: frame, or past it with a huge amplitude (an exponential tail: |b| ~ 8000 px was found
+#: on real eyelid tracks), fits that one sample by itself, and the fitted neutral or
+#: peak is then one frame of noise; landmarks fitted that way beside ones that are not
+#: (an upper and a lower eyelid) end far apart or crossed. So at most ``END_SHARE`` of
+#: the step (|b|) may fall within the first or the last frame interval, and |b| is at
+#: most ``AMPLITUDE_BOUND`` times the column's observed range. (A step shared out over
+#: the last two intervals is still possible: least squares follows a large end sample.)
+END_SHARE = 0.4
+AMPLITUDE_BOUND = 3.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -141,6 +151,7 @@ def _grid(n: int) -> tuple[np.ndarray, ...]:
     gc = g - g.mean(axis=1, keepdims=True)
     sgg = (gc**2).sum(axis=1)
     keep = sgg > 1e-8 * n  # a grid sigmoid flat over the window explains nothing
+    keep &= _ends_ok(ku_g, t0_g, n)
     root = np.sqrt(sgg[keep])
     out = (
         u,
@@ -155,6 +166,17 @@ def _grid(n: int) -> tuple[np.ndarray, ...]:
     return out
 
 
+def _ends_ok(ku: np.ndarray, t0: np.ndarray, n: int) -> np.ndarray:
+    """Bool per (k, t0) in normalised time: at most ``END_SHARE`` of the step within the
+    first or the last frame interval (always true below 4 frames)."""
+    if n < 4:
+        return np.ones(np.shape(ku), dtype=bool)
+    h = 1.0 / (n - 1)
+    first = _sigmoid(ku * (h - t0)) - _sigmoid(-ku * t0)
+    last = _sigmoid(ku * (1.0 - t0)) - _sigmoid(ku * (1.0 - h - t0))
+    return (first <= END_SHARE) & (last <= END_SHARE)
+
+
 def _fit_chunk(y: np.ndarray, refine: int) -> tuple[np.ndarray, ...]:
     """Grid search + LM on one block of columns, in normalised time u in [0, 1]."""
     n = y.shape[0]
@@ -163,7 +185,10 @@ def _fit_chunk(y: np.ndarray, refine: int) -> tuple[np.ndarray, ...]:
     yc = y - ym
     syy = (yc**2).sum(axis=0)
     proj = yc.T @ basis  # (K, G): the only O(G T K) step
-    best = np.argmax(np.abs(proj), axis=1)
+    bmax = AMPLITUDE_BOUND * (y.max(axis=0) - y.min(axis=0))  # (K,)
+    fits = np.abs(proj) <= bmax[:, None] * root[None, :]  # |b| = |proj| / root
+    fits[:, 0] |= ~fits.any(axis=1)  # nothing fits (a flat column): any grid point
+    best = np.argmax(np.where(fits, np.abs(proj), -1.0), axis=1)
     cols = np.arange(y.shape[1])
     pb = proj[cols, best]
     b = pb / root[best]
@@ -173,7 +198,7 @@ def _fit_chunk(y: np.ndarray, refine: int) -> tuple[np.ndarray, ...]:
     sse = np.maximum(syy - pb**2, 0.0)
     if refine > 0:
         yt = np.ascontiguousarray(yc.T)
-        a, b, ku, t0, sse = _levenberg_marquardt(yt, u, a - ym, b, ku, t0, sse, refine)
+        a, b, ku, t0, sse = _levenberg_marquardt(yt, u, a - ym, b, ku, t0, sse, refine, bmax)
         a = a + ym
     return a, b, ku, t0, sse
 
@@ -187,10 +212,12 @@ def _levenberg_marquardt(
     t0: np.ndarray,
     sse: np.ndarray,
     steps: int,
+    bmax: np.ndarray,
 ) -> tuple[np.ndarray, ...]:
     """Batched LM on (a, b, k, t0); ``yt`` is (K, T), centred per column.
 
-    A step is kept only where it lowers the column's squared error. Columns that have
+    A step is kept only where it lowers the column's squared error and stays within
+    the bounds (``|b| <= bmax``, ``_ends_ok``). Columns that have
     converged (negligible gain, or repeated refusals) leave the active set, so later
     steps cost only what still moves.
     """
@@ -225,7 +252,8 @@ def _levenberg_marquardt(
         nt = np.clip(pt + step[:, 3], *_T0_RANGE)
         nr = y - (na[:, None] + nb[:, None] * _sigmoid(nk[:, None] * (u[None, :] - nt[:, None])))
         nsse = (nr**2).sum(axis=1)
-        better = np.isfinite(nsse) & (nsse < ps)
+        ok = _ends_ok(nk, nt, u.size) & (np.abs(nb) <= bmax[act])
+        better = np.isfinite(nsse) & (nsse < ps) & ok
         win = act[better]
         a[win], b[win], ku[win], t0[win], sse[win] = (
             na[better],
