@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.core import Bench, Record, median_time
+from sim.bench.core import Bench, Record, median_time
 
 FRAMES = 18_000
 PYFEAT_AUS = (1, 2, 4, 5, 6, 7, 9, 10, 11, 12, 14, 15, 17, 20, 23, 24, 25, 26, 28, 43)
