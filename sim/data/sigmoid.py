@@ -186,10 +186,14 @@ def _fit_chunk(y: np.ndarray, refine: int) -> tuple[np.ndarray, ...]:
     syy = (yc**2).sum(axis=0)
     proj = yc.T @ basis  # (K, G): the only O(G T K) step
     bmax = AMPLITUDE_BOUND * (y.max(axis=0) - y.min(axis=0))  # (K,)
-    fits = np.abs(proj) <= bmax[:, None] * root[None, :]  # |b| = |proj| / root
-    fits[:, 0] |= ~fits.any(axis=1)  # nothing fits (a flat column): any grid point
-    best = np.argmax(np.where(fits, np.abs(proj), -1.0), axis=1)
+    best = np.argmax(np.abs(proj), axis=1)
     cols = np.arange(y.shape[1])
+    over = np.flatnonzero(np.abs(proj[cols, best]) > bmax * root[best])  # |b| = |proj| / root
+    if over.size:  # the few columns whose best grid point is out of bounds: the best within
+        p = np.abs(proj[over])
+        fits = p <= bmax[over, None] * root[None, :]
+        fits[:, 0] |= ~fits.any(axis=1)  # nothing fits (a flat column): any grid point
+        best[over] = np.argmax(np.where(fits, p, -1.0), axis=1)
     pb = proj[cols, best]
     b = pb / root[best]
     a = ym - b * g_mean[best]
