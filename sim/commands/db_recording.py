@@ -14,6 +14,7 @@ import os
 import re
 import shutil
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +22,10 @@ from sim.commands.common import print_json
 from sim.errors import InputError
 
 
-def register(dbsub: argparse._SubParsersAction, db_args) -> None:
+def register(
+    dbsub: argparse._SubParsersAction, db_args: Callable[[argparse.ArgumentParser], None]
+) -> None:
+    """Add ``segment`` and ``check`` to ``crowdface db``; ``db_args`` adds --db/--seed."""
     seg = dbsub.add_parser(
         "segment", help="find expression episodes in a long OpenFace / py-feat track"
     )

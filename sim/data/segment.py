@@ -234,7 +234,9 @@ def _smooth(x: np.ndarray) -> np.ndarray:
     return median_filter(x, size=3, mode="nearest") if len(x) >= 3 else x
 
 
-def find_episodes(activation: np.ndarray, on: float, neutral: float, min_frames: int):
+def find_episodes(
+    activation: np.ndarray, on: float, neutral: float, min_frames: int
+) -> list[tuple[int, int, int]]:
     """(start, apex, end) triples of the episodes in a (T,) activation (see module doc)."""
     t = len(activation)
     idx = np.arange(t)

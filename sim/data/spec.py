@@ -43,6 +43,7 @@ import warnings
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from sim.data.ckplus import load_ckplus
 from sim.data.labels import LABELS, normalise_label
@@ -56,6 +57,10 @@ from sim.data.tracks_csv import (
     read_tracks,
 )
 from sim.errors import DatabaseError, DataWarning, Location
+
+if TYPE_CHECKING:
+    from sim.data.recording import Learned
+    from sim.data.segment import SegmentOptions
 
 #: SPEC kinds -> what they read (for error messages and ``--help``).
 KINDS: dict[str, str] = {
@@ -212,7 +217,11 @@ def _add_mapping(path: Path, out: dict[Path, _Item]) -> None:
 
 
 def _read_items(
-    items: list[_Item], skipped: Counter, spec: str, segment=None, forced: bool = False
+    items: list[_Item],
+    skipped: Counter,
+    spec: str,
+    segment: SegmentOptions | None = None,
+    forced: bool = False,
 ) -> MotionDB:
     from sim.data.recording import from_clip, from_recording
 
@@ -275,7 +284,7 @@ def _read_items(
     return MotionDB(sequences, meta)
 
 
-def _note(got, dropped: Counter, skipped: Counter, warned: Counter) -> None:
+def _note(got: Learned, dropped: Counter, skipped: Counter, warned: Counter) -> None:
     """Count what a recording or clip left out; warn once per doubt (``DataWarning``)."""
     dropped.update({k: v for k, v in got.dropped.items() if v})
     skipped.update(got.skipped)
