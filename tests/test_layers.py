@@ -1,7 +1,8 @@
 """Import layering: the simulation core never imports its assembly, the CLI or GL.
 
 core (``sim`` minus the layers below) <- ``components``, ``systems`` <- ``sim.assembly``
-<- ``sim.viewer``, ``sim.commands``, ``sim.cli``, ``sim.bench``. Checked on the source
+<- ``sim.viewer``, ``sim.commands``, ``sim.cli``, ``sim.bench``, ``sim.api`` (the Python
+API: an entry point like the CLI). Checked on the source
 (every import statement, lazy ones inside functions included).
 """
 
@@ -11,7 +12,15 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-TOP = ("sim.assembly", "sim.viewer", "sim.commands", "sim.cli", "sim.bench", "sim.__main__")
+TOP = (
+    "sim.assembly",
+    "sim.viewer",
+    "sim.commands",
+    "sim.cli",
+    "sim.bench",
+    "sim.__main__",
+    "sim.api",
+)
 
 
 def _module(path: Path) -> str:

@@ -57,8 +57,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     export.set_defaults(func=run_export)
 
     from sim.commands import db_recording  # segment, check
+    from sim.commands.db_aus import register as register_aus
 
     db_recording.register(dbsub, _db_args)
+    register_aus(dbsub, _db_args)
 
 
 def seed_arg(text: str) -> int:
