@@ -9,4 +9,5 @@ MODULES = (
     "sim.bench.bench_crowd",
     "sim.bench.bench_render",
     "sim.bench.bench_rig",
+    "sim.bench.bench_bake",
 )
