@@ -4,6 +4,7 @@
 
     crowdface db info [--db SPEC] [--seed N] [--json]
     crowdface db export [--db SPEC] [--seed N] --format ckplus|npz --out DIR [--json]
+    crowdface db segment|check ...   (sim.commands.db_recording)
 """
 
 from __future__ import annotations
@@ -55,8 +56,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     export.add_argument("--json", action="store_true", help="print what was written as JSON")
     export.set_defaults(func=run_export)
 
+    from sim.commands import db_recording  # segment, check
     from sim.commands.db_aus import register as register_aus
 
+    db_recording.register(dbsub, _db_args)
     register_aus(dbsub, _db_args)
 
 
@@ -110,7 +113,7 @@ def summary(db: MotionDB) -> dict[str, Any]:
     if "seed" in db.meta:
         info["seed"] = db.meta["seed"]
     info["skipped"] = dict(db.meta.get("skipped", {}))
-    for key in ("dropped_rows", "label_sources"):
+    for key in ("dropped_rows", "label_sources", "warnings"):
         if db.meta.get(key):
             info[key] = dict(db.meta[key])
     return info
@@ -137,6 +140,9 @@ def format_info(info: dict[str, Any]) -> str:
     if dropped:
         what = ", ".join(f"{n} {why}" for why, n in dropped.items())
         lines.append(f"dropped    rows: {what}")
+    warned = info.get("warnings", {})
+    if warned:
+        lines.append("warnings   " + ", ".join(f"{n} {kind}" for kind, n in warned.items()))
     sources = info.get("label_sources", {})
     if sources:
         what = ", ".join(f"{n} from {how}" for how, n in sources.items())
