@@ -112,6 +112,51 @@ def prepare(
         indices) and ``prepared`` (the options used).
     """
     seqs = list(db.sequences)
+    table, anchor_idx, keep = _check_options(
+        db, seqs, regions, anchors, head_window, iterations, reduce
+    )
+    lengths = np.array([s.n_frames for s in seqs])
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    frames = np.concatenate([s.frames for s in seqs]).astype(np.float64)
+    z, mean_neutral = _align(frames, lengths, starts, table, anchor_idx, head_window, iterations)
+    if retarget:
+        seq_of = np.repeat(np.arange(len(seqs)), lengths)
+        z += (mean_neutral - z[starts])[seq_of]
+    out = to_real(z[:, keep])
+    if clean:
+        _clean_inplace(out, starts, lengths)
+    prepared = [
+        Sequence(out[a : a + n].astype(np.float32), s.label, s.subject, s.source)
+        for s, a, n in zip(seqs, starts, lengths, strict=True)
+    ]
+    if append_reversed:
+        prepared += [
+            Sequence(p.frames[::-1].copy(), p.label, p.subject, f"{p.source}#reversed", True)
+            for p in prepared
+        ]
+    meta = dict(db.meta)
+    meta.update(
+        mean_neutral=to_real(mean_neutral[keep], np.float32),
+        landmarks=keep.astype(np.int64),
+        regions=remap_regions(table, keep),
+        prepared={
+            "clean": clean,
+            "reduce": None if reduce is None else keep.tolist(),
+            "append_reversed": append_reversed,
+            "anchors": anchor_idx.tolist(),
+            "retarget": retarget,
+            "iterations": iterations,
+            "head_window": head_window,
+        },
+    )
+    return MotionDB(prepared, meta)
+
+
+def _check_options(db, seqs, regions, anchors, head_window, iterations, reduce):
+    """Stage 1 of ``prepare``: the options, checked against the database.
+
+    Returns the region table, the anchor landmarks and the landmarks to keep.
+    """
     where = db.meta.get("spec", "db")
     if any(s.reversed for s in seqs):
         raise DatabaseError(
@@ -139,50 +184,28 @@ def prepare(
     if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
         raise InputError(f"expected a positive iteration count, got {iterations!r}", "iterations")
     keep = _indices(reduce, n_lm, "reduce", default=range(n_lm), ordered=True)
+    return table, anchor_idx, keep
 
-    lengths = np.array([s.n_frames for s in seqs])
-    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
-    seq_of = np.repeat(np.arange(len(seqs)), lengths)  # (N,) sequence of every frame
-    frames = np.concatenate([s.frames for s in seqs]).astype(np.float64)
 
+def _align(
+    frames: np.ndarray,
+    lengths: np.ndarray,
+    starts: np.ndarray,
+    table: dict,
+    anchor_idx: np.ndarray,
+    head_window: int,
+    iterations: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Stages 2-3 of ``prepare``: head motion removed, samples aligned by region.
+
+    ``frames`` (F, L, 2) float64, all sequences end to end (``starts``, ``lengths``).
+    Returns the aligned frames as complex (F, L) and their mean neutral, complex (L,).
+    """
+    seq_of = np.repeat(np.arange(len(lengths)), lengths)  # (F,) sequence of every frame
     z = to_complex(remove_head_motion(frames, lengths, anchor_idx, head_window))
-    neutrals = to_real(z[starts])
-    _, c, t = align_regions(neutrals, table, iterations)
+    _, c, t = align_regions(to_real(z[starts]), table, iterations)
     z = c[seq_of] * z + t[seq_of]
-    aligned_neutral = z[starts]
-    mean_neutral = aligned_neutral.mean(axis=0)
-    if retarget:
-        z += (mean_neutral - aligned_neutral)[seq_of]
-    out = to_real(z[:, keep])
-    if clean:
-        _clean_inplace(out, starts, lengths)
-
-    new_regions = remap_regions(table, keep)
-    prepared = [
-        Sequence(out[a : a + n].astype(np.float32), s.label, s.subject, s.source)
-        for s, a, n in zip(seqs, starts, lengths, strict=True)
-    ]
-    if append_reversed:
-        prepared += [
-            Sequence(p.frames[::-1].copy(), p.label, p.subject, f"{p.source}#reversed", True)
-            for p in prepared
-        ]
-    meta = dict(db.meta)
-    meta.update(
-        mean_neutral=to_real(mean_neutral[keep], np.float32),
-        landmarks=keep.astype(np.int64),
-        regions=new_regions,
-        prepared={
-            "clean": clean,
-            "reduce": None if reduce is None else keep.tolist(),
-            "append_reversed": append_reversed,
-            "anchors": anchor_idx.tolist(),
-            "retarget": retarget,
-            "iterations": iterations,
-            "head_window": head_window,
-        },
-    )
-    return MotionDB(prepared, meta)
+    return z, z[starts].mean(axis=0)
 
 
 def remove_head_motion(

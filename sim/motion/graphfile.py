@@ -180,7 +180,30 @@ class _Entries:
 
 
 def _read(archive: Any, path: Path) -> MotionGraphs:
+    """The graphs of an open archive: header, meta, the neutral face, then each region."""
     ent = _Entries(archive, path)
+    _check_header(ent, path)
+    meta = _read_meta(ent, path)
+    n_landmarks = meta["n_landmarks"]
+    neutral = ent.array("neutral", np.float32, (n_landmarks, 2))
+    regions = {
+        name: _read_region(ent, f"r{i}_", name, n_landmarks, path)
+        for i, name in enumerate(meta["regions"])
+    }
+    return MotionGraphs(
+        regions=regions,
+        neutral=neutral,
+        n_landmarks=n_landmarks,
+        params=meta["params"],
+        db_hash=meta["db_hash"],
+        n_poses=meta["n_poses"],
+        n_transitions=meta["n_transitions"],
+        meta=meta["extra"],
+    )
+
+
+def _check_header(ent: _Entries, path: Path) -> None:
+    """A crowdface graph file of this format version, or a ``GraphFileError``."""
     if "kind" not in ent.names:
         raise GraphFileError(
             f"not a crowdface motion graph file (no 'kind' entry; holds "
@@ -206,80 +229,79 @@ def _read(archive: Any, path: Path) -> MotionGraphs:
             f"({FORMAT_VERSION}); upgrade crowdface",
             path,
         )
+
+
+def _read_meta(ent: _Entries, path: Path) -> dict[str, Any]:
+    """The JSON meta entry, typed: regions, n_landmarks, params, db_hash, counts, extra."""
     raw = ent.get("meta")
     if raw.dtype != np.uint8 or raw.ndim != 1:
         raise GraphFileError(f"damaged graph file: meta is {raw.dtype}{raw.shape}", path)
     try:
         meta = json.loads(raw.tobytes().decode("utf-8"))
-        names = [str(n) for n in meta["regions"]]
-        labels = [str(n) for n in meta["labels"]]
-        n_landmarks = int(meta["n_landmarks"])
-        params = BuildParams.from_dict(dict(meta["params"]))
-        db_hash = str(meta["db_hash"])
-        n_poses, n_transitions = int(meta["n_poses"]), int(meta["n_transitions"])
-        extra = dict(meta.get("extra") or {})
+        out = {
+            "regions": [str(n) for n in meta["regions"]],
+            "labels": [str(n) for n in meta["labels"]],
+            "n_landmarks": int(meta["n_landmarks"]),
+            "params": BuildParams.from_dict(dict(meta["params"])),
+            "db_hash": str(meta["db_hash"]),
+            "n_poses": int(meta["n_poses"]),
+            "n_transitions": int(meta["n_transitions"]),
+            "extra": dict(meta.get("extra") or {}),
+        }
     except (ValueError, KeyError, TypeError) as exc:
         if isinstance(exc, InputError):
             raise GraphFileError(f"bad build parameters: {exc}", path) from None
         raise GraphFileError(f"damaged graph file: unreadable meta ({exc!r})", path) from None
-    if labels != list(LABELS):
+    if out["labels"] != list(LABELS):
         raise GraphFileError(
-            f"graph file labels {labels} differ from this crowdface's {list(LABELS)}", path
+            f"graph file labels {out['labels']} differ from this crowdface's {list(LABELS)}",
+            path,
         )
+    return out
+
+
+def _read_region(ent: _Entries, p: str, name: str, n_landmarks: int, path: Path) -> RegionGraph:
+    """Region ``name`` from the entries prefixed ``p``, every shape and edge checked."""
     k = len(LABELS)
-    neutral = ent.array("neutral", np.float32, (n_landmarks, 2))
-    regions: dict[str, RegionGraph] = {}
-    for i, name in enumerate(names):
-        p = f"r{i}_"
-        lm = ent.array(p + "landmarks", np.int64, (None,))
-        lr = lm.size
-        if lr == 0 or lm.min() < 0 or lm.max() >= n_landmarks:
-            raise GraphFileError(
-                f"damaged graph file: region {name!r} landmarks outside 0..{n_landmarks - 1}",
-                path,
-            )
-        disp = ent.array(p + "disp", np.float32, (None, lr, 2))
-        n = disp.shape[0]
-        if n == 0:
-            raise GraphFileError(f"damaged graph file: region {name!r} has no nodes", path)
-        shapes = {
-            "vel": (n, lr, 2),
-            "merge_count": (n,),
-            "labels": (n, k),
-            "peak": (n, k),
-            "peak_len_mean": (n, k),
-            "peak_len_std": (n, k),
-        }
-        node = {f: ent.array(p + f, _DTYPES[f], s) for f, s in shapes.items()}
-        indptr = ent.array(p + "indptr", np.int32, (n + 1,))
-        indices = ent.array(p + "indices", np.int32, (None,))
-        weights = ent.array(p + "weights", np.float32, (indices.size,))
-        if (
-            indptr[0] != 0
-            or indptr[-1] != indices.size
-            or np.any(np.diff(indptr) < 0)
-            or (indices.size and (indices.min() < 0 or indices.max() >= n))
-        ):
-            raise GraphFileError(f"damaged graph file: region {name!r} edges are invalid", path)
-        if not (np.all(np.isfinite(weights)) and np.all(weights > 0)):
-            raise GraphFileError(
-                f"damaged graph file: region {name!r} has non-positive edge weights", path
-            )
-        regions[name] = RegionGraph(
-            name=name,
-            landmarks=lm,
-            neutral=ent.array(p + "neutral", np.float32, (lr, 2)),
-            disp=disp,
-            edges=scipy.sparse.csr_matrix((weights, indices, indptr), shape=(n, n)),
-            **node,
+    lm = ent.array(p + "landmarks", np.int64, (None,))
+    lr = lm.size
+    if lr == 0 or lm.min() < 0 or lm.max() >= n_landmarks:
+        raise GraphFileError(
+            f"damaged graph file: region {name!r} landmarks outside 0..{n_landmarks - 1}",
+            path,
         )
-    return MotionGraphs(
-        regions=regions,
-        neutral=neutral,
-        n_landmarks=n_landmarks,
-        params=params,
-        db_hash=db_hash,
-        n_poses=n_poses,
-        n_transitions=n_transitions,
-        meta=extra,
+    disp = ent.array(p + "disp", np.float32, (None, lr, 2))
+    n = disp.shape[0]
+    if n == 0:
+        raise GraphFileError(f"damaged graph file: region {name!r} has no nodes", path)
+    shapes = {
+        "vel": (n, lr, 2),
+        "merge_count": (n,),
+        "labels": (n, k),
+        "peak": (n, k),
+        "peak_len_mean": (n, k),
+        "peak_len_std": (n, k),
+    }
+    node = {f: ent.array(p + f, _DTYPES[f], s) for f, s in shapes.items()}
+    indptr = ent.array(p + "indptr", np.int32, (n + 1,))
+    indices = ent.array(p + "indices", np.int32, (None,))
+    weights = ent.array(p + "weights", np.float32, (indices.size,))
+    if (
+        indptr[0] != 0
+        or indptr[-1] != indices.size
+        or np.any(np.diff(indptr) < 0)
+        or (indices.size and (indices.min() < 0 or indices.max() >= n))
+    ):
+        raise GraphFileError(f"damaged graph file: region {name!r} edges are invalid", path)
+    if not (np.all(np.isfinite(weights)) and np.all(weights > 0)):
+        raise GraphFileError(
+            f"damaged graph file: region {name!r} has non-positive edge weights", path
+        )
+    return RegionGraph(
+        name=name,
+        landmarks=lm,
+        neutral=ent.array(p + "neutral", np.float32, (lr, 2)),
+        disp=disp,
+        edges=scipy.sparse.csr_matrix((weights, indices, indptr), shape=(n, n)),
+        **node,
     )

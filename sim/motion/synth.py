@@ -93,6 +93,25 @@ class _Base:
     fastest: float  # largest landmark speed of the base, px/frame
 
 
+@dataclass(slots=True)
+class _RegionChoice:
+    path: np.ndarray  # the walk after the swaps (its own copy)
+    swaps: tuple[np.ndarray, np.ndarray] | None  # (positions in the walk, new nodes)
+    alt: int  # the peak swapped in (-1: the walk's own peak)
+
+
+@dataclass(slots=True)
+class _Choice:
+    """Every random choice of one variation (``Synthesizer._choose``)."""
+
+    z: float  # the duration draw (standard normal)
+    lengths: np.ndarray  # (R,) onset lengths of the chosen peaks
+    stds: np.ndarray  # (R,) their spread
+    own: np.ndarray  # (R,) the peaks' own spread
+    regions: list[_RegionChoice]
+    warps: np.ndarray | None  # (R,) onset warps; None for hints
+
+
 class Synthesizer:
     """Clips from the region graphs of one database.
 
@@ -505,23 +524,47 @@ class Synthesizer:
         return out
 
     def _vary(self, base: _Base, rng: np.random.Generator) -> Clip:
+        """A fresh version of ``base``: choose (every draw), time, swap, undo, cap speed."""
+        choice = self._choose(base, rng)
+        n = self._n_out(self._varied_length(choice))
+        plain = resample(base.frames, n)
+        frames, paths = self._apply_swaps(base, choice, plain)
+        if choice.warps is not None and n > 2:
+            warped = self._warp(frames, np.linspace(0.0, 1.0, n), choice.warps)
+        else:
+            warped = frames
+        if base.kind == NEUTRAL_TO_PEAK:
+            warped = self._undo_early_peaks(base, warped, frames, plain, paths, n)
+        return Clip(
+            frames=self._cap_speed(base, warped),
+            paths=paths,
+            end_nodes={name: int(p[-1]) for name, p in paths.items()},
+            label=base.out_label,
+            fps=self.fps,
+            kind=base.kind,
+        )
+
+    def _choose(self, base: _Base, rng: np.random.Generator) -> _Choice:
+        """Stage 1: every random choice of a variation, in a fixed order.
+
+        The duration draw, then per region its interior swaps and its peak swap, then
+        the onset warps. A swapped peak of a neutral-to-peak clip brings its own onset
+        length (another sample's version of the expression comes with its duration).
+        """
         z = draw_z(rng)
         peak_kind = base.kind in (NEUTRAL_TO_PEAK, PEAK_TO_PEAK)
-        # Pass 1: every random choice, in a fixed order (the duration draw, then per
-        # region its interior swaps and its peak).
-        lengths, stds, own = base.lengths, base.stds, base.own_stds
-        choices = []
+        lengths, stds, own = base.lengths.copy(), base.stds.copy(), base.own_stds.copy()
+        regions = []
         for i, r in enumerate(self._regions):
             path = base.paths[i]
             u = rng.random((2, path.size))
-            new, swaps, alt = path, None, -1
+            new, swaps, alt = path.copy(), None, -1
             if path.size > 2 and base.label >= 0:
                 sw = np.flatnonzero(u[0, 1:-1] < self.swap_prob) + 1
                 if sw.size:
                     cand = r.nbrs.pick(r.nbrs.with_label(base.label), path[sw], u[1, sw])
                     moved = cand != path[sw]
                     if moved.any():
-                        new = path.copy()
                         new[sw] = cand
                         swaps = (sw[moved], cand[moved])
             if peak_kind and u[0, -1] < self.peak_swap_prob:
@@ -531,19 +574,13 @@ class Synthesizer:
                     if path.size == 1:  # already on a peak of the label: go to another
                         new = np.array([path[0], alt], dtype=np.int64)
                     else:
-                        if new is path:
-                            new = path.copy()
                         new[-1] = alt
                     if base.kind == NEUTRAL_TO_PEAK:
-                        # Another sample's version of the expression comes with that
-                        # sample's duration (its peak's mean onset length).
-                        if lengths is base.lengths:
-                            lengths, stds, own = lengths.copy(), stds.copy(), own.copy()
                         tm = r.timing
                         lengths[i] = tm.len_mean[alt, base.label]
                         stds[i] = tm.len_std[alt, base.label]
                         own[i] = tm.len_std_own[alt, base.label]
-            choices.append((new, swaps, alt))
+            regions.append(_RegionChoice(new, swaps, alt))
         # Onsets are warped in time (ends fixed), the whole face by one draw and each
         # region by a smaller one of its own: real samples differ in when their onset
         # happens and their regions do not move in lockstep. Hints only vary in
@@ -552,81 +589,91 @@ class Synthesizer:
         if base.kind != HINT:
             wu = 2.0 * rng.random(len(self._regions) + 1) - 1.0
             warps = np.clip(GLOBAL_WARP * wu[0] + REGION_WARP * wu[1:], -MAX_WARP, MAX_WARP)
+        return _Choice(z, lengths, stds, own, regions, warps)
+
+    def _varied_length(self, c: _Choice) -> float:
+        """Stage 2: the varied clip's length (db frames) from the chosen peaks' lengths."""
         if self.length_rule == "longest":
-            length = float(np.maximum(lengths + z * stds, 0.5 * lengths).max())
-        else:
-            # The mean is precision-weighted, but a peak met by two samples of equal
-            # length says little about how much the expression's duration varies: draw
-            # from the regions' typical spread instead (the speed cap below still holds).
-            mean = self._common_length(lengths, own)
-            length = max(mean + z * float(np.mean(stds)), 0.5 * mean)
-        n = self._n_out(length)
-        plain = resample(base.frames, n)
+            return float(np.maximum(c.lengths + c.z * c.stds, 0.5 * c.lengths).max())
+        # The mean is precision-weighted, but a peak met by two samples of equal length
+        # says little about how much the expression's duration varies: draw from the
+        # regions' typical spread instead (the speed cap still holds).
+        mean = self._common_length(c.lengths, c.own)
+        return max(mean + c.z * float(np.mean(c.stds)), 0.5 * mean)
+
+    def _apply_swaps(
+        self, base: _Base, c: _Choice, plain: np.ndarray
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Stage 3: the chosen swaps as pose changes on the base resampled to n frames.
+
+        Returns the frames (T, L, 2) and the walked paths by region.
+        """
+        n = plain.shape[0]
         frames = plain.copy()
-        progress = None
+        progress = resample(base.progress, n) if any(
+            rc.swaps is not None or rc.alt >= 0 for rc in c.regions
+        ) else None
         delta = None
         x = np.linspace(0.0, 1.0, n)
         paths: dict[str, np.ndarray] = {}
-        # Pass 2: the chosen swaps as pose changes on the base resampled to n frames.
-        for i, (r, (new, swaps, alt)) in enumerate(zip(self._regions, choices, strict=True)):
+        for i, (r, rc) in enumerate(zip(self._regions, c.regions, strict=True)):
             path = base.paths[i]
-            if swaps is not None:
-                at, cand = swaps
+            if rc.swaps is not None:
+                at, cand = rc.swaps
                 d = np.zeros((path.size,) + r.disp.shape[1:], dtype=np.float32)
                 d[at] = r.disp[cand] - r.disp[path[at]]
                 if delta is None:
                     delta = np.zeros_like(frames)
-                if progress is None:
-                    progress = resample(base.progress, n)
-                # Tapered by the clip's remaining progress: a swap near the peak
-                # must not carry the region past its peak pose (it would peak
-                # early and come back: the "distinguishable region timings").
+                # Tapered by the clip's remaining progress: a swap near the peak must
+                # not carry the region past its peak pose (it would peak early and come
+                # back: the "distinguishable region timings").
                 taper = (1.0 - progress[:, i])[:, None, None]
                 delta[:, r.lm] += _interp_nodes(base.centres[i], d, x) * taper
-            if alt >= 0:
-                if progress is None:
-                    progress = resample(base.progress, n)
-                shift = r.disp[alt] - r.disp[path[-1]]
+            if rc.alt >= 0:
+                shift = r.disp[rc.alt] - r.disp[path[-1]]
                 frames[:, r.lm] += progress[:, i, None, None] * shift
-            paths[r.name] = new
+            paths[r.name] = rc.path
         if delta is not None:
             flat = delta.reshape(n, -1)
             if self.smoothing:  # the ends are pinned to 0 below, so "nearest" edges do
                 flat = savgol(flat, mode="nearest")
             zero = np.zeros(flat.shape[1], dtype=np.float32)
             frames += pin_ends(flat, zero, zero).reshape(frames.shape)
-        unwarped = None
-        if warps is not None and n > 2:
-            unwarped = frames
-            frames = self._warp(frames, x, warps)
-        if base.kind == NEUTRAL_TO_PEAK:
-            # A warp or swap that makes a region peak before the end (and come back) is
-            # undone (the warp first, then the swaps): region peaks must stay together
-            # (sec. 5 step 3).
-            early = self._peaks_early(frames, n)
-            if early.any() and unwarped is not None:
-                for i in np.flatnonzero(early):
-                    frames[:, self._regions[i].lm] = unwarped[:, self._regions[i].lm]
-                early = self._peaks_early(frames, n)
+        return frames, paths
+
+    def _undo_early_peaks(
+        self,
+        base: _Base,
+        frames: np.ndarray,
+        unwarped: np.ndarray,
+        plain: np.ndarray,
+        paths: dict[str, np.ndarray],
+        n: int,
+    ) -> np.ndarray:
+        """Stage 4: a warp or swap that makes a region peak before the end (and come
+        back) is undone, the warp first, then the swaps: region peaks must stay
+        together (sec. 5 step 3). Writes ``frames`` and ``paths`` in place."""
+        early = self._peaks_early(frames, n)
+        if early.any() and frames is not unwarped:
             for i in np.flatnonzero(early):
-                r = self._regions[i]
-                frames[:, r.lm] = plain[:, r.lm]
-                paths[r.name] = base.paths[i]
-        # A short draw (or a swap) must not move a landmark faster than max_speed (or
-        # the base clip's own top speed, if higher): stretch the clip in time if so.
-        # Linear resampling cannot raise the top speed above v * (n - 1) / (m - 1).
+                frames[:, self._regions[i].lm] = unwarped[:, self._regions[i].lm]
+            early = self._peaks_early(frames, n)
+        for i in np.flatnonzero(early):
+            r = self._regions[i]
+            frames[:, r.lm] = plain[:, r.lm]
+            paths[r.name] = base.paths[i]
+        return frames
+
+    def _cap_speed(self, base: _Base, frames: np.ndarray) -> np.ndarray:
+        """Stage 5: a short draw (or a swap) must not move a landmark faster than
+        ``max_speed`` (or the base clip's own top speed, if higher): stretch the clip
+        in time if so. Linear resampling cannot raise the top speed above
+        v * (n - 1) / (m - 1)."""
         cap = max(self.max_speed * self.db_fps / self.fps, base.fastest)
         fastest = _fastest(frames)
         if fastest > cap:
-            frames = resample(frames, 1 + math.ceil((n - 1) * fastest / cap))
-        return Clip(
-            frames=frames,
-            paths=paths,
-            end_nodes={name: int(p[-1]) for name, p in paths.items()},
-            label=base.out_label,
-            fps=self.fps,
-            kind=base.kind,
-        )
+            frames = resample(frames, 1 + math.ceil((len(frames) - 1) * fastest / cap))
+        return frames
 
 
 def _fastest(frames: np.ndarray) -> float:
