@@ -1,15 +1,14 @@
 """Action choice: dominant emotion, closest weight, fuzziness with the seeded rng,
-representative hints, chains firing in order."""
+chains firing in order."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from sim.behaviour.choose import choose_action, dominant_emotion, hint_action
+from sim.behaviour.choose import choose_action, dominant_emotion
 from sim.behaviour.mindmap import Action, MindMap
 from sim.behaviour.mindmap_yaml import parse_mindmap
-from sim.behaviour.react import react
 from sim.errors import MindMapError
 from sim.yamlio import loads_yaml
 
@@ -75,20 +74,32 @@ def test_one_candidate_leaves_the_rng_untouched():
     assert rng.bit_generator.state == state
 
 
-def test_representative_hint():
-    mm = mindmap()
-    assert hint_action(mm, [0.9, 0.1, 0.0]).name == "smile"
-    assert hint_action(mm, [0.0, 0.1, 0.9]) is None  # no representative -> no hint
+def test_chain_gift_surprise_then_happiness_fires_in_order(tmp_path):
+    from fakes import fake_parts
 
+    from sim.assembly import build_world
+    from sim.scene import load_scene
 
-def test_chain_gift_surprise_then_happiness_fires_in_order():
-    mm = mindmap()
-    r = react(mm, [0.1, 0.1, 0.1], [0.2, 0.2, 0.2], "gift", np.random.default_rng(0), learned={})
-    # alpha = beta = 1, lambda = 0: the mood becomes the stimulus; surprise dominates
-    np.testing.assert_allclose(r.mood, [0.6, 0.0, 1.0])
-    assert [a.name for a in r.actions] == ["gasp", "smile"]
-    assert [a.emotion for a in r.actions] == ["surprise", "happiness"]
-    assert r.how == "known"
+    body = "\n".join("    " + line for line in MAP.strip().splitlines()[1:])
+    (tmp_path / "s.yaml").write_text(
+        "seed: 0\ntick_rate: 10\nemotions: [happiness, sadness, surprise]\n"
+        f"mindmaps:\n  t:\n{body}\ncharacters:\n"
+        "  - {name: ann, position: [0, 0], mindmap: t, personality: "
+        "{happiness: 0.2, sadness: 0.2, surprise: 0.2}, mood: "
+        "{happiness: 0.1, sadness: 0.1, surprise: 0.1}}\n"
+    )
+    with build_world(load_scene(tmp_path / "s.yaml"), **fake_parts()) as w:
+        w.send_stimulus(0, "gift")
+        w.step()
+        # alpha = beta = 1, lambda = 0: the mood becomes the stimulus; surprise dominates
+        np.testing.assert_allclose(w.moods[0], [0.6, 0.0, 1.0])
+        assert w.events[-1]["how"] == "known"
+        shown = [w.current_action(0)]
+        for _ in range(30):
+            w.step()
+            if w.current_action(0) != shown[-1]:
+                shown.append(w.current_action(0))
+    assert shown[:2] == ["gasp", "smile"]  # the then: chain, in firing order
 
 
 def test_programmatic_chain_cycle_is_named():

@@ -10,7 +10,6 @@ import pytest
 from sim.behaviour.knowledge import resolve_stimulus
 from sim.behaviour.mindmap import Action, MindMap
 from sim.behaviour.mindmap_yaml import load_mindmap_file
-from sim.behaviour.react import react
 from sim.data.labels import EMOTIONS
 
 MINDMAPS = Path(__file__).resolve().parents[1] / "scenes" / "mindmaps"
@@ -86,47 +85,83 @@ def test_bad_world_weights(guard):
         resolve_stimulus("x", guard, {}, None, None, np.full(7, 2.0))
 
 
-def test_guard_copies_a_neighbours_laugh_reacts_and_keeps_it(guard, villager):
-    assert not guard.knows("laugh")
-    rng = np.random.default_rng(0)
-    mood = np.full(7, 0.2)
-    personality = np.full(7, 0.2)
-    learned: dict[str, np.ndarray] = {}
-    r = react(guard, mood, personality, "laugh", rng, learned=learned, source=villager)
-    assert r.how == "copied"
-    want = np.zeros(7)
-    want[H] = 0.6  # the neighbour's weights
-    np.testing.assert_array_equal(learned["laugh"], want)
-    # guard: alpha 0.5, beta 0.3, lambda 0.2; happiness 0.7*0.2 + 0.3*(0.5*0.48 + 0.5*0.1)
-    assert r.mood[H] == pytest.approx(0.227)
-    assert r.mood[EMOTIONS.index("anger")] == pytest.approx(0.155)
-    assert [a.name for a in r.actions] == ["chuckle"]  # it reacts with its own face
-    # the copy persists: next time it needs no source
-    again = react(guard, r.mood, personality, "laugh", rng, learned=learned)
-    assert again.how == "learned"
-    assert again.mood[H] > r.mood[H]
-    # kept per character: the shared MindMap is unchanged, another guard still lacks it
-    assert not guard.knows("laugh")
-    assert react(guard, mood, personality, "laugh", rng, learned={}) is None
+# -- the same through a world: StimulusSystem resolves, copies and reacts -------------
+
+TOWN = """\
+seed: 0
+tick_rate: 10
+perception: {enabled: false}
+mindmaps:
+  guard: {include: mindmaps/guard.yaml}
+  villager: {include: mindmaps/villager.yaml}
+characters:
+  - {name: gus, position: [0, 0], mindmap: guard, personality: %(p)s, mood: %(p)s}
+  - {name: gil, position: [9, 0], mindmap: guard, personality: %(p)s, mood: %(p)s}
+  - {name: vic, position: [0, 9], mindmap: villager, personality: {happiness: 0}}
+  - {name: fan, position: [9, 9], mindmap: guard, personality: {happiness: 0},
+     affection: {vic: {happiness: 1.0}}}
+  - {name: foe, position: [5, 5], mindmap: guard, personality: {happiness: 0}}
+"""
 
 
-def test_affection_towards_the_source_enters_eq2(guard, villager):
-    learned: dict[str, np.ndarray] = {}
-    affect = np.zeros(7)
-    affect[H] = 1.0
-    rng = np.random.default_rng(0)
-    r = react(
-        guard,
-        np.zeros(7),
-        np.zeros(7),
-        "laugh",
-        rng,
-        learned=learned,
-        source=villager,
-        affect=affect,
-    )
-    # (1 - 0.2) * 0.6 + 0.2 * 1.0 = 0.68
-    assert r.stimulus[H] == pytest.approx(0.68)
+def town(tmp_path, level: float = 0.2):
+    import shutil
+
+    from fakes import fake_parts
+
+    from sim.assembly import build_world
+    from sim.scene import load_scene
+
+    shutil.copytree(MINDMAPS, tmp_path / "mindmaps")
+    p = "{" + ", ".join(f"{e}: {level}" for e in EMOTIONS) + "}"
+    (tmp_path / "town.yaml").write_text(TOWN % {"p": p})
+    return build_world(load_scene(tmp_path / "town.yaml"), **fake_parts())
+
+
+def _receive(world, target: str, name: str, source: str | None = None) -> dict:
+    src = None if source is None else world.row_of(source)
+    world.send_stimulus(world.row_of(target), name, source=src)
+    world.step()
+    return world.events[-1]
+
+
+def test_guard_copies_a_neighbours_laugh_reacts_and_keeps_it(tmp_path, guard):
+    import esper
+
+    from components import Character, Knowledge
+
+    with town(tmp_path) as w:
+        rec = _receive(w, "gus", "laugh", source="vic")
+        assert rec["how"] == "copied" and rec["copied_from"] == "vic"
+        esper.switch_world(w._ctx)
+        learned = {
+            c.name: k.learned for _, (c, k) in esper.get_components(Character, Knowledge)
+        }
+        want = np.zeros(7, np.float32)
+        want[H] = 0.6  # the neighbour's weights
+        np.testing.assert_array_equal(learned["gus"]["laugh"], want)
+        # guard: alpha 0.5, beta 0.3, lambda 0.2; happiness 0.7*0.2 + 0.3*(0.5*0.48 + 0.5*0.1)
+        gus = w.row_of("gus")
+        assert w.moods[gus, H] == pytest.approx(0.227)
+        assert w.moods[gus, EMOTIONS.index("anger")] == pytest.approx(0.155)
+        assert w.current_action(gus) == "chuckle"  # it reacts with its own face
+        # the copy persists: next time it needs no source
+        before = float(w.moods[gus, H])
+        assert _receive(w, "gus", "laugh")["how"] == "learned"
+        assert w.moods[gus, H] > before
+        # kept per character: the shared MindMap is unchanged, another guard still lacks it
+        assert not guard.knows("laugh") and "laugh" not in learned["gil"]
+        assert _receive(w, "gil", "laugh")["how"] == "unknown"
+
+
+def test_affection_towards_the_source_enters_eq2(tmp_path):
+    with town(tmp_path) as w:
+        fan = _receive(w, "fan", "laugh", source="vic")["mood_after"]["happiness"]
+        foe = _receive(w, "foe", "laugh", source="vic")["mood_after"]["happiness"]
+    # from rest (mood, personality 0): mood = beta * alpha * Stimulus = 0.15 * Stimulus,
+    # Stimulus = (1 - 0.2) * 0.6 + 0.2 * 1.0 = 0.68 with affection, 0.48 without
+    assert fan == pytest.approx(0.15 * 0.68, abs=1e-6)
+    assert foe == pytest.approx(0.15 * 0.48, abs=1e-6)
 
 
 def test_weights_from_a_mapping(guard):
@@ -137,13 +172,16 @@ def test_weights_from_a_mapping(guard):
         guard.weights({"joy": 1.0})
 
 
-def test_a_stimulus_without_a_source_counts_whole(guard):
+def test_a_stimulus_without_a_source_counts_whole(tmp_path, guard):
     """No source, no affection term: eq. 2 uses lambda = 0, not a (1 - lambda) discount."""
-    rng = np.random.default_rng(0)
-    r = react(guard, np.zeros(7), np.zeros(7), "insult", rng, learned={})
-    np.testing.assert_allclose(r.stimulus, guard.stimuli["insult"])
-    world = np.zeros(7)
-    world[EMOTIONS.index("fear")] = 1.0
-    r = react(guard, np.zeros(7), np.zeros(7), "blast", rng, learned={}, world_weights=world)
-    assert r.how == "world"
-    np.testing.assert_allclose(r.stimulus, world)
+    with town(tmp_path) as w:
+        foe = w.row_of("foe")
+        _receive(w, "foe", "insult")
+        np.testing.assert_allclose(w.moods[foe], 0.15 * guard.stimuli["insult"], atol=1e-6)
+        w.tables.mood.mood[foe] = 0.0
+        w.world_stimulus("blast", w.positions[foe], 0.1, weights={"fear": 1.0})
+        w.step()
+        assert w.events[-1]["how"] == "world"
+        want = np.zeros(7)
+        want[EMOTIONS.index("fear")] = 0.15
+        np.testing.assert_allclose(w.moods[foe], want, atol=1e-6)

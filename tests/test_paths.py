@@ -71,13 +71,13 @@ def test_shortest_path_minimises_summed_similarity():
     np.testing.assert_array_equal(p.path(3, 0), [3, 2, 1, 0])  # back through reversed edges
     np.testing.assert_array_equal(p.path(0, 0), [0])
     assert p.nearest_peak(0, HAPPY) == 3 and p.nearest_peak(0, SURPRISE) == 5
-    np.testing.assert_array_equal(p.path_to_label(3, SURPRISE), [3, 2, 1, 0, 5])
+    np.testing.assert_array_equal(p.path(3, p.nearest_peak(3, SURPRISE)), [3, 2, 1, 0, 5])
 
 
 def test_trees_are_cached_per_source():
     p = RegionPaths(toy_region())
-    p.path_to_label(0, HAPPY)
-    p.path_to_label(0, SURPRISE)
+    p.path(0, p.nearest_peak(0, HAPPY))
+    p.path(0, p.nearest_peak(0, SURPRISE))
     p.path(0, 4)
     assert p.dijkstra_runs == 1
     dist, pred = p.tree(0)
@@ -93,11 +93,11 @@ def test_lru_bound_evicts_old_trees():
     for s in (0, 1, 2, 0):
         p.tree(s)
     assert p.dijkstra_runs == 4 and len(p._trees) == 2
-    p.path_to_label(2, HAPPY)  # cached trees: 0, 2 (most recent last)
+    p.path(2, p.nearest_peak(2, HAPPY))  # cached trees: 0, 2 (most recent last)
     p.tree(0)  # 2, 0
     p.tree(1)  # evicts source 2's tree, and its paths and nearest peaks with it
     assert 2 not in p._paths and 2 not in p._nearest and list(p._trees) == [0, 1]
-    np.testing.assert_array_equal(p.path_to_label(2, HAPPY), [2, 3])
+    np.testing.assert_array_equal(p.path(2, p.nearest_peak(2, HAPPY)), [2, 3])
     assert p.dijkstra_runs == 6
 
 

@@ -10,7 +10,6 @@ from hypothesis.extra.numpy import arrays
 
 from sim.motion.similarity import (
     VEL_EPS,
-    pairwise_similarity,
     prepare_velocity,
     similarity,
 )
@@ -93,11 +92,11 @@ def test_all_pairs_block_matches_the_reference_and_is_symmetric():
     rng = np.random.default_rng(2)
     a, va = rng.normal(size=(6, 5, 2)), rng.normal(size=(6, 5, 2))
     b, vb = rng.normal(size=(8, 5, 2)), rng.normal(size=(8, 5, 2))
-    s = pairwise_similarity(a, va, b, vb, lam=0.3)
+    s = similarity(a[:, None], va[:, None], b[None], vb[None], lam=0.3)
     assert s.shape == (6, 8)
     want = [[reference(a[i], va[i], b[j], vb[j], 0.3) for j in range(8)] for i in range(6)]
     np.testing.assert_allclose(s, want)
-    np.testing.assert_allclose(pairwise_similarity(b, vb, a, va, lam=0.3), s.T)
+    np.testing.assert_allclose(similarity(b[:, None], vb[:, None], a[None], va[None], lam=0.3), s.T)
 
 
 def test_bad_shapes_are_refused():

@@ -68,9 +68,3 @@ def choose_action(
     if candidates.size == 1:
         return actions[int(candidates[0])]
     return actions[int(candidates[rng.integers(candidates.size)])]
-
-
-def hint_action(mindmap: MindMap, mood: Any) -> Action | None:
-    """The representative action of the dominant emotion of ``mood`` (E,), or None."""
-    name = mindmap.representative.get(dominant_emotion(mindmap, mood))
-    return None if name is None else mindmap.actions[name]

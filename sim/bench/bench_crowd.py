@@ -13,7 +13,7 @@ synthesised per second.
 
 ``bytes_per_character``: memory the world allocates per character (tracemalloc,
 the difference between a 12,000- and a 2,000-character world, so fixed costs such
-as the graphs cancel); ``detail`` has the columnar pools' share.
+as the graphs cancel); ``detail`` has the columnar tables' share.
 """
 
 from __future__ import annotations

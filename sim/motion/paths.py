@@ -124,7 +124,3 @@ class RegionPaths:
         best = int(peaks[int(np.argmin(d))])
         self._nearest.setdefault(source, {})[label] = best
         return best
-
-    def path_to_label(self, source: int, label: int) -> np.ndarray:
-        """Nodes from ``source`` to the nearest peak of label index ``label``: (P,) int64."""
-        return self.path(source, self.nearest_peak(source, label))

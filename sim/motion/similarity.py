@@ -136,33 +136,3 @@ def similarity(
     return similarity_prepared(
         pose_a, prepare_velocity(vel_a, eps), pose_b, prepare_velocity(vel_b, eps), lam
     )
-
-
-def pairwise_similarity(
-    pose_a: np.ndarray,
-    vel_a: np.ndarray,
-    pose_b: np.ndarray,
-    vel_b: np.ndarray,
-    lam: float = DEFAULT_LAMBDA,
-    eps: float = VEL_EPS,
-) -> np.ndarray:
-    """All-pairs block of eq. 1.
-
-    Parameters
-    ----------
-    pose_a, vel_a : ndarray, shape (M, Lr, 2)
-    pose_b, vel_b : ndarray, shape (N, Lr, 2)
-
-    Returns
-    -------
-    ndarray, shape (M, N)
-        ``out[i, j] = similarity(pose_a[i], vel_a[i], pose_b[j], vel_b[j])``.
-    """
-    return similarity(
-        np.asarray(pose_a)[:, None],
-        np.asarray(vel_a)[:, None],
-        np.asarray(pose_b)[None],
-        np.asarray(vel_b)[None],
-        lam,
-        eps,
-    )
