@@ -41,6 +41,7 @@ from systems.stimulus import StimulusSystem
 from systems.synthesis import SynthesisSystem
 
 if TYPE_CHECKING:
+    from sim.motion.build import Progress
     from sim.motion.graph import MotionGraphs
     from sim.motion.source import ClipSource, IdleSource
 
@@ -57,6 +58,7 @@ def build_world(
     idle: IdleSource | None = None,
     record: bool = False,
     record_stride: int = 1,
+    progress: Progress | None = None,
 ) -> World:
     """A ``World`` running ``scene``.
 
@@ -70,12 +72,13 @@ def build_world(
     idle : the idle motion (default: ``IdleMotion`` on ``graphs``; unused when the
         scene turns idle off).
     record : keep poses and moods in ``world.tracks`` (every ``record_stride``-th tick).
+    progress : told how a graph build on a cache miss goes (``sim.motion.build.Progress``).
     """
     seed = scene.seed if seed is None else int(seed)
     rng = np.random.default_rng(seed)
     need_idle = scene.idle.enabled and idle is None
     if graphs is None and (clips is None or need_idle):
-        graphs = scene_graphs(scene)
+        graphs = scene_graphs(scene, progress=progress)
     if graphs is not None:
         check_labels(scene, graphs)
     if clips is None:
@@ -240,7 +243,7 @@ def event_targets(scene: Scene, layout: Layout) -> tuple[list[np.ndarray], list[
     return targets, sources
 
 
-def scene_graphs(scene: Scene) -> MotionGraphs:
+def scene_graphs(scene: Scene, *, progress: Progress | None = None) -> MotionGraphs:
     """The motion graphs of the scene's ``database:`` settings (built or cached)."""
     from sim.motion.cache import graphs_for
 
@@ -251,6 +254,7 @@ def scene_graphs(scene: Scene) -> MotionGraphs:
         sample_threshold=db.sample_threshold,
         merge_threshold=db.merge_threshold,
         seed=db.seed,
+        progress=progress,
     )
 
 

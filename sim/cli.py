@@ -43,7 +43,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    _install_build_progress()
     try:
         return int(args.func(args) or 0)
     except CrowdfaceError as exc:
@@ -54,15 +53,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
-
-
-def _install_build_progress() -> None:
-    """Graph builds started deep inside run/demo/synth (a cache miss) show the terminal
-    bar of ``graph build``; the library itself reports to nobody unless asked."""
-    from sim.commands.graph import BuildBar
-    from sim.motion.cache import set_default_progress  # light: the builder loads on use
-
-    set_default_progress(BuildBar())
 
 
 if __name__ == "__main__":

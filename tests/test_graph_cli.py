@@ -179,29 +179,25 @@ def test_a_threshold_search_reports_its_progress():
     assert rec.calls[-1] == (5 * evals, 5 * evals, f"compression {g.compression():.4f}")
 
 
-def test_graphs_for_uses_the_default_reporter(tmp_path, monkeypatch):
-    from sim.motion.cache import graphs_for, set_default_progress
+def test_graphs_for_reports_to_the_reporter_it_is_given(tmp_path, monkeypatch):
+    from sim.motion import cache
+    from sim.motion.cache import graphs_for
 
     monkeypatch.setenv("CROWDFACE_CACHE", str(tmp_path))
     rec = Recorder()
-    previous = set_default_progress(rec)
-    try:
-        graphs_for("builtin", sample_threshold=3.0, merge_threshold=4.0)
-        regions = ["eyebrows", "eyes", "nose", "mouth", "jaw"]
-        assert rec.calls == [
-            (0, None, "preparing builtin"),
-            *[(k, 5, name) for k, name in enumerate(regions)],
-            (5, 5, "built"),
-        ]
-        rec.calls.clear()
-        graphs_for("builtin", sample_threshold=3.0, merge_threshold=4.0)  # a cache hit
-        assert rec.calls == [(0, None, "preparing builtin"), (0, 0, "cached")]
-        mine = Recorder()  # an explicit reporter wins over the default
-        graphs_for("builtin", sample_threshold=3.0, merge_threshold=4.0, progress=mine)
-        assert rec.calls == [(0, None, "preparing builtin"), (0, 0, "cached")]
-        assert mine.calls[-1] == (0, 0, "cached")
-    finally:
-        set_default_progress(previous)
+    graphs_for("builtin", sample_threshold=3.0, merge_threshold=4.0, progress=rec)
+    regions = ["eyebrows", "eyes", "nose", "mouth", "jaw"]
+    assert rec.calls == [
+        (0, None, "preparing builtin"),
+        *[(k, 5, name) for k, name in enumerate(regions)],
+        (5, 5, "built"),
+    ]
+    rec.calls.clear()
+    graphs_for("builtin", sample_threshold=3.0, merge_threshold=4.0)  # none given: silent
+    assert rec.calls == []
+    graphs_for("builtin", sample_threshold=3.0, merge_threshold=4.0, progress=rec)  # a hit
+    assert rec.calls == [(0, None, "preparing builtin"), (0, 0, "cached")]
+    assert not hasattr(cache, "set_default_progress")  # no process-wide reporter
 
 
 def test_a_failed_build_ends_its_report():
@@ -314,7 +310,7 @@ def test_eval_calls_evaluate_and_prints_rows(monkeypatch, capsys):
 
     calls = []
 
-    def evaluate(spec, compressions, seed):
+    def evaluate(spec, compressions, seed, progress=None):
         calls.append((spec, compressions, seed))
         return [
             {"target": c, "compression": c + 0.001, "length_diff": {"mean": 0.5, "std": 1.0},

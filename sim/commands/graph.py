@@ -1,8 +1,8 @@
 """``crowdface graph build|info|eval``: region motion graphs on the command line.
 
-Graph builds report to ``BuildBar``, a bar on a terminal that stays quiet when piped.
-``register`` makes it the default reporter of ``sim.motion.cache``, so the builds
-that ``run``, ``demo`` and ``synth`` start on a cache miss show it too.
+Graph builds report to ``sim.progress.BuildBar``, a bar on a terminal that stays quiet
+when piped; ``run``, ``demo``, ``view`` and ``synth`` hand one down to the builds they
+start on a cache miss.
 """
 
 from __future__ import annotations
@@ -13,10 +13,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from sim.commands.common import print_json, progress
+from sim.commands.common import print_json
 from sim.commands.db import seed_arg
 from sim.data.spec import SPEC_HELP
 from sim.errors import CrowdfaceError, InputError
+from sim.progress import BuildBar
 
 
 def _number(expected: str, ok: Callable[[float], bool]) -> Callable[[str], float]:
@@ -37,33 +38,6 @@ def _number(expected: str, ok: Callable[[float], bool]) -> Callable[[str], float
 _positive = _number("a positive number", lambda v: math.isfinite(v) and v > 0)
 _ratio = _number("a compression ratio in (0, 1)", lambda v: 0.0 < v < 1.0)
 _non_negative = _number("a number >= 0", lambda v: math.isfinite(v) and v >= 0)
-
-
-class BuildBar:
-    """``sim.motion.build.Progress`` of the command line: one ``progress`` bar per
-    build (stderr on a terminal, nothing when piped), closed when the build ends."""
-
-    def __init__(self, desc: str = "graph build") -> None:
-        self.desc = desc
-        self._bar: Any = None
-
-    def __call__(self, done: int, total: int | None, note: str) -> None:
-        if total is not None and done >= total:
-            self.close()
-            return
-        if self._bar is None:
-            self._bar = progress(total=total, desc=self.desc)
-            self._bar.unit = " regions"
-        bar = self._bar
-        bar.total = total  # None during a threshold search: a counter, no bar
-        bar.n = done
-        bar.set_postfix_str(note, refresh=False)
-        bar.refresh()
-
-    def close(self) -> None:
-        if self._bar is not None:
-            self._bar.close()
-            self._bar = None
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -201,7 +175,7 @@ def run_eval(args: argparse.Namespace) -> int:
         raise CrowdfaceError(
             "graph eval needs sim.motion.evaluate, missing in this build"
         ) from None
-    rows = evaluate(args.db, list(args.compression), args.seed)
+    rows = evaluate(args.db, list(args.compression), args.seed, progress=BuildBar())
     if args.json:
         print_json(rows)
         return 0

@@ -57,6 +57,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from sim.assembly import build_world
+    from sim.progress import BuildBar
     from sim.scene import load_scene
 
     if args.seconds is not None and not args.seconds > 0:
@@ -81,7 +82,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             args.scene,
         )
     t0 = time.perf_counter()
-    world = build_world(scene, seed=args.seed, record=True, record_stride=args.stride)
+    world = build_world(
+        scene, seed=args.seed, record=True, record_stride=args.stride, progress=BuildBar()
+    )
     try:
         ticks = world.ticks_for(seconds)
         for _ in progress(range(ticks), total=ticks, desc=f"{scene.name}"):

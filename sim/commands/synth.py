@@ -13,6 +13,7 @@ from sim.commands.db import seed_arg
 from sim.commands.graph import _positive, _ratio  # the CLI's one argparse number type
 from sim.data.spec import SPEC_HELP
 from sim.errors import DatabaseError, GraphFileError, InputError, SynthesisError
+from sim.progress import BuildBar
 
 if TYPE_CHECKING:
     from sim.motion.graph import MotionGraphs
@@ -115,7 +116,7 @@ def load_graphs_arg(args: argparse.Namespace) -> MotionGraphs:
         spec = args.db or "builtin"
         compression = 0.9 if args.compression is None else args.compression
         try:
-            graphs = graphs_for(spec, compression=compression)  # --seed is the clip's
+            graphs = graphs_for(spec, compression=compression, progress=BuildBar())
         except DatabaseError as exc:
             if exc.where is not None:  # already names its file
                 raise

@@ -8,15 +8,12 @@ atomically. A damaged or outdated cache file is rebuilt, never an error.
 ``graphs_for`` also remembers (``prepared-*.txt``) which prepared hash a raw
 database's hash becomes, so a cache hit costs loading the database, not preparing it.
 
-Progress: ``graphs_for`` and ``cached_build`` tell a ``sim.motion.build.Progress``
-reporter how the preparation and build go, the one passed as ``progress=`` or else
-the process default (``set_default_progress``; none in a library, the ``crowdface``
-command installs its terminal bar), so the builds that ``run``, ``demo`` and ``synth``
-start on a cache miss show it without every caller handing it down.
+Progress: ``graphs_for`` and ``cached_build`` tell the ``sim.motion.build.Progress``
+reporter passed as ``progress=`` how the preparation and build go (none: silent); the
+commands hand down a terminal bar (``sim.progress.BuildBar``).
 
-This module is imported by the command line's start-up path (to install that bar):
-it needs no numpy on import, the builder, the graph classes and the graph file
-module (numpy, scipy.sparse) load on first use.
+Light on import: the builder, the graph classes and the graph file module (numpy,
+scipy.sparse) load on first use.
 """
 
 from __future__ import annotations
@@ -39,20 +36,6 @@ BUILD_VERSION = 1
 #: Bump when ``sim.data.prepare`` changes its output: ``graphs_for`` remembers which
 #: prepared database a raw one becomes, so a cache hit skips preparation.
 PREPARE_VERSION = 1
-
-_default_progress: Progress | None = None
-
-
-def set_default_progress(progress: Progress | None) -> Progress | None:
-    """Make ``progress`` the reporter of builds that get none; returns the previous one."""
-    global _default_progress
-    previous, _default_progress = _default_progress, progress
-    return previous
-
-
-def _reporter(progress: Progress | None) -> Progress | None:
-    return progress if progress is not None else _default_progress
-
 
 @contextmanager
 def _ended_on_failure(progress: Progress | None) -> Iterator[None]:
@@ -139,7 +122,6 @@ def cached_build(
     reporter) follows the build; a cache hit ends it at once with
     ``progress(0, 0, "cached")``, a failure with ``progress(0, 0, "stopped")``.
     """
-    progress = _reporter(progress)
     with _ended_on_failure(progress):
         return _cached_build(db_prepared, params, regions, use_cache, progress)
 
@@ -230,7 +212,6 @@ def graphs_for(
         seed=seed,
         compression=compression,
     )
-    progress = _reporter(progress)
     with _ended_on_failure(progress):
         if progress is not None:
             progress(0, None, f"preparing {spec}")

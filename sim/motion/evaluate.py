@@ -43,6 +43,7 @@ from sim.motion.timing import peak_frame, resample
 
 if TYPE_CHECKING:
     from sim.data.sequence import MotionDB
+    from sim.motion.build import Progress
     from sim.motion.graph import MotionGraphs
 
 #: Varied clips per training sample for ``label_accuracy`` and the speed check.
@@ -174,12 +175,15 @@ def evaluate_graphs(
     return row
 
 
-def evaluate(spec: str, compressions: list[float], seed: int = 0) -> list[dict]:
+def evaluate(
+    spec: str, compressions: list[float], seed: int = 0, *, progress: Progress | None = None
+) -> list[dict]:
     """The paper's table on database ``spec``: one row per target compression.
 
-    Graphs are built (or read from the cache) from ``spec`` prepared with the default
-    options, seeded with ``seed``. Rows: ``target, compression, length_diff {mean, std},
-    pose_diff_px {mean, std}, label_accuracy`` plus the extras of the module doc.
+    Graphs are built (or read from the cache, reported to ``progress``) from ``spec``
+    prepared with the default options, seeded with ``seed``. Rows: ``target,
+    compression, length_diff {mean, std}, pose_diff_px {mean, std}, label_accuracy``
+    plus the extras of the module doc.
     """
     from sim.data.prepare import prepare
     from sim.data.spec import load_db
@@ -191,6 +195,8 @@ def evaluate(spec: str, compressions: list[float], seed: int = 0) -> list[dict]:
     raw = prepare(db, regions=DEFAULT_REGIONS, clean=False)
     rows = []
     for c in compressions:
-        graphs = cached_build(prepared, BuildParams(compression=float(c), seed=seed))
+        graphs = cached_build(
+            prepared, BuildParams(compression=float(c), seed=seed), progress=progress
+        )
         rows.append(evaluate_graphs(graphs, prepared, raw, seed=seed))
     return rows

@@ -37,8 +37,9 @@ WorldFactory = Callable[[Any, "int | None"], Any]
 def default_world(scene, seed: int | None):
     """The real World of ``scene`` (motion graphs from the cache)."""
     from sim.assembly import build_world
+    from sim.progress import BuildBar
 
-    return build_world(scene, seed=seed)
+    return build_world(scene, seed=seed, progress=BuildBar())
 
 
 class Viewer:
