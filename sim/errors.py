@@ -34,14 +34,32 @@ class CrowdfaceError(Exception):
 
 
 class InputError(CrowdfaceError, ValueError):
-    """Bad input from the user: a file, flag or key. CLI exit code 2."""
+    """Bad input from the user: a file, flag or key. CLI exit code 2.
+
+    ``where`` is where the bad input sits for a user: a file (``Location`` with
+    line and column when known) or a command-line flag. ``param`` is the name of the
+    library parameter it came through (``label``, ``start``, ``hold_s``): commands map
+    it to their flag (``at_flag``); without a ``where`` the message starts with it.
+    """
 
     exit_code = 2
 
-    def __init__(self, message: str, where: Location | str | Path | None = None) -> None:
+    def __init__(
+        self,
+        message: str,
+        where: Location | str | Path | None = None,
+        *,
+        param: str | None = None,
+    ) -> None:
         self.message = message
         self.where = where
-        super().__init__(f"{where}: {message}" if where is not None else message)
+        self.param = param
+        prefix = where if where is not None else param
+        super().__init__(f"{prefix}: {message}" if prefix is not None else message)
+
+    def at_flag(self, flag: str) -> InputError:
+        """The same error (same class, same parameter) located at command-line ``flag``."""
+        return type(self)(self.message, flag, param=self.param)
 
 
 class DatabaseError(InputError):

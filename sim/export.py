@@ -27,11 +27,11 @@ CLIP_SUFFIXES = (".csv", ".npz", ".json")
 def _check_frames(frames: np.ndarray, fps: float) -> np.ndarray:
     frames = np.asarray(frames, dtype=np.float32)
     if frames.ndim != 3 or frames.shape[2] != 2 or frames.shape[0] < 1:
-        raise InputError(f"expected frames of shape (T, L, 2), got {frames.shape}", "frames")
+        raise InputError(f"expected frames of shape (T, L, 2), got {frames.shape}", param="frames")
     if not np.isfinite(frames).all():
-        raise InputError("frames hold non-finite landmarks", "frames")
+        raise InputError("frames hold non-finite landmarks", param="frames")
     if not (np.isfinite(fps) and fps > 0):
-        raise InputError(f"fps must be a positive number, got {fps!r}", "fps")
+        raise InputError(f"fps must be a positive number, got {fps!r}", param="fps")
     return frames
 
 

@@ -21,3 +21,13 @@ def test_unknown_command_is_one_line_exit_2():
     assert r.returncode == 2
     assert "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_an_error_keeps_its_parameter_apart_from_its_location():
+    from sim.errors import SynthesisError
+
+    e = SynthesisError("unknown label 'joy'", param="label")
+    assert (e.where, e.param, str(e)) == (None, "label", "label: unknown label 'joy'")
+    at = e.at_flag("--to")
+    assert type(at) is SynthesisError and at.param == "label" and at.where == "--to"
+    assert str(at) == "--to: unknown label 'joy'"

@@ -88,14 +88,14 @@ def _parse_start(text: str) -> dict[str, int]:
 
 @contextmanager
 def _flags(label_flag: str) -> Iterator[None]:
-    """Name the flag a ``SynthesisError`` comes from (``--start``, ``--from``/``--to``)."""
+    """Locate a synthesiser error about ``start`` or ``label`` at its flag."""
     try:
         yield
     except SynthesisError as exc:
-        flag = {"start": "--start", "label": label_flag}.get(str(exc.where))
-        if flag is None:
+        flag = {"start": "--start", "label": label_flag}.get(exc.param or "")
+        if exc.where is not None or flag is None:
             raise
-        raise SynthesisError(exc.message, flag) from None
+        raise exc.at_flag(flag) from None
 
 
 def load_graphs_arg(args: argparse.Namespace) -> MotionGraphs:

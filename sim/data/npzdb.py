@@ -70,7 +70,7 @@ def save_npz(db: MotionDB, file: str | Path | IO[bytes]) -> None:
     try:
         meta_text = json.dumps(json_meta, default=_json_default)
     except (TypeError, ValueError) as exc:
-        raise DatabaseError(f"database metadata cannot be saved: {exc}", "npz") from None
+        raise DatabaseError(f"database metadata cannot be saved: {exc}", param="npz") from None
     seqs = db.sequences
     np.savez(
         file,

@@ -178,11 +178,17 @@ def _check_options(db, seqs, regions, anchors, head_window, iterations, reduce):
         anchors, n_lm, "anchors", default=STABLE_LANDMARKS if n_lm == 68 else range(n_lm)
     )
     if anchor_idx.size < 2:
-        raise InputError(f"expected at least 2 anchor landmarks, got {anchor_idx.size}", "anchors")
+        raise InputError(
+            f"expected at least 2 anchor landmarks, got {anchor_idx.size}", param="anchors"
+        )
     if isinstance(head_window, bool) or not isinstance(head_window, int) or head_window < 0:
-        raise InputError(f"expected a non-negative frame count, got {head_window!r}", "head_window")
+        raise InputError(
+            f"expected a non-negative frame count, got {head_window!r}", param="head_window"
+        )
     if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
-        raise InputError(f"expected a positive iteration count, got {iterations!r}", "iterations")
+        raise InputError(
+            f"expected a positive iteration count, got {iterations!r}", param="iterations"
+        )
     keep = _indices(reduce, n_lm, "reduce", default=range(n_lm), ordered=True)
     return table, anchor_idx, keep
 
@@ -363,16 +369,16 @@ def _indices(
     items = list(values)
     bad = [v for v in items if isinstance(v, bool) or not isinstance(v, int | np.integer)]
     if bad:
-        raise InputError(f"expected landmark indices (integers), got {bad[0]!r}", what)
+        raise InputError(f"expected landmark indices (integers), got {bad[0]!r}", param=what)
     arr = np.asarray(items, dtype=np.int64)
     if arr.size == 0:
-        raise InputError("expected at least one landmark index, got none", what)
+        raise InputError("expected at least one landmark index, got none", param=what)
     if arr.min() < 0 or arr.max() >= n_lm:
         raise InputError(
             f"landmark indices must lie in 0..{n_lm - 1}, got {int(arr.min())}..{int(arr.max())}",
-            what,
+            param=what,
         )
     uniq, counts = np.unique(arr, return_counts=True)
     if (counts > 1).any():
-        raise InputError(f"landmark {int(uniq[counts > 1][0])} is listed twice", what)
+        raise InputError(f"landmark {int(uniq[counts > 1][0])} is listed twice", param=what)
     return arr if ordered else uniq

@@ -54,7 +54,7 @@ class LabelClassifier:
         """Centroids of the forward samples' peaks of a *prepared* database."""
         fwd = [s for s in db.sequences if not s.reversed and s.label != NEUTRAL]
         if not fwd:
-            raise InputError("the database has no expression samples to classify with", "db")
+            raise InputError("the database has no expression samples to classify with", param="db")
         labels = tuple(lab for lab in LABELS if any(s.label == lab for s in fwd))
         disp = np.stack([s.frames[-1] - s.frames[0] for s in fwd]).astype(np.float64)
         y = np.array([labels.index(s.label) for s in fwd])

@@ -84,29 +84,33 @@ class BuildParams:
         for name in ("sample_threshold", "merge_threshold"):
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and v > 0):
-                raise InputError(f"expected a positive threshold, got {v!r}", name)
+                raise InputError(f"expected a positive threshold, got {v!r}", param=name)
         if (self.sample_threshold is None) != (self.merge_threshold is None):
             raise InputError(
                 "give both thresholds (sample and merge) or neither",
-                "sample_threshold" if self.sample_threshold is None else "merge_threshold",
+                param="sample_threshold" if self.sample_threshold is None else "merge_threshold",
             )
         if self.compression is not None and not (0.0 < self.compression < 1.0):
             raise InputError(
                 f"expected a compression ratio in (0, 1), got {self.compression!r}",
-                "compression",
+                param="compression",
             )
         if self.sample_threshold is None and self.compression is None:
-            raise InputError("give the thresholds or a target compression", "compression")
+            raise InputError("give the thresholds or a target compression", param="compression")
         if not (math.isfinite(self.lam) and self.lam >= 0):
-            raise InputError(f"expected lambda >= 0, got {self.lam!r}", "lam")
+            raise InputError(f"expected lambda >= 0, got {self.lam!r}", param="lam")
         if not (math.isfinite(self.ratio) and self.ratio > 0):
-            raise InputError(f"expected a positive threshold ratio, got {self.ratio!r}", "ratio")
+            raise InputError(
+                f"expected a positive threshold ratio, got {self.ratio!r}", param="ratio"
+            )
         if (
             isinstance(self.seed, bool)
             or not isinstance(self.seed, int | np.integer)
             or self.seed < 0
         ):
-            raise InputError(f"expected a non-negative integer seed, got {self.seed!r}", "seed")
+            raise InputError(
+                f"expected a non-negative integer seed, got {self.seed!r}", param="seed"
+            )
 
     @property
     def has_thresholds(self) -> bool:
@@ -121,7 +125,7 @@ class BuildParams:
         names = {f.name for f in fields(cls)}
         unknown = sorted(set(d) - names)
         if unknown:
-            raise InputError(f"unknown build parameter(s) {', '.join(unknown)}", "params")
+            raise InputError(f"unknown build parameter(s) {', '.join(unknown)}", param="params")
         return cls(**d)
 
 

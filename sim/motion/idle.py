@@ -111,15 +111,17 @@ class IdleMotion:
     ) -> None:
         for name, v, lo in (("hop_interval_s", hop_interval_s, 0), ("fps", fps, 0)):
             if not (math.isfinite(v) and v > lo):
-                raise SynthesisError(f"{name} must be a positive number, got {v!r}", name)
+                raise SynthesisError(f"{name} must be a positive number, got {v!r}", param=name)
         if not (math.isfinite(hold_s) and hold_s >= 0):
-            raise SynthesisError(f"hold_s must be >= 0, got {hold_s!r}", "hold_s")
+            raise SynthesisError(f"hold_s must be >= 0, got {hold_s!r}", param="hold_s")
         if not (math.isfinite(max_offset_px) and max_offset_px > 0):
             raise SynthesisError(
-                f"max_offset_px must be positive, got {max_offset_px!r}", "max_offset_px"
+                f"max_offset_px must be positive, got {max_offset_px!r}", param="max_offset_px"
             )
         if not (math.isfinite(precision_px) and precision_px >= 0):
-            raise SynthesisError(f"precision_px must be >= 0, got {precision_px!r}", "precision_px")
+            raise SynthesisError(
+                f"precision_px must be >= 0, got {precision_px!r}", param="precision_px"
+            )
         self.precision_px = float(precision_px)
         self.hop_interval_s = float(hop_interval_s)
         self.hold_s = float(hold_s)
@@ -234,7 +236,7 @@ class IdleMotion:
             raise SynthesisError(
                 f"expected a C-contiguous pose array of shape {(n, self.n_landmarks, 2)}, "
                 f"got {out.shape}",
-                "out",
+                param="out",
             )
         mask = np.asarray(mask, dtype=bool)
         flat = out.reshape(n, -1)
@@ -287,7 +289,7 @@ class IdleMotion:
             return self.names.index(name)
         except ValueError:
             raise SynthesisError(
-                f"unknown region {name!r} (known: {', '.join(self.names)})", "nodes"
+                f"unknown region {name!r} (known: {', '.join(self.names)})", param="nodes"
             ) from None
 
     def _check_nodes(self, r: int, v: np.ndarray) -> np.ndarray:
@@ -296,7 +298,7 @@ class IdleMotion:
             raise SynthesisError(
                 f"unknown node {int(v[bad][0])} in region {self.names[r]!r} "
                 f"(the graph has nodes 0..{self.n_nodes[r] - 1})",
-                "nodes",
+                param="nodes",
             )
         return v
 
@@ -304,12 +306,14 @@ class IdleMotion:
         """(R, n) int64 nodes in the graphs' region order from region -> (n,) nodes."""
         missing = [name for name in self.names if name not in nodes]
         if missing:
-            raise SynthesisError(f"no start nodes for region(s) {', '.join(missing)}", "nodes")
+            raise SynthesisError(
+                f"no start nodes for region(s) {', '.join(missing)}", param="nodes"
+            )
         for name in nodes:
             self._region_index(name)
         rows = [np.asarray(nodes[name], dtype=np.int64).reshape(-1) for name in self.names]
         if len({len(v) for v in rows}) != 1:
-            raise SynthesisError("start nodes of different lengths per region", "nodes")
+            raise SynthesisError("start nodes of different lengths per region", param="nodes")
         return np.stack([self._check_nodes(r, v) for r, v in enumerate(rows)])
 
 

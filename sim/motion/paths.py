@@ -51,7 +51,7 @@ class RegionPaths:
             raise SynthesisError(
                 f"unknown node {node!r} in region {self.name!r} "
                 f"(the graph has nodes 0..{self.n_nodes - 1})",
-                "start",
+                param="start",
             )
         return n
 
@@ -90,7 +90,7 @@ class RegionPaths:
         if not np.isfinite(dist[target]):
             raise SynthesisError(
                 f"region {self.name!r}: node {target} cannot be reached from node {source}",
-                "graph",
+                param="graph",
             )
         nodes = [target]
         while nodes[-1] != source:
@@ -112,14 +112,14 @@ class RegionPaths:
             raise SynthesisError(
                 f"region {self.name!r} has no peak node of label {LABELS[label]!r} "
                 f"(labels with peaks: {', '.join(have) or 'none'})",
-                "label",
+                param="label",
             )
         dist, _ = self.tree(source)
         d = dist[peaks]
         if not np.isfinite(d).any():
             raise SynthesisError(
                 f"region {self.name!r}: no {LABELS[label]!r} peak is reachable from node {source}",
-                "graph",
+                param="graph",
             )
         best = int(peaks[int(np.argmin(d))])
         self._nearest.setdefault(source, {})[label] = best

@@ -29,21 +29,21 @@ def check_regions(
     out: dict[str, np.ndarray] = {}
     seen: dict[int, str] = {}
     if not regions:
-        raise InputError("at least one region is needed", "regions")
+        raise InputError("at least one region is needed", param="regions")
     for name, idx in regions.items():
         arr = np.asarray(list(idx), dtype=np.int64)
         if arr.size == 0:
-            raise InputError(f"region {name!r} has no landmarks", "regions")
+            raise InputError(f"region {name!r} has no landmarks", param="regions")
         if arr.min() < 0 or arr.max() >= n_landmarks:
             raise InputError(
                 f"region {name!r}: landmark indices must lie in 0..{n_landmarks - 1}, "
                 f"got {int(arr.min())}..{int(arr.max())}",
-                "regions",
+                param="regions",
             )
         for i in arr.tolist():
             if i in seen:
                 raise InputError(
-                    f"landmark {i} is in both region {seen[i]!r} and {name!r}", "regions"
+                    f"landmark {i} is in both region {seen[i]!r} and {name!r}", param="regions"
                 )
             seen[i] = name
         out[name] = np.sort(arr)

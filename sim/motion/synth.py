@@ -158,15 +158,15 @@ class Synthesizer:
         if length_rule not in LENGTH_RULES:
             raise SynthesisError(
                 f"unknown length rule {length_rule!r} (expected one of {', '.join(LENGTH_RULES)})",
-                "length_rule",
+                param="length_rule",
             )
         self.length_rule = length_rule
         for name, v in (("fps", fps), ("db_fps", db_fps)):
             if not (math.isfinite(v) and v > 0):
-                raise SynthesisError(f"{name} must be a positive number, got {v!r}", name)
+                raise SynthesisError(f"{name} must be a positive number, got {v!r}", param=name)
         for name, v in (("swap_prob", swap_prob), ("peak_swap_prob", peak_swap_prob)):
             if not 0.0 <= v <= 1.0:
-                raise SynthesisError(f"{name} must lie in [0, 1], got {v!r}", name)
+                raise SynthesisError(f"{name} must lie in [0, 1], got {v!r}", param=name)
         self.graphs = graphs
         self.neutral = np.asarray(graphs.neutral, dtype=np.float32)
         self.n_landmarks = int(graphs.n_landmarks)
@@ -174,7 +174,7 @@ class Synthesizer:
             raise SynthesisError(
                 f"graphs: neutral face of shape {self.neutral.shape} for "
                 f"{self.n_landmarks} landmarks",
-                "graphs",
+                param="graphs",
             )
         self.smoothing = smoothing
         self.fps = float(fps)
@@ -188,7 +188,9 @@ class Synthesizer:
             )
             max_speed = SPEED_SHARE * float(np.percentile(speeds, 99.9))
         if not (math.isfinite(max_speed) and max_speed > 0):
-            raise SynthesisError(f"max_speed must be positive, got {max_speed!r}", "max_speed")
+            raise SynthesisError(
+                f"max_speed must be positive, got {max_speed!r}", param="max_speed"
+            )
         self.max_speed = float(max_speed)
         self._index = {r.name: i for i, r in enumerate(self._regions)}
         self._sources = tuple(0 for _ in self._regions)
@@ -205,19 +207,19 @@ class Synthesizer:
     def _region(self, g) -> _Region:
         lm = np.asarray(g.landmarks, dtype=np.int64)
         if lm.size == 0:
-            raise SynthesisError(f"graphs: region {g.name!r} has no landmarks", "graphs")
+            raise SynthesisError(f"graphs: region {g.name!r} has no landmarks", param="graphs")
         if lm.min() < 0 or lm.max() >= self.n_landmarks:
             raise SynthesisError(
                 f"graphs: region {g.name!r} indexes landmarks {int(lm.min())}..{int(lm.max())} "
                 f"but the face has {self.n_landmarks}",
-                "graphs",
+                param="graphs",
             )
         disp = np.asarray(g.disp, dtype=np.float32)
         if disp.ndim != 3 or disp.shape[1:] != (lm.size, 2) or disp.shape[0] < 1:
             raise SynthesisError(
                 f"graphs: region {g.name!r} has node poses of shape {disp.shape} "
                 f"for {lm.size} landmarks",
-                "graphs",
+                param="graphs",
             )
         contiguous = bool(np.all(np.diff(lm) == 1))
         sel = slice(int(lm[0]), int(lm[-1]) + 1) if contiguous else lm
@@ -275,7 +277,9 @@ class Synthesizer:
         starts = self._starts(start)
         missing = [r.name for r in self._regions if r.name not in targets]
         if missing:
-            raise SynthesisError(f"no target node for region(s) {', '.join(missing)}", "targets")
+            raise SynthesisError(
+                f"no target node for region(s) {', '.join(missing)}", param="targets"
+            )
         tg = tuple(r.paths.check_node(targets[r.name]) for r in self._regions)
         kind = self._kind(starts)
         return self._make(kind, k, starts, tg, rng, variation)
@@ -309,10 +313,12 @@ class Synthesizer:
         retraced would make the way back differ from the way out).
         """
         if not (math.isfinite(fraction) and 0.0 < fraction <= 1.0):
-            raise SynthesisError(f"hint fraction must lie in (0, 1], got {fraction!r}", "fraction")
+            raise SynthesisError(
+                f"hint fraction must lie in (0, 1], got {fraction!r}", param="fraction"
+            )
         k = self._label(to_label)
         if k == LABELS.index(NEUTRAL):
-            raise SynthesisError("a hint needs an expression label, got 'neutral'", "label")
+            raise SynthesisError("a hint needs an expression label, got 'neutral'", param="label")
         starts = self._starts(start)
         targets = tuple(
             r.paths.nearest_peak(s, k) for r, s in zip(self._regions, starts, strict=True)
@@ -329,7 +335,7 @@ class Synthesizer:
         canon = normalise_label(name) if isinstance(name, str) else None
         if canon is None:
             raise SynthesisError(
-                f"unknown label {name!r} (expected one of {', '.join(LABELS)})", "label"
+                f"unknown label {name!r} (expected one of {', '.join(LABELS)})", param="label"
             )
         return LABELS.index(canon)
 
@@ -341,7 +347,7 @@ class Synthesizer:
             raise SynthesisError(
                 f"unknown region(s) {', '.join(map(repr, unknown))} "
                 f"(known: {', '.join(self.regions)})",
-                "start",
+                param="start",
             )
         return tuple(
             r.paths.check_node(start[r.name]) if r.name in start else 0 for r in self._regions
@@ -388,7 +394,7 @@ class Synthesizer:
                 kind=kind,
             )
         if rng is None:
-            raise SynthesisError("variation needs a random generator (rng)", "rng")
+            raise SynthesisError("variation needs a random generator (rng)", param="rng")
         return self._vary(base, rng)
 
     def _plan(self, r: _Region, kind: str, k: int, s: int, t: int, fraction: float):

@@ -93,7 +93,7 @@ def search_scale(
             )
             raise InputError(
                 f"target {target:g} is out of reach for this database: {which} {seen[-1][1]:.4f}",
-                "compression",
+                param="compression",
             )
         fx = f(x)
         if abs(fx) <= tol:
@@ -155,7 +155,7 @@ def search_thresholds(
 
     target = params.compression
     if target is None:
-        raise InputError("a target compression is needed to search thresholds", "compression")
+        raise InputError("a target compression is needed to search thresholds", param="compression")
     closest: list[MotionGraphs] = []  # only the closest build so far
     done: list[float] = []  # compression of every trial build so far
     n_regions = len(inputs.regions)

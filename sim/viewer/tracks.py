@@ -22,13 +22,14 @@ def read_tracks(tracks: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     missing = [k for k in KEYS if k not in tracks]
     if missing:
         raise InputError(
-            f"expected tracks with keys {', '.join(KEYS)}; missing {', '.join(missing)}", "tracks"
+            f"expected tracks with keys {', '.join(KEYS)}; missing {', '.join(missing)}",
+            param="tracks",
         )
     t = {k: np.asarray(tracks[k]) for k in KEYS}  # an NpzFile re-reads on every access
     p, m, pos, times = t["poses"], t["moods"], t["positions"], t["times"]
     if p.ndim != 4 or p.shape[3] != 2 or p.shape[0] == 0:
         raise InputError(
-            f"expected poses of shape (T, N, L, 2) with T >= 1, got {p.shape}", "tracks"
+            f"expected poses of shape (T, N, L, 2) with T >= 1, got {p.shape}", param="tracks"
         )
     T, N = p.shape[:2]
     E = len(t["emotions"])
@@ -41,10 +42,11 @@ def read_tracks(tracks: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     for key, got, want in checks:
         if got != want:
             raise InputError(
-                f"expected {key} of shape {want} to match poses {p.shape}, got {got}", "tracks"
+                f"expected {key} of shape {want} to match poses {p.shape}, got {got}",
+                param="tracks",
             )
     if T > 1 and not np.all(np.diff(times) > 0):
-        raise InputError("expected strictly increasing times", "tracks")
+        raise InputError("expected strictly increasing times", param="tracks")
     t["poses"] = p.astype(np.float32, copy=False)
     t["moods"] = m.astype(np.float32, copy=False)
     t["positions"] = pos.astype(np.float32, copy=False)
