@@ -87,8 +87,8 @@ def test_info_default_is_builtin_and_seed_is_used():
     assert r.returncode == 0
     seed0 = info_json("builtin")
     assert json.loads(r.stdout) == seed0
-    seed3 = info_json("builtin", "--seed", "3")
-    assert seed3 == info_json("builtin", "--seed", "3")
+    seed3 = info_json("builtin", "--db-seed", "3")
+    assert seed3 == info_json("builtin", "--db-seed", "3")
     # Same plan (counts), other draws: the sequence lengths differ.
     assert seed3["seed"] == 3 and seed3["labels"] == seed0["labels"]
     assert (seed3["frames"], seed3["length"]) != (seed0["frames"], seed0["length"])
@@ -264,7 +264,8 @@ def test_bad_unknown_spec():
 
 @pytest.mark.parametrize("seed", ["-1", "x", "1.5"])
 def test_bad_seed_names_the_flag(seed):
-    assert_bad_input(crowdface("db", "info", "--seed", seed), "--seed", "non-negative integer")
+    r = crowdface("db", "info", "--db-seed", seed)
+    assert_bad_input(r, "--db-seed", "non-negative integer")
 
 
 def test_bad_npz_that_is_text_is_not_called_pickled(tmp_path):

@@ -310,8 +310,8 @@ def test_eval_calls_evaluate_and_prints_rows(monkeypatch, capsys):
 
     calls = []
 
-    def evaluate(spec, compressions, seed, progress=None):
-        calls.append((spec, compressions, seed))
+    def evaluate(spec, compressions, seed, db_seed=0, progress=None):
+        calls.append((spec, compressions, seed, db_seed))
         return [
             {"target": c, "compression": c + 0.001, "length_diff": {"mean": 0.5, "std": 1.0},
              "pose_diff_px": {"mean": 2.0, "std": 1.5}, "label_accuracy": 1.0}
@@ -322,10 +322,11 @@ def test_eval_calls_evaluate_and_prints_rows(monkeypatch, capsys):
     fake.evaluate = evaluate
     monkeypatch.setitem(sys.modules, "sim.motion.evaluate", fake)
     args = ["graph", "eval", "--db", "builtin", "--compression", "0.9", "0.78", "--seed", "3"]
+    args += ["--db-seed", "2"]  # the database's seed, apart from the builds' one
     assert main([*args, "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert [r["target"] for r in rows] == [0.9, 0.78]
-    assert calls == [("builtin", [0.9, 0.78], 3)]
+    assert calls == [("builtin", [0.9, 0.78], 3, 2)]
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "0.9010" in out and "2.000 +- 1.5" in out and "0.7810" in out

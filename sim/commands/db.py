@@ -2,8 +2,8 @@
 
 ::
 
-    crowdface db info [--db SPEC] [--seed N] [--json]
-    crowdface db export [--db SPEC] [--seed N] --format ckplus|npz --out DIR [--json]
+    crowdface db info [--db SPEC] [--db-seed N] [--json]
+    crowdface db export [--db SPEC] [--db-seed N] --format ckplus|npz --out DIR [--json]
 """
 
 from __future__ import annotations
@@ -12,8 +12,10 @@ import argparse
 from typing import TYPE_CHECKING, Any
 
 from sim.commands.common import print_json, progress
-from sim.data.spec import SPEC_HELP
+from sim.commands.options import add_db, add_db_seed, seed_arg
 from sim.errors import InputError
+
+__all__ = ["register", "seed_arg", "summary"]  # seed_arg: the shared one (options.py)
 
 if TYPE_CHECKING:
     from sim.data.sequence import MotionDB
@@ -56,26 +58,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     export.set_defaults(func=run_export)
 
 
-def seed_arg(text: str) -> int:
-    """argparse ``type`` of ``--seed``: a non-negative integer (numpy's seed range)."""
-    try:
-        v = int(text)
-    except ValueError:
-        v = -1
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
-    return v
-
-
 def _db_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--db", default="builtin", metavar="SPEC", help=f"database: {SPEC_HELP}")
-    p.add_argument(
-        "--seed",
-        type=seed_arg,
-        default=0,
-        metavar="N",
-        help="seed of the generated databases (builtin, builtin:ckplus); default 0",
-    )
+    add_db(p)
+    add_db_seed(p)
 
 
 def _no_action(parser: argparse.ArgumentParser) -> int:
@@ -86,7 +71,7 @@ def _no_action(parser: argparse.ArgumentParser) -> int:
 def _load(args: argparse.Namespace) -> MotionDB:
     from sim.data.spec import load_db
 
-    return load_db(args.db, seed=args.seed)
+    return load_db(args.db, seed=args.db_seed)
 
 
 def run_info(args: argparse.Namespace) -> int:

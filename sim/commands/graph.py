@@ -14,8 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from sim.commands.common import print_json
-from sim.commands.db import seed_arg
-from sim.data.spec import SPEC_HELP
+from sim.commands.options import add_db, add_db_seed, add_seed
 from sim.errors import CrowdfaceError, InputError
 from sim.progress import BuildBar
 
@@ -46,7 +45,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=lambda args: _usage(p))
 
     b = gsub.add_parser("build", help="build the region graphs of a database into a file")
-    b.add_argument("--db", default="builtin", metavar="SPEC", help=f"database ({SPEC_HELP})")
+    add_db(b)
+    add_db_seed(b)
     how = b.add_mutually_exclusive_group()
     how.add_argument(
         "--compression",
@@ -64,7 +64,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="eq. 1 threshold merging samples (with --sample-threshold)",
     )
     b.add_argument("--lam", type=_non_negative, default=None, help="velocity weight of eq. 1")
-    b.add_argument("--seed", type=seed_arg, default=0, help="database and build seed (default 0)")
+    add_seed(b, "the build (its first sample graph)")
     b.add_argument("--out", required=True, type=Path, metavar="FILE", help="graph file (.npz)")
     b.add_argument("--no-cache", action="store_true", help="build even if cached graphs exist")
     b.add_argument("--json", action="store_true", help="print the graph summary as JSON")
@@ -76,11 +76,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     i.set_defaults(func=run_info)
 
     e = gsub.add_parser("eval", help="the paper's evaluation: synthesis vs the samples")
-    e.add_argument("--db", default="builtin", metavar="SPEC", help=f"database ({SPEC_HELP})")
+    add_db(e)
+    add_db_seed(e)
     e.add_argument(
         "--compression", type=_ratio, nargs="+", required=True, metavar="R", help="ratios"
     )
-    e.add_argument("--seed", type=seed_arg, default=0, help="database and build seed (default 0)")
+    add_seed(e, "the builds and the varied clips")
     e.add_argument("--json", action="store_true", help="print JSON rows")
     e.set_defaults(func=run_eval)
 
@@ -112,6 +113,7 @@ def run_build(args: argparse.Namespace) -> int:
             sample_threshold=args.sample_threshold,
             merge_threshold=args.merge_threshold,
             seed=args.seed,
+            db_seed=args.db_seed,
             lam=args.lam,  # None: the default
             use_cache=not args.no_cache,
             progress=bar,
@@ -175,7 +177,9 @@ def run_eval(args: argparse.Namespace) -> int:
         raise CrowdfaceError(
             "graph eval needs sim.motion.evaluate, missing in this build"
         ) from None
-    rows = evaluate(args.db, list(args.compression), args.seed, progress=BuildBar())
+    rows = evaluate(
+        args.db, list(args.compression), args.seed, db_seed=args.db_seed, progress=BuildBar()
+    )
     if args.json:
         print_json(rows)
         return 0

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from sim.commands.common import print_json, progress
+from sim.commands.options import add_seed
 from sim.errors import InputError, ViewerError
 
 DEMO_SCENE = "plaza.yaml"  # a shipped scene (sim.scene.shipped)
@@ -41,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _common(p: argparse.ArgumentParser, default_render: str) -> None:
     p.add_argument("--seconds", type=float, default=None, help="length (default: the scene's)")
     p.add_argument("--out", default="out", help="output folder (default: out)")
-    p.add_argument("--seed", type=int, default=None, help="override the scene's seed")
+    add_seed(p, "the simulation", default=None)
     p.add_argument("--render", choices=RENDER_MODES, default=default_render, help="poster/video")
     p.add_argument("--stride", type=int, default=1, help="record every N-th tick (default 1)")
     p.add_argument("--csv", action="store_true", help="also write csv/NAME.csv per character")

@@ -9,8 +9,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from sim.commands.common import print_json
-from sim.commands.db import seed_arg
 from sim.commands.graph import _positive, _ratio  # the CLI's one argparse number type
+from sim.commands.options import add_db_seed, add_seed
 from sim.data.spec import SPEC_HELP
 from sim.errors import DatabaseError, GraphFileError, InputError, SynthesisError
 from sim.progress import BuildBar
@@ -59,7 +59,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="LABEL",
         help="target expression (neutral = return to neutral)",
     )
-    p.add_argument("--seed", type=seed_arg, default=0, help="random seed (default 0)")
+    add_db_seed(p)
+    add_seed(p, "the clip's variation")
     p.add_argument("--no-variation", action="store_true", help="the deterministic base clip")
     p.add_argument("--fps", type=_positive, default=30.0, help="frame rate (default 30)")
     p.add_argument(
@@ -116,7 +117,9 @@ def load_graphs_arg(args: argparse.Namespace) -> MotionGraphs:
         spec = args.db or "builtin"
         compression = 0.9 if args.compression is None else args.compression
         try:
-            graphs = graphs_for(spec, compression=compression, progress=BuildBar())
+            graphs = graphs_for(
+                spec, compression=compression, db_seed=args.db_seed, progress=BuildBar()
+            )
         except DatabaseError as exc:
             if exc.where is not None:  # already names its file
                 raise

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from sim.commands.common import print_json
+from sim.commands.options import add_seed
 from sim.errors import InputError
 
 
@@ -14,7 +15,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="watch a scene live: pan, zoom, select a face, send stimuli (H for help)",
     )
     p.add_argument("scene", help="scene YAML file")
-    p.add_argument("--seed", type=int, default=None, help="override the scene's seed")
+    add_seed(p, "the simulation", default=None)
     p.add_argument("--size", default="1280x720", metavar="WxH", help="window size")
     p.add_argument("--speed", type=float, default=1.0, help="start speed (0.125 .. 8)")
     p.add_argument("--paused", action="store_true", help="start paused")

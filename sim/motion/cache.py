@@ -164,6 +164,7 @@ def graphs_for(
     sample_threshold: float | None = None,
     merge_threshold: float | None = None,
     seed: int = 0,
+    db_seed: int | None = None,
     lam: float | None = None,
     regions: Mapping[str, tuple[int, ...] | list[int]] | None = None,
     use_cache: bool = True,
@@ -180,7 +181,9 @@ def graphs_for(
     sample_threshold, merge_threshold : float or None
         Both, to build with these thresholds instead of searching.
     seed : int
-        Seeds the database generation (``builtin`` specs) and the build.
+        Seeds the build (and the database, unless ``db_seed`` is given).
+    db_seed : int or None
+        Seeds the database generation (``builtin`` specs); None: ``seed``.
     lam : float or None
         Velocity weight of eq. 1; None: ``DEFAULT_LAMBDA``.
     regions : mapping or None
@@ -189,8 +192,7 @@ def graphs_for(
         False: always build, never read or write the cache.
     progress : Progress or None
         Told about the preparation and every region build (a cache hit ends with
-        ``(0, 0, "cached")``, a failure with ``(0, 0, "stopped")``); None: the
-        default reporter (``set_default_progress``), if any.
+        ``(0, 0, "cached")``, a failure with ``(0, 0, "stopped")``); None: silent.
 
     Returns
     -------
@@ -215,7 +217,7 @@ def graphs_for(
     with _ended_on_failure(progress):
         if progress is not None:
             progress(0, None, f"preparing {spec}")
-        raw = load_db(spec, seed=seed)
+        raw = load_db(spec, seed=seed if db_seed is None else db_seed)
         index = _prepared_index(raw.content_hash(), regions) if use_cache else None
         if index is not None and index.is_file():
             # seen before: fetch by the prepared hash without preparing again

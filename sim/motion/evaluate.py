@@ -176,12 +176,18 @@ def evaluate_graphs(
 
 
 def evaluate(
-    spec: str, compressions: list[float], seed: int = 0, *, progress: Progress | None = None
+    spec: str,
+    compressions: list[float],
+    seed: int = 0,
+    *,
+    db_seed: int = 0,
+    progress: Progress | None = None,
 ) -> list[dict]:
     """The paper's table on database ``spec``: one row per target compression.
 
     Graphs are built (or read from the cache, reported to ``progress``) from ``spec``
-    prepared with the default options, seeded with ``seed``. Rows: ``target,
+    prepared with the default options; ``seed`` seeds the builds and the varied clips,
+    ``db_seed`` a generated database. Rows: ``target,
     compression, length_diff {mean, std}, pose_diff_px {mean, std}, label_accuracy``
     plus the extras of the module doc.
     """
@@ -190,7 +196,7 @@ def evaluate(
     from sim.motion.cache import cached_build
     from sim.motion.graph import BuildParams
 
-    db = load_db(spec, seed=seed)
+    db = load_db(spec, seed=db_seed)
     prepared = prepare(db, regions=DEFAULT_REGIONS)
     raw = prepare(db, regions=DEFAULT_REGIONS, clean=False)
     rows = []
