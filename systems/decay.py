@@ -10,7 +10,7 @@ from sim.behaviour.decay import DecayPool
 from sim.tables import ClipKind, FaceState, FaceTable, MoodTable, PlacementTable
 from sim.tick import Clock, Requests, TickQueues
 
-_DECAY = ("start", "elapsed", "duration", "hint_interval", "curve", "active")
+_DECAY = ("start", "elapsed", "duration", "hint_interval", "hints", "curve", "active")
 
 
 class DecaySystem(esper.Processor):

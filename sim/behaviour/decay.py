@@ -174,8 +174,10 @@ class DecayPool:
     start : ndarray, shape (N, E)
         Mood when each decay (re)started.
     elapsed, duration, hint_interval : ndarray, shape (N,), float64
-        Seconds (``elapsed`` is negative during a restart's ``lag``); ``hint_interval``
-        is ``inf`` where there are no hints.
+        Seconds (``elapsed`` is negative during a restart's ``lag``; ``hint_interval``
+        only counts where ``hints``).
+    hints : ndarray, shape (N,), bool
+        Rows whose decay plays representative hints.
     curve : ndarray, shape (N,), int8
         Codes into ``CURVES``.
     active : ndarray, shape (N,), bool
@@ -186,7 +188,8 @@ class DecayPool:
         self.start = np.zeros((n, n_emotions), dtype=dtype)
         self.elapsed = np.zeros(n)
         self.duration = np.full(n, 5.0)
-        self.hint_interval = np.full(n, np.inf)
+        self.hint_interval = np.zeros(n)
+        self.hints = np.zeros(n, dtype=bool)
         self.curve = np.full(n, CURVES.index("sigmoid"), dtype=np.int8)
         self.active = np.zeros(n, dtype=bool)
 
@@ -201,11 +204,13 @@ class DecayPool:
         """Set decay parameters of ``rows`` (e.g. from their mind map's ``MoodParams``).
 
         ``rows`` is anything that indexes an (N,) array (indices, a mask, a slice);
-        ``duration`` and ``hint_interval`` are seconds, scalars or one per row.
+        ``duration`` and ``hint_interval`` are seconds, scalars or one per row
+        (``hint_interval`` None: no hints).
         """
         self.duration[rows] = duration
         self.curve[rows] = curve_codes(curve)
-        self.hint_interval[rows] = np.inf if hint_interval is None else hint_interval
+        self.hints[rows] = hint_interval is not None
+        self.hint_interval[rows] = 0.0 if hint_interval is None else hint_interval
 
     def restart(self, rows: Any, mood: np.ndarray, *, lag: float = 0.0) -> None:
         """Start the decay of ``rows`` afresh from ``mood[rows]`` (after a stimulus).
@@ -253,7 +258,7 @@ class DecayPool:
         prev, now = np.maximum(prev, 0.0), np.maximum(now, 0.0)  # still in a restart's lag
         dur = self.duration[sel]
         res = decay_mood(self.start[sel], target[sel], now, dur, self.curve[sel])
-        due = hints_due(prev, now, dur, self.hint_interval[sel])
+        due = hints_due(prev, now, dur, self.hint_interval[sel]) & self.hints[sel]
         if dense:
             np.copyto(mood, res, where=active[:, None])
             due_rows = np.flatnonzero(due)
