@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 from enum import IntEnum
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
@@ -62,7 +62,6 @@ class PlacementTable:
     radius in metres; ``mindmap_id`` (N,) int16 index into the world's mind maps.
     """
 
-    NAME: ClassVar[str] = "placement"
 
     def __init__(self, n: int) -> None:
         self.position = np.zeros((n, 2), np.float32)
@@ -73,7 +72,6 @@ class PlacementTable:
 class MoodTable:
     """The mood model (eq. 2-4): ``mood``, ``personality``, ``context``, each (N, E) float32."""
 
-    NAME: ClassVar[str] = "mood"
 
     def __init__(self, n: int, n_emotions: int) -> None:
         self.mood = np.zeros((n, n_emotions), np.float32)
@@ -89,7 +87,6 @@ class ContagionTable:
     reactions between a scripted stimulus and the current reaction.
     """
 
-    NAME: ClassVar[str] = "contagion"
 
     def __init__(self, n: int, refractory: float) -> None:
         self.last_perceived = np.full(n, -float(refractory), np.float64)
@@ -111,7 +108,6 @@ class FaceTable:
     out over ``BLEND_FRAMES``.
     """
 
-    NAME: ClassVar[str] = "face"
 
     def __init__(self, n: int, n_landmarks: int, regions: tuple[str, ...]) -> None:
         self.regions = regions
@@ -135,7 +131,6 @@ class RequestTable:
     ``seq`` (N,) int64 arrival order.
     """
 
-    NAME: ClassVar[str] = "requests"
 
     def __init__(self, n: int) -> None:
         self.kind = np.full(n, ClipKind.NONE, np.int8)

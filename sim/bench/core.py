@@ -1,7 +1,7 @@
 """Records and timing helpers shared by every benchmark module.
 
 A benchmark module defines ``BENCHMARKS``: a list of ``Bench`` (the record names it
-produces and a function ``fn(quick) -> list[Record]``). ``bench/registry.py`` lists the
+produces and a function ``fn(quick) -> list[Record]``). ``sim/bench/registry.py`` lists the
 modules. Timings are medians of repeated runs after a warm-up; ``crowdface bench`` pins
 the process to one core before any benchmark runs.
 """
