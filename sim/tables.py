@@ -62,7 +62,6 @@ class PlacementTable:
     radius in metres; ``mindmap_id`` (N,) int16 index into the world's mind maps.
     """
 
-
     def __init__(self, n: int) -> None:
         self.position = np.zeros((n, 2), np.float32)
         self.radius = np.zeros(n, np.float32)
@@ -71,7 +70,6 @@ class PlacementTable:
 
 class MoodTable:
     """The mood model (eq. 2-4): ``mood``, ``personality``, ``context``, each (N, E) float32."""
-
 
     def __init__(self, n: int, n_emotions: int) -> None:
         self.mood = np.zeros((n, n_emotions), np.float32)
@@ -86,7 +84,6 @@ class ContagionTable:
     performed (``-refractory`` at the start: free from tick 0); ``hop`` (N,) int16
     reactions between a scripted stimulus and the current reaction.
     """
-
 
     def __init__(self, n: int, refractory: float) -> None:
         self.last_perceived = np.full(n, -float(refractory), np.float64)
@@ -107,7 +104,6 @@ class FaceTable:
     ``offset`` (N, L, 2) float32 pose at a clip's start minus its first frame, faded
     out over ``BLEND_FRAMES``.
     """
-
 
     def __init__(self, n: int, n_landmarks: int, regions: tuple[str, ...]) -> None:
         self.regions = regions
@@ -130,7 +126,6 @@ class RequestTable:
     (N,) int16 into ``sim.data.labels.LABELS``; ``action`` (N,) int32 action code;
     ``seq`` (N,) int64 arrival order.
     """
-
 
     def __init__(self, n: int) -> None:
         self.kind = np.full(n, ClipKind.NONE, np.int8)
