@@ -7,4 +7,5 @@ MODULES = (
     "sim.bench.bench_mood",
     "sim.bench.bench_crowd",
     "sim.bench.bench_render",
+    "sim.bench.bench_rig",
 )

@@ -57,6 +57,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     export.add_argument("--json", action="store_true", help="print what was written as JSON")
     export.set_defaults(func=run_export)
 
+    from sim.commands.db_aus import register as register_aus
+
+    register_aus(dbsub, _db_args)
+
 
 def _db_args(p: argparse.ArgumentParser) -> None:
     add_db(p)
