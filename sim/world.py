@@ -19,12 +19,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from sim.actions import ActionTable
+from sim.behaviour.mindmap import MindMap
 from sim.errors import SceneError
 from sim.eventlog import event_record
 from sim.frames import FrameStore
 from sim.layout import Layout
 from sim.scene.schema import Scene
-from sim.tables import NO_ACTION, Tables
+from sim.tables import NO_ACTION, ClipKind, Tables
 from sim.tick import Clock, Stimulus, TickQueues
 
 if TYPE_CHECKING:
@@ -192,6 +193,79 @@ class World:
             raise SceneError(f"world stimulus {name!r}: radius must be >= 0, got {radius}")
         for row in self.rows_within(position, radius).tolist():
             self.queues.stimuli.append(Stimulus(row, name, -1, vec))
+
+    def update_mindmap(self, name: str, mindmap: MindMap) -> np.ndarray:
+        """Swap mind map ``name`` for ``mindmap`` (an edit), live, for every character
+        using it; return their rows.
+
+        The world is updated in place, no rebuild: the map list the systems read, the
+        action table (codes renumbered; the action each face shows, the next action of
+        its ``then:`` chain and every clip asked for but not made yet keep their names,
+        and ones naming a removed action are dropped), and the decay parameters of those
+        rows. Moods, faces and what each character learned are kept. ``mindmap`` must
+        be over the scene's emotions and ask only for expressions the graphs carry.
+        """
+        names = list(self.layout.mindmaps)
+        if name not in names:
+            raise SceneError(f"no mind map {name!r} (known: {', '.join(names)})")
+        if tuple(mindmap.emotions) != self.emotions:
+            raise SceneError(f"mind map {name!r}: emotions differ from the scene's")
+        if self.graphs is not None:  # as sim.assembly.check_labels, for this map
+            for action in mindmap.actions.values():
+                for region, g in self.graphs.regions.items():
+                    if action.label not in g.peak_counts():
+                        raise SceneError(
+                            f"mind map {name!r}: action {action.name!r} needs expression "
+                            f"{action.label!r}, which no peak of region {region!r} of "
+                            f"database {self.scene.database.spec!r} carries"
+                        )
+        mid = names.index(name)
+        old = self.mindmap_list[mid]
+        self.scene.mindmaps[name] = mindmap
+        self.mindmap_list[mid] = mindmap
+        for proc in self.systems.values():  # systems hold their own list of the maps
+            maps = getattr(proc, "mindmaps", None)
+            if isinstance(maps, list) and len(maps) == len(self.mindmap_list):
+                maps[mid] = mindmap
+        fresh = ActionTable(self.mindmap_list, self.emotions)
+        remap = np.full(len(self.actions.names) + 1, NO_ACTION, np.int32)  # [-1]: none
+        for m, codes in enumerate(self.actions.code):
+            for aname, code in codes.items():
+                remap[code] = fresh.code[m].get(aname, NO_ACTION)
+        face, rq = self.tables.face, self.tables.requests
+        face.action[:] = remap[face.action]
+        face.chain_next[:] = remap[face.chain_next]
+        asked = (rq.kind == ClipKind.ACTION) | (rq.kind == ClipKind.HINT)
+        rq.action[asked] = remap[rq.action[asked]]
+        rq.kind[asked & (rq.action == NO_ACTION)] = ClipKind.NONE  # its action was removed
+        for req in self.queues.requests:  # batches not merged into the table yet
+            if req.kind in (ClipKind.ACTION, ClipKind.HINT):
+                req.actions = remap[req.actions]
+                keep = req.actions != NO_ACTION
+                req.rows, req.labels, req.actions = (
+                    req.rows[keep],
+                    req.labels[keep],
+                    req.actions[keep],
+                )
+        vars(self.actions).update(vars(fresh))  # systems keep their reference to the table
+        rows = np.flatnonzero(self.tables.placement.mindmap_id == mid)
+        if old.params != mindmap.params:
+            prm = mindmap.params
+            self.tables.decay.configure(
+                rows,
+                duration=prm.decay_duration,
+                curve=prm.decay_curve,
+                hint_interval=prm.hint_interval,
+            )
+        return rows
+
+    def set_personality(self, row: int, personality: np.ndarray) -> None:
+        """Character ``row``'s personality (E,), in [0, 1], from now on (a live edit)."""
+        self._check_row(row, "row")
+        v = np.asarray(personality, np.float32)
+        if v.shape != (len(self.emotions),) or not np.all((v >= 0) & (v <= 1)):
+            raise SceneError(f"personality: expected {len(self.emotions)} values in [0, 1]")
+        self.tables.mood.personality[row] = v
 
     def current_action(self, i: int) -> str | None:
         """The performing action character ``i`` shows now (None when idle)."""
