@@ -43,7 +43,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    _install_build_progress()
     _install_warnings()
     try:
         return int(args.func(args) or 0)
@@ -72,15 +71,6 @@ def _install_warnings() -> None:
     default = warnings.showwarning
     warnings.showwarning = show
     warnings.simplefilter("always", DataWarning)
-
-
-def _install_build_progress() -> None:
-    """Graph builds started deep inside run/demo/synth (a cache miss) show the terminal
-    bar of ``graph build``; the library itself reports to nobody unless asked."""
-    from sim.commands.graph import BuildBar
-    from sim.motion.cache import set_default_progress  # light: the builder loads on use
-
-    set_default_progress(BuildBar())
 
 
 if __name__ == "__main__":

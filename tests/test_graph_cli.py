@@ -179,29 +179,25 @@ def test_a_threshold_search_reports_its_progress():
     assert rec.calls[-1] == (5 * evals, 5 * evals, f"compression {g.compression():.4f}")
 
 
-def test_graphs_for_uses_the_default_reporter(tmp_path, monkeypatch):
-    from sim.motion.cache import graphs_for, set_default_progress
+def test_graphs_for_reports_to_the_reporter_it_is_given(tmp_path, monkeypatch):
+    from sim.motion import cache
+    from sim.motion.cache import graphs_for
 
     monkeypatch.setenv("CROWDFACE_CACHE", str(tmp_path))
     rec = Recorder()
-    previous = set_default_progress(rec)
-    try:
-        graphs_for("builtin", sample_threshold=3.0, merge_threshold=4.0)
-        regions = ["eyebrows", "eyes", "nose", "mouth", "jaw"]
-        assert rec.calls == [
-            (0, None, "preparing builtin"),
-            *[(k, 5, name) for k, name in enumerate(regions)],
-            (5, 5, "built"),
-        ]
-        rec.calls.clear()
-        graphs_for("builtin", sample_threshold=3.0, merge_threshold=4.0)  # a cache hit
-        assert rec.calls == [(0, None, "preparing builtin"), (0, 0, "cached")]
-        mine = Recorder()  # an explicit reporter wins over the default
-        graphs_for("builtin", sample_threshold=3.0, merge_threshold=4.0, progress=mine)
-        assert rec.calls == [(0, None, "preparing builtin"), (0, 0, "cached")]
-        assert mine.calls[-1] == (0, 0, "cached")
-    finally:
-        set_default_progress(previous)
+    graphs_for("builtin", sample_threshold=3.0, merge_threshold=4.0, progress=rec)
+    regions = ["eyebrows", "eyes", "nose", "mouth", "jaw"]
+    assert rec.calls == [
+        (0, None, "preparing builtin"),
+        *[(k, 5, name) for k, name in enumerate(regions)],
+        (5, 5, "built"),
+    ]
+    rec.calls.clear()
+    graphs_for("builtin", sample_threshold=3.0, merge_threshold=4.0)  # none given: silent
+    assert rec.calls == []
+    graphs_for("builtin", sample_threshold=3.0, merge_threshold=4.0, progress=rec)  # a hit
+    assert rec.calls == [(0, None, "preparing builtin"), (0, 0, "cached")]
+    assert not hasattr(cache, "set_default_progress")  # no process-wide reporter
 
 
 def test_a_failed_build_ends_its_report():
@@ -314,8 +310,8 @@ def test_eval_calls_evaluate_and_prints_rows(monkeypatch, capsys):
 
     calls = []
 
-    def evaluate(spec, compressions, seed):
-        calls.append((spec, compressions, seed))
+    def evaluate(spec, compressions, seed, db_seed=0, progress=None):
+        calls.append((spec, compressions, seed, db_seed))
         return [
             {"target": c, "compression": c + 0.001, "length_diff": {"mean": 0.5, "std": 1.0},
              "pose_diff_px": {"mean": 2.0, "std": 1.5}, "label_accuracy": 1.0}
@@ -326,10 +322,11 @@ def test_eval_calls_evaluate_and_prints_rows(monkeypatch, capsys):
     fake.evaluate = evaluate
     monkeypatch.setitem(sys.modules, "sim.motion.evaluate", fake)
     args = ["graph", "eval", "--db", "builtin", "--compression", "0.9", "0.78", "--seed", "3"]
+    args += ["--db-seed", "2"]  # the database's seed, apart from the builds' one
     assert main([*args, "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert [r["target"] for r in rows] == [0.9, 0.78]
-    assert calls == [("builtin", [0.9, 0.78], 3)]
+    assert calls == [("builtin", [0.9, 0.78], 3, 2)]
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "0.9010" in out and "2.000 +- 1.5" in out and "0.7810" in out

@@ -2,7 +2,7 @@
 
 ::
 
-    crowdface db aus [--db SPEC] [--seed N] [--out DIR] [--export KIND ...] [--json]
+    crowdface db aus [--db SPEC] [--db-seed N] [--out DIR] [--export KIND ...] [--json]
 
 Every sequence is read as a tracker gives it (raw landmarks in pixels): head motion is
 removed against its first frame, which is taken as the neutral, and the AUs are solved
@@ -65,7 +65,7 @@ def run_aus(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else None
     if out is not None and out.exists() and not out.is_dir():
         raise InputError("expected a folder, found a file", f"--out {out}")
-    db = load_db(args.db, seed=args.seed)
+    db = load_db(args.db, seed=args.db_seed)
     used: set[str] = set()
     takes = [
         take_from_raw(_name(s.source or f"seq{i}", used), s.frames, args.fps)

@@ -4,7 +4,7 @@
 
     crowdface db segment TRACK.csv [--json] [--write DIR] [--on X] [--neutral X]
                          [--min-frames N] [--max-rotation DEG] [--mode M] [--labels A,B]
-    crowdface db check [--db SPEC] [--seed N] [--json]
+    crowdface db check [--db SPEC] [--db-seed N] [--json]
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from sim.errors import InputError
 def register(
     dbsub: argparse._SubParsersAction, db_args: Callable[[argparse.ArgumentParser], None]
 ) -> None:
-    """Add ``segment`` and ``check`` to ``crowdface db``; ``db_args`` adds --db/--seed."""
+    """Add ``segment`` and ``check`` to ``crowdface db``; ``db_args`` adds --db/--db-seed."""
     seg = dbsub.add_parser(
         "segment", help="find expression episodes in a long OpenFace / py-feat track"
     )
@@ -183,7 +183,7 @@ def run_check(args: argparse.Namespace) -> int:
     from sim.data.quality import check_db, format_report
     from sim.data.spec import load_db
 
-    report: dict[str, Any] = check_db(load_db(args.db, seed=args.seed))
+    report: dict[str, Any] = check_db(load_db(args.db, seed=args.db_seed))
     if args.json:
         print_json(report)
     else:

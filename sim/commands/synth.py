@@ -9,10 +9,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from sim.commands.common import print_json
-from sim.commands.db import seed_arg
 from sim.commands.graph import _positive, _ratio  # the CLI's one argparse number type
+from sim.commands.options import add_db_seed, add_seed
 from sim.data.spec import SPEC_HELP
 from sim.errors import DatabaseError, GraphFileError, InputError, SynthesisError
+from sim.progress import BuildBar
 
 if TYPE_CHECKING:
     from sim.motion.graph import MotionGraphs
@@ -58,7 +59,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="LABEL",
         help="target expression (neutral = return to neutral)",
     )
-    p.add_argument("--seed", type=seed_arg, default=0, help="random seed (default 0)")
+    add_db_seed(p)
+    add_seed(p, "the clip's variation")
     p.add_argument("--no-variation", action="store_true", help="the deterministic base clip")
     p.add_argument("--fps", type=_positive, default=30.0, help="frame rate (default 30)")
     p.add_argument(
@@ -88,14 +90,14 @@ def _parse_start(text: str) -> dict[str, int]:
 
 @contextmanager
 def _flags(label_flag: str) -> Iterator[None]:
-    """Name the flag a ``SynthesisError`` comes from (``--start``, ``--from``/``--to``)."""
+    """Locate a synthesiser error about ``start`` or ``label`` at its flag."""
     try:
         yield
     except SynthesisError as exc:
-        flag = {"start": "--start", "label": label_flag}.get(str(exc.where))
-        if flag is None:
+        flag = {"start": "--start", "label": label_flag}.get(exc.param or "")
+        if exc.where is not None or flag is None:
             raise
-        raise SynthesisError(exc.message, flag) from None
+        raise exc.at_flag(flag) from None
 
 
 def load_graphs_arg(args: argparse.Namespace) -> MotionGraphs:
@@ -116,7 +118,9 @@ def load_graphs_arg(args: argparse.Namespace) -> MotionGraphs:
         spec = args.db or "builtin"
         compression = 0.9 if args.compression is None else args.compression
         try:
-            graphs = graphs_for(spec, compression=compression)  # --seed is the clip's
+            graphs = graphs_for(
+                spec, compression=compression, db_seed=args.db_seed, progress=BuildBar()
+            )
         except DatabaseError as exc:
             if exc.where is not None:  # already names its file
                 raise
