@@ -12,6 +12,7 @@ caller-chosen subclass) naming ``file:line:col``, what was expected and what cam
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -20,6 +21,8 @@ from typing import Any
 import yaml
 
 from sim.errors import InputError, Location, SceneError
+from sim.limits import MAX_YAML_BYTES, MAX_YAML_DEPTH
+from sim.names import quoted, shorten
 
 
 class YMap(dict):
@@ -43,7 +46,21 @@ def _loc(file: str, mark: yaml.Mark) -> Location:
 
 def _make_loader(file: str, error: type[InputError]) -> type[yaml.SafeLoader]:
     class LineLoader(yaml.SafeLoader):
-        pass
+        depth = 0
+
+        def compose_node(self, parent: Any, index: Any) -> Any:
+            # PyYAML composes and constructs recursively: stop deep nesting before
+            # Python's recursion limit does (with a traceback)
+            self.depth += 1
+            try:
+                if self.depth > MAX_YAML_DEPTH:
+                    raise error(
+                        f"nesting deeper than {MAX_YAML_DEPTH} levels",
+                        _loc(file, self.peek_event().start_mark),
+                    )
+                return super().compose_node(parent, index)
+            finally:
+                self.depth -= 1
 
     def construct_map(loader: yaml.SafeLoader, node: yaml.MappingNode) -> YMap:
         loader.flatten_mapping(node)
@@ -60,7 +77,7 @@ def _make_loader(file: str, error: type[InputError]) -> type[yaml.SafeLoader]:
                 ) from None
             if key in out:
                 raise error(
-                    f"duplicate key {key!r} (first at line {out.key_loc[key].line})",
+                    f"duplicate key {quoted(key)} (first at line {out.key_loc[key].line})",
                     _loc(file, key_node.start_mark),
                 )
             out[key] = loader.construct_object(value_node, deep=True)
@@ -87,20 +104,44 @@ def loads_yaml(text: str, file: str = "<string>", error: type[InputError] = Scen
         mark = exc.problem_mark or exc.context_mark
         where = _loc(file, mark) if mark is not None else Location(file)
         raise error(f"invalid YAML: {exc.problem or exc.context}", where) from None
+    except yaml.reader.ReaderError as exc:  # a NUL or other unprintable character
+        where = Location(file, _line_of(text, exc.position), 0)
+        raise error(f"invalid YAML: unprintable character {quoted(exc.character)}", where) from None
     except yaml.YAMLError as exc:
-        raise error(f"invalid YAML: {exc}", Location(file)) from None
+        raise error(f"invalid YAML: {one_line(exc)}", Location(file)) from None
 
 
-def load_yaml(path: str | Path, error: type[InputError] = SceneError) -> Any:
-    """Read and parse a YAML file with positions (see ``loads_yaml``)."""
+def _line_of(text: str, position: int) -> int:
+    return text.count("\n", 0, position) + 1
+
+
+def load_yaml(
+    path: str | Path, error: type[InputError] = SceneError, max_bytes: int = MAX_YAML_BYTES
+) -> Any:
+    """Read and parse a YAML file of at most ``max_bytes`` with positions (``loads_yaml``)."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        with open(path, "rb") as fh:
+            data = fh.read(max_bytes + 1)
     except FileNotFoundError:
         raise error("file not found", str(path)) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise error(f"cannot read file: {exc}", str(path)) from None
+    except OSError as exc:
+        raise error(f"cannot read file: {one_line(exc)}", str(path)) from None
+    if len(data) > max_bytes:
+        raise error(
+            f"file is larger than the limit of {max_bytes / 2**20:g} MiB for a YAML file",
+            str(path),
+        )
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"cannot read file: not UTF-8 text (byte {exc.start})", str(path)) from None
     return loads_yaml(text, str(path), error)
+
+
+def one_line(exc: BaseException) -> str:
+    """An exception's message on one line, cut to a readable length."""
+    return shorten(" ".join(str(exc).split()), 200)
 
 
 _TIME = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(ms|s|ticks?)?\s*$")
@@ -113,7 +154,7 @@ def parse_time(value: Any, tick_rate: float | None) -> float:
     means ticks and needs ``tick_rate``; negative times are refused.
     """
     if isinstance(value, bool):
-        raise ValueError(f"expected a time like 2s, 500ms or 12 ticks, got {value!r}")
+        raise ValueError(f"expected a time like 2s, 500ms or 12 ticks, got {quoted(value)}")
     if isinstance(value, int):
         if tick_rate is None:
             raise ValueError(f"a bare number means ticks; write {value}s for seconds")
@@ -123,9 +164,11 @@ def parse_time(value: Any, tick_rate: float | None) -> float:
     elif isinstance(value, str) and (m := _TIME.match(value)):
         number, unit = float(m.group(1)), m.group(2) or "s"
     else:
-        raise ValueError(f"expected a time like 2s, 500ms or 12 ticks, got {value!r}")
+        raise ValueError(f"expected a time like 2s, 500ms or 12 ticks, got {quoted(value)}")
+    if not math.isfinite(number):
+        raise ValueError(f"expected a finite time, got {quoted(value)}")
     if number < 0:
-        raise ValueError(f"time must not be negative, got {value!r}")
+        raise ValueError(f"time must not be negative, got {quoted(value)}")
     if unit == "ms":
         return number / 1000.0
     if unit.startswith("tick"):
@@ -176,7 +219,7 @@ class Fields:
         self.used.add(key)
         if key not in self.node:
             if default is ... or required:
-                raise self.error(f"{self.what}: missing required key {key!r}", self.loc)
+                raise self.error(f"{self.what}: missing required key {quoted(key)}", self.loc)
             return default
         return self.node[key]
 
@@ -187,7 +230,9 @@ class Fields:
         if not isinstance(value, str):
             raise self.fail(key, f"{key}: expected a string, got {type_name(value)}")
         if choices is not None and value not in (choices := tuple(choices)):
-            raise self.fail(key, f"{key}: expected one of {', '.join(choices)}, got {value!r}")
+            raise self.fail(
+                key, f"{key}: expected one of {', '.join(choices)}, got {quoted(value)}"
+            )
         return value
 
     def float(
@@ -230,7 +275,7 @@ class Fields:
         except ValueError as exc:
             raise self.fail(key, f"{key}: {exc}") from None
         if positive and seconds <= 0:
-            raise self.fail(key, f"{key}: expected a time > 0, got {value!r}")
+            raise self.fail(key, f"{key}: expected a time > 0, got {quoted(value)}")
         return seconds
 
     def map(self, key: str, default: Any = ...) -> Any:
@@ -255,7 +300,7 @@ class Fields:
             if key not in self.used:
                 known = ", ".join(sorted(str(k) for k in self.used)) or "none"
                 raise self.error(
-                    f"{self.what}: unknown key {key!r} (known: {known})", self.key_loc(key)
+                    f"{self.what}: unknown key {quoted(key)} (known: {known})", self.key_loc(key)
                 )
 
 
@@ -289,5 +334,5 @@ def type_name(value: Any) -> str:
     if isinstance(value, bool):
         return f"{str(value).lower()} (a boolean)"
     if isinstance(value, str):
-        return f"the string {value!r}"
-    return f"{value!r} ({type(value).__name__})"
+        return f"the string {quoted(value)}"
+    return f"{quoted(value)} ({type(value).__name__})"

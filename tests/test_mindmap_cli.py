@@ -75,6 +75,8 @@ def test_include_relative_to_the_file_not_the_cwd(tmp_path):
     (tmp_path / "maps" / "kid.yaml").write_text("include: ../shared/child.yaml\nfuzziness: 0\n")
     (tmp_path / "maps" / "mine.yaml").write_text("include: kid.yaml\n")
     r = crowdface("mindmap", "show", "maps/mine.yaml", cwd=tmp_path)
+    assert r.returncode == 2 and "outside the scene's folder" in r.stderr, r.stderr
+    r = crowdface("mindmap", "show", "maps/mine.yaml", "--allow-include-outside", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "fuzziness: 0\n" in r.stdout and "giggle" in r.stdout
 

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Collection
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +39,7 @@ import numpy as np
 from sim.behaviour.mindmap import CURVES, FORMS, Action, MindMap, MoodParams, find_chain_cycle
 from sim.data.labels import EMOTIONS, LABELS
 from sim.errors import Location, MindMapError
+from sim.names import name_problem, quoted, shorten
 from sim.yamlio import Fields, YMap, check_number, load_yaml, type_name
 
 #: Keys of a mind map mapping (besides ``include``).
@@ -52,6 +54,8 @@ TOP_KEYS = (
     "decay",
     "fuzziness",
 )
+#: Includes may nest this deep (a chain, not a cycle, of included files).
+MAX_INCLUDE_DEPTH = 16
 #: Sections whose entries an including map may override one by one.
 MERGED_SECTIONS = ("stimuli", "actions", "representative", "mood", "decay")
 
@@ -67,8 +71,8 @@ def _vloc(node: Any, key: Any) -> Location | None:
 def _known(name: str, options: Collection[str]) -> str:
     """``(known: a, b)`` plus a did-you-mean for near misses."""
     close = difflib.get_close_matches(name, list(options), n=1)
-    hint = f"; did you mean {close[0]!r}?" if close else ""
-    return f"(known: {', '.join(options) or 'none'}{hint})"
+    hint = f"; did you mean {quoted(close[0])}?" if close else ""
+    return f"(known: {shorten(', '.join(options), 200) or 'none'}{hint})"
 
 
 def _name(value: Any, what: str, where: Location | None) -> str:
@@ -111,15 +115,52 @@ def _load_file(path: Path) -> YMap:
     """A mind map file's top-level mapping."""
     node = load_yaml(path, MindMapError)
     if not isinstance(node, dict):
+        # the kind only, never the value: an included file's content is not echoed
+        kind = "a list" if isinstance(node, list) else f"a {type(node).__name__} value"
         raise MindMapError(
-            f"mind map file: expected a mapping at the top, got {type_name(node)}",
+            f"mind map file: expected a mapping at the top, got {kind}",
             getattr(node, "loc", Location(str(path), 1, 1)),
         )
     return node
 
 
-def _resolve(node: Any, what: str, base_dir: Path, seen: tuple[Path, ...], where: Any) -> YMap:
-    """Follow ``include:`` (recursively, relative to each including file)."""
+@dataclass(frozen=True, slots=True)
+class IncludePolicy:
+    """Where ``include:`` may read: inside ``root`` (the scene's folder tree) unless
+    ``allow_outside`` (``--allow-include-outside``); None root: the including file's folder."""
+
+    root: Path | None = None
+    allow_outside: bool = False
+
+
+def _check_inside(rel: str, path: Path, policy: IncludePolicy, base_dir: Path, at: Any) -> None:
+    if policy.allow_outside:
+        return
+    if Path(rel).is_absolute() or rel.startswith("~"):
+        raise MindMapError(
+            "include: absolute paths are refused (write a path relative to the scene, "
+            "or pass --allow-include-outside)",
+            at,
+        )
+    root = (policy.root or base_dir).resolve()
+    if not path.resolve().is_relative_to(root):
+        raise MindMapError(
+            f"include: {shorten(rel)} is outside the scene's folder {shorten(root)} "
+            "(pass --allow-include-outside to allow it)",
+            at,
+        )
+
+
+def _resolve(
+    node: Any,
+    what: str,
+    base_dir: Path,
+    seen: tuple[Path, ...],
+    where: Any,
+    policy: IncludePolicy = IncludePolicy(),
+) -> YMap:
+    """Follow ``include:`` (recursively, relative to each including file, inside
+    ``policy``'s root)."""
     if not isinstance(node, dict):
         raise MindMapError(
             f"{what}: expected a mapping (or {{include: file.yaml}}), got {type_name(node)}",
@@ -134,6 +175,7 @@ def _resolve(node: Any, what: str, base_dir: Path, seen: tuple[Path, ...], where
     path = Path(rel)
     if not path.is_absolute():
         path = base_dir / path
+    _check_inside(rel, path, policy, base_dir, at)
     real = path.resolve()
     if at is not None and at.file and Path(at.file).is_file():
         here = Path(at.file).resolve()  # the including file is on the include chain too
@@ -142,8 +184,10 @@ def _resolve(node: Any, what: str, base_dir: Path, seen: tuple[Path, ...], where
         chain = " -> ".join(p.name for p in (*seen[seen.index(real) :], real))
         raise MindMapError(f"include cycle {chain}", at)
     if not path.is_file():
-        raise MindMapError(f"include: file not found: {path}", at)
-    base = _resolve(_load_file(path), what, path.parent, (*seen, real), where)
+        raise MindMapError(f"include: file not found: {shorten(path)}", at)
+    if len(seen) >= MAX_INCLUDE_DEPTH:
+        raise MindMapError(f"include: more than {MAX_INCLUDE_DEPTH} nested includes", at)
+    base = _resolve(_load_file(path), what, path.parent, (*seen, real), where, policy)
     return _merge(base, node)
 
 
@@ -157,10 +201,10 @@ def _emotions(f: Fields, scene: tuple[str, ...] | None) -> tuple[str, ...]:
         at = node.item_loc[i] if hasattr(node, "item_loc") else f.value_loc("emotions")
         _name(e, "emotion", at)
         if e in own:
-            raise MindMapError(f"emotions: duplicate emotion {e!r}", at)
+            raise MindMapError(f"emotions: duplicate emotion {quoted(e)}", at)
         if scene is not None and e not in scene:
             raise MindMapError(
-                f"emotions: {e!r} is not one of the scene's emotions {_known(e, scene)}", at
+                f"emotions: {quoted(e)} is not one of the scene's emotions {_known(e, scene)}", at
             )
         own.append(e)
     if not own:
@@ -176,6 +220,7 @@ def parse_mindmap(
     labels: Collection[str] = LABELS,
     base_dir: Path | str | None = None,
     tick_rate: float | None = None,
+    includes: IncludePolicy | None = None,
 ) -> MindMap:
     """A ``MindMap`` from a YAML mapping (inline, or ``{include: path}`` plus overrides).
 
@@ -193,6 +238,8 @@ def parse_mindmap(
         Directory includes are relative to; default the directory of ``node``'s file.
     tick_rate : float, optional
         Ticks per second, so bare integer times (ticks) are allowed.
+    includes : IncludePolicy, optional
+        Where includes may read; default inside ``base_dir``'s folder tree.
 
     Raises
     ------
@@ -202,15 +249,16 @@ def parse_mindmap(
     loc = getattr(node, "loc", None)
     if base_dir is None:
         base_dir = Path(loc.file).parent if loc is not None else Path.cwd()
-    what = f"mind map {name!r}" if name else "mind map"
-    node = _resolve(node, what, Path(base_dir), (), loc)
+    what = f"mind map {quoted(name)}" if name else "mind map"
+    policy = includes if includes is not None else IncludePolicy(Path(base_dir))
+    node = _resolve(node, what, Path(base_dir), (), loc, policy)
     f = Fields(node, what, MindMapError)
     for key in TOP_KEYS:  # unknown (misspelt) keys first: they explain later errors
         f.raw(key, None)
     f.done()
     own_name = f.str("name", None)
-    if own_name is not None and not own_name.strip():
-        raise MindMapError("name: expected a non-empty name", f.value_loc("name"))
+    if own_name is not None and (problem := name_problem(own_name)) is not None:
+        raise MindMapError(f"name: {problem}", f.value_loc("name"))
     f.str("description", "")
     if name is None:
         name = own_name or (Path(node.loc.file).stem if getattr(node, "loc", None) else "mindmap")
@@ -240,7 +288,7 @@ def _stimuli(f: Fields, ems: tuple[str, ...]) -> dict[str, np.ndarray]:
         sname = _name(key, "stimulus", _kloc(smap, key))
         if not isinstance(weights, dict):
             raise MindMapError(
-                f"stimulus {sname!r}: expected a mapping of emotion: weight, "
+                f"stimulus {quoted(sname)}: expected a mapping of emotion: weight, "
                 f"got {type_name(weights)}",
                 _vloc(smap, key),
             )
@@ -248,11 +296,12 @@ def _stimuli(f: Fields, ems: tuple[str, ...]) -> dict[str, np.ndarray]:
         for emotion, value in weights.items():
             if emotion not in index:
                 raise MindMapError(
-                    f"stimulus {sname!r}: unknown emotion {emotion!r} {_known(str(emotion), ems)}",
+                    f"stimulus {quoted(sname)}: unknown emotion {quoted(emotion)} "
+                    f"{_known(str(emotion), ems)}",
                     _kloc(weights, emotion),
                 )
             w[index[emotion]] = _weight(
-                value, f"stimulus {sname!r}, {emotion}", _vloc(weights, emotion)
+                value, f"stimulus {quoted(sname)}, {emotion}", _vloc(weights, emotion)
             )
         stimuli[sname] = w
     return stimuli
@@ -265,20 +314,20 @@ def _actions(f: Fields, ems: tuple[str, ...], labels: Collection[str]) -> dict[s
     amap = f.map("actions", {})
     for key, spec in amap.items():
         aname = _name(key, "action", _kloc(amap, key))
-        a = Fields(spec, f"action {aname!r}", MindMapError, _vloc(amap, key))
+        a = Fields(spec, f"action {quoted(aname)}", MindMapError, _vloc(amap, key))
         emotion = a.str("emotion")
         if emotion not in ems:
             raise MindMapError(
-                f"action {aname!r}: unknown emotion {emotion!r} {_known(emotion, ems)}",
+                f"action {quoted(aname)}: unknown emotion {quoted(emotion)} {_known(emotion, ems)}",
                 a.value_loc("emotion"),
             )
-        weight = _weight(a.raw("weight"), f"action {aname!r}", a.value_loc("weight"))
+        weight = _weight(a.raw("weight"), f"action {quoted(aname)}", a.value_loc("weight"))
         label = a.str("label", emotion)
         if label not in labels:
             src = "label" if a.has("label") else "emotion"
             why = "" if a.has("label") else " (label defaults to the emotion)"
             raise MindMapError(
-                f"action {aname!r}: expression label {label!r} is not in the database"
+                f"action {quoted(aname)}: expression label {quoted(label)} is not in the database"
                 f"{why} {_known(label, tuple(labels))}",
                 a.value_loc(src),
             )
@@ -291,7 +340,7 @@ def _actions(f: Fields, ems: tuple[str, ...], labels: Collection[str]) -> dict[s
     for aname, action in actions.items():
         if action.then is not None and action.then not in actions:
             raise MindMapError(
-                f"action {aname!r}: then: unknown action {action.then!r} "
+                f"action {quoted(aname)}: then: unknown action {quoted(action.then)} "
                 f"{_known(action.then, tuple(actions))}",
                 then_at[aname],
             )
@@ -307,20 +356,20 @@ def _representative(f: Fields, ems: tuple[str, ...], actions: dict[str, Action])
     for emotion, aname in rmap.items():
         if emotion not in ems:
             raise MindMapError(
-                f"representative: unknown emotion {emotion!r} {_known(str(emotion), ems)}",
+                f"representative: unknown emotion {quoted(emotion)} {_known(str(emotion), ems)}",
                 _kloc(rmap, emotion),
             )
         aname = _name(aname, "representative action", _vloc(rmap, emotion))
         if aname not in actions:
             raise MindMapError(
-                f"representative for {emotion!r}: unknown action {aname!r} "
+                f"representative for {quoted(emotion)}: unknown action {quoted(aname)} "
                 f"{_known(aname, tuple(actions))}",
                 _vloc(rmap, emotion),
             )
         if actions[aname].emotion != emotion:
             raise MindMapError(
-                f"representative for {emotion!r}: action {aname!r} hangs from "
-                f"{actions[aname].emotion!r}, not {emotion!r}",
+                f"representative for {quoted(emotion)}: action {quoted(aname)} hangs from "
+                f"{quoted(actions[aname].emotion)}, not {quoted(emotion)}",
                 _vloc(rmap, emotion),
             )
         representative[emotion] = aname
@@ -352,8 +401,12 @@ def load_mindmap_file(
     emotions: tuple[str, ...] | None = EMOTIONS,
     labels: Collection[str] = LABELS,
     tick_rate: float | None = None,
+    includes: IncludePolicy | None = None,
 ) -> MindMap:
-    """Read one mind map file (see the module docstring); ``emotions=None``: its own list."""
+    """Read one mind map file (see the module docstring); ``emotions=None``: its own list.
+
+    Its includes stay inside the file's folder tree unless ``includes`` says otherwise.
+    """
     path = Path(path)
     return parse_mindmap(
         _load_file(path),
@@ -362,4 +415,5 @@ def load_mindmap_file(
         labels=labels,
         base_dir=path.parent,
         tick_rate=tick_rate,
+        includes=includes,
     )

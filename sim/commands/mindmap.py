@@ -32,20 +32,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     show.add_argument("--name", help="with a scene: the mind map to show (default: all)")
     show.add_argument("--out", metavar="PATH", help="write to PATH instead of stdout")
     show.add_argument("--json", action="store_true", help="print the parsed map(s) as JSON")
+    show.add_argument(
+        "--allow-include-outside",
+        action="store_true",
+        help="let include: read files outside the file's folder tree",
+    )
     show.set_defaults(func=run_show)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
-def _load(path: str, name: str | None) -> tuple[dict, bool]:
+def _load(path: str, name: str | None, outside: bool = False) -> tuple[dict, bool]:
     """Mind maps by name from FILE, and whether FILE was a scene."""
-    from sim.behaviour.mindmap_yaml import load_mindmap_file
+    from sim.behaviour.mindmap_yaml import IncludePolicy, load_mindmap_file
     from sim.yamlio import load_yaml
 
     root = load_yaml(path, MindMapError)
     if isinstance(root, dict) and "mindmaps" in root:
         from sim.scene import load_scene
 
-        maps = dict(load_scene(path).mindmaps)
+        maps = dict(load_scene(path, allow_include_outside=outside).mindmaps)
         if name is not None:
             if name not in maps:
                 raise InputError(
@@ -55,14 +60,15 @@ def _load(path: str, name: str | None) -> tuple[dict, bool]:
         return maps, True
     if name is not None:
         raise InputError(f"{path} is one mind map file, not a scene; drop --name", "--name")
-    mm = load_mindmap_file(Path(path), emotions=None)
+    policy = IncludePolicy(Path(path).parent, allow_outside=outside)
+    mm = load_mindmap_file(Path(path), emotions=None, includes=policy)
     return {mm.name: mm}, False
 
 
 def run_show(args: argparse.Namespace) -> int:
     from sim.behaviour.render import to_dict, to_dot, to_dot_all, to_text
 
-    maps, scene = _load(args.file, args.name)
+    maps, scene = _load(args.file, args.name, args.allow_include_outside)
     if args.json:
         data = {n: to_dict(m) for n, m in maps.items()}
         print_json({"mindmaps": data} if scene else next(iter(data.values())))

@@ -13,6 +13,8 @@ import numpy as np
 
 from sim.data.labels import EMOTIONS, LABELS
 from sim.errors import DatabaseError, Location, SceneError
+from sim.limits import MAX_CHARACTERS, MAX_EVENTS, MAX_MINDMAPS, MAX_TICK_RATE, MAX_TICKS
+from sim.names import crowd_member_name, member_of, name_problem, quoted, shorten
 from sim.scene.schema import (
     CharacterSpec,
     CrowdSpec,
@@ -28,17 +30,39 @@ from sim.scene.schema import (
 from sim.yamlio import Fields, check_number, load_yaml, type_name
 
 
-def load_scene(path: str | Path) -> Scene:
-    """Read and validate a scene file; raises ``SceneError`` naming file:line:col."""
+def load_scene(path: str | Path, *, allow_include_outside: bool = False) -> Scene:
+    """Read and validate a scene file; raises ``SceneError`` naming file:line:col.
+
+    Mind map includes stay inside the scene file's folder tree unless
+    ``allow_include_outside``. Names that become file names follow ``sim.names``.
+    """
     path = Path(path)
     root = load_yaml(path, SceneError)
-    return _Reader(path, root).scene()
+    return _Reader(path, root, allow_include_outside).scene()
 
 
 class _Reader:
-    def __init__(self, path: Path, root: Any) -> None:
+    def __init__(self, path: Path, root: Any, allow_include_outside: bool = False) -> None:
         self.path = path
+        self.allow_include_outside = allow_include_outside
         self.top = Fields(root, "scene", SceneError, Location(str(path), 1, 1))
+
+    def safe_name(self, f: Fields, key: str, default: Any = ...) -> Any:
+        """``f.str(key)`` that must be a safe file name (``sim.names``)."""
+        value = f.str(key, default)
+        problem = name_problem(value)
+        if problem is not None:
+            where = f.value_loc(key) if f.has(key) else f.loc
+            if not f.has(key):
+                problem += f" (the file name {quoted(value)}; set {key}: in the scene)"
+            raise SceneError(f"{key}: {problem}", where)
+        return value
+
+    def bounded(self, f: Fields, key: str, limit: int, what: str) -> Any:
+        items = f.list(key, [])
+        if len(items) > limit:
+            raise f.fail(key, f"{key}: more than {limit:,} {what} ({len(items):,})")
+        return items
 
     # -- small typed helpers -------------------------------------------------------
     def vector(self, f: Fields, key: str, *, default: Any = ..., ranges: bool = False) -> Any:
@@ -52,7 +76,8 @@ class _Reader:
             where = node.value_loc.get(name, node.loc)
             if name not in self.emotions:
                 raise SceneError(
-                    f"{key}: unknown emotion {name!r} (known: {', '.join(self.emotions)})",
+                    f"{key}: unknown emotion {quoted(name)} "
+                    f"(known: {shorten(', '.join(self.emotions), 200)})",
                     node.key_loc.get(name, node.loc),
                 )
             if ranges and isinstance(value, list):
@@ -103,10 +128,18 @@ class _Reader:
     # -- sections ----------------------------------------------------------------
     def scene(self) -> Scene:
         top = self.top
-        name = top.str("name", self.path.stem)
+        name = self.safe_name(top, "name", self.path.stem)
         seed = top.int("seed", 0, min=0)
-        self.tick_rate = top.float("tick_rate", 30.0, min=0.0, min_exclusive=True)
+        self.tick_rate = top.float(
+            "tick_rate", 30.0, min=0.0, max=MAX_TICK_RATE, min_exclusive=True
+        )
         duration = top.time("duration", 10.0, tick_rate=self.tick_rate, positive=True)
+        if duration * self.tick_rate > MAX_TICKS:
+            raise top.fail(
+                "duration",
+                f"duration: {duration:g} s at {self.tick_rate:g} ticks/s is more than "
+                f"{MAX_TICKS:,} ticks",
+            )
         self.duration = duration
         database = self.database(top)
         self.emotions = self.emotion_list(top)
@@ -124,7 +157,7 @@ class _Reader:
             for other, _ in spec.affection.items():
                 if other not in self.names and other not in self.crowd_names:
                     raise SceneError(
-                        f"affection towards {other!r}: no character or crowd of that name",
+                        f"affection towards {quoted(other)}: no character or crowd of that name",
                         spec.loc,
                     )
         self.world_stimuli_map = world_stimuli
@@ -189,21 +222,26 @@ class _Reader:
                     f"emotions[{i}]: expected a name, got {type_name(item)}", value.item_loc[i]
                 )
             if item in seen:
-                raise SceneError(f"emotions: {item!r} is listed twice", value.item_loc[i])
+                raise SceneError(f"emotions: {quoted(item)} is listed twice", value.item_loc[i])
             seen.append(item)
         return tuple(seen)
 
     def mindmap_section(self, top: Fields) -> dict[str, Any]:
-        from sim.behaviour.mindmap_yaml import parse_mindmap
+        from sim.behaviour.mindmap_yaml import IncludePolicy, parse_mindmap
 
         node = top.map("mindmaps", None)
         if not node:
             raise SceneError(
                 "scene: expected a 'mindmaps:' section with at least one mind map", top.loc
             )
+        if len(node) > MAX_MINDMAPS:
+            raise top.fail("mindmaps", f"mindmaps: more than {MAX_MINDMAPS:,} mind maps")
+        policy = IncludePolicy(self.path.parent, self.allow_include_outside)
         out = {}
         for name, body in node.items():
             where = node.value_loc.get(name, node.loc)
+            if (problem := name_problem(name)) is not None:
+                raise SceneError(f"mindmaps: {problem}", node.key_loc.get(name, node.loc))
             if not isinstance(body, dict):
                 raise SceneError(
                     f"mindmaps.{name}: expected a mapping, got {type_name(body)}", where
@@ -215,6 +253,7 @@ class _Reader:
                 labels=LABELS,
                 base_dir=self.path.parent,
                 tick_rate=self.tick_rate,
+                includes=policy,
             )
         return out
 
@@ -294,7 +333,8 @@ class _Reader:
         if name not in self.mindmaps:
             raise f.fail(
                 "mindmap",
-                f"mindmap: unknown mind map {name!r} (known: {', '.join(sorted(self.mindmaps))})",
+                f"mindmap: unknown mind map {quoted(name)} "
+                f"(known: {shorten(', '.join(sorted(self.mindmaps)), 200)})",
             )
         return name
 
@@ -306,11 +346,11 @@ class _Reader:
         return out
 
     def characters(self, top: Fields) -> list[CharacterSpec]:
-        items = top.list("characters", [])
+        items = self.bounded(top, "characters", MAX_CHARACTERS, "characters")
         out = []
         for i, item in enumerate(items):
             f = Fields(item, f"characters[{i}]", SceneError, items.item_loc[i])
-            name = f.str("name")
+            name = self.safe_name(f, "name")
             personality = self.vector(f, "personality")
             spec = CharacterSpec(
                 name=name,
@@ -330,12 +370,16 @@ class _Reader:
         return out
 
     def crowds(self, top: Fields) -> list[CrowdSpec]:
-        items = top.list("crowds", [])
+        items = self.bounded(top, "crowds", MAX_CHARACTERS, "crowds")
         out = []
+        total = 0
         for i, item in enumerate(items):
             f = Fields(item, f"crowds[{i}]", SceneError, items.item_loc[i])
-            name = f.str("name")
+            name = self.safe_name(f, "name")
             count = f.int("count", min=1)
+            total += count
+            if total > MAX_CHARACTERS:
+                raise f.fail("count", f"count: the crowds total more than {MAX_CHARACTERS:,}")
             layout = f.str("layout", "grid", choices=("grid", "random", "ring"))
             lo, hi = self.vector(f, "personality", ranges=True)
             mood = self.vector(f, "mood", default=None, ranges=True)
@@ -364,16 +408,38 @@ class _Reader:
         return out
 
     def check_names(self, characters: list[CharacterSpec], crowds: list[CrowdSpec]) -> set[str]:
-        seen: dict[str, Location | None] = {}
+        """Names are unique, also as file names: case-insensitively (macOS, Windows) and
+        against crowd members' generated names (a character ``mob-001`` beside a crowd
+        ``mob`` would share ``csv/mob-001.csv`` and ``to: mob-001``)."""
+        seen: dict[str, CharacterSpec | CrowdSpec] = {}
         for spec in [*characters, *crowds]:
-            if spec.name in seen:
-                first = seen[spec.name]
-                line = first.line if first else "?"
+            first = seen.get(spec.name.casefold())
+            if first is not None:
+                line = first.loc.line if first.loc else "?"
+                same = (
+                    "is used twice"
+                    if first.name == spec.name
+                    else (f"differs from {quoted(first.name)} only by case")
+                )
                 raise SceneError(
-                    f"name {spec.name!r} is used twice (first at line {line})",
+                    f"name {quoted(spec.name)} {same} (first at line {line})", spec.loc
+                )
+            seen[spec.name.casefold()] = spec
+        if len(characters) + sum(c.count for c in crowds) > MAX_CHARACTERS:
+            raise SceneError(f"scene: more than {MAX_CHARACTERS:,} characters", self.top.loc)
+        counts = {c.name.casefold(): c.count for c in crowds}
+        by_key = {c.name.casefold(): c for c in crowds}
+        for spec in [*characters, *crowds]:
+            crowd = member_of(spec.name.casefold(), counts)
+            if crowd is not None:
+                other = by_key[crowd]
+                member = crowd_member_name(other.name, 0, other.count)
+                raise SceneError(
+                    f"name {quoted(spec.name)} is also the name of a member of crowd "
+                    f"{quoted(other.name)} (line {other.loc.line if other.loc else '?'}; "
+                    f"members are named {member}, ...); rename one of them",
                     spec.loc,
                 )
-            seen[spec.name] = spec.loc
         if not characters and not crowds:
             raise SceneError("scene: expected at least one character or crowd", self.top.loc)
         return {c.name for c in characters}
@@ -399,8 +465,10 @@ class _Reader:
                 where,
             )
         for item, loc in zip(value_list, locs, strict=True):
+            if not isinstance(item, str):
+                raise SceneError(f"{key}: expected a name, got {type_name(item)}", loc)
             if item not in self.names and item not in self.crowd_names:
-                raise SceneError(f"{key}: no character or crowd named {item!r}", loc)
+                raise SceneError(f"{key}: no character or crowd named {quoted(item)}", loc)
         return Target(names=tuple(value_list))
 
     def target_maps(self, target: Target) -> set[str]:
@@ -414,7 +482,7 @@ class _Reader:
         return out
 
     def events(self, top: Fields) -> list[EventSpec]:
-        items = top.list("events", [])
+        items = self.bounded(top, "events", MAX_EVENTS, "events")
         out = []
         for i, item in enumerate(items):
             f = Fields(item, f"events[{i}]", SceneError, items.item_loc[i])
@@ -435,7 +503,7 @@ class _Reader:
         ) or (isinstance(value, str) and value.strip().startswith("-"))
         if negative:
             raise SceneError(
-                f"at: event time {value!r} is in the past (the scene starts at 0s)", where
+                f"at: event time {quoted(value)} is in the past (the scene starts at 0s)", where
             )
         at = f.time("at", tick_rate=self.tick_rate)
         if at > self.duration + 1e-9:
@@ -448,7 +516,7 @@ class _Reader:
         name = f.str("stimulus")
         source = f.str("from", None)
         if source is not None and source not in self.names:
-            raise f.fail("from", f"from: no character named {source!r}")
+            raise f.fail("from", f"from: no character named {quoted(source)}")
         target = self.target(f, "to")
         if source is not None:
             mm = self.mindmaps[self.members[source].mindmap]
@@ -458,7 +526,7 @@ class _Reader:
             for mm_name in sorted(self.target_maps(target)):
                 mm = self.mindmaps[mm_name]
                 if mm.as_stimulus(name) is None:
-                    raise f.fail("stimulus", _unknown(name, mm, f"mind map {mm_name!r}"))
+                    raise f.fail("stimulus", _unknown(name, mm, f"mind map {quoted(mm_name)}"))
         return EventSpec(at=at, stimulus=name, target=target, source=source, loc=f.loc)
 
     def world_event(self, f: Fields, at: float) -> EventSpec:
@@ -469,7 +537,7 @@ class _Reader:
                 known = ", ".join(sorted(self.world_stimuli_map)) or "none"
                 raise f.fail(
                     "world",
-                    f"world: unknown world stimulus {name!r} (known: {known}); "
+                    f"world: unknown world stimulus {quoted(name)} (known: {known}); "
                     "declare it under world_stimuli or give weights",
                 )
             weights = self.world_stimuli_map[name]
@@ -484,4 +552,5 @@ class _Reader:
 
 def _unknown(name: str, mm: Any, whose: str) -> str:
     known = sorted(set(mm.stimuli) | set(mm.actions))
-    return f"stimulus {name!r} is not in {whose} (known: {', '.join(known) or 'none'})"
+    shown = shorten(", ".join(known), 200) or "none"
+    return f"stimulus {quoted(name)} is not in {whose} (known: {shown})"
