@@ -1,8 +1,10 @@
 """`crowdface run SCENE` and `crowdface demo`: headless crowd runs and their exports.
 
-Everything is written into a temporary folder inside DIR and each file is renamed
-into place only once the whole run succeeded, so a failing or interrupted run
-leaves the previous run's files as they were.
+The whole output folder is staged (``sim.staged``): everything is written into a
+sibling ``.DIR.stage-*`` folder, created before the simulation starts (so an
+unwritable ``--out`` fails at once), and swapped in for DIR in one atomic exchange
+when the run succeeded. A reader of DIR sees the whole previous run or the whole new
+one; files the new run does not make are not left over from the old one.
 """
 
 from __future__ import annotations
@@ -10,11 +12,10 @@ from __future__ import annotations
 import argparse
 import collections
 import json
-import os
-import shutil
 import sys
-import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +23,9 @@ import numpy as np
 
 from sim.commands.common import print_json, progress
 from sim.errors import InputError, ViewerError
+from sim.limits import MAX_TICKS
+from sim.names import safe_join
+from sim.staged import StagedFolder
 
 DEMO_SCENE = Path(__file__).resolve().parents[2] / "scenes" / "plaza.yaml"
 RENDER_MODES = ("none", "png", "mp4")
@@ -46,6 +50,11 @@ def _common(p: argparse.ArgumentParser, default_render: str) -> None:
     p.add_argument("--stride", type=int, default=1, help="record every N-th tick (default 1)")
     p.add_argument("--csv", action="store_true", help="also write csv/NAME.csv per character")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument(
+        "--allow-include-outside",
+        action="store_true",
+        help="let include: read mind map files outside the scene's folder tree",
+    )
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -57,18 +66,23 @@ def cmd_run(args: argparse.Namespace) -> int:
     from sim.scene import load_scene
     from sim.world import World
 
-    if args.seconds is not None and not args.seconds > 0:
-        raise InputError(f"expected a number of seconds > 0, got {args.seconds:g}", "--seconds")
+    if args.seconds is not None and not 0 < args.seconds < float("inf"):
+        raise InputError(
+            f"expected a finite number of seconds > 0, got {args.seconds:g}", "--seconds"
+        )
     if args.seed is not None and args.seed < 0:
         raise InputError(f"expected a seed >= 0, got {args.seed}", "--seed")
     if args.stride < 1:
         raise InputError(f"expected a stride >= 1, got {args.stride}", "--stride")
-    scene = load_scene(args.scene)
+    scene = load_scene(args.scene, allow_include_outside=args.allow_include_outside)
     render = _renderer(args.render)
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError("expected a folder, found a file", f"--out {out}")
     seconds = scene.duration if args.seconds is None else args.seconds
+    if seconds * scene.tick_rate > MAX_TICKS:
+        raise InputError(
+            f"{seconds:g} s at {scene.tick_rate:g} ticks/s is more than {MAX_TICKS:,} ticks",
+            "--seconds",
+        )
     frames = int(round(seconds * scene.tick_rate)) // args.stride + 1
     size = frames * scene.n_characters * (68 * 2 + len(scene.emotions)) * 4
     if size > MAX_TRACK_BYTES:
@@ -78,16 +92,22 @@ def cmd_run(args: argparse.Namespace) -> int:
             "record fewer ticks with --stride N or a shorter --seconds",
             args.scene,
         )
-    t0 = time.perf_counter()
-    world = World(scene, seed=args.seed, record=True, record_stride=args.stride)
+    stage = _stage(out, scene.path)  # before the simulation: a bad --out fails now
     try:
-        ticks = world.ticks_for(seconds)
-        for _ in progress(range(ticks), total=ticks, desc=f"{scene.name}"):
-            world.step()
-        sim_s = time.perf_counter() - t0
-        written = _write_outputs(world, out, scene.name, args.csv, render, args.render)
+        t0 = time.perf_counter()
+        world = World(scene, seed=args.seed, record=True, record_stride=args.stride)
+        try:
+            ticks = world.ticks_for(seconds)
+            for _ in progress(range(ticks), total=ticks, desc=f"{scene.name}"):
+                world.step()
+            sim_s = time.perf_counter() - t0
+            with _write_errors(out):
+                _write_outputs(world, stage.path, scene.name, args.csv, render, args.render)
+                written = [str(p) for p in stage.commit() if p.name != RUN_MARKER]
+        finally:
+            world.close()
     finally:
-        world.close()
+        stage.discard()
     summary = _summary(world, seconds, sim_s, time.perf_counter() - t0, written)
     if args.json:
         print_json(summary)
@@ -111,38 +131,77 @@ def _renderer(mode: str):
     return render_outputs
 
 
-def _write_outputs(world, out: Path, name: str, csv: bool, render, mode: str) -> list[str]:
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".run-", dir=out))
+#: What a run writes (and what an older crowdface left: ``.run-*`` temporaries); an
+#: existing --out holding anything else is not a run's output and is not replaced.
+RUN_MARKER = ".crowdface-run"
+_RUN_FILES = ("tracks.npz", "events.jsonl", "csv", RUN_MARKER)
+
+
+def is_run_output(folder: Path) -> bool:
+    """True for an empty folder or one holding only what ``crowdface run`` writes."""
+    for entry in folder.iterdir():
+        name = entry.name
+        if name in _RUN_FILES or name.startswith(".run-"):
+            continue
+        if entry.is_file() and name.endswith((".png", ".mp4")):
+            continue
+        return (folder / RUN_MARKER).is_file()
+    return True
+
+
+def _stage(out: Path, scene_path: Path) -> StagedFolder:
+    """The staged output folder, or a one-line error naming ``--out``."""
+    where = f"--out {out}"
+    for parent in out.absolute().parents:
+        if parent.exists() and not parent.is_dir():
+            raise InputError(f"expected a folder, found the file {parent}", where)
+    real = out.resolve()
+    if Path.cwd().resolve().is_relative_to(real):
+        raise InputError("refusing to replace the current folder or one above it", where)
+    if scene_path.resolve().is_relative_to(real):
+        raise InputError("refusing to replace the folder that holds the scene file", where)
     try:
-        from sim.recorder import write_npz
+        stage = StagedFolder(out, is_run_output)
+        (stage.path / RUN_MARKER).write_text("crowdface run output\n", encoding="utf-8")
+    except FileExistsError as exc:
+        hint = "" if out.is_file() or not out.exists() else " (choose an empty or new folder)"
+        raise InputError(f"{exc.strerror}{hint}", where) from None
+    except OSError as exc:
+        raise InputError(f"cannot write here: {exc.strerror or exc}", where) from None
+    return stage
 
-        arrays = world.tracks.arrays(world)
-        write_npz(tmp / "tracks.npz", arrays)
-        with open(tmp / "events.jsonl", "w", encoding="utf-8") as fh:
-            for rec in world.events:
-                fh.write(json.dumps(rec, separators=(",", ":")) + "\n")
-        if csv:
-            from sim.export import write_openface_csv
 
-            (tmp / "csv").mkdir()
-            for i, nm in enumerate(progress(world.names, desc="csv")):
-                write_openface_csv(
-                    tmp / "csv" / f"{nm}.csv", arrays["poses"][:, i], world.tick_rate
-                )
-        if render is not None:
-            render(arrays, tmp, name, mode)
-        written = []
-        for path in sorted(tmp.rglob("*")):
-            if path.is_file():
-                rel = path.relative_to(tmp)
-                dest = out / rel
-                dest.parent.mkdir(parents=True, exist_ok=True)
-                os.replace(path, dest)
-                written.append(str(dest))
-        return written
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+@contextmanager
+def _write_errors(out: Path) -> Iterator[None]:
+    """Disk full and the like, after the simulation: one line, the old output kept."""
+    try:
+        yield
+    except OSError as exc:
+        raise InputError(
+            f"cannot write the output ({exc.strerror or exc}); the previous output is unchanged",
+            f"--out {out}",
+        ) from None
+
+
+def _write_outputs(world, stage: Path, name: str, csv: bool, render, mode: str) -> None:
+    """Every output file of the run, into the stage folder."""
+    from sim.recorder import write_npz
+
+    arrays = world.tracks.arrays(world)
+    write_npz(stage / "tracks.npz", arrays)
+    with open(stage / "events.jsonl", "w", encoding="utf-8") as fh:
+        for rec in world.events:
+            fh.write(json.dumps(rec, separators=(",", ":")) + "\n")
+    if csv:
+        from sim.export import write_openface_csv
+
+        (stage / "csv").mkdir()
+        for i, nm in enumerate(progress(world.names, desc="csv")):
+            path = safe_join(stage / "csv", nm, ".csv")
+            write_openface_csv(path, arrays["poses"][:, i], world.tick_rate)
+    if render is not None:
+        safe_join(stage, name)  # the renderer makes NAME.png / NAME.mp4
+        render(arrays, stage, name, mode)
 
 
 def _summary(world, seconds: float, sim_s: float, total_s: float, written: list[str]) -> dict:

@@ -1,26 +1,24 @@
 """Write a ``MotionDB`` as a CK+ folder or as the native npz file, atomically.
 
-Both writers build the output beside its final name (``.NAME.part-*``) and rename it
-into place only when complete: an interrupted export leaves nothing half-written under
-the final name, and an existing output is replaced only once the new one is whole.
+Both writers build the output beside its final name and swap it in only when complete
+(the npz file through ``sim.atomic``, the CK+ folder through ``sim.staged``, one atomic
+exchange): an interrupted export leaves the previous output whole under the final name,
+or the new one, never a mix or nothing.
 """
 
 from __future__ import annotations
 
-import os
 import re
-import shutil
-import tempfile
-from collections.abc import Callable, Iterable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from sim.atomic import atomic_path, current_umask
+from sim.atomic import atomic_path
 from sim.data.ckplus import EMOTION_SUFFIX, LANDMARK_SUFFIX
 from sim.data.labels import CKPLUS_CODE_OF
 from sim.data.npzdb import save_npz
 from sim.data.sequence import MotionDB
 from sim.errors import DatabaseError
+from sim.staged import staged_folder
 
 FORMATS = ("ckplus", "npz")
 #: File name used when ``--out`` for npz is a folder.
@@ -75,13 +73,15 @@ def export_ckplus(
             "preparation, or use --format npz",
             str(out),
         )
+    if out.exists() and not out.is_dir():
+        raise DatabaseError("expected a folder for the CK+ layout, found a file", str(out))
     if out.exists() and not _replaceable_ckplus(out):
         raise DatabaseError(
             "refusing to replace a folder that is not a CK+ export (no Landmarks/ inside)",
             str(out),
         )
     seqs = progress(db.sequences) if progress is not None else db.sequences
-    with atomic_dir(out) as tmp:
+    with staged_folder(out, _replaceable_ckplus) as tmp:
         numbers: dict[str, int] = {}
         for seq in seqs:
             subject = _UNSAFE.sub("_", seq.subject) or "S"
@@ -99,31 +99,6 @@ def export_ckplus(
                 f"{code:16.7e}\n"
             )
     return out
-
-
-@contextmanager
-def atomic_dir(path: Path) -> Iterator[Path]:
-    """Yield an empty temporary folder beside ``path``; swap it in for ``path`` on success.
-
-    On error the temporary folder is removed and an existing ``path`` is untouched. On
-    success an existing ``path`` is moved aside, the new folder renamed in, then the old
-    one deleted (a crash between the two renames leaves ``.NAME.old-*`` beside it).
-    """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.part-", dir=path.parent))
-    os.chmod(tmp, 0o777 & ~current_umask())  # mkdtemp made it private (0700)
-    try:
-        yield tmp
-        if path.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=path.parent))
-            os.replace(path, old / path.name)
-            os.replace(tmp, path)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _replaceable_ckplus(path: Path) -> bool:
