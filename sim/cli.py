@@ -47,13 +47,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except CrowdfaceError as exc:
-        print(f"crowdface: error: {exc}", file=sys.stderr)
+        print(f"crowdface: error: {error_line(exc)}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
         print("crowdface: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0
+
+
+def error_line(exc: BaseException, limit: int = 500) -> str:
+    """An error as one line of at most about ``limit`` characters (messages quote names
+    and values; a hostile one must not make a multi-line or megabyte-long line)."""
+    from sim.names import shorten
+
+    return shorten(" ".join(str(exc).split()), limit)
 
 
 def _install_build_progress() -> None:

@@ -23,3 +23,5 @@ MAX_TICK_RATE = 1000.0
 #: One tracker CSV file, in bytes and in data rows (1M rows of OpenFace 2 is ~1.1 GB).
 MAX_CSV_BYTES = 4 * 2**30
 MAX_CSV_ROWS = 5_000_000
+#: Uncompressed arrays of one native npz database.
+MAX_NPZ_BYTES = 8 * 2**30

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import zipfile
+import zlib
 from pathlib import Path
 from typing import IO, Any
 
@@ -27,6 +28,8 @@ import numpy as np
 
 from sim.data.sequence import MotionDB, Sequence
 from sim.errors import DatabaseError
+from sim.limits import MAX_NPZ_BYTES
+from sim.yamlio import one_line
 
 FORMAT = "crowdface-motiondb"
 FORMAT_VERSION = 1
@@ -119,21 +122,62 @@ def load_npz(path: str | Path) -> MotionDB:
                 raise DatabaseError(
                     f"not a crowdface database: missing key(s) {', '.join(missing)}", where
                 )
+            _check_sizes(npz.zip, where)
             data = {k: npz[k] for k in npz.files}
     except DatabaseError:
         raise
     except ValueError as exc:  # allow_pickle=False refusing object arrays, bad headers
-        why = _PICKLED if "pickle" in str(exc) else str(exc)
+        why = _PICKLED if "pickle" in str(exc) else one_line(exc)
         raise DatabaseError(f"unreadable npz database: {why}", where) from None
-    except (OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-        raise DatabaseError(f"damaged or unreadable npz database: {exc}", where) from None
-    return _from_arrays(data, where)
+    except (OSError, EOFError, zipfile.BadZipFile, KeyError, zlib.error) as exc:
+        raise DatabaseError(f"damaged or unreadable npz database: {one_line(exc)}", where) from None
+    except MemoryError:
+        raise DatabaseError("an array of the npz database does not fit in memory", where) from None
+    try:
+        return _from_arrays(data, where)
+    except (TypeError, ValueError, IndexError, OverflowError) as exc:  # odd dtypes, shapes
+        raise DatabaseError(f"damaged npz database: {one_line(exc)}", where) from None
+
+
+def _check_sizes(zf: zipfile.ZipFile, where: str) -> None:
+    """Refuse members whose npy header claims more data than the member holds (a forged
+    header would make numpy allocate it) or more than ``MAX_NPZ_BYTES`` in all."""
+    total = 0
+    for info in zf.infolist():
+        with zf.open(info) as fh:
+            fmt = np.lib.format
+            read = (
+                fmt.read_array_header_1_0
+                if fmt.read_magic(fh)[0] == 1
+                else (fmt.read_array_header_2_0)
+            )
+            shape, _, dtype = read(fh)
+        claimed = int(np.prod(shape, dtype=object)) * dtype.itemsize
+        if claimed > info.file_size:
+            raise DatabaseError(
+                f"damaged npz database: {info.filename} claims {claimed:,} bytes of data "
+                f"but holds {info.file_size:,}",
+                where,
+            )
+        total += claimed
+    if total > MAX_NPZ_BYTES:
+        raise DatabaseError(
+            f"npz database holds {total / 2**30:.1f} GiB (limit {MAX_NPZ_BYTES / 2**30:g} GiB)",
+            where,
+        )
 
 
 def _from_arrays(data: dict[str, np.ndarray], where: str) -> MotionDB:
     if str(data["format"]) != FORMAT:
         raise DatabaseError(f"expected format {FORMAT!r}, found {str(data['format'])!r}", where)
-    version = int(data["version"])
+    raw_version = data["version"]
+    if raw_version.shape != () or raw_version.dtype.kind not in "iu":
+        raise DatabaseError(
+            f"version must be one integer, found a {raw_version.dtype} array of shape "
+            f"{raw_version.shape}",
+            where,
+        )
+    version = int(raw_version)
     if version != FORMAT_VERSION:
         raise DatabaseError(
             f"database format version {version} is not supported (expected {FORMAT_VERSION})",

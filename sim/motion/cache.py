@@ -24,6 +24,8 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
+import zlib
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
@@ -67,9 +69,14 @@ def _ended_on_failure(progress: Progress | None) -> Iterator[None]:
 
 
 def cache_dir() -> Path:
-    """``$CROWDFACE_CACHE`` or ``~/.cache/crowdface``."""
+    """``$CROWDFACE_CACHE``, else ``$XDG_CACHE_HOME/crowdface``, else ``~/.cache/crowdface``."""
     env = os.environ.get("CROWDFACE_CACHE")
-    return Path(env).expanduser() if env else Path.home() / ".cache" / "crowdface"
+    if env:
+        return Path(env).expanduser()
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    if xdg and Path(xdg).is_absolute():  # the XDG spec: relative values are ignored
+        return Path(xdg) / "crowdface"
+    return Path.home() / ".cache" / "crowdface"
 
 
 def cache_key(db_hash: str, params: BuildParams, regions: Mapping[str, object]) -> str:
@@ -117,8 +124,8 @@ def _cached_hit(db_hash: str, params: BuildParams, regions: Mapping[str, object]
         return None
     try:
         graphs = load_graphs(path)
-    except GraphFileError:
-        return None  # damaged or outdated: the caller rebuilds and overwrites it
+    except (GraphFileError, OSError, ValueError, EOFError, MemoryError, zlib.error):
+        return None  # damaged, outdated or unreadable: the caller rebuilds and replaces it
     if graphs.db_hash != db_hash or list(graphs.regions) != list(regions):
         return None
     graphs.meta["cache"] = str(path)
@@ -236,9 +243,10 @@ def graphs_for(
             progress(0, None, f"preparing {spec}")
         raw = load_db(spec, seed=seed)
         index = _prepared_index(raw.content_hash(), regions) if use_cache else None
-        if index is not None and index.is_file():
+        prepared_hash = _read_index(index) if index is not None else None
+        if prepared_hash is not None:
             # seen before: fetch by the prepared hash without preparing again
-            graphs = _cached_hit(index.read_text().strip(), params, regions)
+            graphs = _cached_hit(prepared_hash, params, regions)
             if graphs is not None:
                 if progress is not None:
                     progress(0, 0, "cached")
@@ -248,6 +256,16 @@ def graphs_for(
         if index is not None:
             _remember(index, db.content_hash())
         return graphs
+
+
+def _read_index(index: Path) -> str | None:
+    """The prepared hash an index file holds; None (a miss) when it is missing, unreadable
+    or not a hash (the caller prepares again and replaces it)."""
+    try:
+        text = index.read_bytes()[:200].decode("ascii").strip()
+    except (OSError, UnicodeDecodeError):
+        return None
+    return text if re.fullmatch(r"[0-9a-f]{16,128}", text) else None
 
 
 def _remember(index: Path, prepared_hash: str) -> None:
