@@ -2,6 +2,7 @@
 
 MODULES = (
     "bench.bench_data",
+    "bench.bench_csv",
     "bench.bench_graph",
     "bench.bench_synth",
     "bench.bench_mood",

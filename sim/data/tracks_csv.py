@@ -20,20 +20,29 @@ file, mapping files, folders) lives in ``sim.data.spec``; mapping files are read
 from __future__ import annotations
 
 import csv
+import itertools
 import math
+import sys
 from collections import Counter
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from sim.data.labels import LABELS, normalise_label
 from sim.data.sequence import N_LANDMARKS
 from sim.errors import DatabaseError, Location
-from sim.yamlio import Fields, YMap, load_yaml
+from sim.limits import MAX_CSV_BYTES, MAX_CSV_ROWS, MAX_LABEL_MAP_BYTES
+from sim.yamlio import Fields, YMap, load_yaml, one_line
 
 #: Rows at the end of a py-feat clip whose emotion scores decide its fallback label.
 EMOTION_TAIL = 3
+#: Rows parsed together (bounded memory: only their landmarks are kept).
+BLOCK_ROWS = 4096
+#: Files from this size up show a progress bar on a terminal.
+PROGRESS_BYTES = 64 * 2**20
 X_COLUMNS = tuple(f"x_{i}" for i in range(N_LANDMARKS))
 Y_COLUMNS = tuple(f"y_{i}" for i in range(N_LANDMARKS))
 
@@ -93,30 +102,246 @@ def is_mapping_header(header: list[str]) -> bool:
 def read_tracks(path: str | Path) -> list[Track]:
     """Read an OpenFace / py-feat CSV file into one ``Track`` per face.
 
+    The file is streamed in blocks of ``BLOCK_ROWS`` lines; only the landmarks
+    (float32) and a few numbers per usable row are kept, so memory stays near 0.6 kB
+    per row (a 1M-row OpenFace file reads in well under 2 GB). A block of plain numbers
+    is parsed by ``np.loadtxt``; a block with empty, quoted or bad fields by the ``csv``
+    module row by row (which names the line and column of a bad value). A terminal
+    shows a progress bar for files over ``PROGRESS_BYTES``. At most ``MAX_CSV_BYTES``
+    and ``MAX_CSV_ROWS``.
+
     Raises ``DatabaseError`` naming ``file:line`` (and the column) for a bad value, a
     row of the wrong width, missing landmark columns, or fewer than 2 usable frames.
     """
     path = Path(path).expanduser()
     try:
-        with open(path, newline="", encoding="utf-8-sig") as fh:
-            reader = csv.reader(fh)
-            header = [c.strip() for c in next(reader, [])]
+        size = path.stat().st_size
+        if size > MAX_CSV_BYTES:
+            raise DatabaseError(
+                f"CSV file of {size / 2**30:.1f} GiB is over the limit of "
+                f"{MAX_CSV_BYTES / 2**30:g} GiB",
+                str(path),
+            )
+        with open(path, newline="", encoding="utf-8-sig") as fh, _ByteBar(size) as bar:
+            lines = bar.lines(fh)
+            first = next(lines, "")
+            header = [c.strip() for c in next(csv.reader([first]), [])]
             cols = _columns(path, header)
-            rows = []
-            for row in reader:
-                if not any(v.strip() for v in row):
-                    continue
-                if len(row) != len(header):
-                    raise DatabaseError(
-                        f"expected {len(header)} fields (as in the header), found {len(row)}",
-                        Location(str(path), reader.line_num),
-                    )
-                rows.append((reader.line_num, row))
+            acc = _Accumulator(path, header, cols)
+            lineno = 1
+            while True:
+                block = list(itertools.islice(lines, BLOCK_ROWS))
+                if not block:
+                    break
+                acc.add(lineno + 1, block)
+                lineno += len(block)
     except FileNotFoundError:
         raise DatabaseError("file not found", str(path)) from None
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise DatabaseError(f"cannot read CSV file: {exc}", str(path)) from None
-    return _tracks(path, header, cols, rows)
+        raise DatabaseError(f"cannot read CSV file: {one_line(exc)}", str(path)) from None
+    return acc.tracks(_tool(header, cols["emotions"]))
+
+
+class _ByteBar:
+    """A tqdm bar over the characters read, on a terminal and for big files only."""
+
+    def __init__(self, size: int) -> None:
+        self.bar = None
+        if size >= PROGRESS_BYTES and sys.stderr.isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(
+                total=size, unit="B", unit_scale=True, desc="csv", leave=False, file=sys.stderr
+            )
+
+    def lines(self, fh: Any) -> Iterator[str]:
+        if self.bar is None:
+            yield from fh
+            return
+        done = 0
+        for i, line in enumerate(fh):
+            done += len(line)
+            if i % 20_000 == 0:
+                self.bar.update(done)
+                done = 0
+            yield line
+
+    def __enter__(self) -> _ByteBar:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+class _Accumulator:
+    """Usable rows of one CSV file, block by block, as compact arrays per face."""
+
+    def __init__(self, path: Path, header: list[str], cols: dict) -> None:
+        self.path, self.header, self.cols = path, header, cols
+        self.rows = 0
+        self.dropped: Counter[str] = Counter()
+        # face -> per-block parts: xy (n, 136) f4, frame (n,), order (n,), score (n,),
+        # emotion scores (n, K)
+        self.faces: dict[str, list[tuple[np.ndarray, ...]]] = {}
+        c = cols
+        self.numeric = [c["success"], c["frame"], c["score"], *c["emotions"].values(), *c["xy"]]
+        self.numeric = [i for i in self.numeric if i is not None]
+
+    def add(self, first_line: int, lines: list[str]) -> None:
+        """Rows of ``lines`` (text lines; the first is line ``first_line`` of the file)."""
+        width = len(self.header) - 1
+        plain = all(ln.count(",") == width for ln in lines) and not any('"' in ln for ln in lines)
+        data = None
+        if plain:
+            try:
+                data = np.loadtxt(
+                    lines, delimiter=",", usecols=self.numeric, dtype=np.float64, ndmin=2
+                )
+            except ValueError:  # empty (py-feat no-face) or bad fields
+                data = None
+        if data is not None and data.shape[0] == len(lines):
+            face_col = self.cols["face_id"]
+            faces = (
+                [ln.split(",", face_col + 1)[face_col].strip() for ln in lines]
+                if face_col is not None
+                else None
+            )
+            rows = [(first_line + k, ln) for k, ln in enumerate(lines)]
+            self._ingest(rows, dict(zip(self.numeric, data.T, strict=True)), faces)
+            return
+        self._add_rows(first_line, lines)
+
+    def _add_rows(self, first_line: int, lines: list[str]) -> None:
+        """The careful path: ``csv`` parsing, width checks, per-field errors."""
+        rows: list[tuple[int, list[str]]] = []
+        for k, row in enumerate(csv.reader(lines)):
+            if not any(v.strip() for v in row):
+                continue
+            if len(row) != len(self.header):
+                raise DatabaseError(
+                    f"expected {len(self.header)} fields (as in the header), found {len(row)}",
+                    Location(str(self.path), first_line + k),
+                )
+            rows.append((first_line + k, row))
+        if not rows:
+            return
+        data = _numbers(self.path, self.header, rows, self.numeric)
+        face_col = self.cols["face_id"]
+        faces = [r[face_col].strip() for _, r in rows] if face_col is not None else None
+        self._ingest(rows, dict(zip(self.numeric, data.T, strict=True)), faces)
+
+    def _ingest(self, rows: list, col: dict[int, np.ndarray], faces: list[str] | None) -> None:
+        """Keep the usable rows of a parsed block (``col``: column index -> values)."""
+        cols, n = self.cols, len(rows)
+        first = self.rows
+        self.rows += n
+        if self.rows > MAX_CSV_ROWS:
+            raise DatabaseError(
+                f"more than {MAX_CSV_ROWS:,} data rows (the limit for one CSV file)",
+                Location(str(self.path), rows[-1][0]),
+            )
+        keep = np.ones(n, dtype=bool)
+        if cols["success"] is not None:
+            failed = col[cols["success"]] == 0
+            self.dropped["success=0"] += int(failed.sum())
+            keep &= ~failed
+        xy = np.stack([col[i] for i in cols["xy"]], axis=1)  # (n, 136)
+        nan = np.isnan(xy).any(axis=1) & keep
+        self.dropped["no face"] += int(nan.sum())
+        keep &= ~nan
+        bad = keep & ~np.isfinite(xy).all(axis=1)
+        if bad.any():
+            r = int(np.argmax(bad))
+            c = cols["xy"][int(np.argmax(~np.isfinite(xy[r])))]
+            line, row = rows[r]
+            text = row if isinstance(row, list) else next(csv.reader([row]))
+            raise DatabaseError(
+                f"column {self.header[c]}: landmark is not finite ({text[c].strip()!r})",
+                Location(str(self.path), line),
+            )
+        good = np.flatnonzero(keep)
+        if not len(good):
+            return
+        order = first + good.astype(np.int64)
+        frame = col[cols["frame"]][good] if cols["frame"] is not None else order.astype(float)
+        score = col[cols["score"]][good] if cols["score"] is not None else np.zeros(len(good))
+        emo = np.zeros((len(good), len(cols["emotions"])))
+        for k, i in enumerate(cols["emotions"].values()):
+            emo[:, k] = col[i][good]
+        xy = xy[good].astype(np.float32)
+        if faces is None:
+            self.faces.setdefault("", []).append((xy, frame, order, score, emo))
+            return
+        face_ids = np.array([faces[i] for i in good])
+        for face in np.unique(face_ids):
+            sel = np.flatnonzero(face_ids == face)
+            part = (xy[sel], frame[sel], order[sel], score[sel], emo[sel])
+            self.faces.setdefault(str(face), []).append(part)
+
+    def tracks(self, tool: str) -> list[Track]:
+        dropped = self.dropped
+        tracks = []
+        n_faces = len(self.faces)
+        for face in sorted(self.faces, key=lambda f: int(self.faces[f][0][2][0])):  # file order
+            parts = self.faces[face]
+            self.faces[face] = []  # each part is freed once concatenated: peak ~2x
+            xy = np.concatenate([p[0] for p in parts])
+            frame, order, score, emo = (np.concatenate([p[k] for p in parts]) for k in range(1, 5))
+            del parts
+            if tool == "py-feat" and self.cols["frame"] is not None:
+                # one face per frame: the highest FaceScore, the first on ties
+                best = np.lexsort((order, -score, frame))
+                first = np.ones(len(best), dtype=bool)
+                first[1:] = frame[best][1:] != frame[best][:-1]
+                dropped["extra faces"] += int((~first).sum())
+                chosen = best[first]
+            else:
+                chosen = np.arange(len(order))
+            chosen = chosen[np.lexsort((order[chosen], frame[chosen]))]
+            if len(chosen) < 2:
+                dropped["short face tracks"] += len(chosen)
+                continue
+            if len(chosen) != len(xy) or (np.diff(chosen) < 0).any():
+                xy = xy[chosen]  # (T, 136): x_0..x_67, y_0..y_67
+            frames = np.empty((len(xy), N_LANDMARKS, 2), dtype=np.float32)
+            frames[:, :, 0], frames[:, :, 1] = xy[:, :N_LANDMARKS], xy[:, N_LANDMARKS:]
+            del xy
+            tracks.append(
+                Track(
+                    frames=frames,
+                    path=self.path,
+                    face=face if n_faces > 1 else None,
+                    tool=tool,
+                    emotion_label=_strongest(list(self.cols["emotions"]), emo[chosen]),
+                    dropped={},
+                )
+            )
+        dropped = Counter({k: v for k, v in dropped.items() if v})
+        if not tracks:
+            what = ", ".join(f"{n} {why}" for why, n in sorted(dropped.items())) or "none dropped"
+            raise DatabaseError(
+                f"fewer than 2 usable frames in {self.rows} row(s) ({what})", str(self.path)
+            )
+        tracks[0].dropped = dict(sorted(dropped.items()))  # counted once per file
+        return tracks
+
+
+def _numbers(
+    path: Path, header: list[str], rows: list[tuple[int, list[str]]], idx: list[int]
+) -> np.ndarray:
+    """Columns ``idx`` of ``rows`` as float64 (n, len(idx)); empty fields are NaN."""
+    if not idx:
+        return np.zeros((len(rows), 0))
+    try:
+        text = np.array([[row[i] for i in idx] for _, row in rows])
+        text = np.where(np.char.str_len(np.char.strip(text)) == 0, "nan", text)
+        return text.astype(np.float64)
+    except ValueError:  # slow path: find the bad field and name its line and column
+        return np.array(
+            [[_number(path, ln, header[i], row[i]) for i in idx] for ln, row in rows],
+            dtype=np.float64,
+        ).reshape(len(rows), len(idx))
 
 
 def _columns(path: Path, header: list[str]) -> dict[str, list[int] | int | None]:
@@ -171,87 +396,6 @@ def _number(path: Path, lineno: int, name: str, text: str) -> float:
             f"column {name}: expected a number, found {text.strip()!r}",
             Location(str(path), lineno),
         ) from None
-
-
-def _tracks(path: Path, header: list[str], cols: dict, rows: list) -> list[Track]:
-    xy_idx: list[int] = cols["xy"]
-    emotions: dict[str, int] = cols["emotions"]
-    tool = _tool(header, emotions)
-    dropped: Counter[str] = Counter()
-    # face -> list of (frame number, row order, score, (136,) landmarks, emotion scores)
-    faces: dict[str, list] = {}
-    for order, (lineno, row) in enumerate(rows):
-        if cols["success"] is not None:
-            ok = _number(path, lineno, "success", row[cols["success"]])
-            if ok == 0:
-                dropped["success=0"] += 1
-                continue
-        values = [row[i] for i in xy_idx]
-        try:
-            xy = np.array([v if v.strip() else "nan" for v in values], dtype=np.float64)
-        except ValueError:  # slow path: find the bad field (or parse what numpy refused)
-            xy = np.array(
-                [_number(path, lineno, header[i], v) for i, v in zip(xy_idx, values, strict=True)]
-            )
-        if np.isnan(xy).any():
-            dropped["no face"] += 1
-            continue
-        if not np.isfinite(xy).all():
-            bad = xy_idx[int(np.argmax(~np.isfinite(xy)))]
-            raise DatabaseError(
-                f"column {header[bad]}: landmark is not finite ({row[bad].strip()!r})",
-                Location(str(path), lineno),
-            )
-        face = row[cols["face_id"]].strip() if cols["face_id"] is not None else ""
-        frame = (
-            _number(path, lineno, "frame", row[cols["frame"]])
-            if cols["frame"] is not None
-            else float(order)
-        )
-        score = (
-            _number(path, lineno, "FaceScore", row[cols["score"]])
-            if cols["score"] is not None
-            else 0.0
-        )
-        emo = [_number(path, lineno, header[i], row[i]) for i in emotions.values()]
-        faces.setdefault(face, []).append((frame, order, score, xy, emo))
-    tracks = []
-    for face, items in faces.items():
-        if tool == "py-feat" and cols["frame"] is not None:
-            items = _best_face_per_frame(items, dropped)
-        items.sort(key=lambda it: (it[0], it[1]))
-        if len(items) < 2:
-            dropped["short face tracks"] += len(items)
-            continue
-        xy = np.stack([it[3] for it in items])  # (T, 136): x_0..x_67, y_0..y_67
-        frames = np.stack([xy[:, :N_LANDMARKS], xy[:, N_LANDMARKS:]], axis=-1)
-        scores = np.array([it[4] for it in items], dtype=np.float64).reshape(len(items), -1)
-        tracks.append(
-            Track(
-                frames=frames.astype(np.float32),
-                path=path,
-                face=face if len(faces) > 1 else None,
-                tool=tool,
-                emotion_label=_strongest(list(emotions), scores),
-                dropped={},
-            )
-        )
-    if not tracks:
-        what = ", ".join(f"{n} {why}" for why, n in sorted(dropped.items())) or "none dropped"
-        raise DatabaseError(f"fewer than 2 usable frames in {len(rows)} row(s) ({what})", str(path))
-    tracks[0].dropped = dict(sorted(dropped.items()))  # counted once per file
-    return tracks
-
-
-def _best_face_per_frame(items: list, dropped: Counter) -> list:
-    best: dict[float, tuple] = {}
-    for it in items:
-        if it[0] in best:
-            dropped["extra faces"] += 1
-            if it[2] <= best[it[0]][2]:
-                continue
-        best[it[0]] = it
-    return list(best.values())
 
 
 def _strongest(labels: list[str], scores: np.ndarray) -> str | None:
@@ -334,7 +478,7 @@ def _read_csv_map(path: Path) -> list[LabelEntry]:
 
 
 def _read_yaml_map(path: Path) -> list[LabelEntry]:
-    doc = load_yaml(path, DatabaseError)
+    doc = load_yaml(path, DatabaseError, MAX_LABEL_MAP_BYTES)
     if not isinstance(doc, YMap) or not doc:
         raise DatabaseError(
             "expected a mapping of track files to labels (clip.csv: happiness)", str(path)
