@@ -135,6 +135,8 @@ def load_npz(path: str | Path) -> MotionDB:
         raise DatabaseError("an array of the npz database does not fit in memory", where) from None
     try:
         return _from_arrays(data, where)
+    except DatabaseError:
+        raise
     except (TypeError, ValueError, IndexError, OverflowError) as exc:  # odd dtypes, shapes
         raise DatabaseError(f"damaged npz database: {one_line(exc)}", where) from None
 

@@ -269,7 +269,8 @@ class _Accumulator:
         emo = np.zeros((len(good), len(cols["emotions"])))
         for k, i in enumerate(cols["emotions"].values()):
             emo[:, k] = col[i][good]
-        xy = xy[good].astype(np.float32)
+        xy = xy[good].astype(np.float32)  # x_0..x_67, y_0..y_67 -> (n, 68, 2)
+        xy = np.ascontiguousarray(xy.reshape(-1, 2, N_LANDMARKS).transpose(0, 2, 1))
         if faces is None:
             self.faces.setdefault("", []).append((xy, frame, order, score, emo))
             return
@@ -285,10 +286,7 @@ class _Accumulator:
         n_faces = len(self.faces)
         for face in sorted(self.faces, key=lambda f: int(self.faces[f][0][2][0])):  # file order
             parts = self.faces[face]
-            self.faces[face] = []  # each part is freed once concatenated: peak ~2x
-            xy = np.concatenate([p[0] for p in parts])
             frame, order, score, emo = (np.concatenate([p[k] for p in parts]) for k in range(1, 5))
-            del parts
             if tool == "py-feat" and self.cols["frame"] is not None:
                 # one face per frame: the highest FaceScore, the first on ties
                 best = np.lexsort((order, -score, frame))
@@ -302,11 +300,8 @@ class _Accumulator:
             if len(chosen) < 2:
                 dropped["short face tracks"] += len(chosen)
                 continue
-            if len(chosen) != len(xy) or (np.diff(chosen) < 0).any():
-                xy = xy[chosen]  # (T, 136): x_0..x_67, y_0..y_67
-            frames = np.empty((len(xy), N_LANDMARKS, 2), dtype=np.float32)
-            frames[:, :, 0], frames[:, :, 1] = xy[:, :N_LANDMARKS], xy[:, N_LANDMARKS:]
-            del xy
+            frames = _gather(parts, chosen)
+            self.faces[face] = parts = []
             tracks.append(
                 Track(
                     frames=frames,
@@ -325,6 +320,23 @@ class _Accumulator:
             )
         tracks[0].dropped = dict(sorted(dropped.items()))  # counted once per file
         return tracks
+
+
+def _gather(parts: list[tuple[np.ndarray, ...]], chosen: np.ndarray) -> np.ndarray:
+    """Frames ``chosen`` (rows in read order) of the blocks ``parts`` as (T, 68, 2) f4.
+
+    Rows already in read order (the usual case) are copied block by block and each block
+    is freed as it is copied, so the landmarks are held about once, not twice.
+    """
+    if len(chosen) == sum(len(p[0]) for p in parts) and not (np.diff(chosen) < 0).any():
+        frames = np.empty((len(chosen), N_LANDMARKS, 2), dtype=np.float32)
+        at = 0
+        while parts:
+            block = parts.pop(0)[0]
+            frames[at : at + len(block)] = block
+            at += len(block)
+        return frames
+    return np.concatenate([p[0] for p in parts])[chosen]
 
 
 def _numbers(
