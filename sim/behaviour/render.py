@@ -54,7 +54,7 @@ def to_text(mm: MindMap) -> str:
             for a in actions:
                 extra = ""
                 if a.then:
-                    extra += f"  then {' -> '.join(x.name for x in mm.chain(a.name)[1:])}"
+                    extra += f"  then {_chain_text(mm, a.name)}"
                 if mm.representative.get(emotion) == a.name:
                     extra += "  (representative)"
                 lines.append(f"      {a.name:<{width}}  {_w(a.weight):>5}  [{a.label}]{extra}")
@@ -67,6 +67,20 @@ def to_text(mm: MindMap) -> str:
     if silent := [s for s, w in mm.stimuli.items() if not w.any()]:
         lines.append(f"  stimuli with no weights: {', '.join(silent)}")
     return "\n".join(lines) + "\n"
+
+
+#: Steps of a ``then:`` chain shown beside an action (every action shows its own, so
+#: showing whole chains would make the output grow with the square of their length).
+CHAIN_SHOWN = 4
+
+
+def _chain_text(mm: MindMap, name: str) -> str:
+    """``b -> c -> d`` after action ``name``, at most ``CHAIN_SHOWN`` steps (then ``...``)."""
+    names, nxt = [], mm.actions[name].then
+    while nxt is not None and len(names) < CHAIN_SHOWN:
+        names.append(nxt)
+        nxt = mm.actions[nxt].then
+    return " -> ".join(names) + (" -> ..." if nxt is not None else "")
 
 
 def _q(s: str) -> str:
