@@ -190,3 +190,19 @@ def test_includes_outside_the_scene_folder_need_the_flag(box, capsys):
     assert main(args) == 2
     assert "outside the scene's folder" in capsys.readouterr().err
     assert main([*args, "--allow-include-outside"]) == 0
+
+
+def test_mindmap_show_grows_linearly_with_chain_length():
+    from sim.behaviour.mindmap_yaml import parse_mindmap
+    from sim.behaviour.render import to_text
+    from sim.yamlio import loads_yaml
+
+    def size(n: int) -> int:
+        acts = "".join(
+            f"  a{i}: {{emotion: happiness, weight: 0.3"
+            + (f", then: a{i + 1}}}\n" if i < n - 1 else "}\n")
+            for i in range(n)
+        )
+        return len(to_text(parse_mindmap(loads_yaml("actions:\n" + acts, "m.yaml"), "m")))
+
+    assert size(300) < 2.2 * size(150)
