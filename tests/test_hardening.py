@@ -206,3 +206,28 @@ def test_mindmap_show_grows_linearly_with_chain_length():
         return len(to_text(parse_mindmap(loads_yaml("actions:\n" + acts, "m.yaml"), "m")))
 
     assert size(300) < 2.2 * size(150)
+
+
+def test_big_csv_files_show_a_progress_bar_on_a_terminal(tmp_path, monkeypatch):
+    import io
+
+    from test_hostile_inputs import ROW, openface_csv
+
+    import sim.data.tracks_csv as tracks_csv
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    path = tmp_path / "t.csv"
+    path.write_text(openface_csv([ROW.replace("1, 1,", f"{i}, 1,", 1) for i in range(1, 50)]))
+    term = Terminal()
+    monkeypatch.setattr(tracks_csv, "PROGRESS_BYTES", 0)
+    monkeypatch.setattr(sys, "stderr", term)
+    [track] = tracks_csv.read_tracks(path)
+    assert track.frames.shape == (49, 68, 2)
+    assert "csv" in term.getvalue() and "B" in term.getvalue()
+    monkeypatch.setattr(tracks_csv, "PROGRESS_BYTES", 10**12)
+    monkeypatch.setattr(sys, "stderr", quiet := Terminal())
+    tracks_csv.read_tracks(path)
+    assert quiet.getvalue() == ""
