@@ -165,9 +165,11 @@ class StagedFolder:
         return self.path
 
     def __exit__(self, kind: object, value: object, tb: object) -> None:
-        if kind is None:
-            self.commit()
-        self.discard()
+        try:
+            if kind is None:
+                self.commit()
+        finally:
+            self.discard()
 
 
 @contextmanager
