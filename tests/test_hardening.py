@@ -116,11 +116,18 @@ def test_cache_dir_honours_xdg_below_crowdface_cache(monkeypatch, tmp_path):
 
 
 def test_an_unreadable_cache_file_is_a_miss_and_is_replaced(monkeypatch, tmp_path):
+    from sim.data.builtin import generate
+    from sim.data.npzdb import save_npz
+    from sim.data.sequence import MotionDB
     from sim.motion.cache import graphs_for
     from sim.motion.graphfile import load_graphs
 
+    db = generate("builtin")
+    small = tmp_path / "small.npz"  # a few sequences: builds in a blink
+    save_npz(MotionDB([s for s in db.sequences if s.subject == db.sequences[0].subject]), small)
+    spec = f"npz:{small}"
     monkeypatch.setenv("CROWDFACE_CACHE", str(tmp_path))
-    first = graphs_for("builtin", compression=None, sample_threshold=8.0, merge_threshold=8.0)
+    first = graphs_for(spec, compression=None, sample_threshold=8.0, merge_threshold=8.0)
     damages = [
         ("prepared", b"\xff\xfe not utf-8"),
         ("prepared", b"not a hash\n"),
@@ -130,7 +137,7 @@ def test_an_unreadable_cache_file_is_a_miss_and_is_replaced(monkeypatch, tmp_pat
         [victim] = (tmp_path / "graphs").glob(f"{kind}-*")
         good = victim.read_bytes()
         victim.write_bytes(damage)
-        again = graphs_for("builtin", compression=None, sample_threshold=8.0, merge_threshold=8.0)
+        again = graphs_for(spec, compression=None, sample_threshold=8.0, merge_threshold=8.0)
         assert again.db_hash == first.db_hash, damage
         if kind == "prepared":
             assert victim.read_bytes() == good  # prepared again and rewritten
