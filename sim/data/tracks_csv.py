@@ -22,6 +22,7 @@ from __future__ import annotations
 import csv
 import itertools
 import math
+import re
 import sys
 from collections import Counter
 from collections.abc import Iterator
@@ -360,10 +361,16 @@ def _columns(path: Path, header: list[str]) -> dict[str, list[int] | int | None]
     if not header:
         raise DatabaseError("empty CSV file (no header line)", Location(str(path), 1))
     if not is_track_header(header):
-        shown = ", ".join(header[:6]) + (", ..." if len(header) > 6 else "")
+        # column names only where they look like column names: the first line of a file
+        # that is not a CSV (a key, a password file) is never echoed
+        names = [c for c in header[:6] if re.fullmatch(r"[\w .-]{1,32}", c)]
+        if len(names) < min(len(header), 6):
+            shown = f"{len(header)} field(s) that are not column names"
+        else:
+            shown = "columns " + ", ".join(names) + (", ..." if len(header) > 6 else "")
         raise DatabaseError(
             "no landmark columns: expected x_0..x_67 and y_0..y_67 (OpenFace or py-feat "
-            f"CSV), found columns {shown}",
+            f"CSV), found {shown}",
             Location(str(path), 1),
         )
     index = {name: i for i, name in enumerate(header)}
