@@ -10,8 +10,8 @@ import sys
 from pathlib import Path
 
 import pytest
+from fakes import fake_parts, graph_cache
 from test_hostile_inputs import scene
-from test_world_fakes import FakeIdle, FakeSynth, graph_cache
 
 from sim.cli import main
 from sim.names import crowd_member_name, member_of, name_problem, safe_join
@@ -33,8 +33,8 @@ def test_unsafe_names(name):
 
 
 def test_member_names_are_the_worlds(tmp_path):
+    from sim.assembly import build_world
     from sim.scene import load_scene
-    from sim.world import World
 
     path = tmp_path / "s.yaml"
     crowds = (
@@ -42,7 +42,7 @@ def test_member_names_are_the_worlds(tmp_path):
         " {name: few, count: 2, mindmap: m, personality: {}}]\n"
     )
     path.write_text(scene(crowds=crowds))
-    with World(load_scene(path), synthesizer=FakeSynth(), idle_motion=FakeIdle()) as w:
+    with build_world(load_scene(path), **fake_parts()) as w:
         expected = ["bob", "alice"]
         expected += [crowd_member_name("mob", i, 1200) for i in range(1200)]
         expected += [crowd_member_name("few", i, 2) for i in range(2)]

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fakes import graph_cache
 from test_hostile_inputs import scene
-from test_world_fakes import graph_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 

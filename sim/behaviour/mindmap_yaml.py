@@ -145,7 +145,7 @@ def _check_inside(rel: str, path: Path, policy: IncludePolicy, base_dir: Path, a
     root = (policy.root or base_dir).resolve()
     if not path.resolve().is_relative_to(root):
         raise MindMapError(
-            f"include: {shorten(rel)} is outside the scene's folder {shorten(root)} "
+            f"include: {shorten(rel)} is outside the scene's folder {shorten(root, 240)} "
             "(pass --allow-include-outside to allow it)",
             at,
         )
@@ -184,7 +184,7 @@ def _resolve(
         chain = " -> ".join(p.name for p in (*seen[seen.index(real) :], real))
         raise MindMapError(f"include cycle {chain}", at)
     if not path.is_file():
-        raise MindMapError(f"include: file not found: {shorten(path)}", at)
+        raise MindMapError(f"include: file not found: {shorten(path, 240)}", at)
     if len(seen) >= MAX_INCLUDE_DEPTH:
         raise MindMapError(f"include: more than {MAX_INCLUDE_DEPTH} nested includes", at)
     base = _resolve(_load_file(path), what, path.parent, (*seen, real), where, policy)

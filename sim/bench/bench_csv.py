@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.core import Bench, Record
+from sim.bench.core import Bench, Record
 
 ROWS = 1_000_000
 QUICK_ROWS = 200_000
