@@ -19,6 +19,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--speed", type=float, default=1.0, help="start speed (0.125 .. 8)")
     p.add_argument("--paused", action="store_true", help="start paused")
     p.add_argument("--json", action="store_true", help="print a session summary as JSON")
+    p.add_argument(
+        "--allow-include-outside",
+        action="store_true",
+        help="let include: read mind map files outside the scene's folder tree",
+    )
     p.add_argument("--frames", type=int, default=None, help=argparse.SUPPRESS)  # automation
     p.set_defaults(func=cmd_view)
 
@@ -46,7 +51,8 @@ def cmd_view(args: argparse.Namespace) -> int:
         raise InputError(f"expected a seed >= 0, got {args.seed}", "--seed")
     if args.frames is not None and args.frames < 0:
         raise InputError(f"expected a number of frames >= 0, got {args.frames}", "--frames")
-    with Viewer(args.scene, seed=args.seed, size=size) as viewer:
+    outside = args.allow_include_outside
+    with Viewer(args.scene, seed=args.seed, size=size, allow_include_outside=outside) as viewer:
         viewer.speed_index = SPEEDS.index(args.speed)
         viewer.paused = args.paused
         viewer.run(frames=args.frames)

@@ -56,6 +56,8 @@ class Viewer:
         ``(scene, seed) -> World``; tests pass stand-ins for the face synthesis.
     visible : bool
         Show the window (tests may hide it).
+    allow_include_outside : bool
+        Let the scene's includes read outside its folder tree (``--allow-include-outside``).
     """
 
     def __init__(
@@ -66,12 +68,14 @@ class Viewer:
         size: tuple[int, int] = (1280, 720),
         world_factory: WorldFactory | None = None,
         visible: bool = True,
+        allow_include_outside: bool = False,
     ) -> None:
         from sim.viewer.context import close_window, connect_display
 
         glfw = connect_display()  # before the (slow) world: no display is said at once
         self.scene_path = Path(scene_path)
         self.seed = seed
+        self.allow_include_outside = allow_include_outside
         self.world_factory = world_factory or default_world
         try:
             self.world = self._build_world()  # a bad scene raises here: CLI exit 2
@@ -153,7 +157,8 @@ class Viewer:
     def _build_world(self):
         from sim.scene import load_scene
 
-        return self.world_factory(load_scene(self.scene_path), self.seed)
+        scene = load_scene(self.scene_path, allow_include_outside=self.allow_include_outside)
+        return self.world_factory(scene, self.seed)
 
     def _layout(self) -> Layout:
         return make_layout(self.world.positions, self.world.poses)
