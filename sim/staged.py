@@ -77,7 +77,7 @@ def _alive(pid: int) -> bool:
 
 def stale_siblings(target: Path) -> list[Path]:
     """Stages and old folders of ``target`` left by processes that no longer run."""
-    target = Path(os.path.abspath(target))
+    target = Path(os.path.realpath(target))
     pattern = _pattern(target)
     if not target.parent.is_dir():
         return []
@@ -95,7 +95,7 @@ def recover(target: Path) -> None:
     A missing ``target`` with an old folder beside it (a kill between the fallback's
     two renames) gets the old folder back; then stale stages and old folders go.
     """
-    target = Path(os.path.abspath(target))
+    target = Path(os.path.realpath(target))
     stale = stale_siblings(target)
     if not target.exists():
         olds = [p for p in stale if ".old-" in p.name and (p / "content").exists()]
@@ -123,7 +123,7 @@ class StagedFolder:
     """
 
     def __init__(self, target: str | Path, replaceable: Callable[[Path], bool] | None = None):
-        self.target = Path(os.path.abspath(target))
+        self.target = Path(os.path.realpath(target))
         self.replaceable = replaceable
         self.target.parent.mkdir(parents=True, exist_ok=True)
         recover(self.target)

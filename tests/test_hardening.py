@@ -238,3 +238,15 @@ def test_big_csv_files_show_a_progress_bar_on_a_terminal(tmp_path, monkeypatch):
     monkeypatch.setattr(sys, "stderr", quiet := Terminal())
     tracks_csv.read_tracks(path)
     assert quiet.getvalue() == ""
+
+
+def test_an_output_behind_a_symlink_is_replaced_where_it_lives(tmp_path):
+    real = tmp_path / "disk" / "out"
+    real.mkdir(parents=True)
+    (real / "old.txt").write_text("old")
+    link = tmp_path / "out"
+    link.symlink_to(real)
+    with staged_folder(link) as stage:
+        (stage / "new.txt").write_text("new")
+    assert link.is_symlink() and sorted(p.name for p in real.iterdir()) == ["new.txt"]
+    assert sorted(p.name for p in (tmp_path / "disk").iterdir()) == ["out"]
