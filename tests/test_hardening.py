@@ -250,3 +250,20 @@ def test_an_output_behind_a_symlink_is_replaced_where_it_lives(tmp_path):
         (stage / "new.txt").write_text("new")
     assert link.is_symlink() and sorted(p.name for p in real.iterdir()) == ["new.txt"]
     assert sorted(p.name for p in (tmp_path / "disk").iterdir()) == ["out"]
+
+
+def test_only_a_runs_output_is_replaced(tmp_path):
+    from sim.commands.run import is_run_output
+
+    (tmp_path / "pictures").mkdir()
+    (tmp_path / "pictures" / "holiday.png").write_bytes(b"png")
+    assert not is_run_output(tmp_path / "pictures")
+    (tmp_path / "old").mkdir()
+    for name in ("tracks.npz", "plaza.png", "plaza.mp4"):
+        (tmp_path / "old" / name).write_bytes(b"x")
+    (tmp_path / "old" / "csv").mkdir()
+    assert is_run_output(tmp_path / "old")  # written by an older crowdface
+    (tmp_path / "old" / "notes.txt").write_text("mine")
+    assert not is_run_output(tmp_path / "old")
+    (tmp_path / "empty").mkdir()
+    assert is_run_output(tmp_path / "empty")

@@ -140,15 +140,21 @@ _RUN_FILES = ("tracks.npz", "events.jsonl", "csv", RUN_MARKER)
 
 
 def is_run_output(folder: Path) -> bool:
-    """True for an empty folder or one holding only what ``crowdface run`` writes."""
+    """True for an empty folder, one with a run's marker, or (from an older crowdface)
+    one holding ``tracks.npz`` or ``events.jsonl`` and nothing a run does not write.
+
+    A folder of pictures alone is not a run's output: it is never replaced.
+    """
+    if (folder / RUN_MARKER).is_file():
+        return True
+    names = set()
     for entry in folder.iterdir():
         name = entry.name
-        if name in _RUN_FILES or name.startswith(".run-"):
-            continue
-        if entry.is_file() and name.endswith((".png", ".mp4")):
-            continue
-        return (folder / RUN_MARKER).is_file()
-    return True
+        known = name in _RUN_FILES or name.startswith(".run-")
+        if not known and not (entry.is_file() and name.endswith((".png", ".mp4"))):
+            return False
+        names.add(name)
+    return not names or bool(names & {"tracks.npz", "events.jsonl"})
 
 
 def _stage(out: Path, scene_path: Path) -> StagedFolder:
