@@ -6,12 +6,14 @@ with one atomic ``renameat2(RENAME_EXCHANGE)`` (Linux): at every instant ``targe
 either the whole previous output or the whole new one. The previous output, now under
 the stage's name, is then deleted. On error the stage is deleted and ``target`` is
 untouched. Where the kernel or filesystem cannot exchange (not Linux, some network
-filesystems) the old folder is renamed aside to ``.NAME.old-PID-XXXX`` first and the
+filesystems) the old folder is renamed aside into ``.NAME.old-PID-XXXX/`` first and the
 stage renamed in; a kill between those two renames leaves no ``target`` for a moment,
 and the next ``staged_folder`` (or ``recover``) renames the old folder back.
 
 Stages and old folders of processes that no longer run (killed runs) are removed the
-next time anything stages into the same ``target``.
+next time anything stages into the same ``target``. ``StagedFolder`` is the form for a
+command that must fail before its long work (``run`` makes it before simulating) and
+adds files from several places (exports, bakes): write into ``.path``, then ``commit()``.
 
 ``CROWDFACE_KILL_AT=POINT`` makes the process SIGKILL itself at POINT (``staged``:
 all files written, before the swap; ``swapped``: after the swap, before the old output
