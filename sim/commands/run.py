@@ -55,6 +55,19 @@ def _common(p: argparse.ArgumentParser, default_render: str) -> None:
         action="store_true",
         help="let include: read mind map files outside the scene's folder tree",
     )
+    p.add_argument(
+        "--export",
+        action="append",
+        default=None,
+        metavar="KIND",
+        help="rig exports: openface, livelink, gltf, aus (repeat for several)",
+    )
+    p.add_argument(
+        "--stream",
+        default=None,
+        metavar="URL",
+        help="publish AUs live: zmq://HOST:PORT, osc://HOST:PORT",
+    )
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -76,6 +89,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise InputError(f"expected a seed >= 0, got {args.seed}", "--seed")
     if args.stride < 1:
         raise InputError(f"expected a stride >= 1, got {args.stride}", "--stride")
+    from sim.rig.exports import check_kinds
+    from sim.rig.live import world_neutral
+
+    kinds = check_kinds(getattr(args, "export", None) or [])
     scene = load_scene(args.scene, allow_include_outside=args.allow_include_outside)
     render = _renderer(args.render)
     out = Path(args.out)
@@ -95,22 +112,37 @@ def cmd_run(args: argparse.Namespace) -> int:
             args.scene,
         )
     stage = _stage(out, scene.path)  # before the simulation: a bad --out fails now
+    stream = None
     try:
         t0 = time.perf_counter()
+        if getattr(args, "stream", None):  # a bad URL or a port in use is said before the run
+            from sim.rig.stream import open_stream
+
+            stream = open_stream(args.stream)
         world = build_world(scene, seed=args.seed, record=True, record_stride=args.stride)
         try:
+            if stream is not None:
+                stream.neutral = world_neutral(world)
             ticks = world.ticks_for(seconds)
             for _ in progress(range(ticks), total=ticks, desc=f"{scene.name}"):
                 world.step()
+                if stream is not None:
+                    stream.publish(world.time, world.tick, world.names, world.poses)
             sim_s = time.perf_counter() - t0
             with _write_errors(out):
-                _write_outputs(world, stage.path, scene.name, args.csv, render, args.render)
+                _write_outputs(
+                    world, stage.path, scene.name, args.csv, render, args.render, kinds, args.stride
+                )
                 written = [str(p) for p in stage.commit() if p.name != RUN_MARKER]
         finally:
             world.close()
     finally:
+        if stream is not None:
+            stream.close()
         stage.discard()
     summary = _summary(world, seconds, sim_s, time.perf_counter() - t0, written)
+    if stream is not None:
+        summary["stream"] = {"url": args.stream, "sent": stream.sent, "dropped": stream.dropped}
     if args.json:
         print_json(summary)
     else:
@@ -136,7 +168,16 @@ def _renderer(mode: str):
 #: What a run writes (and what an older crowdface left: ``.run-*`` temporaries); an
 #: existing --out holding anything else is not a run's output and is not replaced.
 RUN_MARKER = ".crowdface-run"
-_RUN_FILES = ("tracks.npz", "events.jsonl", "csv", RUN_MARKER)
+_RUN_FILES = (
+    "tracks.npz",
+    "events.jsonl",
+    "csv",
+    "openface",
+    "livelink",
+    "faces.glb",
+    "aus.npz",
+    RUN_MARKER,
+)
 
 
 def is_run_output(folder: Path) -> bool:
@@ -191,7 +232,16 @@ def _write_errors(out: Path) -> Iterator[None]:
         ) from None
 
 
-def _write_outputs(world, stage: Path, name: str, csv: bool, render, mode: str) -> None:
+def _write_outputs(
+    world,
+    stage: Path,
+    name: str,
+    csv: bool,
+    render,
+    mode: str,
+    kinds: list[str] = (),
+    stride: int = 1,
+) -> None:
     """Every output file of the run, into the stage folder."""
     from sim.recorder import write_npz
 
@@ -207,6 +257,15 @@ def _write_outputs(world, stage: Path, name: str, csv: bool, render, mode: str) 
         for i, nm in enumerate(progress(world.names, desc="csv")):
             path = safe_join(stage / "csv", nm, ".csv")
             write_openface_csv(path, arrays["poses"][:, i], world.tick_rate)
+    if kinds:
+        from sim.rig.exports import write_exports
+        from sim.rig.live import world_neutral
+        from sim.rig.take import takes_from_aligned
+
+        takes = takes_from_aligned(
+            list(world.names), arrays["poses"], world_neutral(world), arrays["times"]
+        )
+        write_exports(stage, kinds, takes, world.tick_rate / stride)
     if render is not None:
         safe_join(stage, name)  # the renderer makes NAME.png / NAME.mp4
         render(arrays, stage, name, mode)

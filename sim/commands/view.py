@@ -24,6 +24,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="let include: read mind map files outside the scene's folder tree",
     )
+    p.add_argument(
+        "--stream",
+        default=None,
+        metavar="URL",
+        help="publish AUs live: zmq://HOST:PORT, osc://HOST:PORT",
+    )
     p.add_argument("--frames", type=int, default=None, help=argparse.SUPPRESS)  # automation
     p.set_defaults(func=cmd_view)
 
@@ -40,6 +46,27 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
+def _streaming_factory(url: str):
+    """A world factory whose worlds publish every tick on one stream (opened once)."""
+    from sim.rig.live import StreamingWorld, world_neutral
+    from sim.rig.stream import open_stream
+    from sim.viewer.window import default_world
+
+    holder: dict = {}
+
+    def factory(scene, seed):
+        world = default_world(scene, seed)
+        if "stream" not in holder:
+            try:
+                holder["stream"] = open_stream(url, world_neutral(world))
+            except BaseException:
+                world.close()
+                raise
+        return StreamingWorld(world, holder["stream"])
+
+    return factory, holder
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     from sim.viewer.window import SPEEDS, Viewer
 
@@ -51,12 +78,32 @@ def cmd_view(args: argparse.Namespace) -> int:
         raise InputError(f"expected a seed >= 0, got {args.seed}", "--seed")
     if args.frames is not None and args.frames < 0:
         raise InputError(f"expected a number of frames >= 0, got {args.frames}", "--frames")
-    outside = args.allow_include_outside
-    with Viewer(args.scene, seed=args.seed, size=size, allow_include_outside=outside) as viewer:
-        viewer.speed_index = SPEEDS.index(args.speed)
-        viewer.paused = args.paused
-        viewer.run(frames=args.frames)
-        summary = viewer.summary()
+    factory, stream = None, None
+    if args.stream:
+        from sim.rig.stream import parse_url
+
+        parse_url(args.stream)  # a bad URL is said before the window opens
+        factory, holder = _streaming_factory(args.stream)
+    try:
+        outside = args.allow_include_outside
+        with Viewer(
+            args.scene,
+            seed=args.seed,
+            size=size,
+            world_factory=factory,
+            allow_include_outside=outside,
+        ) as viewer:
+            viewer.speed_index = SPEEDS.index(args.speed)
+            viewer.paused = args.paused
+            viewer.run(frames=args.frames)
+            summary = viewer.summary()
+    finally:
+        if factory is not None:
+            stream = holder.get("stream")
+            if stream is not None:
+                stream.close()
+    if stream is not None:
+        summary["stream"] = {"url": args.stream, "sent": stream.sent, "dropped": stream.dropped}
     if args.json:
         print_json(summary)
     return 0
