@@ -1,0 +1,114 @@
+"""Recording systems of a bake's behaviour pass: they read the tables and never write them.
+
+``ScheduleRecorder`` runs between idle and playback (``systems/order.py``): by then this
+tick's clips are started and idle poses written, and playback, whose rule the face pass
+replays, has not run. ``KeyframeRecorder`` runs last: moods of the tick and, every K
+ticks, the recursive face state for the face pass to start from.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import esper
+import numpy as np
+
+from sim.bake.schedule import ScheduleBuilder, keyframe_of
+from sim.frames import FrameStore
+from sim.motion.idle import IdleState
+from sim.tables import FaceState, FaceTable, MoodTable
+from sim.tick import Clock
+
+_IDLE_READS = frozenset({"idle.prev", "idle.cur", "idle.last_rows", "idle.last_w"})
+
+
+class BakeSink(Protocol):
+    """Where the big per-tick parts of a behaviour pass go (a Zarr store, or memory)."""
+
+    def keyframe(self, index: int, columns: dict[str, np.ndarray]) -> None: ...
+
+    def mood(self, tick: int, mood: np.ndarray) -> None: ...
+
+
+class ScheduleRecorder(esper.Processor):
+    """Append this tick's new clips, clip starts, idle writes and idle hops."""
+
+    READS = frozenset({"face.state", "face.cursor", "face.clip_id"}) | _IDLE_READS
+    WRITES: frozenset[str] = frozenset()
+
+    def __init__(
+        self,
+        face: FaceTable,
+        store: FrameStore,
+        idle: IdleState | None,
+        clock: Clock,
+        builder: ScheduleBuilder,
+    ) -> None:
+        self.face, self.store, self.idle, self.clock, self.builder = (
+            face, store, idle, clock, builder,
+        )  # fmt: skip
+        self.seen_clips = 0
+        self.prev = None if idle is None else idle.prev.copy()
+        self.cur = None if idle is None else idle.cur.copy()
+        self.seen_write = None if idle is None else idle.last_rows
+
+    def process(self, dt: float) -> None:
+        f, st, b, t = self.face, self.store, self.builder, self.clock.tick
+        for cid in range(self.seen_clips, len(st.clips)):
+            c = st.clips[cid]
+            b.clips.append(st.frames[c.offset : c.offset + c.length].copy())
+        self.seen_clips = len(st.clips)
+        # started this tick: playing, cursor not yet advanced by playback
+        rows = np.flatnonzero((f.state == FaceState.PLAYING) & (f.cursor == 0))
+        if rows.size:
+            b.starts.append((t, rows, f.clip_id[rows].copy()))
+        s = self.idle
+        if s is None:
+            return
+        moved = np.flatnonzero((s.prev != self.prev).any(axis=0) | (s.cur != self.cur).any(axis=0))
+        if moved.size:
+            b.hops.append((t, moved, s.prev[:, moved].T.copy(), s.cur[:, moved].T.copy()))
+            self.prev[:, moved] = s.prev[:, moved]
+            self.cur[:, moved] = s.cur[:, moved]
+        # write_poses stores a new rows array each call: the same object means idle
+        # did not write this tick (every face was playing)
+        if s.last_rows is not self.seen_write:
+            self.seen_write = s.last_rows
+            if s.last_rows.size:
+                b.idle.append((t, s.last_rows.copy(), s.last_w.copy()))
+
+
+class KeyframeRecorder(esper.Processor):
+    """After the tick: hand its moods and, every K ticks, a keyframe to the sink."""
+
+    READS = frozenset(
+        {"face.pose", "face.offset", "face.cursor", "face.clip_id", "face.state"}
+        | {"mood.mood", "idle.prev", "idle.cur"}
+    )
+    WRITES: frozenset[str] = frozenset()
+
+    def __init__(
+        self,
+        face: FaceTable,
+        mood: MoodTable,
+        idle: IdleState | None,
+        clock: Clock,
+        every: int,
+        sink: BakeSink,
+    ) -> None:
+        self.face, self.mood, self.idle, self.clock = face, mood, idle, clock
+        self.every, self.sink = every, sink
+
+    def snapshot(self) -> dict[str, np.ndarray]:
+        """The face state before the next tick (keyframe columns)."""
+        f, s = self.face, self.idle
+        return keyframe_of(
+            f.pose, f.offset, f.cursor, f.clip_id, f.state == FaceState.PLAYING,
+            None if s is None else s.prev, None if s is None else s.cur,
+        )  # fmt: skip
+
+    def process(self, dt: float) -> None:
+        t = self.clock.tick
+        self.sink.mood(t, self.mood.mood)
+        if (t + 1) % self.every == 0:
+            self.sink.keyframe((t + 1) // self.every, self.snapshot())
