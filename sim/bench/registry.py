@@ -8,6 +8,7 @@ MODULES = (
     "sim.bench.bench_mood",
     "sim.bench.bench_crowd",
     "sim.bench.bench_render",
+    "sim.bench.bench_mindmap",
     "sim.bench.bench_rig",
     "sim.bench.bench_bake",
 )
