@@ -101,10 +101,14 @@ def test_svg_has_a_shape_per_node_and_escapes_names(tmp_path):
     assert len(circles) == 1 + 7 + len(mm.actions) + len(mm.representative)
     assert len(root.findall(f"{ns}polygon")) == len(mm.stimuli)
     hostile = tmp_path / "odd.yaml"
-    hostile.write_text('name: "<b>&x"\nstimuli:\n  "a<script>": {fear: 0.5}\n')
+    hostile.write_text('stimuli:\n  "a<script>": {fear: 0.5}\n')
+    import dataclasses
+
     from sim.viewer.mindmap_svg import to_svg
 
-    text = to_svg([load_mindmap_file(hostile)])
+    # a map's own name must be a safe file name when loaded (sim.names): set it directly
+    odd = dataclasses.replace(load_mindmap_file(hostile), name="<b>&x")
+    text = to_svg([odd])
     ET.fromstring(text)  # still well-formed
     assert "&lt;script&gt;" in text and "<script>" not in text
 
