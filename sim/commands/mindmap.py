@@ -37,20 +37,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     show.add_argument("--name", help="with a scene: the mind map to show (default: all)")
     show.add_argument("--out", metavar="PATH", help="write to PATH instead of stdout")
     show.add_argument("--json", action="store_true", help="print the parsed map(s) as JSON")
+    show.add_argument(
+        "--allow-include-outside",
+        action="store_true",
+        help="let include: read files outside the file's folder tree",
+    )
     show.set_defaults(func=run_show)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
-def _load(path: str, name: str | None) -> tuple[dict, bool]:
+def _load(path: str, name: str | None, outside: bool = False) -> tuple[dict, bool]:
     """Mind maps by name from FILE, and whether FILE was a scene."""
-    from sim.behaviour.mindmap_yaml import load_mindmap_file
+    from sim.behaviour.mindmap_yaml import IncludePolicy, load_mindmap_file
     from sim.yamlio import load_yaml
 
     root = load_yaml(path, MindMapError)
     if isinstance(root, dict) and "mindmaps" in root:
         from sim.scene import load_scene
 
-        maps = dict(load_scene(path).mindmaps)
+        maps = dict(load_scene(path, allow_include_outside=outside).mindmaps)
         if name is not None:
             if name not in maps:
                 raise InputError(
@@ -60,7 +65,8 @@ def _load(path: str, name: str | None) -> tuple[dict, bool]:
         return maps, True
     if name is not None:
         raise InputError(f"{path} is one mind map file, not a scene; drop --name", "--name")
-    mm = load_mindmap_file(Path(path), emotions=None)
+    policy = IncludePolicy(Path(path).parent, allow_outside=outside)
+    mm = load_mindmap_file(Path(path), emotions=None, includes=policy)
     return {mm.name: mm}, False
 
 
@@ -69,9 +75,9 @@ def run_show(args: argparse.Namespace) -> int:
 
     if args.format == "png" and not args.out and not args.json:
         raise InputError("png writes a file: add --out map.png", "--format")
-    maps, scene = _load(args.file, args.name)
+    maps, scene = _load(args.file, args.name, args.allow_include_outside)
     if args.format == "png" and not args.json:
-        return _show_png(args.file, maps, scene, args.out)
+        return _show_png(args.file, maps, scene, args.out, args.allow_include_outside)
     if args.json:
         data = {n: to_dict(m) for n, m in maps.items()}
         print_json({"mindmaps": data} if scene else next(iter(data.values())))
@@ -96,10 +102,10 @@ def run_show(args: argparse.Namespace) -> int:
     return 0
 
 
-def _show_png(path: str, maps: dict, scene: bool, out: str) -> int:
+def _show_png(path: str, maps: dict, scene: bool, out: str, outside: bool = False) -> int:
     from sim.viewer.mindmap_png import render_mindmaps
 
-    personality = _scene_personality(path) if scene else None
+    personality = _scene_personality(path, outside) if scene else None
     try:
         render_mindmaps(list(maps.values()), out, personality=personality)
     except OSError as exc:  # unwritable place: nothing was replaced
@@ -108,13 +114,13 @@ def _show_png(path: str, maps: dict, scene: bool, out: str) -> int:
     return 0
 
 
-def _scene_personality(path: str) -> dict:
+def _scene_personality(path: str, outside: bool = False) -> dict:
     """Mean personality (E,) of the characters using each mind map of a scene."""
     import numpy as np
 
     from sim.scene import load_scene
 
-    sc = load_scene(path)
+    sc = load_scene(path, allow_include_outside=outside)
     sums: dict[str, list] = {}
     for c in sc.characters:
         sums.setdefault(c.mindmap, []).append(np.asarray(c.personality, np.float64))

@@ -21,6 +21,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--paused", action="store_true", help="start paused")
     p.add_argument("--json", action="store_true", help="print a session summary as JSON")
     p.add_argument(
+        "--allow-include-outside",
+        action="store_true",
+        help="let include: read mind map files outside the scene's folder tree",
+    )
+    p.add_argument(
         "--stream",
         default=None,
         metavar="URL",
@@ -81,7 +86,14 @@ def cmd_view(args: argparse.Namespace) -> int:
         parse_url(args.stream)  # a bad URL is said before the window opens
         factory, holder = _streaming_factory(args.stream)
     try:
-        with Viewer(args.scene, seed=args.seed, size=size, world_factory=factory) as viewer:
+        outside = args.allow_include_outside
+        with Viewer(
+            args.scene,
+            seed=args.seed,
+            size=size,
+            world_factory=factory,
+            allow_include_outside=outside,
+        ) as viewer:
             viewer.speed_index = SPEEDS.index(args.speed)
             viewer.paused = args.paused
             viewer.run(frames=args.frames)
