@@ -8,3 +8,6 @@ MODULES = (
     "bench.bench_crowd",
     "bench.bench_render",
 )
+
+#: ``crowdface bench --peers``: the peer frameworks (slow, Mesa optional); not in a plain run.
+PEERS = ("bench.bench_peers",)

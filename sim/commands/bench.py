@@ -18,6 +18,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quick", action="store_true", help="fewer repeats and smaller inputs")
     p.add_argument("--only", nargs="+", metavar="NAME", help="record names to run")
     p.add_argument("--json", action="store_true", help="print records as JSON")
+    p.add_argument(
+        "--peers",
+        action="store_true",
+        help="only the peer benchmark: the same mood + contagion model in Mesa and esper",
+    )
     p.set_defaults(func=run)
 
 
@@ -42,11 +47,14 @@ def _rerun_single_threaded(argv: list[str]) -> int:
 def run(args: argparse.Namespace) -> int:
     if os.environ.get(_CHILD) != "1":
         argv = (["--quick"] if args.quick else []) + (["--json"] if args.json else [])
+        argv += ["--peers"] if args.peers else []
         argv += ["--only", *args.only] if args.only else []
         return _rerun_single_threaded(argv)
-    from bench.registry import MODULES
+    from bench.registry import MODULES, PEERS
 
-    benches = [b for m in MODULES for b in importlib.import_module(m).BENCHMARKS]
+    # a plain run leaves out the slow peer benchmark; --only may name its records
+    modules = PEERS if args.peers else (MODULES + PEERS if args.only else MODULES)
+    benches = [b for m in modules for b in importlib.import_module(m).BENCHMARKS]
     known = {n for b in benches for n in b.names}
     if args.only:
         unknown = sorted(set(args.only) - known)
