@@ -7,6 +7,7 @@ MODULES = (
     "bench.bench_mood",
     "bench.bench_crowd",
     "bench.bench_render",
+    "bench.bench_demo",
 )
 
 #: ``crowdface bench --peers``: the peer frameworks (slow, Mesa optional); not in a plain run.

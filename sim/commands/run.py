@@ -15,6 +15,7 @@ import shutil
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -114,11 +115,14 @@ def _renderer(mode: str):
 def _write_outputs(world, out: Path, name: str, csv: bool, render, mode: str) -> list[str]:
     out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".run-", dir=out))
+    # Deflating the tracks (zlib releases the GIL) overlaps the rendering: the same
+    # bytes, written while the video is drawn and encoded.
+    pool = ThreadPoolExecutor(max_workers=1)
     try:
         from sim.recorder import write_npz
 
         arrays = world.tracks.arrays(world)
-        write_npz(tmp / "tracks.npz", arrays)
+        npz = pool.submit(write_npz, tmp / "tracks.npz", arrays)
         with open(tmp / "events.jsonl", "w", encoding="utf-8") as fh:
             for rec in world.events:
                 fh.write(json.dumps(rec, separators=(",", ":")) + "\n")
@@ -132,6 +136,7 @@ def _write_outputs(world, out: Path, name: str, csv: bool, render, mode: str) ->
                 )
         if render is not None:
             render(arrays, tmp, name, mode)
+        npz.result()
         written = []
         for path in sorted(tmp.rglob("*")):
             if path.is_file():
@@ -142,6 +147,7 @@ def _write_outputs(world, out: Path, name: str, csv: bool, render, mode: str) ->
                 written.append(str(dest))
         return written
     finally:
+        pool.shutdown(wait=True)
         shutil.rmtree(tmp, ignore_errors=True)
 
 

@@ -57,7 +57,9 @@ def open_video(
             quality=7,
             macro_block_size=16,
             ffmpeg_log_level="error",
-            output_params=["-movflags", "+faststart"],
+            # superfast: about a third less encoder time than the default (medium) for
+            # these flat frames, at a somewhat larger file
+            output_params=["-movflags", "+faststart", "-preset", "superfast"],
         )
         try:
             gen.send(None)  # start ffmpeg
