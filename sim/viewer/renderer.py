@@ -1,13 +1,21 @@
 """The crowd renderer: every face of the crowd in ONE instanced draw call.
 
-Per-instance data lives in shader storage buffers: the poses (N * L vec2, face pixels),
-the faces (position and anchor) and the tints (RGBA8). The vertex shader turns
+Per-instance data lives in shader storage buffers: the faces (position and anchor), the
+tints (RGBA8) and two weighted references per face into a frame store of (F, L) vec2
+face pixels, from which the vertex shader composes the landmarks (``compose.glsl``,
+numpy twin ``sim.framerefs.compose_refs``). ``draw_refs`` keeps the frame store on the
+GPU (``write_frames`` uploads rows when they change: clip frames once, per-face rows at
+an idle hop or a clip start), so a frame uploads 36 bytes per face; ``draw`` takes
+ready poses (N, L, 2), uploads them as the store and draws face i from row i. The
+vertex shader turns
 ``gl_VertexID`` into (primitive, corner) through a static primitive table (points, then
 contour segments), so points and lines come out of the same call: each primitive is an
 anti-aliased quad (4 indexed vertices). Faces under ``LINES_BELOW_PX`` on screen are
 drawn in lines mode instead (GL_LINES, contour segments only, 2 vertices each), where
 quads would be sub-pixel anyway: still one call, indexed by landmark so each landmark
-is shaded once (68 vertices a face instead of 524 in quads mode).
+is shaded once (68 vertices a face instead of 524 in quads mode). Faces under
+``IMPOSTOR_BELOW_PX`` are one tinted disc each (4 vertices): at that size nothing but
+the mood colour reads, and rasterising 68 landmarks into a few pixels is what cost.
 """
 
 from __future__ import annotations
@@ -17,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from sim.framerefs import K, identity_refs
 from sim.viewer.camera import Camera
 from sim.viewer.contours import primitive_table
 from sim.viewer.layout import Layout
@@ -28,6 +37,15 @@ VERTS_PER_PRIM = 6
 FLAG_SELECTED = 1
 #: Faces shorter than this on screen (pixels) are drawn in lines mode.
 LINES_BELOW_PX = 32.0
+#: Faces shorter than this on screen (pixels) are drawn as one disc each.
+IMPOSTOR_BELOW_PX = 8.0
+#: Bytes per face of the references (two int32 rows, two float32 weights).
+REF_BYTES = 16
+
+
+def impostor_px(face_px: float) -> float:
+    """Disc diameter in pixels for faces ``face_px`` pixels tall on screen."""
+    return float(np.clip(0.8 * face_px, 1.5, IMPOSTOR_BELOW_PX))
 
 
 def line_px(face_px: float) -> float:
@@ -44,8 +62,9 @@ class CrowdRenderer:
     """Draws N faces of L landmarks each.
 
     ``draw_calls`` counts the GL draw calls this renderer issued; ``last_upload_bytes``
-    is what the last ``draw`` wrote to GL buffers, ``last_instances`` how many faces it
-    drew (after culling) and ``last_mode`` "quads" or "lines".
+    is what the last ``draw`` / ``draw_refs`` wrote to GL buffers (frame-store rows
+    written since the draw before included), ``last_instances`` how many faces it drew
+    (after culling) and ``last_mode`` "quads", "lines" or "impostors".
     """
 
     def __init__(self, ctx: Any, n_landmarks: int = 68) -> None:
@@ -63,9 +82,15 @@ class CrowdRenderer:
         quad = np.array([0, 1, 2, 0, 2, 3], np.uint32)
         corners = (4 * np.arange(self.n_prims, dtype=np.uint32)[:, None] + quad).ravel()
         self._index = ctx.buffer(corners.tobytes())
-        self._poses = ctx.buffer(reserve=8, dynamic=True)
+        self._poses = ctx.buffer(reserve=8, dynamic=True)  # frame store of ``draw``
+        self._frames = ctx.buffer(reserve=8, dynamic=True)  # frame store of ``draw_refs``
+        self.frame_rows = 0  # rows the ``draw_refs`` store holds
         self._faces = ctx.buffer(reserve=16, dynamic=True)
         self._tints = ctx.buffer(reserve=4, dynamic=True)
+        self._refs = ctx.buffer(reserve=REF_BYTES, dynamic=True)
+        self._identity = ctx.buffer(reserve=REF_BYTES)  # face i -> row i, for ``draw``
+        self._identity_n = 0
+        self._impostor_index = ctx.buffer(quad.tobytes())
         self.vao = ctx.vertex_array(
             self.program, [], index_buffer=self._index, index_element_size=4
         )
@@ -74,7 +99,11 @@ class CrowdRenderer:
         self.vao_lines = ctx.vertex_array(
             self.program, [], index_buffer=self._line_index, index_element_size=4
         )
+        self.vao_impostor = ctx.vertex_array(
+            self.program, [], index_buffer=self._impostor_index, index_element_size=4
+        )
         self._moderngl = moderngl
+        self._written = 0  # frame-store bytes written since the last draw
         self.draw_calls = 0
         self.last_upload_bytes = 0
         self.last_mode = "quads"
@@ -116,30 +145,136 @@ class CrowdRenderer:
         cull : bool
             Upload and draw only the faces near the viewport.
         """
-        mgl = self._moderngl
         poses, positions, colors = self._check(poses, positions, colors, layout)
         self.last_instances = len(poses)
         if cull:
             keep = self.visible(positions, camera, layout, viewport)
             if keep is not None:
                 idx = np.nonzero(keep)[0]
-                if selected is not None:
-                    hit = np.searchsorted(idx, selected)
-                    selected = int(hit) if hit < len(idx) and idx[hit] == selected else None
+                selected = _selected_in(idx, selected)
                 poses, positions, colors = poses[idx], positions[idx], colors[idx]
                 layout = replace(layout, anchors=layout.anchors[idx])
                 self.last_instances = len(idx)
         n = self._upload(poses, positions, colors, layout, selected)
-        lines_mode = lod and lines and self.lines_mode(camera, layout)
-        first = 0 if points and not lines_mode else self.n_points
-        count = (self.n_prims if lines else self.n_points) - first
-        if n == 0 or count <= 0:
+        self._render(n, camera, layout, viewport, points, lines, lod)
+
+    def draw_refs(
+        self,
+        refs: np.ndarray,
+        weights: np.ndarray,
+        positions: np.ndarray,
+        colors: np.ndarray,
+        camera: Camera,
+        layout: Layout,
+        viewport: tuple[int, int],
+        *,
+        selected: int | None = None,
+        points: bool = True,
+        lines: bool = True,
+        lod: bool = True,
+        cull: bool = True,
+    ) -> None:
+        """Draw the crowd composed from the frame store (``write_frames``), one draw call.
+
+        Parameters
+        ----------
+        refs : array_like, shape (N, 2), int
+            Frame-store rows per face (``sim.framerefs``), each below ``frame_rows``.
+        weights : array_like, shape (N, 2), float
+            Their weights: face i = ``w0 * frames[r0] + w1 * frames[r1]``.
+        positions, colors, camera, layout, viewport, selected, points, lines, lod, cull
+            As in ``draw``.
+        """
+        r = np.asarray(refs)
+        w = np.asarray(weights, np.float32)
+        p = np.asarray(positions, np.float32)
+        c = np.asarray(colors, np.float32)
+        n = len(p)
+        if r.shape != (n, K) or w.shape != (n, K):
+            raise ValueError(
+                f"expected refs and weights of shape ({n}, {K}), got {r.shape}, {w.shape}"
+            )
+        if c.shape != (n, 3) or layout.anchors.shape != (n, 2) or p.shape != (n, 2):
+            raise ValueError(
+                f"expected positions ({n}, 2), colors ({n}, 3) and {n} anchors, "
+                f"got {p.shape}, {c.shape} and {layout.anchors.shape}"
+            )
+        if n and (r.min() < 0 or r.max() >= self.frame_rows):
+            raise ValueError(
+                f"expected refs in [0, {self.frame_rows}) (rows written), "
+                f"got [{r.min()}, {r.max()}]"
+            )
+        self.last_instances = n
+        if cull:
+            keep = self.visible(p, camera, layout, viewport)
+            if keep is not None:
+                idx = np.nonzero(keep)[0]
+                selected = _selected_in(idx, selected)
+                r, w, p, c = r[idx], w[idx], p[idx], c[idx]
+                layout = replace(layout, anchors=layout.anchors[idx])
+                self.last_instances = len(idx)
+        packed = np.empty((len(p), 4), np.int32)
+        packed[:, :2] = r
+        packed[:, 2:] = w.view(np.int32)
+        uploaded = self._write_faces(p, c, layout, selected)
+        uploaded += self._write(self._refs, packed)
+        self.last_upload_bytes = uploaded + self._written
+        self._written = 0
+        self._render(len(p), camera, layout, viewport, points, lines, lod, frames=self._frames)
+
+    def write_frames(self, start: int, frames: np.ndarray) -> None:
+        """Write ``frames`` (M, L, 2) into rows ``start .. start + M`` of the store.
+
+        The store grows as needed (rows already written are kept).
+        """
+        f = np.ascontiguousarray(frames, np.float32)
+        if f.ndim != 3 or f.shape[1:] != (self.n_landmarks, 2):
+            raise ValueError(f"expected frames of shape (M, {self.n_landmarks}, 2), got {f.shape}")
+        if start < 0:
+            raise ValueError(f"expected a start row >= 0, got {start}")
+        end = start + len(f)
+        row = self.n_landmarks * 8
+        if end * row > self._frames.size:
+            bigger = self.ctx.buffer(reserve=max(2 * self._frames.size, end * row), dynamic=True)
+            if self.frame_rows:
+                self.ctx.copy_buffer(bigger, self._frames, self.frame_rows * row)
+            self._frames.release()
+            self._frames = bigger
+        if len(f):
+            self._frames.write(f, offset=start * row)
+            self._written += f.nbytes
+        self.frame_rows = max(self.frame_rows, end)
+
+    def write_frame_rows(self, rows: np.ndarray, frames: np.ndarray) -> None:
+        """Write ``frames`` (M, L, 2) into the store's rows ``rows`` (M,), in runs."""
+        rows = np.asarray(rows, np.int64)
+        f = np.asarray(frames, np.float32)
+        if len(rows) != len(f):
+            raise ValueError(f"expected one frame per row, got {len(rows)} rows, {len(f)} frames")
+        if not len(rows):
             return
-        self.set_uniforms(self.program, camera, layout, viewport, lines_mode=lines_mode)
-        self._bind()
+        order = np.argsort(rows, kind="stable")
+        rows, f = rows[order], f[order]
+        breaks = np.flatnonzero(np.diff(rows) != 1) + 1
+        for lo, hi in zip(np.r_[0, breaks], np.r_[breaks, len(rows)], strict=True):
+            self.write_frames(int(rows[lo]), f[lo:hi])
+
+    def _render(self, n, camera, layout, viewport, points, lines, lod, frames=None) -> None:
+        mgl = self._moderngl
+        mode = self.mode(camera, layout) if lod else "quads"
+        if mode == "lines" and not lines:
+            mode = "quads"
+        first = 0 if points and mode == "quads" else self.n_points
+        count = (self.n_prims if lines else self.n_points) - first
+        if n == 0 or (count <= 0 and mode != "impostors"):
+            return
+        self.set_uniforms(self.program, camera, layout, viewport, mode=mode)
+        self._bind(frames)
         self.ctx.enable(mgl.BLEND)
         self.ctx.blend_func = mgl.SRC_ALPHA, mgl.ONE_MINUS_SRC_ALPHA
-        if lines_mode:
+        if mode == "impostors":
+            self.vao_impostor.render(mgl.TRIANGLES, vertices=6, instances=n)
+        elif mode == "lines":
             self.vao_lines.render(mgl.LINES, vertices=2 * count, instances=n)
         else:
             self.vao.render(
@@ -148,7 +283,7 @@ class CrowdRenderer:
                 first=first * VERTS_PER_PRIM,
                 instances=n,
             )
-        self.last_mode = "lines" if lines_mode else "quads"
+        self.last_mode = mode
         self.draw_calls += 1
 
     @staticmethod
@@ -165,8 +300,15 @@ class CrowdRenderer:
         return None if keep.all() else keep
 
     def lines_mode(self, camera: Camera, layout: Layout) -> bool:
-        """Whether faces are small enough on screen for lines mode."""
+        """Whether faces are small enough on screen for lines mode (or impostors)."""
         return self.n_prims > self.n_points and layout.face_px(camera.zoom) < LINES_BELOW_PX
+
+    def mode(self, camera: Camera, layout: Layout) -> str:
+        """Level of detail for the faces' size on screen: "quads", "lines" or "impostors"."""
+        px = layout.face_px(camera.zoom)
+        if px < IMPOSTOR_BELOW_PX:
+            return "impostors"
+        return "lines" if self.lines_mode(camera, layout) else "quads"
 
     def set_uniforms(
         self,
@@ -176,9 +318,14 @@ class CrowdRenderer:
         viewport: tuple[int, int],
         *,
         lines_mode: bool = False,
+        mode: str | None = None,
     ) -> None:
-        """Camera, layout and line widths into ``program`` (the crowd shader or a copy)."""
+        """Camera, layout and line widths into ``program`` (the crowd shader or a copy).
+
+        ``mode`` ("quads", "lines", "impostors") wins over ``lines_mode``.
+        """
         face_h = layout.face_px(camera.zoom)
+        mode = mode or ("lines" if lines_mode else "quads")
         values = {
             "u_cam_center": tuple(float(v) for v in camera.center),
             "u_zoom": float(camera.zoom),
@@ -187,7 +334,9 @@ class CrowdRenderer:
             "u_landmarks": self.n_landmarks,
             "u_line_px": line_px(face_h),
             "u_point_px": point_px(face_h),
-            "u_lines_mode": bool(lines_mode),
+            "u_lines_mode": mode == "lines",
+            "u_impostor_mode": mode == "impostors",
+            "u_impostor_px": impostor_px(face_h),
         }
         for name, value in values.items():
             if name in program:
@@ -206,11 +355,18 @@ class CrowdRenderer:
         self._bind()
         return n
 
-    def _bind(self) -> None:
-        self._poses.bind_to_storage_buffer(0)
+    def _bind(self, frames=None) -> None:
+        """Bind the buffers: ``frames`` given, the ``draw_refs`` store and references;
+        else the ``draw`` poses, face i drawn from row i."""
+        if frames is None:
+            frames, refs = self._poses, self._identity
+        else:
+            refs = self._refs
+        frames.bind_to_storage_buffer(0)
         self._faces.bind_to_storage_buffer(1)
         self._tints.bind_to_storage_buffer(2)
         self._prims.bind_to_storage_buffer(3)
+        refs.bind_to_storage_buffer(4)
 
     def _check(self, poses, positions, colors, layout: Layout):
         q = np.asarray(poses, dtype=np.float32)
@@ -233,31 +389,57 @@ class CrowdRenderer:
         if n == 0:
             self.last_upload_bytes = 0
             return 0
+        uploaded = self._write_faces(p, c, layout, selected) + self._write(self._poses, q)
+        if self._identity_n < n:  # face i -> row i, written once per crowd size
+            refs, weights = identity_refs(n)
+            packed = np.concatenate([refs, weights.view(np.int32)], axis=1)
+            uploaded += self._write(self._identity, packed)
+            self._identity_n = n
+        self.last_upload_bytes = uploaded
+        return n
+
+    def _write_faces(self, p, c, layout: Layout, selected: int | None) -> int:
+        n = len(p)
         faces = np.empty((n, 4), np.float32)
         faces[:, :2] = p
         faces[:, 2:] = layout.anchors
         flags = np.zeros(n, np.uint32)
         if selected is not None and 0 <= selected < n:
             flags[selected] = FLAG_SELECTED
-        tints = pack_rgba8(c, flags)
-        self.last_upload_bytes = 0
-        for buf, arr in ((self._poses, q), (self._faces, faces), (self._tints, tints)):
-            if buf.size < arr.nbytes:
-                buf.orphan(arr.nbytes)
+        return self._write(self._faces, faces) + self._write(self._tints, pack_rgba8(c, flags))
+
+    @staticmethod
+    def _write(buf, arr: np.ndarray) -> int:
+        arr = np.ascontiguousarray(arr)
+        if buf.size < arr.nbytes:
+            buf.orphan(arr.nbytes)
+        if arr.nbytes:
             buf.write(arr)
-            self.last_upload_bytes += arr.nbytes
-        return n
+        return arr.nbytes
 
     def release(self) -> None:
         for obj in (
             self.vao,
             self.vao_lines,
+            self.vao_impostor,
+            self._impostor_index,
             self._line_index,
             self._index,
             self._poses,
+            self._frames,
+            self._refs,
+            self._identity,
             self._faces,
             self._tints,
             self._prims,
             self.program,
         ):
             obj.release()
+
+
+def _selected_in(idx: np.ndarray, selected: int | None) -> int | None:
+    """Index of face ``selected`` among the kept faces ``idx`` (sorted), or None."""
+    if selected is None:
+        return None
+    hit = np.searchsorted(idx, selected)
+    return int(hit) if hit < len(idx) and idx[hit] == selected else None

@@ -4,15 +4,18 @@
 // screen-space quad with round ends (4 indexed vertices, 6 indices), so points and
 // lines come out of one draw. Lines mode (small faces): GL_LINES indexed by landmark
 // (gl_VertexID = landmark), contour segments only, one vertex per landmark shaded.
-layout(std430, binding = 0) readonly buffer Poses { vec2 pose[]; };  // N * L, face px
+// Impostor mode (tiny faces): one disc per face, 4 vertices, tinted.
+// Landmarks come composed from the frame store (compose.glsl).
 layout(std430, binding = 1) readonly buffer Faces { vec4 face[]; };  // xy position, zw anchor
 layout(std430, binding = 2) readonly buffer Tints { uint tint[]; };  // RGBA8; A bit 0 = selected
 layout(std430, binding = 3) readonly buffer Prims { ivec2 prim[]; };
 
 #include "transform.glsl"
+#include "compose.glsl"
 
-uniform int u_landmarks;
 uniform bool u_lines_mode;
+uniform bool u_impostor_mode;
+uniform float u_impostor_px;  // disc diameter, window pixels
 uniform float u_line_px;   // line width, window pixels
 uniform float u_point_px;  // point diameter, window pixels
 
@@ -27,13 +30,22 @@ const vec2 CORNERS[4] = vec2[4](
 
 void main() {
     vec4 f = face[gl_InstanceID];
-    int base = gl_InstanceID * u_landmarks;
     uint t = tint[gl_InstanceID];
     bool selected = ((t >> 24) & 1u) != 0u;
     vec3 rgb = unpackUnorm4x8(t).rgb;
     v_color = selected ? mix(rgb, vec3(1.0), 0.45) : rgb;
+    if (u_impostor_mode) {
+        vec2 c = CORNERS[gl_VertexID % 4] * vec2(2.0, 1.0) - vec2(1.0, 0.0);  // (-1..1, -1..1)
+        float r = 0.5 * u_impostor_px + 0.5;  // plus half a pixel of soft rim
+        vec2 centre = world_to_window(f.xy);  // the face box centre
+        v_px = c * r;
+        v_len = 0.0;
+        v_core = 0.5 * u_impostor_px;
+        gl_Position = vec4((centre + c * r) / u_viewport * 2.0 - 1.0, 0.0, 1.0);
+        return;
+    }
     if (u_lines_mode) {
-        vec2 w = world_to_window(face_to_world(pose[base + gl_VertexID], f.zw, f.xy));
+        vec2 w = world_to_window(face_to_world(landmark(gl_InstanceID, gl_VertexID), f.zw, f.xy));
         v_px = vec2(0.0);
         v_len = 0.0;
         v_core = 1e6;  // no soft rim: alpha 1
@@ -42,8 +54,8 @@ void main() {
     }
     ivec2 p = prim[gl_VertexID / 4];
     vec2 c = CORNERS[gl_VertexID % 4];
-    vec2 a = world_to_window(face_to_world(pose[base + p.x], f.zw, f.xy));
-    vec2 b = world_to_window(face_to_world(pose[base + p.y], f.zw, f.xy));
+    vec2 a = world_to_window(face_to_world(landmark(gl_InstanceID, p.x), f.zw, f.xy));
+    vec2 b = world_to_window(face_to_world(landmark(gl_InstanceID, p.y), f.zw, f.xy));
 
     float width = (p.x == p.y ? u_point_px : u_line_px) * (selected ? 1.75 : 1.0);
     float core = 0.5 * width;
