@@ -90,7 +90,6 @@ class CrowdRenderer:
         self._refs = ctx.buffer(reserve=REF_BYTES, dynamic=True)
         self._identity = ctx.buffer(reserve=REF_BYTES)  # face i -> row i, for ``draw``
         self._identity_n = 0
-        self._impostor_index = ctx.buffer(quad.tobytes())
         self.vao = ctx.vertex_array(
             self.program, [], index_buffer=self._index, index_element_size=4
         )
@@ -99,9 +98,7 @@ class CrowdRenderer:
         self.vao_lines = ctx.vertex_array(
             self.program, [], index_buffer=self._line_index, index_element_size=4
         )
-        self.vao_impostor = ctx.vertex_array(
-            self.program, [], index_buffer=self._impostor_index, index_element_size=4
-        )
+        self.vao_impostor = ctx.vertex_array(self.program, [])
         self._moderngl = moderngl
         self._written = 0  # frame-store bytes written since the last draw
         self.draw_calls = 0
@@ -123,6 +120,7 @@ class CrowdRenderer:
         lines: bool = True,
         lod: bool = True,
         cull: bool = True,
+        impostors: bool = True,
     ) -> None:
         """Draw the crowd into the bound framebuffer (one draw call).
 
@@ -141,7 +139,8 @@ class CrowdRenderer:
         points, lines : bool
             Which primitives to draw (still one call: a sub-range of the table).
         lod : bool
-            Use lines mode for faces under ``LINES_BELOW_PX`` pixels tall.
+            Use lines mode for faces under ``LINES_BELOW_PX`` pixels tall, and (with
+            ``impostors``) discs under ``IMPOSTOR_BELOW_PX``.
         cull : bool
             Upload and draw only the faces near the viewport.
         """
@@ -156,7 +155,7 @@ class CrowdRenderer:
                 layout = replace(layout, anchors=layout.anchors[idx])
                 self.last_instances = len(idx)
         n = self._upload(poses, positions, colors, layout, selected)
-        self._render(n, camera, layout, viewport, points, lines, lod)
+        self._render(n, camera, layout, viewport, points, lines, lod, impostors)
 
     def draw_refs(
         self,
@@ -173,6 +172,7 @@ class CrowdRenderer:
         lines: bool = True,
         lod: bool = True,
         cull: bool = True,
+        impostors: bool = True,
     ) -> None:
         """Draw the crowd composed from the frame store (``write_frames``), one draw call.
 
@@ -182,7 +182,8 @@ class CrowdRenderer:
             Frame-store rows per face (``sim.framerefs``), each below ``frame_rows``.
         weights : array_like, shape (N, 2), float
             Their weights: face i = ``w0 * frames[r0] + w1 * frames[r1]``.
-        positions, colors, camera, layout, viewport, selected, points, lines, lod, cull
+        positions, colors, camera, layout, viewport, selected, points, lines, lod, cull,
+        impostors
             As in ``draw``.
         """
         r = np.asarray(refs)
@@ -220,7 +221,9 @@ class CrowdRenderer:
         uploaded += self._write(self._refs, packed)
         self.last_upload_bytes = uploaded + self._written
         self._written = 0
-        self._render(len(p), camera, layout, viewport, points, lines, lod, frames=self._frames)
+        self._render(
+            len(p), camera, layout, viewport, points, lines, lod, impostors, frames=self._frames
+        )
 
     def write_frames(self, start: int, frames: np.ndarray) -> None:
         """Write ``frames`` (M, L, 2) into rows ``start .. start + M`` of the store.
@@ -259,9 +262,13 @@ class CrowdRenderer:
         for lo, hi in zip(np.r_[0, breaks], np.r_[breaks, len(rows)], strict=True):
             self.write_frames(int(rows[lo]), f[lo:hi])
 
-    def _render(self, n, camera, layout, viewport, points, lines, lod, frames=None) -> None:
+    def _render(
+        self, n, camera, layout, viewport, points, lines, lod, impostors, frames=None
+    ) -> None:
         mgl = self._moderngl
         mode = self.mode(camera, layout) if lod else "quads"
+        if mode == "impostors" and not impostors:
+            mode = "lines" if self.lines_mode(camera, layout) else "quads"
         if mode == "lines" and not lines:
             mode = "quads"
         first = 0 if points and mode == "quads" else self.n_points
@@ -273,7 +280,8 @@ class CrowdRenderer:
         self.ctx.enable(mgl.BLEND)
         self.ctx.blend_func = mgl.SRC_ALPHA, mgl.ONE_MINUS_SRC_ALPHA
         if mode == "impostors":
-            self.vao_impostor.render(mgl.TRIANGLES, vertices=6, instances=n)
+            self.ctx.enable(mgl.PROGRAM_POINT_SIZE)
+            self.vao_impostor.render(mgl.POINTS, vertices=n)
         elif mode == "lines":
             self.vao_lines.render(mgl.LINES, vertices=2 * count, instances=n)
         else:
@@ -422,7 +430,6 @@ class CrowdRenderer:
             self.vao,
             self.vao_lines,
             self.vao_impostor,
-            self._impostor_index,
             self._line_index,
             self._index,
             self._poses,

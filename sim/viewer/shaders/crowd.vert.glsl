@@ -4,7 +4,9 @@
 // screen-space quad with round ends (4 indexed vertices, 6 indices), so points and
 // lines come out of one draw. Lines mode (small faces): GL_LINES indexed by landmark
 // (gl_VertexID = landmark), contour segments only, one vertex per landmark shaded.
-// Impostor mode (tiny faces): one disc per face, 4 vertices, tinted.
+// Impostor mode (tiny faces): one tinted disc per face, drawn as one GL point per face
+// (face = gl_VertexID, no instancing): llvmpipe shades vertices on one thread, so
+// the fewer the better.
 // Landmarks come composed from the frame store (compose.glsl).
 layout(std430, binding = 1) readonly buffer Faces { vec4 face[]; };  // xy position, zw anchor
 layout(std430, binding = 2) readonly buffer Tints { uint tint[]; };  // RGBA8; A bit 0 = selected
@@ -29,19 +31,19 @@ const vec2 CORNERS[4] = vec2[4](
     vec2(0.0, -1.0), vec2(1.0, -1.0), vec2(1.0, 1.0), vec2(0.0, 1.0));
 
 void main() {
-    vec4 f = face[gl_InstanceID];
-    uint t = tint[gl_InstanceID];
+    int id = u_impostor_mode ? gl_VertexID : gl_InstanceID;
+    vec4 f = face[id];
+    uint t = tint[id];
     bool selected = ((t >> 24) & 1u) != 0u;
     vec3 rgb = unpackUnorm4x8(t).rgb;
     v_color = selected ? mix(rgb, vec3(1.0), 0.45) : rgb;
     if (u_impostor_mode) {
-        vec2 c = CORNERS[gl_VertexID % 4] * vec2(2.0, 1.0) - vec2(1.0, 0.0);  // (-1..1, -1..1)
         float r = 0.5 * u_impostor_px + 0.5;  // plus half a pixel of soft rim
-        vec2 centre = world_to_window(f.xy);  // the face box centre
-        v_px = c * r;
+        v_px = vec2(0.0);  // the fragment shader takes the offset from gl_PointCoord
         v_len = 0.0;
         v_core = 0.5 * u_impostor_px;
-        gl_Position = vec4((centre + c * r) / u_viewport * 2.0 - 1.0, 0.0, 1.0);
+        gl_PointSize = 2.0 * r;
+        gl_Position = vec4(world_to_window(f.xy) / u_viewport * 2.0 - 1.0, 0.0, 1.0);
         return;
     }
     if (u_lines_mode) {
