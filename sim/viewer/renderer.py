@@ -5,8 +5,9 @@ tints (RGBA8) and two weighted references per face into a frame store of (F, L) 
 face pixels, from which the vertex shader composes the landmarks (``compose.glsl``,
 numpy twin ``sim.framerefs.compose_refs``). ``draw_refs`` keeps the frame store on the
 GPU (``write_frames`` uploads rows when they change: clip frames once, per-face rows at
-an idle hop or a clip start), so a frame uploads 36 bytes per face; ``draw`` takes
-ready poses (N, L, 2), uploads them as the store and draws face i from row i. The
+an idle hop or a clip start), so a frame uploads 20 bytes per face plus the rows that
+changed; ``draw`` takes ready poses (N, L, 2), uploads them as the store and draws
+face i from row i. Positions and anchors are uploaded only when they change. The
 vertex shader turns
 ``gl_VertexID`` into (primitive, corner) through a static primitive table (points, then
 contour segments), so points and lines come out of the same call: each primitive is an
@@ -101,6 +102,7 @@ class CrowdRenderer:
         self.vao_impostor = ctx.vertex_array(self.program, [])
         self._moderngl = moderngl
         self._written = 0  # frame-store bytes written since the last draw
+        self._last_faces: np.ndarray | None = None  # what the faces buffer holds
         self.draw_calls = 0
         self.last_upload_bytes = 0
         self.last_mode = "quads"
@@ -414,7 +416,13 @@ class CrowdRenderer:
         flags = np.zeros(n, np.uint32)
         if selected is not None and 0 <= selected < n:
             flags[selected] = FLAG_SELECTED
-        return self._write(self._faces, faces) + self._write(self._tints, pack_rgba8(c, flags))
+        # positions and anchors rarely change (characters stand; culling moves with
+        # the camera): upload them only when they did
+        uploaded = 0
+        if self._last_faces is None or not np.array_equal(faces, self._last_faces):
+            uploaded += self._write(self._faces, faces)
+            self._last_faces = faces
+        return uploaded + self._write(self._tints, pack_rgba8(c, flags))
 
     @staticmethod
     def _write(buf, arr: np.ndarray) -> int:

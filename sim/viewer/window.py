@@ -20,6 +20,7 @@ from sim.viewer import hud
 from sim.viewer.camera import Camera
 from sim.viewer.layout import Layout, make_layout
 from sim.viewer.palette import BACKGROUND, mood_colors
+from sim.viewer.worldframes import WorldFrames
 
 SPEEDS = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
 #: Longest frame time fed to the accumulator (a stall does not fast-forward).
@@ -98,6 +99,7 @@ class Viewer:
             getattr(self.world, "close", lambda: None)()
             close_window(self.window)
             raise
+        self.face_refs = WorldFrames.of(self.world)
         self.camera = Camera()
         self._camera_moved = False
         self.layout: Layout = self._layout()
@@ -203,6 +205,7 @@ class Viewer:
         if close is not None:
             close()
         self.world = world
+        self.face_refs = WorldFrames.of(world)
         if world.poses.shape[1] != self.renderer.n_landmarks:
             from sim.viewer.renderer import CrowdRenderer
 
@@ -366,9 +369,23 @@ class Viewer:
         self.ctx.viewport = (0, 0, *vp)
         self.ctx.clear(*BACKGROUND, 1.0)
         colors = mood_colors(w.moods, w.emotions)
-        self.renderer.draw(
-            w.poses, w.positions, colors, self.camera, self.layout, vp, selected=self.selected
-        )
+        if self.face_refs is not None:  # composed on the GPU: references, not poses
+            self.face_refs.sync(self.renderer)
+            refs, weights = self.face_refs.refs()
+            self.renderer.draw_refs(
+                refs,
+                weights,
+                w.positions,
+                colors,
+                self.camera,
+                self.layout,
+                vp,
+                selected=self.selected,
+            )
+        else:
+            self.renderer.draw(
+                w.poses, w.positions, colors, self.camera, self.layout, vp, selected=self.selected
+            )
         self._draw_overlay(vp)
 
     def _draw_overlay(self, vp: tuple[int, int]) -> None:

@@ -112,7 +112,7 @@ def _crowd(n: int, rows: int, seed: int = 0):
 @pytest.mark.parametrize("px_per_face", [60, 16])
 def test_draw_refs_draws_the_picture_draw_draws(ctx, px_per_face):
     """Same faces through references and through uploaded poses: the same image (quads
-    and lines mode), and a frame of references uploads 36 bytes per face."""
+    and lines mode), and a frame of references uploads 20 bytes per face."""
     n = 36
     frames, refs, weights, pos, colors, lay, poses = _crowd(n, 50)
     size = (6 * px_per_face, 6 * px_per_face)
@@ -127,10 +127,10 @@ def test_draw_refs_draws_the_picture_draw_draws(ctx, px_per_face):
     canvas.crowd.draw_refs(refs, weights, pos, colors, cam, lay, size, selected=7)
     got = canvas.read()
     assert canvas.crowd.last_mode == ("quads" if px_per_face == 60 else "lines")
-    assert canvas.crowd.last_upload_bytes == frames.nbytes + n * 36
+    assert canvas.crowd.last_upload_bytes == frames.nbytes + n * 20
     canvas.begin()
     canvas.crowd.draw_refs(refs, weights, pos, colors, cam, lay, size, selected=7)
-    assert canvas.crowd.last_upload_bytes == n * 36
+    assert canvas.crowd.last_upload_bytes == n * 20  # faces unchanged: not uploaded again
     diff = np.abs(got.astype(int) - want.astype(int))
     assert ink_mask(want).sum() > 0
     assert (diff > 8).mean() < 0.002  # rounding of the sums may move an edge pixel

@@ -114,10 +114,11 @@ def test_one_draw_call_per_frame_for_the_whole_crowd(ctx, monkeypatch, n, mode):
     canvas.crowd.draw(poses, pos, mood_colors(moods, EMOTIONS), cam, lay, size)
     assert calls == [n]  # one call, every face an instance
     assert canvas.crowd.draw_calls == 1 and canvas.crowd.last_mode == mode
-    # poses, faces and tints every frame; face -> row references once per crowd size
+    # poses and tints every frame; faces when they change, face -> row references once
+    # per crowd size
     assert canvas.crowd.last_upload_bytes == n * (68 * 2 * 4 + 16 + 4 + 16)
     canvas.crowd.draw(poses, pos, mood_colors(moods, EMOTIONS), cam, lay, size)
-    assert canvas.crowd.last_upload_bytes == n * (68 * 2 * 4 + 16 + 4)
+    assert canvas.crowd.last_upload_bytes == n * (68 * 2 * 4 + 4)
     ink = ink_mask(canvas.read())
     centres = cam.world_to_screen(pos, size).astype(int)
     lit = [ink[max(y - 4, 0) : y + 4, max(x - 4, 0) : x + 4].any() for x, y in centres]

@@ -1,0 +1,123 @@
+"""A running world's faces as frame-store references, for ``CrowdRenderer.draw_refs``.
+
+The viewer draws a live crowd without uploading its poses: the renderer's frame store
+mirrors what the world already keeps, and each frame sends two references and two
+weights per face (``sim.framerefs``). Store rows, for N faces:
+
+- ``[0, N)``: each face's idle hop start pose, ``[N, 2N)``: its hop change (the
+  idle state's ``base`` and ``delta``), rewritten for the faces whose hop nodes
+  changed since the last sync;
+- ``[2N, 3N)``: each face's clip-start blend offset (``pools.offset``), rewritten
+  for the faces that started a clip;
+- ``[3N, ...)``: the world's clip frame store (``World.store``), appended as clips are
+  added and rewritten whole when it compacts.
+
+A playing face is ``(clip frame, 1) + (blend offset, fade)``, as ``PlaybackSystem``
+composes it, and so is a face in the tick its clip ended (the world shows the last
+frame for that tick); any other face ``(hop start, 1) + (hop change, smoothstep)``,
+the exact idle pose that ``IdleMotion.write_poses`` approximates to ``precision_px``. This reads
+the world and never writes it. A world without idle motion has no hop rows
+(``WorldFrames.of`` gives None) and the viewer draws ``World.poses``.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from sim.motion.idle import IdleState
+from sim.pools import BLEND_FRAMES, PLAYING
+
+
+class FrameSink(Protocol):
+    """Where the rows go: ``CrowdRenderer`` (or a numpy mirror in tests)."""
+
+    def write_frames(self, start: int, frames: np.ndarray) -> None: ...
+
+    def write_frame_rows(self, rows: np.ndarray, frames: np.ndarray) -> None: ...
+
+
+class WorldFrames:
+    """Keeps a ``FrameSink`` in step with ``world`` and gives the per-face references."""
+
+    @classmethod
+    def of(cls, world) -> WorldFrames | None:
+        """For a ``World`` with ``IdleMotion``; None for anything else (idle off, another
+        idle motion, a stand-in): the viewer then draws ``world.poses``."""
+        idle = getattr(world, "idle", None)
+        if not hasattr(world, "store") or not isinstance(getattr(idle, "state", None), IdleState):
+            return None
+        return cls(world)
+
+    def __init__(self, world) -> None:
+        self.world = world
+        self.n = len(world.positions)
+        self._store_used = 0
+        self._store_offsets = np.zeros(0, np.int64)
+        self._hop: np.ndarray | None = None  # (2R, N) prev and cur nodes last written
+        self._clip = np.full(self.n, -2, np.int64)  # clip id whose offset was written
+        self._cursor = np.zeros(self.n, np.float32)
+        self._tick = -1
+        self._playing = np.zeros(self.n, bool)  # at the last tick seen
+        self._tick_cursor = np.zeros(self.n, np.float32)
+        self._ended = np.zeros(0, np.int64)  # faces whose clip ended in the last tick
+
+    def sync(self, sink: FrameSink) -> None:
+        """Write every row that changed since the last ``sync`` into ``sink``."""
+        w, n = self.world, self.n
+        lm = w.poses.shape[1]
+        state = w.idle.state
+        hop = np.concatenate([state.prev, state.cur])
+        changed = (
+            np.arange(n) if self._hop is None else np.flatnonzero((hop != self._hop).any(axis=0))
+        )
+        if len(changed):
+            sink.write_frame_rows(changed, state.base[changed].reshape(-1, lm, 2))
+            sink.write_frame_rows(changed + n, state.delta[changed].reshape(-1, lm, 2))
+            self._hop = hop.copy()
+        p = w.pools
+        if w.tick != self._tick:
+            # a clip ended in the last tick: it was playing, or it started and ended
+            # within the tick (its cursor moved)
+            playing = p.state == PLAYING
+            moved = p.cursor != self._tick_cursor
+            self._ended = np.flatnonzero(~playing & (self._playing | moved))
+            self._playing, self._tick = playing, w.tick
+            self._tick_cursor = p.cursor.copy()
+        started = np.flatnonzero(
+            (p.clip_id != self._clip) | ((p.cursor < self._cursor) & (p.state == PLAYING))
+        )
+        if len(started):
+            sink.write_frame_rows(started + 2 * n, p.offset[started])
+            self._clip[started] = p.clip_id[started]
+        self._cursor[:] = p.cursor
+        st = w.store
+        k = len(self._store_offsets)
+        compacted = st.used < self._store_used or not np.array_equal(
+            st.offsets[:k], self._store_offsets
+        )
+        lo = 0 if compacted else self._store_used
+        if st.used > lo:
+            sink.write_frames(3 * n + lo, st.frames[lo : st.used])
+        self._store_used, self._store_offsets = st.used, st.offsets.copy()
+
+    def refs(self) -> tuple[np.ndarray, np.ndarray]:
+        """References (N, 2) int32 and weights (N, 2) float32 of the faces now."""
+        w, n = self.world, self.n
+        p, st = w.pools, w.store
+        rows = np.arange(n, dtype=np.int32)
+        refs = np.stack([rows, rows + n], axis=1)
+        weights = np.ones((n, 2), np.float32)
+        motion, state = w.idle.motion, w.idle.state
+        u = np.minimum(state.t * (1.0 / motion.move_s), 1.0).astype(np.float32)
+        weights[:, 1] = u * u * (3.0 - 2.0 * u)
+        play = np.union1d(np.flatnonzero(p.state == PLAYING), self._ended)
+        if len(play):
+            cid = p.clip_id[play]
+            cursor = p.cursor[play]
+            frame = np.minimum(cursor.astype(np.int64), st.lengths[cid].astype(np.int64) - 1)
+            refs[play, 0] = 3 * n + st.offsets[cid] + frame
+            refs[play, 1] = 2 * n + play
+            weights[play, 1] = np.where(cursor < BLEND_FRAMES, 1.0 - cursor / BLEND_FRAMES, 0.0)
+        return refs, weights
