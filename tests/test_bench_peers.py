@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bench.peer_esper import EsperModel
-from bench.peer_model import NumpyModel, script, setup
+from sim.bench.peer_esper import EsperModel
+from sim.bench.peer_model import NumpyModel, script, setup
 
 
 def _run(cls, n: int, ticks: int):
@@ -43,7 +43,7 @@ def test_textbook_esper_matches_numpy_tick_for_tick(reference):
 
 def test_mesa_matches_numpy_tick_for_tick(reference):
     pytest.importorskip("mesa")
-    from bench.peer_mesa import MesaModel
+    from sim.bench.peer_mesa import MesaModel
 
     _, want = reference
     _, got = _run(MesaModel, 1_600, 90)

@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
         argv += ["--peers"] if args.peers else []
         argv += ["--only", *args.only] if args.only else []
         return _rerun_single_threaded(argv)
-    from bench.registry import MODULES, PEERS
+    from sim.bench.registry import MODULES, PEERS
 
     # a plain run leaves out the slow peer benchmark; --only may name its records
     modules = PEERS if args.peers else (MODULES + PEERS if args.only else MODULES)

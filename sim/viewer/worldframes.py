@@ -7,7 +7,7 @@ weights per face (``sim.framerefs``). Store rows, for N faces:
 - ``[0, N)``: each face's idle hop start pose, ``[N, 2N)``: its hop change (the
   idle state's ``base`` and ``delta``), rewritten for the faces whose hop nodes
   changed since the last sync;
-- ``[2N, 3N)``: each face's clip-start blend offset (``pools.offset``), rewritten
+- ``[2N, 3N)``: each face's clip-start blend offset (``face.offset``), rewritten
   for the faces that started a clip;
 - ``[3N, ...)``: the world's clip frame store (``World.store``), appended as clips are
   added and rewritten whole when it compacts.
@@ -27,7 +27,9 @@ from typing import Protocol
 import numpy as np
 
 from sim.motion.idle import IdleState
-from sim.pools import BLEND_FRAMES, PLAYING
+from sim.tables import BLEND_FRAMES, FaceState
+
+PLAYING = FaceState.PLAYING
 
 
 class FrameSink(Protocol):
@@ -45,8 +47,8 @@ class WorldFrames:
     def of(cls, world) -> WorldFrames | None:
         """For a ``World`` with ``IdleMotion``; None for anything else (idle off, another
         idle motion, a stand-in): the viewer then draws ``world.poses``."""
-        idle = getattr(world, "idle", None)
-        if not hasattr(world, "store") or not isinstance(getattr(idle, "state", None), IdleState):
+        systems = getattr(world, "systems", {})
+        if not isinstance(getattr(world, "idle", None), IdleState) or "idle" not in systems:
             return None
         return cls(world)
 
@@ -67,7 +69,7 @@ class WorldFrames:
         """Write every row that changed since the last ``sync`` into ``sink``."""
         w, n = self.world, self.n
         lm = w.poses.shape[1]
-        state = w.idle.state
+        state = w.idle
         hop = np.concatenate([state.prev, state.cur])
         changed = (
             np.arange(n) if self._hop is None else np.flatnonzero((hop != self._hop).any(axis=0))
@@ -76,7 +78,7 @@ class WorldFrames:
             sink.write_frame_rows(changed, state.base[changed].reshape(-1, lm, 2))
             sink.write_frame_rows(changed + n, state.delta[changed].reshape(-1, lm, 2))
             self._hop = hop.copy()
-        p = w.pools
+        p = w.tables.face
         if w.tick != self._tick:
             # a clip ended in the last tick: it was playing, or it started and ended
             # within the tick (its cursor moved)
@@ -105,11 +107,11 @@ class WorldFrames:
     def refs(self) -> tuple[np.ndarray, np.ndarray]:
         """References (N, 2) int32 and weights (N, 2) float32 of the faces now."""
         w, n = self.world, self.n
-        p, st = w.pools, w.store
+        p, st = w.tables.face, w.store
         rows = np.arange(n, dtype=np.int32)
         refs = np.stack([rows, rows + n], axis=1)
         weights = np.ones((n, 2), np.float32)
-        motion, state = w.idle.motion, w.idle.state
+        motion, state = w.systems["idle"].motion, w.idle
         u = np.minimum(state.t * (1.0 / motion.move_s), 1.0).astype(np.float32)
         weights[:, 1] = u * u * (3.0 - 2.0 * u)
         play = np.union1d(np.flatnonzero(p.state == PLAYING), self._ended)

@@ -2,19 +2,18 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from viewer_helpers import fake_world
 
+from sim.assembly import build_world
 from sim.framerefs import compose_refs
 from sim.motion.idle import PRECISION_PX
 from sim.scene import load_scene
+from sim.scene.shipped import shipped_scene
 from sim.viewer.worldframes import WorldFrames
-from sim.world import World
 
-PLAZA = Path(__file__).resolve().parents[2] / "scenes" / "plaza.yaml"
+PLAZA = shipped_scene("plaza.yaml")
 
 
 class Mirror:
@@ -45,7 +44,7 @@ def plaza(graph_cache):
     old = os.environ.get("CROWDFACE_CACHE")
     os.environ["CROWDFACE_CACHE"] = graph_cache
     try:
-        world = World(load_scene(PLAZA))
+        world = build_world(load_scene(PLAZA))
     finally:
         if old is None:
             os.environ.pop("CROWDFACE_CACHE")
@@ -72,7 +71,7 @@ def test_references_compose_the_world_s_poses(plaza):
             mirror.written = 0
         got = compose_refs(mirror.frames, *frames.refs())
         worst = max(worst, float(np.abs(got - plaza.poses).max()))
-        played += int((plaza.pools.state == 1).sum())
+        played += int((plaza.tables.face.state == 1).sum())
     assert played > 100  # clips did play
     assert worst <= 2 * PRECISION_PX + 1e-3
     per_face_tick = mirror.written / 299 / len(plaza.names)

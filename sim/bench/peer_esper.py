@@ -1,4 +1,4 @@
-"""The peer model (``bench.peer_model``) in textbook esper: one Processor iterating entities.
+"""The peer model (``sim.bench.peer_model``) in textbook esper: one Processor iterating entities.
 
 Components are plain dataclasses, one entity per agent, and a single
 ``MoodContagionProcessor`` walks the entities each tick, as esper's examples do.
@@ -15,7 +15,7 @@ import esper
 import numpy as np
 from scipy.spatial import cKDTree
 
-from bench.peer_model import (
+from sim.bench.peer_model import (
     ALPHA,
     BETA,
     CONTEXT,

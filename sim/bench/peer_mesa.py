@@ -1,9 +1,9 @@
-"""The peer model (``bench.peer_model``) written idiomatically in Mesa 3.
+"""The peer model (``sim.bench.peer_model``) written idiomatically in Mesa 3.
 
 A ``mesa.Model`` with one ``mesa.Agent`` per character on a ``ContinuousSpace``;
 ``model.step`` runs the phases through ``self.agents.do(...)`` (agent creation
 order, which is row order) and neighbours come from ``space.get_neighbors``. Mesa
-is the optional ``[bench]`` extra: ``import bench.peer_mesa`` fails without it.
+is the optional ``[bench]`` extra: ``import sim.bench.peer_mesa`` fails without it.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import mesa
 import numpy as np
 from mesa.space import ContinuousSpace
 
-from bench.peer_model import (
+from sim.bench.peer_model import (
     ALPHA,
     BETA,
     CONTEXT,

@@ -3,11 +3,11 @@
 One process, one run, at 1k / 10k / 100k agents (a grid 1 m apart, 1% of the agents
 stimulated per second, perception radius 1.6 m, 30 ticks per second):
 
-- ``peers_mesa_ms_*``: ``bench.peer_mesa``, idiomatic Mesa 3 (the ``[bench]`` extra;
+- ``peers_mesa_ms_*``: ``sim.bench.peer_mesa``, idiomatic Mesa 3 (the ``[bench]`` extra;
   skipped with a note when Mesa is not installed);
-- ``peers_esper_ms_*``: ``bench.peer_esper``, textbook esper (one Processor
+- ``peers_esper_ms_*``: ``sim.bench.peer_esper``, textbook esper (one Processor
   iterating entities);
-- ``peers_numpy_ms_*``: ``bench.peer_model.NumpyModel``, plain numpy + cKDTree (the floor);
+- ``peers_numpy_ms_*``: ``sim.bench.peer_model.NumpyModel``, plain numpy + cKDTree (the floor);
 - ``peers_crowdface_mood_ms_*``: crowdface's own perception + stimulus + decay
   systems inside a real ``World`` (``scenes/crowd10k.yaml`` resized, as ``tick_ms_*``):
   the same model plus mind maps, action choice, chains and the event log;
@@ -27,8 +27,8 @@ import time
 
 import numpy as np
 
-from bench.core import Bench, Record
-from bench.peer_model import TICK_RATE, NumpyModel, script, setup
+from sim.bench.core import Bench, Record
+from sim.bench.peer_model import TICK_RATE, NumpyModel, script, setup
 
 SIZES = {"1k": 1_000, "10k": 10_000, "100k": 100_000}
 MOOD_PART = ("perception", "stimulus", "decay")
@@ -47,11 +47,11 @@ def _peer_ms(model, plan: list, warm: int) -> float:
 
 def _crowdface_ms(n: int, ticks: int, warm: int) -> tuple[float, float]:
     """Median (mood + perception part, whole tick) in ms of a real World of n characters."""
-    from bench.bench_crowd import _graphs, _scene
-    from sim.world import World
+    from sim.assembly import build_world
+    from sim.bench.bench_crowd import _graphs, _scene
 
     scene = _scene(n)
-    world = World(scene, graphs=_graphs(scene))
+    world = build_world(scene, graphs=_graphs(scene))
     part = [0.0]
 
     def timed(proc):
@@ -89,14 +89,14 @@ def _crowdface_ms(n: int, ticks: int, warm: int) -> tuple[float, float]:
 
 def _mesa():
     try:
-        from bench.peer_mesa import MesaModel
+        from sim.bench.peer_mesa import MesaModel
     except ImportError:
         return None
     return MesaModel
 
 
 def _peers(quick: bool) -> list[Record]:
-    from bench.peer_esper import EsperModel
+    from sim.bench.peer_esper import EsperModel
 
     warm = int(TICK_RATE * (0.5 if quick else 1.0))
     ticks = warm + int(TICK_RATE * (0.5 if quick else 2.0))

@@ -14,7 +14,7 @@ import sys
 import tempfile
 import time
 
-from bench.core import Bench, Record
+from sim.bench.core import Bench, Record
 
 TARGET_S = 10.0
 
