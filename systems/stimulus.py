@@ -9,9 +9,9 @@ import numpy as np
 
 from components import Affection, Character, Knowledge
 from sim.actions import ActionTable
-from sim.behaviour.choose import choose_action
+from sim.behaviour.choose import ActionChoice, choose_actions
 from sim.behaviour.knowledge import resolve_stimulus
-from sim.behaviour.mindmap import Action, MindMap
+from sim.behaviour.mindmap import MindMap
 from sim.behaviour.mood import ptraits, stimulus_vector, update_mood
 from sim.tables import ClipKind, ContagionTable, FaceTable, MoodTable, PlacementTable
 from sim.tick import Clock, Requests, Stimulus, TickQueues
@@ -28,9 +28,9 @@ class StimulusSystem(esper.Processor):
     there is nobody to feel affection towards, so the action's emotion counts whole
     (scaling it by 1 - lambda would weaken every world event for no reason). Then, in
     one vectorised call per mind map, eq. 2-4 over the batch; the receivers' decay
-    restarts from the new mood (``queues.restarted``, done by ``DecaySystem``). Last, per
-    receiver, choose the performing action, queue its clip and its
-    ``then:`` chain, and log the event. Several stimuli for one receiver in a tick
+    restarts from the new mood (``queues.restarted``, done by ``DecaySystem``). Last, for
+    the batch at once (``choose_actions``), choose the performing actions, queue their
+    clips and ``then:`` chains; and log the events. Several stimuli for one receiver in a tick
     apply in order (one round each).
 
     Parameters
@@ -69,6 +69,7 @@ class StimulusSystem(esper.Processor):
         self.characters, self.affection = characters, affection
         self.knowledge = knowledge
         self.zero = np.zeros(len(emotions), np.float32)
+        self.choices = [ActionChoice(mm, actions.code[mid]) for mid, mm in enumerate(mindmaps)]
 
     def process(self, dt: float) -> None:
         batch, self.queues.stimuli = self.queues.stimuli, []
@@ -136,31 +137,28 @@ class StimulusSystem(esper.Processor):
             )
         self.queues.restarted.append(rows)
         after = m.mood[rows]
-        acted_rows, acted_codes = [], []
+        codes = choose_actions(self.choices, mids, after, self.rng)
+        acted = codes >= 0
+        names = self.actions.names
+        chosen = [names[c] if c >= 0 else None for c in codes.tolist()]
         for k, (s, _, how) in enumerate(items):
-            row = s.target
-            mm = self.mindmaps[mindmap_id[row]]
-            action = choose_action(mm, after[k], self.rng, mm.params.fuzziness)
-            if action is not None:
-                acted_codes.append(self.perform(row, action, mm, s.hop))
-                acted_rows.append(row)
-            self.log(s, how, before[k], after[k], action.name if action else None)
-        if acted_rows:
-            codes = np.array(acted_codes, np.int32)
-            rows = np.array(acted_rows, np.int64)
-            self.queues.requests.append(
-                Requests(rows, ClipKind.ACTION, self.actions.labels[codes], codes)
-            )
+            self.log(s, how, before[k], after[k], chosen[k])
+        if acted.any():
+            hops = np.fromiter((s.hop for s, _, _ in items), np.int16, len(items))
+            rows, codes = rows[acted], codes[acted]
+            self.perform(rows, codes, hops[acted])
+            labels = self.actions.labels[codes]
+            self.queues.requests.append(Requests(rows, ClipKind.ACTION, labels, codes))
 
-    def perform(self, row: int, action: Action, mm: MindMap, hop: int) -> int:
-        """Start ``action``'s ``then:`` chain; others perceive it next tick. Returns its code."""
-        code = self.actions.code[self.placement.mindmap_id[row]][action.name]
+    def perform(self, rows: np.ndarray, codes: np.ndarray, hops: np.ndarray) -> None:
+        """Start the actions ``codes`` (k,) of ``rows`` (k,), with their ``then:`` chains;
+        others perceive them next tick."""
         # MindMap checks every then: target and refuses cycles, so chains end
-        self.face.chain_next[row] = self.actions.then[code]
-        self.contagion.hop[row] = hop
-        self.contagion.last_perceived[row] = self.clock.time  # a performer ignores its echo
-        self.queues.performed.append((row, action.name))
-        return code
+        self.face.chain_next[rows] = self.actions.then[codes]
+        self.contagion.hop[rows] = hops
+        self.contagion.last_perceived[rows] = self.clock.time  # a performer ignores its echo
+        names = [self.actions.names[c] for c in codes.tolist()]
+        self.queues.performed.extend(zip(rows.tolist(), names, strict=True))
 
     def log(
         self,

@@ -74,3 +74,77 @@ def hint_action(mindmap: MindMap, mood: Any) -> Action | None:
     """The representative action of the dominant emotion of ``mood`` (E,), or None."""
     name = mindmap.representative.get(dominant_emotion(mindmap, mood))
     return None if name is None else mindmap.actions[name]
+
+
+class ActionChoice:
+    """One mind map's performing actions as arrays, for ``choose_actions``.
+
+    Attributes
+    ----------
+    weights : ndarray, shape (E, J), float64
+        Edge weight of each emotion's actions in declaration order (NaN padding).
+    codes : ndarray, shape (E, J), int32
+        Their codes (``codes[name]``), -1 padding.
+    fuzziness : float
+        The mind map's.
+    """
+
+    def __init__(self, mindmap: MindMap, codes: dict[str, int]) -> None:
+        per = [mindmap.actions_of(e) for e in mindmap.emotions]
+        j = max([len(a) for a in per] + [1])
+        self.weights = np.full((len(per), j), np.nan)
+        self.codes = np.full((len(per), j), -1, np.int32)
+        for e, actions in enumerate(per):
+            self.weights[e, : len(actions)] = [a.weight for a in actions]
+            self.codes[e, : len(actions)] = [codes[a.name] for a in actions]
+        self.fuzziness = float(mindmap.params.fuzziness)
+
+
+def choose_actions(
+    choices: list[ActionChoice], mids: np.ndarray, moods: np.ndarray, rng: np.random.Generator
+) -> np.ndarray:
+    """``choose_action`` for a batch: the action code each mood triggers, -1 for none.
+
+    Parameters
+    ----------
+    choices : by mind map id.
+    mids : array_like, shape (k,), int
+        Mind map of each row.
+    moods : array_like, shape (k, E)
+        Moods after the stimulus.
+    rng : numpy.random.Generator
+        Draws among candidates within fuzziness, for the rows that have several, one
+        scalar draw each in row order: the same draws, so the same choices, as
+        ``choose_action`` row by row.
+
+    Returns
+    -------
+    ndarray, shape (k,), int32
+    """
+    m = np.asarray(moods, np.float64)
+    mids = np.asarray(mids)
+    k = len(m)
+    out = np.full(k, -1, np.int32)
+    cand = np.zeros((k, max((c.weights.shape[1] for c in choices), default=1)), bool)
+    codes = np.full(cand.shape, -1, np.int32)
+    e = m.argmax(axis=1) if k else np.zeros(0, np.int64)
+    for mid in np.unique(mids).tolist():
+        sel = np.flatnonzero(mids == mid)
+        c = choices[mid]
+        w = c.weights[e[sel]]  # (s, J)
+        dist = np.abs(w - m[sel, e[sel]][:, None])
+        has = ~np.isnan(dist).all(axis=1)
+        sel, dist = sel[has], dist[has]
+        if not len(sel):
+            continue
+        # A tiny epsilon keeps exact ties in when fuzziness is 0 despite rounding.
+        near = dist <= np.nanmin(dist, axis=1)[:, None] + c.fuzziness + 1e-12
+        cand[sel, : near.shape[1]] = near
+        codes[sel, : near.shape[1]] = c.codes[e[sel]]
+    count = cand.sum(axis=1)
+    one = count == 1
+    out[one] = codes[one, cand[one].argmax(axis=1)]
+    for row in np.flatnonzero(count > 1).tolist():  # rare: ties within fuzziness
+        picks = np.flatnonzero(cand[row])
+        out[row] = codes[row, picks[rng.integers(picks.size)]]
+    return out
