@@ -6,6 +6,7 @@ MODULES = (
     "sim.bench.bench_synth",
     "sim.bench.bench_mood",
     "sim.bench.bench_crowd",
+    "sim.bench.bench_blast",
     "sim.bench.bench_render",
     "sim.bench.bench_demo",
 )
