@@ -69,12 +69,14 @@ class StimulusSystem(esper.Processor):
         self.characters, self.affection = characters, affection
         self.knowledge = knowledge
         self.zero = np.zeros(len(emotions), np.float32)
+        self._resolved: dict[tuple, tuple[np.ndarray | None, str | None]] = {}
         self.choices = [ActionChoice(mm, actions.code[mid]) for mid, mm in enumerate(mindmaps)]
 
     def process(self, dt: float) -> None:
         batch, self.queues.stimuli = self.queues.stimuli, []
         if not batch:
             return
+        self._resolved = {}  # this tick's shared answers (see ``resolve``)
         resolved = [self.resolve(s) for s in batch]
         live = [(s, w, how) for s, (w, how) in zip(batch, resolved, strict=True) if w is not None]
         for s, (w, _) in zip(batch, resolved, strict=True):
@@ -92,7 +94,23 @@ class StimulusSystem(esper.Processor):
 
     def resolve(self, s: Stimulus) -> tuple[np.ndarray | None, str | None]:
         mindmap_id = self.placement.mindmap_id
-        receiver = self.mindmaps[mindmap_id[s.target]]
+        mid = int(mindmap_id[s.target])
+        receiver = self.mindmaps[mid]
+        # A world stimulus (one weights object for everyone it reaches) and a stimulus
+        # the receiver's mind map knows resolve alike for every receiver of a mind map:
+        # answer those once per tick (a blast reaches thousands).
+        if s.weights is not None:
+            key = ("world", id(s.weights), mid)
+        elif receiver.knows(s.name):
+            key = ("known", s.name, mid)
+        else:
+            key = None
+        if key is not None:
+            hit = self._resolved.get(key)
+            if hit is None:
+                w, how = resolve_stimulus(s.name, receiver, {}, None, None, s.weights)
+                hit = self._resolved[key] = (None if w is None else np.asarray(w, np.float32), how)
+            return hit
         learned = self.knowledge[s.target].learned
         source = source_learned = None
         if s.source >= 0:
