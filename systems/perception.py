@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import esper
 import numpy as np
 from scipy.spatial import cKDTree
@@ -56,14 +58,26 @@ class PerceptionSystem(esper.Processor):
         rows = rows[keep]
         names = [n for (_, n), k in zip(performed, keep, strict=True) if k]
         hops = hops[keep]
-        near = self.tree.query_ball_point(pl.position[rows].astype(np.float64), pl.radius[rows])
+        near = self.tree.query_ball_point(
+            pl.position[rows].astype(np.float64), pl.radius[rows], return_sorted=True
+        )
         now = self.clock.time
         free = (now - c.last_perceived) >= s.refractory
-        for row, name, hop, idx in zip(rows.tolist(), names, hops.tolist(), near, strict=True):
-            idx = np.sort(np.asarray(idx, np.int64))
-            idx = idx[free[idx] & (idx != row)]
-            if not len(idx):
-                continue
-            free[idx] = False
-            c.last_perceived[idx] = now
-            self.queues.stimuli.extend(Stimulus(int(t), name, row, None, hop) for t in idx)
+        # Every (performer, neighbour) pair at once, performers in row order and each
+        # one's neighbours ascending: a free neighbour is claimed by the first
+        # performer that reaches it, as a loop over performers would.
+        lens = np.fromiter(map(len, near), np.int64, len(near))
+        recv = np.fromiter(itertools.chain.from_iterable(near), np.int64, int(lens.sum()))
+        src = np.repeat(np.arange(len(rows)), lens)
+        ok = np.flatnonzero(free[recv] & (recv != rows[src]))
+        if not len(ok):
+            return
+        _, first = np.unique(recv[ok], return_index=True)
+        win = np.sort(ok[first])
+        targets, who = recv[win], src[win]
+        c.last_perceived[targets] = now
+        rows_l, hops_l = rows.tolist(), hops.tolist()
+        self.queues.stimuli.extend(
+            Stimulus(t, names[k], rows_l[k], None, hops_l[k])
+            for t, k in zip(targets.tolist(), who.tolist(), strict=True)
+        )
