@@ -9,7 +9,8 @@ synthesised, and its neighbours perceive it (contagion). The crowd keeps the
 scene's density (a grid 1 m apart, perception radius 1.6 m). Timed after a warm-up
 of ``WARMUP_S`` simulated seconds, so clip caches and contagion reach their steady
 state. ``detail`` gives p90 and the max tick, stimuli delivered and clips
-synthesised per second.
+synthesised per second, and the minor page faults per timed tick (fresh numpy
+temporaries the allocator maps each tick show up there).
 
 ``bytes_per_character``: memory the world allocates per character (tracemalloc,
 the difference between a 12,000- and a 2,000-character world, so fixed costs such
@@ -19,6 +20,7 @@ as the graphs cancel); ``detail`` has the columnar pools' share.
 from __future__ import annotations
 
 import dataclasses
+import resource
 import statistics
 import time
 import tracemalloc
@@ -59,17 +61,19 @@ def _tick_times(n: int, seconds: float) -> tuple[list[float], dict]:
         per_tick, acc = n * 0.01 / world.tick_rate, 0.0
         warm = world.ticks_for(WARMUP_S)
         total = warm + world.ticks_for(seconds)
-        times, sent = [], 0
+        times, sent, faults = [], 0, 0
         for k in range(total):
             acc += per_tick
             m = int(acc)
             acc -= m
             for row in rng.choice(n, m, replace=False).tolist():
                 world.send_stimulus(row, "gift")
+            f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
             t0 = time.perf_counter()
             world.step()
             if k >= warm:
                 times.append(time.perf_counter() - t0)
+                faults += resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0
                 sent += m
         synth = world.systems["synthesis"]
         detail = {
@@ -78,6 +82,7 @@ def _tick_times(n: int, seconds: float) -> tuple[list[float], dict]:
             "stimuli_sent_per_s": round(sent / seconds, 1),
             "stimuli_received_per_s": round(len(world.queues.log) / (total * world.dt), 1),
             "clips_synthesised": synth.clips_made,
+            "page_faults_per_tick": round(faults / max(1, len(times)), 1),
         }
         return times, detail
     finally:
