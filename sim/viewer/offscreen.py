@@ -34,9 +34,8 @@ class Canvas:
 
         self.ctx = ctx
         self.size = (int(size[0]), int(size[1]))
-        self._rb = ctx.texture(self.size, 4)  # a texture: the yuv pass samples it
+        self._rb = ctx.renderbuffer(self.size, 4)
         self.fbo = ctx.framebuffer(color_attachments=[self._rb])
-        self._yuv = None  # (program, vao, target, fbo), made on the first read_yuv
         self.crowd = CrowdRenderer(ctx, n_landmarks)
         self.text = TextOverlay(ctx)
         self._previous = None
@@ -55,45 +54,6 @@ class Canvas:
         data = self.fbo.read(components=3, alignment=1)
         return np.frombuffer(data, np.uint8).reshape(h, w, 3)[::-1]
 
-    def read_yuv(self) -> bytes:
-        """The framebuffer as yuv420p bytes (BT.709, limited range): W*H*3/2 bytes, the
-        Y plane (rows top to bottom), then U and V (W/2 x H/2 each). W and H even."""
-        w, h = self.size
-        if w % 2 or h % 2:
-            raise ValueError(f"yuv420p needs an even frame size, got {w}x{h}")
-        if self._yuv is None:
-            from sim.viewer.shaderlib import source
-
-            prog = self.ctx.program(
-                vertex_shader=source("fullscreen.vert.glsl"),
-                fragment_shader=source("yuv.frag.glsl"),
-            )
-            target = self.ctx.texture((w, h * 3 // 2), 1)
-            self._yuv = (
-                prog,
-                self.ctx.vertex_array(prog, []),
-                target,
-                self.ctx.framebuffer(color_attachments=[target]),
-            )
-        prog, vao, target, fbo = self._yuv
-        fbo.use()
-        self.ctx.viewport = (0, 0, w, h * 3 // 2)
-        self.ctx.disable(self._moderngl().BLEND)
-        self._rb.use(0)
-        prog["u_rgb"].value = 0
-        prog["u_size"].value = (w, h)
-        vao.render(self._moderngl().TRIANGLES, vertices=3)
-        data = fbo.read(components=1, alignment=1)
-        self.fbo.use()
-        self.ctx.viewport = (0, 0, w, h)
-        return data
-
-    @staticmethod
-    def _moderngl():
-        import moderngl
-
-        return moderngl
-
     def release(self) -> None:
         # Rebind what was bound before: moderngl rebinds its current framebuffer after
         # creating one, and binding a deleted one is a GL error.
@@ -101,8 +61,6 @@ class Canvas:
             self._previous.use()
         self.crowd.release()
         self.text.release()
-        for obj in self._yuv or ():
-            obj.release()
         self.fbo.release()
         self._rb.release()
 
@@ -242,10 +200,7 @@ class _CrowdView:
         legend_px = 36
         self.camera.fit(lo, hi, (size[0], size[1] - 2 * legend_px))
 
-    def render(
-        self, canvas: Canvas, poses, moods, time: float, name: str, yuv: bool = False
-    ) -> np.ndarray | bytes:
-        """Draw one frame; return it as an RGB image, or yuv420p bytes with ``yuv``."""
+    def render(self, canvas: Canvas, poses, moods, time: float, name: str) -> np.ndarray:
         t = self.t
         canvas.begin()
         colors = mood_colors(moods, list(t["emotions"]))
@@ -254,7 +209,7 @@ class _CrowdView:
         canvas.text.text(f"{name}   t = {time:6.2f} s   {n} faces", 12, 10, _WHITE)
         self._legend(canvas.text)
         canvas.text.flush(self.size)
-        return canvas.read_yuv() if yuv else canvas.read()
+        return canvas.read()
 
     def _legend(self, text) -> None:
         emotions = list(self.t["emotions"])
@@ -274,12 +229,12 @@ def _write_video(canvas: Canvas, view: _CrowdView, t: dict, path: Path, name: st
 
     times = t["times"].astype(np.float64)
     n = int(np.floor((times[-1] - times[0]) * FPS + 1e-6)) + 1 if len(times) > 1 else 1
-    with open_video(path, SIZE, FPS, yuv=True) as sink:
+    with open_video(path, SIZE, FPS) as sink:
         for k in progress(range(n), total=n, desc=f"{name}.mp4"):
             ft = times[0] + k / FPS
             i, w = bracket(times, ft)
             j = min(i + 1, len(times) - 1)
             poses = (1.0 - w) * t["poses"][i] + w * t["poses"][j]
             moods = (1.0 - w) * t["moods"][i] + w * t["moods"][j]
-            sink.write_yuv(view.render(canvas, poses, moods, ft, name, yuv=True))
+            sink.write(view.render(canvas, poses, moods, ft, name))
     return path

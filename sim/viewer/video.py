@@ -32,24 +32,12 @@ class VideoSink:
         self._gen.send(f)
         self.count += 1
 
-    def write_yuv(self, data: bytes) -> None:
-        """Append one yuv420p frame (``Canvas.read_yuv``: W*H*3/2 bytes); the video must
-        have been opened with ``yuv=True``."""
-        w, h = self.size
-        if len(data) != w * h * 3 // 2:
-            raise ValueError(f"expected {w * h * 3 // 2} bytes of yuv420p, got {len(data)}")
-        self._gen.send(data)
-        self.count += 1
-
 
 @contextmanager
 def open_video(
-    path: str | Path, size: tuple[int, int] = SIZE, fps: float = FPS, *, yuv: bool = False
+    path: str | Path, size: tuple[int, int] = SIZE, fps: float = FPS
 ) -> Iterator[VideoSink]:
     """Write an H.264 MP4 at ``path``: frames go to a temp file renamed on success.
-
-    With ``yuv`` the frames come as yuv420p bytes (``VideoSink.write_yuv``, BT.709
-    limited range, tagged so): ffmpeg then only encodes, no colour conversion.
 
     Raises
     ------
@@ -64,14 +52,14 @@ def open_video(
             size,
             fps=fps,
             codec="libx264",
-            pix_fmt_in="yuv420p" if yuv else "rgb24",
+            pix_fmt_in="rgb24",
             pix_fmt_out="yuv420p",
             quality=7,
             macro_block_size=16,
             ffmpeg_log_level="error",
             # superfast: about a third less encoder time than the default (medium) for
             # these flat frames, at a somewhat larger file
-            output_params=["-movflags", "+faststart", "-preset", "superfast", *_tags(yuv)],
+            output_params=["-movflags", "+faststart", "-preset", "superfast"],
         )
         try:
             gen.send(None)  # start ffmpeg
@@ -86,22 +74,6 @@ def open_video(
             raise
         if sink.count == 0:
             raise CrowdfaceError(f"{path}: no frames to write")
-
-
-def _tags(yuv: bool) -> list[str]:
-    """Colour tags for frames converted by ``yuv.frag.glsl`` (BT.709, limited range)."""
-    if not yuv:
-        return []
-    return [
-        "-colorspace",
-        "bt709",
-        "-color_primaries",
-        "bt709",
-        "-color_trc",
-        "bt709",
-        "-color_range",
-        "tv",
-    ]
 
 
 def read_video_info(path: str | Path) -> tuple[int, tuple[int, int], float]:
