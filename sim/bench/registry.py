@@ -8,6 +8,7 @@ MODULES = (
     "sim.bench.bench_crowd",
     "sim.bench.bench_blast",
     "sim.bench.bench_render",
+    "sim.bench.bench_rig",
     "sim.bench.bench_demo",
 )
 
