@@ -16,8 +16,10 @@ A playing face is ``(clip frame, 1) + (blend offset, fade)``, as ``PlaybackSyste
 composes it, and so is a face in the tick its clip ended (the world shows the last
 frame for that tick); any other face ``(hop start, 1) + (hop change, smoothstep)``,
 the exact idle pose that ``IdleMotion.write_poses`` approximates to ``precision_px``. This reads
-the world and never writes it. A world without idle motion has no hop rows
-(``WorldFrames.of`` gives None) and the viewer draws ``World.poses``.
+the world and never writes it. A world without idle motion has no hop rows, and a
+world with a tick step beyond ``COMPOSED_STEPS`` (one that recomposes the poses, as a
+per-character identity and life step would) is not what these references draw:
+``WorldFrames.of`` gives None for both and the viewer draws ``World.poses``.
 """
 
 from __future__ import annotations
@@ -30,6 +32,10 @@ from sim.motion.idle import IdleState
 from sim.tables import BLEND_FRAMES, FaceState
 
 PLAYING = FaceState.PLAYING
+#: The tick steps whose poses the references reproduce (clip playback, idle hops).
+COMPOSED_STEPS = frozenset(
+    {"events", "perception", "stimulus", "decay", "synthesis", "idle", "playback", "recorder"}
+)
 
 
 class FrameSink(Protocol):
@@ -50,6 +56,8 @@ class WorldFrames:
         systems = getattr(world, "systems", {})
         if not isinstance(getattr(world, "idle", None), IdleState) or "idle" not in systems:
             return None
+        if set(systems) - COMPOSED_STEPS:  # e.g. a per-character face composition step:
+            return None  # its poses are not what the references compose
         return cls(world)
 
     def __init__(self, world) -> None:

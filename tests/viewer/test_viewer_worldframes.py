@@ -134,3 +134,10 @@ def test_the_renderer_draws_the_world_from_references(ctx, plaza):
     assert (np.abs(got.astype(int) - want.astype(int)) > 40).mean() < 0.002
     assert uploads[1:] == [20 * len(plaza.names)] * 29
     canvas.release()
+
+
+def test_a_world_that_recomposes_its_faces_draws_poses(plaza, monkeypatch):
+    """A step after playback that rewrites the poses (a per-character face step) is not
+    what the references compose: the viewer then uploads World.poses."""
+    monkeypatch.setattr(plaza, "systems", {**plaza.systems, "face": object()})
+    assert WorldFrames.of(plaza) is None
