@@ -21,9 +21,8 @@ import numpy as np
 
 from sim.behaviour.decay import DecayPool
 from sim.motion.idle import IdleState
+from sim.motion.playback import BLEND_FRAMES as BLEND_FRAMES  # the playback rule's constant
 
-#: Frames over which a clip's start blends from the face's pose (no jumps).
-BLEND_FRAMES = 6.0
 #: ``FaceTable.action`` / ``chain_next`` / request action of "no action".
 NO_ACTION = -1
 

@@ -7,9 +7,9 @@ import numpy as np
 
 from sim.actions import ActionTable
 from sim.frames import FrameStore
+from sim.motion.playback import play_clips
 from sim.scene.schema import FaceSettings
 from sim.tables import (
-    BLEND_FRAMES,
     NO_ACTION,
     ClipKind,
     FaceState,
@@ -60,16 +60,11 @@ class PlaybackSystem(esper.Processor):
         playing = np.nonzero(f.state == FaceState.PLAYING)[0]
         if len(playing):
             cid = f.clip_id[playing]
-            f.cursor[playing] += self.fps * dt
-            last = st.lengths[cid].astype(np.int64) - 1
-            frame = np.minimum(f.cursor[playing].astype(np.int64), last)
-            pose = st.frames[st.offsets[cid] + frame]
-            fresh = f.cursor[playing] < BLEND_FRAMES
-            if fresh.any():
-                w = 1.0 - f.cursor[playing[fresh]] / BLEND_FRAMES
-                pose[fresh] += f.offset[playing[fresh]] * w[:, None, None]
+            pose, done = play_clips(
+                st.frames, st.offsets, st.lengths, f.clip_id, f.cursor, f.offset, playing,
+                self.fps * dt,
+            )  # fmt: skip
             f.pose[playing] = pose
-            done = frame >= last
             if done.any():
                 self.finish(playing[done], cid[done])
         if len(holding):

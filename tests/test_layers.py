@@ -20,6 +20,8 @@ TOP = (
     "sim.bench",
     "sim.__main__",
     "sim.api",
+    "sim.bake.behaviour",  # a bake's assembly: world + recorders
+    "sim.bake.runner",  # and its Dask runner
 )
 
 

@@ -9,6 +9,7 @@ MODULES = (
     "sim.bench.bench_blast",
     "sim.bench.bench_render",
     "sim.bench.bench_rig",
+    "sim.bench.bench_bake",
     "sim.bench.bench_demo",
 )
 
