@@ -70,7 +70,8 @@ class StimulusSystem(esper.Processor):
         self.knowledge = knowledge
         self.zero = np.zeros(len(emotions), np.float32)
         self._resolved: dict[tuple, tuple[np.ndarray | None, str | None]] = {}
-        self.choices = [ActionChoice(mm, actions.code[mid]) for mid, mm in enumerate(mindmaps)]
+        self._choices: list[ActionChoice] = []
+        self._choices_for: tuple = ()  # the code table and maps they were built from
 
     def process(self, dt: float) -> None:
         batch, self.queues.stimuli = self.queues.stimuli, []
@@ -155,7 +156,7 @@ class StimulusSystem(esper.Processor):
             )
         self.queues.restarted.append(rows)
         after = m.mood[rows]
-        codes = choose_actions(self.choices, mids, after, self.rng)
+        codes = choose_actions(self.choices(), mids, after, self.rng)
         acted = codes >= 0
         names = self.actions.names
         chosen = [names[c] if c >= 0 else None for c in codes.tolist()]
@@ -167,6 +168,18 @@ class StimulusSystem(esper.Processor):
             self.perform(rows, codes, hops[acted])
             labels = self.actions.labels[codes]
             self.queues.requests.append(Requests(rows, ClipKind.ACTION, labels, codes))
+
+    def choices(self) -> list[ActionChoice]:
+        """Each mind map's actions as arrays, rebuilt when a map or the action codes
+        change (``World.update_mindmap`` swaps both live)."""
+        now = (self.actions.code, *self.mindmaps)
+        if len(now) != len(self._choices_for) or any(
+            a is not b for a, b in zip(now, self._choices_for, strict=True)
+        ):
+            codes = self.actions.code
+            self._choices = [ActionChoice(mm, codes[mid]) for mid, mm in enumerate(self.mindmaps)]
+            self._choices_for = now
+        return self._choices
 
     def perform(self, rows: np.ndarray, codes: np.ndarray, hops: np.ndarray) -> None:
         """Start the actions ``codes`` (k,) of ``rows`` (k,), with their ``then:`` chains;
