@@ -15,6 +15,7 @@ import json
 import sys
 import time
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -250,29 +251,33 @@ def _write_outputs(
     from sim.recorder import write_npz
 
     arrays = world.tracks.arrays(world)
-    write_npz(stage / "tracks.npz", arrays)
-    with open(stage / "events.jsonl", "w", encoding="utf-8") as fh:
-        for rec in world.events:
-            fh.write(json.dumps(rec, separators=(",", ":")) + "\n")
-    if csv:
-        from sim.export import write_openface_csv
+    # Deflating the tracks (zlib releases the GIL) overlaps the rest, the rendering
+    # above all: the same bytes, written while the video is drawn and encoded.
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        npz = pool.submit(write_npz, stage / "tracks.npz", arrays)
+        with open(stage / "events.jsonl", "w", encoding="utf-8") as fh:
+            for rec in world.events:
+                fh.write(json.dumps(rec, separators=(",", ":")) + "\n")
+        if csv:
+            from sim.export import write_openface_csv
 
-        (stage / "csv").mkdir()
-        for i, nm in enumerate(progress(world.names, desc="csv")):
-            path = safe_join(stage / "csv", nm, ".csv")
-            write_openface_csv(path, arrays["poses"][:, i], world.tick_rate)
-    if kinds:
-        from sim.rig.exports import write_exports
-        from sim.rig.live import world_neutral
-        from sim.rig.take import takes_from_aligned
+            (stage / "csv").mkdir()
+            for i, nm in enumerate(progress(world.names, desc="csv")):
+                path = safe_join(stage / "csv", nm, ".csv")
+                write_openface_csv(path, arrays["poses"][:, i], world.tick_rate)
+        if kinds:
+            from sim.rig.exports import write_exports
+            from sim.rig.live import world_neutral
+            from sim.rig.take import takes_from_aligned
 
-        takes = takes_from_aligned(
-            list(world.names), arrays["poses"], world_neutral(world), arrays["times"]
-        )
-        write_exports(stage, kinds, takes, world.tick_rate / stride)
-    if render is not None:
-        safe_join(stage, name)  # the renderer makes NAME.png / NAME.mp4
-        render(arrays, stage, name, mode)
+            takes = takes_from_aligned(
+                list(world.names), arrays["poses"], world_neutral(world), arrays["times"]
+            )
+            write_exports(stage, kinds, takes, world.tick_rate / stride)
+        if render is not None:
+            safe_join(stage, name)  # the renderer makes NAME.png / NAME.mp4
+            render(arrays, stage, name, mode)
+        npz.result()
 
 
 def _summary(world, seconds: float, sim_s: float, total_s: float, written: list[str]) -> dict:
