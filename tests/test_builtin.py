@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from sim.data import face_model as fm
-from sim.face import measure
 from sim.data.builtin import (
     CKPLUS_LABELLED,
     IMAGE_SIZE,
@@ -19,6 +18,7 @@ from sim.data.builtin import (
 )
 from sim.data.labels import EMOTIONS
 from sim.errors import DatabaseError
+from sim.face import measure
 
 CKPLUS_593 = {
     "anger": 82,

@@ -175,7 +175,7 @@ def test_onsets_take_0_4_to_1_second():
     """10 % -> 90 % of the expression, in seconds at 30 fps, as in posed databases."""
     db, truths = generate_with_truth("ckplus", 0)
     onsets = []
-    for s, t in zip(db, truths, strict=True):
+    for t in truths:
         if t.blink.max() > 0:
             continue  # a blink is not the expression's motion
         d = np.sqrt(((t.clean - t.clean[0]) ** 2).sum(-1).mean(-1))
