@@ -156,6 +156,7 @@ class Stimulus:
     source: int = -1  # row of the performer, -1 = nobody (scripted or the player)
     weights: np.ndarray | None = None  # (E,) world stimulus weights
     hop: int = 0  # 0 scripted, k = perceived through k reactions
+    origin: tuple[float, float] | None = None  # where a sourceless stimulus came from
 
 
 @dataclass(slots=True)

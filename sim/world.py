@@ -28,11 +28,13 @@ from components import (
     Position,
 )
 from sim.errors import SceneError
+from sim.face.table import FaceTable, build_face_table
 from sim.pools import ActionTable, Clock, CrowdPools, FrameStore, Stimulus, TickQueues
 from sim.recorder import Tracks
 from sim.scene.schema import CrowdSpec, Scene
 from systems.decay import DecaySystem
 from systems.events import EventSystem
+from systems.face import FaceSystem
 from systems.idle import IdleLink, IdleSystem
 from systems.order import PRIORITY
 from systems.perception import PerceptionSystem
@@ -106,7 +108,8 @@ class World:
 
     @property
     def poses(self) -> np.ndarray:
-        return self.pools.pose
+        """Composed faces (N, L, 2): identity, expression, life and head motion."""
+        return self.pools.pose if self.face is None else self.face.pose
 
     @property
     def moods(self) -> np.ndarray:
@@ -172,8 +175,9 @@ class World:
                 vec[self.emotions.index(e)] = w
         if radius < 0:
             raise SceneError(f"world stimulus {name!r}: radius must be >= 0, got {radius}")
+        origin = (float(position[0]), float(position[1]))
         for row in self.rows_within(position, radius).tolist():
-            self.queues.stimuli.append(Stimulus(row, name, -1, vec))
+            self.queues.stimuli.append(Stimulus(row, name, -1, vec, origin=origin))
 
     def current_action(self, i: int) -> str | None:
         """The performing action character ``i`` shows now (None when idle)."""
@@ -205,7 +209,7 @@ class World:
         self.close()
 
     def nbytes(self) -> int:
-        return self.pools.nbytes()
+        return self.pools.nbytes() + (0 if self.face is None else self.face.nbytes())
 
     # -- building -------------------------------------------------------------------
     def _check_row(self, i: int, what: str) -> None:
@@ -293,8 +297,21 @@ class World:
         for r, node in self.synth.source_nodes().items():
             p.nodes[r][:] = node
         neutral = getattr(self.graphs, "neutral", None)
+        self.face = None
         if neutral is not None:
             p.pose[:] = np.asarray(neutral, np.float32)
+            self.face = self._build_faces(np.asarray(neutral, np.float32))
+
+    def _build_faces(self, mean: np.ndarray) -> FaceTable:
+        """Each character's identity and life (issue 11), drawn after everything else."""
+        sc = self.scene
+        specs = [c.face for c in sc.characters]
+        subjects = None
+        if any(s is not None and s.subject is not None for s in specs):
+            subjects = database_subjects(sc.database.spec, sc.database.seed)
+        return build_face_table(
+            len(self.names), mean, specs, sc.life, self.emotions, self.rng, subjects
+        )
 
     def _build_ecs(self, record: bool, stride: int, idle_motion) -> None:
         sc, p = self.scene, self.pools
@@ -356,21 +373,35 @@ class World:
                 knows,
                 tracks,
                 self.actions,
+                None if self.face is None else self.face.delay,
+                sc.life.latency_per_metre,
             ),
             "decay": DecaySystem(p, self.queues, self.actions),
             "synthesis": SynthesisSystem(
-                p, self.store, self.synth, self.queues, self.rng, sc.face, idle
+                p, self.store, self.synth, self.queues, self.rng, sc.face, idle, self.face
             ),
             "playback": PlaybackSystem(
-                p, self.store, self.queues, sc.face, CLIP_FPS, self.actions, tracks, idle
+                p,
+                self.store,
+                self.queues,
+                sc.face,
+                CLIP_FPS,
+                self.actions,
+                tracks,
+                idle,
+                None if self.face is None or not sc.life.timing else self.face.life.rate,
             ),
         }
+        if self.face is not None:
+            procs["face"] = FaceSystem(p, self.face, self.clock, self.rng, self.actions)
+
         if idle is not None:
             procs["idle"] = IdleSystem(p, idle, self.rng)
         self.tracks = None
         if record:
             self.tracks = Tracks()
-            procs["recorder"] = Recorder(p, self.clock, self.tracks, stride)
+            pose = None if self.face is None else self.face.pose
+            procs["recorder"] = Recorder(p, self.clock, self.tracks, stride, pose)
         for name, proc in procs.items():
             esper.add_processor(proc, priority=PRIORITY[name])
         self.systems = procs
@@ -426,6 +457,17 @@ def _layout(cr: CrowdSpec, rng: np.random.Generator) -> np.ndarray:
         xx, yy = np.meshgrid(gx, gy)  # filled from the top row down, left to right
         xy = np.stack([xx.ravel(), yy.ravel()], 1)[:n]
     return xy.astype(np.float32)
+
+
+def database_subjects(spec: str, seed: int) -> dict[str, np.ndarray]:
+    """Subject id -> neutral face (68, 2): the first frame of its first sequence."""
+    from sim.data.spec import load_db
+
+    out: dict[str, np.ndarray] = {}
+    for s in load_db(spec, seed=seed):
+        if s.subject not in out and s.frames.shape[1] == 68:
+            out[s.subject] = np.asarray(s.frames[0], np.float64)
+    return out
 
 
 def scene_graphs(scene: Scene) -> MotionGraphs:

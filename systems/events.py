@@ -37,8 +37,9 @@ class EventSystem(esper.Processor):
             ev = self.events[self.next]
             src = self.sources[self.next]
             weights = ev.weights if ev.world else None
+            origin = ev.target.center if ev.world else None
             self.queues.stimuli.extend(
-                Stimulus(int(t), ev.stimulus, src, weights)
+                Stimulus(int(t), ev.stimulus, src, weights, origin=origin)
                 for t in self.targets[self.next]
                 if t != src
             )

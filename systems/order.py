@@ -15,5 +15,6 @@ PRIORITY: dict[str, int] = {
     "synthesis": 40,
     "idle": 30,
     "playback": 20,
+    "face": 15,
     "recorder": 10,
 }

@@ -47,8 +47,10 @@ class PlaybackSystem(esper.Processor):
         actions: ActionTable,
         tracks: Sequence[FaceTrack],
         idle: IdleLink | None,
+        rate: np.ndarray | None = None,
     ) -> None:
         self.pools, self.store, self.queues, self.face = pools, store, queues, face
+        self.rate = rate  # per-face playback speed (time warp), None = 1
         self.fps, self.actions, self.tracks, self.idle = fps, actions, tracks, idle
 
     def process(self, dt: float) -> None:
@@ -58,13 +60,15 @@ class PlaybackSystem(esper.Processor):
         playing = np.nonzero(p.state == PLAYING)[0]
         if len(playing):
             cid = p.clip_id[playing]
-            p.cursor[playing] += self.fps * dt
+            step = self.fps * dt
+            p.cursor[playing] += step if self.rate is None else step * self.rate[playing]
             last = st.lengths[cid].astype(np.int64) - 1
-            frame = np.minimum(p.cursor[playing].astype(np.int64), last)
+            # a negative cursor is a reaction latency: the clip's first frame (blended)
+            frame = np.clip(p.cursor[playing].astype(np.int64), 0, last)
             pose = st.frames[st.offsets[cid] + frame]
             fresh = p.cursor[playing] < BLEND_FRAMES
             if fresh.any():
-                w = 1.0 - p.cursor[playing[fresh]] / BLEND_FRAMES
+                w = np.minimum(1.0 - p.cursor[playing[fresh]] / BLEND_FRAMES, 1.0)
                 pose[fresh] += p.offset[playing[fresh]] * w[:, None, None]
             p.pose[playing] = pose
             done = frame >= last

@@ -49,8 +49,12 @@ class StimulusSystem(esper.Processor):
         knowledge: Sequence[Knowledge],
         tracks: Sequence[FaceTrack],
         actions: ActionTable,
+        delay: np.ndarray | None = None,
+        delay_per_metre: float = 0.0,
     ) -> None:
         self.pools, self.clock, self.queues, self.rng = pools, clock, queues, rng
+        # the face table's latency column: reactions start later further from the source
+        self.delay, self.delay_per_metre = delay, delay_per_metre
         self.actions = actions
         self.mindmaps, self.emotions = list(mindmaps), emotions
         self.characters, self.affection = characters, affection
@@ -132,11 +136,22 @@ class StimulusSystem(esper.Processor):
             if action is not None:
                 acted_codes.append(self.perform(row, action, mm, s.hop))
                 acted_rows.append(row)
+                if self.delay is not None:
+                    self.delay[row] = self.delay_per_metre * self.distance(s)
             self.log(s, how, before[k], after[k], action.name if action else None)
         if acted_rows:
             codes = np.array(acted_codes, np.int32)
             rows = np.array(acted_rows, np.int64)
             self.queues.requests.append(Requests(rows, ACTION, self.actions.labels[codes], codes))
+
+    def distance(self, s: Stimulus) -> float:
+        """Metres from the stimulus' source (its performer or its origin) to the target."""
+        pos = self.pools.position
+        if s.source >= 0:
+            return float(np.hypot(*(pos[s.target] - pos[s.source])))
+        if s.origin is not None:
+            return float(np.hypot(*(pos[s.target] - np.asarray(s.origin, np.float32))))
+        return 0.0
 
     def perform(self, row: int, action: Action, mm: MindMap, hop: int) -> int:
         """Queue ``action``'s chain; others perceive it next tick. Returns its code."""

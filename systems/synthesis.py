@@ -13,6 +13,7 @@ from sim.scene.schema import FaceSettings
 from systems.idle import IdleLink
 
 if TYPE_CHECKING:
+    from sim.face.table import FaceTable
     from sim.motion.clip import Clip
     from sim.motion.synth import Synthesizer
 
@@ -41,8 +42,10 @@ class SynthesisSystem(esper.Processor):
         rng: np.random.Generator,
         face: FaceSettings,
         idle: IdleLink | None,
+        timing: FaceTable | None = None,
     ) -> None:
         self.pools, self.store, self.synth, self.queues = pools, store, synth, queues
+        self.timing = timing  # reaction latency per face (None: clips start at once)
         self.rng, self.face, self.idle = rng, face, idle
         self.regions = tuple(pools.nodes)
         n = pools.n
@@ -117,6 +120,14 @@ class SynthesisSystem(esper.Processor):
             0.0,
         )
         p.offset[rows] = p.pose[rows] - self.store.frames[self.store.offsets[cids[ok]]]
+        t = self.timing
+        if t is not None and t.life.config.timing:
+            # an action starts after the face's own latency plus its distance term:
+            # a negative cursor holds the current pose until then
+            acts = rows[self.kind[rows] == ACTION]
+            fps = float(getattr(self.synth, "fps", 30.0))
+            p.cursor[acts] = -(t.life.latency[acts] + t.delay[acts]) * fps
+            t.delay[acts] = 0.0
         shown = rows[self.kind[rows] != NEUTRAL]
         p.action[shown] = self.action[shown]
         self.kind[rows] = 3

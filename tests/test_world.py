@@ -86,7 +86,11 @@ def test_explosion_frightens_inside_only(world):
 
 
 def test_faces_move_without_jumps(world, graphs):
-    """Clip -> hold -> return -> idle keeps every landmark's per-tick step small."""
+    """Clip -> hold -> return -> idle keeps every landmark's per-tick step small.
+
+    The eyelids are left out: a blink closes them in about 100 ms, by design.
+    """
+    lids = np.setdiff1d(np.arange(68), [37, 38, 40, 41, 43, 44, 46, 47])
     for i in range(len(world.names)):
         world.send_stimulus(i, "gift")
     prev, worst = world.poses.copy(), 0.0
@@ -94,7 +98,7 @@ def test_faces_move_without_jumps(world, graphs):
         if k == 60:
             world.world_stimulus("explosion", (20.0, 0.0), 4.0)
         world.step()
-        worst = max(worst, float(np.abs(world.poses - prev).max()))
+        worst = max(worst, float(np.abs(world.poses[:, lids] - prev[:, lids]).max()))
         prev = world.poses.copy()
     assert worst < 6.0, worst  # px per tick at 30 ticks/s, faces ~200 px wide
 

@@ -13,6 +13,7 @@ import numpy as np
 
 from sim.data.labels import EMOTIONS, LABELS
 from sim.errors import DatabaseError, Location, SceneError
+from sim.scene.face_yaml import read_face, read_life
 from sim.scene.schema import (
     CharacterSpec,
     CrowdSpec,
@@ -114,6 +115,7 @@ class _Reader:
         perception = self.perception(top)
         idle = self.idle(top)
         face = self.face(top)
+        life = read_life(top, self.tick_rate)
         contexts = self.contexts(top)
         world_stimuli = self.world_stimuli(top)
         characters = self.characters(top)
@@ -149,6 +151,7 @@ class _Reader:
             face=face,
             world_stimuli=world_stimuli,
             events=events,
+            life=life,
         )
 
     def database(self, top: Fields) -> DatabaseSettings:
@@ -322,6 +325,7 @@ class _Reader:
                 affection=self.affection(f),
                 perception_radius=f.float("perception_radius", None, min=0.0),
                 loc=f.loc,
+                face=read_face(f, self.path.parent),
             )
             if spec.mood is None:
                 spec.mood = personality.copy()

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from sim.errors import Location
+from sim.face.life import LifeConfig
 
 
 @dataclass(slots=True)
@@ -50,6 +51,15 @@ class Zone:
 
 
 @dataclass(slots=True)
+class FaceSpec:
+    """Where a named character's neutral face comes from (one of the two)."""
+
+    subject: str | None = None  # a subject id of the scene's database
+    neutral: np.ndarray | None = None  # (68, 2) landmarks from a file, pixels
+    loc: Location | None = None
+
+
+@dataclass(slots=True)
 class CharacterSpec:
     """One named character."""
 
@@ -62,6 +72,7 @@ class CharacterSpec:
     affection: dict[str, np.ndarray] = field(default_factory=dict)  # source -> (E,)
     perception_radius: float | None = None
     loc: Location | None = None
+    face: FaceSpec | None = None  # None: drawn from the face model
 
 
 @dataclass(slots=True)
@@ -155,6 +166,7 @@ class Scene:
     face: FaceSettings
     world_stimuli: dict[str, np.ndarray]  # name -> (E,) weights
     events: list[EventSpec]
+    life: LifeConfig = field(default_factory=LifeConfig)
 
     @property
     def n_characters(self) -> int:

@@ -1,0 +1,95 @@
+"""The one rule that turns a face's few numbers into landmarks (DESIGN.md).
+
+``pose = head o [neutral + retarget @ (displacement * amplitude) + blink + eyes]``
+
+Vectorised over characters; the viewer's shader (issue 15) and bake workers must
+reproduce it. Landmarks follow the iBUG 68-point layout; with another landmark count
+blink and eye motion are left out (their landmarks are unknown).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim.data.face_model import EYE_LOWER, EYE_UPPER
+
+EYES = np.arange(36, 48)
+#: How far the lids and eye corners follow the gaze (fraction of the gaze shift).
+_GAZE_FOLLOW = np.array([0.3, 1.0, 1.0, 0.3, 0.6, 0.6] * 2, np.float32)  # 36..47
+
+
+def compose(
+    neutral: np.ndarray,
+    retarget: np.ndarray,
+    regions: tuple[np.ndarray | slice, ...],
+    displacement: np.ndarray,
+    amplitude: np.ndarray,
+    blink: np.ndarray,
+    gaze: np.ndarray,
+    head: np.ndarray,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """Compose landmark poses.
+
+    Parameters
+    ----------
+    neutral : ndarray, shape (N, L, 2)
+        Each character's own neutral face (pixels of the mean-face frame).
+    retarget : ndarray, shape (N, R, 2, 2)
+        Per-region displacement map of each identity (``identity.retarget_maps``).
+    regions : R landmark index arrays (or slices) covering every landmark once.
+    displacement : ndarray, shape (N, L, 2)
+        Synthesised expression on the mean face minus the mean neutral.
+    amplitude : ndarray, shape (N,)
+        Expression strength (1 = as synthesised).
+    blink : ndarray, shape (N,)
+        Eyelid closure, 0 open .. 1 shut.
+    gaze : ndarray, shape (N, 2)
+        Eye-region shift in interocular distances (x right, y down).
+    head : ndarray, shape (N, 4)
+        Rigid head motion about the neutral's centre: roll (radians), log scale,
+        translation x, y (pixels).
+    out : ndarray, shape (N, L, 2), optional
+        Where to write.
+
+    Returns
+    -------
+    ndarray, shape (N, L, 2), float32
+    """
+    d = displacement * amplitude[:, None, None].astype(np.float32)
+    face = np.empty_like(d)
+    for r, idx in enumerate(regions):
+        face[:, idx] = np.matmul(d[:, idx], retarget[:, r].transpose(0, 2, 1))
+    face += neutral
+    if face.shape[1] == 68:
+        iod = np.linalg.norm(neutral[:, 45] - neutral[:, 36], axis=1)  # (N,)
+        face[:, EYES] += (gaze * iod[:, None])[:, None, :] * _GAZE_FOLLOW[None, :, None]
+        # the upper lid travels to near the lower lid, which rises a little
+        up, lo = face[:, EYE_UPPER, 1], face[:, EYE_LOWER, 1]
+        b = blink[:, None].astype(np.float32)
+        gap = lo - up
+        face[:, EYE_UPPER, 1] = up + b * 0.85 * gap
+        face[:, EYE_LOWER, 1] = lo - b * 0.1 * gap
+    centre = neutral.mean(1, keepdims=True)  # (N, 1, 2)
+    c = np.cos(head[:, 0]) * np.exp(head[:, 1])
+    s = np.sin(head[:, 0]) * np.exp(head[:, 1])
+    rel = face - centre
+    if out is None:
+        out = np.empty_like(face, dtype=np.float32)
+    out[..., 0] = (
+        c[:, None] * rel[..., 0] - s[:, None] * rel[..., 1] + centre[..., 0] + head[:, 2:3]
+    )
+    out[..., 1] = (
+        s[:, None] * rel[..., 0] + c[:, None] * rel[..., 1] + centre[..., 1] + head[:, 3:4]
+    )
+    return out
+
+
+def amplitude_from_mood(mood: np.ndarray, gain: np.ndarray) -> np.ndarray:
+    """Expression amplitude from the dominant mood value (N, E) -> (N,).
+
+    A mood of 0.3 shows about 0.62 of the synthesised expression, 0.9 about 1.05; each
+    character's ``gain`` (N,) (how expressive it is) scales that.
+    """
+    m = mood.max(axis=1) if mood.shape[1] else np.zeros(len(mood), np.float32)
+    return (np.clip(0.4 + 0.72 * m, 0.4, 1.15) * gain).astype(np.float32)

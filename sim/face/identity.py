@@ -1,0 +1,118 @@
+"""Per-character identities: a neutral face of one's own and per-region retargeting.
+
+An identity bank holds K neutral faces in the motion graphs' mean-face frame (the
+prepared database's pixels) and, per facial region, the 2x2 linear map that carries a
+displacement synthesised on the mean face onto that identity: the least-squares
+linear map of the region's centred neutral from the mean face to the identity, so a
+smile is wider on a wide mouth and taller on a tall one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.data import face_model as fm
+from sim.data.procrustes import apply_similarity, fit_similarity
+from sim.motion.regions import DEFAULT_REGIONS
+
+#: Singular values of a region's retargeting map are kept in this range: a tracked
+#: face with a collapsed region must not blow a displacement up.
+RETARGET_GAIN = (0.6, 1.6)
+
+
+@dataclass(slots=True)
+class IdentityBank:
+    """K identities.
+
+    Attributes
+    ----------
+    neutral : ndarray, shape (K, L, 2), float32
+        Neutral faces in the mean face's frame (pixels of the prepared database).
+    retarget : ndarray, shape (K, R, 2, 2), float32
+        Per-region map applied to displacements: ``d_id = retarget[r] @ d_mean``, for
+        the regions ``regions`` (landmark index arrays) in order.
+    regions : tuple of ndarray
+    """
+
+    neutral: np.ndarray
+    retarget: np.ndarray
+    regions: tuple[np.ndarray, ...]
+
+    def __len__(self) -> int:
+        return len(self.neutral)
+
+
+def align_to(faces: np.ndarray, mean: np.ndarray) -> np.ndarray:
+    """Similarity-align faces (K, L, 2) onto ``mean`` (L, 2): same place, size and roll."""
+    return apply_similarity(fit_similarity(faces, mean[None]), faces).astype(np.float32)
+
+
+def region_list(n_landmarks: int) -> tuple[np.ndarray, ...]:
+    """The landmark index arrays retargeted one map each (the paper's five regions)."""
+    if n_landmarks != 68:
+        return (np.arange(n_landmarks),)
+    return tuple(np.asarray(idx) for idx in DEFAULT_REGIONS.values())
+
+
+def retarget_maps(
+    neutral: np.ndarray, mean: np.ndarray, regions: tuple[np.ndarray, ...]
+) -> np.ndarray:
+    """Per-region displacement maps from ``mean`` onto each identity.
+
+    Parameters
+    ----------
+    neutral : ndarray, shape (K, L, 2)
+        Identity neutrals, already aligned onto ``mean``.
+    mean : ndarray, shape (L, 2)
+    regions : landmark index arrays (``region_list``).
+
+    Returns
+    -------
+    ndarray, shape (K, R, 2, 2), float32
+        The least-squares linear map of each region's centred neutral, mean -> identity
+        (ridge towards the region's uniform scale; singular values in ``RETARGET_GAIN``).
+    """
+    neutral = np.asarray(neutral, np.float64)
+    mean = np.asarray(mean, np.float64)
+    out = np.zeros((len(neutral), len(regions), 2, 2))
+    for r, idx in enumerate(regions):
+        x = mean[idx] - mean[idx].mean(0)  # (Lr, 2)
+        y = neutral[:, idx] - neutral[:, idx].mean(1, keepdims=True)  # (K, Lr, 2)
+        s = np.sqrt((y**2).sum((1, 2)) / (x**2).sum())  # (K,) uniform scale
+        ridge = 0.05 * (x**2).sum() / len(idx)
+        gram = x.T @ x + ridge * np.eye(2)
+        rhs = np.einsum("li,klj->kij", x, y) + ridge * s[:, None, None] * np.eye(2)
+        a = np.linalg.solve(gram[None], rhs).transpose(0, 2, 1)  # (K, 2, 2): y = a @ x
+        u, sv, vt = np.linalg.svd(a)
+        out[:, r] = u @ (np.clip(sv, *RETARGET_GAIN)[..., None] * vt)
+    return out.astype(np.float32)
+
+
+def bank_from_faces(faces: np.ndarray, mean: np.ndarray) -> IdentityBank:
+    """Identities from given neutral faces (K, 68, 2), any frame (aligned onto ``mean``)."""
+    neutral = align_to(np.asarray(faces, np.float64), np.asarray(mean, np.float64))
+    regions = region_list(neutral.shape[1])
+    return IdentityBank(neutral, retarget_maps(neutral, mean, regions), regions)
+
+
+def sample_faces(rng: np.random.Generator, k: int, mean: np.ndarray) -> np.ndarray:
+    """K neutral faces from the built-in face model, in the frame of ``mean`` (68, 2).
+
+    The model's mean face is placed on ``mean`` by one similarity; each identity keeps
+    its own size, shape and asymmetry relative to it.
+    """
+    params = fm.sample_params(rng, k)
+    faces = fm.neutral_face(params)
+    faces += fm.asymmetry(rng, faces)
+    model_mean = fm.neutral_face(fm.default_params()[None])
+    place = fit_similarity(model_mean, np.asarray(mean, np.float64)[None])
+    return apply_similarity(place, faces)
+
+
+def sample_bank(rng: np.random.Generator, k: int, mean: np.ndarray) -> IdentityBank:
+    """K identities drawn from the face model (spread and asymmetry of real faces)."""
+    faces = sample_faces(rng, k, mean).astype(np.float32)
+    regions = region_list(faces.shape[1])
+    return IdentityBank(faces, retarget_maps(faces, mean, regions), regions)

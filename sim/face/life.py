@@ -1,0 +1,160 @@
+"""Idle life of a face: blinks, small rigid head motion, saccade-like eye motion.
+
+Columnar, one row per character; every random draw comes from the one generator
+handed in, in row order, so the same seed gives the same life. Head motion is a 2D
+similarity per character, ``(roll rad, log scale, tx px, ty px)``, kept apart from
+the expression so exports can carry it as pose columns.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.data.labels import LABELS
+
+
+@dataclass(frozen=True, slots=True)
+class LifeConfig:
+    """What a scene's ``life:`` section sets (rates per minute, times in seconds)."""
+
+    blink: bool = True
+    blink_rate: float = 17.0  # blinks per minute, per-character rates spread around it
+    blink_duration: float = 0.2
+    head: bool = True
+    head_amplitude: float = 1.0  # 1 = a person standing and listening
+    eyes: bool = True
+    saccade_interval: float = 0.9  # mean fixation, seconds
+    timing: bool = True
+    latency: float = 0.18  # median reaction latency, seconds
+    latency_per_metre: float = 0.06  # more for each metre from the stimulus source
+    warp: float = 0.12  # spread of per-character playback speed (0.12 = +-12 %)
+    amplitude: bool = True  # expression strength follows mood intensity
+
+
+#: Head pose that goes with an expression at full amplitude: label -> (roll rad,
+#: log scale, tx, ty), translations in face heights (y down: + is a nod down).
+HEAD_WITH: dict[str, tuple[float, float, float, float]] = {
+    "happiness": (0.035, 0.0, 0.0, -0.006),
+    "sadness": (0.0, -0.012, 0.0, 0.035),  # head down
+    "surprise": (0.0, 0.018, 0.0, -0.03),  # head back
+    "fear": (0.0, -0.015, 0.0, -0.012),  # pulled back and in
+    "anger": (0.0, 0.008, 0.0, 0.015),  # chin down, forward
+    "disgust": (-0.03, -0.006, -0.012, 0.0),  # turned away
+    "contempt": (0.045, 0.0, 0.01, -0.01),  # tilted, chin up
+}
+_HEAD_TABLE = np.array([HEAD_WITH.get(lab, (0.0, 0.0, 0.0, 0.0)) for lab in LABELS], np.float32)
+
+
+class LifeTable:
+    """Per-character life parameters and state (the face system is the one writer).
+
+    Parameters
+    ----------
+    n : characters.
+    config : the scene's settings.
+    rng : the world's generator (draws the per-character parameters now).
+    face_height : ndarray, shape (n,)
+        Each character's neutral face height in pixels (head translations scale by it).
+    arousal : ndarray, shape (E,)
+        Weight of each emotion in speeding up blinks (fear, surprise, anger: 1).
+    """
+
+    def __init__(
+        self,
+        n: int,
+        config: LifeConfig,
+        rng: np.random.Generator,
+        face_height: np.ndarray,
+        arousal: np.ndarray,
+    ) -> None:
+        c = config
+        self.config = c
+        self.arousal = np.asarray(arousal, np.float32)
+        self.height = np.asarray(face_height, np.float32)
+        # per-character constants, drawn in one fixed order
+        self.blink_rate = np.clip(c.blink_rate * np.exp(rng.normal(0, 0.3, n)), 0.5, 60)
+        self.blink_len = np.clip(c.blink_duration * rng.uniform(0.8, 1.25, n), 0.1, 0.4)
+        bound = np.array([np.deg2rad(1.4), 0.008, 0.008, 0.006]) * c.head_amplitude
+        self.head_amp = (rng.uniform(0.3, 1.0, (n, 4, 2)) * bound[None, :, None] / 2).astype(
+            np.float32
+        )
+        self.head_freq = rng.uniform(0.04, 0.25, (n, 4, 2)).astype(np.float32)  # Hz
+        self.head_phase = rng.uniform(0, 2 * np.pi, (n, 4, 2)).astype(np.float32)
+        self.gain = rng.uniform(0.85, 1.15, n).astype(np.float32)  # expressiveness
+        self.latency = (c.latency * np.exp(rng.normal(0, 0.35, n))).astype(np.float32)
+        self.rate = (1.0 + c.warp * rng.uniform(-1, 1, n)).astype(np.float32)  # time warp
+        # state
+        self.blink_start = rng.uniform(0, 60 / self.blink_rate).astype(np.float64)
+        self.next_saccade = rng.exponential(c.saccade_interval, n)
+        self.gaze = np.zeros((n, 2), np.float32)
+        self.head_expr = np.zeros((n, 4), np.float32)
+        self.blink = np.zeros(n, np.float32)
+        self.head = np.zeros((n, 4), np.float32)
+
+    def nbytes(self) -> int:
+        return sum(v.nbytes for v in vars(self).values() if isinstance(v, np.ndarray))
+
+    def step(
+        self,
+        t: float,
+        dt: float,
+        rng: np.random.Generator,
+        mood: np.ndarray,
+        label: np.ndarray,
+        strength: np.ndarray,
+    ) -> None:
+        """Advance to time ``t``: writes ``blink`` (n,), ``gaze`` (n, 2), ``head`` (n, 4).
+
+        Parameters
+        ----------
+        mood : ndarray, shape (n, E)
+        label : ndarray, shape (n,)
+            ``LABELS`` index of the expression shown (-1: none).
+        strength : ndarray, shape (n,)
+            Its amplitude (how far the head goes with it).
+        """
+        c = self.config
+        if c.blink:
+            self._blinks(t, rng, mood)
+        if c.eyes:
+            due = np.nonzero(self.next_saccade <= t)[0]
+            if len(due):
+                g = rng.normal(0.0, [0.022, 0.008], (len(due), 2))
+                self.gaze[due] = np.clip(g, [-0.05, -0.02], [0.05, 0.02])
+                fix = rng.lognormal(np.log(c.saccade_interval * 0.8), 0.5, len(due))
+                self.next_saccade[due] = t + np.clip(fix, 0.15, 4.0)
+        if c.head:
+            wave = (self.head_amp * np.sin(2 * np.pi * self.head_freq * t + self.head_phase)).sum(
+                -1
+            )  # (n, 4)
+            target = np.where(label[:, None] >= 0, _HEAD_TABLE[np.maximum(label, 0)], 0.0)
+            target = target * (strength * c.head_amplitude)[:, None]
+            self.head_expr += (target - self.head_expr) * np.float32(1 - np.exp(-dt / 0.45))
+            self.head[:] = wave + self.head_expr
+            self.head[:, 2:] *= self.height[:, None]
+
+    def _blinks(self, t: float, rng: np.random.Generator, mood: np.ndarray) -> None:
+        u = (t - self.blink_start) / self.blink_len
+        shut = (u > 0) & (u < 1)
+        self.blink[:] = 0.0
+        self.blink[shut] = np.sin(np.pi * u[shut]) ** 0.6
+        done = np.nonzero(u >= 1)[0]
+        if len(done):
+            # arousal (fear, surprise, anger) raises the rate by up to 60 %
+            speed = 1.0 + 0.6 * np.clip(mood[done] @ self.arousal, 0.0, 1.0)
+            mean = 60.0 / (self.blink_rate[done] * speed)
+            gap = rng.gamma(3.0, mean / 3.0)
+            self.blink_start[done] += self.blink_len[done] + np.maximum(gap, 0.25)
+
+
+def arousal_weights(emotions: tuple[str, ...]) -> np.ndarray:
+    """Which emotions speed up blinking: (E,) ones for fear, surprise, anger."""
+    return np.array([e in ("fear", "surprise", "anger") for e in emotions], np.float32)
+
+
+def blink_count(closure: np.ndarray) -> np.ndarray:
+    """Blinks started in closure tracks (T, n) -> (n,): rising edges above 0.5."""
+    shut = closure > 0.5
+    return (shut[1:] & ~shut[:-1]).sum(0) + shut[0]

@@ -1,0 +1,117 @@
+"""The face table: per-character identity, amplitude, timing and life columns.
+
+One table per world, written by ``systems.face.FaceSystem`` (composition, life,
+amplitude) and read by synthesis and playback (latency, time warp). Built from the
+scene: every character draws its own identity from the face model unless its
+``face:`` names a database subject or a neutral file.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.errors import SceneError
+from sim.face import identity as fid
+from sim.face.life import LifeConfig, LifeTable, arousal_weights
+from sim.scene.schema import FaceSpec
+
+
+@dataclass(slots=True)
+class FaceTable:
+    """Columns of N faces with L landmarks and R retargeted regions.
+
+    Attributes
+    ----------
+    mean : (L, 2) the motion graphs' mean neutral (what clips are synthesised on).
+    neutral : (N, L, 2) each character's own neutral, float32.
+    retarget : (N, R, 2, 2) per-region displacement maps, float32.
+    regions : R landmark index arrays (slices where contiguous).
+    amplitude : (N,) current expression strength.
+    delay : (N,) extra reaction latency of the next action clip, seconds (distance).
+    life : blinks, head, eyes; per-character latency and time warp.
+    pose : (N, L, 2) composed landmarks (what viewers and exports read).
+    """
+
+    mean: np.ndarray
+    neutral: np.ndarray
+    retarget: np.ndarray
+    regions: tuple
+    amplitude: np.ndarray
+    delay: np.ndarray
+    life: LifeTable
+    pose: np.ndarray
+
+    def nbytes(self) -> int:
+        cols = (self.neutral, self.retarget, self.amplitude, self.delay, self.pose)
+        return sum(c.nbytes for c in cols) + self.life.nbytes()
+
+
+def _as_slices(regions: tuple[np.ndarray, ...]) -> tuple:
+    out = []
+    for idx in regions:
+        idx = np.asarray(idx)
+        contiguous = len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx)))
+        out.append(slice(int(idx[0]), int(idx[0]) + len(idx)) if contiguous else idx)
+    return tuple(out)
+
+
+def build_face_table(
+    n: int,
+    mean: np.ndarray,
+    faces: list[FaceSpec | None],
+    life: LifeConfig,
+    emotions: tuple[str, ...],
+    rng: np.random.Generator,
+    subjects: dict[str, np.ndarray] | None = None,
+) -> FaceTable:
+    """Identities and life for ``n`` characters.
+
+    Parameters
+    ----------
+    mean : ndarray, shape (L, 2)
+    faces : per named character (the first rows), its ``FaceSpec`` or None.
+    subjects : subject id -> neutral (68, 2) of the scene's database, for ``subject:``.
+    """
+    mean = np.asarray(mean, np.float32)
+    n_lm = mean.shape[0]
+    regions = fid.region_list(n_lm)
+    if n_lm == 68:
+        drawn = fid.sample_faces(rng, n, mean)  # (n, 68, 2)
+    else:
+        drawn = np.broadcast_to(mean, (n, n_lm, 2)).astype(np.float64)
+    given = {}
+    for row, spec in enumerate(faces):
+        if spec is None:
+            continue
+        if n_lm != 68:
+            raise SceneError("face: needs a 68-landmark database", spec.loc)
+        if spec.subject is not None:
+            if not subjects or spec.subject not in subjects:
+                known = ", ".join(sorted(subjects or {})[:8])
+                raise SceneError(
+                    f"face.subject: unknown subject {spec.subject!r} (known: {known}, ...)",
+                    spec.loc,
+                )
+            given[row] = subjects[spec.subject]
+        else:
+            given[row] = spec.neutral
+    faces_arr = np.array(drawn, np.float64)
+    if given:
+        rows = np.array(sorted(given))
+        faces_arr[rows] = fid.align_to(np.stack([given[r] for r in rows]), mean)
+    neutral = faces_arr.astype(np.float32)
+    retarget = fid.retarget_maps(neutral, mean, regions)
+    height = np.ptp(neutral[:, :, 1], axis=1)
+    table = LifeTable(n, life, rng, height, arousal_weights(emotions))
+    return FaceTable(
+        mean=mean,
+        neutral=neutral,
+        retarget=retarget,
+        regions=_as_slices(regions),
+        amplitude=np.ones(n, np.float32),
+        delay=np.zeros(n, np.float32),
+        life=table,
+        pose=neutral.copy(),
+    )
