@@ -6,5 +6,6 @@ MODULES = (
     "bench.bench_synth",
     "bench.bench_mood",
     "bench.bench_crowd",
+    "bench.bench_face",
     "bench.bench_render",
 )

@@ -64,8 +64,16 @@ class PlaybackSystem(esper.Processor):
             p.cursor[playing] += step if self.rate is None else step * self.rate[playing]
             last = st.lengths[cid].astype(np.int64) - 1
             # a negative cursor is a reaction latency: the clip's first frame (blended)
-            frame = np.clip(p.cursor[playing].astype(np.int64), 0, last)
-            pose = st.frames[st.offsets[cid] + frame]
+            cur = np.clip(p.cursor[playing], 0.0, last.astype(np.float32))
+            frame = cur.astype(np.int64)
+            base = st.offsets[cid] + frame
+            pose = st.frames[base]
+            if self.rate is not None:
+                # time-warped faces fall between frames: interpolate, so no two warps
+                # show the same poses
+                frac = (cur - frame)[:, None, None]
+                nxt = st.frames[base + (frame < last)]
+                pose += (nxt - pose) * frac
             fresh = p.cursor[playing] < BLEND_FRAMES
             if fresh.any():
                 w = np.minimum(1.0 - p.cursor[playing[fresh]] / BLEND_FRAMES, 1.0)

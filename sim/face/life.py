@@ -29,7 +29,7 @@ class LifeConfig:
     timing: bool = True
     latency: float = 0.18  # median reaction latency, seconds
     latency_per_metre: float = 0.06  # more for each metre from the stimulus source
-    warp: float = 0.12  # spread of per-character playback speed (0.12 = +-12 %)
+    warp: float = 0.2  # spread of per-character playback speed (0.2 = +-20 %)
     amplitude: bool = True  # expression strength follows mood intensity
 
 
@@ -82,8 +82,8 @@ class LifeTable:
         )
         self.head_freq = rng.uniform(0.04, 0.25, (n, 4, 2)).astype(np.float32)  # Hz
         self.head_phase = rng.uniform(0, 2 * np.pi, (n, 4, 2)).astype(np.float32)
-        self.gain = rng.uniform(0.85, 1.15, n).astype(np.float32)  # expressiveness
-        self.latency = (c.latency * np.exp(rng.normal(0, 0.35, n))).astype(np.float32)
+        self.gain = rng.uniform(0.78, 1.22, n).astype(np.float32)  # expressiveness
+        self.latency = (c.latency * np.exp(rng.normal(0, 0.5, n))).astype(np.float32)
         self.rate = (1.0 + c.warp * rng.uniform(-1, 1, n)).astype(np.float32)  # time warp
         # state
         self.blink_start = rng.uniform(0, 60 / self.blink_rate).astype(np.float64)

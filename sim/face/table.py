@@ -18,6 +18,10 @@ from sim.face.life import LifeConfig, LifeTable, arousal_weights
 from sim.scene.schema import FaceSpec
 
 
+#: Spread of the per-region expressiveness of a face (0.25 = 0.75 .. 1.25).
+STYLE = 0.25
+
+
 @dataclass(slots=True)
 class FaceTable:
     """Columns of N faces with L landmarks and R retargeted regions.
@@ -103,6 +107,11 @@ def build_face_table(
         faces_arr[rows] = fid.align_to(np.stack([given[r] for r in rows]), mean)
     neutral = faces_arr.astype(np.float32)
     retarget = fid.retarget_maps(neutral, mean, regions)
+    # each face has its own expressive style: how much each region moves (one person
+    # smiles with the mouth, another with the eyes too)
+    retarget *= rng.uniform(1 - STYLE, 1 + STYLE, (n, len(regions)))[:, :, None, None].astype(
+        np.float32
+    )
     height = np.ptp(neutral[:, :, 1], axis=1)
     table = LifeTable(n, life, rng, height, arousal_weights(emotions))
     return FaceTable(
