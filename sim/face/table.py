@@ -17,7 +17,6 @@ from sim.face import identity as fid
 from sim.face.life import LifeConfig, LifeTable, arousal_weights
 from sim.scene.schema import FaceSpec
 
-
 #: Spread of the per-region expressiveness of a face (0.25 = 0.75 .. 1.25).
 STYLE = 0.25
 
