@@ -188,3 +188,22 @@ def test_png_contact_sheet(env, tmp_path, graph_file):
         pytest.skip(f"no offscreen GL here: {r.stderr.strip()}")
     assert r.returncode == 0, r.stderr
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.gl
+def test_contact_sheet_of_all_emotions(env, tmp_path, graph_file):
+    """--to all: eight cells (neutral + seven peaks), each a different face and tint."""
+    from sim.viewer.png import read_png
+
+    out = tmp_path / "all.png"
+    r = crowdface(env, "synth", "--graphs", str(graph_file), "--to", "all", "--out", str(out))
+    if r.returncode == 2 and "EGL" in r.stderr:
+        pytest.skip(f"no offscreen GL here: {r.stderr.strip()}")
+    assert r.returncode == 0, r.stderr
+    img = read_png(out)
+    assert img.shape[:2] == (600, 1200)
+    cells = [img[y : y + 300, x : x + 300, :3] for y in (0, 300) for x in range(0, 1200, 300)]
+    tints = {tuple(np.median(c[c.max(-1) > 120], axis=0).astype(int) // 16) for c in cells}
+    assert len(tints) == 8  # one colour per label
+    r = crowdface(env, "synth", "--graphs", str(graph_file), "--to", "all", "--out", "a.csv")
+    assert r.returncode == 2 and "--out: --to all writes a contact sheet" in r.stderr

@@ -56,7 +56,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         dest="to_label",
         required=True,
         metavar="LABEL",
-        help="target expression (neutral = return to neutral)",
+        help="target expression (neutral = return to neutral); all = a contact sheet "
+        "(.png) of the seven emotions' peaks and neutral, each on its own identity",
     )
     p.add_argument("--seed", type=seed_arg, default=0, help="random seed (default 0)")
     p.add_argument("--no-variation", action="store_true", help="the deterministic base clip")
@@ -147,6 +148,8 @@ def run(args: argparse.Namespace) -> int:
         )
     if args.out.is_dir():  # found out before the synthesis, not after it
         raise InputError("is a folder; expected a file name", f"--out {args.out}")
+    if args.to_label.strip().lower() == "all":
+        return _sheet_of_all(args, suffix)
     labels = {}
     for flag, text in (("--from", args.from_label), ("--to", args.to_label)):
         labels[flag] = normalise_label(text)
@@ -190,4 +193,63 @@ def run(args: argparse.Namespace) -> int:
         print_json(summary)
     else:
         print(f"{args.out}: {clip.kind} {clip.label}, {clip.n_frames} frames at {clip.fps:g} fps")
+    return 0
+
+
+def _sheet_of_all(args: argparse.Namespace, suffix: str) -> int:
+    """``--to all``: neutral and each emotion's peak, each on another identity, one PNG."""
+    import numpy as np
+
+    from sim.data.labels import EMOTIONS, NEUTRAL
+    from sim.face import identity as fid
+    from sim.face.compose import compose
+    from sim.motion.synth import Synthesizer
+    from sim.viewer.palette import EMOTION_COLORS
+    from sim.viewer.palette import NEUTRAL as GREY
+
+    if suffix != ".png":
+        raise InputError("--to all writes a contact sheet: give a .png file", "--out")
+    if args.from_label.strip().lower() != NEUTRAL or args.start:
+        raise InputError("--to all starts from neutral; leave out --from and --start", "--to")
+    graphs = load_graphs_arg(args)
+    synth = Synthesizer(graphs, fps=args.fps)
+    rng = np.random.default_rng(args.seed)
+    variation = not args.no_variation
+    labels = [NEUTRAL, *EMOTIONS]
+    mean = np.asarray(graphs.neutral, np.float32)
+    peaks = [mean]
+    lengths = [0]
+    for label in EMOTIONS:
+        with _flags("--to"):
+            clip = synth.clip(label, rng, variation=variation)
+        peaks.append(clip.frames[-1])
+        lengths.append(clip.n_frames)
+    bank = fid.sample_bank(rng, len(labels), mean)
+    n = len(labels)
+    faces = compose(
+        bank.neutral,
+        bank.retarget,
+        bank.regions,
+        np.stack(peaks).astype(np.float32) - mean,
+        np.ones(n, np.float32),
+        np.zeros(n, np.float32),
+        np.zeros((n, 2), np.float32),
+        np.zeros((n, 4), np.float32),
+    )
+    from sim.viewer.offscreen import render_face_sheet  # lazy: GL only here
+
+    captions = [
+        lab if k == 0 else f"{lab}  {lengths[k] / args.fps:.2f} s" for k, lab in enumerate(labels)
+    ]
+    tints = [EMOTION_COLORS.get(lab, GREY) for lab in labels]
+    footer = f"peaks of the built-in expressions, seed {args.seed}, one identity each"
+    try:
+        render_face_sheet(faces, captions, tints, args.out, cell=300, cols=4, footer=footer)
+    except OSError as exc:
+        raise InputError(f"cannot write the sheet: {exc}", f"--out {args.out}") from None
+    summary = {"out": str(args.out), "labels": labels, "frames": lengths}
+    if args.json:
+        print_json(summary)
+    else:
+        print(f"{args.out}: neutral and {len(EMOTIONS)} emotion peaks, one identity each")
     return 0

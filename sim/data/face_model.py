@@ -167,6 +167,9 @@ def asymmetry(rng: np.random.Generator, neutral: np.ndarray) -> np.ndarray:
     """
     n = neutral.shape[0]
     out = rng.normal(0.0, 0.009, (n, N_LANDMARKS, 2))
+    # the inner lip line of a closed mouth is a pixel thick: it follows the outer lips
+    # (their mean irregularity) rather than zigzagging across itself
+    out[:, 60:68] = 0.25 * out[:, 60:68] + out[:, 48:60].mean(1, keepdims=True)
     eye, brow, mouth, chin, nose = (
         rng.normal(0.0, sd, (n, 1)) for sd in (0.014, 0.022, 0.014, 0.022, 0.011)
     )
@@ -295,11 +298,11 @@ def au_fields(neutral: np.ndarray) -> np.ndarray:
     _set(au(14), [3, 4, 5], [-0.005, -0.009, -0.008], [-0.005, -0.006, -0.004])  # cheek
     # AU15 lip corner depressor (depressor anguli oris): corners down, the lip line
     # bends into a frown.
-    _set(au(15), 48, -0.004, 0.046)
-    _set(au(15), 60, -0.003, 0.039)
-    _set(au(15), [49, 59], 0.0, [0.020, 0.022])
-    _set(au(15), [61, 67], 0.0, [0.012, 0.010])
-    _set(au(15), [4, 5, 6], 0.0, [0.004, 0.008, 0.006])  # the lower cheek sags
+    _set(au(15), 48, -0.004, 0.062)
+    _set(au(15), 60, -0.003, 0.052)
+    _set(au(15), [49, 59], 0.0, [0.026, 0.028])
+    _set(au(15), [61, 67], 0.0, [0.016, 0.013])
+    _set(au(15), [4, 5, 6], 0.0, [0.005, 0.010, 0.008])  # the lower cheek sags
     # AU16 lower lip depressor: lower lip down and slightly out, showing the teeth.
     _set(au(16), [59, 58, 57], [-0.004, -0.002, 0.0], [0.024, 0.036, 0.040])
     _set(au(16), [67, 66], [-0.002, 0.0], [0.030, 0.034])

@@ -148,38 +148,73 @@ def render_contact_sheet(
     if f.ndim != 3 or f.shape[0] == 0 or f.shape[2] != 2:
         raise ValueError(f"expected frames of shape (T, L, 2) with T >= 1, got {f.shape}")
     idx = np.unique(np.round(np.linspace(0, len(f) - 1, min(len(f), max_cells))).astype(int))
-    k = len(idx)
-    cols = int(np.ceil(np.sqrt(k)))
-    rows = int(np.ceil(k / cols))
-    grid = np.arange(k)
-    positions = np.stack([grid % cols, -(grid // cols)], axis=1).astype(np.float32)
-    lo, hi = np.nanmin(f, axis=(0, 1)), np.nanmax(f, axis=(0, 1))
-    half = np.maximum((hi - lo) / 2.0, 1.0)
-    layout = Layout(
-        np.repeat(((lo + hi) / 2.0)[None].astype(np.float32), k, axis=0),
-        0.82 / (2.0 * float(half.max())),
-        half.astype(np.float64),
-    )
-    size = (cols * cell, rows * cell)
-    cam = Camera(center=((cols - 1) / 2.0, -(rows - 1) / 2.0), zoom=float(cell))
     tint = NEUTRAL
     if label is not None:
         from sim.viewer.palette import EMOTION_COLORS
 
         tint = EMOTION_COLORS.get(label, NEUTRAL)
+    footer = f"{label}  ({len(f)} frames)" if label else None
+    captions = [f"#{i}  {i / fps:.2f} s" for i in idx]
+    return render_face_sheet(
+        f[idx], captions, [tint] * len(idx), path, cell=cell, footer=footer, one_anchor=True
+    )
+
+
+def render_face_sheet(
+    faces: np.ndarray,
+    captions: list[str],
+    tints: list,
+    path: str | Path,
+    *,
+    cell: int = 220,
+    cols: int | None = None,
+    footer: str | None = None,
+    one_anchor: bool = False,
+) -> Path:
+    """Faces side by side, one per cell, each captioned, written as a PNG.
+
+    Parameters
+    ----------
+    faces : array_like, shape (K, L, 2)
+        Face pixels; all drawn at one scale (the largest face fills its cell).
+    captions : K strings, drawn at each cell's top left.
+    tints : K RGB colours.
+    path : PNG to write (atomically).
+    cell : cell size, pixels.
+    cols : cells per row (default about square).
+    footer : a line at the sheet's bottom.
+    one_anchor : anchor every cell at the box of all faces (frames of one clip: the
+        motion shows against the cell), not at each face's own box.
+    """
+    f = np.asarray(faces, np.float32)
+    if f.ndim != 3 or f.shape[0] == 0 or f.shape[2] != 2:
+        raise ValueError(f"expected faces of shape (K, L, 2) with K >= 1, got {f.shape}")
+    k = len(f)
+    cols = cols or int(np.ceil(np.sqrt(k)))
+    rows = int(np.ceil(k / cols))
+    grid = np.arange(k)
+    positions = np.stack([grid % cols, -(grid // cols)], axis=1).astype(np.float32)
+    lo, hi = np.nanmin(f, axis=1), np.nanmax(f, axis=1)  # (K, 2) each face's box
+    if one_anchor:
+        lo, hi = np.broadcast_to(lo.min(0), lo.shape), np.broadcast_to(hi.max(0), hi.shape)
+    half = np.maximum((hi - lo).max(axis=0) / 2.0, 1.0)
+    fill = 0.82 if one_anchor else 0.78
+    layout = Layout(((lo + hi) / 2.0).astype(np.float32), fill / (2.0 * float(half.max())), half)
+    size = (cols * cell, rows * cell)
+    cam = Camera(center=((cols - 1) / 2.0, -(rows - 1) / 2.0), zoom=float(cell))
     from sim.viewer.context import create_offscreen, release_offscreen
 
     ctx = create_offscreen()
     try:
         canvas = Canvas(ctx, size, f.shape[1])
         canvas.begin()
-        colors = np.repeat(np.asarray([tint], np.float32), k, axis=0)
-        canvas.crowd.draw(f[idx], positions, colors, cam, layout, size)
-        for j, i in enumerate(idx):
+        colors = np.asarray(tints, np.float32).reshape(k, -1)
+        canvas.crowd.draw(f, positions, colors, cam, layout, size)
+        for j, caption in enumerate(captions):
             x, y = (j % cols) * cell + 6, (j // cols) * cell + 6
-            canvas.text.text(f"#{i}  {i / fps:.2f} s", x, y, DIM, scale=1)
-        if label:
-            canvas.text.text(f"{label}  ({len(f)} frames)", 6, size[1] - 16, _WHITE, scale=1)
+            canvas.text.text(caption, x, y, DIM, scale=1)
+        if footer:
+            canvas.text.text(footer, 6, size[1] - 16, _WHITE, scale=1)
         canvas.text.flush(size)
         image = canvas.read()
         canvas.release()
