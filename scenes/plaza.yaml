@@ -76,7 +76,7 @@ crowds:
   - name: townsfolk
     count: 200
     mindmap: villager
-    layout: grid               # grid | random | ring
+    layout: scatter            # grid | random | ring | scatter | clusters | rows
     center: [0, -5]
     size: [19, 9]              # width, height (ring: radius instead)
     personality:               # a value, or a range drawn per member with the seed

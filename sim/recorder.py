@@ -19,6 +19,8 @@ if TYPE_CHECKING:
 
 #: Order of the keys in tracks.npz (the briefing's contract).
 TRACK_KEYS = ("poses", "moods", "positions", "names", "emotions", "tick_rate", "times")
+#: Written after them, optional for readers: each character's crowd ("" = named).
+EXTRA_KEYS = ("crowd",)
 _EPOCH = (1980, 1, 1, 0, 0, 0)  # the earliest date a zip entry can carry
 
 
@@ -50,6 +52,7 @@ class Tracks:
             "emotions": np.array(world.emotions, dtype=str),
             "tick_rate": np.array(world.tick_rate, dtype=np.float64),
             "times": np.array(self.times, dtype=np.float64),
+            "crowd": np.array(world.crowd_of, dtype=str),
         }
 
 

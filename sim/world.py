@@ -27,6 +27,7 @@ from components import (
     Personality,
     Position,
 )
+from sim import layouts
 from sim.errors import SceneError
 from sim.face.table import FaceTable, build_face_table
 from sim.pools import ActionTable, Clock, CrowdPools, FrameStore, Stimulus, TickQueues
@@ -183,6 +184,11 @@ class World:
         """The performing action character ``i`` shows now (None when idle)."""
         code = int(self.pools.action[i])
         return None if code < 0 else self.actions.names[code]
+
+    @property
+    def crowd_of(self) -> list[str]:
+        """Each character's crowd name, "" for named characters."""
+        return [c or "" for c in self._crowd_of]
 
     def row_of(self, name: str) -> int:
         return self._row_of[name]
@@ -442,6 +448,12 @@ def _drop_context(name: str) -> None:
 def _layout(cr: CrowdSpec, rng: np.random.Generator) -> np.ndarray:
     """Positions (count, 2) of a crowd's members."""
     n, (cx, cy), (w, h) = cr.count, cr.center, cr.size
+    if cr.layout == "scatter":
+        return layouts.scatter(n, cr.center, cr.size, rng).astype(np.float32)
+    if cr.layout == "clusters":
+        return layouts.clusters(n, cr.center, cr.size, rng, cr.groups).astype(np.float32)
+    if cr.layout == "rows":
+        return layouts.rows(n, cr.center, cr.size, rng, cr.jitter).astype(np.float32)
     if cr.layout == "ring":
         a = 2 * np.pi * np.arange(n) / n
         xy = np.stack([cx + cr.radius * np.cos(a), cy + cr.radius * np.sin(a)], 1)

@@ -61,6 +61,7 @@ def test_run_writes_tracks_events_and_a_summary(plaza_run):
         "emotions",
         "tick_rate",
         "times",
+        "crowd",
     ]
     t, n = 300, 205
     assert tracks["poses"].shape == (t, n, 68, 2) and tracks["poses"].dtype == np.float32

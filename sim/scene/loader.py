@@ -13,6 +13,7 @@ import numpy as np
 
 from sim.data.labels import EMOTIONS, LABELS
 from sim.errors import DatabaseError, Location, SceneError
+from sim.layouts import LAYOUTS
 from sim.scene.face_yaml import read_face, read_life
 from sim.scene.schema import (
     CharacterSpec,
@@ -340,7 +341,7 @@ class _Reader:
             f = Fields(item, f"crowds[{i}]", SceneError, items.item_loc[i])
             name = f.str("name")
             count = f.int("count", min=1)
-            layout = f.str("layout", "grid", choices=("grid", "random", "ring"))
+            layout = f.str("layout", "grid", choices=LAYOUTS)
             lo, hi = self.vector(f, "personality", ranges=True)
             mood = self.vector(f, "mood", default=None, ranges=True)
             size = self.point(f, "size", (10.0, 10.0))
@@ -362,6 +363,8 @@ class _Reader:
                 affection=self.affection(f),
                 perception_radius=f.float("perception_radius", None, min=0.0),
                 loc=f.loc,
+                groups=f.int("groups", 6, min=1),
+                jitter=f.float("jitter", 0.15, min=0.0, max=0.5),
             )
             f.done()
             out.append(spec)

@@ -82,7 +82,7 @@ class CrowdSpec:
     name: str
     count: int
     mindmap: str
-    layout: str  # grid | random | ring
+    layout: str  # grid | random | ring | scatter | clusters | rows (sim.layouts)
     center: tuple[float, float]
     size: tuple[float, float]  # grid / random extents (width, height)
     radius: float  # ring radius
@@ -94,6 +94,8 @@ class CrowdSpec:
     affection: dict[str, np.ndarray] = field(default_factory=dict)
     perception_radius: float | None = None
     loc: Location | None = None
+    groups: int = 6  # clusters
+    jitter: float = 0.15  # rows: fraction of a seat
 
 
 @dataclass(slots=True)

@@ -223,8 +223,16 @@ def render_face_sheet(
     return write_png(path, image)
 
 
+#: Close-up strip of named characters: cell size and top (pixels), at most this many.
+STRIP_CELL, STRIP_TOP, STRIP_MAX = 176, 28, 7
+
+
 class _CrowdView:
-    """Fixed camera and layout for a whole run, plus captions and a mood legend."""
+    """Fixed camera and layout for a whole run, plus captions and a mood legend.
+
+    Named characters (not members of a crowd) also get a close-up strip along the top,
+    faces about 140 px tall, so their expressions read whatever the crowd's size.
+    """
 
     def __init__(self, t: dict[str, np.ndarray], size: tuple[int, int]) -> None:
         self.t = t
@@ -233,13 +241,47 @@ class _CrowdView:
         self.camera = Camera()
         lo, hi = self.layout.bounds(t["positions"])
         legend_px = 36
-        self.camera.fit(lo, hi, (size[0], size[1] - 2 * legend_px))
+        crowd = t.get("crowd")
+        named = np.nonzero(crowd == "")[0] if crowd is not None else np.zeros(0, int)
+        self.named = named[:STRIP_MAX] if len(named) < len(t["names"]) else named[:0]
+        strip = STRIP_CELL + 8 if len(self.named) else 0
+        self.camera.fit(lo, hi, (size[0], size[1] - 2 * legend_px - strip))
+        self.camera.center = self.camera.center + np.array([0.0, strip / 2 / self.camera.zoom])
+        if len(self.named):
+            self._strip_setup()
+
+    def _strip_setup(self) -> None:
+        k = len(self.named)
+        faces = self.t["poses"][:, self.named]  # (T, k, L, 2)
+        lo, hi = np.nanmin(faces, axis=(0, 2)), np.nanmax(faces, axis=(0, 2))  # (k, 2)
+        half = np.maximum((hi - lo).max(axis=0) / 2.0, 1.0)
+        self.strip_layout = Layout(
+            ((lo + hi) / 2.0).astype(np.float32), 0.9 / (2.0 * float(half.max())), half
+        )
+        self.strip_pos = np.stack([np.arange(k), np.zeros(k)], 1).astype(np.float32)
+        w, h = self.size
+        cy = (STRIP_TOP + STRIP_CELL / 2 - h / 2) / STRIP_CELL
+        self.strip_cam = Camera(center=((k - 1) / 2.0, cy), zoom=float(STRIP_CELL))
 
     def render(self, canvas: Canvas, poses, moods, time: float, name: str) -> np.ndarray:
         t = self.t
         canvas.begin()
         colors = mood_colors(moods, list(t["emotions"]))
         canvas.crowd.draw(poses, t["positions"], colors, self.camera, self.layout, self.size)
+        if len(self.named):
+            rows = self.named
+            canvas.crowd.draw(
+                poses[rows],
+                self.strip_pos,
+                colors[rows],
+                self.strip_cam,
+                self.strip_layout,
+                self.size,
+            )
+            x0 = self.size[0] / 2 - len(rows) * STRIP_CELL / 2
+            for j, row in enumerate(rows.tolist()):
+                x = int(x0 + j * STRIP_CELL + 6)
+                canvas.text.text(str(t["names"][row]), x, STRIP_TOP + 2, DIM, scale=1)
         n = len(t["positions"])
         canvas.text.text(f"{name}   t = {time:6.2f} s   {n} faces", 12, 10, _WHITE)
         self._legend(canvas.text)
