@@ -19,8 +19,10 @@ if TYPE_CHECKING:
 
 #: Order of the keys in tracks.npz (the briefing's contract).
 TRACK_KEYS = ("poses", "moods", "positions", "names", "emotions", "tick_rate", "times")
-#: Written after them, optional for readers: each character's crowd ("" = named).
-EXTRA_KEYS = ("crowd",)
+#: Written after them, optional for readers: each character's crowd ("" = named); the
+#: rigid head motion per tick, (T, N, 4) roll rad, log scale, tx, ty px, about each
+#: face's ``head_center`` (N, 2) (``sim.face.compose.remove_head`` takes it off).
+EXTRA_KEYS = ("crowd", "head", "head_center")
 _EPOCH = (1980, 1, 1, 0, 0, 0)  # the earliest date a zip entry can carry
 
 
@@ -31,17 +33,22 @@ class Tracks:
         self.times: list[float] = []
         self.poses: list[np.ndarray] = []
         self.moods: list[np.ndarray] = []
+        self.heads: list[np.ndarray] = []
 
-    def append(self, time: float, pose: np.ndarray, mood: np.ndarray) -> None:
+    def append(
+        self, time: float, pose: np.ndarray, mood: np.ndarray, head: np.ndarray | None = None
+    ) -> None:
         self.times.append(time)
         self.poses.append(pose.copy())
         self.moods.append(mood.copy())
+        if head is not None:
+            self.heads.append(head.copy())
 
     def __len__(self) -> int:
         return len(self.times)
 
     def arrays(self, world: World) -> dict[str, np.ndarray]:
-        """The tracks.npz arrays, keyed and ordered as ``TRACK_KEYS``."""
+        """The tracks.npz arrays, keyed and ordered as ``TRACK_KEYS`` then ``EXTRA_KEYS``."""
         n, e = len(world.names), len(world.emotions)
         shape = world.poses.shape[1:]
         return {
@@ -53,6 +60,14 @@ class Tracks:
             "tick_rate": np.array(world.tick_rate, dtype=np.float64),
             "times": np.array(self.times, dtype=np.float64),
             "crowd": np.array(world.crowd_of, dtype=str),
+        } | self._head(world)
+
+    def _head(self, world: World) -> dict[str, np.ndarray]:
+        if world.face is None or len(self.heads) != len(self.times):
+            return {}
+        return {
+            "head": np.stack(self.heads) if self.heads else np.zeros((0, len(world.names), 4)),
+            "head_center": world.face.neutral.mean(axis=1),
         }
 
 

@@ -407,7 +407,8 @@ class World:
         if record:
             self.tracks = Tracks()
             pose = None if self.face is None else self.face.pose
-            procs["recorder"] = Recorder(p, self.clock, self.tracks, stride, pose)
+            head = None if self.face is None else self.face.life.head
+            procs["recorder"] = Recorder(p, self.clock, self.tracks, stride, pose, head)
         for name, proc in procs.items():
             esper.add_processor(proc, priority=PRIORITY[name])
         self.systems = procs

@@ -208,3 +208,21 @@ def test_cli_bad_values_exit_2_with_one_line(tmp_path, tmp_path_factory):
         assert len(lines) == 1 and message in lines[0], r.stderr
         assert re.search(r"scene\.yaml:\d+:\d+: ", lines[0]), lines[0]
         assert "Traceback" not in r.stderr
+
+
+def test_tracks_carry_head_motion_apart(tmp_path, graphs):
+    from sim.face.compose import remove_head
+
+    path = _scene(tmp_path)
+    with World(load_scene(path), graphs=graphs, record=True) as w:
+        for _ in range(30):
+            w.step()
+        t = w.tracks.arrays(w)
+        life = w.face.life
+    assert t["head"].shape == (30, len(w.names), 4) and np.abs(t["head"]).max() > 0
+    still = remove_head(t["poses"], t["head"], t["head_center"])
+    # without the head motion, a face's eye corners stay put (only life and expression)
+    corners = still[:, :, [36, 39, 42, 45]]
+    moved = t["poses"][:, :, [36, 39, 42, 45]]
+    assert np.ptp(corners, axis=0).max() < np.ptp(moved, axis=0).max()
+    assert life.head.shape == (len(w.names), 4)

@@ -62,6 +62,8 @@ def test_run_writes_tracks_events_and_a_summary(plaza_run):
         "tick_rate",
         "times",
         "crowd",
+        "head",
+        "head_center",
     ]
     t, n = 300, 205
     assert tracks["poses"].shape == (t, n, 68, 2) and tracks["poses"].dtype == np.float32

@@ -85,6 +85,32 @@ def compose(
     return out
 
 
+def remove_head(poses: np.ndarray, head: np.ndarray, center: np.ndarray) -> np.ndarray:
+    """Take the rigid head motion off composed poses (the inverse of ``compose``'s last step).
+
+    Parameters
+    ----------
+    poses : ndarray, shape (..., N, L, 2)
+    head : ndarray, shape (..., N, 4)
+        As recorded (``tracks.npz`` key ``head``).
+    center : ndarray, shape (N, 2)
+        Each face's centre (``head_center``).
+
+    Returns
+    -------
+    ndarray, shape (..., N, L, 2), float32
+    """
+    p = np.asarray(poses, np.float64)
+    h = np.asarray(head, np.float64)
+    c = np.asarray(center, np.float64)[..., None, :]
+    rel = p - c - h[..., None, 2:4]
+    k = np.exp(-h[..., 1])[..., None]
+    cos, sin = np.cos(h[..., 0])[..., None], np.sin(h[..., 0])[..., None]
+    x = (cos * rel[..., 0] + sin * rel[..., 1]) * k
+    y = (-sin * rel[..., 0] + cos * rel[..., 1]) * k
+    return (np.stack([x, y], -1) + c).astype(np.float32)
+
+
 def amplitude_from_mood(mood: np.ndarray, gain: np.ndarray) -> np.ndarray:
     """Expression amplitude from the dominant mood value (N, E) -> (N,).
 
