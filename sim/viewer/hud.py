@@ -54,15 +54,19 @@ def readout(
     action: str | None,
     mood: np.ndarray,
     emotions: Sequence[str],
+    face_x: float | None = None,
 ) -> None:
-    """Top-right panel: the selected face's name, current action and one bar per emotion.
+    """A top panel: the selected face's name, current action and one bar per emotion.
 
     Parameters
     ----------
     mood : array_like, shape (E,)
         Mood intensities in [0, 1] (clipped for the bars).
+    face_x : float, optional
+        Screen x of the selected face: the panel goes to the other half, clear of it.
     """
-    width, x = 300, vp[0] - 310
+    width = 300
+    x = 18 if face_x is not None and face_x > vp[0] / 2 else vp[0] - 310
     o.box(x - 8, 30, width + 4, 64 + LINE_PX * len(emotions), PANEL)
     o.text(str(name)[:24], x, 38, WHITE)
     o.text(f"action: {action or 'idle'}"[:24], x, 60, DIM)
@@ -73,6 +77,27 @@ def readout(
         o.text(e[:10], x, y, DIM)
         o.box(x + 128, y + 2, 150, 12, _TRACK)
         o.box(x + 128, y + 2, 150 * v, 12, (*map(float, c), 1.0))
+
+
+def legend(o, vp: tuple[int, int], emotions: Sequence[str]) -> None:
+    """Bottom-right: the tint of each emotion (what the faces' colours mean).
+
+    Names are shortened to three letters when the window is too narrow for them.
+    """
+    colors = emotion_colors(emotions)
+    small = CHAR_PX // 2  # the overlay's scale 1
+    for names in (list(emotions), [e[:3] for e in emotions]):
+        widths = [20 + small * len(e) + 10 for e in names]
+        x, y = vp[0] - sum(widths) - 10, vp[1] - 20
+        if x >= 0:
+            break
+    else:
+        return  # not even the short legend fits
+    o.box(x - 6, y - 5, sum(widths) + 12, 22, PANEL)
+    for e, c, w in zip(names, colors, widths, strict=True):
+        o.box(x, y, 12, 12, (*map(float, c), 1.0))
+        o.text(e, x + 18, y + 2, DIM, scale=1)
+        x += w
 
 
 def help_panels(o, stimuli: Sequence[str], world_stimulus: str | None, radius: float) -> None:

@@ -374,15 +374,27 @@ class Viewer:
     def _draw_overlay(self, vp: tuple[int, int]) -> None:
         o, w = self.overlay, self.world
         state = "paused" if self.paused else f"x{self.speed:g}"
+        # past the scene's duration every scripted event has fired: say so
+        ended = "  script ended (R replays)" if w.time >= w.scene.duration else ""
         hud.status(
             o,
             vp,
             f"{w.scene.name}  t {w.time:7.2f} s  tick {w.tick}  {state}  "
-            f"{len(w.names)} faces  {self._fps:4.0f} fps   H: help",
+            f"{len(w.names)} faces  {self._fps:4.0f} fps   H: help{ended}",
         )
+        hud.legend(o, vp, list(w.emotions))
         if self.selected is not None:
             i = self.selected
-            hud.readout(o, vp, w.names[i], w.current_action(i), w.moods[i], list(w.emotions))
+            sx = self.camera.world_to_screen(w.positions[i : i + 1].astype(np.float64), vp)
+            hud.readout(
+                o,
+                vp,
+                w.names[i],
+                w.current_action(i),
+                w.moods[i],
+                list(w.emotions),
+                face_x=float(sx[0, 0]),
+            )
         if self.show_help:
             hud.help_panels(o, w.stimulus_names(), self._world_stimulus_name(), self.world_radius)
         flash = self.flash[0] if self.flash and self.flash[1] >= self._now else None

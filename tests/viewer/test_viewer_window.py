@@ -298,3 +298,27 @@ def test_window_opens_after_offscreen_rendering_in_the_same_process(display, tmp
         timeout=120,
     )
     assert (r.returncode, r.stdout) == (0, "ok\n"), r.stderr
+
+
+def test_readout_keeps_clear_of_the_face_legend_and_script_end(viewer, monkeypatch):
+    from sim.viewer import hud
+
+    v = viewer
+    v.run(frames=2, frame_dt=1 / 60)
+    w, h = v.viewport
+    xs = [_screen_of(v, r)[0] * v._pixel_ratio() for r in range(len(v.world.names))]
+    right = int(np.argmax(xs))
+    assert xs[right] > w / 2
+    v.draw()
+    plain = ink_mask(_pixels(v))
+    _click(v, *_screen_of(v, right))
+    v.draw()
+    sel = ink_mask(_pixels(v))
+    # a face on the right half: the readout opens on the left, clear of it
+    assert sel[30:200, :310].sum() > plain[30:200, :310].sum() + 500
+    assert plain[h - 30 :, w // 2 :].sum() > 200  # the mood legend, bottom right
+    said = []
+    monkeypatch.setattr(hud, "status", lambda o, vp, text: said.append(text))
+    v.world.clock.tick = int(v.world.scene.duration * v.world.tick_rate) + 1
+    v.draw()
+    assert "script ended" in said[-1]
