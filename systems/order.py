@@ -15,6 +15,7 @@ PRIORITY: dict[str, int] = {
     "synthesis": 40,
     "idle": 30,
     "playback": 20,
+    "compose": 15,
     "face": 15,
     "recorder": 10,
 }

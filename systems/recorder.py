@@ -3,28 +3,36 @@
 from __future__ import annotations
 
 import esper
-import numpy as np
 
-from sim.pools import Clock, CrowdPools
+from sim.face.life import LifeTable
+from sim.face.table import AppearanceTable
 from sim.recorder import Tracks
+from sim.tables import FaceTable, MoodTable
+from sim.tick import Clock
 
 
 class Recorder(esper.Processor):
     """Every ``stride``-th tick (from tick 0), copy the pose and mood columns."""
 
+    READS = frozenset({"face.pose", "mood.mood", "appearance.pose", "life.head"})
+    WRITES: frozenset[str] = frozenset()
+
     def __init__(
         self,
-        pools: CrowdPools,
+        face: FaceTable,
+        mood: MoodTable,
         clock: Clock,
         tracks: Tracks,
         stride: int = 1,
-        pose: np.ndarray | None = None,
-        head: np.ndarray | None = None,
+        appearance: AppearanceTable | None = None,
+        life: LifeTable | None = None,
     ) -> None:
-        self.pools, self.clock, self.tracks, self.stride = pools, clock, tracks, stride
-        self.pose = pools.pose if pose is None else pose  # the composed faces when present
-        self.head = head  # the face table's head motion column, kept apart for export
+        self.face, self.mood, self.clock = face, mood, clock
+        self.tracks, self.stride = tracks, stride
+        self.appearance, self.life = appearance, life  # composed faces, head kept apart
 
     def process(self, dt: float) -> None:
         if self.clock.tick % self.stride == 0:
-            self.tracks.append(self.clock.time, self.pose, self.pools.mood, self.head)
+            pose = self.face.pose if self.appearance is None else self.appearance.pose
+            head = None if self.life is None else self.life.head
+            self.tracks.append(self.clock.time, pose, self.mood.mood, head)

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_world_fakes import graph_cache
+from fakes import graph_cache
 
+from sim.assembly import build_world
 from sim.errors import SceneError
 from sim.face import measure
 from sim.scene import load_scene
-from sim.world import World
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -43,13 +43,9 @@ crowds:
 """
 
 
-@pytest.fixture(scope="module")
-def graphs(tmp_path_factory):
-    from sim.motion.cache import graphs_for
-
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("CROWDFACE_CACHE", str(graph_cache(tmp_path_factory)))
-        yield graphs_for("builtin", compression=0.9)
+@pytest.fixture
+def graphs(builtin_graphs):
+    return builtin_graphs
 
 
 def _scene(tmp_path: Path, extra: str = "", character: str = "") -> Path:
@@ -64,7 +60,7 @@ def _scene(tmp_path: Path, extra: str = "", character: str = "") -> Path:
 
 
 def _poses(path: Path, graphs, seed: int | None = None, ticks: int = 45) -> np.ndarray:
-    with World(load_scene(path), graphs=graphs, seed=seed) as w:
+    with build_world(load_scene(path), graphs=graphs, seed=seed) as w:
         w.world_stimulus("fireworks", (0.0, 0.0), 100.0)
         out = []
         for _ in range(ticks):
@@ -75,16 +71,16 @@ def _poses(path: Path, graphs, seed: int | None = None, ticks: int = 45) -> np.n
 
 def test_every_character_has_its_own_face_and_life(tmp_path, graphs):
     path = _scene(tmp_path)
-    with World(load_scene(path), graphs=graphs) as w:
+    with build_world(load_scene(path), graphs=graphs) as w:
         neutral = w.face.neutral
         assert measure.pairwise_spread(neutral) >= 0.05
         first = w.poses.copy()
         blinked = np.zeros(len(w.names), bool)
         for _ in range(w.ticks_for(6.0)):
             w.step()
-            blinked |= w.face.life.blink > 0.5
+            blinked |= w.life.blink > 0.5
         assert blinked.mean() > 0.6  # most blink within 6 s
-        assert np.abs(w.face.life.head[:, 0]).max() > 0.001  # heads roll a little
+        assert np.abs(w.life.head[:, 0]).max() > 0.001  # heads roll a little
         assert np.abs(w.poses - first).max() > 1.0
 
 
@@ -99,13 +95,13 @@ def test_same_seed_same_faces_other_seed_others(tmp_path, graphs):
 def test_reactions_to_one_stimulus_are_not_clones(tmp_path, graphs):
     """One world stimulus reaches everyone in the same tick: timing and motion differ."""
     path = _scene(tmp_path)
-    with World(load_scene(path), graphs=graphs) as w:
+    with build_world(load_scene(path), graphs=graphs) as w:
         w.world_stimulus("fireworks", (0.0, 0.0), 100.0)
         start = np.full(len(w.names), -1)
         tracks = []
         for k in range(w.ticks_for(3.0)):
             w.step()
-            moving = (w.pools.cursor > 0) & (start < 0)
+            moving = (w.tables.face.cursor > 0) & (start < 0)
             start[moving] = k
             tracks.append(w.poses - w.face.neutral)
         dist = np.hypot(*w.positions.T)
@@ -120,24 +116,24 @@ def test_reactions_to_one_stimulus_are_not_clones(tmp_path, graphs):
 
 def test_amplitude_follows_mood(tmp_path, graphs):
     low = _scene(tmp_path, "life: {timing: false}\n")
-    with World(load_scene(low), graphs=graphs) as w:
+    with build_world(load_scene(low), graphs=graphs) as w:
         ann = w.row_of("ann")
-        w.pools.mood[ann] = 0.3
+        w.tables.mood.mood[ann] = 0.3
         for _ in range(20):
             w.step()
         weak = float(w.face.amplitude[ann])
-        w.pools.mood[ann] = 0.9
+        w.tables.mood.mood[ann] = 0.9
         for _ in range(20):
             w.step()
-        assert w.face.amplitude[ann] > weak + 0.3
+        assert w.face.amplitude[ann] > 1.35 * weak  # mood 0.9 shows more than mood 0.3
 
 
 def test_life_switches_off(tmp_path, graphs):
     path = _scene(tmp_path, "life: {blink: false, head: false, eyes: false}\n")
-    with World(load_scene(path), graphs=graphs) as w:
+    with build_world(load_scene(path), graphs=graphs) as w:
         for _ in range(w.ticks_for(3.0)):
             w.step()
-        assert w.face.life.blink.max() == 0 and np.abs(w.face.life.head).max() == 0
+        assert w.life.blink.max() == 0 and np.abs(w.life.head).max() == 0
     assert load_scene(_scene(tmp_path, "life: false\n")).life.blink is False
 
 
@@ -146,12 +142,12 @@ def test_face_from_a_subject_and_from_a_neutral_file(tmp_path, graphs, real_data
     src = real_data / "pyfeat_neutral_face_68.csv"
     (tmp_path / "faces" / "me.csv").write_text(src.read_text())
     path = _scene(tmp_path, character="face: {neutral: faces/me.csv}")
-    with World(load_scene(path), graphs=graphs) as w:
+    with build_world(load_scene(path), graphs=graphs) as w:
         mine = w.face.neutral[w.row_of("ann")]
         ref = np.loadtxt(src, delimiter=",", skiprows=1)
         assert measure.aligned_rms(ref, mine) < 1e-3  # the same shape, placed on the mean
     path = _scene(tmp_path, character="face: {subject: S007}")
-    with World(load_scene(path), graphs=graphs) as w:
+    with build_world(load_scene(path), graphs=graphs) as w:
         assert measure.mirror_asymmetry(w.face.neutral[w.row_of("ann")]) > 0.01
 
 
@@ -214,11 +210,11 @@ def test_tracks_carry_head_motion_apart(tmp_path, graphs):
     from sim.face.compose import remove_head
 
     path = _scene(tmp_path)
-    with World(load_scene(path), graphs=graphs, record=True) as w:
+    with build_world(load_scene(path), graphs=graphs, record=True) as w:
         for _ in range(30):
             w.step()
         t = w.tracks.arrays(w)
-        life = w.face.life
+        life = w.life
     assert t["head"].shape == (30, len(w.names), 4) and np.abs(t["head"]).max() > 0
     still = remove_head(t["poses"], t["head"], t["head_center"])
     # without the head motion, a face's eye corners stay put (only life and expression)

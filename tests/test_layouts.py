@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from sim import layouts
+from sim import crowd_layouts as layouts
 from sim.errors import SceneError
 from sim.scene import load_scene
 

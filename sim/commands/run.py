@@ -23,7 +23,7 @@ import numpy as np
 from sim.commands.common import print_json, progress
 from sim.errors import InputError, ViewerError
 
-DEMO_SCENE = Path(__file__).resolve().parents[2] / "scenes" / "plaza.yaml"
+DEMO_SCENE = "plaza.yaml"  # a shipped scene (sim.scene.shipped)
 RENDER_MODES = ("none", "png", "mp4")
 MAX_TRACK_BYTES = 4 * 2**30  # what a run may hold in memory for tracks.npz
 
@@ -49,13 +49,15 @@ def _common(p: argparse.ArgumentParser, default_render: str) -> None:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    args.scene = str(DEMO_SCENE)
+    from sim.scene.shipped import shipped_scene
+
+    args.scene = str(shipped_scene(DEMO_SCENE))
     return cmd_run(args)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from sim.assembly import build_world
     from sim.scene import load_scene
-    from sim.world import World
 
     if args.seconds is not None and not args.seconds > 0:
         raise InputError(f"expected a number of seconds > 0, got {args.seconds:g}", "--seconds")
@@ -79,7 +81,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             args.scene,
         )
     t0 = time.perf_counter()
-    world = World(scene, seed=args.seed, record=True, record_stride=args.stride)
+    world = build_world(scene, seed=args.seed, record=True, record_stride=args.stride)
     try:
         ticks = world.ticks_for(seconds)
         for _ in progress(range(ticks), total=ticks, desc=f"{scene.name}"):

@@ -9,6 +9,7 @@ the expression so exports can carry it as pose columns.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -48,7 +49,7 @@ _HEAD_TABLE = np.array([HEAD_WITH.get(lab, (0.0, 0.0, 0.0, 0.0)) for lab in LABE
 
 
 class LifeTable:
-    """Per-character life parameters and state (the face system is the one writer).
+    """Per-character life parameters and state (``ComposeSystem`` is the one writer).
 
     Parameters
     ----------
@@ -60,6 +61,8 @@ class LifeTable:
     arousal : ndarray, shape (E,)
         Weight of each emotion in speeding up blinks (fear, surprise, anger: 1).
     """
+
+    NAME: ClassVar[str] = "life"
 
     def __init__(
         self,
@@ -92,9 +95,6 @@ class LifeTable:
         self.head_expr = np.zeros((n, 4), np.float32)
         self.blink = np.zeros(n, np.float32)
         self.head = np.zeros((n, 4), np.float32)
-
-    def nbytes(self) -> int:
-        return sum(v.nbytes for v in vars(self).values() if isinstance(v, np.ndarray))
 
     def step(
         self,

@@ -1,14 +1,16 @@
-"""The face table: per-character identity, amplitude, timing and life columns.
+"""The appearance table: per-character identity, amplitude, reaction delay, composed pose.
 
-One table per world, written by ``systems.face.FaceSystem`` (composition, life,
-amplitude) and read by synthesis and playback (latency, time warp). Built from the
-scene: every character draws its own identity from the face model unless its
-``face:`` names a database subject or a neutral file.
+Written by ``systems.compose.ComposeSystem`` (amplitude, pose), ``StimulusSystem`` and
+``SynthesisSystem`` (the distance part of the reaction latency: set, then consumed).
+Built from the scene with the life table (``sim.face.life.LifeTable``): every
+character draws its own identity from the face model unless its ``face:`` names a
+database subject or a neutral file.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -22,7 +24,7 @@ STYLE = 0.25
 
 
 @dataclass(slots=True)
-class FaceTable:
+class AppearanceTable:
     """Columns of N faces with L landmarks and R retargeted regions.
 
     Attributes
@@ -33,9 +35,10 @@ class FaceTable:
     regions : R landmark index arrays (slices where contiguous).
     amplitude : (N,) current expression strength.
     delay : (N,) extra reaction latency of the next action clip, seconds (distance).
-    life : blinks, head, eyes; per-character latency and time warp.
     pose : (N, L, 2) composed landmarks (what viewers and exports read).
     """
+
+    NAME: ClassVar[str] = "appearance"
 
     mean: np.ndarray
     neutral: np.ndarray
@@ -43,12 +46,7 @@ class FaceTable:
     regions: tuple
     amplitude: np.ndarray
     delay: np.ndarray
-    life: LifeTable
     pose: np.ndarray
-
-    def nbytes(self) -> int:
-        cols = (self.neutral, self.retarget, self.amplitude, self.delay, self.pose)
-        return sum(c.nbytes for c in cols) + self.life.nbytes()
 
 
 def _as_slices(regions: tuple[np.ndarray, ...]) -> tuple:
@@ -68,7 +66,7 @@ def build_face_table(
     emotions: tuple[str, ...],
     rng: np.random.Generator,
     subjects: dict[str, np.ndarray] | None = None,
-) -> FaceTable:
+) -> tuple[AppearanceTable, LifeTable]:
     """Identities and life for ``n`` characters.
 
     Parameters
@@ -113,13 +111,13 @@ def build_face_table(
     )
     height = np.ptp(neutral[:, :, 1], axis=1)
     table = LifeTable(n, life, rng, height, arousal_weights(emotions))
-    return FaceTable(
+    looks = AppearanceTable(
         mean=mean,
         neutral=neutral,
         retarget=retarget,
         regions=_as_slices(regions),
         amplitude=np.ones(n, np.float32),
         delay=np.zeros(n, np.float32),
-        life=table,
         pose=neutral.copy(),
     )
+    return looks, table

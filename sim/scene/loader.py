@@ -11,9 +11,9 @@ from typing import Any
 
 import numpy as np
 
+from sim.crowd_layouts import LAYOUTS
 from sim.data.labels import EMOTIONS, LABELS
 from sim.errors import DatabaseError, Location, SceneError
-from sim.layouts import LAYOUTS
 from sim.scene.face_yaml import read_face, read_life
 from sim.scene.schema import (
     CharacterSpec,

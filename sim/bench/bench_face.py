@@ -19,20 +19,20 @@ import dataclasses
 
 import numpy as np
 
-from bench.bench_crowd import _graphs, _scene
-from bench.core import Bench, Record
+from sim.bench.bench_crowd import _graphs, _scene
+from sim.bench.core import Bench, Record
 
 FACE_PX = 230.0
 DISTINCT_PX = 0.3
 
 
 def _world(n: int, **life):
-    from sim.world import World
+    from sim.assembly import build_world
 
     scene = _scene(n)
     if life:
         scene.life = dataclasses.replace(scene.life, **life)
-    return World(scene, graphs=_graphs(scene))
+    return build_world(scene, graphs=_graphs(scene))
 
 
 def _identity(quick: bool) -> list[Record]:
@@ -75,7 +75,7 @@ def _distinct(quick: bool) -> list[Record]:
             world.step()
             if k % 2 == 0:
                 frames.append(world.poses - world.face.neutral)
-        reacted = int((world.pools.action >= 0).sum())
+        reacted = int((world.tables.face.action >= 0).sum())
         scale = FACE_PX / np.ptp(world.face.neutral[:, :, 1], axis=1)  # (n,)
     finally:
         world.close()
@@ -98,7 +98,7 @@ def _blinks(quick: bool) -> list[Record]:
         closure = []
         for _ in range(world.ticks_for(seconds)):
             world.step()
-            closure.append(world.face.life.blink.copy())
+            closure.append(world.life.blink.copy())
     finally:
         world.close()
     per_min = blink_count(np.stack(closure)) * 60.0 / seconds
