@@ -33,6 +33,7 @@ mindmaps:                # inline, or `include:` files relative to this scene
 perception: {radius: 1.6, refractory: 3s, max_hops: 2}
 idle: {hop_interval: 1.2s, hold: 500ms}
 face: {hold: 1s, variants: 4}
+view: {depth: 0.35}           # faces at the back row drawn 35 % smaller (people in a square)
 
 contexts:
   - name: midday

@@ -22,7 +22,7 @@ TRACK_KEYS = ("poses", "moods", "positions", "names", "emotions", "tick_rate", "
 #: Written after them, optional for readers: each character's crowd ("" = named); the
 #: rigid head motion per tick, (T, N, 4) roll rad, log scale, tx, ty px, about each
 #: face's ``head_center`` (N, 2) (``sim.face.compose.remove_head`` takes it off).
-EXTRA_KEYS = ("crowd", "head", "head_center")
+EXTRA_KEYS = ("crowd", "head", "head_center", "depth")
 _EPOCH = (1980, 1, 1, 0, 0, 0)  # the earliest date a zip entry can carry
 
 
@@ -60,7 +60,7 @@ class Tracks:
             "tick_rate": np.array(world.tick_rate, dtype=np.float64),
             "times": np.array(self.times, dtype=np.float64),
             "crowd": np.array(world.crowd_of, dtype=str),
-        } | self._head(world)
+        } | self._head(world) | {"depth": np.array(world.scene.depth, dtype=np.float64)}
 
     def _head(self, world: World) -> dict[str, np.ndarray]:
         if world.face is None or len(self.heads) != len(self.times):

@@ -68,3 +68,32 @@ def test_unknown_layout_names_the_place(tmp_path):
     path.write_text(textwrap.dedent(SCENE).replace("LAYOUT", "blob"))
     with pytest.raises(SceneError, match=r"s.yaml:4:\d+: layout: expected one of .*scatter"):
         load_scene(path)
+
+
+def test_view_depth_loads_and_bad_values_name_the_place(tmp_path):
+    path = tmp_path / "s.yaml"
+    text = textwrap.dedent(SCENE).replace("LAYOUT", "scatter")
+    path.write_text(text + "view: {depth: 0.35}\n")
+    assert load_scene(path).depth == pytest.approx(0.35)
+    path.write_text(text + "view: {depth: 2}\n")
+    with pytest.raises(SceneError, match=r"s.yaml:\d+:\d+: depth: expected a number <= 0.8"):
+        load_scene(path)
+
+
+@pytest.mark.gl
+def test_poster_draws_the_back_rows_smaller(tmp_path):
+    from viewer.viewer_helpers import fake_tracks, ink_mask
+
+    from sim.viewer.offscreen import render_outputs
+    from sim.viewer.png import read_png
+
+    t = fake_tracks(N=4)
+    t["positions"] = np.array([[0, 0], [2, 0], [0, 2], [2, 2]], np.float32)  # front, back
+    ratio = []
+    for depth in (0.0, 0.5):
+        t["depth"] = np.float64(depth)
+        img = read_png(render_outputs(t, tmp_path / str(depth), "p", "png")[0])
+        ink = ink_mask(img[40:-40])
+        half = ink.shape[0] // 2
+        ratio.append(ink[:half].sum() / ink[half:].sum())  # back row (top) over front
+    assert ratio[1] < 0.75 * ratio[0]

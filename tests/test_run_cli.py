@@ -64,6 +64,7 @@ def test_run_writes_tracks_events_and_a_summary(plaza_run):
         "crowd",
         "head",
         "head_center",
+        "depth",
     ]
     t, n = 300, 205
     assert tracks["poses"].shape == (t, n, 68, 2) and tracks["poses"].dtype == np.float32

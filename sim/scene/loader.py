@@ -117,6 +117,11 @@ class _Reader:
         idle = self.idle(top)
         face = self.face(top)
         life = read_life(top, self.tick_rate)
+        view = self.section(top, "view")
+        depth = 0.0
+        if view is not None:
+            depth = view.float("depth", 0.0, min=0.0, max=0.8)
+            view.done()
         contexts = self.contexts(top)
         world_stimuli = self.world_stimuli(top)
         characters = self.characters(top)
@@ -153,6 +158,7 @@ class _Reader:
             world_stimuli=world_stimuli,
             events=events,
             life=life,
+            depth=depth,
         )
 
     def database(self, top: Fields) -> DatabaseSettings:

@@ -169,6 +169,7 @@ class Scene:
     world_stimuli: dict[str, np.ndarray]  # name -> (E,) weights
     events: list[EventSpec]
     life: LifeConfig = field(default_factory=LifeConfig)
+    depth: float = 0.0  # view: faces at the back row drawn this much smaller (0..0.8)
 
     @property
     def n_characters(self) -> int:

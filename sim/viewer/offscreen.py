@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from sim.errors import InputError
+from sim.crowd_layouts import depth_scale
 from sim.viewer.camera import Camera
 from sim.viewer.hud import DIM
 from sim.viewer.layout import Layout, make_layout
@@ -249,6 +250,7 @@ class _CrowdView:
         self.camera.center = self.camera.center + np.array([0.0, strip / 2 / self.camera.zoom])
         if len(self.named):
             self._strip_setup()
+        self.depth = depth_scale(t["positions"][:, 1], t.get("depth", 0.0)).astype(np.float32)
 
     def _strip_setup(self) -> None:
         k = len(self.named)
@@ -267,7 +269,12 @@ class _CrowdView:
         t = self.t
         canvas.begin()
         colors = mood_colors(moods, list(t["emotions"]))
-        canvas.crowd.draw(poses, t["positions"], colors, self.camera, self.layout, self.size)
+        crowd = poses
+        if t.get("depth", 0.0) > 0:
+            # further back (higher y) is smaller: each face shrinks about its anchor
+            a = self.layout.anchors[:, None, :]
+            crowd = a + (poses - a) * self.depth[:, None, None]
+        canvas.crowd.draw(crowd, t["positions"], colors, self.camera, self.layout, self.size)
         if len(self.named):
             rows = self.named
             canvas.crowd.draw(

@@ -25,6 +25,8 @@ def read_tracks(tracks: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
             f"expected tracks with keys {', '.join(KEYS)}; missing {', '.join(missing)}", "tracks"
         )
     t = {k: np.asarray(tracks[k]) for k in KEYS}  # an NpzFile re-reads on every access
+    depth = float(np.asarray(tracks["depth"])) if "depth" in tracks else 0.0
+    t["depth"] = min(max(depth, 0.0), 0.8)
     crowd = np.asarray(tracks["crowd"]) if "crowd" in tracks else None
     t["crowd"] = crowd if crowd is not None and crowd.shape == t["names"].shape else None
     p, m, pos, times = t["poses"], t["moods"], t["positions"], t["times"]
