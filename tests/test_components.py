@@ -38,7 +38,7 @@ def test_component_equals_column_as_the_world_runs(plaza):
         np.testing.assert_array_equal(moods[row].values, plaza.moods[row])
         np.testing.assert_array_equal(pers[row].values, plaza.tables.mood.personality[row])
         np.testing.assert_array_equal(pers[row].context, plaza.tables.mood.context[row])
-        np.testing.assert_array_equal(faces[row].pose, plaza.poses[row])
+        np.testing.assert_array_equal(faces[row].pose, plaza.tables.face.pose[row])
         assert faces[row].state == plaza.tables.face.state[row]
         assert faces[row].clip_id == plaza.tables.face.clip_id[row]
         assert list(faces[row].anchor.values()) == plaza.tables.face.anchor[:, row].tolist()
