@@ -100,8 +100,9 @@ def build_world(
     else:
         idle = None
     neutral = getattr(clips, "neutral", None)
-    if neutral is not None and getattr(clips, "n_landmarks", 0):
-        # identities and life, drawn after everything else the scene draws
+    if neutral is not None and np.ptp(np.asarray(neutral)) > 1e-6:
+        # identities and life, drawn after everything else the scene draws (a stand-in
+        # source with a point-like neutral has no face to give an identity to)
         tables.appearance, tables.life = _faces(scene, layout, np.asarray(neutral), rng)
     index = cKDTree(layout.position.astype(np.float64)) if layout.n else None
     clock, queues = Clock(1.0 / float(scene.tick_rate)), TickQueues()

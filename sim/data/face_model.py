@@ -291,11 +291,11 @@ def au_fields(neutral: np.ndarray) -> np.ndarray:
     _set(au(12), [31, 32], [-0.006, -0.003], [-0.009, -0.004])  # nasolabial fold deepens
     # AU14 dimpler (buccinator): corners tightened and pulled back: in a frontal view
     # out and a little up, the corner region flattens (contempt's one-sided smirk).
-    _set(au(14), 48, -0.040, -0.022)
-    _set(au(14), 60, -0.034, -0.016)
-    _set(au(14), [49, 59], [-0.018, -0.016], [-0.006, -0.010])  # lips pressed at the corner
-    _set(au(14), [50, 58], [-0.006, -0.006], [-0.002, -0.004])
-    _set(au(14), [3, 4, 5], [-0.005, -0.009, -0.008], [-0.005, -0.006, -0.004])  # cheek
+    _set(au(14), 48, -0.054, -0.030)
+    _set(au(14), 60, -0.046, -0.022)
+    _set(au(14), [49, 59], [-0.024, -0.022], [-0.010, -0.013])  # lips pressed at the corner
+    _set(au(14), [50, 58], [-0.008, -0.008], [-0.003, -0.005])
+    _set(au(14), [3, 4, 5], [-0.007, -0.012, -0.010], [-0.007, -0.008, -0.005])  # cheek
     # AU15 lip corner depressor (depressor anguli oris): corners down, the lip line
     # bends into a frown.
     _set(au(15), 48, -0.004, 0.062)
@@ -402,12 +402,12 @@ EXPRESSIONS: dict[str, dict[int, float]] = {
     "surprise": {1: 1.0, 2: 1.0, 5: 0.8, 26: 1.0},
     "fear": {1: 0.9, 2: 0.7, 4: 0.6, 5: 1.0, 20: 1.0, 26: 0.55},
     "anger": {4: 1.0, 7: 1.0, 23: 0.8, 24: 0.8},
-    "disgust": {9: 1.0, 10: 0.8, 15: 0.7, 16: 0.4},
-    "contempt": {12: 0.35, 14: 1.0},
+    "disgust": {9: 1.0, 10: 0.8, 15: 0.7, 16: 0.4, 25: 0.6},
+    "contempt": {12: 0.6, 14: 1.0},
 }
 #: Action units a sample shows only sometimes: emotion -> {AU: probability}. Real
-#: smiles part the lips in most but not all sequences.
-OPTIONAL: dict[str, dict[int, float]] = {"happiness": {25: 0.7}}
+#: smiles part the lips in most but not all sequences; disgust in about half.
+OPTIONAL: dict[str, dict[int, float]] = {"happiness": {25: 0.7}, "disgust": {25: 0.5}}
 #: Expressions whose action units act on one side of the face only.
 UNILATERAL: frozenset[str] = frozenset({"contempt"})
 #: The side they act on: +1 = image right (the subject's left). One fixed side keeps

@@ -80,6 +80,9 @@ def retarget_maps(
     for r, idx in enumerate(regions):
         x = mean[idx] - mean[idx].mean(0)  # (Lr, 2)
         y = neutral[:, idx] - neutral[:, idx].mean(1, keepdims=True)  # (K, Lr, 2)
+        if (x**2).sum() < 1e-9 * len(idx):
+            out[:, r] = np.eye(2)  # a collapsed mean region (stand-in graphs): move as is
+            continue
         s = np.sqrt((y**2).sum((1, 2)) / (x**2).sum())  # (K,) uniform scale
         ridge = 0.05 * (x**2).sum() / len(idx)
         gram = x.T @ x + ridge * np.eye(2)

@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from sim.errors import InputError
 from sim.crowd_layouts import depth_scale
+from sim.errors import InputError
 from sim.viewer.camera import Camera
 from sim.viewer.hud import DIM
 from sim.viewer.layout import Layout, make_layout
