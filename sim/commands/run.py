@@ -46,6 +46,19 @@ def _common(p: argparse.ArgumentParser, default_render: str) -> None:
     p.add_argument("--stride", type=int, default=1, help="record every N-th tick (default 1)")
     p.add_argument("--csv", action="store_true", help="also write csv/NAME.csv per character")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument(
+        "--export",
+        action="append",
+        default=None,
+        metavar="KIND",
+        help="rig exports: openface, livelink, gltf, aus (repeat for several)",
+    )
+    p.add_argument(
+        "--stream",
+        default=None,
+        metavar="URL",
+        help="publish AUs live: zmq://HOST:PORT, osc://HOST:PORT",
+    )
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -65,6 +78,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise InputError(f"expected a seed >= 0, got {args.seed}", "--seed")
     if args.stride < 1:
         raise InputError(f"expected a stride >= 1, got {args.stride}", "--stride")
+    from sim.rig.exports import check_kinds
+    from sim.rig.live import world_neutral
+
+    kinds = check_kinds(getattr(args, "export", None) or [])
     scene = load_scene(args.scene)
     render = _renderer(args.render)
     out = Path(args.out)
@@ -81,16 +98,39 @@ def cmd_run(args: argparse.Namespace) -> int:
             args.scene,
         )
     t0 = time.perf_counter()
-    world = build_world(scene, seed=args.seed, record=True, record_stride=args.stride)
+    stream = None
+    if getattr(args, "stream", None):  # a bad URL or a port in use is said before the run
+        from sim.rig.stream import open_stream
+
+        stream = open_stream(args.stream)
     try:
+        world = build_world(scene, seed=args.seed, record=True, record_stride=args.stride)
+    except BaseException:
+        if stream is not None:
+            stream.close()
+        raise
+    try:
+        if stream is not None:
+            stream.neutral = world_neutral(world)
         ticks = world.ticks_for(seconds)
         for _ in progress(range(ticks), total=ticks, desc=f"{scene.name}"):
             world.step()
+            if stream is not None:
+                stream.publish(world.time, world.tick, world.names, world.poses)
         sim_s = time.perf_counter() - t0
-        written = _write_outputs(world, out, scene.name, args.csv, render, args.render)
+        try:
+            written = _write_outputs(
+                world, out, scene.name, args.csv, render, args.render, kinds, args.stride
+            )
+        except OSError as exc:  # unwritable folder, disk full: the previous files stay
+            raise InputError(f"cannot write the outputs: {exc}", f"--out {out}") from None
     finally:
+        if stream is not None:
+            stream.close()
         world.close()
     summary = _summary(world, seconds, sim_s, time.perf_counter() - t0, written)
+    if stream is not None:
+        summary["stream"] = {"url": args.stream, "sent": stream.sent, "dropped": stream.dropped}
     if args.json:
         print_json(summary)
     else:
@@ -113,7 +153,16 @@ def _renderer(mode: str):
     return render_outputs
 
 
-def _write_outputs(world, out: Path, name: str, csv: bool, render, mode: str) -> list[str]:
+def _write_outputs(
+    world,
+    out: Path,
+    name: str,
+    csv: bool,
+    render,
+    mode: str,
+    kinds: list[str] = (),
+    stride: int = 1,
+) -> list[str]:
     out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".run-", dir=out))
     try:
@@ -132,6 +181,15 @@ def _write_outputs(world, out: Path, name: str, csv: bool, render, mode: str) ->
                 write_openface_csv(
                     tmp / "csv" / f"{nm}.csv", arrays["poses"][:, i], world.tick_rate
                 )
+        if kinds:
+            from sim.rig.exports import write_exports
+            from sim.rig.live import world_neutral
+            from sim.rig.take import takes_from_aligned
+
+            takes = takes_from_aligned(
+                list(world.names), arrays["poses"], world_neutral(world), arrays["times"]
+            )
+            write_exports(tmp, kinds, takes, world.tick_rate / stride)
         if render is not None:
             render(arrays, tmp, name, mode)
         written = []
