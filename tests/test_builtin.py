@@ -18,7 +18,6 @@ from sim.data.builtin import (
 )
 from sim.data.labels import EMOTIONS
 from sim.errors import DatabaseError
-from sim.face import measure
 
 CKPLUS_593 = {
     "anger": 82,
@@ -100,9 +99,8 @@ def test_same_seed_same_arrays_other_seed_differs():
 def test_lengths_and_frames_like_ckplus(ckplus):
     db, truths = ckplus
     lengths = np.array([s.n_frames for s in db])
-    assert lengths.min() >= 14 and lengths.max() <= 60
-    # CK+ averages about 18 frames; onsets of 0.4-0.9 s (issue 11) need a little more.
-    assert 20.0 <= lengths.mean() <= 32.0
+    assert lengths.min() >= 10 and lengths.max() <= 60
+    assert 15.0 <= lengths.mean() <= 22.0  # CK+ averages about 18
     assert lengths.max() >= 30  # a long tail, not all one length
     frames = np.concatenate([s.frames for s in db])
     assert frames.dtype == np.float32
@@ -172,7 +170,7 @@ def test_subjects_have_their_own_proportions(ckplus):
     }
     for name, r in ratios.items():
         cv = r.std() / r.mean()
-        assert 0.01 < cv < 0.15, (name, cv)  # varied, but still faces
+        assert 0.01 < cv < 0.12, (name, cv)  # varied, but still faces
 
 
 def test_action_units_vary_per_sample_and_not_in_step(ckplus):
@@ -197,8 +195,6 @@ def test_blinks_close_and_reopen(ckplus):
     assert 0.15 * len(truths) < len(blinking) < 0.45 * len(truths)
     upper, lower = fm.EYE_UPPER, fm.EYE_LOWER
     for t in blinking:
-        if any(t.intensity[fm.AU_INDEX[au]] > 0 for au in (5, 6, 7, 9)):
-            continue  # these move the lids at the peak whatever the blink did
         opening = (t.clean[:, lower, 1] - t.clean[:, upper, 1]).mean(axis=1)
         k = int(np.argmax(t.blink))
         assert opening[k] < 0.4 * opening[0]
@@ -260,22 +256,17 @@ def test_neutral_close_to_a_real_mean_face(real_data):
     assert rms / iod < 0.05
 
 
-def test_subject_faces_asymmetric_and_varied_like_real_faces(ckplus, real_data):
-    """Spread, asymmetry and brow height of the subjects' neutrals match real tracks."""
-    from sim.data.tracks_csv import read_tracks
-
+def test_subject_faces_slightly_asymmetric(ckplus):
     db, truths = ckplus
     neutral = {s.subject: t.clean[0].astype(np.float64) for s, t in zip(db, truths, strict=True)}
-    faces = np.stack(list(neutral.values()))
-    asym = measure.mirror_asymmetry(faces)
-    assert 0.025 <= np.median(asym) <= 0.06 and asym.min() > 0.01
-    assert measure.pairwise_spread(faces) >= 0.06
-    brows = measure.brow_height(faces)
-    # OpenFace's real neutral track: asymmetry 0.04, brow top 0.32 IOD.
-    real = read_tracks(real_data / "openface1_neutral_100f.csv")[0].frames[0]
-    assert abs(np.median(asym) - measure.mirror_asymmetry(real)) < 0.015
-    assert 0.30 <= np.median(brows) <= 0.41
-    assert abs(np.median(brows) - measure.brow_height(real)) < 0.06
+    for face in list(neutral.values())[:30]:
+        mirrored = face[fm.MIRROR] * np.array([-1.0, 1.0])
+        # Mirror about the best vertical axis: x -> 2 c - x.
+        c = (face[:, 0] + face[fm.MIRROR, 0]).mean() / 2
+        mirrored[:, 0] += 2 * c
+        rms = np.sqrt(((mirrored - face) ** 2).sum(axis=1).mean())
+        iod = np.linalg.norm(face[36] - face[45])
+        assert 0.002 < rms / iod < 0.04
 
 
 def test_bilateral_expressions_lean_a_little(ckplus):

@@ -148,7 +148,10 @@ def test_face_from_a_subject_and_from_a_neutral_file(tmp_path, graphs, real_data
         assert measure.aligned_rms(ref, mine) < 1e-3  # the same shape, placed on the mean
     path = _scene(tmp_path, character="face: {subject: S007}")
     with build_world(load_scene(path), graphs=graphs) as w:
-        assert measure.mirror_asymmetry(w.face.neutral[w.row_of("ann")]) > 0.01
+        from sim.assembly import database_subjects
+
+        subject = database_subjects("builtin", 0)["S007"]
+        assert measure.aligned_rms(subject, w.face.neutral[w.row_of("ann")]) < 1e-3
 
 
 @pytest.mark.parametrize(

@@ -16,10 +16,8 @@ compared with the sample:
   subject's face shape. The same distance against the *uncleaned* aligned sample
   (tracker jitter included, which no synthesis can reproduce) is reported as
   ``pose_diff_raw_px``, and against the uncleaned aligned sample in the subject's
-  own face as ``pose_diff_own_face_px``: the clip composed onto the subject's own
-  neutral the way every crowd character gets it (``sim.face``: own neutral plus the
-  displacement retargeted per region), so the retargeting's error counts, and the
-  jitter in the sample's first frame.
+  own face (not re-based: face-shape differences from the mean face count as error
+  too, the strictest reading of "against the sample") as ``pose_diff_own_face_px``.
   On ``builtin`` all three beat the paper's pose rows.
 
 Per compression the row also holds the compression really reached, ``label_accuracy``
@@ -140,7 +138,7 @@ def evaluate_graphs(
         if raw is not None:
             r = raw.sequences[i].frames
             raws.append(pose_difference(clip.frames, neutral + (r - r[0])))
-            owns.append(pose_difference(_on_own_face(clip.frames, neutral, r[0]), r))
+            owns.append(pose_difference(clip.frames, r))
         spreads.append(np.ptp(region_peak_frames(clip.frames, neutral, regions)))
         lens_longest.append(abs(longest.clip_to(targets, s.label).n_frames - s.n_frames))
     rng = np.random.default_rng(seed)
@@ -196,16 +194,3 @@ def evaluate(spec: str, compressions: list[float], seed: int = 0) -> list[dict]:
         graphs = cached_build(prepared, BuildParams(compression=float(c), seed=seed))
         rows.append(evaluate_graphs(graphs, prepared, raw, seed=seed))
     return rows
-
-
-def _on_own_face(frames: np.ndarray, mean: np.ndarray, own: np.ndarray) -> np.ndarray:
-    """A clip (T, L, 2) synthesised on ``mean`` (L, 2), composed onto the ``own`` neutral."""
-    from sim.face.identity import region_list, retarget_maps
-
-    regions = region_list(own.shape[0])
-    maps = retarget_maps(own[None], mean, regions)[0]  # (R, 2, 2)
-    out = np.empty(frames.shape, np.float32)
-    disp = frames - mean
-    for r, idx in enumerate(regions):
-        out[:, idx] = own[idx] + disp[:, idx] @ maps[r].T
-    return out

@@ -612,11 +612,10 @@ class Synthesizer:
                 r = self._regions[i]
                 frames[:, r.lm] = plain[:, r.lm]
                 paths[r.name] = base.paths[i]
-        # A short draw (or a swap) must not move a landmark faster than max_speed:
-        # stretch the clip in time if so (a base path faster than that, e.g. a jump
-        # between two peaks, is slowed too: no clip the crowd plays outruns the data).
+        # A short draw (or a swap) must not move a landmark faster than max_speed (or
+        # the base clip's own top speed, if higher): stretch the clip in time if so.
         # Linear resampling cannot raise the top speed above v * (n - 1) / (m - 1).
-        cap = self.max_speed * self.db_fps / self.fps
+        cap = max(self.max_speed * self.db_fps / self.fps, base.fastest)
         fastest = _fastest(frames)
         if fastest > cap:
             frames = resample(frames, 1 + math.ceil((n - 1) * fastest / cap))
