@@ -186,9 +186,15 @@ def _write_outputs(
             from sim.rig.live import world_neutral
             from sim.rig.take import takes_from_aligned
 
-            takes = takes_from_aligned(
-                list(world.names), arrays["poses"], world_neutral(world), arrays["times"]
-            )
+            # each character's AUs are measured from its own neutral (issue 11's
+            # identities), on the tracks without the rigid head motion
+            poses, neutral = arrays["poses"], world_neutral(world)
+            if world.face is not None and "head" in arrays:
+                from sim.face.compose import remove_head
+
+                poses = remove_head(poses, arrays["head"], arrays["head_center"])
+                neutral = world.face.neutral
+            takes = takes_from_aligned(list(world.names), poses, neutral, arrays["times"])
             write_exports(tmp, kinds, takes, world.tick_rate / stride)
         if render is not None:
             render(arrays, tmp, name, mode)
