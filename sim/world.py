@@ -92,6 +92,7 @@ class World:
         self._row_of = {nm: i for i, nm in enumerate(self.names)}
         self._crowd_names = np.array([c or "" for c in layout.crowd])
         self._events: list[dict] = []
+        self._composed_at = -1  # tick of the last composition of ``poses``
         self._ctx = f"crowdface-world-{next(_ids)}"
         previous = esper.current_world
         esper.switch_world(self._ctx)
@@ -124,7 +125,14 @@ class World:
     def poses(self) -> np.ndarray:
         """(N, L, 2) float32 face pixels: the composed faces (identity, expression, life)."""
         looks = self.tables.appearance
-        return self.tables.face.pose if looks is None else looks.pose
+        if looks is None:
+            return self.tables.face.pose
+        if self._composed_at != self.clock.tick:  # composed where read, once per tick
+            from sim.face.table import compose_table
+
+            compose_table(self.tables.face.pose, looks, self.tables.life)
+            self._composed_at = self.clock.tick
+        return looks.pose
 
     @property
     def face(self):

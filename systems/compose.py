@@ -6,7 +6,7 @@ import esper
 import numpy as np
 
 from sim.actions import ActionTable
-from sim.face.compose import amplitude_from_mood, compose
+from sim.face.compose import amplitude_from_mood
 from sim.face.life import LifeTable
 from sim.face.table import AppearanceTable
 from sim.tables import NO_ACTION, FaceState, FaceTable, MoodTable
@@ -20,19 +20,16 @@ _LIFE += ("head", "height", "arousal")
 
 
 class ComposeSystem(esper.Processor):
-    """Compose ``appearance.pose`` from ``face.pose`` (expressions on the mean face).
-
-    Amplitude follows the mood; life (blinks, eyes, head) advances; the composition is
-    ``sim.face.compose.compose`` (the one rule).
-    """
+    """Advance what a face is composed from: amplitude follows the mood; life (blinks,
+    eyes, head) advances. The landmarks are composed by ``sim.face.compose.compose``
+    (the one rule) where they are read, not here."""
 
     READS = frozenset(
-        {"face.pose", "face.action", "face.state", "mood.mood"}
-        | {f"appearance.{c}" for c in ("mean", "neutral", "retarget", "amplitude")}
+        {"face.action", "face.state", "mood.mood", "appearance.amplitude"}
         | {f"life.{c}" for c in _LIFE}
     )
     WRITES = frozenset(
-        {"appearance.amplitude", "appearance.pose"}
+        {"appearance.amplitude"}
         | {f"life.{c}" for c in ("blink_start", "next_saccade", "gaze", "head_expr", "blink")}
         | {"life.head"}
     )
@@ -63,14 +60,5 @@ class ComposeSystem(esper.Processor):
         else:
             label = np.full(len(shown), -1)
         life.step(self.clock.time, dt, self.rng, mood, label, a.amplitude)
-        compose(
-            a.neutral,
-            a.retarget,
-            a.regions,
-            f.pose - a.mean,
-            a.amplitude,
-            life.blink,
-            life.gaze,
-            life.head,
-            out=a.pose,
-        )
+        # the landmarks themselves are composed where they are read (World.poses,
+        # the recorder): sim.face.table.compose_table

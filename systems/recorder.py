@@ -5,7 +5,7 @@ from __future__ import annotations
 import esper
 
 from sim.face.life import LifeTable
-from sim.face.table import AppearanceTable
+from sim.face.table import AppearanceTable, compose_table
 from sim.recorder import Tracks
 from sim.tables import FaceTable, MoodTable
 from sim.tick import Clock
@@ -14,8 +14,11 @@ from sim.tick import Clock
 class Recorder(esper.Processor):
     """Every ``stride``-th tick (from tick 0), copy the pose and mood columns."""
 
-    READS = frozenset({"face.pose", "mood.mood", "appearance.pose", "life.head"})
-    WRITES: frozenset[str] = frozenset()
+    READS = frozenset(
+        {"face.pose", "mood.mood", "life.head", "life.blink", "life.gaze"}
+        | {f"appearance.{c}" for c in ("mean", "neutral", "retarget", "amplitude", "pose")}
+    )
+    WRITES = frozenset({"appearance.pose"})  # composes the faces it records
 
     def __init__(
         self,
@@ -33,6 +36,8 @@ class Recorder(esper.Processor):
 
     def process(self, dt: float) -> None:
         if self.clock.tick % self.stride == 0:
-            pose = self.face.pose if self.appearance is None else self.appearance.pose
+            pose = self.face.pose
+            if self.appearance is not None:
+                pose = compose_table(self.face.pose, self.appearance, self.life)
             head = None if self.life is None else self.life.head
             self.tracks.append(self.clock.time, pose, self.mood.mood, head)

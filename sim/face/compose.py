@@ -59,7 +59,11 @@ def compose(
     d = displacement * amplitude[:, None, None].astype(np.float32)
     face = np.empty_like(d)
     for r, idx in enumerate(regions):
-        face[:, idx] = np.matmul(d[:, idx], retarget[:, r].transpose(0, 2, 1))
+        # the 2x2 map written out: numpy's batched matmul is slow on tiny matrices
+        m = retarget[:, r]  # (N, 2, 2)
+        dx, dy = d[:, idx, 0], d[:, idx, 1]
+        face[:, idx, 0] = m[:, 0, 0:1] * dx + m[:, 0, 1:2] * dy
+        face[:, idx, 1] = m[:, 1, 0:1] * dx + m[:, 1, 1:2] * dy
     face += neutral
     if face.shape[1] == 68:
         iod = np.linalg.norm(neutral[:, 45] - neutral[:, 36], axis=1)  # (N,)

@@ -49,6 +49,27 @@ class AppearanceTable:
     pose: np.ndarray
 
 
+def compose_table(pose: np.ndarray, looks: AppearanceTable, life: LifeTable) -> np.ndarray:
+    """Compose ``looks.pose`` from the mean-face ``pose`` (N, L, 2) and the life columns.
+
+    Landmarks are composed where they are needed (DESIGN.md): when a reader asks
+    (``World.poses``, the recorder), not every tick.
+    """
+    from sim.face.compose import compose
+
+    return compose(
+        looks.neutral,
+        looks.retarget,
+        looks.regions,
+        pose - looks.mean,
+        looks.amplitude,
+        life.blink,
+        life.gaze,
+        life.head,
+        out=looks.pose,
+    )
+
+
 def _as_slices(regions: tuple[np.ndarray, ...]) -> tuple:
     out = []
     for idx in regions:
