@@ -23,9 +23,8 @@ from sim.behaviour.decay import DecayPool
 from sim.face.life import LifeTable
 from sim.face.table import AppearanceTable
 from sim.motion.idle import IdleState
+from sim.motion.playback import BLEND_FRAMES as BLEND_FRAMES  # the playback rule's constant
 
-#: Frames over which a clip's start blends from the face's pose (no jumps).
-BLEND_FRAMES = 6.0
 #: ``FaceTable.action`` / ``chain_next`` / request action of "no action".
 NO_ACTION = -1
 

@@ -7,9 +7,9 @@ import numpy as np
 
 from sim.actions import ActionTable
 from sim.frames import FrameStore
+from sim.motion.playback import play_clips
 from sim.scene.schema import FaceSettings
 from sim.tables import (
-    BLEND_FRAMES,
     NO_ACTION,
     ClipKind,
     FaceState,
@@ -62,25 +62,11 @@ class PlaybackSystem(esper.Processor):
         playing = np.nonzero(f.state == FaceState.PLAYING)[0]
         if len(playing):
             cid = f.clip_id[playing]
-            step = self.fps * dt
-            f.cursor[playing] += step if self.rate is None else step * self.rate[playing]
-            last = st.lengths[cid].astype(np.int64) - 1
-            # a negative cursor is a reaction latency: the clip's first frame (blended)
-            cur = np.clip(f.cursor[playing], 0.0, last.astype(np.float32))
-            frame = cur.astype(np.int64)
-            base = st.offsets[cid] + frame
-            pose = st.frames[base]
-            if self.rate is not None:
-                # time-warped faces fall between frames: interpolate, so no two warps
-                # show the same poses
-                nxt = st.frames[base + (frame < last)]
-                pose += (nxt - pose) * (cur - frame)[:, None, None]
-            fresh = f.cursor[playing] < BLEND_FRAMES
-            if fresh.any():
-                w = np.minimum(1.0 - f.cursor[playing[fresh]] / BLEND_FRAMES, 1.0)
-                pose[fresh] += f.offset[playing[fresh]] * w[:, None, None]
+            pose, done = play_clips(
+                st.frames, st.offsets, st.lengths, f.clip_id, f.cursor, f.offset, playing,
+                self.fps * dt, self.rate,
+            )  # fmt: skip
             f.pose[playing] = pose
-            done = frame >= last
             if done.any():
                 self.finish(playing[done], cid[done])
         if len(holding):

@@ -8,5 +8,7 @@ MODULES = (
     "sim.bench.bench_crowd",
     "sim.bench.bench_face",
     "sim.bench.bench_render",
+    "sim.bench.bench_mindmap",
     "sim.bench.bench_rig",
+    "sim.bench.bench_bake",
 )
