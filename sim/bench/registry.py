@@ -2,6 +2,7 @@
 
 MODULES = (
     "sim.bench.bench_data",
+    "sim.bench.bench_segment",
     "sim.bench.bench_graph",
     "sim.bench.bench_synth",
     "sim.bench.bench_mood",
