@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim import crowd_layouts
 from sim.scene.schema import CrowdSpec, Scene
 
 
@@ -112,6 +113,12 @@ def _rows(chunks: list[np.ndarray], e: int) -> np.ndarray:
 def crowd_positions(cr: CrowdSpec, rng: np.random.Generator) -> np.ndarray:
     """Positions (count, 2) float32 of a crowd's members."""
     n, (cx, cy), (w, h) = cr.count, cr.center, cr.size
+    if cr.layout == "scatter":
+        return crowd_layouts.scatter(n, cr.center, cr.size, rng).astype(np.float32)
+    if cr.layout == "clusters":
+        return crowd_layouts.clusters(n, cr.center, cr.size, rng, cr.groups).astype(np.float32)
+    if cr.layout == "rows":
+        return crowd_layouts.rows(n, cr.center, cr.size, rng, cr.jitter).astype(np.float32)
     if cr.layout == "ring":
         a = 2 * np.pi * np.arange(n) / n
         xy = np.stack([cx + cr.radius * np.cos(a), cy + cr.radius * np.sin(a)], 1)

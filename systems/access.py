@@ -37,6 +37,10 @@ SHARED: dict[str, tuple[frozenset[str], str]] = {
         frozenset({"stimulus", "playback"}),
         "a reaction starts a then: chain, playback plays its next action when a clip ends",
     ),
+    "appearance.delay": (
+        frozenset({"stimulus", "synthesis"}),
+        "a reaction sets its distance latency, synthesis spends it when the clip starts",
+    ),
     "face.pose": (
         frozenset({"idle", "playback"}),
         "disjoint rows: idle writes faces not playing a clip, playback those playing",

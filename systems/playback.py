@@ -33,7 +33,7 @@ class PlaybackSystem(esper.Processor):
 
     READS = frozenset(
         {"face.state", "face.kind", "face.clip_id", "face.cursor", "face.offset"}
-        | {"face.hold_left", "face.chain_next"}
+        | {"face.hold_left", "face.chain_next", "life.rate"}
     )
     WRITES = frozenset(
         {"face.cursor", "face.pose", "face.state", "face.action", "face.anchor"}
@@ -49,8 +49,10 @@ class PlaybackSystem(esper.Processor):
         fps: float,
         actions: ActionTable,
         idle: bool,
+        rate: np.ndarray | None = None,
     ) -> None:
         self.face, self.store, self.queues = face, store, queues
+        self.rate = rate  # per-face playback speed (the life table's time warp), None = 1
         self.settings, self.fps, self.actions, self.idle = settings, fps, actions, idle
 
     def process(self, dt: float) -> None:
@@ -62,7 +64,7 @@ class PlaybackSystem(esper.Processor):
             cid = f.clip_id[playing]
             pose, done = play_clips(
                 st.frames, st.offsets, st.lengths, f.clip_id, f.cursor, f.offset, playing,
-                self.fps * dt,
+                self.fps * dt, self.rate,
             )  # fmt: skip
             f.pose[playing] = pose
             if done.any():

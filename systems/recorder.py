@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import esper
 
+from sim.face.life import LifeTable
+from sim.face.table import AppearanceTable, compose_table
 from sim.recorder import Tracks
 from sim.tables import FaceTable, MoodTable
 from sim.tick import Clock
@@ -12,15 +14,30 @@ from sim.tick import Clock
 class Recorder(esper.Processor):
     """Every ``stride``-th tick (from tick 0), copy the pose and mood columns."""
 
-    READS = frozenset({"face.pose", "mood.mood"})
-    WRITES: frozenset[str] = frozenset()
+    READS = frozenset(
+        {"face.pose", "mood.mood", "life.head", "life.blink", "life.gaze"}
+        | {f"appearance.{c}" for c in ("mean", "neutral", "retarget", "amplitude", "pose")}
+    )
+    WRITES = frozenset({"appearance.pose"})  # composes the faces it records
 
     def __init__(
-        self, face: FaceTable, mood: MoodTable, clock: Clock, tracks: Tracks, stride: int = 1
+        self,
+        face: FaceTable,
+        mood: MoodTable,
+        clock: Clock,
+        tracks: Tracks,
+        stride: int = 1,
+        appearance: AppearanceTable | None = None,
+        life: LifeTable | None = None,
     ) -> None:
         self.face, self.mood, self.clock = face, mood, clock
         self.tracks, self.stride = tracks, stride
+        self.appearance, self.life = appearance, life  # composed faces, head kept apart
 
     def process(self, dt: float) -> None:
         if self.clock.tick % self.stride == 0:
-            self.tracks.append(self.clock.time, self.face.pose, self.mood.mood)
+            pose = self.face.pose
+            if self.appearance is not None:
+                pose = compose_table(self.face.pose, self.appearance, self.life)
+            head = None if self.life is None else self.life.head
+            self.tracks.append(self.clock.time, pose, self.mood.mood, head)

@@ -13,6 +13,7 @@ from sim.behaviour.choose import choose_action
 from sim.behaviour.knowledge import resolve_stimulus
 from sim.behaviour.mindmap import Action, MindMap
 from sim.behaviour.mood import ptraits, stimulus_vector, update_mood
+from sim.face.table import AppearanceTable
 from sim.tables import ClipKind, ContagionTable, FaceTable, MoodTable, PlacementTable
 from sim.tick import Clock, Requests, Stimulus, TickQueues
 
@@ -41,9 +42,11 @@ class StimulusSystem(esper.Processor):
 
     READS = frozenset(
         {"placement.mindmap_id", "mood.mood", "mood.personality", "mood.context"}
+        | {"placement.position"}
     )
     WRITES = frozenset(
         {"mood.mood", "contagion.hop", "contagion.last_perceived", "face.chain_next"}
+        | {"appearance.delay"}
     )
 
     def __init__(
@@ -61,8 +64,12 @@ class StimulusSystem(esper.Processor):
         affection: Sequence[Affection],
         knowledge: Sequence[Knowledge],
         actions: ActionTable,
+        appearance: AppearanceTable | None = None,
+        delay_per_metre: float = 0.0,
     ) -> None:
         self.placement, self.mood, self.contagion, self.face = placement, mood, contagion, face
+        # reactions start later the further the target stands from the stimulus' source
+        self.appearance, self.delay_per_metre = appearance, delay_per_metre
         self.clock, self.queues, self.rng = clock, queues, rng
         self.actions = actions
         self.mindmaps, self.emotions = list(mindmaps), emotions
@@ -144,6 +151,8 @@ class StimulusSystem(esper.Processor):
             if action is not None:
                 acted_codes.append(self.perform(row, action, mm, s.hop))
                 acted_rows.append(row)
+                if self.appearance is not None:
+                    self.appearance.delay[row] = self.delay_per_metre * self.distance(s)
             self.log(s, how, before[k], after[k], action.name if action else None)
         if acted_rows:
             codes = np.array(acted_codes, np.int32)
@@ -151,6 +160,15 @@ class StimulusSystem(esper.Processor):
             self.queues.requests.append(
                 Requests(rows, ClipKind.ACTION, self.actions.labels[codes], codes)
             )
+
+    def distance(self, s: Stimulus) -> float:
+        """Metres from the stimulus' source (its performer or its origin) to the target."""
+        pos = self.placement.position
+        if s.source >= 0:
+            return float(np.hypot(*(pos[s.target] - pos[s.source])))
+        if s.origin is not None:
+            return float(np.hypot(*(pos[s.target] - np.asarray(s.origin, np.float32))))
+        return 0.0
 
     def perform(self, row: int, action: Action, mm: MindMap, hop: int) -> int:
         """Start ``action``'s ``then:`` chain; others perceive it next tick. Returns its code."""

@@ -14,6 +14,8 @@ from sim.tables import ClipKind, FaceState, FaceTable, RequestTable
 from sim.tick import TickQueues
 
 if TYPE_CHECKING:
+    from sim.face.life import LifeTable
+    from sim.face.table import AppearanceTable
     from sim.motion.clip import Clip
     from sim.motion.source import ClipSource
 
@@ -37,10 +39,12 @@ class SynthesisSystem(esper.Processor):
     READS = frozenset(
         {"face.state", "face.anchor", "face.pose", "face.clip_id"}
         | {f"requests.{c}" for c in ("kind", "label", "action", "seq")}
+        | {"appearance.delay", "life.latency"}
     )
     WRITES = frozenset(
         {"face.state", "face.kind", "face.clip_id", "face.cursor", "face.offset", "face.action"}
         | {f"requests.{c}" for c in ("kind", "label", "action", "seq")}
+        | {"appearance.delay"}
     )
 
     def __init__(
@@ -52,8 +56,12 @@ class SynthesisSystem(esper.Processor):
         queues: TickQueues,
         rng: np.random.Generator,
         settings: FaceSettings,
+        appearance: AppearanceTable | None = None,
+        life: LifeTable | None = None,
     ) -> None:
         self.face, self.requests, self.store, self.clips = face, requests, store, clips
+        # reaction latency per face (None: clips start at once)
+        self.appearance, self.life = appearance, life
         self.queues, self.rng, self.settings = queues, rng, settings
         self.next_seq = 0
         self.cache: dict[tuple, int] = {}
@@ -118,6 +126,13 @@ class SynthesisSystem(esper.Processor):
             0.0,
         )
         f.offset[rows] = f.pose[rows] - self.store.frames[self.store.offsets[cids[ok]]]
+        if self.life is not None and self.life.config.timing:
+            # an action starts after the face's own latency plus its distance term:
+            # a negative cursor holds the current pose until then
+            acts = rows[rq.kind[rows] == ClipKind.ACTION]
+            fps = float(getattr(self.clips, "fps", 30.0))
+            f.cursor[acts] = -(self.life.latency[acts] + self.appearance.delay[acts]) * fps
+            self.appearance.delay[acts] = 0.0
         shown = rows[rq.kind[rows] != ClipKind.NEUTRAL]
         f.action[shown] = rq.action[shown]
         rq.kind[rows] = ClipKind.NONE

@@ -7,6 +7,7 @@ MODULES = (
     "sim.bench.bench_synth",
     "sim.bench.bench_mood",
     "sim.bench.bench_crowd",
+    "sim.bench.bench_face",
     "sim.bench.bench_render",
     "sim.bench.bench_mindmap",
     "sim.bench.bench_rig",

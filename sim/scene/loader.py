@@ -11,8 +11,10 @@ from typing import Any
 
 import numpy as np
 
+from sim.crowd_layouts import LAYOUTS
 from sim.data.labels import EMOTIONS, LABELS
 from sim.errors import DatabaseError, Location, SceneError
+from sim.scene.face_yaml import read_face, read_life
 from sim.scene.schema import (
     CharacterSpec,
     CrowdSpec,
@@ -114,6 +116,12 @@ class _Reader:
         perception = self.perception(top)
         idle = self.idle(top)
         face = self.face(top)
+        life = read_life(top, self.tick_rate)
+        view = self.section(top, "view")
+        depth = 0.0
+        if view is not None:
+            depth = view.float("depth", 0.0, min=0.0, max=0.8)
+            view.done()
         contexts = self.contexts(top)
         world_stimuli = self.world_stimuli(top)
         characters = self.characters(top)
@@ -149,6 +157,8 @@ class _Reader:
             face=face,
             world_stimuli=world_stimuli,
             events=events,
+            life=life,
+            depth=depth,
         )
 
     def database(self, top: Fields) -> DatabaseSettings:
@@ -322,6 +332,7 @@ class _Reader:
                 affection=self.affection(f),
                 perception_radius=f.float("perception_radius", None, min=0.0),
                 loc=f.loc,
+                face=read_face(f, self.path.parent),
             )
             if spec.mood is None:
                 spec.mood = personality.copy()
@@ -336,7 +347,7 @@ class _Reader:
             f = Fields(item, f"crowds[{i}]", SceneError, items.item_loc[i])
             name = f.str("name")
             count = f.int("count", min=1)
-            layout = f.str("layout", "grid", choices=("grid", "random", "ring"))
+            layout = f.str("layout", "grid", choices=LAYOUTS)
             lo, hi = self.vector(f, "personality", ranges=True)
             mood = self.vector(f, "mood", default=None, ranges=True)
             size = self.point(f, "size", (10.0, 10.0))
@@ -358,6 +369,8 @@ class _Reader:
                 affection=self.affection(f),
                 perception_radius=f.float("perception_radius", None, min=0.0),
                 loc=f.loc,
+                groups=f.int("groups", 6, min=1),
+                jitter=f.float("jitter", 0.15, min=0.0, max=0.5),
             )
             f.done()
             out.append(spec)

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from sim.crowd_layouts import depth_scale
 from sim.errors import InputError
 from sim.viewer.camera import Camera
 from sim.viewer.hud import DIM
@@ -148,38 +149,73 @@ def render_contact_sheet(
     if f.ndim != 3 or f.shape[0] == 0 or f.shape[2] != 2:
         raise ValueError(f"expected frames of shape (T, L, 2) with T >= 1, got {f.shape}")
     idx = np.unique(np.round(np.linspace(0, len(f) - 1, min(len(f), max_cells))).astype(int))
-    k = len(idx)
-    cols = int(np.ceil(np.sqrt(k)))
-    rows = int(np.ceil(k / cols))
-    grid = np.arange(k)
-    positions = np.stack([grid % cols, -(grid // cols)], axis=1).astype(np.float32)
-    lo, hi = np.nanmin(f, axis=(0, 1)), np.nanmax(f, axis=(0, 1))
-    half = np.maximum((hi - lo) / 2.0, 1.0)
-    layout = Layout(
-        np.repeat(((lo + hi) / 2.0)[None].astype(np.float32), k, axis=0),
-        0.82 / (2.0 * float(half.max())),
-        half.astype(np.float64),
-    )
-    size = (cols * cell, rows * cell)
-    cam = Camera(center=((cols - 1) / 2.0, -(rows - 1) / 2.0), zoom=float(cell))
     tint = NEUTRAL
     if label is not None:
         from sim.viewer.palette import EMOTION_COLORS
 
         tint = EMOTION_COLORS.get(label, NEUTRAL)
+    footer = f"{label}  ({len(f)} frames)" if label else None
+    captions = [f"#{i}  {i / fps:.2f} s" for i in idx]
+    return render_face_sheet(
+        f[idx], captions, [tint] * len(idx), path, cell=cell, footer=footer, one_anchor=True
+    )
+
+
+def render_face_sheet(
+    faces: np.ndarray,
+    captions: list[str],
+    tints: list,
+    path: str | Path,
+    *,
+    cell: int = 220,
+    cols: int | None = None,
+    footer: str | None = None,
+    one_anchor: bool = False,
+) -> Path:
+    """Faces side by side, one per cell, each captioned, written as a PNG.
+
+    Parameters
+    ----------
+    faces : array_like, shape (K, L, 2)
+        Face pixels; all drawn at one scale (the largest face fills its cell).
+    captions : K strings, drawn at each cell's top left.
+    tints : K RGB colours.
+    path : PNG to write (atomically).
+    cell : cell size, pixels.
+    cols : cells per row (default about square).
+    footer : a line at the sheet's bottom.
+    one_anchor : anchor every cell at the box of all faces (frames of one clip: the
+        motion shows against the cell), not at each face's own box.
+    """
+    f = np.asarray(faces, np.float32)
+    if f.ndim != 3 or f.shape[0] == 0 or f.shape[2] != 2:
+        raise ValueError(f"expected faces of shape (K, L, 2) with K >= 1, got {f.shape}")
+    k = len(f)
+    cols = cols or int(np.ceil(np.sqrt(k)))
+    rows = int(np.ceil(k / cols))
+    grid = np.arange(k)
+    positions = np.stack([grid % cols, -(grid // cols)], axis=1).astype(np.float32)
+    lo, hi = np.nanmin(f, axis=1), np.nanmax(f, axis=1)  # (K, 2) each face's box
+    if one_anchor:
+        lo, hi = np.broadcast_to(lo.min(0), lo.shape), np.broadcast_to(hi.max(0), hi.shape)
+    half = np.maximum((hi - lo).max(axis=0) / 2.0, 1.0)
+    fill = 0.82 if one_anchor else 0.78
+    layout = Layout(((lo + hi) / 2.0).astype(np.float32), fill / (2.0 * float(half.max())), half)
+    size = (cols * cell, rows * cell)
+    cam = Camera(center=((cols - 1) / 2.0, -(rows - 1) / 2.0), zoom=float(cell))
     from sim.viewer.context import create_offscreen, release_offscreen
 
     ctx = create_offscreen()
     try:
         canvas = Canvas(ctx, size, f.shape[1])
         canvas.begin()
-        colors = np.repeat(np.asarray([tint], np.float32), k, axis=0)
-        canvas.crowd.draw(f[idx], positions, colors, cam, layout, size)
-        for j, i in enumerate(idx):
+        colors = np.asarray(tints, np.float32).reshape(k, -1)
+        canvas.crowd.draw(f, positions, colors, cam, layout, size)
+        for j, caption in enumerate(captions):
             x, y = (j % cols) * cell + 6, (j // cols) * cell + 6
-            canvas.text.text(f"#{i}  {i / fps:.2f} s", x, y, DIM, scale=1)
-        if label:
-            canvas.text.text(f"{label}  ({len(f)} frames)", 6, size[1] - 16, _WHITE, scale=1)
+            canvas.text.text(caption, x, y, DIM, scale=1)
+        if footer:
+            canvas.text.text(footer, 6, size[1] - 16, _WHITE, scale=1)
         canvas.text.flush(size)
         image = canvas.read()
         canvas.release()
@@ -188,8 +224,16 @@ def render_contact_sheet(
     return write_png(path, image)
 
 
+#: Close-up strip of named characters: cell size and top (pixels), at most this many.
+STRIP_CELL, STRIP_TOP, STRIP_MAX = 176, 28, 7
+
+
 class _CrowdView:
-    """Fixed camera and layout for a whole run, plus captions and a mood legend."""
+    """Fixed camera and layout for a whole run, plus captions and a mood legend.
+
+    Named characters (not members of a crowd) also get a close-up strip along the top,
+    faces about 140 px tall, so their expressions read whatever the crowd's size.
+    """
 
     def __init__(self, t: dict[str, np.ndarray], size: tuple[int, int]) -> None:
         self.t = t
@@ -198,13 +242,53 @@ class _CrowdView:
         self.camera = Camera()
         lo, hi = self.layout.bounds(t["positions"])
         legend_px = 36
-        self.camera.fit(lo, hi, (size[0], size[1] - 2 * legend_px))
+        crowd = t.get("crowd")
+        named = np.nonzero(crowd == "")[0] if crowd is not None else np.zeros(0, int)
+        self.named = named[:STRIP_MAX] if len(named) < len(t["names"]) else named[:0]
+        strip = STRIP_CELL + 8 if len(self.named) else 0
+        self.camera.fit(lo, hi, (size[0], size[1] - 2 * legend_px - strip))
+        self.camera.center = self.camera.center + np.array([0.0, strip / 2 / self.camera.zoom])
+        if len(self.named):
+            self._strip_setup()
+        self.depth = depth_scale(t["positions"][:, 1], t.get("depth", 0.0)).astype(np.float32)
+
+    def _strip_setup(self) -> None:
+        k = len(self.named)
+        faces = self.t["poses"][:, self.named]  # (T, k, L, 2)
+        lo, hi = np.nanmin(faces, axis=(0, 2)), np.nanmax(faces, axis=(0, 2))  # (k, 2)
+        half = np.maximum((hi - lo).max(axis=0) / 2.0, 1.0)
+        self.strip_layout = Layout(
+            ((lo + hi) / 2.0).astype(np.float32), 0.9 / (2.0 * float(half.max())), half
+        )
+        self.strip_pos = np.stack([np.arange(k), np.zeros(k)], 1).astype(np.float32)
+        w, h = self.size
+        cy = (STRIP_TOP + STRIP_CELL / 2 - h / 2) / STRIP_CELL
+        self.strip_cam = Camera(center=((k - 1) / 2.0, cy), zoom=float(STRIP_CELL))
 
     def render(self, canvas: Canvas, poses, moods, time: float, name: str) -> np.ndarray:
         t = self.t
         canvas.begin()
         colors = mood_colors(moods, list(t["emotions"]))
-        canvas.crowd.draw(poses, t["positions"], colors, self.camera, self.layout, self.size)
+        crowd = poses
+        if t.get("depth", 0.0) > 0:
+            # further back (higher y) is smaller: each face shrinks about its anchor
+            a = self.layout.anchors[:, None, :]
+            crowd = a + (poses - a) * self.depth[:, None, None]
+        canvas.crowd.draw(crowd, t["positions"], colors, self.camera, self.layout, self.size)
+        if len(self.named):
+            rows = self.named
+            canvas.crowd.draw(
+                poses[rows],
+                self.strip_pos,
+                colors[rows],
+                self.strip_cam,
+                self.strip_layout,
+                self.size,
+            )
+            x0 = self.size[0] / 2 - len(rows) * STRIP_CELL / 2
+            for j, row in enumerate(rows.tolist()):
+                x = int(x0 + j * STRIP_CELL + 6)
+                canvas.text.text(str(t["names"][row]), x, STRIP_TOP + 2, DIM, scale=1)
         n = len(t["positions"])
         canvas.text.text(f"{name}   t = {time:6.2f} s   {n} faces", 12, 10, _WHITE)
         self._legend(canvas.text)
