@@ -2,8 +2,9 @@
 
 ``ScheduleRecorder`` runs between idle and playback (``systems/order.py``): by then this
 tick's clips are started and idle poses written, and playback, whose rule the face pass
-replays, has not run. ``KeyframeRecorder`` runs last: moods of the tick and, every K
-ticks, the recursive face state for the face pass to start from.
+replays, has not run. ``KeyframeRecorder`` runs last: moods and composition inputs
+(amplitude, blink, gaze, head) of the tick and, every K ticks, the recursive face state
+for the face pass to start from.
 """
 
 from __future__ import annotations
@@ -13,7 +14,9 @@ from typing import Protocol
 import esper
 import numpy as np
 
-from sim.bake.schedule import ScheduleBuilder, keyframe_of
+from sim.bake.schedule import LIFE_FIELDS, ScheduleBuilder, keyframe_of
+from sim.face.life import LifeTable
+from sim.face.table import AppearanceTable
 from sim.frames import FrameStore
 from sim.motion.idle import IdleState
 from sim.tables import FaceState, FaceTable, MoodTable
@@ -29,11 +32,18 @@ class BakeSink(Protocol):
 
     def mood(self, tick: int, mood: np.ndarray) -> None: ...
 
+    def life(self, tick: int, columns: dict[str, np.ndarray]) -> None: ...
+
 
 class ScheduleRecorder(esper.Processor):
-    """Append this tick's new clips, clip starts, idle writes and idle hops."""
+    """Append this tick's new clips, clip starts, idle writes and idle hops.
 
-    READS = frozenset({"face.state", "face.cursor", "face.clip_id"}) | _IDLE_READS
+    A start is a playing face whose clip, cursor or blend offset differ from what they
+    were after the last tick's playback (``remember``): with reaction latency a clip
+    starts at a negative cursor, so the cursor alone does not tell.
+    """
+
+    READS = frozenset({"face.state", "face.cursor", "face.clip_id", "face.offset"}) | _IDLE_READS
     WRITES: frozenset[str] = frozenset()
 
     def __init__(
@@ -51,6 +61,13 @@ class ScheduleRecorder(esper.Processor):
         self.prev = None if idle is None else idle.prev.copy()
         self.cur = None if idle is None else idle.cur.copy()
         self.seen_write = None if idle is None else idle.last_rows
+        self.remember()
+
+    def remember(self) -> None:
+        """Keep the face state after a tick (``KeyframeRecorder`` calls it, after playback)."""
+        f = self.face
+        self.was = (f.state == FaceState.PLAYING, f.clip_id.copy(), f.cursor.copy())
+        self.was_offset = f.offset.copy()
 
     def process(self, dt: float) -> None:
         f, st, b, t = self.face, self.store, self.builder, self.clock.tick
@@ -59,9 +76,12 @@ class ScheduleRecorder(esper.Processor):
             b.clips.append(st.frames[c.offset : c.offset + c.length].copy())
         self.seen_clips = len(st.clips)
         # started this tick: playing, cursor not yet advanced by playback
-        rows = np.flatnonzero((f.state == FaceState.PLAYING) & (f.cursor == 0))
+        playing, clip, cursor = self.was
+        changed = ~playing | (f.clip_id != clip) | (f.cursor != cursor)
+        changed |= (f.offset != self.was_offset).any(axis=(1, 2))
+        rows = np.flatnonzero((f.state == FaceState.PLAYING) & changed)
         if rows.size:
-            b.starts.append((t, rows, f.clip_id[rows].copy()))
+            b.starts.append((t, rows, f.clip_id[rows].copy(), f.cursor[rows].copy()))
         s = self.idle
         if s is None:
             return
@@ -79,11 +99,13 @@ class ScheduleRecorder(esper.Processor):
 
 
 class KeyframeRecorder(esper.Processor):
-    """After the tick: hand its moods and, every K ticks, a keyframe to the sink."""
+    """After the tick: hand its moods, composition inputs and, every K ticks, a keyframe
+    to the sink; then let the schedule recorder remember the face state."""
 
     READS = frozenset(
         {"face.pose", "face.offset", "face.cursor", "face.clip_id", "face.state"}
-        | {"mood.mood", "idle.prev", "idle.cur"}
+        | {"mood.mood", "idle.prev", "idle.cur", "appearance.amplitude"}
+        | {"life.blink", "life.gaze", "life.head"}
     )
     WRITES: frozenset[str] = frozenset()
 
@@ -95,9 +117,13 @@ class KeyframeRecorder(esper.Processor):
         clock: Clock,
         every: int,
         sink: BakeSink,
+        looks: AppearanceTable | None = None,
+        life: LifeTable | None = None,
+        schedule: ScheduleRecorder | None = None,
     ) -> None:
         self.face, self.mood, self.idle, self.clock = face, mood, idle, clock
         self.every, self.sink = every, sink
+        self.looks, self.life, self.schedule = looks, life, schedule
 
     def snapshot(self) -> dict[str, np.ndarray]:
         """The face state before the next tick (keyframe columns)."""
@@ -110,5 +136,12 @@ class KeyframeRecorder(esper.Processor):
     def process(self, dt: float) -> None:
         t = self.clock.tick
         self.sink.mood(t, self.mood.mood)
+        if self.looks is not None and self.life is not None:
+            lf = self.life
+            cols = {"amplitude": self.looks.amplitude, "blink": lf.blink}
+            cols |= {"gaze": lf.gaze, "head": lf.head}
+            self.sink.life(t, {k: np.asarray(cols[k], np.float32).copy() for k in LIFE_FIELDS})
+        if self.schedule is not None:
+            self.schedule.remember()
         if (t + 1) % self.every == 0:
             self.sink.keyframe((t + 1) // self.every, self.snapshot())

@@ -37,7 +37,7 @@ def _local(scene, out, **kw) -> dict:
 def test_face_pass_replays_the_world_bit_for_bit_for_any_chunking(scene, reference):
     from sim.assembly import build_world
     from sim.bake.behaviour import MemorySink, behaviour_pass
-    from sim.bake.face import EVENTS, ChunkInput, face_chunk, select_events
+    from sim.bake.face import EVENTS, ChunkInput, face_chunk, rows_of, select_events
     from sim.scene import load_scene
 
     ref = reference["poses"]
@@ -47,6 +47,7 @@ def test_face_pass_replays_the_world_bit_for_bit_for_any_chunking(scene, referen
             s = behaviour_pass(world, len(ref), every, sink)
         assert len(s.start_tick) > 20 and len(s.idle_tick) > 100 and len(s.hop_tick) > 20
         cols = s.tables_dict()
+        lives = sink.life_arrays()
         out = np.full_like(ref, np.nan)
         n, t = ref.shape[1], ref.shape[0]
         for c0 in range(0, n, cn):
@@ -60,7 +61,8 @@ def test_face_pass_replays_the_world_bit_for_bit_for_any_chunking(scene, referen
                 kf = {f: v[c0:c1] for f, v in sink.keyframes[k].items()}
                 inp = ChunkInput(
                     c0, c1, k * every, t0, t1, kf, ev, s.clip_frames, s.clip_offsets,
-                    s.clip_lengths, s.tables, s.step,
+                    s.clip_lengths, s.tables, s.step, rows_of(s.looks, c0, c1),
+                    {name: v[t0:t1, c0:c1] for name, v in lives.items()},
                 )  # fmt: skip
                 out[t0:t1, c0:c1] = face_chunk(inp)
         assert np.array_equal(out, ref)
@@ -76,6 +78,8 @@ def test_store_equals_run_and_a_rerun_redoes_only_missing_or_damaged_chunks(
     g = zarr.open_group(str(out), mode="r")
     assert np.array_equal(g["landmarks"][:], reference["poses"])
     assert np.array_equal(g["moods"][:], reference["moods"])
+    assert np.array_equal(g["head"][:], reference["head"])  # the pose columns of tracks.npz
+    assert np.array_equal(g["head_center"][:], reference["head_center"])
     assert list(g["names"][:]) == list(reference["names"])
     assert g.attrs["complete"] and g.attrs["seed"] == 5 and g.attrs["crowdface_version"]
     assert g["landmarks"].metadata.dimension_names == ("tick", "character", "landmark", "xy")

@@ -194,6 +194,8 @@ def _behaviour(scene, opt: BakeOptions, out: Path, progress=None):
                 "crowd": np.array([c or "" for c in world.layout.crowd], dtype=str),
                 "emotions": np.array(world.emotions, dtype=str),
             }
+            if world.face is not None:
+                static["head_center"] = world.face.neutral.mean(axis=1).astype(np.float32)
             attrs = {
                 **key,
                 "scene": str(Path(opt.scene)),

@@ -4,11 +4,15 @@ Layout of ``DIR.zarr`` (a Zarr v3 group; arrays carry dimension names for xarray
 
     landmarks       (tick, character, landmark, xy)  float32 | float16, chunks (ct, cn, L, 2)
     moods           (tick, character, emotion)       float32, chunks (ct, cn, E)
+    head            (tick, character, pose) roll rad, log scale, tx, ty px (tracks.npz's)
+    amplitude, blink (tick, character); gaze (tick, character, xy) IOD: composition inputs
+    head_center     (character, xy) each face's centre (``sim.face.compose.remove_head``)
     times           (tick,)  seconds                 positions (character, xy) metres
     names, crowd    (character,) strings             emotions (emotion,) strings
     events          (event,) one JSON record per stimulus received (events.jsonl's lines)
     chunk_checksum  (tick chunk, character chunk) uint64: 0 = not written yet
-    schedule/       what the face pass reads: clip bank, event tables, keyframes, idle poses
+    schedule/       what the face pass reads: clip bank, event tables, keyframes, idle
+                    poses, face constants (face_mean, face_neutral, face_retarget, face_rate)
     attrs           scene, seed, crowdface version, tick_rate, chunk, dtype, digest, complete
 
 A landmark chunk counts as written once its checksum (blake2b of its bytes) is in
@@ -31,12 +35,12 @@ from typing import Any
 
 import numpy as np
 
-from sim.bake.face import EVENTS, ChunkInput, face_chunk, select_events
-from sim.bake.schedule import KEYFRAME_FIELDS, Schedule
+from sim.bake.face import EVENTS, ChunkInput, face_chunk, rows_of, select_events
+from sim.bake.schedule import KEYFRAME_FIELDS, LIFE_FIELDS, Looks, Schedule
 from sim.errors import BakeError
 from sim.motion.idle import IdleTables, column_index
 
-FORMAT = 1
+FORMAT = 2  # 2: composition inputs and face constants (issue 11)
 #: Elements per chunk of the event tables and their pointers (what one task reads).
 EVENT_CHUNK = 16384
 DTYPES = ("float32", "float16")
@@ -110,13 +114,20 @@ def create(path: Path, layout: Layout, attrs: dict[str, Any], static: dict[str, 
         dtype="float32", fill_value=np.nan, dimension_names=["tick", "character", "emotion"],
         compressors=_fast(),
     )  # fmt: skip
+    inner = {(): [], (2,): ["xy"], (4,): ["pose"]}
+    for name, shape in LIFE_FIELDS.items():
+        g.create_array(
+            name, shape=(lo.ticks, lo.chars, *shape), chunks=(ct, cn, *shape), dtype="float32",
+            fill_value=np.nan, dimension_names=["tick", "character", *inner[shape]],
+            compressors=_fast(),
+        )  # fmt: skip
     g.create_array(
         "chunk_checksum", shape=lo.grid, chunks=(1, 1), dtype="uint64", fill_value=0,
         dimension_names=["tick_chunk", "character_chunk"],
     )  # fmt: skip
     dims = {
         "times": ["tick"], "positions": ["character", "xy"], "names": ["character"],
-        "crowd": ["character"], "emotions": ["emotion"],
+        "crowd": ["character"], "emotions": ["emotion"], "head_center": ["character", "xy"],
     }  # fmt: skip
     for name, arr in static.items():
         _put(g, name, arr, dims[name])
@@ -158,14 +169,14 @@ def _chunks_1m(arr: np.ndarray) -> tuple[int, ...]:
 
 
 class StoreSink:
-    """Behaviour-pass sink: writes moods and keyframes into the store (when ``write``)
-    and hashes everything the face pass depends on into ``digest``."""
+    """Behaviour-pass sink: writes moods, composition inputs and keyframes into the store
+    (when ``write``) and hashes everything the face pass depends on into ``digest``."""
 
     def __init__(self, group, layout: Layout, write: bool) -> None:
         self.g, self.layout, self.write = group, layout, write
         self.hash = hashlib.blake2b(digest_size=16)
-        self.buffer: list[np.ndarray] = []
-        self.start = 0
+        self.buffers: dict[str, list[np.ndarray]] = {}
+        self.starts: dict[str, int] = {}
 
     def keyframe(self, index: int, columns: dict[str, np.ndarray]) -> None:
         if index >= self.layout.keyframes:
@@ -176,14 +187,25 @@ class StoreSink:
                 self.g["schedule"][f"kf_{name}"][index] = columns[name]
 
     def mood(self, tick: int, mood: np.ndarray) -> None:
-        self.buffer.append(mood.copy())
-        if len(self.buffer) == self.layout.chunk_ticks or tick == self.layout.ticks - 1:
-            block = np.stack(self.buffer)
+        self._append("moods", tick, mood)
+
+    def life(self, tick: int, columns: dict[str, np.ndarray]) -> None:
+        for name in LIFE_FIELDS:
+            self._append(name, tick, columns[name])
+
+    def _append(self, name: str, tick: int, values: np.ndarray) -> None:
+        """Buffer one tick of a (tick, character, ...) array; write it a chunk of ticks at a time."""
+        buf = self.buffers.setdefault(name, [])
+        buf.append(np.array(values, np.float32))
+        if len(buf) == self.layout.chunk_ticks or tick == self.layout.ticks - 1:
+            block = np.stack(buf)
+            self.hash.update(name.encode())
             self.hash.update(block.view(np.uint8).reshape(-1))
+            start = self.starts.get(name, 0)
             if self.write:
-                self.g["moods"][self.start : self.start + len(block)] = block
-            self.start += len(block)
-            self.buffer = []
+                self.g[name][start : start + len(block)] = block
+            self.starts[name] = start + len(block)
+            self.buffers[name] = []
 
     def finish(self, schedule: Schedule, events: list[str]) -> str:
         """Hash the schedule's tables and the event log; return the bake's digest."""
@@ -220,6 +242,9 @@ def write_schedule(group, schedule: Schedule, events: list[str]) -> None:
         _put(sg, f"{kind}_ptr", full, chunks=(1, min(n + 1, EVENT_CHUNK)))
     for name in ("clip_frames", "clip_offsets", "clip_lengths"):
         _put(sg, name, getattr(schedule, name))
+    if schedule.looks is not None:
+        for name, arr in schedule.looks.tables_dict().items():
+            _put(sg, name, arr)
     if schedule.tables is not None:
         t = schedule.tables
         _put(sg, "idle_neutral", t.neutral)
@@ -257,6 +282,12 @@ def _opened(path: str, digest: str) -> dict[str, Any]:
             poses.append(arrays[f"idle_poses_{r}"][:])
             r += 1
         tables = IdleTables(arrays["idle_neutral"][:], tuple(cols), tuple(poses))
+    looks = None
+    if "face_mean" in arrays:
+        rate = arrays["face_rate"][:] if "face_rate" in arrays else None
+        looks = Looks(
+            arrays["face_mean"][:], arrays["face_neutral"][:], arrays["face_retarget"][:], rate
+        )
     return {
         "layout": layout_of(g.attrs),
         "step": float(g.attrs["step"]),
@@ -265,6 +296,8 @@ def _opened(path: str, digest: str) -> dict[str, Any]:
         "schedule": arrays,
         "bank": (arrays["clip_frames"][:], arrays["clip_offsets"][:], arrays["clip_lengths"][:]),
         "tables": tables,
+        "looks": looks,
+        "life": {name: g[name] for name in LIFE_FIELDS},
     }
 
 
@@ -285,9 +318,14 @@ def read_chunk(opened: dict[str, Any], c0: int, c1: int, t0: int, t1: int) -> Ch
         cut = cols[names[0]] < t1
         events[kind] = select_events({nm: v[cut] for nm, v in cols.items()}, kind, c0, c1)
     frames, offsets, lengths = opened["bank"]
+    looks = rows_of(opened["looks"], c0, c1)
+    life = None
+    if looks is not None:
+        life = {name: arr[t0:t1, c0:c1] for name, arr in opened["life"].items()}
     return ChunkInput(
-        c0, c1, tk, t0, t1, kf, events, frames, offsets, lengths, opened["tables"], opened["step"]
-    )
+        c0, c1, tk, t0, t1, kf, events, frames, offsets, lengths, opened["tables"],
+        opened["step"], looks, life,
+    )  # fmt: skip
 
 
 def bake_chunk(path: str, digest: str, ti: int, ci: int) -> dict[str, Any]:

@@ -70,6 +70,11 @@ def compose_table(pose: np.ndarray, looks: AppearanceTable, life: LifeTable) -> 
     )
 
 
+def region_slices(n_landmarks: int) -> tuple:
+    """The retargeted regions of an L-landmark face, as ``AppearanceTable.regions``."""
+    return _as_slices(fid.region_list(n_landmarks))
+
+
 def _as_slices(regions: tuple[np.ndarray, ...]) -> tuple:
     out = []
     for idx in regions:
@@ -136,7 +141,7 @@ def build_face_table(
         mean=mean,
         neutral=neutral,
         retarget=retarget,
-        regions=_as_slices(regions),
+        regions=region_slices(n_lm),
         amplitude=np.ones(n, np.float32),
         delay=np.zeros(n, np.float32),
         pose=neutral.copy(),
