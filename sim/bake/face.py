@@ -120,9 +120,7 @@ def face_chunk(inp: ChunkInput) -> np.ndarray:
         # playback
         rows = np.flatnonzero(playing)
         if rows.size:
-            shown, done = play_clips(
-                frames, offs, lens, clip, cursor, offset, rows, inp.step, rate
-            )
+            shown, done = play_clips(frames, offs, lens, clip, cursor, offset, rows, inp.step, rate)
             pose[rows] = shown
             playing[rows[done]] = False
         if t >= inp.t0:

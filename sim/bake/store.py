@@ -194,7 +194,7 @@ class StoreSink:
             self._append(name, tick, columns[name])
 
     def _append(self, name: str, tick: int, values: np.ndarray) -> None:
-        """Buffer one tick of a (tick, character, ...) array; write it a chunk of ticks at a time."""
+        """Buffer one tick of a (tick, character, ...) array; write a chunk of ticks at once."""
         buf = self.buffers.setdefault(name, [])
         buf.append(np.array(values, np.float32))
         if len(buf) == self.layout.chunk_ticks or tick == self.layout.ticks - 1:
