@@ -46,6 +46,10 @@ def test_face_pass_replays_the_world_bit_for_bit_for_any_chunking(scene, referen
             sink = MemorySink()
             s = behaviour_pass(world, len(ref), every, sink)
         assert len(s.start_tick) > 20 and len(s.idle_tick) > 100 and len(s.hop_tick) > 20
+        # the replay covers issue 11's faces: latency (clips start at a negative cursor),
+        # per-face time warp, identities and blinks
+        assert (s.start_cursor < 0).any() and s.looks.rate is not None
+        assert np.ptp(s.looks.neutral, axis=0).max() > 1 and sink.life_arrays()["blink"].max() > 0.5
         cols = s.tables_dict()
         lives = sink.life_arrays()
         out = np.full_like(ref, np.nan)
