@@ -16,6 +16,7 @@ from components import Affection, Character, FaceTrack, Knowledge, Mood, Persona
 from sim.actions import ActionTable
 from sim.behaviour.decay import DecayPool
 from sim.errors import SceneError
+from sim.face.table import build_face_table
 from sim.frames import FrameStore
 from sim.layout import Layout, layout_rows
 from sim.recorder import Tracks
@@ -30,6 +31,7 @@ from sim.tables import (
 )
 from sim.tick import Clock, TickQueues
 from sim.world import World
+from systems.compose import ComposeSystem
 from systems.decay import DecaySystem
 from systems.events import EventSystem
 from systems.idle import IdleSystem
@@ -100,6 +102,11 @@ def build_world(
         tables.idle = idle.start({r: f.anchor[j].copy() for j, r in enumerate(f.regions)}, rng)
     else:
         idle = None
+    neutral = getattr(clips, "neutral", None)
+    if neutral is not None and np.ptp(np.asarray(neutral)) > 1e-6:
+        # identities and life, drawn after everything else the scene draws (a stand-in
+        # source with a point-like neutral has no face to give an identity to)
+        tables.appearance, tables.life = _faces(scene, layout, np.asarray(neutral), rng)
     index = cKDTree(layout.position.astype(np.float64)) if layout.n else None
     clock, queues = Clock(1.0 / float(scene.tick_rate)), TickQueues()
     store = FrameStore(tables.face.pose.shape[1], tables.face.regions)
@@ -168,6 +175,34 @@ def _tables(scene: Scene, layout: Layout, clips: ClipSource) -> Tables:
         face=face,
         requests=RequestTable(n),
     )
+
+
+def _faces(scene: Scene, layout: Layout, mean: np.ndarray, rng: np.random.Generator):
+    """Each character's identity (``face:`` or drawn) and life (issue 11)."""
+    specs = [c.face for c in scene.characters]  # the first rows are the named characters
+    subjects = None
+    if any(s is not None and s.subject is not None for s in specs):
+        subjects = database_subjects(scene.database.spec, scene.database.seed)
+    return build_face_table(
+        layout.n,
+        mean.astype(np.float32),
+        specs,
+        scene.life,
+        tuple(scene.emotions),
+        rng,
+        subjects,
+    )
+
+
+def database_subjects(spec: str, seed: int) -> dict[str, np.ndarray]:
+    """Subject id -> neutral face (68, 2): the first frame of its first sequence."""
+    from sim.data.spec import load_db
+
+    out: dict[str, np.ndarray] = {}
+    for s in load_db(spec, seed=seed):
+        if s.subject not in out and s.frames.shape[1] == 68:
+            out[s.subject] = np.asarray(s.frames[0], np.float64)
+    return out
 
 
 def _configure_decay(scene: Scene, layout: Layout, decay: DecayPool) -> None:
@@ -240,17 +275,30 @@ def _systems(
             affs,
             knows,
             actions,
+            t.appearance,
+            scene.life.latency_per_metre,
         ),
         "decay": DecaySystem(t.placement, t.mood, t.decay, t.face, clock, queues, actions),
-        "synthesis": SynthesisSystem(t.face, t.requests, store, clips, queues, rng, scene.face),
+        "synthesis": SynthesisSystem(
+            t.face, t.requests, store, clips, queues, rng, scene.face, t.appearance, t.life
+        ),
         "playback": PlaybackSystem(
-            t.face, store, queues, scene.face, CLIP_FPS, actions, idle is not None
+            t.face,
+            store,
+            queues,
+            scene.face,
+            CLIP_FPS,
+            actions,
+            idle is not None,
+            None if t.life is None or not scene.life.timing else t.life.rate,
         ),
     }
+    if t.appearance is not None:
+        procs["compose"] = ComposeSystem(t.face, t.mood, t.appearance, t.life, clock, rng, actions)
     if idle is not None:
         procs["idle"] = IdleSystem(t.face, t.idle, idle, queues, rng)
     if tracks is not None:
-        procs["recorder"] = Recorder(t.face, t.mood, clock, tracks, stride)
+        procs["recorder"] = Recorder(t.face, t.mood, clock, tracks, stride, t.appearance, t.life)
     return procs
 
 

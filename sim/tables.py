@@ -20,6 +20,8 @@ from typing import Any
 import numpy as np
 
 from sim.behaviour.decay import DecayPool
+from sim.face.life import LifeTable
+from sim.face.table import AppearanceTable
 from sim.motion.idle import IdleState
 from sim.motion.playback import BLEND_FRAMES as BLEND_FRAMES  # the playback rule's constant
 
@@ -144,6 +146,8 @@ class Tables:
     face: FaceTable
     requests: RequestTable
     idle: IdleState | None = None
+    appearance: AppearanceTable | None = None  # identities and composed poses (issue 11)
+    life: LifeTable | None = None  # blinks, eyes, head, reaction timing
 
     @property
     def n(self) -> int:

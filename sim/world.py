@@ -93,6 +93,7 @@ class World:
         self._row_of = {nm: i for i, nm in enumerate(self.names)}
         self._crowd_names = np.array([c or "" for c in layout.crowd])
         self._events: list[dict] = []
+        self._composed_at = -1  # tick of the last composition of ``poses``
         self._ctx = f"crowdface-world-{next(_ids)}"
         previous = esper.current_world
         esper.switch_world(self._ctx)
@@ -123,8 +124,31 @@ class World:
 
     @property
     def poses(self) -> np.ndarray:
-        """(N, L, 2) float32 face pixels."""
-        return self.tables.face.pose
+        """(N, L, 2) float32 face pixels: the composed faces (identity, expression, life)."""
+        looks = self.tables.appearance
+        if looks is None:
+            return self.tables.face.pose
+        if self._composed_at != self.clock.tick:  # composed where read, once per tick
+            from sim.face.table import compose_table
+
+            compose_table(self.tables.face.pose, looks, self.tables.life)
+            self._composed_at = self.clock.tick
+        return looks.pose
+
+    @property
+    def face(self):
+        """The appearance table (identities, composed poses); None without graphs."""
+        return self.tables.appearance
+
+    @property
+    def life(self):
+        """The life table (blinks, eyes, head, latency, time warp); None without graphs."""
+        return self.tables.life
+
+    @property
+    def crowd_of(self) -> list[str]:
+        """Each character's crowd name, "" for named characters."""
+        return [c or "" for c in self.layout.crowd]
 
     @property
     def moods(self) -> np.ndarray:
@@ -191,8 +215,9 @@ class World:
                 vec[self.emotions.index(e)] = w
         if radius < 0:
             raise SceneError(f"world stimulus {name!r}: radius must be >= 0, got {radius}")
+        origin = (float(position[0]), float(position[1]))
         for row in self.rows_within(position, radius).tolist():
-            self.queues.stimuli.append(Stimulus(row, name, -1, vec))
+            self.queues.stimuli.append(Stimulus(row, name, -1, vec, origin=origin))
 
     def update_mindmap(self, name: str, mindmap: MindMap) -> np.ndarray:
         """Swap mind map ``name`` for ``mindmap`` (an edit), live, for every character

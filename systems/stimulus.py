@@ -13,6 +13,7 @@ from sim.behaviour.choose import ActionChoice, choose_actions
 from sim.behaviour.knowledge import resolve_stimulus
 from sim.behaviour.mindmap import MindMap
 from sim.behaviour.mood import ptraits, stimulus_vector, update_mood
+from sim.face.table import AppearanceTable
 from sim.tables import ClipKind, ContagionTable, FaceTable, MoodTable, PlacementTable
 from sim.tick import Clock, Requests, Stimulus, TickQueues
 
@@ -41,9 +42,11 @@ class StimulusSystem(esper.Processor):
 
     READS = frozenset(
         {"placement.mindmap_id", "mood.mood", "mood.personality", "mood.context"}
+        | {"placement.position"}
     )
     WRITES = frozenset(
         {"mood.mood", "contagion.hop", "contagion.last_perceived", "face.chain_next"}
+        | {"appearance.delay"}
     )
 
     def __init__(
@@ -61,8 +64,12 @@ class StimulusSystem(esper.Processor):
         affection: Sequence[Affection],
         knowledge: Sequence[Knowledge],
         actions: ActionTable,
+        appearance: AppearanceTable | None = None,
+        delay_per_metre: float = 0.0,
     ) -> None:
         self.placement, self.mood, self.contagion, self.face = placement, mood, contagion, face
+        # reactions start later the further the target stands from the stimulus' source
+        self.appearance, self.delay_per_metre = appearance, delay_per_metre
         self.clock, self.queues, self.rng = clock, queues, rng
         self.actions = actions
         self.mindmaps, self.emotions = list(mindmaps), emotions
@@ -164,10 +171,24 @@ class StimulusSystem(esper.Processor):
             self.log(s, how, before[k], after[k], chosen[k])
         if acted.any():
             hops = np.fromiter((s.hop for s, _, _ in items), np.int16, len(items))
+            if self.appearance is not None:  # reaction latency grows with the distance
+                far = [self.distance(items[k][0]) for k in np.flatnonzero(acted).tolist()]
+                delay = self.delay_per_metre * np.array(far, np.float64)
             rows, codes = rows[acted], codes[acted]
+            if self.appearance is not None:
+                self.appearance.delay[rows] = delay
             self.perform(rows, codes, hops[acted])
             labels = self.actions.labels[codes]
             self.queues.requests.append(Requests(rows, ClipKind.ACTION, labels, codes))
+
+    def distance(self, s: Stimulus) -> float:
+        """Metres from the stimulus' source (its performer or its origin) to the target."""
+        pos = self.placement.position
+        if s.source >= 0:
+            return float(np.hypot(*(pos[s.target] - pos[s.source])))
+        if s.origin is not None:
+            return float(np.hypot(*(pos[s.target] - np.asarray(s.origin, np.float32))))
+        return 0.0
 
     def choices(self) -> list[ActionChoice]:
         """Each mind map's actions as arrays, rebuilt when a map or the action codes

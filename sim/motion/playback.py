@@ -21,6 +21,7 @@ def play_clips(
     offset: np.ndarray,
     rows: np.ndarray,
     step: float,
+    rate: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Advance the cursors of faces ``rows`` by ``step`` frames; return their poses.
 
@@ -40,6 +41,9 @@ def play_clips(
         The playing faces.
     step : float
         Clip frames per tick (clip fps * dt).
+    rate : ndarray, shape (n,), optional
+        Each face's playback speed (issue 11's time warp); poses between frames are
+        interpolated. A negative cursor is a reaction latency: the first frame shows.
 
     Returns
     -------
@@ -48,13 +52,20 @@ def play_clips(
         The face showed its clip's last frame.
     """
     cid = clip_id[rows]
-    cursor[rows] += step
+    cursor[rows] += step if rate is None else step * rate[rows]
     at = cursor[rows]
     last = clip_lengths[cid].astype(np.int64) - 1
-    frame = np.minimum(at.astype(np.int64), last)
-    pose = frames[clip_offsets[cid] + frame]
+    cur = np.clip(at, 0.0, last.astype(np.float32))
+    frame = cur.astype(np.int64)
+    base = clip_offsets[cid] + frame
+    pose = frames[base]
+    if rate is not None:
+        # time-warped faces fall between frames: interpolate, so no two warps show
+        # the same poses
+        nxt = frames[base + (frame < last)]
+        pose += (nxt - pose) * (cur - frame)[:, None, None]
     fresh = at < BLEND_FRAMES
     if fresh.any():
-        w = 1.0 - at[fresh] / BLEND_FRAMES
+        w = np.minimum(1.0 - at[fresh] / BLEND_FRAMES, 1.0)
         pose[fresh] += offset[rows[fresh]] * w[:, None, None]
     return pose, frame >= last

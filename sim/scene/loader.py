@@ -11,10 +11,12 @@ from typing import Any
 
 import numpy as np
 
+from sim.crowd_layouts import LAYOUTS
 from sim.data.labels import EMOTIONS, LABELS
 from sim.errors import DatabaseError, Location, SceneError
 from sim.limits import MAX_CHARACTERS, MAX_EVENTS, MAX_MINDMAPS, MAX_TICK_RATE, MAX_TICKS
 from sim.names import crowd_member_name, member_of, name_problem, quoted, shorten
+from sim.scene.face_yaml import read_face, read_life
 from sim.scene.schema import (
     CharacterSpec,
     CrowdSpec,
@@ -147,6 +149,12 @@ class _Reader:
         perception = self.perception(top)
         idle = self.idle(top)
         face = self.face(top)
+        life = read_life(top, self.tick_rate)
+        view = self.section(top, "view")
+        depth = 0.0
+        if view is not None:
+            depth = view.float("depth", 0.0, min=0.0, max=0.8)
+            view.done()
         contexts = self.contexts(top)
         world_stimuli = self.world_stimuli(top)
         characters = self.characters(top)
@@ -182,6 +190,8 @@ class _Reader:
             face=face,
             world_stimuli=world_stimuli,
             events=events,
+            life=life,
+            depth=depth,
         )
 
     def database(self, top: Fields) -> DatabaseSettings:
@@ -362,6 +372,7 @@ class _Reader:
                 affection=self.affection(f),
                 perception_radius=f.float("perception_radius", None, min=0.0),
                 loc=f.loc,
+                face=read_face(f, self.path.parent),
             )
             if spec.mood is None:
                 spec.mood = personality.copy()
@@ -380,7 +391,7 @@ class _Reader:
             total += count
             if total > MAX_CHARACTERS:
                 raise f.fail("count", f"count: the crowds total more than {MAX_CHARACTERS:,}")
-            layout = f.str("layout", "grid", choices=("grid", "random", "ring"))
+            layout = f.str("layout", "grid", choices=LAYOUTS)
             lo, hi = self.vector(f, "personality", ranges=True)
             mood = self.vector(f, "mood", default=None, ranges=True)
             size = self.point(f, "size", (10.0, 10.0))
@@ -402,6 +413,8 @@ class _Reader:
                 affection=self.affection(f),
                 perception_radius=f.float("perception_radius", None, min=0.0),
                 loc=f.loc,
+                groups=f.int("groups", 6, min=1),
+                jitter=f.float("jitter", 0.15, min=0.0, max=0.5),
             )
             f.done()
             out.append(spec)

@@ -1,0 +1,149 @@
+"""The appearance table: per-character identity, amplitude, reaction delay, composed pose.
+
+Written by ``systems.compose.ComposeSystem`` (amplitude, pose), ``StimulusSystem`` and
+``SynthesisSystem`` (the distance part of the reaction latency: set, then consumed).
+Built from the scene with the life table (``sim.face.life.LifeTable``): every
+character draws its own identity from the face model unless its ``face:`` names a
+database subject or a neutral file.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from sim.errors import SceneError
+from sim.face import identity as fid
+from sim.face.life import LifeConfig, LifeTable, arousal_weights
+from sim.scene.schema import FaceSpec
+
+#: Spread of the per-region expressiveness of a face (0.25 = 0.75 .. 1.25).
+STYLE = 0.25
+
+
+@dataclass(slots=True)
+class AppearanceTable:
+    """Columns of N faces with L landmarks and R retargeted regions.
+
+    Attributes
+    ----------
+    mean : (L, 2) the motion graphs' mean neutral (what clips are synthesised on).
+    neutral : (N, L, 2) each character's own neutral, float32.
+    retarget : (N, R, 2, 2) per-region displacement maps, float32.
+    regions : R landmark index arrays (slices where contiguous).
+    amplitude : (N,) current expression strength.
+    delay : (N,) extra reaction latency of the next action clip, seconds (distance).
+    pose : (N, L, 2) composed landmarks (what viewers and exports read).
+    """
+
+    NAME: ClassVar[str] = "appearance"
+
+    mean: np.ndarray
+    neutral: np.ndarray
+    retarget: np.ndarray
+    regions: tuple
+    amplitude: np.ndarray
+    delay: np.ndarray
+    pose: np.ndarray
+
+
+def compose_table(pose: np.ndarray, looks: AppearanceTable, life: LifeTable) -> np.ndarray:
+    """Compose ``looks.pose`` from the mean-face ``pose`` (N, L, 2) and the life columns.
+
+    Landmarks are composed where they are needed (DESIGN.md): when a reader asks
+    (``World.poses``, the recorder), not every tick.
+    """
+    from sim.face.compose import compose
+
+    return compose(
+        looks.neutral,
+        looks.retarget,
+        looks.regions,
+        pose - looks.mean,
+        looks.amplitude,
+        life.blink,
+        life.gaze,
+        life.head,
+        out=looks.pose,
+    )
+
+
+def region_slices(n_landmarks: int) -> tuple:
+    """The retargeted regions of an L-landmark face, as ``AppearanceTable.regions``."""
+    return _as_slices(fid.region_list(n_landmarks))
+
+
+def _as_slices(regions: tuple[np.ndarray, ...]) -> tuple:
+    out = []
+    for idx in regions:
+        idx = np.asarray(idx)
+        contiguous = len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx)))
+        out.append(slice(int(idx[0]), int(idx[0]) + len(idx)) if contiguous else idx)
+    return tuple(out)
+
+
+def build_face_table(
+    n: int,
+    mean: np.ndarray,
+    faces: list[FaceSpec | None],
+    life: LifeConfig,
+    emotions: tuple[str, ...],
+    rng: np.random.Generator,
+    subjects: dict[str, np.ndarray] | None = None,
+) -> tuple[AppearanceTable, LifeTable]:
+    """Identities and life for ``n`` characters.
+
+    Parameters
+    ----------
+    mean : ndarray, shape (L, 2)
+    faces : per named character (the first rows), its ``FaceSpec`` or None.
+    subjects : subject id -> neutral (68, 2) of the scene's database, for ``subject:``.
+    """
+    mean = np.asarray(mean, np.float32)
+    n_lm = mean.shape[0]
+    regions = fid.region_list(n_lm)
+    if n_lm == 68:
+        drawn = fid.sample_faces(rng, n, mean)  # (n, 68, 2)
+    else:
+        drawn = np.broadcast_to(mean, (n, n_lm, 2)).astype(np.float64)
+    given = {}
+    for row, spec in enumerate(faces):
+        if spec is None:
+            continue
+        if n_lm != 68:
+            raise SceneError("face: needs a 68-landmark database", spec.loc)
+        if spec.subject is not None:
+            if not subjects or spec.subject not in subjects:
+                known = ", ".join(sorted(subjects or {})[:8])
+                raise SceneError(
+                    f"face.subject: unknown subject {spec.subject!r} (known: {known}, ...)",
+                    spec.loc,
+                )
+            given[row] = subjects[spec.subject]
+        else:
+            given[row] = spec.neutral
+    faces_arr = np.array(drawn, np.float64)
+    if given:
+        rows = np.array(sorted(given))
+        faces_arr[rows] = fid.align_to(np.stack([given[r] for r in rows]), mean)
+    neutral = faces_arr.astype(np.float32)
+    retarget = fid.retarget_maps(neutral, mean, regions)
+    # each face has its own expressive style: how much each region moves (one person
+    # smiles with the mouth, another with the eyes too)
+    retarget *= rng.uniform(1 - STYLE, 1 + STYLE, (n, len(regions)))[:, :, None, None].astype(
+        np.float32
+    )
+    height = np.ptp(neutral[:, :, 1], axis=1)
+    table = LifeTable(n, life, rng, height, arousal_weights(emotions))
+    looks = AppearanceTable(
+        mean=mean,
+        neutral=neutral,
+        retarget=retarget,
+        regions=region_slices(n_lm),
+        amplitude=np.ones(n, np.float32),
+        delay=np.zeros(n, np.float32),
+        pose=neutral.copy(),
+    )
+    return looks, table
