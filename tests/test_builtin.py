@@ -99,8 +99,9 @@ def test_same_seed_same_arrays_other_seed_differs():
 def test_lengths_and_frames_like_ckplus(ckplus):
     db, truths = ckplus
     lengths = np.array([s.n_frames for s in db])
-    assert lengths.min() >= 10 and lengths.max() <= 60
-    assert 15.0 <= lengths.mean() <= 22.0  # CK+ averages about 18
+    assert lengths.min() >= 14 and lengths.max() <= 60
+    # CK+ averages about 18 frames; onsets of 0.4-0.9 s (issue 11) need a little more.
+    assert 20.0 <= lengths.mean() <= 32.0
     assert lengths.max() >= 30  # a long tail, not all one length
     frames = np.concatenate([s.frames for s in db])
     assert frames.dtype == np.float32
@@ -195,6 +196,8 @@ def test_blinks_close_and_reopen(ckplus):
     assert 0.15 * len(truths) < len(blinking) < 0.45 * len(truths)
     upper, lower = fm.EYE_UPPER, fm.EYE_LOWER
     for t in blinking:
+        if any(t.intensity[fm.AU_INDEX[au]] > 0 for au in (5, 6, 7, 9)):
+            continue  # these move the lids at the peak whatever the blink did
         opening = (t.clean[:, lower, 1] - t.clean[:, upper, 1]).mean(axis=1)
         k = int(np.argmax(t.blink))
         assert opening[k] < 0.4 * opening[0]

@@ -142,3 +142,45 @@ def test_peaks_classified_by_region_centroids():
             votes[np.arange(len(labels)), pred] += 1
         accuracy = (votes.argmax(1) == labels).mean()
         assert accuracy >= 0.95, (size, seed, accuracy)
+
+
+def _eye_opening(face: np.ndarray) -> float:
+    return float(face[[40, 41, 46, 47], 1].mean() - face[[37, 38, 43, 44], 1].mean())
+
+
+def test_happiness_parts_the_lips_in_most_smiles(pairs):
+    parted = [_gap(p, 62, 66) - _gap(n, 62, 66) > 0.03 * _iod(n) for n, p, _ in pairs["happiness"]]
+    assert 0.5 <= np.mean(parted) < 1.0  # AU25 in most, not all, sequences
+
+
+def test_anger_narrows_the_eyes_and_presses_the_lips(pairs):
+    for n, p, _ in pairs["anger"]:
+        assert _eye_opening(p) < 0.85 * _eye_opening(n)  # AU7, and no AU5
+        assert _gap(p, 51, 57) < 0.85 * _gap(n, 51, 57)  # AU23/24: red parts thinned
+
+
+def test_fear_drops_the_jaw(pairs):
+    for n, p, _ in pairs["fear"]:
+        assert -_up(n, p, [8]) > 0.03  # AU26
+        assert _eye_opening(p) > 1.1 * _eye_opening(n)  # AU5
+
+
+def test_disgust_wrinkles_the_nose(pairs):
+    for n, p, _ in pairs["disgust"]:
+        nose = (n[33, 1] - n[27, 1]) - (p[33, 1] - p[27, 1])
+        assert nose > 0.02 * _iod(n)  # AU9: the nose shortens
+
+
+def test_onsets_take_0_4_to_1_second():
+    """10 % -> 90 % of the expression, in seconds at 30 fps, as in posed databases."""
+    db, truths = generate_with_truth("ckplus", 0)
+    onsets = []
+    for t in truths:
+        if t.blink.max() > 0:
+            continue  # a blink is not the expression's motion
+        d = np.sqrt(((t.clean - t.clean[0]) ** 2).sum(-1).mean(-1))
+        d = d / d[-1]
+        onsets.append((np.argmax(d >= 0.9) - np.argmax(d >= 0.1)) / db.meta["fps"])
+    onsets = np.array(onsets)
+    assert 0.45 <= np.median(onsets) <= 0.8
+    assert np.mean((onsets >= 0.35) & (onsets <= 1.0)) >= 0.95

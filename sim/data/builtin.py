@@ -1,7 +1,7 @@
 """The built-in motion database: CK+-shaped sequences generated from FACS action units.
 
 CK+ cannot be shipped, so crowdface generates a stand-in of the same shape: 640x490
-frames, neutral-to-peak sequences of 10-60 frames, subjects with their own face
+frames, neutral-to-peak sequences of 14-60 frames (onsets 0.42-0.9 s), subjects with their own face
 proportions (``sim.data.face_model``), expressions made of EMFACS action-unit
 prototypes with per-sample intensity and staggered sigmoid onsets, tracker jitter,
 small smooth head motion and occasional blinks. Everything comes from one seeded
@@ -231,10 +231,20 @@ def _draw_sequences(rng: np.random.Generator, labels: list[str]) -> dict[str, np
     base = np.stack([fm.expression_weights(lab) for lab in labels])  # (n, A)
     level = rng.uniform(0.78, 1.0, (n, 1))  # how strongly this sample is posed
     per_au = rng.uniform(0.85, 1.15, (n, a))
-    centre = rng.uniform(0.38, 0.6, (n, 1)) + np.clip(rng.normal(0.0, 0.07, (n, a)), -0.15, 0.15)
-    width = rng.uniform(0.06, 0.12, (n, a))
-    # CK+ sequence lengths: 10..60 frames, mean about 18, long right tail.
-    length = np.clip(10 + np.rint(rng.gamma(1.6, 5.0, n)), 10, 60).astype(np.int64)
+    shown = np.ones((n, a))  # optional action units (lips parted in a smile) per sample
+    draw = rng.random((n, a))
+    for k, lab in enumerate(labels):
+        for code, p in fm.OPTIONAL.get(lab, {}).items():
+            shown[k, fm.AU_INDEX[code]] = float(draw[k, fm.AU_INDEX[code]] < p)
+    # Onsets (10 % -> 90 % of the expression) of 0.42-0.9 s as in posed databases;
+    # sequences run 14-60 frames (CK+: 10-60) and always hold the whole onset.
+    onset = rng.uniform(0.42, 0.9, n) * FPS  # frames
+    length = 14 + np.rint(rng.gamma(1.6, 5.0, n))
+    length = np.clip(np.maximum(length, np.ceil(onset / 0.85) + 1), 14, 60).astype(np.int64)
+    centre = rng.uniform(0.45, 0.58, (n, 1)) + np.clip(rng.normal(0.0, 0.05, (n, a)), -0.1, 0.1)
+    # A sigmoid of width w rises 10 -> 90 % in 4.4 w; normalised to the sequence, in
+    # about 3.6 w.
+    width = (onset / (3.6 * length))[:, None] * rng.uniform(0.85, 1.15, (n, a))
     jitter = rng.uniform(0.3, 0.6, n)
     lateral = np.clip(rng.normal(0.0, 0.06, n), -0.15, 0.15)  # one side a little stronger
     # Head motion per channel (roll rad, scale, tx px, ty px): offset + two slow sines.
@@ -247,8 +257,8 @@ def _draw_sequences(rng: np.random.Generator, labels: list[str]) -> dict[str, np
     blink_len = rng.integers(3, 7, n)
     blink_at = rng.random(n)
     return {
-        "intensity": base * level * per_au,
-        "centre": np.clip(centre, 0.2, 0.8),
+        "intensity": base * level * per_au * shown,
+        "centre": np.clip(centre, 0.3, 0.7),
         "width": width,
         "length": length,
         "jitter": jitter,

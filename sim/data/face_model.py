@@ -40,7 +40,7 @@ SHAPE_PARAMS: dict[str, tuple[float, float]] = {
 PARAM_NAMES: tuple[str, ...] = tuple(SHAPE_PARAMS)
 
 #: Action units with a displacement field, in field order.
-AU_CODES: tuple[int, ...] = (1, 2, 4, 5, 6, 7, 9, 12, 14, 15, 16, 20, 23, 26)
+AU_CODES: tuple[int, ...] = (1, 2, 4, 5, 6, 7, 9, 10, 12, 14, 15, 16, 20, 23, 24, 25, 26)
 AU_INDEX: dict[int, int] = {au: i for i, au in enumerate(AU_CODES)}
 
 # Landmark index groups (image-left member first in each mirrored pair).
@@ -245,41 +245,50 @@ def au_fields(neutral: np.ndarray) -> np.ndarray:
     _set(au(6), [1, 2, 3], [0.004, 0.006, 0.006], [-0.008, -0.012, -0.014])
     # AU7 lid tightener (orbicularis oculi, palpebral): lower lid up and straighter,
     # upper lid down a little, the eye narrows.
-    _set(au(7), [41, 40], 0.0, -0.015)
-    _set(au(7), [37, 38], 0.0, 0.006)
+    _set(au(7), [41, 40], 0.0, -0.018)
+    _set(au(7), [37, 38], 0.0, 0.010)
     _set(au(7), [36, 39], [0.003, -0.002], 0.0)
-    # AU9 nose wrinkler: nose wings and upper lip up, inner brows down, lower lids up.
-    _set(au(9), [31, 32], [-0.006, -0.003], -0.024)
-    _set(au(9), 33, 0.0, -0.022)
-    _set(au(9), [29, 30], 0.0, [-0.008, -0.014])
-    _set(au(9), [49, 50, 51], 0.0, [-0.020, -0.026, -0.026])
-    _set(au(9), [61, 62], 0.0, [-0.016, -0.018])
+    # AU9 nose wrinkler: nose wings and upper lip up, the nose shortens, inner brows
+    # down, lower lids up.
+    _set(au(9), [31, 32], [-0.010, -0.005], -0.036)
+    _set(au(9), 33, 0.0, -0.034)
+    _set(au(9), [29, 30], 0.0, [-0.014, -0.024])
+    _set(au(9), [49, 50, 51], 0.0, [-0.022, -0.028, -0.028])
+    _set(au(9), [61, 62], 0.0, [-0.018, -0.020])
     _set(au(9), 48, 0.0, -0.008)
-    _set(au(9), [20, 21], [0.006, 0.008], [0.012, 0.018])
-    _set(au(9), [41, 40], 0.0, -0.006)
+    _set(au(9), [19, 20, 21], [0.004, 0.008, 0.012], [0.010, 0.018, 0.026])
+    _set(au(9), [37, 38], 0.0, 0.006)
+    _set(au(9), [41, 40], 0.0, -0.010)
+    # AU10 upper lip raiser: the upper lip rises, most beside the centre (an angular
+    # upper lip), the lips part above; the corners rise a little, the nostrils widen.
+    _set(au(10), [49, 50, 51], [-0.002, 0.0, 0.0], [-0.030, -0.040, -0.034])
+    _set(au(10), [61, 62], 0.0, [-0.030, -0.028])
+    _set(au(10), [48, 60], [-0.004, -0.004], [-0.004, -0.006])
+    _set(au(10), [31, 32], [-0.006, -0.003], [-0.010, -0.006])
     # AU12 lip corner puller (zygomaticus major): corners up and out along the cheek,
-    # the lips follow, the cheek bulges sideways.
-    _set(au(12), 48, -0.050, -0.044)
-    _set(au(12), 60, -0.044, -0.038)
-    _set(au(12), [49, 59], [-0.026, -0.029], [-0.024, -0.020])
-    _set(au(12), [50, 58], [-0.011, -0.012], [-0.010, -0.007])
-    _set(au(12), [61, 67], [-0.017, -0.017], [-0.015, -0.012])
-    _set(au(12), [51, 57, 62, 66], 0.0, [-0.003, -0.002, -0.004, -0.003])
-    _set(au(12), [3, 4, 5], [-0.004, -0.006, -0.005], [-0.006, -0.008, -0.006])
-    _set(au(12), [31, 32], [-0.004, -0.002], [-0.006, -0.003])  # nasolabial fold deepens
+    # the lips follow, the cheek bulges sideways. Sized to real smiles (py-feat tracks).
+    _set(au(12), 48, -0.072, -0.066)
+    _set(au(12), 60, -0.062, -0.056)
+    _set(au(12), [49, 59], [-0.038, -0.042], [-0.036, -0.030])
+    _set(au(12), [50, 58], [-0.016, -0.018], [-0.015, -0.011])
+    _set(au(12), [61, 67], [-0.025, -0.025], [-0.022, -0.018])
+    _set(au(12), [51, 57, 62, 66], 0.0, [-0.004, -0.003, -0.006, -0.004])
+    _set(au(12), [3, 4, 5], [-0.006, -0.009, -0.007], [-0.009, -0.012, -0.009])
+    _set(au(12), [31, 32], [-0.006, -0.003], [-0.009, -0.004])  # nasolabial fold deepens
     # AU14 dimpler (buccinator): corners tightened and pulled back: in a frontal view
-    # slightly out and up, the corner region flattens.
-    _set(au(14), 48, -0.020, -0.010)
-    _set(au(14), 60, -0.016, -0.006)
-    _set(au(14), [49, 59], [-0.008, -0.008], [0.002, -0.004])  # lips pressed at the corner
-    _set(au(14), [3, 4, 5], [-0.003, -0.006, -0.006], [-0.003, -0.004, -0.003])  # cheek
+    # out and a little up, the corner region flattens (contempt's one-sided smirk).
+    _set(au(14), 48, -0.054, -0.030)
+    _set(au(14), 60, -0.046, -0.022)
+    _set(au(14), [49, 59], [-0.024, -0.022], [-0.010, -0.013])  # lips pressed at the corner
+    _set(au(14), [50, 58], [-0.008, -0.008], [-0.003, -0.005])
+    _set(au(14), [3, 4, 5], [-0.007, -0.012, -0.010], [-0.007, -0.008, -0.005])  # cheek
     # AU15 lip corner depressor (depressor anguli oris): corners down, the lip line
     # bends into a frown.
-    _set(au(15), 48, -0.004, 0.046)
-    _set(au(15), 60, -0.003, 0.039)
-    _set(au(15), [49, 59], 0.0, [0.020, 0.022])
-    _set(au(15), [61, 67], 0.0, [0.012, 0.010])
-    _set(au(15), [4, 5, 6], 0.0, [0.004, 0.008, 0.006])  # the lower cheek sags
+    _set(au(15), 48, -0.004, 0.062)
+    _set(au(15), 60, -0.003, 0.052)
+    _set(au(15), [49, 59], 0.0, [0.026, 0.028])
+    _set(au(15), [61, 67], 0.0, [0.016, 0.013])
+    _set(au(15), [4, 5, 6], 0.0, [0.005, 0.010, 0.008])  # the lower cheek sags
     # AU16 lower lip depressor: lower lip down and slightly out, showing the teeth.
     _set(au(16), [59, 58, 57], [-0.004, -0.002, 0.0], [0.024, 0.036, 0.040])
     _set(au(16), [67, 66], [-0.002, 0.0], [0.030, 0.034])
@@ -299,6 +308,18 @@ def au_fields(neutral: np.ndarray) -> np.ndarray:
     _set(au(23), [50, 58], [0.004, 0.004], [0.014, -0.016])
     _set(au(23), [51, 57], 0.0, [0.014, -0.018])
     _set(au(23), [61, 67], 0.006, 0.0)
+    # AU24 lip presser: the lips pressed together, their red parts thinned, the mouth
+    # a little narrower.
+    _set(au(24), [49, 50, 51], 0.0, [0.012, 0.016, 0.016])
+    _set(au(24), [59, 58, 57], 0.0, [-0.018, -0.024, -0.026])
+    _set(au(24), [61, 62], 0.0, [0.004, 0.004])
+    _set(au(24), [67, 66], 0.0, [-0.006, -0.008])
+    _set(au(24), [48, 60], [0.008, 0.006], 0.0)
+    # AU25 lips part (without the jaw): the lower lip drops, the upper one lifts a little.
+    _set(au(25), [59, 58, 57], 0.0, [0.024, 0.036, 0.040])
+    _set(au(25), [67, 66], 0.0, [0.034, 0.040])
+    _set(au(25), [61, 62], 0.0, [-0.008, -0.010])
+    _set(au(25), [50, 51], 0.0, [-0.004, -0.006])
     # AU26 jaw drop: the mandible swings down; each jaw point drops with its distance
     # from the jaw joint, the lower lips and inner lips ride along, the corners less.
     jaw_y = neutral[:, JAW, 1]
@@ -362,20 +383,45 @@ def blink(frames: np.ndarray, amount: np.ndarray) -> np.ndarray:
 #: EMFACS prototypes: emotion -> {AU: intensity at a full expression}. FACS intensities
 #: A..E map to 0.2..1.0; contempt's AUs act on one side only.
 EXPRESSIONS: dict[str, dict[int, float]] = {
-    "happiness": {6: 0.8, 12: 1.0},
+    "happiness": {6: 0.8, 12: 1.0, 25: 0.8},
     "sadness": {1: 1.0, 4: 0.6, 15: 1.0},
     "surprise": {1: 1.0, 2: 1.0, 5: 0.8, 26: 1.0},
-    "fear": {1: 0.9, 2: 0.7, 4: 0.6, 5: 1.0, 7: 0.5, 20: 1.0, 26: 0.55},
-    "anger": {4: 1.0, 5: 0.6, 7: 0.8, 23: 1.0},
-    "disgust": {9: 1.0, 15: 0.7, 16: 0.6},
-    "contempt": {12: 0.8, 14: 0.9},
+    "fear": {1: 0.9, 2: 0.7, 4: 0.6, 5: 1.0, 20: 1.0, 26: 0.55},
+    "anger": {4: 1.0, 7: 1.0, 23: 0.8, 24: 0.8},
+    "disgust": {9: 1.0, 10: 0.8, 15: 0.7, 16: 0.4, 25: 0.6},
+    "contempt": {12: 0.6, 14: 1.0},
 }
+#: Action units a sample shows only sometimes: emotion -> {AU: probability}. Real
+#: smiles part the lips in most but not all sequences; disgust in about half.
+OPTIONAL: dict[str, dict[int, float]] = {"happiness": {25: 0.7}, "disgust": {25: 0.5}}
 #: Expressions whose action units act on one side of the face only.
 UNILATERAL: frozenset[str] = frozenset({"contempt"})
 #: The side they act on: +1 = image right (the subject's left). One fixed side keeps
 #: every sample of the label alike; mixing sides would split it into two clusters
 #: whose average is a weak, two-sided smile.
 UNILATERAL_SIDE = 1
+
+
+def au_field(code: int, neutral: np.ndarray) -> np.ndarray:
+    """One action unit's displacement field at full intensity for the given faces.
+
+    The basis an AU solver fits against (issue 13): bilateral, face units.
+
+    Parameters
+    ----------
+    code : int
+        An action unit in ``AU_CODES``.
+    neutral : ndarray, shape (n, 68, 2) or (68, 2)
+        Neutral faces in face units.
+
+    Returns
+    -------
+    ndarray, shape of ``neutral``
+    """
+    if code not in AU_INDEX:
+        raise ValueError(f"no displacement field for AU{code} (known: {list(AU_CODES)})")
+    n = np.asarray(neutral, dtype=np.float64)
+    return au_fields(n.reshape(-1, N_LANDMARKS, 2))[:, AU_INDEX[code]].reshape(n.shape)
 
 
 def expression_weights(emotion: str) -> np.ndarray:
