@@ -37,14 +37,15 @@ def test_basis_is_the_generators_fields_retargeted(faces):
 
 def test_clean_mixtures_are_recovered_exactly(faces, monkeypatch):
     """Run to convergence, the block descent recovers dense mixtures exactly."""
-    monkeypatch.setattr(aus, "SWEEPS", 30)
+    monkeypatch.setattr(aus, "SWEEPS", 300)  # dense mixtures couple the mouth blocks
+    monkeypatch.setattr(aus, "CONVERGED", 1e-6)
     rng = np.random.default_rng(0)
     w = rng.random((3, 200, rb.K)) * (rng.random((3, 200, rb.K)) < 0.3)
     w[..., [rb.COLUMN_INDEX[(au, s)] for au in aus.RIDGE_AUS for s in "RL"]] = 0  # no ridge
     frames = aus.resynthesise(w, faces)
     got = aus.solve_aus(frames, faces)
     assert np.abs(got - w).max() < 2e-3
-    monkeypatch.setattr(aus, "SWEEPS", 3)  # the default: dense mixtures nearly there
+    monkeypatch.undo()  # the default sweeps: dense mixtures nearly there
     err = np.abs(aus.solve_aus(frames, faces) - w)
     assert err.mean() < 5e-3 and err.max() < 0.2
 
@@ -79,7 +80,7 @@ def _bilateral_corr(weights: list[np.ndarray], seqs) -> dict[int, float]:
     return {
         au: float(np.corrcoef(got[:, j], want[:, j])[0, 1])
         for j, au in enumerate(rb.BASIS_AUS)
-        if au in fm.AU_CODES
+        if au in fm.AU_CODES and want[:, j].any()  # the AUs some expression uses
     }
 
 
@@ -178,5 +179,7 @@ def test_builtin_database_peaks_match_the_generators_intensities():
         got.append(aus.bilateral(aus.solve_aus(aligned[-1:], neutral))[0, : len(fm.AU_CODES)])
         want.append(t.intensity)
     got, want = np.array(got), np.array(want)
-    r = {au: np.corrcoef(got[:, j], want[:, j])[0, 1] for j, au in enumerate(fm.AU_CODES)}
+    used = [j for j in range(len(fm.AU_CODES)) if want[:, j].any()]  # AUs some expression uses
+    assert len(used) >= 15
+    r = {fm.AU_CODES[j]: np.corrcoef(got[:, j], want[:, j])[0, 1] for j in used}
     assert min(r.values()) >= 0.9, r

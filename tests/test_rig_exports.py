@@ -288,6 +288,7 @@ def test_glb_morph_targets_redraw_the_solved_face(takes):
     rng = np.random.default_rng(0)
     w = rng.random((40, rb.K)) * (rng.random((40, rb.K)) < 0.4)
     w[:, rb.COLUMN_INDEX[(1, "L")]] = w[:, rb.COLUMN_INDEX[(1, "R")]]  # browInnerUp: one shape
+    w[:, [rb.COLUMN_INDEX[(25, s)] for s in "RL"]] = 0  # lips part: ARKit has no shape
     t0 = takes[0]
     t = FaceTake(
         "x",

@@ -40,7 +40,7 @@ SHAPE_PARAMS: dict[str, tuple[float, float]] = {
 PARAM_NAMES: tuple[str, ...] = tuple(SHAPE_PARAMS)
 
 #: Action units with a displacement field, in field order.
-AU_CODES: tuple[int, ...] = (1, 2, 4, 5, 6, 7, 9, 10, 12, 14, 15, 16, 20, 23, 24, 25, 26)
+AU_CODES: tuple[int, ...] = (1, 2, 4, 5, 6, 7, 9, 10, 12, 14, 15, 16, 20, 23, 25, 26)
 AU_INDEX: dict[int, int] = {au: i for i, au in enumerate(AU_CODES)}
 
 # Landmark index groups (image-left member first in each mirrored pair).
@@ -290,8 +290,11 @@ def au_fields(neutral: np.ndarray) -> np.ndarray:
     _set(au(15), [61, 67], 0.0, [0.016, 0.013])
     _set(au(15), [4, 5, 6], 0.0, [0.005, 0.010, 0.008])  # the lower cheek sags
     # AU16 lower lip depressor: lower lip down and slightly out, showing the teeth.
-    _set(au(16), [59, 58, 57], [-0.004, -0.002, 0.0], [0.024, 0.036, 0.040])
-    _set(au(16), [67, 66], [-0.002, 0.0], [0.030, 0.034])
+    # The outer lower lip moves most, its sides down and out (unlike AU25, which
+    # parts the inner lip lines).
+    _set(au(16), [59, 58, 57], [-0.014, -0.008, 0.0], [0.040, 0.034, 0.024])
+    _set(au(16), [67, 66], [-0.004, 0.0], [0.016, 0.012])
+    _set(au(16), 48, 0.0, 0.006)
     _set(au(16), [7, 8], 0.0, [0.006, 0.008])
     # AU20 lip stretcher (risorius): corners straight out, the lips flatten and thin.
     _set(au(20), 48, -0.046, 0.006)
@@ -302,24 +305,18 @@ def au_fields(neutral: np.ndarray) -> np.ndarray:
     _set(au(20), [61, 67], -0.016, 0.0)
     _set(au(20), [4, 5, 6], [-0.006, -0.006, -0.004], 0.0)
     # AU23 lip tightener (orbicularis oris): lips narrow and thin, red parts pressed.
-    _set(au(23), 48, 0.016, 0.0)
-    _set(au(23), 60, 0.014, 0.0)
-    _set(au(23), [49, 59], [0.010, 0.010], [0.010, -0.012])
-    _set(au(23), [50, 58], [0.004, 0.004], [0.014, -0.016])
-    _set(au(23), [51, 57], 0.0, [0.014, -0.018])
-    _set(au(23), [61, 67], 0.006, 0.0)
-    # AU24 lip presser: the lips pressed together, their red parts thinned, the mouth
-    # a little narrower.
-    _set(au(24), [49, 50, 51], 0.0, [0.012, 0.016, 0.016])
-    _set(au(24), [59, 58, 57], 0.0, [-0.018, -0.024, -0.026])
-    _set(au(24), [61, 62], 0.0, [0.004, 0.004])
-    _set(au(24), [67, 66], 0.0, [-0.006, -0.008])
-    _set(au(24), [48, 60], [0.008, 0.006], 0.0)
+    _set(au(23), 48, 0.020, 0.0)
+    _set(au(23), 60, 0.018, 0.0)
+    _set(au(23), [49, 59], [0.012, 0.012], [0.012, -0.014])
+    _set(au(23), [50, 58], [0.005, 0.005], [0.016, -0.018])
+    _set(au(23), [51, 57], 0.0, [0.016, -0.020])
+    _set(au(23), [61, 67], 0.008, 0.0)
     # AU25 lips part (without the jaw): the lower lip drops, the upper one lifts a little.
-    _set(au(25), [59, 58, 57], 0.0, [0.024, 0.036, 0.040])
-    _set(au(25), [67, 66], 0.0, [0.034, 0.040])
-    _set(au(25), [61, 62], 0.0, [-0.008, -0.010])
-    _set(au(25), [50, 51], 0.0, [-0.004, -0.006])
+    # The inner lip lines separate most; the outer lower lip follows less.
+    _set(au(25), [59, 58, 57], 0.0, [0.010, 0.016, 0.018])
+    _set(au(25), [67, 66], 0.0, [0.036, 0.042])
+    _set(au(25), [61, 62], 0.0, [-0.010, -0.012])
+    _set(au(25), [50, 51], 0.0, [-0.003, -0.004])
     # AU26 jaw drop: the mandible swings down; each jaw point drops with its distance
     # from the jaw joint, the lower lips and inner lips ride along, the corners less.
     jaw_y = neutral[:, JAW, 1]
@@ -387,8 +384,8 @@ EXPRESSIONS: dict[str, dict[int, float]] = {
     "sadness": {1: 1.0, 4: 0.6, 15: 1.0},
     "surprise": {1: 1.0, 2: 1.0, 5: 0.8, 26: 1.0},
     "fear": {1: 0.9, 2: 0.7, 4: 0.6, 5: 1.0, 20: 1.0, 26: 0.55},
-    "anger": {4: 1.0, 7: 1.0, 23: 0.8, 24: 0.8},
-    "disgust": {9: 1.0, 10: 0.8, 15: 0.7, 16: 0.4, 25: 0.6},
+    "anger": {4: 1.0, 7: 1.0, 23: 1.0},
+    "disgust": {9: 1.0, 10: 0.8, 15: 0.7, 16: 0.6, 25: 0.6},
     "contempt": {12: 0.6, 14: 1.0},
 }
 #: Action units a sample shows only sometimes: emotion -> {AU: probability}. Real

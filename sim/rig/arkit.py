@@ -13,7 +13,9 @@ mouthFrown = AU15, mouthLowerDown = AU16, mouthShrugLower = AU17, mouthStretch =
 AU20, mouthPress = AU24 (here from AU23, the lip tightener that presses the red of the
 lips: the basis has no AU24), jawOpen = AU26/27. Shapes with no unit the solver
 measures (eye gaze, jawForward/Left/Right, mouthFunnel/Pucker/Roll, cheekPuff,
-tongueOut, ...) stay 0. Weights are ``min(1, sum(gain * AU))`` on the 0-1 AU scale.
+tongueOut, ...) stay 0. AU25 (lips part without the jaw) has no ARKit shape: ARKit
+exports leave it out (OpenFace's AU25_r carries it). Weights are
+``min(1, sum(gain * AU))`` on the 0-1 AU scale.
 """
 
 from __future__ import annotations
@@ -57,6 +59,7 @@ _SIDED: tuple[tuple[str, int, float], ...] = (
     ("browOuterUp", 2, 1.0),
     ("cheekSquint", 6, 1.0),
     ("noseSneer", 9, 1.0),
+    ("mouthUpperUp", 10, 1.0),
 )
 # (ARKit shape, [(AU, side, gain)]) for shapes of both sides or the midline.
 _MIDLINE: tuple[tuple[str, tuple[tuple[int, str, float], ...]], ...] = (

@@ -30,7 +30,7 @@ OPENFACE_AU_C: tuple[int, ...] = (1, 2, 4, 5, 6, 7, 9, 10, 12, 14, 15, 17, 20, 2
 #: OpenFace-scale intensity from which an AU counts as present (FACS trace "A").
 PRESENCE = 1.0
 #: Block coordinate-descent sweeps at most (later sweeps change weights by < 1e-3).
-SWEEPS = 3
+SWEEPS = 10
 #: Ridge weight, relative to each basis column's squared norm.
 RIDGE = 0.05
 RIDGE_AUS = frozenset({5, 7, 45})

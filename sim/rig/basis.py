@@ -36,10 +36,11 @@ COLUMN_INDEX: dict[tuple[int, str], int] = {c: i for i, c in enumerate(COLUMNS)}
 #: Regions of the per-region fit: each AU belongs to the region it mainly moves.
 REGION_AUS: dict[str, tuple[int, ...]] = {
     "jaw": (26,),
-    "nose": (9,),
+    "nose": (9, 10),  # both lift the upper lip: fitted together
     "brows": (1, 2, 4),
     "eyes": (5, 6, 7, 45),
-    "mouth": (12, 14, 15, 16, 20, 23),  # the lip-corner AUs are alike: fitted together
+    "mouth": (12, 14, 15, 20, 23),  # the lip-corner AUs are alike: fitted together
+    "lips": (16, 25),  # both lower the lower lip
 }
 
 

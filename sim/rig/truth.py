@@ -61,6 +61,8 @@ def au_sequences(
             * rng.uniform(0.5, 1.0)
             * rng.uniform(0.85, 1.15, len(fm.AU_CODES))
         )
+        for code, p in fm.OPTIONAL.get(label, {}).items():  # e.g. lips parted in some smiles
+            peak[fm.AU_INDEX[code]] *= float(rng.random() < p)
         rise = rng.uniform(0.3, 0.7, len(fm.AU_CODES))
         width = rng.uniform(0.06, 0.12, len(fm.AU_CODES))
         ramp = 1 / (1 + np.exp(-(t - rise) / width))
