@@ -80,7 +80,7 @@ def _bilateral_corr(weights: list[np.ndarray], seqs) -> dict[int, float]:
     return {
         au: float(np.corrcoef(got[:, j], want[:, j])[0, 1])
         for j, au in enumerate(rb.BASIS_AUS)
-        if au in fm.AU_CODES and want[:, j].any()  # the AUs some expression uses
+        if au in fm.AU_CODES
     }
 
 
@@ -179,7 +179,5 @@ def test_builtin_database_peaks_match_the_generators_intensities():
         got.append(aus.bilateral(aus.solve_aus(aligned[-1:], neutral))[0, : len(fm.AU_CODES)])
         want.append(t.intensity)
     got, want = np.array(got), np.array(want)
-    used = [j for j in range(len(fm.AU_CODES)) if want[:, j].any()]  # AUs some expression uses
-    assert len(used) >= 15
-    r = {fm.AU_CODES[j]: np.corrcoef(got[:, j], want[:, j])[0, 1] for j in used}
+    r = {au: np.corrcoef(got[:, j], want[:, j])[0, 1] for j, au in enumerate(fm.AU_CODES)}
     assert min(r.values()) >= 0.9, r
