@@ -43,7 +43,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    _install_build_progress()
+    _install_warnings()
     try:
         return int(args.func(args) or 0)
     except CrowdfaceError as exc:
@@ -56,13 +56,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
 
 
-def _install_build_progress() -> None:
-    """Graph builds started deep inside run/demo/synth (a cache miss) show the terminal
-    bar of ``graph build``; the library itself reports to nobody unless asked."""
-    from sim.commands.graph import BuildBar
-    from sim.motion.cache import set_default_progress  # light: the builder loads on use
+def _install_warnings() -> None:
+    """Library ``DataWarning``s become one ``crowdface: warning:`` line each on stderr."""
+    import warnings
 
-    set_default_progress(BuildBar())
+    from sim.errors import DataWarning
+
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        if issubclass(category, DataWarning):
+            print(f"crowdface: warning: {message}", file=sys.stderr)
+        else:
+            default(message, category, filename, lineno, file, line)
+
+    default = warnings.showwarning
+    warnings.showwarning = show
+    warnings.simplefilter("always", DataWarning)
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 from enum import IntEnum
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
@@ -61,8 +61,6 @@ class PlacementTable:
     radius in metres; ``mindmap_id`` (N,) int16 index into the world's mind maps.
     """
 
-    NAME: ClassVar[str] = "placement"
-
     def __init__(self, n: int) -> None:
         self.position = np.zeros((n, 2), np.float32)
         self.radius = np.zeros(n, np.float32)
@@ -71,8 +69,6 @@ class PlacementTable:
 
 class MoodTable:
     """The mood model (eq. 2-4): ``mood``, ``personality``, ``context``, each (N, E) float32."""
-
-    NAME: ClassVar[str] = "mood"
 
     def __init__(self, n: int, n_emotions: int) -> None:
         self.mood = np.zeros((n, n_emotions), np.float32)
@@ -87,8 +83,6 @@ class ContagionTable:
     performed (``-refractory`` at the start: free from tick 0); ``hop`` (N,) int16
     reactions between a scripted stimulus and the current reaction.
     """
-
-    NAME: ClassVar[str] = "contagion"
 
     def __init__(self, n: int, refractory: float) -> None:
         self.last_perceived = np.full(n, -float(refractory), np.float64)
@@ -109,8 +103,6 @@ class FaceTable:
     ``offset`` (N, L, 2) float32 pose at a clip's start minus its first frame, faded
     out over ``BLEND_FRAMES``.
     """
-
-    NAME: ClassVar[str] = "face"
 
     def __init__(self, n: int, n_landmarks: int, regions: tuple[str, ...]) -> None:
         self.regions = regions
@@ -133,8 +125,6 @@ class RequestTable:
     (N,) int16 into ``sim.data.labels.LABELS``; ``action`` (N,) int32 action code;
     ``seq`` (N,) int64 arrival order.
     """
-
-    NAME: ClassVar[str] = "requests"
 
     def __init__(self, n: int) -> None:
         self.kind = np.full(n, ClipKind.NONE, np.int8)

@@ -2,11 +2,13 @@
 
 MODULES = (
     "sim.bench.bench_data",
+    "sim.bench.bench_segment",
     "sim.bench.bench_graph",
     "sim.bench.bench_synth",
     "sim.bench.bench_mood",
     "sim.bench.bench_crowd",
     "sim.bench.bench_render",
+    "sim.bench.bench_mindmap",
     "sim.bench.bench_rig",
     "sim.bench.bench_bake",
 )

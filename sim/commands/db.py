@@ -2,8 +2,9 @@
 
 ::
 
-    crowdface db info [--db SPEC] [--seed N] [--json]
-    crowdface db export [--db SPEC] [--seed N] --format ckplus|npz --out DIR [--json]
+    crowdface db info [--db SPEC] [--db-seed N] [--json]
+    crowdface db export [--db SPEC] [--db-seed N] --format ckplus|npz --out DIR [--json]
+    crowdface db segment|check ...   (sim.commands.db_recording)
 """
 
 from __future__ import annotations
@@ -12,8 +13,10 @@ import argparse
 from typing import TYPE_CHECKING, Any
 
 from sim.commands.common import print_json, progress
-from sim.data.spec import SPEC_HELP
+from sim.commands.options import add_db, add_db_seed, seed_arg
 from sim.errors import InputError
+
+__all__ = ["register", "seed_arg", "summary"]  # seed_arg: the shared one (options.py)
 
 if TYPE_CHECKING:
     from sim.data.sequence import MotionDB
@@ -55,31 +58,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     export.add_argument("--json", action="store_true", help="print what was written as JSON")
     export.set_defaults(func=run_export)
 
+    from sim.commands import db_recording  # segment, check
     from sim.commands.db_aus import register as register_aus
 
+    db_recording.register(dbsub, _db_args)
     register_aus(dbsub, _db_args)
 
 
-def seed_arg(text: str) -> int:
-    """argparse ``type`` of ``--seed``: a non-negative integer (numpy's seed range)."""
-    try:
-        v = int(text)
-    except ValueError:
-        v = -1
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
-    return v
-
-
 def _db_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--db", default="builtin", metavar="SPEC", help=f"database: {SPEC_HELP}")
-    p.add_argument(
-        "--seed",
-        type=seed_arg,
-        default=0,
-        metavar="N",
-        help="seed of the generated databases (builtin, builtin:ckplus); default 0",
-    )
+    add_db(p)
+    add_db_seed(p)
 
 
 def _no_action(parser: argparse.ArgumentParser) -> int:
@@ -90,7 +78,7 @@ def _no_action(parser: argparse.ArgumentParser) -> int:
 def _load(args: argparse.Namespace) -> MotionDB:
     from sim.data.spec import load_db
 
-    return load_db(args.db, seed=args.seed)
+    return load_db(args.db, seed=args.db_seed)
 
 
 def run_info(args: argparse.Namespace) -> int:
@@ -110,7 +98,7 @@ def summary(db: MotionDB) -> dict[str, Any]:
     if "seed" in db.meta:
         info["seed"] = db.meta["seed"]
     info["skipped"] = dict(db.meta.get("skipped", {}))
-    for key in ("dropped_rows", "label_sources"):
+    for key in ("dropped_rows", "label_sources", "warnings"):
         if db.meta.get(key):
             info[key] = dict(db.meta[key])
     return info
@@ -137,6 +125,9 @@ def format_info(info: dict[str, Any]) -> str:
     if dropped:
         what = ", ".join(f"{n} {why}" for why, n in dropped.items())
         lines.append(f"dropped    rows: {what}")
+    warned = info.get("warnings", {})
+    if warned:
+        lines.append("warnings   " + ", ".join(f"{n} {kind}" for kind, n in warned.items()))
     sources = info.get("label_sources", {})
     if sources:
         what = ", ".join(f"{n} from {how}" for how, n in sources.items())

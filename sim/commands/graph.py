@@ -1,8 +1,8 @@
 """``crowdface graph build|info|eval``: region motion graphs on the command line.
 
-Graph builds report to ``BuildBar``, a bar on a terminal that stays quiet when piped.
-``register`` makes it the default reporter of ``sim.motion.cache``, so the builds
-that ``run``, ``demo`` and ``synth`` start on a cache miss show it too.
+Graph builds report to ``sim.progress.BuildBar``, a bar on a terminal that stays quiet
+when piped; ``run``, ``demo``, ``view`` and ``synth`` hand one down to the builds they
+start on a cache miss.
 """
 
 from __future__ import annotations
@@ -13,10 +13,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from sim.commands.common import print_json, progress
-from sim.commands.db import seed_arg
-from sim.data.spec import SPEC_HELP
+from sim.commands.common import print_json
+from sim.commands.options import add_db, add_db_seed, add_seed
 from sim.errors import CrowdfaceError, InputError
+from sim.progress import BuildBar
 
 
 def _number(expected: str, ok: Callable[[float], bool]) -> Callable[[str], float]:
@@ -39,40 +39,14 @@ _ratio = _number("a compression ratio in (0, 1)", lambda v: 0.0 < v < 1.0)
 _non_negative = _number("a number >= 0", lambda v: math.isfinite(v) and v >= 0)
 
 
-class BuildBar:
-    """``sim.motion.build.Progress`` of the command line: one ``progress`` bar per
-    build (stderr on a terminal, nothing when piped), closed when the build ends."""
-
-    def __init__(self, desc: str = "graph build") -> None:
-        self.desc = desc
-        self._bar: Any = None
-
-    def __call__(self, done: int, total: int | None, note: str) -> None:
-        if total is not None and done >= total:
-            self.close()
-            return
-        if self._bar is None:
-            self._bar = progress(total=total, desc=self.desc)
-            self._bar.unit = " regions"
-        bar = self._bar
-        bar.total = total  # None during a threshold search: a counter, no bar
-        bar.n = done
-        bar.set_postfix_str(note, refresh=False)
-        bar.refresh()
-
-    def close(self) -> None:
-        if self._bar is not None:
-            self._bar.close()
-            self._bar = None
-
-
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("graph", help="build, inspect and evaluate region motion graphs")
     gsub = p.add_subparsers(dest="graph_command", metavar="ACTION", parser_class=type(p))
     p.set_defaults(func=lambda args: _usage(p))
 
     b = gsub.add_parser("build", help="build the region graphs of a database into a file")
-    b.add_argument("--db", default="builtin", metavar="SPEC", help=f"database ({SPEC_HELP})")
+    add_db(b)
+    add_db_seed(b)
     how = b.add_mutually_exclusive_group()
     how.add_argument(
         "--compression",
@@ -90,7 +64,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="eq. 1 threshold merging samples (with --sample-threshold)",
     )
     b.add_argument("--lam", type=_non_negative, default=None, help="velocity weight of eq. 1")
-    b.add_argument("--seed", type=seed_arg, default=0, help="database and build seed (default 0)")
+    add_seed(b, "the build (its first sample graph)")
     b.add_argument("--out", required=True, type=Path, metavar="FILE", help="graph file (.npz)")
     b.add_argument("--no-cache", action="store_true", help="build even if cached graphs exist")
     b.add_argument("--json", action="store_true", help="print the graph summary as JSON")
@@ -102,11 +76,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     i.set_defaults(func=run_info)
 
     e = gsub.add_parser("eval", help="the paper's evaluation: synthesis vs the samples")
-    e.add_argument("--db", default="builtin", metavar="SPEC", help=f"database ({SPEC_HELP})")
+    add_db(e)
+    add_db_seed(e)
     e.add_argument(
         "--compression", type=_ratio, nargs="+", required=True, metavar="R", help="ratios"
     )
-    e.add_argument("--seed", type=seed_arg, default=0, help="database and build seed (default 0)")
+    add_seed(e, "the builds and the varied clips")
     e.add_argument("--json", action="store_true", help="print JSON rows")
     e.set_defaults(func=run_eval)
 
@@ -138,6 +113,7 @@ def run_build(args: argparse.Namespace) -> int:
             sample_threshold=args.sample_threshold,
             merge_threshold=args.merge_threshold,
             seed=args.seed,
+            db_seed=args.db_seed,
             lam=args.lam,  # None: the default
             use_cache=not args.no_cache,
             progress=bar,
@@ -201,7 +177,9 @@ def run_eval(args: argparse.Namespace) -> int:
         raise CrowdfaceError(
             "graph eval needs sim.motion.evaluate, missing in this build"
         ) from None
-    rows = evaluate(args.db, list(args.compression), args.seed)
+    rows = evaluate(
+        args.db, list(args.compression), args.seed, db_seed=args.db_seed, progress=BuildBar()
+    )
     if args.json:
         print_json(rows)
         return 0

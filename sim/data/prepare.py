@@ -112,6 +112,51 @@ def prepare(
         indices) and ``prepared`` (the options used).
     """
     seqs = list(db.sequences)
+    table, anchor_idx, keep = _check_options(
+        db, seqs, regions, anchors, head_window, iterations, reduce
+    )
+    lengths = np.array([s.n_frames for s in seqs])
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    frames = np.concatenate([s.frames for s in seqs]).astype(np.float64)
+    z, mean_neutral = _align(frames, lengths, starts, table, anchor_idx, head_window, iterations)
+    if retarget:
+        seq_of = np.repeat(np.arange(len(seqs)), lengths)
+        z += (mean_neutral - z[starts])[seq_of]
+    out = to_real(z[:, keep])
+    if clean:
+        _clean_inplace(out, starts, lengths)
+    prepared = [
+        Sequence(out[a : a + n].astype(np.float32), s.label, s.subject, s.source)
+        for s, a, n in zip(seqs, starts, lengths, strict=True)
+    ]
+    if append_reversed:
+        prepared += [
+            Sequence(p.frames[::-1].copy(), p.label, p.subject, f"{p.source}#reversed", True)
+            for p in prepared
+        ]
+    meta = dict(db.meta)
+    meta.update(
+        mean_neutral=to_real(mean_neutral[keep], np.float32),
+        landmarks=keep.astype(np.int64),
+        regions=remap_regions(table, keep),
+        prepared={
+            "clean": clean,
+            "reduce": None if reduce is None else keep.tolist(),
+            "append_reversed": append_reversed,
+            "anchors": anchor_idx.tolist(),
+            "retarget": retarget,
+            "iterations": iterations,
+            "head_window": head_window,
+        },
+    )
+    return MotionDB(prepared, meta)
+
+
+def _check_options(db, seqs, regions, anchors, head_window, iterations, reduce):
+    """Stage 1 of ``prepare``: the options, checked against the database.
+
+    Returns the region table, the anchor landmarks and the landmarks to keep.
+    """
     where = db.meta.get("spec", "db")
     if any(s.reversed for s in seqs):
         raise DatabaseError(
@@ -133,56 +178,40 @@ def prepare(
         anchors, n_lm, "anchors", default=STABLE_LANDMARKS if n_lm == 68 else range(n_lm)
     )
     if anchor_idx.size < 2:
-        raise InputError(f"expected at least 2 anchor landmarks, got {anchor_idx.size}", "anchors")
+        raise InputError(
+            f"expected at least 2 anchor landmarks, got {anchor_idx.size}", param="anchors"
+        )
     if isinstance(head_window, bool) or not isinstance(head_window, int) or head_window < 0:
-        raise InputError(f"expected a non-negative frame count, got {head_window!r}", "head_window")
+        raise InputError(
+            f"expected a non-negative frame count, got {head_window!r}", param="head_window"
+        )
     if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
-        raise InputError(f"expected a positive iteration count, got {iterations!r}", "iterations")
+        raise InputError(
+            f"expected a positive iteration count, got {iterations!r}", param="iterations"
+        )
     keep = _indices(reduce, n_lm, "reduce", default=range(n_lm), ordered=True)
+    return table, anchor_idx, keep
 
-    lengths = np.array([s.n_frames for s in seqs])
-    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
-    seq_of = np.repeat(np.arange(len(seqs)), lengths)  # (N,) sequence of every frame
-    frames = np.concatenate([s.frames for s in seqs]).astype(np.float64)
 
+def _align(
+    frames: np.ndarray,
+    lengths: np.ndarray,
+    starts: np.ndarray,
+    table: dict,
+    anchor_idx: np.ndarray,
+    head_window: int,
+    iterations: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Stages 2-3 of ``prepare``: head motion removed, samples aligned by region.
+
+    ``frames`` (F, L, 2) float64, all sequences end to end (``starts``, ``lengths``).
+    Returns the aligned frames as complex (F, L) and their mean neutral, complex (L,).
+    """
+    seq_of = np.repeat(np.arange(len(lengths)), lengths)  # (F,) sequence of every frame
     z = to_complex(remove_head_motion(frames, lengths, anchor_idx, head_window))
-    neutrals = to_real(z[starts])
-    _, c, t = align_regions(neutrals, table, iterations)
+    _, c, t = align_regions(to_real(z[starts]), table, iterations)
     z = c[seq_of] * z + t[seq_of]
-    aligned_neutral = z[starts]
-    mean_neutral = aligned_neutral.mean(axis=0)
-    if retarget:
-        z += (mean_neutral - aligned_neutral)[seq_of]
-    out = to_real(z[:, keep])
-    if clean:
-        _clean_inplace(out, starts, lengths)
-
-    new_regions = remap_regions(table, keep)
-    prepared = [
-        Sequence(out[a : a + n].astype(np.float32), s.label, s.subject, s.source)
-        for s, a, n in zip(seqs, starts, lengths, strict=True)
-    ]
-    if append_reversed:
-        prepared += [
-            Sequence(p.frames[::-1].copy(), p.label, p.subject, f"{p.source}#reversed", True)
-            for p in prepared
-        ]
-    meta = dict(db.meta)
-    meta.update(
-        mean_neutral=to_real(mean_neutral[keep], np.float32),
-        landmarks=keep.astype(np.int64),
-        regions=new_regions,
-        prepared={
-            "clean": clean,
-            "reduce": None if reduce is None else keep.tolist(),
-            "append_reversed": append_reversed,
-            "anchors": anchor_idx.tolist(),
-            "retarget": retarget,
-            "iterations": iterations,
-            "head_window": head_window,
-        },
-    )
-    return MotionDB(prepared, meta)
+    return z, z[starts].mean(axis=0)
 
 
 def remove_head_motion(
@@ -228,6 +257,7 @@ def remove_head_motion(
         _smooth_in_time(sim.c, starts, lengths, window),
         _smooth_in_time(sim.t, starts, lengths, window),
     )
+    c, t = _follow_fast_motion(sim.c, sim.t, c, t, part, target, starts, lengths)
     if reweight:
         err = np.abs(c[:, None] * part + t[:, None] - target) ** 2
         var = np.add.reduceat(err, starts, axis=0) / lengths[:, None]  # (S, A)
@@ -235,8 +265,37 @@ def remove_head_motion(
         sim = fit_similarity(pts, ref, np.repeat(1.0 / var, lengths, axis=0))
         c = _smooth_in_time(sim.c, starts, lengths, window)
         t = _smooth_in_time(sim.t, starts, lengths, window)
+        c, t = _follow_fast_motion(sim.c, sim.t, c, t, part, target, starts, lengths)
     z = to_complex(frames)
     return to_real(c[:, None] * z + t[:, None])
+
+
+#: A smoothed head transform is replaced by the frame's own fit where it leaves the
+#: anchors this many times (squared) further off than the own fit, or than the
+#: sequence's typical (median) own-fit residual, whichever is larger: jitter is what
+#: smoothing is for; a fast real head movement (a nod within a few samples of a track
+#: sampled at 15 fps) is not, and smoothing it away leaves it in the face as expression.
+FAST_MOTION_FACTOR = 4.0
+
+
+def _follow_fast_motion(
+    c_raw: np.ndarray,
+    t_raw: np.ndarray,
+    c: np.ndarray,
+    t: np.ndarray,
+    part: np.ndarray,
+    target: np.ndarray,
+    starts: np.ndarray,
+    lengths: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame (N,) transforms: smoothed, or the raw fit where smoothing lags motion."""
+    err_raw = (np.abs(c_raw[:, None] * part + t_raw[:, None] - target) ** 2).mean(axis=1)
+    err = (np.abs(c[:, None] * part + t[:, None] - target) ** 2).mean(axis=1)
+    typical = np.repeat(
+        [np.median(err_raw[a : a + n]) for a, n in zip(starts, lengths, strict=True)], lengths
+    )
+    fast = err > FAST_MOTION_FACTOR * np.maximum(err_raw, typical)
+    return np.where(fast, c_raw, c), np.where(fast, t_raw, t)
 
 
 def _smooth_in_time(
@@ -340,16 +399,16 @@ def _indices(
     items = list(values)
     bad = [v for v in items if isinstance(v, bool) or not isinstance(v, int | np.integer)]
     if bad:
-        raise InputError(f"expected landmark indices (integers), got {bad[0]!r}", what)
+        raise InputError(f"expected landmark indices (integers), got {bad[0]!r}", param=what)
     arr = np.asarray(items, dtype=np.int64)
     if arr.size == 0:
-        raise InputError("expected at least one landmark index, got none", what)
+        raise InputError("expected at least one landmark index, got none", param=what)
     if arr.min() < 0 or arr.max() >= n_lm:
         raise InputError(
             f"landmark indices must lie in 0..{n_lm - 1}, got {int(arr.min())}..{int(arr.max())}",
-            what,
+            param=what,
         )
     uniq, counts = np.unique(arr, return_counts=True)
     if (counts > 1).any():
-        raise InputError(f"landmark {int(uniq[counts > 1][0])} is listed twice", what)
+        raise InputError(f"landmark {int(uniq[counts > 1][0])} is listed twice", param=what)
     return arr if ordered else uniq

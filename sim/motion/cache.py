@@ -8,15 +8,12 @@ atomically. A damaged or outdated cache file is rebuilt, never an error.
 ``graphs_for`` also remembers (``prepared-*.txt``) which prepared hash a raw
 database's hash becomes, so a cache hit costs loading the database, not preparing it.
 
-Progress: ``graphs_for`` and ``cached_build`` tell a ``sim.motion.build.Progress``
-reporter how the preparation and build go, the one passed as ``progress=`` or else
-the process default (``set_default_progress``; none in a library, the ``crowdface``
-command installs its terminal bar), so the builds that ``run``, ``demo`` and ``synth``
-start on a cache miss show it without every caller handing it down.
+Progress: ``graphs_for`` and ``cached_build`` tell the ``sim.motion.build.Progress``
+reporter passed as ``progress=`` how the preparation and build go (none: silent); the
+commands hand down a terminal bar (``sim.progress.BuildBar``).
 
-This module is imported by the command line's start-up path (to install that bar):
-it needs no numpy on import, the builder, the graph classes and the graph file
-module (numpy, scipy.sparse) load on first use.
+Light on import: the builder, the graph classes and the graph file module (numpy,
+scipy.sparse) load on first use.
 """
 
 from __future__ import annotations
@@ -39,20 +36,6 @@ BUILD_VERSION = 1
 #: Bump when ``sim.data.prepare`` changes its output: ``graphs_for`` remembers which
 #: prepared database a raw one becomes, so a cache hit skips preparation.
 PREPARE_VERSION = 1
-
-_default_progress: Progress | None = None
-
-
-def set_default_progress(progress: Progress | None) -> Progress | None:
-    """Make ``progress`` the reporter of builds that get none; returns the previous one."""
-    global _default_progress
-    previous, _default_progress = _default_progress, progress
-    return previous
-
-
-def _reporter(progress: Progress | None) -> Progress | None:
-    return progress if progress is not None else _default_progress
-
 
 @contextmanager
 def _ended_on_failure(progress: Progress | None) -> Iterator[None]:
@@ -139,7 +122,6 @@ def cached_build(
     reporter) follows the build; a cache hit ends it at once with
     ``progress(0, 0, "cached")``, a failure with ``progress(0, 0, "stopped")``.
     """
-    progress = _reporter(progress)
     with _ended_on_failure(progress):
         return _cached_build(db_prepared, params, regions, use_cache, progress)
 
@@ -182,6 +164,7 @@ def graphs_for(
     sample_threshold: float | None = None,
     merge_threshold: float | None = None,
     seed: int = 0,
+    db_seed: int | None = None,
     lam: float | None = None,
     regions: Mapping[str, tuple[int, ...] | list[int]] | None = None,
     use_cache: bool = True,
@@ -198,7 +181,9 @@ def graphs_for(
     sample_threshold, merge_threshold : float or None
         Both, to build with these thresholds instead of searching.
     seed : int
-        Seeds the database generation (``builtin`` specs) and the build.
+        Seeds the build (and the database, unless ``db_seed`` is given).
+    db_seed : int or None
+        Seeds the database generation (``builtin`` specs); None: ``seed``.
     lam : float or None
         Velocity weight of eq. 1; None: ``DEFAULT_LAMBDA``.
     regions : mapping or None
@@ -207,8 +192,7 @@ def graphs_for(
         False: always build, never read or write the cache.
     progress : Progress or None
         Told about the preparation and every region build (a cache hit ends with
-        ``(0, 0, "cached")``, a failure with ``(0, 0, "stopped")``); None: the
-        default reporter (``set_default_progress``), if any.
+        ``(0, 0, "cached")``, a failure with ``(0, 0, "stopped")``); None: silent.
 
     Returns
     -------
@@ -230,11 +214,10 @@ def graphs_for(
         seed=seed,
         compression=compression,
     )
-    progress = _reporter(progress)
     with _ended_on_failure(progress):
         if progress is not None:
             progress(0, None, f"preparing {spec}")
-        raw = load_db(spec, seed=seed)
+        raw = load_db(spec, seed=seed if db_seed is None else db_seed)
         index = _prepared_index(raw.content_hash(), regions) if use_cache else None
         if index is not None and index.is_file():
             # seen before: fetch by the prepared hash without preparing again
