@@ -329,20 +329,22 @@ def openface_aus(
     ----------
     weights : ndarray, shape (..., K)
     gap : ndarray, shape (...), optional
-        ``lip_gap`` of the same frames; gives AU25 (lips part), which has no field.
+        ``lip_gap`` of the same frames: AU25 (lips part) is the larger of its fitted
+        field (the lips parted without the jaw) and the gap (parted by the jaw too, as
+        FACS scores 25 with 26).
 
     Returns
     -------
     r : ndarray, shape (..., 17)
-        Intensities 0-5 in ``OPENFACE_AU_R`` order; AU10 and AU17, which the basis has
-        no field for, are 0.
+        Intensities 0-5 in ``OPENFACE_AU_R`` order; AU17, which the basis has no field
+        for, is 0.
     c : ndarray, shape (..., 18)
         Presence 0/1 in ``OPENFACE_AU_C`` order (AU28 always 0).
     """
     per_au = dict(zip(rb.BASIS_AUS, np.moveaxis(bilateral(weights), -1, 0), strict=True))
     zero = np.zeros(np.shape(weights)[:-1])
     if gap is not None:
-        per_au[25] = np.asarray(gap) / LIP_GAP_FULL
+        per_au[25] = np.maximum(per_au[25], np.asarray(gap) / LIP_GAP_FULL)
     r = np.stack([np.clip(5.0 * per_au.get(au, zero), 0.0, 5.0) for au in OPENFACE_AU_R], -1)
     by_au = dict(zip(OPENFACE_AU_R, np.moveaxis(r, -1, 0), strict=True))
     c = np.stack([(by_au.get(au, zero) >= PRESENCE).astype(np.float64) for au in OPENFACE_AU_C], -1)
