@@ -672,10 +672,11 @@ class Synthesizer:
 
     def _cap_speed(self, base: _Base, frames: np.ndarray) -> np.ndarray:
         """Stage 5: a short draw (or a swap) must not move a landmark faster than
-        ``max_speed`` (or the base clip's own top speed, if higher): stretch the clip
-        in time if so. Linear resampling cannot raise the top speed above
+        ``max_speed``: stretch the clip in time if so (a base path faster than that,
+        e.g. a jump between two peaks, is slowed too: no clip the crowd plays outruns
+        the data). Linear resampling cannot raise the top speed above
         v * (n - 1) / (m - 1)."""
-        cap = max(self.max_speed * self.db_fps / self.fps, base.fastest)
+        cap = self.max_speed * self.db_fps / self.fps
         fastest = _fastest(frames)
         if fastest > cap:
             frames = resample(frames, 1 + math.ceil((len(frames) - 1) * fastest / cap))
