@@ -1,8 +1,10 @@
 """`crowdface run SCENE` and `crowdface demo`: headless crowd runs and their exports.
 
-Everything is written into a temporary folder inside DIR and each file is renamed
-into place only once the whole run succeeded, so a failing or interrupted run
-leaves the previous run's files as they were.
+The whole output folder is staged (``sim.staged``): everything is written into a
+sibling ``.DIR.stage-*`` folder, created before the simulation starts (so an
+unwritable ``--out`` fails at once), and swapped in for DIR in one atomic exchange
+when the run succeeded. A reader of DIR sees the whole previous run or the whole new
+one; files the new run does not make are not left over from the old one.
 """
 
 from __future__ import annotations
@@ -10,11 +12,11 @@ from __future__ import annotations
 import argparse
 import collections
 import json
-import os
-import shutil
 import sys
-import tempfile
 import time
+from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +25,9 @@ import numpy as np
 from sim.commands.common import print_json, progress
 from sim.commands.options import add_seed
 from sim.errors import InputError, ViewerError
+from sim.limits import MAX_TICKS
+from sim.names import safe_join
+from sim.staged import StagedFolder
 
 DEMO_SCENE = "plaza.yaml"  # a shipped scene (sim.scene.shipped)
 RENDER_MODES = ("none", "png", "mp4")
@@ -47,6 +52,11 @@ def _common(p: argparse.ArgumentParser, default_render: str) -> None:
     p.add_argument("--stride", type=int, default=1, help="record every N-th tick (default 1)")
     p.add_argument("--csv", action="store_true", help="also write csv/NAME.csv per character")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument(
+        "--allow-include-outside",
+        action="store_true",
+        help="let include: read mind map files outside the scene's folder tree",
+    )
     p.add_argument(
         "--export",
         action="append",
@@ -74,8 +84,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     from sim.progress import BuildBar
     from sim.scene import load_scene
 
-    if args.seconds is not None and not args.seconds > 0:
-        raise InputError(f"expected a number of seconds > 0, got {args.seconds:g}", "--seconds")
+    if args.seconds is not None and not 0 < args.seconds < float("inf"):
+        raise InputError(
+            f"expected a finite number of seconds > 0, got {args.seconds:g}", "--seconds"
+        )
     if args.seed is not None and args.seed < 0:
         raise InputError(f"expected a seed >= 0, got {args.seed}", "--seed")
     if args.stride < 1:
@@ -84,12 +96,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     from sim.rig.live import world_neutral
 
     kinds = check_kinds(getattr(args, "export", None) or [])
-    scene = load_scene(args.scene)
+    scene = load_scene(args.scene, allow_include_outside=args.allow_include_outside)
     render = _renderer(args.render)
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError("expected a folder, found a file", f"--out {out}")
     seconds = scene.duration if args.seconds is None else args.seconds
+    if seconds * scene.tick_rate > MAX_TICKS:
+        raise InputError(
+            f"{seconds:g} s at {scene.tick_rate:g} ticks/s is more than {MAX_TICKS:,} ticks",
+            "--seconds",
+        )
     frames = int(round(seconds * scene.tick_rate)) // args.stride + 1
     size = frames * scene.n_characters * (68 * 2 + len(scene.emotions)) * 4
     if size > MAX_TRACK_BYTES:
@@ -99,39 +114,37 @@ def cmd_run(args: argparse.Namespace) -> int:
             "record fewer ticks with --stride N or a shorter --seconds",
             args.scene,
         )
-    t0 = time.perf_counter()
+    stage = _stage(out, scene.path)  # before the simulation: a bad --out fails now
     stream = None
-    if getattr(args, "stream", None):  # a bad URL or a port in use is said before the run
-        from sim.rig.stream import open_stream
-
-        stream = open_stream(args.stream)
     try:
+        t0 = time.perf_counter()
+        if getattr(args, "stream", None):  # a bad URL or a port in use is said before the run
+            from sim.rig.stream import open_stream
+
+            stream = open_stream(args.stream)
         world = build_world(
             scene, seed=args.seed, record=True, record_stride=args.stride, progress=BuildBar()
         )
-    except BaseException:
-        if stream is not None:
-            stream.close()
-        raise
-    try:
-        if stream is not None:
-            stream.neutral = world_neutral(world)
-        ticks = world.ticks_for(seconds)
-        for _ in progress(range(ticks), total=ticks, desc=f"{scene.name}"):
-            world.step()
-            if stream is not None:
-                stream.publish(world.time, world.tick, world.names, world.poses)
-        sim_s = time.perf_counter() - t0
         try:
-            written = _write_outputs(
-                world, out, scene.name, args.csv, render, args.render, kinds, args.stride
-            )
-        except OSError as exc:  # unwritable folder, disk full: the previous files stay
-            raise InputError(f"cannot write the outputs: {exc}", f"--out {out}") from None
+            if stream is not None:
+                stream.neutral = world_neutral(world)
+            ticks = world.ticks_for(seconds)
+            for _ in progress(range(ticks), total=ticks, desc=f"{scene.name}"):
+                world.step()
+                if stream is not None:
+                    stream.publish(world.time, world.tick, world.names, world.poses)
+            sim_s = time.perf_counter() - t0
+            with _write_errors(out):
+                _write_outputs(
+                    world, stage.path, scene.name, args.csv, render, args.render, kinds, args.stride
+                )
+                written = [str(p) for p in stage.commit() if p.name != RUN_MARKER]
+        finally:
+            world.close()
     finally:
         if stream is not None:
             stream.close()
-        world.close()
+        stage.discard()
     summary = _summary(world, seconds, sim_s, time.perf_counter() - t0, written)
     if stream is not None:
         summary["stream"] = {"url": args.stream, "sent": stream.sent, "dropped": stream.dropped}
@@ -157,34 +170,101 @@ def _renderer(mode: str):
     return render_outputs
 
 
+#: What a run writes (and what an older crowdface left: ``.run-*`` temporaries); an
+#: existing --out holding anything else is not a run's output and is not replaced.
+RUN_MARKER = ".crowdface-run"
+_RUN_FILES = (
+    "tracks.npz",
+    "events.jsonl",
+    "csv",
+    "openface",
+    "livelink",
+    "faces.glb",
+    "aus.npz",
+    RUN_MARKER,
+)
+
+
+def is_run_output(folder: Path) -> bool:
+    """True for an empty folder, one with a run's marker, or (from an older crowdface)
+    one holding ``tracks.npz`` or ``events.jsonl`` and nothing a run does not write.
+
+    A folder of pictures alone is not a run's output: it is never replaced.
+    """
+    if (folder / RUN_MARKER).is_file():
+        return True
+    names = set()
+    for entry in folder.iterdir():
+        name = entry.name
+        known = name in _RUN_FILES or name.startswith(".run-")
+        if not known and not (entry.is_file() and name.endswith((".png", ".mp4"))):
+            return False
+        names.add(name)
+    return not names or bool(names & {"tracks.npz", "events.jsonl"})
+
+
+def _stage(out: Path, scene_path: Path) -> StagedFolder:
+    """The staged output folder, or a one-line error naming ``--out``."""
+    where = f"--out {out}"
+    for parent in out.absolute().parents:
+        if parent.exists() and not parent.is_dir():
+            raise InputError(f"expected a folder, found the file {parent}", where)
+    real = out.resolve()
+    if Path.cwd().resolve().is_relative_to(real):
+        raise InputError("refusing to replace the current folder or one above it", where)
+    if scene_path.resolve().is_relative_to(real):
+        raise InputError("refusing to replace the folder that holds the scene file", where)
+    try:
+        stage = StagedFolder(out, is_run_output)
+        (stage.path / RUN_MARKER).write_text("crowdface run output\n", encoding="utf-8")
+    except FileExistsError as exc:
+        hint = "" if out.is_file() or not out.exists() else " (choose an empty or new folder)"
+        raise InputError(f"{exc.strerror}{hint}", where) from None
+    except OSError as exc:
+        raise InputError(f"cannot write here: {exc.strerror or exc}", where) from None
+    return stage
+
+
+@contextmanager
+def _write_errors(out: Path) -> Iterator[None]:
+    """Disk full and the like, after the simulation: one line, the old output kept."""
+    try:
+        yield
+    except OSError as exc:
+        raise InputError(
+            f"cannot write the output ({exc.strerror or exc}); the previous output is unchanged",
+            f"--out {out}",
+        ) from None
+
+
 def _write_outputs(
     world,
-    out: Path,
+    stage: Path,
     name: str,
     csv: bool,
     render,
     mode: str,
     kinds: list[str] = (),
     stride: int = 1,
-) -> list[str]:
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".run-", dir=out))
-    try:
-        from sim.recorder import write_npz
+) -> None:
+    """Every output file of the run, into the stage folder."""
+    from sim.recorder import write_npz
 
-        arrays = world.tracks.arrays(world)
-        write_npz(tmp / "tracks.npz", arrays)
-        with open(tmp / "events.jsonl", "w", encoding="utf-8") as fh:
+    arrays = world.tracks.arrays(world)
+    # Deflating the tracks (zlib releases the GIL) overlaps the rest, the rendering
+    # above all: the same bytes, written while the video is drawn and encoded.
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        npz = pool.submit(write_npz, stage / "tracks.npz", arrays)
+        with open(stage / "events.jsonl", "w", encoding="utf-8") as fh:
             for rec in world.events:
                 fh.write(json.dumps(rec, separators=(",", ":")) + "\n")
         if csv:
             from sim.export import write_openface_csv
 
-            (tmp / "csv").mkdir()
+            (stage / "csv").mkdir()
             for i, nm in enumerate(progress(world.names, desc="csv")):
-                write_openface_csv(
-                    tmp / "csv" / f"{nm}.csv", arrays["poses"][:, i], world.tick_rate
-                )
+                path = safe_join(stage / "csv", nm, ".csv")
+                write_openface_csv(path, arrays["poses"][:, i], world.tick_rate)
         if kinds:
             from sim.rig.exports import write_exports
             from sim.rig.live import world_neutral
@@ -193,20 +273,11 @@ def _write_outputs(
             takes = takes_from_aligned(
                 list(world.names), arrays["poses"], world_neutral(world), arrays["times"]
             )
-            write_exports(tmp, kinds, takes, world.tick_rate / stride)
+            write_exports(stage, kinds, takes, world.tick_rate / stride)
         if render is not None:
-            render(arrays, tmp, name, mode)
-        written = []
-        for path in sorted(tmp.rglob("*")):
-            if path.is_file():
-                rel = path.relative_to(tmp)
-                dest = out / rel
-                dest.parent.mkdir(parents=True, exist_ok=True)
-                os.replace(path, dest)
-                written.append(str(dest))
-        return written
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+            safe_join(stage, name)  # the renderer makes NAME.png / NAME.mp4
+            render(arrays, stage, name, mode)
+        npz.result()
 
 
 def _summary(world, seconds: float, sim_s: float, total_s: float, written: list[str]) -> dict:

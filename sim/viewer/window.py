@@ -20,6 +20,7 @@ from sim.viewer import hud
 from sim.viewer.camera import Camera
 from sim.viewer.layout import Layout, make_layout
 from sim.viewer.palette import BACKGROUND, mood_colors
+from sim.viewer.worldframes import WorldFrames
 
 SPEEDS = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
 #: Longest frame time fed to the accumulator (a stall does not fast-forward).
@@ -57,6 +58,8 @@ class Viewer:
         ``(scene, seed) -> World``; tests pass stand-ins for the face synthesis.
     visible : bool
         Show the window (tests may hide it).
+    allow_include_outside : bool
+        Let the scene's includes read outside its folder tree (``--allow-include-outside``).
     """
 
     def __init__(
@@ -67,12 +70,14 @@ class Viewer:
         size: tuple[int, int] = (1280, 720),
         world_factory: WorldFactory | None = None,
         visible: bool = True,
+        allow_include_outside: bool = False,
     ) -> None:
         from sim.viewer.context import close_window, connect_display
 
         glfw = connect_display()  # before the (slow) world: no display is said at once
         self.scene_path = Path(scene_path)
         self.seed = seed
+        self.allow_include_outside = allow_include_outside
         self.world_factory = world_factory or default_world
         try:
             self.world = self._build_world()  # a bad scene raises here: CLI exit 2
@@ -101,6 +106,7 @@ class Viewer:
             getattr(self.world, "close", lambda: None)()
             close_window(self.window)
             raise
+        self.face_refs = WorldFrames.of(self.world)
         self.camera = Camera()
         self._camera_moved = False
         self.layout: Layout = self._layout()
@@ -158,7 +164,8 @@ class Viewer:
     def _build_world(self):
         from sim.scene import load_scene
 
-        return self.world_factory(load_scene(self.scene_path), self.seed)
+        scene = load_scene(self.scene_path, allow_include_outside=self.allow_include_outside)
+        return self.world_factory(scene, self.seed)
 
     def _layout(self) -> Layout:
         return make_layout(self.world.positions, self.world.poses)
@@ -210,6 +217,7 @@ class Viewer:
         if close is not None:
             close()
         self.world = world
+        self.face_refs = WorldFrames.of(world)
         if world.poses.shape[1] != self.renderer.n_landmarks:
             from sim.viewer.renderer import CrowdRenderer
 
@@ -426,9 +434,23 @@ class Viewer:
         self.ctx.viewport = (0, 0, *vp)
         self.ctx.clear(*BACKGROUND, 1.0)
         colors = mood_colors(w.moods, w.emotions)
-        self.renderer.draw(
-            w.poses, w.positions, colors, self.camera, self.layout, vp, selected=self.selected
-        )
+        if self.face_refs is not None:  # composed on the GPU: references, not poses
+            self.face_refs.sync(self.renderer)
+            refs, weights = self.face_refs.refs()
+            self.renderer.draw_refs(
+                refs,
+                weights,
+                w.positions,
+                colors,
+                self.camera,
+                self.layout,
+                vp,
+                selected=self.selected,
+            )
+        else:
+            self.renderer.draw(
+                w.poses, w.positions, colors, self.camera, self.layout, vp, selected=self.selected
+            )
         self.panel.draw(w, vp, self._now)
         self._draw_overlay(vp)
 
