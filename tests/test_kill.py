@@ -115,7 +115,7 @@ def test_kill_run_render_mp4(env, tmp_path):
 def test_kill_db_export(env, tmp_path):
     out = tmp_path / "ck"
     common = ["db", "export", "--db", "builtin", "--format", "ckplus", "--out", str(out)]
-    kill_sequence(env, [*common, "--seed", "1"], [*common, "--seed", "2"], out, 15, 3)
+    kill_sequence(env, [*common, "--db-seed", "1"], [*common, "--db-seed", "2"], out, 15, 3)
 
 
 def test_kill_between_the_fallback_renames_is_recovered(tmp_path):
