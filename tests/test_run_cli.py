@@ -175,6 +175,14 @@ def test_interrupted_run_keeps_the_previous_files(env, tmp_path):
                 except OSError:  # the child closed the terminal: it ended early
                     break
         proc.send_signal(signal.SIGINT)
+        # keep reading like a terminal does: a child blocked on a full pty never exits
+        deadline = time.monotonic() + 60
+        while proc.poll() is None and time.monotonic() < deadline:
+            if select.select([terminal], [], [], 0.2)[0]:
+                try:
+                    seen += os.read(terminal, 4096)
+                except OSError:
+                    break
         proc.communicate(timeout=60)
     finally:
         proc.kill()
