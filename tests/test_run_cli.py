@@ -163,6 +163,9 @@ def test_interrupted_run_keeps_the_previous_files(env, tmp_path):
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=child_end,
+        # as on a user's terminal: a test run started in the background (CI, nohup, `&`)
+        # ignores SIGINT, and a child would inherit that and never see the Ctrl-C
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     os.close(child_end)
     seen = b""
