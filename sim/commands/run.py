@@ -251,10 +251,11 @@ def _write_outputs(
     from sim.recorder import write_npz
 
     arrays = world.tracks.arrays(world)
-    # Deflating the tracks (zlib releases the GIL) overlaps the rest, the rendering
-    # above all: the same bytes, written while the video is drawn and encoded.
+    # Stored, not deflated: float32 landmark tracks deflate by only about 11%, for
+    # 3 s of CPU per 70 MB (a quarter of the demo); np.load reads both the same.
+    # Written on a thread (file writes release the GIL) while the rest is made.
     with ThreadPoolExecutor(max_workers=1) as pool:
-        npz = pool.submit(write_npz, stage / "tracks.npz", arrays)
+        npz = pool.submit(write_npz, stage / "tracks.npz", arrays, compress=False)
         with open(stage / "events.jsonl", "w", encoding="utf-8") as fh:
             for rec in world.events:
                 fh.write(json.dumps(rec, separators=(",", ":")) + "\n")

@@ -56,9 +56,10 @@ class Canvas:
         return np.frombuffer(data, np.uint8).reshape(h, w, 3)[::-1]
 
     def read_into(self, out: np.ndarray) -> np.ndarray:
-        """The framebuffer into ``out`` (H, W, 3) uint8 as GL gives it, rows bottom to
-        top (no flip, no new array: what the video's encoder flips for free)."""
-        self.fbo.read_into(out, components=3, alignment=1)
+        """The framebuffer into ``out`` (H, W, 3|4) uint8 as GL gives it, rows bottom to
+        top (no flip, no new array: what the video's encoder flips for free). RGBA is
+        the framebuffer's own layout: llvmpipe reads it in half the time of RGB."""
+        self.fbo.read_into(out, components=out.shape[2], alignment=1)
         return out
 
     def release(self) -> None:
@@ -335,8 +336,11 @@ def _write_video(canvas: Canvas, view: _CrowdView, t: dict, path: Path, name: st
     times = t["times"].astype(np.float64)
     n = int(np.floor((times[-1] - times[0]) * FPS + 1e-6)) + 1 if len(times) > 1 else 1
     w, h = SIZE
-    buffers = [np.empty((h, w, 3), np.uint8) for _ in range(2)]
-    with open_video(path, SIZE, FPS, bottom_up=True) as sink, ThreadPoolExecutor(1) as pool:
+    buffers = [np.empty((h, w, 4), np.uint8) for _ in range(2)]
+    with (
+        open_video(path, SIZE, FPS, bottom_up=True, rgba=True) as sink,
+        ThreadPoolExecutor(1) as pool,
+    ):
         pending = None
         for k in progress(range(n), total=n, desc=f"{name}.mp4"):
             ft = times[0] + k / FPS
