@@ -97,7 +97,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     kinds = check_kinds(getattr(args, "export", None) or [])
     scene = load_scene(args.scene, allow_include_outside=args.allow_include_outside)
-    render = _renderer(args.render)
+    render = _renderer(args.render) if args.render != "mp4" else None
     out = Path(args.out)
     seconds = scene.duration if args.seconds is None else args.seconds
     if seconds * scene.tick_rate > MAX_TICKS:
@@ -115,9 +115,11 @@ def cmd_run(args: argparse.Namespace) -> int:
             args.scene,
         )
     stage = _stage(out, scene.path)  # before the simulation: a bad --out fails now
-    stream = None
+    stream = video = None
     try:
         t0 = time.perf_counter()
+        if args.render == "mp4":  # drawn in a child process while the run simulates
+            video = _live_video(stage.path, scene.name)
         if getattr(args, "stream", None):  # a bad URL or a port in use is said before the run
             from sim.rig.stream import open_stream
 
@@ -128,20 +130,31 @@ def cmd_run(args: argparse.Namespace) -> int:
         try:
             if stream is not None:
                 stream.neutral = world_neutral(world)
+            feed = _TickFeed(world, video)
             ticks = world.ticks_for(seconds)
             for _ in progress(range(ticks), total=ticks, desc=f"{scene.name}"):
                 world.step()
+                feed.send()
                 if stream is not None:
                     stream.publish(world.time, world.tick, world.names, world.poses)
             sim_s = time.perf_counter() - t0
             with _write_errors(out):
                 _write_outputs(
-                    world, stage.path, scene.name, args.csv, render, args.render, kinds, args.stride
+                    world,
+                    stage.path,
+                    scene.name,
+                    args.csv,
+                    render or video,
+                    args.render,
+                    kinds,
+                    args.stride,
                 )
                 written = [str(p) for p in stage.commit() if p.name != RUN_MARKER]
         finally:
             world.close()
     finally:
+        if video is not None:
+            video.close()
         if stream is not None:
             stream.close()
         stage.discard()
@@ -153,6 +166,39 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         _print_summary(summary)
     return 0
+
+
+def _live_video(stage: Path, name: str):
+    """The child process that draws ``NAME.mp4`` and ``NAME.png`` into ``stage``."""
+    safe_join(stage, name)  # the name becomes two file names
+    try:
+        from sim.viewer.videoproc import LiveVideo
+    except ImportError as exc:
+        raise ViewerError(f"--render mp4: the offscreen renderer is unavailable ({exc})") from None
+    return LiveVideo(stage, name)
+
+
+class _TickFeed:
+    """Hands each tick the world records to the live video, as it is recorded."""
+
+    def __init__(self, world, video) -> None:
+        self.tracks, self.video, self.sent = world.tracks, video, 0
+        if video is not None and len(self.tracks):
+            video.start(world.tracks.arrays(world))  # "no EGL" says so here, before the run
+            self.sent = len(self.tracks)
+        self.world = world
+
+    def send(self) -> None:
+        if self.video is None:
+            return
+        tracks = self.tracks
+        if not self.sent and len(tracks):
+            self.video.start(tracks.arrays(self.world))
+            self.sent = len(tracks)
+        while self.sent < len(tracks):
+            k = self.sent
+            self.video.push(tracks.times[k], tracks.poses[k], tracks.moods[k])
+            self.sent += 1
 
 
 def _renderer(mode: str):
@@ -281,7 +327,9 @@ def _write_outputs(
                 neutral = world.face.neutral
             takes = takes_from_aligned(list(world.names), poses, neutral, arrays["times"])
             write_exports(stage, kinds, takes, world.tick_rate / stride)
-        if render is not None:
+        if hasattr(render, "finish"):  # the live video: its last frames and the poster
+            render.finish(arrays)
+        elif render is not None:
             safe_join(stage, name)  # the renderer makes NAME.png / NAME.mp4
             render(arrays, stage, name, mode)
         npz.result()

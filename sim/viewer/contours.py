@@ -42,6 +42,37 @@ def contour_segments(n_landmarks: int) -> np.ndarray:
     return np.asarray(segs, np.int32)
 
 
+#: The contours of small faces (lines mode): every other jaw, brow and nostril point,
+#: the nose bridge's ends, the lips through their corners and mid points, the eyes
+#: whole (blinks). 39 segments instead of 63: llvmpipe's cost of a small face is its
+#: number of line primitives, and at under 32 px the skipped points are within a pixel
+#: of the lines that remain.
+LOD_RUNS_68: tuple[tuple[int, ...], ...] = (
+    (0, 2, 4, 6, 8, 10, 12, 14, 16),
+    (17, 19, 21),
+    (22, 24, 26),
+    (27, 30),
+    (31, 33, 35),
+    (36, 37, 38, 39, 40, 41, 36),
+    (42, 43, 44, 45, 46, 47, 42),
+    (48, 49, 51, 53, 54, 55, 57, 59, 48),
+    (60, 62, 64, 66, 60),
+)
+
+
+def lod_segments(n_landmarks: int) -> np.ndarray:
+    """Line segments of a small face (``LOD_RUNS_68``; every segment for other layouts).
+
+    Returns
+    -------
+    ndarray, shape (S, 2), int32
+    """
+    if n_landmarks != 68:
+        return contour_segments(n_landmarks)
+    segs = [pair for run in LOD_RUNS_68 for pair in zip(run[:-1], run[1:], strict=True)]
+    return np.asarray(segs, np.int32)
+
+
 def primitive_table(n_landmarks: int) -> np.ndarray:
     """Every primitive of one face: points ``(i, i)`` first, then segments ``(a, b)``.
 

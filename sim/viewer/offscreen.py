@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +20,7 @@ from sim.viewer.hud import DIM
 from sim.viewer.layout import Layout, make_layout
 from sim.viewer.palette import BACKGROUND, NEUTRAL, emotion_colors, mood_colors
 from sim.viewer.png import write_png
-from sim.viewer.tracks import bracket, poster_tick, read_tracks
+from sim.viewer.tracks import poster_tick, read_tracks
 from sim.viewer.video import FPS, SIZE, open_video
 
 MODES = ("png", "mp4")
@@ -114,16 +115,33 @@ def render_outputs(
         out_dir = Path(out_dir)
         written = []
         if mode == "mp4":
-            written.append(_write_video(canvas, view, t, out_dir / f"{name}.mp4", name))
+            from sim.progress import progress
+
+            with TickVideo(canvas, view, out_dir / f"{name}.mp4", name) as video:
+                for i in progress(range(len(t["times"])), desc=f"{name}.mp4"):
+                    video.add(float(t["times"][i]), t["poses"][i], t["moods"][i])
+            written.append(video.path)
         tick = poster_tick(t["poses"], t["moods"])
-        frame = view.render(
-            canvas, t["poses"][tick], t["moods"][tick], float(t["times"][tick]), name
-        )
-        written.append(write_png(out_dir / f"{name}.png", frame))
+        written.append(write_poster(canvas, view, t, tick, out_dir / f"{name}.png", name))
         canvas.release()
         return written
     finally:
         release_offscreen(ctx)
+
+
+def write_poster(
+    canvas: Canvas,
+    view: _CrowdView,
+    ticks: Mapping[str, np.ndarray],
+    i: int,
+    path: Path,
+    name: str,
+) -> Path:
+    """The poster: tick ``i`` of ``ticks`` (poses, moods, times) drawn by ``view``."""
+    frame = view.render(
+        canvas, ticks["poses"][i], ticks["moods"][i], float(ticks["times"][i]), name
+    )
+    return write_png(path, frame)
 
 
 def render_contact_sheet(
@@ -233,19 +251,27 @@ def render_face_sheet(
 
 #: Close-up strip of named characters: cell size and top (pixels), at most this many.
 STRIP_CELL, STRIP_TOP, STRIP_MAX = 176, 28, 7
+#: Room a layout leaves around each face's first pose: expressions and head motion take
+#: faces past that box (in the plaza by up to 6% for the crowd, 12% for one face's
+#: height), and a layout known at the first tick lets a video be drawn while its run
+#: simulates (``sim.viewer.videoproc``).
+MOTION_ROOM = 1.1
 
 
 class _CrowdView:
     """Fixed camera and layout for a whole run, plus captions and a mood legend.
 
     Named characters (not members of a crowd) also get a close-up strip along the top,
-    faces about 140 px tall, so their expressions read whatever the crowd's size.
+    faces about 145 px tall, so their expressions read whatever the crowd's size.
+    Only the first tick of ``t["poses"]`` sets the layouts (with ``MOTION_ROOM``), so
+    a run's first tick is enough to start drawing it.
     """
 
     def __init__(self, t: dict[str, np.ndarray], size: tuple[int, int]) -> None:
         self.t = t
         self.size = size
-        self.layout = make_layout(t["positions"], t["poses"])
+        first = t["poses"][0]  # (N, L, 2)
+        self.layout = _with_room(make_layout(t["positions"], first))
         self.camera = Camera()
         lo, hi = self.layout.bounds(t["positions"])
         legend_px = 36
@@ -256,14 +282,14 @@ class _CrowdView:
         self.camera.fit(lo, hi, (size[0], size[1] - 2 * legend_px - strip))
         self.camera.center = self.camera.center + np.array([0.0, strip / 2 / self.camera.zoom])
         if len(self.named):
-            self._strip_setup()
+            self._strip_setup(first)
         self.depth = depth_scale(t["positions"][:, 1], t.get("depth", 0.0)).astype(np.float32)
 
-    def _strip_setup(self) -> None:
+    def _strip_setup(self, first: np.ndarray) -> None:
         k = len(self.named)
-        faces = self.t["poses"][:, self.named]  # (T, k, L, 2)
-        lo, hi = np.nanmin(faces, axis=(0, 2)), np.nanmax(faces, axis=(0, 2))  # (k, 2)
-        half = np.maximum((hi - lo).max(axis=0) / 2.0, 1.0)
+        faces = first[self.named]  # (k, L, 2)
+        lo, hi = np.nanmin(faces, axis=1), np.nanmax(faces, axis=1)  # (k, 2)
+        half = MOTION_ROOM * np.maximum((hi - lo).max(axis=0) / 2.0, 1.0)
         self.strip_layout = Layout(
             ((lo + hi) / 2.0).astype(np.float32), 0.9 / (2.0 * float(half.max())), half
         )
@@ -325,36 +351,87 @@ class _CrowdView:
             x += width
 
 
-def _write_video(canvas: Canvas, view: _CrowdView, t: dict, path: Path, name: str) -> Path:
-    """Every video frame, drawn while the one before goes to the encoder: frames are
-    read into two reused buffers, bottom row first (the encoder flips them), and a
-    writer thread pipes one to ffmpeg (the GIL is released) while the next is drawn."""
-    from concurrent.futures import ThreadPoolExecutor
+def _with_room(layout: Layout) -> Layout:
+    """``layout`` with ``MOTION_ROOM`` around each face box: same box on screen, faces
+    drawn smaller inside it."""
+    if layout.degenerate:
+        return layout
+    return replace(
+        layout,
+        face_scale=layout.face_scale / MOTION_ROOM,
+        half_extent=layout.half_extent * MOTION_ROOM,
+    )
 
-    from sim.progress import progress
 
-    times = t["times"].astype(np.float64)
-    n = int(np.floor((times[-1] - times[0]) * FPS + 1e-6)) + 1 if len(times) > 1 else 1
-    w, h = SIZE
-    buffers = [np.empty((h, w, 4), np.uint8) for _ in range(2)]
-    with (
-        open_video(path, SIZE, FPS, bottom_up=True, rgba=True) as sink,
-        ThreadPoolExecutor(1) as pool,
-    ):
-        pending = None
-        for k in progress(range(n), total=n, desc=f"{name}.mp4"):
-            ft = times[0] + k / FPS
-            i, u = bracket(times, ft)
-            j = min(i + 1, len(times) - 1)
-            if u == 0.0:  # a video frame on a recorded tick: nothing to blend
-                poses, moods = t["poses"][i], t["moods"][i]
-            else:
-                poses = (1.0 - u) * t["poses"][i] + u * t["poses"][j]
-                moods = (1.0 - u) * t["moods"][i] + u * t["moods"][j]
-            frame = view.render(canvas, poses, moods, ft, name, into=buffers[k % 2])
-            if pending is not None:
-                pending.result()  # the other buffer is free again
-            pending = pool.submit(sink.write, frame)
-        if pending is not None:
-            pending.result()
-    return path
+class TickVideo:
+    """A run's video drawn from its ticks as they come (``add``), closed by ``close``.
+
+    Frame k shows time ``t0 + k / FPS`` (t0: the first tick's), blended between the two
+    ticks around it, and is drawn once the tick after it has come; ``close`` draws the
+    frames up to the last tick. Frames are read into two reused RGBA buffers, bottom row
+    first (the encoder flips them), and a writer thread pipes one to ffmpeg (the GIL is
+    released) while the next is drawn. Used as a context manager, an exception discards
+    the video (no file under its name).
+    """
+
+    def __init__(self, canvas: Canvas, view: _CrowdView, path: Path, name: str) -> None:
+        from concurrent.futures import ThreadPoolExecutor
+        from contextlib import ExitStack
+
+        self.canvas, self.view, self.path, self.name = canvas, view, Path(path), name
+        w, h = SIZE
+        self._buffers = [np.empty((h, w, 4), np.uint8) for _ in range(2)]
+        self._stack = ExitStack()
+        self._sink = self._stack.enter_context(
+            open_video(self.path, SIZE, FPS, bottom_up=True, rgba=True)
+        )
+        self._pool = self._stack.enter_context(ThreadPoolExecutor(1))
+        self._pending = None
+        self._last: tuple[float, np.ndarray, np.ndarray] | None = None
+        self._t0 = 0.0
+        self.frames = 0
+
+    def add(self, time: float, poses: np.ndarray, moods: np.ndarray) -> None:
+        """The next tick: ``poses`` (N, L, 2), ``moods`` (N, E) at ``time`` (increasing)."""
+        if self._last is None:
+            self._t0 = time
+        else:
+            t_i, p_i, m_i = self._last
+            span = time - t_i
+            while (ft := self._t0 + self.frames / FPS) < time:
+                u = float(np.clip((ft - t_i) / span, 0.0, 1.0)) if span > 0 else 0.0
+                if u == 0.0:  # a video frame on a recorded tick: nothing to blend
+                    self._draw(ft, p_i, m_i)
+                else:
+                    self._draw(ft, (1.0 - u) * p_i + u * poses, (1.0 - u) * m_i + u * moods)
+        self._last = (time, poses, moods)
+
+    def close(self) -> Path:
+        """Draw the frames up to the last tick, finish the file; return its path."""
+        if self._last is not None:
+            t_n, p_n, m_n = self._last
+            n = int(np.floor((t_n - self._t0) * FPS + 1e-6)) + 1
+            while self.frames < n:
+                self._draw(self._t0 + self.frames / FPS, p_n, m_n)
+        if self._pending is not None:
+            self._pending.result()
+        self._stack.close()
+        return self.path
+
+    def _draw(self, ft: float, poses: np.ndarray, moods: np.ndarray) -> None:
+        frame = self.view.render(
+            self.canvas, poses, moods, ft, self.name, into=self._buffers[self.frames % 2]
+        )
+        if self._pending is not None:
+            self._pending.result()  # the other buffer is free again
+        self._pending = self._pool.submit(self._sink.write, frame)
+        self.frames += 1
+
+    def __enter__(self) -> TickVideo:
+        return self
+
+    def __exit__(self, kind, exc, tb) -> None:
+        if kind is None:
+            self.close()
+        else:
+            self._stack.__exit__(kind, exc, tb)

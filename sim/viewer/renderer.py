@@ -13,8 +13,9 @@ vertex shader turns
 contour segments), so points and lines come out of the same call: each primitive is an
 anti-aliased quad (4 indexed vertices). Faces under ``LINES_BELOW_PX`` on screen are
 drawn in lines mode instead (GL_LINES, contour segments only, 2 vertices each), where
-quads would be sub-pixel anyway: still one call, indexed by landmark so each landmark
-is shaded once (68 vertices a face instead of 524 in quads mode). Faces under
+quads would be sub-pixel anyway: still one call, not instanced (an index buffer of
+``face * L + landmark`` for every face: llvmpipe's per-instance cost was 85% of a
+200-face lines draw), so each landmark is one index the vertex cache shares. Faces under
 ``IMPOSTOR_BELOW_PX`` are one tinted disc each (4 vertices): at that size nothing but
 the mood colour reads, and rasterising 68 landmarks into a few pixels is what cost.
 """
@@ -29,7 +30,7 @@ import numpy as np
 from sim.faceparams import LIFE_WORDS, FaceIdentities
 from sim.framerefs import K, identity_refs
 from sim.viewer.camera import Camera
-from sim.viewer.contours import primitive_table
+from sim.viewer.contours import lod_segments, primitive_table
 from sim.viewer.layout import Layout
 from sim.viewer.palette import pack_rgba8
 from sim.viewer.shaderlib import source
@@ -104,8 +105,9 @@ class CrowdRenderer:
         self._life = ctx.buffer(reserve=LIFE_BYTES, dynamic=True)
         self.identities = 0  # identities written
         self._ident_stride = 0
-        segments = prims[self.n_points :].astype(np.uint32)
-        self._line_index = ctx.buffer(segments.tobytes() if len(segments) else b"\0" * 8)
+        self._segments = lod_segments(self.n_landmarks)  # (S, 2) lines-mode landmark pairs
+        self._line_index = ctx.buffer(reserve=8, dynamic=True)  # ``line_indices`` for N faces
+        self._line_faces = 0  # faces the line index covers
         # per program: (quads, lines) vertex arrays; impostors draw no landmarks
         self._vaos = {
             prog: (
@@ -361,7 +363,8 @@ class CrowdRenderer:
             self.ctx.enable(mgl.PROGRAM_POINT_SIZE)
             self.vao_impostor.render(mgl.POINTS, vertices=n)
         elif mode == "lines":
-            vao_lines.render(mgl.LINES, vertices=2 * count, instances=n)
+            self._cover_lines(n)
+            vao_lines.render(mgl.LINES, vertices=2 * len(self._segments) * n)
         else:
             vao.render(
                 mgl.TRIANGLES,
@@ -371,6 +374,17 @@ class CrowdRenderer:
             )
         self.last_mode = mode
         self.draw_calls += 1
+
+    def _cover_lines(self, n: int) -> None:
+        """Make the lines-mode index buffer hold ``line_indices`` for at least n faces."""
+        if n <= self._line_faces:
+            return
+        faces = max(n, 2 * self._line_faces)  # grows by doubling: culling changes n
+        idx = line_indices(self._segments, self.n_landmarks, faces)
+        self._line_index.orphan(idx.nbytes)
+        self._line_index.write(idx)
+        self._line_faces = faces
+        self.last_upload_bytes += idx.nbytes  # once per crowd size, like the identity refs
 
     @staticmethod
     def visible(
@@ -537,6 +551,24 @@ class CrowdRenderer:
             self.program_faces,
         ):
             obj.release()
+
+
+def line_indices(segments: np.ndarray, n_landmarks: int, n_faces: int) -> np.ndarray:
+    """Lines-mode index buffer: ``face * L + landmark`` for each segment end of each face.
+
+    Parameters
+    ----------
+    segments : array_like, shape (S, 2), int
+        Landmark pairs (``contours.contour_segments``).
+    n_landmarks, n_faces : int
+
+    Returns
+    -------
+    ndarray, shape (n_faces * S * 2,), uint32
+    """
+    ends = np.asarray(segments, np.uint32).ravel()
+    base = np.arange(n_faces, dtype=np.uint32)[:, None] * np.uint32(n_landmarks)
+    return (base + ends[None]).ravel()
 
 
 def _selected_in(idx: np.ndarray, selected: int | None) -> int | None:

@@ -148,3 +148,20 @@ def test_bracket_resamples_ticks_to_video_frames():
     assert i == 1 and w == pytest.approx(0.5)
     assert bracket(times, 0.3) == (3, 0.0)
     assert bracket(times, 9.0) == (3, 0.0)
+
+
+def test_small_faces_keep_every_contour_in_fewer_segments():
+    """Lines mode's reduced contours: fewer primitives, every contour still closed or
+    joined where the full one is, the corners of eyes and lips kept."""
+    from sim.viewer.contours import lod_segments
+    from sim.viewer.renderer import line_indices
+
+    full, lod = contour_segments(68), lod_segments(68)
+    assert len(lod) == 39 < len(full) == 63
+    assert set(np.unique(lod)) >= {0, 8, 16, 17, 21, 22, 26, 27, 30, 36, 39, 42, 45, 48, 54, 60, 64}
+    assert {(36, 37), (41, 36), (59, 48), (66, 60)} <= set(map(tuple, lod.tolist()))
+    np.testing.assert_array_equal(lod_segments(5), contour_segments(5))  # other layouts
+    idx = line_indices(lod, 68, 3)
+    assert idx.dtype == np.uint32 and idx.shape == (3 * 39 * 2,)
+    offsets = idx.reshape(3, -1).astype(int) - lod.ravel()
+    np.testing.assert_array_equal(offsets, np.repeat([[0], [68], [136]], 78, axis=1))

@@ -9,7 +9,7 @@ from viewer_helpers import ink_mask, known_pose
 
 from sim.data.labels import EMOTIONS
 from sim.viewer.camera import Camera, face_to_world
-from sim.viewer.contours import contour_segments
+from sim.viewer.contours import contour_segments, lod_segments
 from sim.viewer.layout import make_layout
 from sim.viewer.offscreen import Canvas
 from sim.viewer.palette import EMOTION_COLORS, NEUTRAL, mood_colors
@@ -113,11 +113,13 @@ def test_one_draw_call_per_frame_for_the_whole_crowd(ctx, monkeypatch, n, mode):
     canvas.begin()
     calls.clear()
     canvas.crowd.draw(poses, pos, mood_colors(moods, EMOTIONS), cam, lay, size)
-    assert calls == [n]  # one call, every face an instance
+    # one call: every face an instance, or in lines mode every face's segments indexed
+    assert calls == [None if mode == "lines" else n]
     assert canvas.crowd.draw_calls == 1 and canvas.crowd.last_mode == mode
-    # poses and tints every frame; faces when they change, face -> row references once
-    # per crowd size
-    assert canvas.crowd.last_upload_bytes == n * (68 * 2 * 4 + 16 + 4 + REF_BYTES)
+    # poses and tints every frame; faces when they change, face -> row references (and
+    # in lines mode the segment index) once per crowd size
+    index = 2 * len(lod_segments(68)) * 4 if mode == "lines" else 0
+    assert canvas.crowd.last_upload_bytes == n * (68 * 2 * 4 + 16 + 4 + REF_BYTES + index)
     canvas.crowd.draw(poses, pos, mood_colors(moods, EMOTIONS), cam, lay, size)
     assert canvas.crowd.last_upload_bytes == n * (68 * 2 * 4 + 4)
     ink = ink_mask(canvas.read())

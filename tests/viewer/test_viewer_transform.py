@@ -8,7 +8,7 @@ import pytest
 from viewer_helpers import known_pose
 
 from sim.viewer.camera import Camera, face_to_world
-from sim.viewer.contours import primitive_table
+from sim.viewer.contours import lod_segments, primitive_table
 from sim.viewer.layout import make_layout
 from sim.viewer.renderer import VERTS_PER_PRIM, CrowdRenderer, line_px, point_px
 from sim.viewer.shaderlib import source
@@ -102,11 +102,11 @@ def test_lines_mode_vertices_are_the_segment_ends(ctx):
     renderer.upload(poses, positions, np.ones((n, 3)), layout)
     prog = ctx.program(vertex_shader=source("crowd.vert.glsl"), varyings=["gl_Position"])
     renderer.set_uniforms(prog, cam, layout, viewport, lines_mode=True)
-    prims = primitive_table(68)
-    segs = prims[68:]
+    segs = lod_segments(68)
+    renderer._cover_lines(n)
     out = ctx.buffer(reserve=n * len(segs) * 2 * 16)
     vao = ctx.vertex_array(prog, [], index_buffer=renderer._line_index, index_element_size=4)
-    vao.transform(out, moderngl.LINES, vertices=2 * len(segs), instances=n)
+    vao.transform(out, moderngl.LINES, vertices=2 * len(segs) * n)  # not instanced
     ndc = np.frombuffer(out.read(), np.float32).reshape(n, len(segs), 2, 4)
     px = (ndc[..., :2] + 1.0) / 2.0 * np.asarray(viewport, np.float32)
     want = _window_px(cam, poses, positions, layout, viewport)

@@ -2,8 +2,10 @@
 // The whole crowd in one instanced draw: instance = face. Primitive k of a face is
 // prim[k] = (a, b): a point when a == b, else a contour segment. Quads mode: each is a
 // screen-space quad with round ends (4 indexed vertices, 6 indices), so points and
-// lines come out of one draw. Lines mode (small faces): GL_LINES indexed by landmark
-// (gl_VertexID = landmark), contour segments only, one vertex per landmark shaded.
+// lines come out of one draw. Lines mode (small faces): GL_LINES, contour segments
+// only, not instanced (llvmpipe pays about 20 us per instance of an instanced draw):
+// the index buffer gives gl_VertexID = face * L + landmark, so each landmark of a face
+// is one index the vertex cache can share between its two segments.
 // Impostor mode (tiny faces): one tinted disc per face, drawn as one GL point per face
 // (face = gl_VertexID, no instancing): llvmpipe shades vertices on one thread, so
 // the fewer the better.
@@ -31,7 +33,9 @@ const vec2 CORNERS[4] = vec2[4](
     vec2(0.0, -1.0), vec2(1.0, -1.0), vec2(1.0, 1.0), vec2(0.0, 1.0));
 
 void main() {
-    int id = u_impostor_mode ? gl_VertexID : gl_InstanceID;
+    int id = u_impostor_mode ? gl_VertexID
+           : u_lines_mode ? gl_VertexID / u_landmarks
+           : gl_InstanceID;
     vec4 f = face[id];
     uint t = tint[id];
     bool selected = ((t >> 24) & 1u) != 0u;
@@ -47,7 +51,8 @@ void main() {
         return;
     }
     if (u_lines_mode) {
-        vec2 w = world_to_window(face_to_world(landmark(gl_InstanceID, gl_VertexID), f.zw, f.xy));
+        int k = gl_VertexID - id * u_landmarks;
+        vec2 w = world_to_window(face_to_world(landmark(id, k), f.zw, f.xy));
         v_px = vec2(0.0);
         v_len = 0.0;
         v_core = 1e6;  // no soft rim: alpha 1

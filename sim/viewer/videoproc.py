@@ -1,0 +1,220 @@
+"""A run's video drawn in a child process while the run simulates (``--render mp4``).
+
+The simulation holds one core and the GIL; moderngl holds the GIL in its calls, so
+drawing on a thread beside it would take turns with it. A child process draws and
+encodes the video (``TickVideo``) from the ticks the run records, as they come, and
+the poster at the end: the same frames, and the same bytes, as ``render_outputs`` on
+the finished tracks (layouts are set by the first tick).
+
+Protocol, parent to child on stdin: messages of one kind byte, an 8-byte little-endian
+length and an npz payload (no pickles): ``M`` the first recorded ticks with every
+``tracks.npz`` key, ``T`` one tick (time, poses, moods), ``P`` the poster tick, after
+which the child finishes both files. Child to parent on stdout: one JSON line when its
+GL context is made (``{"ready": true}`` or ``{"error": ..., "exit": 2}``), one when
+done (``{"written": [...]}`` or an error). End of input before ``P``: the child
+discards the video and exits 1.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import queue
+import struct
+import subprocess
+import sys
+import threading
+from collections.abc import Mapping
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from sim.errors import CrowdfaceError, ViewerError
+
+_HEAD = struct.Struct("<cQ")
+_MAX_MESSAGE = 2**34  # a tick of 1M faces is 0.6 GB; anything past this is a broken pipe
+
+
+class LiveVideo:
+    """The parent's handle: ``start``, then ``push`` every recorded tick, ``finish``.
+
+    The child starts at once (its imports and GL context overlap the world's build);
+    ``start`` waits for its context and raises ``ViewerError`` ("no EGL: ...") if there
+    is none. Ticks are sent by a thread (pipe writes release the GIL): they are the
+    recorder's own arrays, never changed after they are recorded, so nothing is copied.
+    ``close`` (always call it) stops a child that has not finished.
+    """
+
+    def __init__(self, out_dir: Path, name: str) -> None:
+        self.out_dir, self.name = Path(out_dir), name
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", "sim.viewer.videoproc", str(self.out_dir), name],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+        )
+        self._queue: queue.Queue = queue.Queue()
+        self._failed: BaseException | None = None
+        self._sender = threading.Thread(target=self._send, name="video-send", daemon=True)
+        self._sender.start()
+        self._started = self._done = False
+
+    def start(self, tracks: Mapping[str, np.ndarray]) -> None:
+        """The first recorded ticks with every ``tracks.npz`` key (``Tracks.arrays``)."""
+        reply = self._reply()
+        if "error" in reply:
+            self.close()
+            raise (ViewerError if reply.get("exit") == 2 else CrowdfaceError)(reply["error"])
+        self._queue.put((b"M", dict(tracks)))
+        self._started = True
+
+    def push(self, time: float, poses: np.ndarray, moods: np.ndarray) -> None:
+        """One more recorded tick: poses (N, L, 2), moods (N, E); not changed afterwards."""
+        self._queue.put((b"T", {"time": np.float64(time), "poses": poses, "moods": moods}))
+
+    def finish(self, tracks: Mapping[str, np.ndarray]) -> list[Path]:
+        """Send the poster tick of the whole run; wait for both files; return them
+        (the video first).
+
+        Raises
+        ------
+        CrowdfaceError
+            The child failed (ffmpeg's or GL's reason, or its exit code).
+        """
+        from sim.viewer.tracks import poster_tick
+
+        i = poster_tick(tracks["poses"], tracks["moods"])
+        poster = {k: np.asarray(tracks[k][i]) for k in ("poses", "moods", "times")}
+        self._queue.put((b"P", poster))
+        self._queue.put(None)
+        reply = self._reply()
+        self._sender.join()
+        code = self._proc.wait()
+        self._done = True
+        if "written" in reply and code == 0:
+            return [Path(p) for p in reply["written"]]
+        raise CrowdfaceError(
+            reply.get("error") or f"the video process failed (exit code {code})"
+        )
+
+    def close(self) -> None:
+        """Stop the child if it has not finished (its partial video is discarded)."""
+        if self._done:
+            return
+        self._done = True
+        self._queue.put(None)
+        if self._proc.poll() is None:
+            self._proc.kill()
+        self._proc.wait()
+        self._sender.join(timeout=5)
+        for pipe in (self._proc.stdin, self._proc.stdout):
+            if pipe is not None:
+                pipe.close()
+
+    def _reply(self) -> dict[str, Any]:
+        line = self._proc.stdout.readline() if self._proc.stdout else b""
+        if not line:
+            return {}
+        return json.loads(line)
+
+    def _send(self) -> None:
+        stdin = self._proc.stdin
+        try:
+            while (item := self._queue.get()) is not None:
+                _write_message(stdin, *item)
+            stdin.close()
+        except (BrokenPipeError, OSError, ValueError) as exc:  # the child is gone
+            self._failed = exc
+
+
+def _write_message(out: IO[bytes], kind: bytes, arrays: Mapping[str, np.ndarray]) -> None:
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    data = buf.getbuffer()
+    out.write(_HEAD.pack(kind, len(data)))
+    out.write(data)
+    out.flush()
+
+
+def _read_message(inp: IO[bytes]) -> tuple[bytes, dict[str, np.ndarray]] | None:
+    head = inp.read(_HEAD.size)
+    if len(head) < _HEAD.size:
+        return None
+    kind, size = _HEAD.unpack(head)
+    if size > _MAX_MESSAGE:
+        return None
+    data = inp.read(size)
+    if len(data) < size:
+        return None
+    with np.load(io.BytesIO(data), allow_pickle=False) as z:
+        return kind, {k: z[k] for k in z.files}
+
+
+def _say(out: IO[bytes], **reply: Any) -> None:
+    out.write((json.dumps(reply) + "\n").encode())
+    out.flush()
+
+
+def main(argv: list[str]) -> int:
+    """The child: ``python -m sim.viewer.videoproc OUT_DIR NAME``, fed on stdin."""
+    from sim.viewer.context import create_offscreen, release_offscreen
+
+    out_dir, name = Path(argv[0]), argv[1]
+    inp, out = sys.stdin.buffer, sys.stdout.buffer
+    try:
+        ctx = create_offscreen()
+    except ViewerError as exc:
+        _say(out, error=str(exc), exit=exc.exit_code)
+        return exc.exit_code
+    _say(out, ready=True)
+    try:
+        written = _draw(ctx, inp, out_dir, name)
+    except CrowdfaceError as exc:
+        _say(out, error=str(exc), exit=exc.exit_code)
+        return exc.exit_code
+    finally:
+        release_offscreen(ctx)
+    if written is None:
+        return 1
+    _say(out, written=[str(p) for p in written])
+    return 0
+
+
+def _draw(ctx: Any, inp: IO[bytes], out_dir: Path, name: str) -> list[Path] | None:
+    from sim.viewer.offscreen import Canvas, TickVideo, _CrowdView, write_poster
+    from sim.viewer.tracks import read_tracks
+    from sim.viewer.video import SIZE
+
+    first = _read_message(inp)
+    if first is None or first[0] != b"M":
+        return None
+    t = read_tracks(first[1])
+    canvas = Canvas(ctx, SIZE, t["poses"].shape[2])
+    view = _CrowdView(t, SIZE)
+    try:
+        with TickVideo(canvas, view, out_dir / f"{name}.mp4", name) as video:
+            for i in range(len(t["times"])):
+                video.add(float(t["times"][i]), t["poses"][i], t["moods"][i])
+            while (msg := _read_message(inp)) is not None and msg[0] == b"T":
+                a = msg[1]
+                video.add(float(a["time"]), a["poses"], a["moods"])
+            if msg is None or msg[0] != b"P":
+                raise _Abandoned
+        poster = {k: v[None] for k, v in msg[1].items()}
+        png = write_poster(canvas, view, poster, 0, out_dir / f"{name}.png", name)
+        return [video.path, png]
+    except _Abandoned:
+        return None
+    finally:
+        canvas.release()
+
+
+class _Abandoned(Exception):
+    """The parent stopped before the poster tick: discard the video."""
+
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main(sys.argv[1:]))
+    except KeyboardInterrupt:  # Ctrl-C reaches the whole process group; the parent reports
+        sys.exit(130)
