@@ -20,6 +20,7 @@ from __future__ import annotations
 import io
 import json
 import queue
+import signal
 import struct
 import subprocess
 import sys
@@ -33,6 +34,7 @@ import numpy as np
 from sim.errors import CrowdfaceError, ViewerError
 
 _HEAD = struct.Struct("<cQ")
+STOP_S = 10.0  # how long a stopped child may take to clean up
 _MAX_MESSAGE = 2**34  # a tick of 1M faces is 0.6 GB; anything past this is a broken pipe
 
 
@@ -98,15 +100,20 @@ class LiveVideo:
         )
 
     def close(self) -> None:
-        """Stop the child if it has not finished (its partial video is discarded)."""
+        """Stop the child if it has not finished: SIGTERM, on which it removes its
+        partial video and exits (a kill after ``STOP_S``)."""
         if self._done:
             return
         self._done = True
         self._queue.put(None)
         if self._proc.poll() is None:
-            self._proc.kill()
+            self._proc.terminate()
+            try:
+                self._proc.wait(timeout=STOP_S)
+            except subprocess.TimeoutExpired:
+                self._proc.kill()
         self._proc.wait()
-        self._sender.join(timeout=5)
+        self._sender.join(timeout=STOP_S)
         for pipe in (self._proc.stdin, self._proc.stdout):
             if pipe is not None:
                 pipe.close()
@@ -161,6 +168,7 @@ def main(argv: list[str]) -> int:
 
     out_dir, name = Path(argv[0]), argv[1]
     inp, out = sys.stdin.buffer, sys.stdout.buffer
+    signal.signal(signal.SIGTERM, _stop)
     try:
         ctx = create_offscreen()
     except ViewerError as exc:
@@ -207,6 +215,10 @@ def _draw(ctx: Any, inp: IO[bytes], out_dir: Path, name: str) -> list[Path] | No
         return None
     finally:
         canvas.release()
+
+
+def _stop(signum: int, frame: Any) -> None:
+    raise SystemExit(128 + signum)  # unwinds: the partial video is removed
 
 
 class _Abandoned(Exception):
