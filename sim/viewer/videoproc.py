@@ -95,9 +95,7 @@ class LiveVideo:
         self._done = True
         if "written" in reply and code == 0:
             return [Path(p) for p in reply["written"]]
-        raise CrowdfaceError(
-            reply.get("error") or f"the video process failed (exit code {code})"
-        )
+        raise CrowdfaceError(reply.get("error") or f"the video process failed (exit code {code})")
 
     def close(self) -> None:
         """Stop the child if it has not finished: SIGTERM, on which it removes its

@@ -106,18 +106,20 @@ def test_view_runs_frames_and_exits_0(tmp_path, display, graph_cache):
     assert (summary["frames"], summary["ticks"], summary["sent"]) == (5, 0, [])
 
 
-def test_run_render_without_egl_is_one_line_exit_2(tmp_path, graph_cache):
-    """Through ``crowdface run --render png``: the CLI prints the ViewerError, exit 2."""
+@pytest.mark.parametrize("mode", ["png", "mp4"])
+def test_run_render_without_egl_is_one_line_exit_2(tmp_path, graph_cache, mode):
+    """Through ``crowdface run --render png|mp4`` (mp4: said by the video's child
+    process, before the simulation): the CLI prints the ViewerError, exit 2."""
     scene = tmp_path / "s.yaml"
     scene.write_text(SCENE)
     env = {"CROWDFACE_CACHE": graph_cache}
     env["__EGL_VENDOR_LIBRARY_FILENAMES"] = str(tmp_path / "none.json")
     out = tmp_path / "out"
-    r = _run(["run", str(scene), "--seconds", "0.2", "--render", "png", "--out", str(out)], env)
+    r = _run(["run", str(scene), "--seconds", "0.2", "--render", mode, "--out", str(out)], env)
     assert r.returncode == 2, r.stderr
     assert r.stderr.startswith("crowdface: error: no EGL: cannot create an OpenGL 4.3 context")
     assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
-    assert not (out / "square.png").exists()
+    assert not out.exists()
 
 
 def test_check_offscreen(tmp_path, egl_context):
