@@ -159,6 +159,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             stream.close()
         stage.discard()
     summary = _summary(world, seconds, sim_s, time.perf_counter() - t0, written)
+    if video is not None:  # drawn beside the simulation; wait_s: the part after it
+        summary["video"] = {**video.stats, "wait_s": round(video.wait_s, 3)}
     if stream is not None:
         summary["stream"] = {"url": args.stream, "sent": stream.sent, "dropped": stream.dropped}
     if args.json:

@@ -16,8 +16,10 @@ FPS = 30
 #: x264 settings: thin lines on a flat background. On the demo's frames ultrafast at
 #: CRF 20 takes about 45% less encoder CPU than superfast at CRF 15 for the same PSNR
 #: against the drawn frames (32.7 dB: yuv420p's halved chroma of 1-2 px lines is the
-#: loss either way), at about twice the file size (a few MB a minute).
-ENCODER = ("-preset", "ultrafast", "-crf", "20")
+#: loss either way), at about twice the file size (a few MB a minute). One thread:
+#: the bytes do not depend on the machine's core count (x264's threads change them),
+#: it costs less system time, and it still encodes faster than the frames are drawn.
+ENCODER = ("-preset", "ultrafast", "-crf", "20", "-threads", "1")
 
 
 class VideoSink:

@@ -11,8 +11,9 @@ length and an npz payload (no pickles): ``M`` the first recorded ticks with ever
 ``tracks.npz`` key, ``T`` one tick (time, poses, moods), ``P`` the poster tick, after
 which the child finishes both files. Child to parent on stdout: one JSON line when its
 GL context is made (``{"ready": true}`` or ``{"error": ..., "exit": 2}``), one when
-done (``{"written": [...]}`` or an error). End of input before ``P``: the child
-discards the video and exits 1.
+done (``{"written": [...], "stats": {...}}`` or an error; ``stats``: frames, the
+child's own CPU seconds (drawing, reading back, piping) and ffmpeg's). End of input
+before ``P``: the child discards the video and exits 1.
 """
 
 from __future__ import annotations
@@ -20,11 +21,13 @@ from __future__ import annotations
 import io
 import json
 import queue
+import resource
 import signal
 import struct
 import subprocess
 import sys
 import threading
+import time
 from collections.abc import Mapping
 from pathlib import Path
 from typing import IO, Any
@@ -60,6 +63,8 @@ class LiveVideo:
         self._sender = threading.Thread(target=self._send, name="video-send", daemon=True)
         self._sender.start()
         self._started = self._done = False
+        self.stats: dict[str, Any] = {}  # the child's, after ``finish``
+        self.wait_s = 0.0  # how long ``finish`` waited for the child
 
     def start(self, tracks: Mapping[str, np.ndarray]) -> None:
         """The first recorded ticks with every ``tracks.npz`` key (``Tracks.arrays``)."""
@@ -89,10 +94,13 @@ class LiveVideo:
         poster = {k: np.asarray(tracks[k][i]) for k in ("poses", "moods", "times")}
         self._queue.put((b"P", poster))
         self._queue.put(None)
+        t0 = time.perf_counter()
         reply = self._reply()
         self._sender.join()
         code = self._proc.wait()
+        self.wait_s = time.perf_counter() - t0
         self._done = True
+        self.stats = reply.get("stats", {})
         if "written" in reply and code == 0:
             return [Path(p) for p in reply["written"]]
         raise CrowdfaceError(reply.get("error") or f"the video process failed (exit code {code})")
@@ -174,7 +182,7 @@ def main(argv: list[str]) -> int:
         return exc.exit_code
     _say(out, ready=True)
     try:
-        written = _draw(ctx, inp, out_dir, name)
+        written, frames = _draw(ctx, inp, out_dir, name)
     except CrowdfaceError as exc:
         _say(out, error=str(exc), exit=exc.exit_code)
         return exc.exit_code
@@ -182,18 +190,24 @@ def main(argv: list[str]) -> int:
         release_offscreen(ctx)
     if written is None:
         return 1
-    _say(out, written=[str(p) for p in written])
+    own, ffmpeg = (resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+    stats = {
+        "frames": frames,
+        "draw_cpu_s": round(own.ru_utime + own.ru_stime, 3),
+        "encode_cpu_s": round(ffmpeg.ru_utime + ffmpeg.ru_stime, 3),
+    }
+    _say(out, written=[str(p) for p in written], stats=stats)
     return 0
 
 
-def _draw(ctx: Any, inp: IO[bytes], out_dir: Path, name: str) -> list[Path] | None:
+def _draw(ctx: Any, inp: IO[bytes], out_dir: Path, name: str) -> tuple[list[Path] | None, int]:
     from sim.viewer.offscreen import Canvas, TickVideo, _CrowdView, write_poster
     from sim.viewer.tracks import read_tracks
     from sim.viewer.video import SIZE
 
     first = _read_message(inp)
     if first is None or first[0] != b"M":
-        return None
+        return None, 0
     t = read_tracks(first[1])
     canvas = Canvas(ctx, SIZE, t["poses"].shape[2])
     view = _CrowdView(t, SIZE)
@@ -208,9 +222,9 @@ def _draw(ctx: Any, inp: IO[bytes], out_dir: Path, name: str) -> list[Path] | No
                 raise _Abandoned
         poster = {k: v[None] for k, v in msg[1].items()}
         png = write_poster(canvas, view, poster, 0, out_dir / f"{name}.png", name)
-        return [video.path, png]
+        return [video.path, png], video.frames
     except _Abandoned:
-        return None
+        return None, video.frames
     finally:
         canvas.release()
 
