@@ -7,12 +7,13 @@ the poster at the end: the same frames, and the same bytes, as ``render_outputs`
 the finished tracks (layouts are set by the first tick).
 
 Protocol, parent to child on stdin: messages of one kind byte, an 8-byte little-endian
-length and an npz payload (no pickles): ``M`` the first recorded ticks with every
-``tracks.npz`` key, ``T`` one tick (time, poses, moods), ``P`` the poster tick, after
-which the child finishes both files. Child to parent on stdout: one JSON line when its
-GL context is made (``{"ready": true}`` or ``{"error": ..., "exit": 2}``), one when
-done (``{"written": [...], "stats": {...}}`` or an error; ``stats``: frames, the
-child's own CPU seconds (drawing, reading back, piping) and ffmpeg's). End of input
+length and a payload: ``M`` the first recorded ticks with every ``tracks.npz`` key (an
+npz, no pickles), ``T`` one tick (its time as float64, then its poses (N, L, 2) and
+moods (N, E) as float32 bytes: the shapes are the first ticks'), ``P`` the poster tick
+(an npz), after which the child finishes both files. Child to parent on stdout: one JSON
+line when its GL context is made (``{"ready": true}`` or ``{"error": ..., "exit": 2}``),
+one when done (``{"written": [...], "stats": {...}}`` or an error; ``stats``: frames,
+the child's own CPU seconds (drawing, reading back, piping) and ffmpeg's). End of input
 before ``P``: the child discards the video and exits 1.
 """
 
@@ -77,7 +78,7 @@ class LiveVideo:
 
     def push(self, time: float, poses: np.ndarray, moods: np.ndarray) -> None:
         """One more recorded tick: poses (N, L, 2), moods (N, E); not changed afterwards."""
-        self._queue.put((b"T", {"time": np.float64(time), "poses": poses, "moods": moods}))
+        self._queue.put((b"T", (np.float64(time), poses, moods)))
 
     def finish(self, tracks: Mapping[str, np.ndarray]) -> list[Path]:
         """Send the poster tick of the whole run; wait for both files; return them
@@ -134,7 +135,11 @@ class LiveVideo:
         stdin = self._proc.stdin
         try:
             while (item := self._queue.get()) is not None:
-                _write_message(stdin, *item)
+                kind, body = item
+                if kind == b"T":
+                    _write_tick(stdin, *body)
+                else:
+                    _write_message(stdin, kind, body)
             stdin.close()
         except (BrokenPipeError, OSError, ValueError) as exc:  # the child is gone
             self._failed = exc
@@ -149,7 +154,21 @@ def _write_message(out: IO[bytes], kind: bytes, arrays: Mapping[str, np.ndarray]
     out.flush()
 
 
-def _read_message(inp: IO[bytes]) -> tuple[bytes, dict[str, np.ndarray]] | None:
+def _write_tick(out: IO[bytes], time: np.float64, poses: np.ndarray, moods: np.ndarray) -> None:
+    parts = [np.float64(time).tobytes()] + [
+        memoryview(np.ascontiguousarray(a, np.float32)).cast("B") for a in (poses, moods)
+    ]
+    out.write(_HEAD.pack(b"T", sum(len(x) for x in parts)))
+    for part in parts:
+        out.write(part)
+    out.flush()
+
+
+def _read_message(
+    inp: IO[bytes], tick: tuple[tuple[int, ...], tuple[int, ...]] | None = None
+) -> tuple[bytes, dict[str, np.ndarray]] | None:
+    """The next message, or None at the end of input; ``tick``: the shapes of a ``T``
+    message's poses and moods (its payload is raw)."""
     head = inp.read(_HEAD.size)
     if len(head) < _HEAD.size:
         return None
@@ -159,6 +178,15 @@ def _read_message(inp: IO[bytes]) -> tuple[bytes, dict[str, np.ndarray]] | None:
     data = inp.read(size)
     if len(data) < size:
         return None
+    if kind == b"T" and tick is not None:
+        shapes = tick
+        counts = [int(np.prod(shape)) for shape in shapes]
+        if size != 8 + 4 * sum(counts):
+            return None
+        time = np.frombuffer(data, np.float64, 1)[0]
+        poses = np.frombuffer(data, np.float32, counts[0], 8).reshape(shapes[0])
+        moods = np.frombuffer(data, np.float32, counts[1], 8 + 4 * counts[0]).reshape(shapes[1])
+        return kind, {"time": time, "poses": poses, "moods": moods}
     with np.load(io.BytesIO(data), allow_pickle=False) as z:
         return kind, {k: z[k] for k in z.files}
 
@@ -215,7 +243,8 @@ def _draw(ctx: Any, inp: IO[bytes], out_dir: Path, name: str) -> tuple[list[Path
         with TickVideo(canvas, view, out_dir / f"{name}.mp4", name) as video:
             for i in range(len(t["times"])):
                 video.add(float(t["times"][i]), t["poses"][i], t["moods"][i])
-            while (msg := _read_message(inp)) is not None and msg[0] == b"T":
+            shapes = (t["poses"].shape[1:], t["moods"].shape[1:])
+            while (msg := _read_message(inp, shapes)) is not None and msg[0] == b"T":
                 a = msg[1]
                 video.add(float(a["time"]), a["poses"], a["moods"])
             if msg is None or msg[0] != b"P":
