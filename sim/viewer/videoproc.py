@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import queue
 import resource
 import signal
@@ -39,6 +40,7 @@ from sim.errors import CrowdfaceError, ViewerError
 
 _HEAD = struct.Struct("<cQ")
 STOP_S = 10.0  # how long a stopped child may take to clean up
+PROGRESS_EVERY = 15  # frames between the child's progress lines
 _MAX_MESSAGE = 2**34  # a tick of 1M faces is 0.6 GB; anything past this is a broken pipe
 
 
@@ -96,7 +98,7 @@ class LiveVideo:
         self._queue.put((b"P", poster))
         self._queue.put(None)
         t0 = time.perf_counter()
-        reply = self._reply()
+        reply = self._wait(_frames(tracks["times"]))
         self._sender.join()
         code = self._proc.wait()
         self.wait_s = time.perf_counter() - t0
@@ -125,6 +127,19 @@ class LiveVideo:
             if pipe is not None:
                 pipe.close()
 
+    def _wait(self, total: int) -> dict[str, Any]:
+        """The child's last reply; a progress bar of its frames meanwhile (terminals)."""
+        from sim.progress import progress
+
+        bar = progress(total=total, desc=f"{self.name}.mp4")
+        try:
+            while "frames" in (reply := self._reply()):
+                bar.n = reply["frames"]
+                bar.refresh()
+        finally:
+            bar.close()
+        return reply
+
     def _reply(self) -> dict[str, Any]:
         line = self._proc.stdout.readline() if self._proc.stdout else b""
         if not line:
@@ -143,6 +158,13 @@ class LiveVideo:
             stdin.close()
         except (BrokenPipeError, OSError, ValueError) as exc:  # the child is gone
             self._failed = exc
+
+
+def _frames(times: np.ndarray) -> int:
+    """Video frames of a run recorded at ``times`` (``TickVideo``'s count)."""
+    from sim.viewer.video import FPS
+
+    return int(np.floor((float(times[-1]) - float(times[0])) * FPS + 1e-6)) + 1
 
 
 def _write_message(out: IO[bytes], kind: bytes, arrays: Mapping[str, np.ndarray]) -> None:
@@ -244,9 +266,13 @@ def _draw(ctx: Any, inp: IO[bytes], out_dir: Path, name: str) -> tuple[list[Path
             for i in range(len(t["times"])):
                 video.add(float(t["times"][i]), t["poses"][i], t["moods"][i])
             shapes = (t["poses"].shape[1:], t["moods"].shape[1:])
+            reported = 0
             while (msg := _read_message(inp, shapes)) is not None and msg[0] == b"T":
                 a = msg[1]
                 video.add(float(a["time"]), a["poses"], a["moods"])
+                if video.frames - reported >= PROGRESS_EVERY:
+                    reported = video.frames
+                    _progress(reported)
             if msg is None or msg[0] != b"P":
                 raise _Abandoned
         poster = {k: v[None] for k, v in msg[1].items()}
@@ -256,6 +282,19 @@ def _draw(ctx: Any, inp: IO[bytes], out_dir: Path, name: str) -> tuple[list[Path
         return None, video.frames
     finally:
         canvas.release()
+
+
+def _progress(frames: int) -> None:
+    """``{"frames": k}`` on stdout if the pipe has room: the parent reads these only
+    while it waits at the end, so a full pipe drops them rather than block the child."""
+    fd = sys.stdout.fileno()
+    os.set_blocking(fd, False)
+    try:
+        os.write(fd, (json.dumps({"frames": frames}) + "\n").encode())
+    except BlockingIOError:
+        pass
+    finally:
+        os.set_blocking(fd, True)
 
 
 def _stop(signum: int, frame: Any) -> None:
