@@ -144,10 +144,11 @@ def cmd_run(args: argparse.Namespace) -> int:
                     stage.path,
                     scene.name,
                     args.csv,
-                    render or video,
+                    render,
                     args.render,
                     kinds,
                     args.stride,
+                    video,
                 )
                 written = [str(p) for p in stage.commit() if p.name != RUN_MARKER]
         finally:
@@ -181,20 +182,18 @@ def _live_video(stage: Path, name: str):
 
 
 class _TickFeed:
-    """Hands each tick the world records to the live video, as it is recorded."""
+    """Hands each tick the world records to the live video, as it is recorded: the
+    first ones with every tracks.npz key (``Tracks.arrays``), then tick by tick."""
 
     def __init__(self, world, video) -> None:
-        self.tracks, self.video, self.sent = world.tracks, video, 0
-        if video is not None and len(self.tracks):
-            video.start(world.tracks.arrays(world))  # "no EGL" says so here, before the run
-            self.sent = len(self.tracks)
-        self.world = world
+        self.world, self.tracks, self.video, self.sent = world, world.tracks, video, 0
+        self.send()  # the build records tick 0: "no EGL" is said here, before the run
 
     def send(self) -> None:
-        if self.video is None:
-            return
         tracks = self.tracks
-        if not self.sent and len(tracks):
+        if self.video is None or not len(tracks):
+            return
+        if not self.sent:
             self.video.start(tracks.arrays(self.world))
             self.sent = len(tracks)
         while self.sent < len(tracks):
@@ -294,6 +293,7 @@ def _write_outputs(
     mode: str,
     kinds: list[str] = (),
     stride: int = 1,
+    video=None,
 ) -> None:
     """Every output file of the run, into the stage folder."""
     from sim.recorder import write_npz
@@ -329,8 +329,8 @@ def _write_outputs(
                 neutral = world.face.neutral
             takes = takes_from_aligned(list(world.names), poses, neutral, arrays["times"])
             write_exports(stage, kinds, takes, world.tick_rate / stride)
-        if hasattr(render, "finish"):  # the live video: its last frames and the poster
-            render.finish(arrays)
+        if video is not None:  # the live video: its last frames and the poster
+            video.finish(arrays)
         elif render is not None:
             safe_join(stage, name)  # the renderer makes NAME.png / NAME.mp4
             render(arrays, stage, name, mode)
