@@ -39,7 +39,7 @@ def arrays_sha256(path: Path) -> str:
     h = hashlib.sha256()
     with np.load(path, allow_pickle=False) as z:
         for key in z.files:
-            v = np.ascontiguousarray(z[key])
+            v = np.asarray(z[key])
             h.update(key.encode() + str(v.dtype).encode() + str(v.shape).encode())
             h.update(v.tobytes())
     return h.hexdigest()
