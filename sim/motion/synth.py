@@ -248,6 +248,14 @@ class Synthesizer:
     def regions(self) -> list[str]:
         return [r.name for r in self._regions]
 
+    @property
+    def landmark_regions(self) -> np.ndarray:
+        """(L,) int: the region (index into ``regions``) of each landmark, -1 outside
+        every region (a landmark in two regions counts as the first's)."""
+        out = self._region_of.copy()
+        out[self._outside] = -1
+        return out
+
     def source_nodes(self) -> dict[str, int]:
         """The neutral source node of every region (node 0)."""
         return {r.name: 0 for r in self._regions}
@@ -559,7 +567,9 @@ class Synthesizer:
     def _peaks_early(self, frames: np.ndarray, n: int) -> np.ndarray:
         """(R,) bool: regions of a neutral-to-peak clip that peak before the end's slack."""
         d = frames - self.neutral
-        f = peak_frames(np.sqrt((d * d).sum(axis=-1)) @ self._region_mean)
+        sq = d[..., 0] * d[..., 0]  # (d * d).sum(-1), bit for bit (see _fastest)
+        sq += d[..., 1] * d[..., 1]
+        f = peak_frames(np.sqrt(sq, out=sq) @ self._region_mean)
         return (f >= 0) & (f < n - 1 - PEAK_SLACK)
 
     def _warp(self, frames: np.ndarray, x: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -728,6 +738,7 @@ class Synthesizer:
         if any(rc.swaps is not None or rc.alt >= 0 for rc in c.regions):
             progress, remaining, interp, per_landmark = self._at_n(base, n)
         delta = shifts = None
+        swapped: list[tuple[_Region, np.ndarray]] = []  # disjoint regions: their deltas
         paths: dict[str, np.ndarray] = {}
         for i, (r, rc) in enumerate(zip(self._regions, c.regions, strict=True)):
             path = base.paths[i]
@@ -735,14 +746,18 @@ class Synthesizer:
                 at, cand = rc.swaps
                 d = np.zeros((path.size,) + r.disp.shape[1:], dtype=np.float32)
                 d[at] = r.disp[cand] - r.disp[path[at]]
-                if delta is None:
-                    delta = np.zeros_like(frames)
                 # Tapered by the clip's remaining progress: a swap near the peak must
                 # not carry the region past its peak pose (it would peak early and come
                 # back: the "distinguishable region timings").
                 taper = remaining[:, i, None, None]
                 i0, w0, w1 = interp[i]
-                delta[:, r.lm] += (d[i0] * w0 + d[i0 + 1] * w1) * taper
+                part = (d[i0] * w0 + d[i0 + 1] * w1) * taper
+                if self._overlap:
+                    if delta is None:
+                        delta = np.zeros_like(frames)
+                    delta[:, r.lm] += part
+                else:
+                    swapped.append((r, part))
             if rc.alt >= 0 and self._overlap:  # regions that share landmarks add up
                 shift = r.disp[rc.alt] - r.disp[path[-1]]
                 frames[:, r.lm] += progress[:, i, None, None] * shift
@@ -754,12 +769,26 @@ class Synthesizer:
         if shifts is not None:  # each landmark moves with its own region's progress
             frames += per_landmark[:, :, None] * shifts
         if delta is not None:
-            flat = delta.reshape(n, -1)
-            if self.smoothing:  # the ends are pinned to 0 below, so "nearest" edges do
-                flat = savgol(flat, mode="nearest")
-            zero = np.zeros(flat.shape[1], dtype=np.float32)
-            frames += pin_ends(flat, zero, zero).reshape(frames.shape)
+            frames += self._smooth_delta(delta.reshape(n, -1)).reshape(frames.shape)
+        elif swapped:
+            # only the swapped regions' columns: Savitzky-Golay and the pinned ends treat
+            # every column on its own, and the other columns' delta is 0
+            flat = self._smooth_delta(
+                np.concatenate([part.reshape(n, -1) for _, part in swapped], axis=1)
+            )
+            at = 0
+            for r, part in swapped:
+                width = part.shape[1] * 2
+                frames[:, r.lm] += flat[:, at : at + width].reshape(part.shape)
+                at += width
         return frames, paths
+
+    def _smooth_delta(self, flat: np.ndarray) -> np.ndarray:
+        """Swap deltas (n, D): Savitzky-Golay (if smoothing), both ends pinned to 0."""
+        if self.smoothing:  # the ends are pinned to 0 below, so "nearest" edges do
+            flat = savgol(flat, mode="nearest")
+        zero = np.zeros(flat.shape[1], dtype=np.float32)
+        return pin_ends(flat, zero, zero)
 
     def _undo_early_peaks(
         self,
@@ -801,8 +830,12 @@ def _fastest(frames: np.ndarray) -> float:
     """Largest per-frame landmark speed of (T, L, 2), px/frame (0 for one frame)."""
     if frames.shape[0] < 2:
         return 0.0
-    d = np.diff(frames, axis=0)
-    return float(np.sqrt((d * d).sum(axis=-1).max()))  # sqrt is monotone: max first
+    d = frames[1:] - frames[:-1]
+    # x^2 + y^2 as two products and one sum: what ``(d * d).sum(-1)`` gives, bit for
+    # bit, without a reduction over a length-2 axis (numpy's slowest case)
+    sq = d[..., 0] * d[..., 0]
+    sq += d[..., 1] * d[..., 1]
+    return float(np.sqrt(sq.max()))  # sqrt is monotone: max first (float32, as before)
 
 
 def _centres(counts: np.ndarray, n: int) -> np.ndarray:
