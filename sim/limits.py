@@ -27,3 +27,6 @@ MAX_CSV_ROWS = 5_000_000
 MAX_NPZ_BYTES = 8 * 2**30
 #: Clip variants kept per request for faces that ask together (``face.burst_variants``).
 MAX_BURST_VARIANTS = 4096
+#: Per-region lags (``face.region_lag``, seconds; ``face.lag_patterns``).
+MAX_REGION_LAG = 1.0
+MAX_LAG_PATTERNS = 256

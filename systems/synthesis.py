@@ -10,6 +10,7 @@ import numpy as np
 
 from sim.data.labels import LABELS
 from sim.frames import FrameStore
+from sim.motion.lags import lag_clip, lag_patterns
 from sim.scene.schema import FaceSettings
 from sim.tables import ClipKind, FaceState, FaceTable, RequestTable
 from sim.tick import TickQueues
@@ -70,6 +71,23 @@ class SynthesisSystem(esper.Processor):
         self.next_seq = 0
         self.cache: dict[tuple, int] = {}
         self.clips_made = 0
+        self.lags = self._lag_patterns()
+        self.clips_lagged = 0
+
+    def _lag_patterns(self) -> np.ndarray | None:
+        """(P, R) per-region lags in clip frames (``sim.motion.lags``), None when off.
+
+        Drawn from a child of the world's rng (``spawn`` leaves the parent's stream
+        as it is), so switching lags on moves no other draw."""
+        region_of = getattr(self.clips, "landmark_regions", None)
+        fps = float(getattr(self.clips, "fps", 30.0))
+        max_lag = int(round(self.settings.region_lag * fps))
+        if region_of is None or max_lag < 1 or self.settings.lag_patterns < 2:
+            return None
+        self.region_of = np.asarray(region_of, np.int64)
+        n_regions = int(self.region_of.max()) + 1
+        (self.lag_rng,) = self.rng.spawn(1)
+        return lag_patterns(self.settings.lag_patterns, n_regions, max_lag, self.lag_rng)
 
     @property
     def pending(self) -> np.ndarray:
@@ -138,6 +156,10 @@ class SynthesisSystem(esper.Processor):
                 cid = cache[key] = self.store.add(clip.frames, clip.end_nodes, clip.label)
                 self.clips_made += 1
                 made += 1
+            # the k-th face to take this clip in the tick plays it with lag pattern k
+            n_slots = n_burst if burst else n_var
+            if self.lags is not None and k >= n_slots:
+                cid = self.lagged(key, cid, (k // n_slots) % len(self.lags))
             cids[i] = cid
         ok = cids >= 0
         rows = ready[ok]
@@ -158,6 +180,30 @@ class SynthesisSystem(esper.Processor):
         shown = rows[rq.kind[rows] != ClipKind.NEUTRAL]
         f.action[shown] = rq.action[shown]
         rq.kind[rows] = ClipKind.NONE
+
+    def lagged(self, key: tuple, cid: int, pattern: int) -> int:
+        """Clip id of clip ``cid`` (cache ``key``) in its version ``pattern`` (0: ``cid``).
+
+        An action clip first ends on other peaks of its label where the synthesiser
+        can do that (``repeak``: the same expression from another sample), then every
+        clip plays with lag pattern ``pattern``. Made from the stored frames (no
+        synthesis, outside the synthesis budget) and cached like any clip."""
+        if pattern == 0:
+            return cid
+        lag_key = (*key, "lag", pattern)
+        out = self.cache.get(lag_key)
+        if out is None:
+            st = self.store
+            frames = st.frames[st.offsets[cid] : st.offsets[cid] + st.lengths[cid]]
+            stored = st.clips[cid]
+            ends = stored.end_nodes
+            repeak = getattr(self.clips, "repeak", None)
+            if key[0] == ClipKind.ACTION and repeak is not None:
+                frames, ends = repeak(frames, ends, stored.label, self.lag_rng)
+            lagged = lag_clip(frames, self.region_of, self.lags[pattern])
+            out = self.cache[lag_key] = st.add(lagged, ends, stored.label)
+            self.clips_lagged += 1
+        return out
 
     def make(self, kind: int, label: str, start: dict[str, int]) -> Clip:
         variation = self.settings.variation

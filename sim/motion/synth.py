@@ -350,6 +350,65 @@ class Synthesizer:
         )
         return self._make(HINT, k, starts, targets, rng, variation, fraction=float(fraction))
 
+    def repeak(
+        self, frames: np.ndarray, end_nodes: Mapping[str, int], label: str, rng: np.random.Generator
+    ) -> tuple[np.ndarray, dict[str, int]]:
+        """Another version of a made clip that ends on other peaks of ``label``.
+
+        Each region's end node is swapped for one of its nearest other peaks of the
+        label (``Neighbours.peak_alternatives``; a region without one keeps its end),
+        and the region moves there along its own progress through the clip, as a peak
+        swap of variation does: the start is kept, the new peak is reached at the end.
+        A swap that would make a region of the clip peak before its end is not made.
+        Costs a few array operations per region, no walk, timing or smoothing: it is
+        how faces that share a clip in one tick (``SynthesisSystem``) get their own.
+
+        Parameters
+        ----------
+        frames : ndarray, shape (T, L, 2)
+            The clip (e.g. from the frame store); not changed.
+        end_nodes : region -> its end node.
+        label : the clip's label (a peak label; ``neutral`` returns the clip as is).
+        rng : the draws (one per region, in region order).
+
+        Returns
+        -------
+        frames : ndarray, shape (T, L, 2), float32, a new array
+        end_nodes : dict, region -> node
+        """
+        k = self._label(label)
+        ends = {r.name: int(end_nodes[r.name]) for r in self._regions}
+        out = np.array(frames, dtype=np.float32)
+        draws = rng.random(len(self._regions))
+        if k == LABELS.index(NEUTRAL) or out.shape[0] < 2:
+            return out, ends
+        t = out.shape[0]
+        for i, r in enumerate(self._regions):
+            alts = r.nbrs.peak_alternatives(ends[r.name], k)
+            if alts.size == 0:
+                continue
+            alt = int(alts[min(int(draws[i] * alts.size), alts.size - 1)])
+            d = out[:, r.lm] - out[0, r.lm]
+            e = d[-1]
+            ee = float((e * e).sum())
+            if ee > 1e-9:  # the share of the way done so far, as _build's progress
+                prog = np.maximum.accumulate(np.clip((d * e).sum(axis=(1, 2)) / ee, 0.0, 1.0))
+            else:  # a region that stays put moves with the clip's time
+                prog = np.linspace(0.0, 1.0, t, dtype=np.float32)
+            shift = r.disp[alt] - r.disp[ends[r.name]]
+            moved = out[:, r.lm] + prog[:, None, None].astype(np.float32) * shift
+            if self._peaks_early_region(moved, r) and not self._peaks_early_region(out[:, r.lm], r):
+                continue  # it would peak early and come back
+            out[:, r.lm] = moved
+            ends[r.name] = alt
+        return self._cap_speed(None, out), ends
+
+    def _peaks_early_region(self, frames: np.ndarray, r: _Region) -> bool:
+        """Region frames (T, Lr, 2) peak (mean distance from neutral) before the slack."""
+        m = np.sqrt(((frames - self.neutral[r.lm]) ** 2).sum(-1)).mean(axis=1)
+        f = int(peak_frames(m[:, None])[0])
+        return 0 <= f < frames.shape[0] - 1 - PEAK_SLACK
+
     def cache_clear(self) -> None:
         """Forget the cached base clips and smoothed regions (shortest-path trees stay)."""
         self._cache.clear()
@@ -813,7 +872,7 @@ class Synthesizer:
             paths[r.name] = base.paths[i]
         return frames
 
-    def _cap_speed(self, base: _Base, frames: np.ndarray) -> np.ndarray:
+    def _cap_speed(self, base: _Base | None, frames: np.ndarray) -> np.ndarray:
         """Stage 5: a short draw (or a swap) must not move a landmark faster than
         ``max_speed``: stretch the clip in time if so (a base path faster than that,
         e.g. a jump between two peaks, is slowed too: no clip the crowd plays outruns

@@ -18,7 +18,9 @@ from sim.limits import (
     MAX_BURST_VARIANTS,
     MAX_CHARACTERS,
     MAX_EVENTS,
+    MAX_LAG_PATTERNS,
     MAX_MINDMAPS,
+    MAX_REGION_LAG,
     MAX_TICK_RATE,
     MAX_TICKS,
 )
@@ -311,12 +313,26 @@ class _Reader:
             max_clips_per_tick=f.int("max_clips_per_tick", d.max_clips_per_tick, min=1),
             variants=f.int("variants", d.variants, min=1),
             burst_variants=f.int("burst_variants", d.burst_variants, min=1),
+            region_lag=f.time("region_lag", d.region_lag, tick_rate=self.tick_rate),
+            lag_patterns=f.int("lag_patterns", d.lag_patterns, min=1),
         )
         if out.burst_variants > MAX_BURST_VARIANTS:
             raise f.fail(
                 "burst_variants",
                 f"burst_variants: expected an integer <= {MAX_BURST_VARIANTS}, "
                 f"got {out.burst_variants}",
+            )
+        if not 0.0 <= out.region_lag <= MAX_REGION_LAG:
+            raise f.fail(
+                "region_lag",
+                f"region_lag: expected a time from 0 to {MAX_REGION_LAG:g}s, "
+                f"got {out.region_lag:g}s",
+            )
+        if out.lag_patterns > MAX_LAG_PATTERNS:
+            raise f.fail(
+                "lag_patterns",
+                f"lag_patterns: expected an integer <= {MAX_LAG_PATTERNS}, "
+                f"got {out.lag_patterns}",
             )
         f.done()
         return out

@@ -147,6 +147,8 @@ class FaceSettings:
     max_clips_per_tick: int = 64  # extra requests wait for the next tick
     variants: int = 4  # distinct clips cached per (label, start nodes)
     burst_variants: int = 64  # ... when many faces ask for it in one tick
+    region_lag: float = 0.2  # s: most a region of a face starts after the others (0: off)
+    lag_patterns: int = 16  # lag patterns the faces sharing a clip in one tick take in turn
 
 
 @dataclass(slots=True)
