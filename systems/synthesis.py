@@ -10,7 +10,7 @@ import numpy as np
 
 from sim.data.labels import LABELS
 from sim.frames import FrameStore
-from sim.motion.lags import lag_clip, lag_patterns
+from sim.motion.lags import RegionLags, lag_patterns
 from sim.scene.schema import FaceSettings
 from sim.tables import ClipKind, FaceState, FaceTable, RequestTable
 from sim.tick import TickQueues
@@ -74,7 +74,7 @@ class SynthesisSystem(esper.Processor):
         self.lags = self._lag_patterns()
         self.clips_lagged = 0
 
-    def _lag_patterns(self) -> np.ndarray | None:
+    def _lag_patterns(self) -> RegionLags | None:
         """(P, R) per-region lags in clip frames (``sim.motion.lags``), None when off.
 
         Drawn from a child of the world's rng (``spawn`` leaves the parent's stream
@@ -84,10 +84,11 @@ class SynthesisSystem(esper.Processor):
         max_lag = int(round(self.settings.region_lag * fps))
         if region_of is None or max_lag < 1 or self.settings.lag_patterns < 2:
             return None
-        self.region_of = np.asarray(region_of, np.int64)
-        n_regions = int(self.region_of.max()) + 1
+        region_of = np.asarray(region_of, np.int64)
+        n_regions = int(region_of.max()) + 1
         (self.lag_rng,) = self.rng.spawn(1)
-        return lag_patterns(self.settings.lag_patterns, n_regions, max_lag, self.lag_rng)
+        patterns = lag_patterns(self.settings.lag_patterns, n_regions, max_lag, self.lag_rng)
+        return RegionLags(patterns, region_of)
 
     @property
     def pending(self) -> np.ndarray:
@@ -200,7 +201,7 @@ class SynthesisSystem(esper.Processor):
             repeak = getattr(self.clips, "repeak", None)
             if key[0] == ClipKind.ACTION and repeak is not None:
                 frames, ends = repeak(frames, ends, stored.label, self.lag_rng)
-            lagged = lag_clip(frames, self.region_of, self.lags[pattern])
+            lagged = self.lags.apply(frames, pattern)
             out = self.cache[lag_key] = st.add(lagged, ends, stored.label)
             self.clips_lagged += 1
         return out

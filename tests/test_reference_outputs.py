@@ -8,6 +8,12 @@ older code under the same key and give other bytes: the test owns its cache.)
 Changed deliberately by issue 11's burst variants (faces served the same request in one
 tick take the clip variants in turn, then burst variants); with main's
 ``systems/synthesis.py`` the tree gives main's bytes (7ea109e4... / b1e75f13...).
+Changed deliberately again by issue 11's per-region lags (``face.region_lag``): faces
+that share a clip in one tick play their own version of it (other peaks of the label,
+regions setting off apart), so those faces end on other nodes, their next clips start
+there and more clips are made from the world's rng, whose later draws (action
+tie-breaks) move: the events change too. With ``face: {region_lag: 0}`` the tree gives
+the bytes before it (6e3e1a20... / 5b05c7d8...).
 """
 
 from __future__ import annotations
@@ -22,8 +28,8 @@ from fakes import graph_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAZA_SHA256 = {
-    "tracks.npz": "6e3e1a204a514dca0e87ab06a00791778aebcc4cb6e87a7a8dec2c5320b5feca",
-    "events.jsonl": "5b05c7d8caac36561507cbcf7fdacdf7a0ddd01fa2bd19b45357a9885b7d9f9d",
+    "tracks.npz": "5445192c6c76daab293af4d6f0a6a0986b76311eff73f4dab52dde97adaf98ff",
+    "events.jsonl": "953046451b818cfb99bb9bd7dc0003591b99e7593b9fd8daa99238328d86b75a",
 }
 
 

@@ -1,17 +1,21 @@
-"""Per-region lags: one clip played with its facial regions a few frames apart.
+"""Per-region lags: one clip played with its facial regions starting a few frames apart.
 
 Faces that take the same clip in one tick (a burst, or two faces sharing a bank
 variant) differ by their latency and time warp only, and two faces whose start delay
-and speed nearly cancel move alike. A *lag pattern* delays each region's playback of
-a clip by a few whole frames (each region holds its first frame meanwhile, and those
-that finish first hold their last), so the k-th face to share a clip in a tick plays
-it with the k-th pattern: the same expression, with the mouth, brows and eyes moving
-at their own moments, as they do in real faces. Deriving a lagged clip is a gather of
-the stored clip's frames (no synthesis), and the ends are unchanged: a lagged clip
-starts at its clip's first pose and ends at its last, on the same end nodes.
+and speed nearly cancel move alike. A *lag pattern* starts each region of a clip a
+few frames late (it holds its first pose meanwhile) and lets it catch up, so that
+every region still reaches its end pose on the clip's last frame: region peaks stay
+together (paper sec. 5, step 3) and the clip keeps its length, so what the crowd does
+and when (clip ends, chains, returns) is unchanged; only how each face moves is its
+own. The k-th face to share a clip in a tick plays it with the k-th pattern: the same
+expression, with the mouth, brows and eyes setting off at their own moments, as in
+real faces. A lagged clip is an interpolation of the stored clip's frames (no
+synthesis) with both ends exactly the clip's.
 """
 
 from __future__ import annotations
+
+from collections import OrderedDict
 
 import numpy as np
 
@@ -43,28 +47,82 @@ def lag_patterns(
     return out
 
 
-def lagged_index(n_frames: int, region_of: np.ndarray, lags: np.ndarray) -> np.ndarray:
-    """Source frame of every (frame, landmark) of a lagged clip, (n_frames + max lag, L).
+def lagged_times(n_frames: int, lags: np.ndarray) -> np.ndarray:
+    """Source time (frames) of each region at each frame of a lagged clip, (T, R) float64.
 
-    Parameters
-    ----------
-    n_frames : int
-        Frames of the clip (>= 1).
-    region_of : ndarray, shape (L,), int
-        Region of each landmark; -1 for landmarks outside every region (never lagged).
-    lags : ndarray, shape (R,), int
-        The pattern: frames each region starts late.
+    Region r holds frame 0 for ``lags[r]`` frames (at most half the clip), then plays
+    the whole clip in the frames left: ``s = (t - lag) * (T - 1) / (T - 1 - lag)``.
     """
-    lag = np.where(region_of >= 0, lags[np.maximum(region_of, 0)], 0)  # (L,)
-    t = np.arange(n_frames + int(lags.max(initial=0)))[:, None]
-    return np.clip(t - lag[None, :], 0, n_frames - 1)
+    span = n_frames - 1
+    lag = np.minimum(np.asarray(lags, np.float64), span // 2)  # (R,)
+    t = np.arange(n_frames, dtype=np.float64)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (t - lag) * (span / np.maximum(span - lag, 1.0))
+    return np.clip(s, 0.0, float(span))
 
 
 def lag_clip(frames: np.ndarray, region_of: np.ndarray, lags: np.ndarray) -> np.ndarray:
-    """``frames`` (T, L, 2) with each region's playback ``lags`` frames late.
+    """``frames`` (T, L, 2) with each region starting ``lags`` (R,) frames late.
 
-    Returns a new (T + max(lags), L, 2) array of the same dtype: frame 0 is
-    ``frames[0]`` and the last frame is ``frames[-1]``, exactly.
+    ``region_of`` (L,): each landmark's region, -1 outside every region (never lagged).
+    Returns a new float32 (T, L, 2) array, linearly interpolated between frames, whose
+    first and last frames are exactly ``frames[0]`` and ``frames[-1]``.
     """
-    idx = lagged_index(frames.shape[0], region_of, lags)
-    return frames[idx, np.arange(frames.shape[1])[None, :]]
+    n = frames.shape[0]
+    out = np.array(frames, dtype=np.float32)
+    if n < 3 or not np.any(lags):
+        return out
+    return _interpolate(out, *_lag_index(n, region_of, lags))
+
+
+def _lag_index(n: int, region_of: np.ndarray, lags: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``lag_clip``'s flat source indices (T, L) into (T * L) rows and weights (T, L, 1)."""
+    s = lagged_times(n, lags)  # (T, R)
+    at = s[:, np.maximum(region_of, 0)]  # (T, L)
+    at[:, region_of < 0] = np.arange(n, dtype=np.float64)[:, None]
+    i0 = np.minimum(at.astype(np.int64), n - 2)
+    w = (at - i0).astype(np.float32)[..., None]
+    flat0 = i0 * len(region_of) + np.arange(len(region_of))
+    return flat0, flat0 + len(region_of), w
+
+
+def _interpolate(out: np.ndarray, flat0: np.ndarray, flat1: np.ndarray, w: np.ndarray):
+    rows = out.reshape(-1, 2)
+    a = rows[flat0]
+    res = a + (rows[flat1] - a) * w
+    res[0], res[-1] = out[0], out[-1]
+    return res
+
+
+class RegionLags:
+    """Lag patterns (P, R) and the regions of the landmarks (L,) they apply to.
+
+    ``apply`` is ``lag_clip`` with each (clip length, pattern)'s indices and weights
+    kept (least recently used dropped first): a burst lags clips of a few lengths.
+    """
+
+    CACHE = 256
+
+    def __init__(self, patterns: np.ndarray, region_of: np.ndarray) -> None:
+        self.patterns = np.asarray(patterns, np.int64)
+        self.region_of = np.asarray(region_of, np.int64)
+        self._index: OrderedDict[tuple[int, int], tuple[np.ndarray, ...]] = OrderedDict()
+
+    def __len__(self) -> int:
+        return len(self.patterns)
+
+    def apply(self, frames: np.ndarray, pattern: int) -> np.ndarray:
+        """``frames`` (T, L, 2) played with pattern ``pattern``: a new float32 array."""
+        n, lags = frames.shape[0], self.patterns[pattern]
+        out = np.array(frames, dtype=np.float32)
+        if n < 3 or not lags.any():
+            return out
+        key = (n, pattern)
+        index = self._index.get(key)
+        if index is None:
+            index = self._index[key] = _lag_index(n, self.region_of, lags)
+            if len(self._index) > self.CACHE:
+                self._index.popitem(last=False)
+        else:
+            self._index.move_to_end(key)
+        return _interpolate(out, *index)

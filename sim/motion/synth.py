@@ -217,6 +217,7 @@ class Synthesizer:
         # progress); an outside landmark's shift is 0, so any column does
         self._region_of = np.argmax(self._region_mean > 0, axis=1)
         self._overlap = bool((np.count_nonzero(self._region_mean, axis=1) > 1).any())
+        self._region_mask = (self._region_mean > 0).astype(np.float32)  # (L, R) 0/1
         self._cache: OrderedDict[tuple, _Base] = OrderedDict()
         # (region, walk, length, hint turn, sigmoid) -> smoothed (T, Lr, 2) frames
         self._smoothed: OrderedDict[tuple, np.ndarray] = OrderedDict()
@@ -360,8 +361,9 @@ class Synthesizer:
         and the region moves there along its own progress through the clip, as a peak
         swap of variation does: the start is kept, the new peak is reached at the end.
         A swap that would make a region of the clip peak before its end is not made.
-        Costs a few array operations per region, no walk, timing or smoothing: it is
-        how faces that share a clip in one tick (``SynthesisSystem``) get their own.
+        The clip keeps its length (what the crowd does, and when, is unchanged). Costs
+        a few array operations per region, no walk, timing or smoothing: it is how
+        faces that share a clip in one tick (``SynthesisSystem``) get their own.
 
         Parameters
         ----------
@@ -379,35 +381,40 @@ class Synthesizer:
         k = self._label(label)
         ends = {r.name: int(end_nodes[r.name]) for r in self._regions}
         out = np.array(frames, dtype=np.float32)
-        draws = rng.random(len(self._regions))
-        if k == LABELS.index(NEUTRAL) or out.shape[0] < 2:
+        draws = rng.random(len(self._regions)).tolist()
+        if k == LABELS.index(NEUTRAL) or out.shape[0] < 2 or self._overlap:
             return out, ends
-        t = out.shape[0]
+        shift = np.zeros(out.shape[1:], np.float32)  # (L, 2): each region's peak change
+        alts = {}
         for i, r in enumerate(self._regions):
-            alts = r.nbrs.peak_alternatives(ends[r.name], k)
-            if alts.size == 0:
-                continue
-            alt = int(alts[min(int(draws[i] * alts.size), alts.size - 1)])
-            d = out[:, r.lm] - out[0, r.lm]
-            e = d[-1]
-            ee = float((e * e).sum())
-            if ee > 1e-9:  # the share of the way done so far, as _build's progress
-                prog = np.maximum.accumulate(np.clip((d * e).sum(axis=(1, 2)) / ee, 0.0, 1.0))
-            else:  # a region that stays put moves with the clip's time
-                prog = np.linspace(0.0, 1.0, t, dtype=np.float32)
-            shift = r.disp[alt] - r.disp[ends[r.name]]
-            moved = out[:, r.lm] + prog[:, None, None].astype(np.float32) * shift
-            if self._peaks_early_region(moved, r) and not self._peaks_early_region(out[:, r.lm], r):
-                continue  # it would peak early and come back
-            out[:, r.lm] = moved
-            ends[r.name] = alt
-        return self._cap_speed(None, out), ends
-
-    def _peaks_early_region(self, frames: np.ndarray, r: _Region) -> bool:
-        """Region frames (T, Lr, 2) peak (mean distance from neutral) before the slack."""
-        m = np.sqrt(((frames - self.neutral[r.lm]) ** 2).sum(-1)).mean(axis=1)
-        f = int(peak_frames(m[:, None])[0])
-        return 0 <= f < frames.shape[0] - 1 - PEAK_SLACK
+            cand = r.nbrs.peak_alternatives(ends[r.name], k)
+            if cand.size:
+                alt = int(cand[min(int(draws[i] * cand.size), cand.size - 1)])
+                shift[r.lm] = r.disp[alt] - r.disp[ends[r.name]]
+                alts[i] = alt
+        if not alts:
+            return out, ends
+        # each region's progress, 0 at the first frame .. 1 at the last (as _build's),
+        # all regions at once: per-landmark sums, then the (L, R) region indicator
+        d = out - out[0]
+        e = d[-1]
+        num = (d * e).sum(axis=-1) @ self._region_mask  # (T, R)
+        ee = (e * e).sum(axis=-1) @ self._region_mask  # (R,)
+        moving = ee > 1e-9
+        prog = np.clip(num / np.where(moving, ee, 1.0), 0.0, 1.0)
+        prog = np.maximum.accumulate(prog, axis=0)
+        # a region that stays put moves with the clip's time
+        prog[:, ~moving] = np.linspace(0.0, 1.0, out.shape[0], dtype=np.float32)[:, None]
+        moved = out + prog[:, self._region_of, None].astype(np.float32) * shift
+        # a swap that would make its region peak early (and come back) is not made
+        bad = self._peaks_early(moved, out.shape[0]) & ~self._peaks_early(out, out.shape[0])
+        for i, alt in alts.items():
+            r = self._regions[i]
+            if bad[i]:
+                moved[:, r.lm] = out[:, r.lm]
+            else:
+                ends[r.name] = alt
+        return moved, ends
 
     def cache_clear(self) -> None:
         """Forget the cached base clips and smoothed regions (shortest-path trees stay)."""
@@ -872,7 +879,7 @@ class Synthesizer:
             paths[r.name] = base.paths[i]
         return frames
 
-    def _cap_speed(self, base: _Base | None, frames: np.ndarray) -> np.ndarray:
+    def _cap_speed(self, base: _Base, frames: np.ndarray) -> np.ndarray:
         """Stage 5: a short draw (or a swap) must not move a landmark faster than
         ``max_speed``: stretch the clip in time if so (a base path faster than that,
         e.g. a jump between two peaks, is slowed too: no clip the crowd plays outruns

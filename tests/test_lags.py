@@ -1,0 +1,180 @@
+"""Per-region lags and re-peaked versions (issue 11, variety in time): faces that take
+one clip in the same tick each play their own version of it.
+
+The pure parts on numbers; ``Synthesizer.repeak`` on the builtin graphs; the rule
+through a scene and a world on the builtin graphs; bad values through the loader.
+"""
+
+from __future__ import annotations
+
+import textwrap
+
+import numpy as np
+import pytest
+
+from sim.assembly import build_world
+from sim.data.labels import LABELS
+from sim.errors import SceneError
+from sim.motion.lags import RegionLags, lag_clip, lag_patterns, lagged_times
+from sim.motion.synth import Synthesizer
+from sim.scene import load_scene
+
+
+def test_lag_patterns_start_one_region_at_once_and_one_at_the_most():
+    lags = lag_patterns(16, 5, 6, np.random.default_rng(0))
+    assert lags.shape == (16, 5) and lags.dtype == np.int64
+    assert (lags[0] == 0).all()  # pattern 0: the clip as made
+    assert (lags[1:].min(axis=1) == 0).all() and (lags[1:].max(axis=1) >= 1).all()
+    assert lags.max() <= 6
+    assert np.array_equal(lags, lag_patterns(16, 5, 6, np.random.default_rng(0)))
+    assert (lag_patterns(4, 5, 0, np.random.default_rng(0)) == 0).all()
+    with pytest.raises(ValueError, match="n_patterns >= 1"):
+        lag_patterns(0, 5, 3, np.random.default_rng(0))
+
+
+def test_a_lagged_region_starts_late_and_catches_up_by_the_last_frame():
+    t, region_of = 5, np.array([0, 0, 1, -1])  # two regions and one landmark outside
+    frames = np.arange(t * 4 * 2, dtype=np.float32).reshape(t, 4, 2)
+    out = lag_clip(frames, region_of, np.array([0, 2]))
+    assert out.shape == frames.shape and out.dtype == np.float32
+    np.testing.assert_array_equal(out[0], frames[0])
+    np.testing.assert_array_equal(out[-1], frames[-1])
+    np.testing.assert_array_equal(out[:, :2], frames[:, :2])  # region 0: on time
+    np.testing.assert_array_equal(out[:, 3], frames[:, 3])  # outside every region
+    # region 1 holds 2 frames, then plays the clip in the 2 frames left
+    np.testing.assert_array_equal(out[:, 2], frames[[0, 0, 0, 2, 4], 2])
+    # between frames: a lag of 1 on 5 frames plays at 4/3 speed
+    np.testing.assert_allclose(lagged_times(5, np.array([1]))[:, 0], [0, 0, 4 / 3, 8 / 3, 4])
+    np.testing.assert_array_equal(lag_clip(frames, region_of, np.array([0, 0])), frames)
+
+
+def test_repeak_keeps_the_start_and_ends_on_other_peaks_of_the_label(builtin_graphs):
+    synth = Synthesizer(builtin_graphs)
+    clip = synth.clip("happiness", np.random.default_rng(1))
+    frames, ends = synth.repeak(clip.frames, clip.end_nodes, "happiness", np.random.default_rng(2))
+    np.testing.assert_array_equal(frames[0], clip.frames[0])
+    happy = LABELS.index("happiness")
+    moved = 0
+    for name, g in builtin_graphs.regions.items():
+        node = ends[name]
+        moved += node != clip.end_nodes[name]
+        if node != clip.end_nodes[name]:
+            assert g.peak[node, happy]
+            lm = np.asarray(g.landmarks)
+            # the region ends on its new peak's pose, as every clip ends on its nodes'
+            np.testing.assert_allclose(
+                frames[-1][lm] - frames[-1][lm].mean(0),
+                (synth.neutral[lm] + g.disp[node]) - (synth.neutral[lm] + g.disp[node]).mean(0),
+                atol=1e-3,
+            )
+    assert moved >= 2
+    same, _ = synth.repeak(clip.frames, clip.end_nodes, "happiness", np.random.default_rng(2))
+    np.testing.assert_array_equal(same, frames)  # the draws come from the caller's rng
+    back, ends0 = synth.repeak(clip.frames, clip.end_nodes, "neutral", np.random.default_rng(2))
+    np.testing.assert_array_equal(back, clip.frames)
+    assert ends0 == clip.end_nodes
+
+
+SCENE = """\
+seed: {seed}
+tick_rate: 10
+duration: 3s
+face: {{hold: 200ms, variants: 2, burst_variants: 2{extra}}}
+mindmaps:
+  folk:
+    stimuli:
+      gift: {{happiness: 0.9}}
+    actions:
+      smile: {{label: happiness, emotion: happiness, weight: 0.9}}
+crowds:
+  - name: folk
+    count: 24
+    mindmap: folk
+    layout: grid
+    center: [0, 0]
+    size: [30, 30]
+    personality: {{happiness: 0.2}}
+"""
+
+
+def _world(tmp_path, builtin_graphs, *, seed=3, extra=""):
+    path = tmp_path / "lags.yaml"
+    path.write_text(textwrap.dedent(SCENE.format(seed=seed, extra=extra)))
+    return build_world(load_scene(path), graphs=builtin_graphs)
+
+
+def _react(world, ticks=12):
+    """The clips 24 faces took for one stimulus, and their poses over ``ticks`` ticks."""
+    for row in range(len(world.names)):
+        world.send_stimulus(row, "gift")
+    world.step()
+    cid = world.tables.face.clip_id.copy()
+    poses = []
+    for _ in range(ticks):
+        world.step()
+        poses.append(world.poses.copy())
+    return cid, np.stack(poses, 1)
+
+
+def test_faces_that_share_a_clip_in_a_tick_each_play_their_own_version(tmp_path, builtin_graphs):
+    world = _world(tmp_path, builtin_graphs)
+    try:
+        cid, poses = _react(world)
+        store = world.store
+        # 24 faces, 2 variants: without lags they would share 2 clips; with 16 lag
+        # patterns every face has a clip of its own
+        assert len(set(cid.tolist())) == 24
+        assert world.systems["synthesis"].clips_lagged == 22
+        # a version keeps its clip's length: what the crowd does, and when, is unchanged
+        assert len(set(store.lengths[cid].tolist())) <= 2
+    finally:
+        world.close()
+    again = _world(tmp_path, builtin_graphs)
+    try:
+        cid2, poses2 = _react(again)
+    finally:
+        again.close()
+    assert np.array_equal(cid, cid2) and np.array_equal(poses, poses2)  # same seed
+    other = _world(tmp_path, builtin_graphs, seed=4)
+    try:
+        _, poses3 = _react(other)
+    finally:
+        other.close()
+    assert not np.array_equal(poses, poses3)
+
+
+def test_region_lag_0_switches_lags_off(tmp_path, builtin_graphs):
+    world = _world(tmp_path, builtin_graphs, extra=", region_lag: 0")
+    try:
+        cid, _ = _react(world, ticks=1)
+        assert len(set(cid.tolist())) == 2  # the two variants, shared
+        assert world.systems["synthesis"].clips_lagged == 0
+    finally:
+        world.close()
+
+
+@pytest.mark.parametrize(
+    "extra,expected",
+    [
+        (", region_lag: 2s", r"region_lag: expected a time from 0 to 1s, got 2s"),
+        (", region_lag: often", "region_lag"),
+        (", lag_patterns: 0", r"lag_patterns: expected an integer >= 1"),
+        (", lag_patterns: 1000", r"lag_patterns: expected an integer <= 256"),
+    ],
+)
+def test_bad_lag_values_name_the_line(tmp_path, extra, expected):
+    path = tmp_path / "bad.yaml"
+    path.write_text(textwrap.dedent(SCENE.format(seed=1, extra=extra)))
+    with pytest.raises(SceneError, match=rf"bad.yaml:4:\d+: .*{expected}"):
+        load_scene(path)
+
+
+def test_region_lags_apply_is_lag_clip_with_its_indices_kept():
+    rng = np.random.default_rng(5)
+    region_of = np.array([0, 0, 1, 2, -1, 2])
+    lags = RegionLags(lag_patterns(8, 3, 4, rng), region_of)
+    for n in (2, 3, 9, 9, 30):
+        frames = rng.normal(size=(n, 6, 2)).astype(np.float32)
+        for p in range(len(lags)):
+            want = lag_clip(frames, region_of, lags.patterns[p])
+            np.testing.assert_array_equal(lags.apply(frames, p), want)
