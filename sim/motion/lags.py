@@ -10,7 +10,9 @@ and when (clip ends, chains, returns) is unchanged; only how each face moves is 
 own. The k-th face to share a clip in a tick plays it with the k-th pattern: the same
 expression, with the mouth, brows and eyes setting off at their own moments, as in
 real faces. A lagged clip is an interpolation of the stored clip's frames (no
-synthesis) with both ends exactly the clip's.
+synthesis) with both ends exactly the clip's. ``SynthesisSystem`` gives an action clip
+other peaks of its label first (``Synthesizer.repeak``): together they are the
+*versions* of a clip that faces sharing it in one tick play.
 """
 
 from __future__ import annotations
@@ -26,9 +28,9 @@ def lag_patterns(
     """(n_patterns, n_regions) int64 lags in frames, ``0 .. max_lag``.
 
     Pattern 0 is no lag (the clip as made). In every other pattern the least lagged
-    region starts at once (a common delay is the face's latency, not a lag) and at
-    least one region starts ``max_lag`` frames after it, so patterns differ by whole
-    frames where it shows. Drawn from ``rng`` (the caller hands its own stream).
+    region starts at once (a common delay is the face's latency, not a lag) and some
+    region starts later (a draw of equal lags gets one region at ``max_lag``). Drawn
+    from ``rng`` (the caller hands its own stream).
     """
     if n_patterns < 1 or n_regions < 1 or max_lag < 0:
         raise ValueError(
@@ -56,8 +58,7 @@ def lagged_times(n_frames: int, lags: np.ndarray) -> np.ndarray:
     span = n_frames - 1
     lag = np.minimum(np.asarray(lags, np.float64), span // 2)  # (R,)
     t = np.arange(n_frames, dtype=np.float64)[:, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = (t - lag) * (span / np.maximum(span - lag, 1.0))
+    s = (t - lag) * (span / np.maximum(span - lag, 1.0))
     return np.clip(s, 0.0, float(span))
 
 
