@@ -77,6 +77,8 @@ def _distinct(quick: bool) -> list[Record]:
                 frames.append(world.poses - world.face.neutral)
         reacted = int((world.tables.face.action >= 0).sum())
         scale = FACE_PX / np.ptp(world.face.neutral[:, :, 1], axis=1)  # (n,)
+        synthesis = world.systems["synthesis"]
+        made = {"clips": synthesis.clips_made, "versions": synthesis.clips_lagged}
     finally:
         world.close()
     tracks = np.stack(frames, 1) * scale[:, None, None, None]  # (n, T, L, 2)
@@ -84,6 +86,7 @@ def _distinct(quick: bool) -> list[Record]:
     nearest = nearest_rms(tracks.reshape(n, -1))
     count = int((nearest >= DISTINCT_PX).sum())
     detail = {"characters": n, "reacting": reacted, "frames": len(frames), "px": DISTINCT_PX}
+    detail |= made  # clips synthesised, and versions of them (``sim/motion/lags.py``)
     detail |= {"nearest_min_px": round(float(nearest.min()), 3)}
     detail |= {"nearest_median_px": round(float(np.median(nearest)), 3)}
     return [Record("distinct_tracks_1k", count, "tracks", 1000, "higher", detail)]
