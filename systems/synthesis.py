@@ -88,7 +88,11 @@ class SynthesisSystem(esper.Processor):
         n_regions = int(region_of.max()) + 1
         (self.lag_rng,) = self.rng.spawn(1)
         patterns = lag_patterns(self.settings.lag_patterns, n_regions, max_lag, self.lag_rng)
-        return RegionLags(patterns, region_of)
+        # px per clip frame: the synthesiser's cap on landmark speed
+        cap = getattr(self.clips, "max_speed", None)
+        if cap is not None:
+            cap = cap * float(getattr(self.clips, "db_fps", fps)) / fps
+        return RegionLags(patterns, region_of, cap)
 
     @property
     def pending(self) -> np.ndarray:

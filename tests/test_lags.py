@@ -15,7 +15,7 @@ import pytest
 from sim.assembly import build_world
 from sim.data.labels import LABELS
 from sim.errors import SceneError
-from sim.motion.lags import RegionLags, lag_clip, lag_patterns, lagged_times
+from sim.motion.lags import RegionLags, lag_clip, lag_patterns, lagged_times, speed_bounded
 from sim.motion.synth import Synthesizer
 from sim.scene import load_scene
 
@@ -178,3 +178,30 @@ def test_region_lags_apply_is_lag_clip_with_its_indices_kept():
         for p in range(len(lags)):
             want = lag_clip(frames, region_of, lags.patterns[p])
             np.testing.assert_array_equal(lags.apply(frames, p), want)
+
+
+def test_lags_are_cut_so_that_catching_up_never_outruns_the_speed_cap():
+    # 4 px over 4 frames (1 px/frame): a lag of 2 would double the speed
+    assert speed_bounded(np.array([2, 2]), np.array([1.0, 0.0]), 5, 1.5).tolist() == [1, 2]
+    assert speed_bounded(np.array([3]), np.array([2.0]), 5, 1.5).tolist() == [0]
+    frames = np.zeros((5, 2, 2), np.float32)
+    frames[:, :, 0] = np.arange(5, dtype=np.float32)[:, None]  # both landmarks 1 px/frame
+    lags = RegionLags(np.array([[0, 0], [0, 2]]), np.array([0, 1]), cap=1.5)
+    out = lags.apply(frames, 1)
+    speed = np.abs(np.diff(out[:, 1, 0]))
+    assert speed.max() <= 1.5 and speed.max() > 1.0  # lagged by 1 frame, not 2
+    np.testing.assert_array_equal(out[[0, -1]], frames[[0, -1]])
+
+
+def test_versions_stay_under_the_synthesisers_speed_cap(builtin_graphs):
+    synth = Synthesizer(builtin_graphs)
+    rng = np.random.default_rng(3)
+    lags = RegionLags(
+        lag_patterns(16, 5, 6, np.random.default_rng(4)), synth.landmark_regions, synth.max_speed
+    )
+    for i in range(40):
+        clip = synth.clip(("happiness", "fear", "surprise", "anger")[i % 4], rng)
+        frames, _ = synth.repeak(clip.frames, clip.end_nodes, clip.label, rng)
+        version = lags.apply(frames, 1 + i % 15)
+        step = np.sqrt((np.diff(version, axis=0) ** 2).sum(-1)).max()
+        assert step <= synth.max_speed * 1.0001

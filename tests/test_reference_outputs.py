@@ -28,8 +28,8 @@ from fakes import graph_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAZA_SHA256 = {
-    "tracks.npz": "5445192c6c76daab293af4d6f0a6a0986b76311eff73f4dab52dde97adaf98ff",
-    "events.jsonl": "953046451b818cfb99bb9bd7dc0003591b99e7593b9fd8daa99238328d86b75a",
+    "tracks.npz": "097849407d9b4abbcbb32089313dd6c48db556c0cbf418b9b524af0b00cede4d",
+    "events.jsonl": "899963440ca429517adcdbdeda8192863298a5407f6b2aac7b2d3b439480be30",
 }
 
 

@@ -95,19 +95,38 @@ def _interpolate(out: np.ndarray, flat0: np.ndarray, flat1: np.ndarray, w: np.nd
     return res
 
 
+def speed_bounded(lags: np.ndarray, speeds: np.ndarray, n_frames: int, cap: float) -> np.ndarray:
+    """``lags`` (R,) cut so that no region's catch-up outruns ``cap``.
+
+    A region lagged by ``l`` frames plays ``T - 1`` frames of motion in ``T - 1 - l``,
+    so its fastest landmark, ``speeds`` (R,) px/frame, becomes ``speed * (T - 1) /
+    (T - 1 - l)``; the lag is cut to keep that at or under ``cap`` (0 for a region
+    already at the cap)."""
+    span = n_frames - 1
+    room = np.floor(span * (1.0 - np.asarray(speeds, np.float64) / cap))
+    return np.minimum(lags, np.maximum(room, 0.0).astype(np.int64))
+
+
 class RegionLags:
     """Lag patterns (P, R) and the regions of the landmarks (L,) they apply to.
 
-    ``apply`` is ``lag_clip`` with each (clip length, pattern)'s indices and weights
-    kept (least recently used dropped first): a burst lags clips of a few lengths.
+    ``apply`` is ``lag_clip`` with each (clip length, lags)'s indices and weights kept
+    (least recently used dropped first): a burst lags clips of a few lengths. With a
+    speed ``cap`` (px/frame), the lags are cut so that no region moves faster than it
+    (``speed_bounded``): catching up must not outrun the fastest motion recorded.
     """
 
     CACHE = 256
 
-    def __init__(self, patterns: np.ndarray, region_of: np.ndarray) -> None:
+    def __init__(
+        self, patterns: np.ndarray, region_of: np.ndarray, cap: float | None = None
+    ) -> None:
         self.patterns = np.asarray(patterns, np.int64)
         self.region_of = np.asarray(region_of, np.int64)
-        self._index: OrderedDict[tuple[int, int], tuple[np.ndarray, ...]] = OrderedDict()
+        self.cap = cap
+        n_regions = self.patterns.shape[1]
+        self._members = [np.flatnonzero(self.region_of == r) for r in range(n_regions)]
+        self._index: OrderedDict[tuple, tuple[np.ndarray, ...]] = OrderedDict()
 
     def __len__(self) -> int:
         return len(self.patterns)
@@ -118,7 +137,14 @@ class RegionLags:
         out = np.array(frames, dtype=np.float32)
         if n < 3 or not lags.any():
             return out
-        key = (n, pattern)
+        if self.cap is not None:
+            d = out[1:] - out[:-1]
+            sq = (d * d).sum(axis=-1)  # (T - 1, L)
+            fastest = np.sqrt([sq[:, m].max() if m.size else 0.0 for m in self._members])
+            lags = speed_bounded(lags, fastest, n, self.cap)
+            if not lags.any():
+                return out
+        key = (n, lags.tobytes())
         index = self._index.get(key)
         if index is None:
             index = self._index[key] = _lag_index(n, self.region_of, lags)

@@ -360,7 +360,8 @@ class Synthesizer:
         label (``Neighbours.peak_alternatives``; a region without one keeps its end),
         and the region moves there along its own progress through the clip, as a peak
         swap of variation does: the start is kept, the new peak is reached at the end.
-        A swap that would make a region of the clip peak before its end is not made.
+        A swap that would make a region of the clip peak before its end, or move
+        faster than ``max_speed``, is not made.
         The clip keeps its length (what the crowd does, and when, is unchanged). Costs
         a few array operations per region, no walk, timing or smoothing: it is how
         faces that share a clip in one tick (``SynthesisSystem``) get their own.
@@ -406,8 +407,12 @@ class Synthesizer:
         # a region that stays put moves with the clip's time
         prog[:, ~moving] = np.linspace(0.0, 1.0, out.shape[0], dtype=np.float32)[:, None]
         moved = out + prog[:, self._region_of, None].astype(np.float32) * shift
-        # a swap that would make its region peak early (and come back) is not made
+        # a swap that would make its region peak early (and come back), or move faster
+        # than the speed cap (see _cap_speed), is not made
         bad = self._peaks_early(moved, out.shape[0]) & ~self._peaks_early(out, out.shape[0])
+        cap = self.max_speed * self.db_fps / self.fps
+        fast_new, fast_old = self._region_speeds(moved), self._region_speeds(out)
+        bad |= (fast_new > cap) & (fast_new > fast_old)
         for i, alt in alts.items():
             r = self._regions[i]
             if bad[i]:
@@ -415,6 +420,13 @@ class Synthesizer:
             else:
                 ends[r.name] = alt
         return moved, ends
+
+    def _region_speeds(self, frames: np.ndarray) -> np.ndarray:
+        """(R,) the fastest landmark speed of each region in (T, L, 2), px/frame."""
+        d = frames[1:] - frames[:-1]
+        sq = d[..., 0] * d[..., 0]
+        sq += d[..., 1] * d[..., 1]
+        return np.sqrt([float(sq[:, r.lm].max()) for r in self._regions])
 
     def cache_clear(self) -> None:
         """Forget the cached base clips and smoothed regions (shortest-path trees stay)."""
