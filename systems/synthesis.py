@@ -36,7 +36,8 @@ class SynthesisSystem(esper.Processor):
     variant): faces share ``face.variants`` clips per start, drawn with the seeded
     rng, stored once; faces served the same request in one tick take the variants in
     turn, and a group over twice ``face.variants`` then burst variants up to
-    ``face.burst_variants``. At most
+    ``face.burst_variants``; the second and later faces on one clip in a tick play
+    versions of it (``lagged``: other peaks, regions setting off apart). At most
     ``face.max_clips_per_tick`` new clips are synthesised per tick (cache hits are
     free); other requests wait, in order, for the next tick.
     """
@@ -75,10 +76,11 @@ class SynthesisSystem(esper.Processor):
         self.clips_lagged = 0
 
     def _lag_patterns(self) -> RegionLags | None:
-        """(P, R) per-region lags in clip frames (``sim.motion.lags``), None when off.
+        """The lag patterns (``sim.motion.lags``), None when ``face.region_lag`` is 0.
 
         Drawn from a child of the world's rng (``spawn`` leaves the parent's stream
-        as it is), so switching lags on moves no other draw."""
+        as it is), which also makes the versions' peak swaps: switching lags on moves
+        no draw of the world's rng by itself."""
         region_of = getattr(self.clips, "landmark_regions", None)
         fps = float(getattr(self.clips, "fps", 30.0))
         max_lag = int(round(self.settings.region_lag * fps))
