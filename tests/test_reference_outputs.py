@@ -1,16 +1,23 @@
 """The shipped plaza gives the reference bytes: speed work changes no behaviour.
 
 ``crowdface run scenes/plaza.yaml --render none`` on graphs built fresh (an empty
-``CROWDFACE_CACHE``, as on a new machine): the base of issue 15 (769ad58) and this tree
-give these bytes. tracks.npz is stored since issue 15's demo work (deflate saved 11% for
-a quarter of the demo's CPU): its bytes changed from 6e3e1a20... and its arrays did not,
-which ``TRACKS_ARRAYS_SHA256`` pins apart from the container. A deliberate change of
-behaviour (faces, database, synthesis) updates them and says why in its note. (A long-
-lived cache can hold graphs prepared by older code under the same key and give other
-bytes: the test owns its cache.) Changed deliberately by issue 11's burst variants
-(faces served the same request in one tick take the clip variants in turn, then burst
-variants); with main's ``systems/synthesis.py`` the tree gives main's bytes (7ea109e4...
-/ b1e75f13...).
+``CROWDFACE_CACHE``, as on a new machine): the base of issue 15 (769ad58) and this
+tree give these bytes. A deliberate change of behaviour (faces, database, synthesis)
+updates them and says why in its note. (A long-lived cache can hold graphs prepared by
+older code under the same key and give other bytes: the test owns its cache.)
+Changed deliberately by issue 11's burst variants (faces served the same request in one
+tick take the clip variants in turn, then burst variants); with main's
+``systems/synthesis.py`` the tree gives main's bytes (7ea109e4... / b1e75f13...).
+Changed deliberately again by issue 11's per-region lags (``face.region_lag``): faces
+that share a clip in one tick play their own version of it (other peaks of the label,
+regions setting off apart), so those faces end on other nodes, their next clips start
+there and more clips are made from the world's rng, whose later draws (action
+tie-breaks) move: the events change too. With ``face: {region_lag: 0}`` the tree gives
+the bytes before it (6e3e1a20... / 5b05c7d8...).
+tracks.npz is stored, not deflated, since issue 15's demo work (deflate saved 11% for a
+quarter of the demo's CPU): its bytes changed and its arrays did not
+(``TRACKS_ARRAYS_SHA256`` pins them apart from the container; main's deflated
+097849407d... holds the same arrays).
 """
 
 from __future__ import annotations
@@ -26,13 +33,13 @@ from fakes import graph_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAZA_SHA256 = {
-    "tracks.npz": "6f64e32d55af86958d6eedce36dd659c6e68d6174b99bee40c4be39f5eb0901c",
-    "events.jsonl": "5b05c7d8caac36561507cbcf7fdacdf7a0ddd01fa2bd19b45357a9885b7d9f9d",
+    "tracks.npz": "d24bcda4f732a2a2fef031312368856287b8e3b966ed1e84a46d765f8f3ee151",
+    "events.jsonl": "899963440ca429517adcdbdeda8192863298a5407f6b2aac7b2d3b439480be30",
 }
 
 #: The arrays of tracks.npz (key, dtype, shape and bytes of each, in order): the same
-#: for the deflated files of 769ad58..f5858b9 and the stored ones since.
-TRACKS_ARRAYS_SHA256 = "84d3f742975a61111bf674bcad1bd26ae246e693e466a8ae7856a793b586266a"
+#: for main's deflated file and the stored one since (before the lags, 84d3f742...).
+TRACKS_ARRAYS_SHA256 = "e52897229c45969f7d7ed12f3371ef1c355b559d9f3c9e0f474f4c5cfc8fa75a"
 
 
 def arrays_sha256(path: Path) -> str:
