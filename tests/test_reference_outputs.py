@@ -13,7 +13,7 @@ that share a clip in one tick play their own version of it (other peaks of the l
 regions setting off apart), so those faces end on other nodes, their next clips start
 there and more clips are made from the world's rng, whose later draws (action
 tie-breaks) move: the events change too. With ``face: {region_lag: 0}`` the tree gives
-the bytes before it (6e3e1a20... / 5b05c7d8...).
+the bytes before it (6e3e1a20... deflated, 6f64e32d... stored / 5b05c7d8...).
 tracks.npz is stored, not deflated, since issue 15's demo work (deflate saved 11% for a
 quarter of the demo's CPU): its bytes changed and its arrays did not
 (``TRACKS_ARRAYS_SHA256`` pins them apart from the container; main's deflated
