@@ -289,7 +289,8 @@ def _systems(
     chars, _, _, affs, knows, _ = by_row
     mindmaps = [scene.mindmaps[m] for m in layout.mindmaps]
     rate = None if t.life is None or not scene.life.timing else t.life.rate
-    poses = PlayingPoses(t.face, store, rate)  # one writer of the playing faces' poses
+    # writes the poses the tick leaves unwritten (playing faces, idle writes)
+    poses = PlayingPoses(t.face, store, rate, None if idle is None else (idle, t.idle))
     procs = {
         "events": EventSystem(scene.events, targets, sources, clock, queues),
         "perception": PerceptionSystem(
@@ -314,7 +315,8 @@ def _systems(
         ),
         "decay": DecaySystem(t.placement, t.mood, t.decay, t.face, clock, queues, actions),
         "synthesis": SynthesisSystem(
-            t.face, t.requests, store, clips, queues, rng, scene.face, t.appearance, t.life
+            t.face, t.requests, store, clips, queues, rng, scene.face, t.appearance, t.life,
+            poses,
         ),
         "playback": PlaybackSystem(
             t.face,

@@ -42,9 +42,14 @@ SHARED: dict[str, tuple[frozenset[str], str]] = {
         "a reaction sets its distance latency, synthesis spends it when the clip starts",
     ),
     "face.pose": (
-        frozenset({"idle", "playback", "recorder"}),
-        "disjoint rows: idle writes faces not playing a clip, playback those whose clip "
-        "ends; the poses of playing faces are written where they are read (the recorder)",
+        frozenset({"playback", "synthesis", "recorder", "bake_keyframes"}),
+        "the tick leaves poses unwritten (sim.face.play.PlayingPoses): playback writes "
+        "faces whose clip ends, synthesis the idle faces a clip starts from, readers "
+        "(the recorder, a bake's keyframes) the rest",
+    ),
+    "idle.stale": (
+        frozenset({"idle", "synthesis", "recorder", "bake_keyframes"}),
+        "idle marks the poses it leaves unwritten; whoever writes them clears the mark",
     ),
 }
 

@@ -1,4 +1,5 @@
-"""Recording systems of a bake's behaviour pass: they read the tables and never write them.
+"""Recording systems of a bake's behaviour pass: they read the tables and never change
+what they hold (a keyframe writes the idle poses the tick left unwritten, first).
 
 ``ScheduleRecorder`` runs between idle and playback (``systems/order.py``): by then this
 tick's clips are started and idle poses written, and playback, whose rule the face pass
@@ -16,6 +17,7 @@ import numpy as np
 
 from sim.bake.schedule import LIFE_FIELDS, ScheduleBuilder, keyframe_of
 from sim.face.life import LifeTable
+from sim.face.play import PlayingPoses
 from sim.face.table import AppearanceTable
 from sim.frames import FrameStore
 from sim.motion.idle import IdleState
@@ -106,8 +108,9 @@ class KeyframeRecorder(esper.Processor):
         {"face.pose", "face.offset", "face.cursor", "face.clip_id", "face.state"}
         | {"mood.mood", "idle.prev", "idle.cur", "appearance.amplitude"}
         | {"life.blink", "life.gaze", "life.head"}
+        | {f"idle.{c}" for c in ("pose_prev", "pose_cur", "pose_w", "stale")}
     )
-    WRITES: frozenset[str] = frozenset()
+    WRITES = frozenset({"face.pose", "idle.stale"})  # settles idle poses (``poses``)
 
     def __init__(
         self,
@@ -120,14 +123,18 @@ class KeyframeRecorder(esper.Processor):
         looks: AppearanceTable | None = None,
         life: LifeTable | None = None,
         schedule: ScheduleRecorder | None = None,
+        poses: PlayingPoses | None = None,
     ) -> None:
         self.face, self.mood, self.idle, self.clock = face, mood, idle, clock
+        self.poses = poses  # writes the idle poses the tick left unwritten
         self.every, self.sink = every, sink
         self.looks, self.life, self.schedule = looks, life, schedule
 
     def snapshot(self) -> dict[str, np.ndarray]:
         """The face state before the next tick (keyframe columns)."""
         f, s = self.face, self.idle
+        if self.poses is not None:  # idle faces exact; playing faces' rows stay stale
+            self.poses.settle()
         return keyframe_of(
             f.pose, f.offset, f.cursor, f.clip_id, f.state == FaceState.PLAYING,
             None if s is None else s.prev, None if s is None else s.cur,

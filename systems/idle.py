@@ -9,19 +9,23 @@ from sim.motion.idle import IdleMotion, IdleState
 from sim.tables import FaceState, FaceTable
 from sim.tick import TickQueues
 
-_IDLE = ("prev", "cur", "t", "interval", "base", "delta", "reach", "written", "dirty")
+_IDLE = ("prev", "cur", "t", "interval", "reach", "written", "dirty")
 _IDLE += ("last_rows", "last_w")  # what the last write wrote (a bake records it)
+_IDLE += ("pose_prev", "pose_cur", "pose_w", "stale")  # writes not yet blended
 
 
 class IdleSystem(esper.Processor):
-    """Advance the idle motion of every face not playing a clip; write their poses.
+    """Advance the idle motion of every face not playing a clip; decide which poses to
+    rewrite.
 
-    Faces whose clip ended last tick (``queues.reanchored``) first come to rest on
-    their new anchors.
+    ``IdleMotion`` records each write's hop and weight and the landmarks are blended
+    where they are read (``sim.face.play.PlayingPoses``); an idle motion that cannot
+    defer (a test's stand-in) writes ``face.pose`` itself. Faces whose clip ended last
+    tick (``queues.reanchored``) first come to rest on their new anchors.
     """
 
-    READS = frozenset({"face.state", "face.anchor", "face.pose"} | {f"idle.{c}" for c in _IDLE})
-    WRITES = frozenset({"face.pose"} | {f"idle.{c}" for c in _IDLE})
+    READS = frozenset({"face.state", "face.anchor"} | {f"idle.{c}" for c in _IDLE})
+    WRITES = frozenset(f"idle.{c}" for c in _IDLE)
 
     def __init__(
         self,
@@ -44,4 +48,7 @@ class IdleSystem(esper.Processor):
         if not mask.any():
             return
         self.motion.advance(self.idle, mask, dt, self.rng, anchor=f.anchor)
-        self.motion.write_poses(self.idle, f.pose, mask)
+        if isinstance(self.motion, IdleMotion):
+            self.motion.mark_poses(self.idle, mask)
+        else:
+            self.motion.write_poses(self.idle, f.pose, mask)

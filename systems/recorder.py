@@ -19,10 +19,11 @@ class Recorder(esper.Processor):
         {"face.pose", "mood.mood", "life.head", "life.blink", "life.gaze"}
         | {f"appearance.{c}" for c in ("mean", "neutral", "retarget", "amplitude", "pose")}
         | {"face.state", "face.clip_id", "face.cursor", "face.offset", "life.rate"}  # sync
+        | {f"idle.{c}" for c in ("pose_prev", "pose_cur", "pose_w", "stale")}
     )
-    # composes the faces it records; writes the poses of playing faces first (a tick
-    # leaves them to whoever reads them: sim.face.play.PlayingPoses)
-    WRITES = frozenset({"appearance.pose", "face.pose"})
+    # composes the faces it records; writes the poses of playing and idle faces first
+    # (a tick leaves them to whoever reads them: sim.face.play.PlayingPoses)
+    WRITES = frozenset({"appearance.pose", "face.pose", "idle.stale"})
 
     def __init__(
         self,

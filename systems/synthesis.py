@@ -16,6 +16,7 @@ from sim.tick import TickQueues
 
 if TYPE_CHECKING:
     from sim.face.life import LifeTable
+    from sim.face.play import PlayingPoses
     from sim.face.table import AppearanceTable
     from sim.motion.clip import Clip
     from sim.motion.source import ClipSource
@@ -44,11 +45,13 @@ class SynthesisSystem(esper.Processor):
         {"face.state", "face.anchor", "face.pose", "face.clip_id"}
         | {f"requests.{c}" for c in ("kind", "label", "action", "seq")}
         | {"appearance.delay", "life.latency"}
+        | {f"idle.{c}" for c in ("pose_prev", "pose_cur", "pose_w", "stale")}  # settle
     )
     WRITES = frozenset(
         {"face.state", "face.kind", "face.clip_id", "face.cursor", "face.offset", "face.action"}
         | {f"requests.{c}" for c in ("kind", "label", "action", "seq")}
         | {"appearance.delay"}
+        | {"face.pose", "idle.stale"}  # a clip blends from the pose idle left: settle it
     )
 
     def __init__(
@@ -62,8 +65,10 @@ class SynthesisSystem(esper.Processor):
         settings: FaceSettings,
         appearance: AppearanceTable | None = None,
         life: LifeTable | None = None,
+        poses: PlayingPoses | None = None,
     ) -> None:
         self.face, self.requests, self.store, self.clips = face, requests, store, clips
+        self.poses = poses  # settles the idle poses a clip start blends from
         # reaction latency per face (None: clips start at once)
         self.appearance, self.life = appearance, life
         self.queues, self.rng, self.settings = queues, rng, settings
@@ -147,6 +152,8 @@ class SynthesisSystem(esper.Processor):
             cids[ok],
             0.0,
         )
+        if self.poses is not None:
+            self.poses.settle(rows)
         f.offset[rows] = f.pose[rows] - self.store.frames[self.store.offsets[cids[ok]]]
         if self.life is not None and self.life.config.timing:
             # an action starts after the face's own latency plus its distance term:

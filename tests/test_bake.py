@@ -251,11 +251,14 @@ def test_the_recorders_only_read_what_they_declare(scene):
             t.face, world.store, t.idle, world.clock, builder
         )
         world.systems["bake_keyframes"] = KeyframeRecorder(
-            t.face, t.mood, t.idle, world.clock, 8, MemorySink()
-        )
+            t.face, t.mood, t.idle, world.clock, 8, MemorySink(),
+            poses=world.systems["playback"].poses,
+        )  # fmt: skip
         seen = watch(world, 0.6)
         assert violations(world, seen) == []
-        assert seen["bake_schedule"][1] == seen["bake_keyframes"][1] == set()  # no writes
+        assert seen["bake_schedule"][1] == set()  # no writes
+        # a keyframe only writes the idle poses the tick left unwritten
+        assert seen["bake_keyframes"][1] <= {"face.pose", "idle.stale"}
         assert builder.starts and builder.idle and builder.hops
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from sim.frames import FrameStore
+from sim.motion.idle import IdleMotion, IdleState
 from sim.motion.playback import BLEND_FRAMES
 from sim.tables import FaceState, FaceTable
 
@@ -120,15 +121,26 @@ def write_poses(
 
 
 class PlayingPoses:
-    """Writes the poses of the faces playing a clip into ``FaceTable.pose`` on demand.
+    """Writes the poses the tick leaves unwritten into ``FaceTable.pose``, on demand.
 
-    Between reads ``FaceTable.pose`` of a playing face is stale (the tick does not
-    write it); every other row is exact. ``sync`` makes every row exact.
+    Two kinds of face are left: faces playing a clip (the tick advances their cursors
+    only) and idle faces whose write ``IdleMotion.mark_poses`` recorded but did not
+    blend (``IdleState.stale``). Between reads their rows of ``FaceTable.pose`` are
+    stale; every other row is exact. ``sync`` makes every row exact; ``settle(rows)``
+    makes the rows of idle faces exact (what a clip's start blends from).
     """
 
-    def __init__(self, face: FaceTable, store: FrameStore, rate: np.ndarray | None) -> None:
+    def __init__(
+        self,
+        face: FaceTable,
+        store: FrameStore,
+        rate: np.ndarray | None,
+        idle: tuple[IdleMotion, IdleState] | None = None,
+    ) -> None:
         self.face, self.store, self.rate = face, store, rate
         self.scratch = PlayScratch()
+        # only IdleMotion defers its writes (another idle motion writes them itself)
+        self.idle = idle if idle is not None and isinstance(idle[0], IdleMotion) else None
 
     def write(self, rows: np.ndarray) -> None:
         """Write the poses of playing faces ``rows`` (k,)."""
@@ -138,8 +150,15 @@ class PlayingPoses:
             self.rate, f.pose, self.scratch,
         )  # fmt: skip
 
+    def settle(self, rows: np.ndarray | None = None) -> None:
+        """Blend the idle writes not yet blended, of faces ``rows`` (k,) or all."""
+        if self.idle is not None:
+            motion, state = self.idle
+            motion.flush(state, self.face.pose, rows)
+
     def sync(self) -> None:
-        """Write the poses of every playing face."""
+        """Write the poses of every idle face not yet written and every playing face."""
+        self.settle()
         rows = np.flatnonzero(self.face.state == FaceState.PLAYING)
         if rows.size:
             self.write(rows)

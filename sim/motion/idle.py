@@ -13,10 +13,13 @@ with a smoothstep blend, then the pose holds; the next hop starts after an inter
 drawn uniformly in [0.5, 1.5] x ``hop_interval_s`` per character, so a crowd does not
 twitch in step.
 
-Speed: at a hop the face's start pose and its pose change are stored as (n, 2L)
-rows, so a tick is one blend ``base + w * delta`` over the moving faces' rows; faces
-that hold are not written at all (their pose is already in the output array), and a
-moving face only once it has moved ``precision_px`` since its last write.
+Speed: a face's pose is ``base + w * delta`` of its current hop, where the hop's
+start pose and change are gathered from per-region node pose tables (``IdleTables``):
+the state keeps only node indices and weights per face, never pose rows. A tick
+decides which faces are rewritten (a moving face once it has moved ``precision_px``
+since its last write; faces that hold not at all) and records the hop and weight of
+each write (``mark_poses``); the landmarks are blended into the output when they are
+read (``flush``), so idle faces cost a few numbers per tick and nothing when they hold.
 """
 
 from __future__ import annotations
@@ -54,14 +57,18 @@ class IdleState:
         Seconds since the current hop started.
     interval : ndarray, shape (n,), float64
         Seconds from the current hop's start to the next hop.
-    base, delta : ndarray, shape (n, 2 L), float32
-        Pose the current hop left (flattened x, y per landmark) and the change it makes.
     reach : ndarray, shape (n,), float32
         Largest coordinate change of the current hop (px).
     written : ndarray, shape (n,), float32
         Blend weight of the pose last written to the output.
     dirty : ndarray, shape (n,), bool
         Pose must be written even if not moving (just started or re-anchored).
+    pose_prev, pose_cur : ndarray, shape (R, n), int32
+        The hop of the last write (its nodes), until ``flush`` blends it into the output.
+    pose_w : ndarray, shape (n,), float32
+        The blend weight of the last write.
+    stale : ndarray, shape (n,), bool
+        Written (``mark_poses``) but not yet blended into the output (``flush``).
     last_dt : float
         The ``dt`` of the last ``advance`` (faces that moved during it are written).
     last_rows, last_w : ndarray, shape (k,)
@@ -72,11 +79,13 @@ class IdleState:
     cur: np.ndarray
     t: np.ndarray
     interval: np.ndarray
-    base: np.ndarray
-    delta: np.ndarray
     reach: np.ndarray
     written: np.ndarray
     dirty: np.ndarray
+    pose_prev: np.ndarray
+    pose_cur: np.ndarray
+    pose_w: np.ndarray
+    stale: np.ndarray
     last_dt: float = 0.0
     last_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     last_w: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
@@ -129,7 +138,7 @@ class IdleMotion:
                 f"precision_px must be >= 0, got {precision_px!r}", param="precision_px"
             )
         self.precision_px = float(precision_px)
-        self._scratch = np.empty((2, 0, 0), np.float32)  # ``_blend_rows``' buffers
+        self._scratch = np.empty((2, 0, 0), np.float32)  # ``flush``'s buffers
         self.hop_interval_s = float(hop_interval_s)
         self.hold_s = float(hold_s)
         self.move_s = max(self.hop_interval_s - self.hold_s, 2.0 / fps)
@@ -162,11 +171,13 @@ class IdleMotion:
             cur=cur.copy(),
             t=rng.random(n) * interval,
             interval=interval,
-            base=np.empty((n, self._neutral.size), dtype=np.float32),
-            delta=np.zeros((n, self._neutral.size), dtype=np.float32),
             reach=np.zeros(n, dtype=np.float32),
             written=np.zeros(n, dtype=np.float32),
             dirty=np.ones(n, dtype=bool),
+            pose_prev=cur.astype(np.int32),
+            pose_cur=cur.astype(np.int32),
+            pose_w=np.zeros(n, dtype=np.float32),
+            stale=np.zeros(n, dtype=bool),
         )
         state.t = np.maximum(state.t, self.move_s)  # everyone starts at rest on its anchor
         self._rebase(state, np.arange(n))
@@ -231,20 +242,20 @@ class IdleMotion:
     def write_poses(
         self, state: IdleState, out: np.ndarray, mask: np.ndarray, *, all_rows: bool = False
     ) -> None:
-        """Write the idle poses of ``mask`` (n,) characters into ``out`` (n, L, 2).
+        """Write the idle poses of ``mask`` (n,) characters into ``out`` (n, L, 2) now.
 
         Only faces whose pose moved by ``precision_px`` or more since they were last
-        written are written (``all_rows`` writes every masked face exactly).
+        written are written (``all_rows`` writes every masked face exactly):
+        ``mark_poses`` then ``flush``.
         """
-        n = state.n
-        if out.shape != (n, self.n_landmarks, 2) or not out.flags.c_contiguous:
-            raise SynthesisError(
-                f"expected a C-contiguous pose array of shape {(n, self.n_landmarks, 2)}, "
-                f"got {out.shape}",
-                param="out",
-            )
+        self._check_out(state, out)
+        self.mark_poses(state, mask, all_rows=all_rows)
+        self.flush(state, out)
+
+    def mark_poses(self, state: IdleState, mask: np.ndarray, *, all_rows: bool = False) -> None:
+        """Decide which of the ``mask`` (n,) faces ``write_poses`` would write, and record
+        their hop and weight; ``flush`` blends them into the output when it is read."""
         mask = np.asarray(mask, dtype=bool)
-        flat = out.reshape(n, -1)
         if all_rows:
             rows = np.flatnonzero(mask)
             w = self._weights(state, rows)
@@ -259,25 +270,46 @@ class IdleMotion:
             keep |= state.dirty[rows]
             rows, w = rows[keep], w[keep]
         if rows.size:
-            self._blend_rows(state, flat, rows, w)
+            state.pose_prev[:, rows] = state.prev[:, rows]
+            state.pose_cur[:, rows] = state.cur[:, rows]
+            state.pose_w[rows] = w
+            state.stale[rows] = True
             state.written[rows] = w
         state.last_rows, state.last_w = rows, w
         state.dirty &= ~mask
 
-    def _blend_rows(
-        self, state: IdleState, flat: np.ndarray, rows: np.ndarray, w: np.ndarray
-    ) -> None:
-        """``flat[rows] = blend(base[rows], delta[rows], w)`` chunk by chunk through
-        reused buffers (fresh (k, 2 L) gathers a tick cost page faults at 100k faces)."""
+    def flush(self, state: IdleState, out: np.ndarray, rows: np.ndarray | None = None) -> None:
+        """Blend the faces written but not yet blended (of ``rows`` (k,), or all) into
+        ``out`` (n, L, 2): ``blend(base, delta, w)`` of the hop each was written in.
+
+        Chunk by chunk through reused buffers (fresh (k, 2 L) temporaries cost page
+        faults at 100k faces); a pose depends only on its own row, so any batching
+        gives the same bits.
+        """
+        todo = np.flatnonzero(state.stale) if rows is None else rows[state.stale[rows]]
+        if not todo.size:
+            return
+        self._check_out(state, out)
+        flat = out.reshape(state.n, -1)
         width = flat.shape[1]
         if self._scratch.shape[2] != width:
             self._scratch = np.empty((2, _CHUNK, width), np.float32)
-        for i in range(0, rows.size, _CHUNK):
-            r = rows[i : i + _CHUNK]
+        tables = self.tables()
+        for i in range(0, todo.size, _CHUNK):
+            r = todo[i : i + _CHUNK]
             b, d = self._scratch[0, : r.size], self._scratch[1, : r.size]
-            np.take(state.base, r, axis=0, out=b)
-            np.take(state.delta, r, axis=0, out=d)
-            flat[r] = blend(b, d, w[i : i + _CHUNK])
+            tables.hop_into(state.pose_prev[:, r], state.pose_cur[:, r], b, d)
+            flat[r] = blend(b, d, state.pose_w[r])
+        state.stale[todo] = False
+
+    def _check_out(self, state: IdleState, out: np.ndarray) -> None:
+        n = state.n
+        if out.shape != (n, self.n_landmarks, 2) or not out.flags.c_contiguous:
+            raise SynthesisError(
+                f"expected a C-contiguous pose array of shape {(n, self.n_landmarks, 2)}, "
+                f"got {out.shape}",
+                param="out",
+            )
 
     def tables(self) -> IdleTables:
         """The node pose tables idle poses are made from (what a bake's face pass needs)."""
@@ -291,11 +323,13 @@ class IdleMotion:
         return u * u * (3.0 - 2.0 * u)
 
     def _rebase(self, state: IdleState, rows: np.ndarray) -> None:
-        """Store the start pose and pose change of the current hop of ``rows``."""
-        base, delta = self.tables().hop(state.prev[:, rows], state.cur[:, rows])
-        state.base[rows] = base
-        state.delta[rows] = delta
-        state.reach[rows] = np.abs(delta).max(axis=1)
+        """Start the current hop of ``rows``: its reach (largest coordinate change)."""
+        reach = np.zeros(rows.size, np.float32)
+        for r, poses in enumerate(self._poses):
+            a, b = poses.take(state.prev[r, rows], axis=0), poses.take(state.cur[r, rows], axis=0)
+            b -= a  # as IdleTables.hop computes the change
+            np.maximum(reach, np.abs(b).max(axis=1, initial=0.0), out=reach)
+        state.reach[rows] = reach
         state.written[rows] = 0.0  # the hop starts where the last one was written to end
 
     def _draw_intervals(self, rng: np.random.Generator, shape) -> np.ndarray:
@@ -355,13 +389,21 @@ class IdleTables:
     def hop(self, prev: np.ndarray, cur: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Start pose and pose change (k, 2 L) of hops ``prev`` -> ``cur`` (R, k) nodes."""
         k = prev.shape[1]
-        base = np.repeat(self.neutral[None], k, axis=0)
-        delta = np.zeros_like(base)
+        base = np.empty((k, self.neutral.size), np.float32)
+        delta = np.empty_like(base)
+        self.hop_into(prev, cur, base, delta)
+        return base, delta
+
+    def hop_into(
+        self, prev: np.ndarray, cur: np.ndarray, base: np.ndarray, delta: np.ndarray
+    ) -> None:
+        """``hop`` written into ``base`` and ``delta`` (k, 2 L) float32."""
+        base[:] = self.neutral
+        delta[:] = 0.0
         for r, (cols, poses) in enumerate(zip(self.cols, self.poses, strict=True)):
             a = poses.take(prev[r], axis=0)
             base[:, cols] = a
             delta[:, cols] = poses.take(cur[r], axis=0) - a
-        return base, delta
 
 
 def column_index(cols: np.ndarray) -> slice | np.ndarray:

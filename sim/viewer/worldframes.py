@@ -5,7 +5,7 @@ mirrors what the world already keeps, and each frame sends three references and 
 weights per face (``sim.framerefs``). Store rows, for N faces:
 
 - ``[0, N)``: each face's idle hop start pose, ``[N, 2N)``: its hop change (the
-  idle state's ``base`` and ``delta``), rewritten for the faces whose hop nodes
+  ``IdleTables.hop`` of the idle state's nodes), rewritten for the faces whose hop nodes
   changed since the last sync;
 - ``[2N, 3N)``: each face's clip-start blend offset (``face.offset``), rewritten
   for the faces that started a clip;
@@ -100,8 +100,10 @@ class WorldFrames:
             np.arange(n) if self._hop is None else np.flatnonzero((hop != self._hop).any(axis=0))
         )
         if len(changed):
-            sink.write_frame_rows(changed, state.base[changed].reshape(-1, lm, 2))
-            sink.write_frame_rows(changed + n, state.delta[changed].reshape(-1, lm, 2))
+            prev, cur = state.prev[:, changed], state.cur[:, changed]
+            base, delta = w.systems["idle"].motion.tables().hop(prev, cur)
+            sink.write_frame_rows(changed, base.reshape(-1, lm, 2))
+            sink.write_frame_rows(changed + n, delta.reshape(-1, lm, 2))
             self._hop = hop.copy()
         p = w.tables.face
         if w.tick != self._tick:
