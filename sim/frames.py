@@ -69,12 +69,15 @@ class FrameStore:
             if cid not in keep_set:
                 self.clips[cid] = None
                 self.lengths[cid] = 0
-        new = np.zeros_like(self.frames)
+        # in place, lowest offset first: a clip only ever moves down, onto frames of
+        # dropped clips or its own (a fresh array of the store's size costs page faults:
+        # seconds at 100k faces). Offsets grow with ids, so the layout is the id order.
         used = 0
-        for cid in keep:
+        for cid in sorted(keep, key=lambda c: self.clips[c].offset):
             c = self.clips[cid]
-            new[used : used + c.length] = self.frames[c.offset : c.offset + c.length]
+            if c.offset != used:
+                self.frames[used : used + c.length] = self.frames[c.offset : c.offset + c.length]
             c.offset = used
             self.offsets[cid] = used
             used += c.length
-        self.frames, self.used = new, used
+        self.used = used  # frames past ``used`` are free (never read)

@@ -35,7 +35,8 @@ class AppearanceTable:
     regions : R landmark index arrays (slices where contiguous).
     amplitude : (N,) current expression strength.
     delay : (N,) extra reaction latency of the next action clip, seconds (distance).
-    pose : (N, L, 2) composed landmarks (what viewers and exports read).
+    pose : (N, L, 2) composed landmarks (what viewers and exports read); made at the
+        first composition (a world nobody reads composes nothing and holds no poses).
     """
 
     NAME: ClassVar[str] = "appearance"
@@ -57,6 +58,8 @@ def compose_table(pose: np.ndarray, looks: AppearanceTable, life: LifeTable) -> 
     """
     from sim.face.compose import compose
 
+    if looks.pose.shape != looks.neutral.shape:
+        looks.pose = np.empty_like(looks.neutral)
     return compose(
         looks.neutral,
         looks.retarget,
@@ -144,6 +147,6 @@ def build_face_table(
         regions=region_slices(n_lm),
         amplitude=np.ones(n, np.float32),
         delay=np.zeros(n, np.float32),
-        pose=neutral.copy(),
+        pose=np.empty((0, n_lm, 2), np.float32),  # composed when first read
     )
     return looks, table
