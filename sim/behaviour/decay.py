@@ -255,12 +255,25 @@ class DecayPool:
         if dense:
             np.copyto(now, prev, where=~active)
         self.elapsed[sel] = now
-        prev, now = np.maximum(prev, 0.0), np.maximum(now, 0.0)  # still in a restart's lag
+        np.maximum(prev, 0.0, out=prev)  # still in a restart's lag
+        np.maximum(now, 0.0, out=now)
         dur = self.duration[sel]
-        res = decay_mood(self.start[sel], target[sel], now, dur, self.curve[sel])
-        due = hints_due(prev, now, dur, self.hint_interval[sel]) & self.hints[sel]
+        curve = self.curve[sel]
+        if curve.size and not (curve != curve[0]).any():  # one curve (one mind map): the
+            curve = curve[:1].reshape(())  # scalar branch, same values, no masks
+        res = decay_mood(self.start[sel], target[sel], now, dur, curve)
+        if self.hints.any():
+            due = hints_due(prev, now, dur, self.hint_interval[sel]) & self.hints[sel]
+        else:
+            due = np.zeros(now.shape, bool)
         if dense:
-            np.copyto(mood, res, where=active[:, None])
+            # whole rows where active, as one (N,) masked copy of E-float records
+            # (a (N, E) mask broadcast from (N, 1) copies element by element)
+            row = np.dtype((np.void, mood.dtype.itemsize * mood.shape[1]))
+            if mood.flags.c_contiguous and res.flags.c_contiguous and mood.dtype == res.dtype:
+                np.copyto(mood.view(row).reshape(-1), res.view(row).reshape(-1), where=active)
+            else:
+                np.copyto(mood, res, where=active[:, None])
             due_rows = np.flatnonzero(due)
             active &= now < dur
             return due_rows

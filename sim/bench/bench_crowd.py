@@ -18,8 +18,9 @@ per-character time with 100k's for a bend), and the wall time of ``build_world``
 that world (target 5 s; ``detail`` has the resident memory it added per character).
 
 ``bytes_per_character``: memory the world allocates per character (tracemalloc,
-the difference between a 12,000- and a 2,000-character world, so fixed costs such
-as the graphs cancel); ``detail`` has the columnar tables' share.
+the difference between a 12,000- and a 2,000-character world, both built after a
+warm-up build, so fixed costs such as the graphs and one-time caches cancel);
+``detail`` has the columnar tables' share.
 """
 
 from __future__ import annotations
@@ -153,6 +154,10 @@ def _allocated(n: int, graphs) -> tuple[int, int]:
 
 def _bytes(quick: bool) -> list[Record]:
     graphs = _graphs(_scene(10))
+    # a first build allocates what every later one reuses (clip caches, module
+    # tables: about 20 MB); measured inside the 2,000 world it cancelled 10,000
+    # characters' worth of growth
+    _allocated(200, graphs)
     small, pools_small = _allocated(2_000, graphs)
     big, pools_big = _allocated(12_000, graphs)
     per = (big - small) / 10_000
