@@ -47,6 +47,10 @@ SHARED: dict[str, tuple[frozenset[str], str]] = {
         "faces whose clip ends, synthesis the idle faces a clip starts from, readers "
         "(the recorder, a bake's keyframes) the rest",
     ),
+    "life.head": (
+        frozenset({"recorder", "bake_keyframes"}),
+        "the tick leaves the head unwritten (LifeTable.settle): its readers write it",
+    ),
     "idle.stale": (
         frozenset({"idle", "synthesis", "recorder", "bake_keyframes"}),
         "idle marks the poses it leaves unwritten; whoever writes them clears the mark",

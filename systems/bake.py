@@ -16,7 +16,7 @@ import esper
 import numpy as np
 
 from sim.bake.schedule import LIFE_FIELDS, ScheduleBuilder, keyframe_of
-from sim.face.life import LifeTable
+from sim.face.life import LifeTable, settle_head
 from sim.face.play import PlayingPoses
 from sim.face.table import AppearanceTable
 from sim.frames import FrameStore
@@ -108,9 +108,10 @@ class KeyframeRecorder(esper.Processor):
         {"face.pose", "face.offset", "face.cursor", "face.clip_id", "face.state"}
         | {"mood.mood", "idle.prev", "idle.cur", "appearance.amplitude"}
         | {"life.blink", "life.gaze", "life.head"}
+        | {f"life.{c}" for c in ("head_freq", "head_phase", "head_amp", "head_expr", "height")}
         | {f"idle.{c}" for c in ("pose_prev", "pose_cur", "pose_w", "stale")}
     )
-    WRITES = frozenset({"face.pose", "idle.stale"})  # settles idle poses (``poses``)
+    WRITES = frozenset({"face.pose", "idle.stale", "life.head"})  # settles what the tick left
 
     def __init__(
         self,
@@ -145,6 +146,7 @@ class KeyframeRecorder(esper.Processor):
         self.sink.mood(t, self.mood.mood)
         if self.looks is not None and self.life is not None:
             lf = self.life
+            settle_head(lf)  # the head the tick left unwritten
             cols = {"amplitude": self.looks.amplitude, "blink": lf.blink}
             cols |= {"gaze": lf.gaze, "head": lf.head}
             self.sink.life(t, {k: np.asarray(cols[k], np.float32).copy() for k in LIFE_FIELDS})

@@ -31,8 +31,7 @@ class ComposeSystem(esper.Processor):
     WRITES = frozenset(
         {"appearance.amplitude"}
         | {f"life.{c}" for c in ("blink_start", "next_saccade", "gaze", "head_expr", "blink")}
-        | {"life.head"}
-    )
+    )  # life.head is written where it is read (LifeTable.settle)
 
     def __init__(
         self,

@@ -17,13 +17,14 @@ class Recorder(esper.Processor):
 
     READS = frozenset(
         {"face.pose", "mood.mood", "life.head", "life.blink", "life.gaze"}
+        | {f"life.{c}" for c in ("head_freq", "head_phase", "head_amp", "head_expr", "height")}
         | {f"appearance.{c}" for c in ("mean", "neutral", "retarget", "amplitude", "pose")}
         | {"face.state", "face.clip_id", "face.cursor", "face.offset", "life.rate"}  # sync
         | {f"idle.{c}" for c in ("pose_prev", "pose_cur", "pose_w", "stale")}
     )
     # composes the faces it records; writes the poses of playing and idle faces first
     # (a tick leaves them to whoever reads them: sim.face.play.PlayingPoses)
-    WRITES = frozenset({"appearance.pose", "face.pose", "idle.stale"})
+    WRITES = frozenset({"appearance.pose", "face.pose", "idle.stale", "life.head"})
 
     def __init__(
         self,

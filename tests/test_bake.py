@@ -258,7 +258,7 @@ def test_the_recorders_only_read_what_they_declare(scene):
         assert violations(world, seen) == []
         assert seen["bake_schedule"][1] == set()  # no writes
         # a keyframe only writes the idle poses the tick left unwritten
-        assert seen["bake_keyframes"][1] <= {"face.pose", "idle.stale"}
+        assert seen["bake_keyframes"][1] <= {"face.pose", "idle.stale", "life.head"}
         assert builder.starts and builder.idle and builder.hops
 
 

@@ -50,7 +50,8 @@ _HEAD_OR_ZERO = np.vstack([_HEAD_TABLE, np.zeros((1, 4), np.float32)])  # [-1]: 
 
 
 class LifeTable:
-    """Per-character life parameters and state (``ComposeSystem`` is the one writer).
+    """Per-character life parameters and state (``ComposeSystem`` is the one writer;
+    readers of ``head`` call ``settle`` first: the tick leaves it unwritten).
 
     Parameters
     ----------
@@ -97,6 +98,7 @@ class LifeTable:
         self.blink = np.zeros(n, np.float32)
         self.head = np.zeros((n, 4), np.float32)
         self._scratch: _LifeBuffers | None = None  # made at the first step
+        self._head_at: float | None = None  # time of the step whose head is not written
 
     def _buffers(self) -> _LifeBuffers:
         if self._scratch is None:
@@ -112,7 +114,8 @@ class LifeTable:
         label: np.ndarray,
         strength: np.ndarray,
     ) -> None:
-        """Advance to time ``t``: writes ``blink`` (n,), ``gaze`` (n, 2), ``head`` (n, 4).
+        """Advance to time ``t``: writes ``blink`` (n,), ``gaze`` (n, 2) and what ``head``
+        (n, 4) is made of; ``settle`` writes ``head`` itself, where it is read.
 
         Parameters
         ----------
@@ -133,17 +136,7 @@ class LifeTable:
                 fix = rng.lognormal(np.log(c.saccade_interval * 0.8), 0.5, len(due))
                 self.next_saccade[due] = t + np.clip(fix, 0.15, 4.0)
         if c.head:
-            # in place through reused buffers (no fresh (n, 4, 2) temporaries a tick);
-            # the same float32 operations, in the same order, as written out plainly:
-            # head = sum(amp * sin(2 pi freq t + phase)) + head_expr
             buf = self._buffers()
-            wave = buf.wave  # (n, 4, 2)
-            np.multiply(2 * np.pi, self.head_freq, out=wave)
-            wave *= t
-            wave += self.head_phase
-            np.sin(wave, out=wave)
-            wave *= self.head_amp
-            np.add(wave[..., 0], wave[..., 1], out=self.head)  # sum(-1): numpy's is slow on 2
             # head_expr eases towards the head pose of the expression shown (0: none)
             # (column by column where a per-face factor scales (n, 4) rows: numpy's
             # broadcast loops over rows of 4 are many times slower)
@@ -156,9 +149,13 @@ class LifeTable:
             target -= self.head_expr
             target *= np.float32(1 - np.exp(-dt / 0.45))
             self.head_expr += target
-            self.head += self.head_expr
-            self.head[:, 2] *= self.height
-            self.head[:, 3] *= self.height
+            # the head itself (a sine per face and axis: most of life's cost) is written
+            # when read; it is a pure function of t and head_expr
+            self._head_at = float(t)
+
+    def settle(self) -> None:
+        """Write ``head`` (n, 4) for the last ``step``'s time, if not yet written."""
+        settle_head(self)
 
     def _blinks(self, t: float, rng: np.random.Generator, mood: np.ndarray) -> None:
         u = np.subtract(t, self.blink_start, out=self._buffers().u)
@@ -173,6 +170,29 @@ class LifeTable:
             mean = 60.0 / (self.blink_rate[done] * speed)
             gap = rng.gamma(3.0, mean / 3.0)
             self.blink_start[done] += self.blink_len[done] + np.maximum(gap, 0.25)
+
+
+def settle_head(life: LifeTable) -> None:
+    """``LifeTable.settle``: touches only the head columns (attributes, no methods)."""
+    t = life._head_at
+    if t is None:
+        return
+    life._head_at = None
+    # in place through reused buffers (no fresh (n, 4, 2) temporaries a tick);
+    # the same float32 operations, in the same order, as written out plainly:
+    # head = (sum(amp * sin(2 pi freq t + phase)) + head_expr) * (1, 1, height, height)
+    wave = life._scratch.wave  # (n, 4, 2); made by the step that set _head_at
+    head = life.head
+    np.multiply(2 * np.pi, life.head_freq, out=wave)
+    wave *= t
+    wave += life.head_phase
+    np.sin(wave, out=wave)
+    wave *= life.head_amp
+    np.add(wave[..., 0], wave[..., 1], out=head)  # sum(-1): numpy's is slow on 2
+    head += life.head_expr
+    height = life.height
+    head[:, 2] *= height
+    head[:, 3] *= height
 
 
 class _LifeBuffers:

@@ -16,7 +16,7 @@ import numpy as np
 
 from sim.errors import SceneError
 from sim.face import identity as fid
-from sim.face.life import LifeConfig, LifeTable, arousal_weights
+from sim.face.life import LifeConfig, LifeTable, arousal_weights, settle_head
 from sim.scene.schema import FaceSpec
 
 #: Spread of the per-region expressiveness of a face (0.25 = 0.75 .. 1.25).
@@ -60,6 +60,7 @@ def compose_table(pose: np.ndarray, looks: AppearanceTable, life: LifeTable) -> 
 
     if looks.pose.shape != looks.neutral.shape:
         looks.pose = np.empty_like(looks.neutral)
+    settle_head(life)  # the head the tick left unwritten
     return compose(
         looks.neutral,
         looks.retarget,

@@ -168,5 +168,6 @@ class WorldFrames:
         if self.identities is None:
             return None
         looks, life = self.world.face, self.world.life
+        life.settle()  # the head the tick left unwritten
         rows = np.arange(self.n, dtype=np.int32)
         return pack_life(rows, looks.amplitude, life.blink, life.gaze, life.head)
