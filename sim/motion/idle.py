@@ -145,7 +145,6 @@ class IdleMotion:
                 f"precision_px must be >= 0, got {precision_px!r}", param="precision_px"
             )
         self.precision_px = float(precision_px)
-        self._scratch = np.empty((2, 0, 0), np.float32)  # ``flush``'s buffers
         self.hop_interval_s = float(hop_interval_s)
         self.hold_s = float(hold_s)
         self.move_s = max(self.hop_interval_s - self.hold_s, 2.0 / fps)
@@ -165,6 +164,10 @@ class IdleMotion:
             self._cand.append(_candidates(Neighbours(g), disp, max_offset_px))
             self.names.append(name)
             self.n_nodes.append(len(disp))
+        covered = np.zeros(self._neutral.size, bool)
+        for cols in self._cols:
+            covered[cols] = True
+        self._uncovered = np.flatnonzero(~covered)  # flat pose columns of no region
 
     # -- state ---------------------------------------------------------------------
 
@@ -302,15 +305,23 @@ class IdleMotion:
             return
         self._check_out(state, out)
         flat = out.reshape(state.n, -1)
-        width = flat.shape[1]
-        if self._scratch.shape[2] != width:
-            self._scratch = np.empty((2, _CHUNK, width), np.float32)
-        tables = self.tables()
+        if self._uncovered.size:  # columns no region moves: base neutral, change 0
+            flat[np.ix_(todo, self._uncovered)] = self._neutral[self._uncovered]
         for i in range(0, todo.size, _CHUNK):
             r = todo[i : i + _CHUNK]
-            b, d = self._scratch[0, : r.size], self._scratch[1, : r.size]
-            tables.hop_into(state.pose_prev[:, r], state.pose_cur[:, r], b, d)
-            flat[r] = blend(b, d, state.pose_w[r])
+            w = state.pose_w[r][:, None]
+            # region by region, blend(base, delta, w) as IdleTables.hop builds them:
+            # the same float32 operations per value, without whole-face rows
+            for j, (cols, poses) in enumerate(zip(self._cols, self._poses, strict=True)):
+                a = poses.take(state.pose_prev[j, r], axis=0)
+                d = poses.take(state.pose_cur[j, r], axis=0)
+                d -= a
+                d *= w
+                d += a
+                if isinstance(cols, slice):
+                    flat[r, cols] = d
+                else:
+                    flat[r[:, None], cols] = d
         state.stale[todo] = False
 
     def _check_out(self, state: IdleState, out: np.ndarray) -> None:
