@@ -12,11 +12,9 @@ from pathlib import Path
 
 import esper
 import numpy as np
-import pytest
 
 from sim.assembly import build_world
 from sim.face.life import LifeTable
-from sim.motion.idle import IdleMotion
 from sim.scene import load_scene
 from sim.tables import FaceState
 from systems.idle import IdleSystem
@@ -86,31 +84,3 @@ def test_a_tick_nobody_reads_writes_no_idle_pose_and_no_head(builtin_graphs):
         assert not w.idle.stale.any()
         assert not np.array_equal(w.tables.face.pose[moved], pose[moved])
         assert not np.array_equal(w.life.head, head)
-
-
-@pytest.mark.parametrize("precision", [0.0, 0.1, 0.5])
-def test_the_write_time_bound_skips_only_faces_the_test_would_not_write(precision):
-    """``next_t`` is a lower bound: with it forced to 0 (every moving face tested each
-    tick) the faces written and their weights are the same, tick for tick."""
-    from test_idle import toy_graphs
-
-    graphs = toy_graphs()
-    motion = IdleMotion(graphs, hop_interval_s=0.5, hold_s=0.1, fps=60, precision_px=precision)
-    n = 400
-    ra, rb = np.random.default_rng(5), np.random.default_rng(5)
-    sa = motion.start({"mouth": np.zeros(n, np.int64)}, ra)
-    sb = motion.start({"mouth": np.zeros(n, np.int64)}, rb)
-    mask, anchor = np.ones(n, bool), np.zeros((1, n), np.int64)
-    skipped = 0
-    for k in range(300):
-        mask[:] = True
-        mask[(np.arange(n) + k) % 7 == 0] = False  # some faces play clips now and then
-        for s, r in ((sa, ra), (sb, rb)):
-            motion.advance(s, mask, 1 / 60, r, anchor=anchor)
-        skipped += int(((sb.t < sb.next_t) & mask).sum())
-        sb.next_t[:] = 0.0  # b tests every moving face
-        motion.mark_poses(sa, mask)
-        motion.mark_poses(sb, mask)
-        assert np.array_equal(sa.last_rows, sb.last_rows), k
-        assert sa.last_w.tobytes() == sb.last_w.tobytes(), k
-    assert precision == 0.0 or skipped > 0  # the bound did skip faces

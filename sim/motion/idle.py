@@ -40,9 +40,6 @@ MAX_OFFSET_PX = 1.5
 PRECISION_PX = 0.1
 #: Rows ``write_poses`` blends per chunk (its buffers stay in cache).
 _CHUNK = 1024
-#: ``_next_write``'s safety margins: in blend weight, and in hop fraction before arrival.
-_WRITE_MARGIN = 1e-4
-_ARRIVAL_MARGIN = 1e-3
 
 
 @dataclass(slots=True)
@@ -72,9 +69,6 @@ class IdleState:
         The blend weight of the last write.
     stale : ndarray, shape (n,), bool
         Written (``mark_poses``) but not yet blended into the output (``flush``).
-    next_t : ndarray, shape (n,), float64
-        Hop time before which the face's next write cannot fall (a lower bound, so
-        ``mark_poses`` looks only at faces near a write; see ``_next_write``).
     last_dt : float
         The ``dt`` of the last ``advance`` (faces that moved during it are written).
     last_rows, last_w : ndarray, shape (k,)
@@ -92,7 +86,6 @@ class IdleState:
     pose_cur: np.ndarray
     pose_w: np.ndarray
     stale: np.ndarray
-    next_t: np.ndarray
     last_dt: float = 0.0
     last_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     last_w: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
@@ -188,7 +181,6 @@ class IdleMotion:
             pose_cur=cur.astype(np.int32),
             pose_w=np.zeros(n, dtype=np.float32),
             stale=np.zeros(n, dtype=bool),
-            next_t=np.zeros(n, dtype=np.float64),
         )
         state.t = np.maximum(state.t, self.move_s)  # everyone starts at rest on its anchor
         self._rebase(state, np.arange(n))
@@ -271,9 +263,7 @@ class IdleMotion:
             rows = np.flatnonzero(mask)
             w = self._weights(state, rows)
         else:
-            t = state.t
-            near = (t < self.move_s + state.last_dt) & (t >= state.next_t)
-            rows = np.flatnonzero((near | state.dirty) & mask)
+            rows = np.flatnonzero(((state.t < self.move_s + state.last_dt) | state.dirty) & mask)
             w = self._weights(state, rows)
             # Rewrite a face only once its pose has moved by precision_px since the last
             # write (or it arrives, or was re-anchored): the output is never further
@@ -288,7 +278,6 @@ class IdleMotion:
             state.pose_w[rows] = w
             state.stale[rows] = True
             state.written[rows] = w
-            self._next_write(state, rows)
         state.last_rows, state.last_w = rows, w
         state.dirty &= ~mask
 
@@ -353,24 +342,6 @@ class IdleMotion:
             np.maximum(reach, np.abs(b).max(axis=1, initial=0.0), out=reach)
         state.reach[rows] = reach
         state.written[rows] = 0.0  # the hop starts where the last one was written to end
-        self._next_write(state, rows)
-
-    def _next_write(self, state: IdleState, rows: np.ndarray) -> None:
-        """``next_t`` of ``rows``: before it, ``mark_poses``' test cannot pass.
-
-        The test (float32) passes once ``reach * (w - written) >= precision_px`` or the
-        face arrives (``w`` rounds to 1 from ``u > 1 - 1e-4``). Solved in float64 for
-        the smoothstep ``u`` where ``w`` is ``WRITE_MARGIN`` short of the first (far
-        more than float32 rounding of ``w``), and capped below the second, it is a
-        lower bound: faces before it are skipped and the rows written are unchanged.
-        """
-        reach = state.reach[rows].astype(np.float64)
-        with np.errstate(divide="ignore", invalid="ignore"):  # reach 0: never by precision
-            w = state.written[rows] + np.where(reach > 0, self.precision_px / reach, np.inf)
-        w -= _WRITE_MARGIN
-        u = 0.5 - np.sin(np.arcsin(np.clip(1.0 - 2.0 * w, -1.0, 1.0)) / 3.0)  # smoothstep⁻¹
-        u = np.where(w <= 0, 0.0, np.where(w >= 1, 1.0, u))
-        state.next_t[rows] = np.minimum(u * self.move_s, (1.0 - _ARRIVAL_MARGIN) * self.move_s)
 
     def _draw_intervals(self, rng: np.random.Generator, shape) -> np.ndarray:
         return np.maximum(rng.uniform(0.5, 1.5, shape) * self.hop_interval_s, self.move_s)
