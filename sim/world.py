@@ -148,8 +148,14 @@ class World:
 
     @property
     def life(self):
-        """The life table (blinks, eyes, head, latency, time warp); None without graphs."""
-        return self.tables.life
+        """The life table (blinks, eyes, head, latency, time warp); None without graphs.
+
+        Its ``head`` is written here: a tick leaves it to its readers (``LifeTable.settle``).
+        """
+        life = self.tables.life
+        if life is not None:
+            life.settle()
+        return life
 
     @property
     def crowd_of(self) -> list[str]:

@@ -104,6 +104,7 @@ def _run_life(config: LifeConfig, n: int, seconds: float, mood_value: float = 0.
     for k in range(int(seconds * 30)):
         table.step(k * dt, dt, rng, mood, np.full(n, -1), np.ones(n, np.float32))
         closure.append(table.blink.copy())
+        table.settle()  # the head is written where it is read
         heads.append(table.head.copy())
     return table, np.stack(closure), np.stack(heads)
 

@@ -73,12 +73,12 @@ def test_a_tick_nobody_reads_writes_no_idle_pose_and_no_head(builtin_graphs):
     with build_world(load_scene(PLAZA), graphs=builtin_graphs) as w:
         w.run(2.0)
         _ = w.poses  # everything written
-        pose, head = w.tables.face.pose.copy(), w.life.head.copy()
-        idle = w.tables.face.state != FaceState.PLAYING  #: idle motion moves them
+        pose, head = w.tables.face.pose.copy(), w.tables.life.head.copy()
+        idle = w.tables.face.state != FaceState.PLAYING  # idle motion moves these
         w.step()
         assert w.idle.stale.any()  # idle decided to rewrite some faces ...
         assert np.array_equal(w.tables.face.pose[idle], pose[idle])  # ... and wrote none
-        assert np.array_equal(w.life.head, head)
+        assert np.array_equal(w.tables.life.head, head)  # the column as the tick left it
         moved = w.idle.stale.copy()
         _ = w.poses  # a reader writes them
         assert not w.idle.stale.any()
