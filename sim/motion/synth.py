@@ -217,6 +217,7 @@ class Synthesizer:
         # progress); an outside landmark's shift is 0, so any column does
         self._region_of = np.argmax(self._region_mean > 0, axis=1)
         self._overlap = bool((np.count_nonzero(self._region_mean, axis=1) > 1).any())
+        self._region_mask = (self._region_mean > 0).astype(np.float32)  # (L, R) 0/1
         self._cache: OrderedDict[tuple, _Base] = OrderedDict()
         # (region, walk, length, hint turn, sigmoid) -> smoothed (T, Lr, 2) frames
         self._smoothed: OrderedDict[tuple, np.ndarray] = OrderedDict()
@@ -247,6 +248,14 @@ class Synthesizer:
     @property
     def regions(self) -> list[str]:
         return [r.name for r in self._regions]
+
+    @property
+    def landmark_regions(self) -> np.ndarray:
+        """(L,) int: the region (index into ``regions``) of each landmark, -1 outside
+        every region (a landmark in two regions counts as the first's)."""
+        out = self._region_of.copy()
+        out[self._outside] = -1
+        return out
 
     def source_nodes(self) -> dict[str, int]:
         """The neutral source node of every region (node 0)."""
@@ -341,6 +350,83 @@ class Synthesizer:
             r.paths.nearest_peak(s, k) for r, s in zip(self._regions, starts, strict=True)
         )
         return self._make(HINT, k, starts, targets, rng, variation, fraction=float(fraction))
+
+    def repeak(
+        self, frames: np.ndarray, end_nodes: Mapping[str, int], label: str, rng: np.random.Generator
+    ) -> tuple[np.ndarray, dict[str, int]]:
+        """Another version of a made clip that ends on other peaks of ``label``.
+
+        Each region's end node is swapped for one of its nearest other peaks of the
+        label (``Neighbours.peak_alternatives``; a region without one keeps its end),
+        and the region moves there along its own progress through the clip, as a peak
+        swap of variation does: the start is kept, the new peak is reached at the end.
+        A swap that would make a region of the clip peak before its end, or move
+        faster than ``max_speed``, is not made.
+        The clip keeps its length (what the crowd does, and when, is unchanged). Costs
+        a few array operations per region, no walk, timing or smoothing: it is how
+        faces that share a clip in one tick (``SynthesisSystem``) get their own.
+
+        Parameters
+        ----------
+        frames : ndarray, shape (T, L, 2)
+            The clip (e.g. from the frame store); not changed.
+        end_nodes : region -> its end node.
+        label : the clip's label (a peak label; ``neutral`` returns the clip as is).
+        rng : the draws (one per region, in region order).
+
+        Returns
+        -------
+        frames : ndarray, shape (T, L, 2), float32, a new array
+        end_nodes : dict, region -> node
+        """
+        k = self._label(label)
+        ends = {r.name: int(end_nodes[r.name]) for r in self._regions}
+        out = np.array(frames, dtype=np.float32)
+        draws = rng.random(len(self._regions)).tolist()
+        if k == LABELS.index(NEUTRAL) or out.shape[0] < 2 or self._overlap:
+            return out, ends
+        shift = np.zeros(out.shape[1:], np.float32)  # (L, 2): each region's peak change
+        alts = {}
+        for i, r in enumerate(self._regions):
+            cand = r.nbrs.peak_alternatives(ends[r.name], k)
+            if cand.size:
+                alt = int(cand[min(int(draws[i] * cand.size), cand.size - 1)])
+                shift[r.lm] = r.disp[alt] - r.disp[ends[r.name]]
+                alts[i] = alt
+        if not alts:
+            return out, ends
+        # each region's progress, 0 at the first frame .. 1 at the last (as _build's),
+        # all regions at once: per-landmark sums, then the (L, R) region indicator
+        d = out - out[0]
+        e = d[-1]
+        num = (d * e).sum(axis=-1) @ self._region_mask  # (T, R)
+        ee = (e * e).sum(axis=-1) @ self._region_mask  # (R,)
+        moving = ee > 1e-9
+        prog = np.clip(num / np.where(moving, ee, 1.0), 0.0, 1.0)
+        prog = np.maximum.accumulate(prog, axis=0)
+        # a region that stays put moves with the clip's time
+        prog[:, ~moving] = np.linspace(0.0, 1.0, out.shape[0], dtype=np.float32)[:, None]
+        moved = out + prog[:, self._region_of, None].astype(np.float32) * shift
+        # a swap that would make its region peak early (and come back), or move faster
+        # than the speed cap (see _cap_speed), is not made
+        bad = self._peaks_early(moved, out.shape[0]) & ~self._peaks_early(out, out.shape[0])
+        cap = self.max_speed * self.db_fps / self.fps
+        fast_new, fast_old = self._region_speeds(moved), self._region_speeds(out)
+        bad |= (fast_new > cap) & (fast_new > fast_old)
+        for i, alt in alts.items():
+            r = self._regions[i]
+            if bad[i]:
+                moved[:, r.lm] = out[:, r.lm]
+            else:
+                ends[r.name] = alt
+        return moved, ends
+
+    def _region_speeds(self, frames: np.ndarray) -> np.ndarray:
+        """(R,) the fastest landmark speed of each region in (T, L, 2), px/frame."""
+        d = frames[1:] - frames[:-1]
+        sq = d[..., 0] * d[..., 0]
+        sq += d[..., 1] * d[..., 1]
+        return np.sqrt([float(sq[:, r.lm].max()) for r in self._regions])
 
     def cache_clear(self) -> None:
         """Forget the cached base clips and smoothed regions (shortest-path trees stay)."""
@@ -559,7 +645,9 @@ class Synthesizer:
     def _peaks_early(self, frames: np.ndarray, n: int) -> np.ndarray:
         """(R,) bool: regions of a neutral-to-peak clip that peak before the end's slack."""
         d = frames - self.neutral
-        f = peak_frames(np.sqrt((d * d).sum(axis=-1)) @ self._region_mean)
+        sq = d[..., 0] * d[..., 0]  # (d * d).sum(-1), bit for bit (see _fastest)
+        sq += d[..., 1] * d[..., 1]
+        f = peak_frames(np.sqrt(sq, out=sq) @ self._region_mean)
         return (f >= 0) & (f < n - 1 - PEAK_SLACK)
 
     def _warp(self, frames: np.ndarray, x: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -728,6 +816,7 @@ class Synthesizer:
         if any(rc.swaps is not None or rc.alt >= 0 for rc in c.regions):
             progress, remaining, interp, per_landmark = self._at_n(base, n)
         delta = shifts = None
+        swapped: list[tuple[_Region, np.ndarray]] = []  # disjoint regions: their deltas
         paths: dict[str, np.ndarray] = {}
         for i, (r, rc) in enumerate(zip(self._regions, c.regions, strict=True)):
             path = base.paths[i]
@@ -735,14 +824,18 @@ class Synthesizer:
                 at, cand = rc.swaps
                 d = np.zeros((path.size,) + r.disp.shape[1:], dtype=np.float32)
                 d[at] = r.disp[cand] - r.disp[path[at]]
-                if delta is None:
-                    delta = np.zeros_like(frames)
                 # Tapered by the clip's remaining progress: a swap near the peak must
                 # not carry the region past its peak pose (it would peak early and come
                 # back: the "distinguishable region timings").
                 taper = remaining[:, i, None, None]
                 i0, w0, w1 = interp[i]
-                delta[:, r.lm] += (d[i0] * w0 + d[i0 + 1] * w1) * taper
+                part = (d[i0] * w0 + d[i0 + 1] * w1) * taper
+                if self._overlap:
+                    if delta is None:
+                        delta = np.zeros_like(frames)
+                    delta[:, r.lm] += part
+                else:
+                    swapped.append((r, part))
             if rc.alt >= 0 and self._overlap:  # regions that share landmarks add up
                 shift = r.disp[rc.alt] - r.disp[path[-1]]
                 frames[:, r.lm] += progress[:, i, None, None] * shift
@@ -754,12 +847,26 @@ class Synthesizer:
         if shifts is not None:  # each landmark moves with its own region's progress
             frames += per_landmark[:, :, None] * shifts
         if delta is not None:
-            flat = delta.reshape(n, -1)
-            if self.smoothing:  # the ends are pinned to 0 below, so "nearest" edges do
-                flat = savgol(flat, mode="nearest")
-            zero = np.zeros(flat.shape[1], dtype=np.float32)
-            frames += pin_ends(flat, zero, zero).reshape(frames.shape)
+            frames += self._smooth_delta(delta.reshape(n, -1)).reshape(frames.shape)
+        elif swapped:
+            # only the swapped regions' columns: Savitzky-Golay and the pinned ends treat
+            # every column on its own, and the other columns' delta is 0
+            flat = self._smooth_delta(
+                np.concatenate([part.reshape(n, -1) for _, part in swapped], axis=1)
+            )
+            at = 0
+            for r, part in swapped:
+                width = part.shape[1] * 2
+                frames[:, r.lm] += flat[:, at : at + width].reshape(part.shape)
+                at += width
         return frames, paths
+
+    def _smooth_delta(self, flat: np.ndarray) -> np.ndarray:
+        """Swap deltas (n, D): Savitzky-Golay (if smoothing), both ends pinned to 0."""
+        if self.smoothing:  # the ends are pinned to 0 below, so "nearest" edges do
+            flat = savgol(flat, mode="nearest")
+        zero = np.zeros(flat.shape[1], dtype=np.float32)
+        return pin_ends(flat, zero, zero)
 
     def _undo_early_peaks(
         self,
@@ -801,8 +908,12 @@ def _fastest(frames: np.ndarray) -> float:
     """Largest per-frame landmark speed of (T, L, 2), px/frame (0 for one frame)."""
     if frames.shape[0] < 2:
         return 0.0
-    d = np.diff(frames, axis=0)
-    return float(np.sqrt((d * d).sum(axis=-1).max()))  # sqrt is monotone: max first
+    d = frames[1:] - frames[:-1]
+    # x^2 + y^2 as two products and one sum: what ``(d * d).sum(-1)`` gives, bit for
+    # bit, without a reduction over a length-2 axis (numpy's slowest case)
+    sq = d[..., 0] * d[..., 0]
+    sq += d[..., 1] * d[..., 1]
+    return float(np.sqrt(sq.max()))  # sqrt is monotone: max first (float32, as before)
 
 
 def _centres(counts: np.ndarray, n: int) -> np.ndarray:
