@@ -141,14 +141,17 @@ def test_synthesised_peaks_draw_cleanly_on_drawn_identities(builtin_graphs):
 def test_anger_presses_the_lips_with_au24_beside_au23():
     i23, i24 = fm.AU_INDEX[23], fm.AU_INDEX[24]
     assert fm.EXPRESSIONS["anger"][23] > 0 and fm.EXPRESSIONS["anger"][24] > 0
-    assert 24 in fm.UNFITTED_AUS and 24 not in fm.AU_CODES  # the AU basis has no column yet
+    assert 24 in fm.AU_CODES and 24 not in fm.UNFITTED_AUS  # the AU basis fits it
     f = fm.au_fields(fm.mean_neutral()[None], unfitted=True)[0]
-    assert fm.au_fields(fm.mean_neutral()[None]).shape[1] == len(fm.AU_CODES)
-    # AU23 narrows the mouth; AU24 presses the lower lip up and keeps the width.
+    # AU23 narrows the mouth; AU24 widens the lip line a little.
     width = f[:, 54, 0] - f[:, 48, 0]
-    assert width[i23] < -0.03 and abs(width[i24]) < 0.5 * abs(width[i23])
-    assert f[i24, 57, 1] < 1.3 * f[i23, 57, 1] < 0  # the lower lip rises more
-    assert abs(f[i24, 51, 1]) < 0.5 * abs(f[i23, 51, 1])  # the upper lip less
+    assert width[i23] < -0.05 and 0 < width[i24] < 0.5 * abs(width[i23])
+    # Both thin the red; AU23 the middle no more than the sides (it funnels), AU24 the
+    # middle most (the lips flatten).
+    thin23 = f[i23, [49, 50, 51], 1] - f[i23, [59, 58, 57], 1]
+    thin24 = f[i24, [49, 50, 51], 1] - f[i24, [59, 58, 57], 1]
+    assert (thin23 > 0).all() and thin23[2] <= thin23[0]
+    assert thin24[2] > 3 * thin24[0] > 0 and thin24[2] > 2 * thin23[2]
     # In the database every anger sample shows AU24 and its lower lip thins.
     db, truths = generate_with_truth("builtin", 0)
     for s, t in zip(db, truths, strict=True):

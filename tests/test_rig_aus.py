@@ -210,12 +210,13 @@ def test_builtin_database_peaks_match_the_generators_intensities():
     assert min(r.values()) >= 0.9, r
 
 
-def test_mouth_press_follows_au24_where_the_basis_has_it():
-    """ARKit's mouthPress is AU24 (Ozel's table); until the generator has an AU24 field
-    it comes from AU23 at 0.6."""
-    au, gain = (24, 1.0) if 24 in rb.BASIS_AUS else (23, 0.6)
+def test_mouth_press_is_au24_and_au23_has_no_shape():
+    """ARKit's mouthPress is AU24 (Ozel's table), sided; AU23 drives no shape."""
     w = np.zeros(rb.K)
-    w[rb.COLUMN_INDEX[(au, "L")]] = 0.5
+    w[rb.COLUMN_INDEX[(24, "L")]] = 0.5
     shapes = arkit.arkit_weights(w)
-    assert shapes[arkit.ARKIT_INDEX["mouthPressLeft"]] == pytest.approx(0.5 * gain)
+    assert shapes[arkit.ARKIT_INDEX["mouthPressLeft"]] == pytest.approx(0.5)
     assert shapes[arkit.ARKIT_INDEX["mouthPressRight"]] == 0
+    w[:] = 0
+    w[[rb.COLUMN_INDEX[(23, s)] for s in "RL"]] = 1.0
+    assert not arkit.arkit_weights(w).any()

@@ -42,10 +42,11 @@ PARAM_NAMES: tuple[str, ...] = tuple(SHAPE_PARAMS)
 
 #: Action units with a displacement field that the AU basis (``sim.rig``) fits, in
 #: field order.
-AU_CODES: tuple[int, ...] = (1, 2, 4, 5, 6, 7, 9, 10, 12, 14, 15, 16, 20, 23, 25, 26)
-#: Action units the database shows that the AU basis has no column for yet: AU24 (lip
-#: pressor, in anger). Their fields follow ``AU_CODES``' (``au_fields(unfitted=True)``).
-UNFITTED_AUS: tuple[int, ...] = (24,)
+AU_CODES: tuple[int, ...] = (1, 2, 4, 5, 6, 7, 9, 10, 12, 14, 15, 16, 20, 23, 24, 25, 26)
+#: Action units the database shows that the AU basis has no column for (none now: AU24,
+#: the lip pressor, became fittable once its field was told from AU23's by the
+#: narrowing). Their fields would follow ``AU_CODES``' (``au_fields(unfitted=True)``).
+UNFITTED_AUS: tuple[int, ...] = ()
 #: Every field of the generator, in field order.
 DB_AU_CODES: tuple[int, ...] = AU_CODES + UNFITTED_AUS
 AU_INDEX: dict[int, int] = {au: i for i, au in enumerate(DB_AU_CODES)}
@@ -421,23 +422,24 @@ def au_fields(neutral: np.ndarray, unfitted: bool = False) -> np.ndarray:
     _set(au(20), [51, 57], 0.0, [0.008, -0.008])
     _set(au(20), [61, 67], -0.016, 0.0)
     _set(au(20), [4, 5, 6], [-0.006, -0.006, -0.004], 0.0)
-    # AU23 lip tightener (orbicularis oris): lips narrow and thin, red parts pressed.
-    # (An AU fit tells it from AU24 only by the narrowing: see UNFITTED_AUS.)
-    _set(au(23), 48, 0.020, 0.0)
-    _set(au(23), 60, 0.020, 0.002)  # the inner corner stays inside the pressed outer one
-    _set(au(23), [49, 59], [0.012, 0.012], [0.008, -0.010])
-    _set(au(23), [50, 58], [0.005, 0.005], [0.016, -0.018])
-    _set(au(23), [51, 57], 0.0, [0.016, -0.020])
-    _set(au(23), [61, 67], 0.008, 0.0)
-    # AU24 lip pressor (orbicularis oris): the lips pressed together, the red narrows
-    # vertically (the thicker lower lip most) while the mouth keeps its width; the
-    # closed inner line rises a little as one, the corners press in and down slightly.
-    _set(au(24), [49, 50, 51], 0.0, [0.002, 0.004, 0.004])
-    _set(au(24), [59, 58, 57], 0.0, [-0.012, -0.026, -0.030])
-    _set(au(24), 48, 0.006, 0.003)
-    _set(au(24), 60, 0.006, 0.0)
-    _set(au(24), [61, 67], 0.0, -0.002)
-    _set(au(24), [62, 66], 0.0, -0.003)
+    # AU23 lip tightener (orbicularis oris): the red of the lips narrows and thins
+    # evenly along its length, and the mouth funnels slightly: the corners, inner and
+    # outer alike, draw in towards the centre. The narrowing tells it from AU24.
+    _set(au(23), 48, 0.032, 0.0)
+    _set(au(23), 60, 0.032, 0.002)  # the inner corner stays inside the pressed outer one
+    _set(au(23), [49, 59], [0.018, 0.018], [0.010, -0.012])
+    _set(au(23), [50, 58], [0.008, 0.008], [0.010, -0.012])
+    _set(au(23), [51, 57], 0.0, [0.007, -0.009])
+    _set(au(23), [61, 67], 0.016, 0.0)
+    # AU24 lip pressor (orbicularis oris): the lips pressed together and flattened: the
+    # middle of each lip's red presses in most (the thicker lower lip most, the cupid's
+    # bow flattens), so both outer lines straighten; the lip line widens a little. The
+    # skin bulges it makes above and below the lips carry no landmark.
+    _set(au(24), [49, 50, 51], 0.0, [0.002, 0.016, 0.010])
+    _set(au(24), [59, 58, 57], 0.0, [-0.010, -0.032, -0.040])
+    _set(au(24), 48, -0.006, 0.002)
+    _set(au(24), 60, -0.006, 0.0)
+    _set(au(24), [61, 67], -0.004, 0.0)
     # AU25 lips part (without the jaw): the lower lip drops, the upper one lifts a little.
     # The inner lip lines separate most; the outer lower lip follows less.
     _set(au(25), [59, 58, 57], 0.0, [0.010, 0.016, 0.018])

@@ -10,9 +10,8 @@ FACS unit(s) it performs: browInnerUp = AU1, browOuterUp = AU2, browDown = AU4,
 eyeWide = AU5, cheekSquint = AU6, eyeSquint = AU7 (lid tightener), eyeBlink = AU45,
 noseSneer = AU9, mouthUpperUp = AU10, mouthSmile = AU12, mouthDimple = AU14,
 mouthFrown = AU15, mouthLowerDown = AU16, mouthShrugLower = AU17, mouthStretch =
-AU20, mouthPress = AU24 (while the generator, and so the basis, has no AU24 field: from
-AU23 at 0.6, the lip tightener that also presses the red of the lips; with an AU24 field
-AU23 has no shape, as in the table), jawOpen = AU26/27. Shapes with no unit the
+AU20, mouthPress = AU24 (AU23, the lip tightener, has no shape, as in the table),
+jawOpen = AU26/27. Shapes with no unit the
 solver measures (eye gaze, jawForward/Left/Right, mouthFunnel/Pucker/Roll, cheekPuff,
 tongueOut, ...) stay 0. AU25 (lips part without the jaw) has no ARKit shape: ARKit
 exports leave it out (OpenFace's AU25_r carries it). Weights are
@@ -54,7 +53,7 @@ _SIDED: tuple[tuple[str, int, float], ...] = (
     ("mouthFrown", 15, 1.0),
     ("mouthDimple", 14, 1.0),
     ("mouthStretch", 20, 1.0),
-    ("mouthPress", 24, 1.0) if 24 in rb.BASIS_AUS else ("mouthPress", 23, 0.6),
+    ("mouthPress", 24, 1.0),
     ("mouthLowerDown", 16, 1.0),
     ("browDown", 4, 1.0),
     ("browOuterUp", 2, 1.0),
