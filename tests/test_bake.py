@@ -103,32 +103,16 @@ def test_store_equals_run_and_a_rerun_redoes_only_missing_or_damaged_chunks(
     assert store_files(out) == before  # identical bytes, file for file
 
 
-def test_other_chunks_and_solver_blocks_give_runs_curves(scene, reference, tmp_path, monkeypatch):
-    # chunks that cut across solver blocks (10 x 26 against 32 x 32; the default blocks
-    # hold the whole small scene), and run's export with the same blocks: the same bytes
-    from sim.face.compose import remove_head
-    from sim.rig import crowd_aus
-    from sim.rig.exports import aus_arrays
-    from sim.rig.take import takes_from_aligned
-
-    monkeypatch.setattr(crowd_aus, "BLOCK_CHARS", 32)
-    monkeypatch.setattr(crowd_aus, "BLOCK_TICKS", 32)
-    ref = reference
-    frames = remove_head(ref["poses"], ref["head"], ref["head_center"])
-    neutral = zarr.open_group(str(_bake_small(scene, tmp_path)), mode="r")
-    neutral = neutral["schedule"]["face_neutral"][:]
-    takes = takes_from_aligned(list(ref["names"]), frames, neutral, ref["times"])
-    curves = aus_arrays(takes)
-    blocked = {k: curves[k].transpose(1, 0, 2) for k in ("au_r", "au_c", "arkit")}
-    g = zarr.open_group(str(tmp_path / "small.zarr"), mode="r")
-    # (a solver whose bits do not depend on the batch gives run's own curves here too)
-    assert_store_equals(g, {**blocked, "poses": ref["poses"]})
-
-
-def _bake_small(scene, tmp_path):
+def test_chunks_cut_anywhere_give_runs_curves(scene, reference, tmp_path):
+    # chunks of 10 characters x 26 ticks cut the crowd and the clock at odd places; each
+    # solves only its own frames and gets the bytes of run's export, which solves the
+    # whole crowd at once (the solver's bits do not depend on the batch)
     out = tmp_path / "small.zarr"
     _local(scene, out, chunk=(10, 26))
-    return out
+    g = zarr.open_group(str(out), mode="r")
+    t, n = reference["poses"].shape[:2]
+    assert g["au_r"].chunks[:2] == (26, 10) and n % 10 and t % 26 and n > 10 and t > 26
+    assert_store_equals(g, reference)
 
 
 def test_another_seed_other_faces_and_float16_halves_the_landmarks(scene, reference, tmp_path):

@@ -8,6 +8,9 @@ older code under the same key and give other bytes: the test owns its cache.)
 Changed deliberately by issue 11's burst variants (faces served the same request in one
 tick take the clip variants in turn, then burst variants); with main's
 ``systems/synthesis.py`` the tree gives main's bytes (7ea109e4... / b1e75f13...).
+Changed deliberately by issue 13's AU23/AU24 fields (told apart so the AU solver can fit
+AU24): the built-in database's anger mouths, and so its graphs and every clip, differ
+(f5858b9 gave 6e3e1a20... / 5b05c7d8...).
 """
 
 from __future__ import annotations
@@ -22,8 +25,8 @@ from fakes import graph_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAZA_SHA256 = {
-    "tracks.npz": "6e3e1a204a514dca0e87ab06a00791778aebcc4cb6e87a7a8dec2c5320b5feca",
-    "events.jsonl": "5b05c7d8caac36561507cbcf7fdacdf7a0ddd01fa2bd19b45357a9885b7d9f9d",
+    "tracks.npz": "983393340368476665e1933f0f3aa5e95a37e922555940de50ac4f8717dea469",
+    "events.jsonl": "f7b7f89d0934daac00594d898d9bf6106f541efd3a148ca59836de6faeb211a8",
 }
 
 

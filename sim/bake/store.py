@@ -27,11 +27,9 @@ it. ``attrs["complete"]`` is true once every chunk is written and verified.
 
 from __future__ import annotations
 
-import collections
 import functools
 import hashlib
 import json
-import threading
 import time
 import zlib
 from dataclasses import dataclass
@@ -40,15 +38,13 @@ from typing import Any
 
 import numpy as np
 
-from sim.bake.aus import AU_FIELDS, block_curves, chunk_curves, column_names
+from sim.bake.aus import AU_FIELDS, chunk_curves, column_names
 from sim.bake.face import EVENTS, ChunkInput, face_chunk, rows_of, select_events
 from sim.bake.schedule import KEYFRAME_FIELDS, LIFE_FIELDS, Looks, Schedule
 from sim.errors import BakeError
 from sim.motion.idle import IdleTables, column_index
 
 FORMAT = 3  # 2: composition inputs and face constants (issue 11); 3: AU and ARKit curves
-#: Solver blocks a worker keeps per bake (neighbouring chunks share blocks).
-BLOCK_CACHE = 16
 #: Elements per chunk of the event tables and their pointers (what one task reads).
 EVENT_CHUNK = 16384
 DTYPES = ("float32", "float16")
@@ -325,8 +321,6 @@ def _opened(path: str, digest: str) -> dict[str, Any]:
         "life": {name: g[name] for name in LIFE_FIELDS},
         "center": g["head_center"][:] if "head_center" in g else None,
         "curves": {name: g[name] for name in layout_of(g.attrs).curves},
-        "blocks": collections.OrderedDict(),  # solver block -> curves (see ``_block``)
-        "lock": threading.Lock(),  # a worker may run several tasks in threads
     }
 
 
@@ -339,8 +333,8 @@ def read_chunk(opened: dict[str, Any], c0: int, c1: int, t0: int, t1: int) -> Ch
     kf = {name: sg[f"kf_{name}"][k, c0:c1] for name in KEYFRAME_FIELDS}
     events = {}
     for kind, names in EVENTS.items():
-        # the rows' events of every keyframe block the ticks span (a solver block can
-        # span several); each block's are one contiguous slice
+        # the rows' events of every keyframe block the ticks span (a chunk spans one);
+        # each block's are one contiguous slice
         parts = []
         for b in range(k, (t1 - 1) // every + 1):
             ptr = sg[f"{kind}_ptr"][b, [c0, c1]]
@@ -395,11 +389,8 @@ def bake_chunk(path: str, digest: str, ti: int, ci: int) -> dict[str, Any]:
     lap("poses")
     data = [poses.astype(layout.dtype, copy=False)]
     if layout.curves:
-        region = (t0, t1, c0, c1)
-        curves = chunk_curves(
-            t0, t1, c0, c1, layout.ticks, layout.chars,
-            lambda *blk: _block(opened, blk, region, poses, inp),
-        )  # fmt: skip
+        center, neutral = opened["center"][c0:c1], opened["looks"].neutral[c0:c1]
+        curves = chunk_curves(poses, inp.life["head"], center, neutral)
         data += [curves[name] for name in layout.curves]
         lap("curves")
     opened["landmarks"][t0:t1, c0:c1] = data[0]
@@ -417,36 +408,6 @@ def stored_chunk(opened: dict[str, Any], t0: int, t1: int, c0: int, c1: int) -> 
     """A chunk's arrays as stored, in checksum order (landmarks, then the curves)."""
     out = [opened["landmarks"][t0:t1, c0:c1]]
     return out + [opened["curves"][name][t0:t1, c0:c1] for name in opened["layout"].curves]
-
-
-def _block(
-    opened: dict[str, Any],
-    blk: tuple[int, int, int, int],
-    region: tuple[int, int, int, int],
-    poses: np.ndarray,
-    inp: ChunkInput,
-) -> dict[str, np.ndarray]:
-    """One solver block's curves (cached); its poses are cut from the chunk's when it
-    lies inside the chunk, else replayed (the same bytes either way)."""
-    cache, lock = opened["blocks"], opened["lock"]
-    with lock:
-        if blk in cache:
-            cache.move_to_end(blk)
-            return cache[blk]
-    bt0, bt1, bc0, bc1 = blk
-    t0, t1, c0, c1 = region
-    if t0 <= bt0 and bt1 <= t1 and c0 <= bc0 and bc1 <= c1:
-        p = poses[bt0 - t0 : bt1 - t0, bc0 - c0 : bc1 - c0]
-        head = inp.life["head"][bt0 - t0 : bt1 - t0, bc0 - c0 : bc1 - c0]
-    else:
-        other = read_chunk(opened, bc0, bc1, bt0, bt1)
-        p, head = face_chunk(other), other.life["head"]
-    got = block_curves(p, head, opened["center"][bc0:bc1], opened["looks"].neutral[bc0:bc1])
-    with lock:  # two threads may have solved it: the same bytes, either is kept
-        cache[blk] = got
-        while len(cache) > BLOCK_CACHE:
-            cache.popitem(last=False)
-    return got
 
 
 def layout_of(attrs) -> Layout:

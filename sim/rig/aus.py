@@ -48,6 +48,10 @@ MAX_ITERATIONS = 400
 CHECK_EVERY = 8
 #: Frames per chunk: keeps the iteration's arrays in cache.
 CHUNK = 512
+#: ``solve_aus``: faces whose matrices are built together, and frames (over all of
+#: them) per ``solve_weights`` call; bounds the memory of long crowd takes.
+FACE_GROUP = 64
+BATCH_FRAMES = 8 * CHUNK
 
 # Fixed-point grids of the exact matmuls (see the module doc), as powers of two: values
 # are clipped to 2^BOUND and rounded to 2^-STEP. Displacements are in face units (|d|
@@ -226,6 +230,11 @@ def _admm(const: np.ndarray, solver: Solver) -> np.ndarray:
 def solve_aus(frames: np.ndarray, neutral: np.ndarray) -> np.ndarray:
     """AU weights of aligned landmark frames.
 
+    Each face's matrices are built once (one solver for all when the faces share one
+    neutral), and the frames are solved in batches of at most ``BATCH_FRAMES``; a frame's
+    weights do not depend on the batch (``solve_weights``), so any cut of the faces or
+    the frames, a bake chunk's included, gives the same bits.
+
     Parameters
     ----------
     frames : ndarray, shape (..., T, 68, 2)
@@ -238,19 +247,25 @@ def solve_aus(frames: np.ndarray, neutral: np.ndarray) -> np.ndarray:
     ndarray, shape (..., T, K)
         Weights per basis column, 1.0 = full intensity.
     """
-    frames = np.asarray(frames)  # float32 tracks stay float32 until a chunk is solved
+    frames = np.asarray(frames)  # float32 tracks stay float32 until a batch is solved
     neutral = np.asarray(neutral, dtype=np.float64)
     if frames.ndim < 3 or frames.shape[-2:] != (68, 2):
         raise ValueError(f"expected frames of shape (..., T, 68, 2), got {frames.shape}")
     lead, t = frames.shape[:-3], frames.shape[-3]
     neutral = np.broadcast_to(neutral, (*lead, 68, 2)).reshape(-1, 68, 2)
     flat = frames.reshape(-1, t, 68, 2)
-    solver = make_solver(neutral)
-    out = np.empty((flat.shape[0], t, rb.K))
-    step = max(CHUNK, CHUNK * 64 // flat.shape[0])  # bounded memory for long crowd takes
-    for lo in range(0, t, step):
-        disp = flat[:, lo : lo + step].astype(np.float64) - neutral[:, None]
-        out[:, lo : lo + step] = solve_weights(disp, solver)
+    n = flat.shape[0]
+    out = np.empty((n, t, rb.K))
+    shared = make_solver(neutral[0]) if n > 1 and (neutral == neutral[0]).all() else None
+    for f0 in range(0, n, FACE_GROUP):
+        f1 = min(n, f0 + FACE_GROUP)
+        solver = shared or make_solver(neutral[f0:f1])
+        step = max(1, BATCH_FRAMES // (f1 - f0))
+        for lo in range(0, t, step):
+            disp = flat[f0:f1, lo : lo + step].astype(np.float64) - neutral[f0:f1, None]
+            if shared is not None:  # the faces' frames as one face's
+                disp = disp.reshape(1, -1, 68, 2)
+            out[f0:f1, lo : lo + step] = solve_weights(disp, solver).reshape(f1 - f0, -1, rb.K)
     return out.reshape(*lead, t, rb.K)
 
 

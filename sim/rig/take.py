@@ -13,7 +13,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.rig import arkit, aus
-from sim.rig.crowd_aus import solve_crowd
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,8 +81,7 @@ def takes_from_aligned(
     t, n = frames.shape[:2]
     neutral = np.broadcast_to(np.asarray(neutral, dtype=np.float64), (n, 68, 2))
     by_face = frames.transpose(1, 0, 2, 3)  # (N, T, 68, 2)
-    # in fixed blocks of characters and ticks: a Dask bake's chunks get the same AUs
-    w = solve_crowd(by_face, neutral)
+    w = aus.solve_aus(by_face, neutral)  # batch-independent: a bake's chunks agree
     gap = aus.lip_gap(by_face, neutral)
     return [
         FaceTake(nm, by_face[i], neutral[i], w[i], gap[i], no_head(t), np.asarray(times, float))
