@@ -220,3 +220,10 @@ def test_mouth_press_is_au24_and_au23_has_no_shape():
     w[:] = 0
     w[[rb.COLUMN_INDEX[(23, s)] for s in "RL"]] = 1.0
     assert not arkit.arkit_weights(w).any()
+
+
+def test_every_au_the_generator_uses_has_a_column():
+    """The r >= 0.9 tests above cover every AU the built-in database shows."""
+    used = {au for prototype in fm.EXPRESSIONS.values() for au in prototype}
+    assert used <= set(rb.BASIS_AUS) and not fm.UNFITTED_AUS
+    assert 24 in rb.BASIS_AUS and len(rb.COLUMNS) == rb.K == 35  # 17 AUs + AU45, 26 one column

@@ -7,7 +7,7 @@ found by over-relaxed ADMM (Boyd et al., "Distributed Optimization and Statistic
 Learning via ADMM", 2011, sec. 3.4.3 and 4.2) on the unit-diagonal normal equations:
 every iteration is one (K, K) matmul with a precomputed inverse and a clip at zero, so
 it runs vectorised over frames and faces with no per-frame Python loop. A frame stops
-when its primal and dual residuals fall below ``TOL``.
+when its last step, which bounds both residuals, falls below ``TOL``.
 
 Exact arithmetic, so a frame's weights never depend on its batch: the matmuls' inputs
 are rounded to fixed-point grids (``_DISP_*``, ``_ITER_*``) fine enough for the fit and
@@ -40,12 +40,14 @@ RIDGE_AUS = frozenset({5, 7, 45})
 #: is Boyd et al.'s advice): about 35 iterations a frame to within 1e-3 of the optimum.
 RHO = 0.14
 ALPHA = 1.8
-#: A frame is done when no scaled weight (``w * sqrt(G_kk)``, face units) is further
-#: than this from its copy (primal) or moved more than this in the last iteration (dual).
-TOL = 4e-6
-#: Iterations at most, and how often frames are tested for convergence.
+#: A frame is done when no scaled weight (``w * sqrt(G_kk)``, face units) of its last
+#: ADMM step moved more than this: both residuals are then below it (see ``_admm``).
+TOL = 5e-6
+#: Iterations at most, the first one that tests frames for convergence (few finish
+#: before it), and how often they are tested from there.
 MAX_ITERATIONS = 400
-CHECK_EVERY = 8
+FIRST_CHECK = 20
+CHECK_EVERY = 4
 #: Frames per chunk: keeps the iteration's arrays in cache.
 CHUNK = 512
 #: ``solve_aus``: faces whose matrices are built together, and frames (over all of
@@ -186,44 +188,43 @@ def _admm(const: np.ndarray, solver: Solver) -> np.ndarray:
 
     Over-relaxed ADMM for ``min |.|^2 s.t. w >= 0`` with ``z = max(q, 0)`` and the scaled
     dual ``u = min(q, 0)`` kept in one array ``q``: then ``z - u = |q|``, so an iteration
-    is ``x = const + rho M |q|`` and ``q += alpha (x - z)``. Rows (frames) every face has
-    finished leave the working arrays; a finished face's row keeps its value in ``out``.
+    is ``x = const + rho M |q|`` and ``q += alpha (x - z)``. That step bounds both
+    residuals: the primal one is ``step / alpha`` and ``z`` moves by at most ``|step|``,
+    so a frame is done when no component of its step exceeds ``TOL``. Rows (frames)
+    every face has finished leave the working arrays; a finished face's row keeps its
+    value in ``out``.
     """
     n, t, k = const.shape
     out = np.zeros((n, t, k))
     rows = np.arange(t)
-    done = np.zeros((n, t), dtype=bool)
+    live = np.ones((n, t), dtype=bool)  # per face and working row: still iterating
     tol = TOL * 2.0**_ITER_STEP
     limit = 2.0 ** (_ITER_BOUND + _ITER_STEP)
     q = np.zeros_like(const)
-    a, x, z = np.empty_like(q), np.empty_like(q), np.empty_like(q)
+    a, x = np.empty_like(q), np.empty_like(q)
     for it in range(1, MAX_ITERATIONS + 1):
         np.abs(q, out=a)
         np.minimum(a, limit, out=a)
         np.matmul(np.rint(a, out=a), solver.step, out=x)  # exact: integers times the grid
         x += const
-        np.maximum(q, 0.0, out=z)
-        x -= z  # the primal residual
-        check = it % CHECK_EVERY == 0 or it == MAX_ITERATIONS
-        if check:
-            primal = np.abs(x).max(axis=-1)
-        x *= ALPHA
-        q += x
-        if not check:
-            continue
         np.maximum(q, 0.0, out=a)
-        dual = np.abs(a - z).max(axis=-1)
-        new = ~done[:, rows] & (((primal <= tol) & (dual <= tol)) | (it == MAX_ITERATIONS))
+        x -= a  # the primal residual
+        x *= ALPHA  # the step
+        q += x
+        last = it == MAX_ITERATIONS
+        if not last and (it < FIRST_CHECK or (it - FIRST_CHECK) % CHECK_EVERY):
+            continue
+        new = live & (np.abs(x, out=x).max(axis=-1) <= tol) if not last else live
         f, r = np.nonzero(new)
-        out[f, rows[r]] = a[f, r]
-        done[f, rows[r]] = True
-        keep = ~done[:, rows].all(axis=0)
+        out[f, rows[r]] = np.maximum(q[f, r], 0.0)
+        live &= ~new
+        keep = live.any(axis=0)
         if not keep.any():
             break
         if not keep.all():
-            rows = rows[keep]
+            rows, live = rows[keep], live[:, keep]
             q, const = q[:, keep], const[:, keep]
-            a, x, z = np.empty_like(q), np.empty_like(q), np.empty_like(q)
+            a, x = np.empty_like(q), np.empty_like(q)
     return out
 
 
