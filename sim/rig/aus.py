@@ -81,9 +81,11 @@ class Solver:
         ``basis @ basis^T`` plus the lid ridge: the fit minimises
         ``w G w / 2 - w B d`` over ``w >= 0``.
     project : ndarray, shape (n, 136, K)
-        Grid-scaled map from rounded displacements to the ADMM x-step's constant term.
+        Grid-scaled map from rounded displacements to ``alpha`` times the ADMM x-step's
+        constant term.
     step : ndarray, shape (n, K, K)
-        Grid-scaled ``rho (G_s + rho I)^-1`` on the unit-diagonal normal equations.
+        Grid-scaled ``alpha (rho (G_s + rho I)^-1 - I / 2)`` on the unit-diagonal
+        normal equations: one over-relaxed iteration's map of ``|q|`` (see ``_admm``).
     unscale : ndarray, shape (n, K)
         Scaled weights to weights: ``1 / sqrt(diag G)`` in face units.
     to_units : ndarray, shape (n,)
@@ -143,8 +145,12 @@ def make_solver(neutral: np.ndarray) -> Solver:
     return Solver(
         basis=b,
         gram=gram,
-        project=_exact_grid(project, 136, _DISP_BOUND + _DISP_STEP, _ITER_STEP - _DISP_STEP),
-        step=_exact_grid(RHO * inverse, rb.K, _ITER_BOUND + _ITER_STEP, 0),
+        project=_exact_grid(
+            ALPHA * project, 136, _DISP_BOUND + _DISP_STEP, _ITER_STEP - _DISP_STEP
+        ),
+        step=_exact_grid(
+            ALPHA * (RHO * inverse - np.eye(rb.K) / 2), rb.K, _ITER_BOUND + _ITER_STEP, 0
+        ),
         unscale=np.exp2(-_ITER_STEP) / diag,
         to_units=to_units,
     )
@@ -188,11 +194,14 @@ def _admm(const: np.ndarray, solver: Solver) -> np.ndarray:
 
     Over-relaxed ADMM for ``min |.|^2 s.t. w >= 0`` with ``z = max(q, 0)`` and the scaled
     dual ``u = min(q, 0)`` kept in one array ``q``: then ``z - u = |q|``, so an iteration
-    is ``x = const + rho M |q|`` and ``q += alpha (x - z)``. That step bounds both
-    residuals: the primal one is ``step / alpha`` and ``z`` moves by at most ``|step|``,
-    so a frame is done when no component of its step exceeds ``TOL``. Rows (frames)
-    every face has finished leave the working arrays; a finished face's row keeps its
-    value in ``out``.
+    is ``x = c + rho M |q|`` and ``q += alpha (x - z)``. With ``z = (q + |q|) / 2`` that
+    is ``q' = (1 - alpha / 2) q + alpha c + alpha (rho M - I / 2) |q|``: ``const`` is
+    ``alpha c``, ``solver.step`` the matrix, and ``|q|`` is rounded onto the integer
+    grid (exact matmul), which moves ``z`` by half a grid unit at most. The step
+    ``q' - q`` bounds both residuals: the primal one is ``step / alpha`` and ``z``
+    moves by at most ``|step|``, so a frame is done when no component of its step
+    exceeds ``TOL``. Rows (frames) every face has finished leave the working arrays; a
+    finished face's row keeps its value in ``out``.
     """
     n, t, k = const.shape
     out = np.zeros((n, t, k))
@@ -200,6 +209,7 @@ def _admm(const: np.ndarray, solver: Solver) -> np.ndarray:
     live = np.ones((n, t), dtype=bool)  # per face and working row: still iterating
     tol = TOL * 2.0**_ITER_STEP
     limit = 2.0 ** (_ITER_BOUND + _ITER_STEP)
+    keep_q = 1.0 - ALPHA / 2
     q = np.zeros_like(const)
     a, x = np.empty_like(q), np.empty_like(q)
     for it in range(1, MAX_ITERATIONS + 1):
@@ -207,14 +217,16 @@ def _admm(const: np.ndarray, solver: Solver) -> np.ndarray:
         np.minimum(a, limit, out=a)
         np.matmul(np.rint(a, out=a), solver.step, out=x)  # exact: integers times the grid
         x += const
-        np.maximum(q, 0.0, out=a)
-        x -= a  # the primal residual
-        x *= ALPHA  # the step
-        q += x
         last = it == MAX_ITERATIONS
-        if not last and (it < FIRST_CHECK or (it - FIRST_CHECK) % CHECK_EVERY):
+        check = last or (it >= FIRST_CHECK and (it - FIRST_CHECK) % CHECK_EVERY == 0)
+        if check:
+            np.multiply(q, keep_q - 1.0, out=a)
+            a += x  # the step q' - q
+        q *= keep_q
+        q += x
+        if not check:
             continue
-        new = live & (np.abs(x, out=x).max(axis=-1) <= tol) if not last else live
+        new = live & (np.abs(a, out=a).max(axis=-1) <= tol) if not last else live
         f, r = np.nonzero(new)
         out[f, rows[r]] = np.maximum(q[f, r], 0.0)
         live &= ~new
