@@ -40,14 +40,17 @@ RIDGE_AUS = frozenset({5, 7, 45})
 #: is Boyd et al.'s advice): about 35 iterations a frame to within 1e-3 of the optimum.
 RHO = 0.14
 ALPHA = 1.8
-#: A frame is done when no scaled weight (``w * sqrt(G_kk)``, face units) of its last
-#: ADMM step moved more than this: both residuals are then below it (see ``_admm``).
-TOL = 5e-6
+#: A frame is done when the scaled weights (``w * sqrt(G_kk)``, face units) of its last
+#: ADMM step moved by no more than this (Euclidean length): both residuals are then
+#: below it (see ``_admm``).
+TOL = 7e-6
 #: Iterations at most, the first one that tests frames for convergence (few finish
 #: before it), and how often they are tested from there.
 MAX_ITERATIONS = 400
 FIRST_CHECK = 20
 CHECK_EVERY = 4
+#: Finished frames leave the working arrays once at most this share of them is left.
+COMPACT = 0.8
 #: Frames per chunk: keeps the iteration's arrays in cache.
 CHUNK = 512
 #: ``solve_aus``: faces whose matrices are built together, and frames (over all of
@@ -199,17 +202,18 @@ def _admm(const: np.ndarray, solver: Solver) -> np.ndarray:
     ``alpha c``, ``solver.step`` the matrix, and ``|q|`` is rounded onto the integer
     grid (exact matmul), which moves ``z`` by half a grid unit at most. The step
     ``q' - q`` bounds both residuals: the primal one is ``step / alpha`` and ``z``
-    moves by at most ``|step|``, so a frame is done when no component of its step
-    exceeds ``TOL``. Rows (frames) every face has finished leave the working arrays; a
+    moves by at most ``|step|``, so a frame is done when its step is no longer than
+    ``TOL``. Rows (frames) every face has finished leave the working arrays; a
     finished face's row keeps its value in ``out``.
     """
     n, t, k = const.shape
     out = np.zeros((n, t, k))
     rows = np.arange(t)
     live = np.ones((n, t), dtype=bool)  # per face and working row: still iterating
-    tol = TOL * 2.0**_ITER_STEP
+    tol = (TOL * 2.0**_ITER_STEP) ** 2
     limit = 2.0 ** (_ITER_BOUND + _ITER_STEP)
     keep_q = 1.0 - ALPHA / 2
+    ones = np.ones(k)
     q = np.zeros_like(const)
     a, x = np.empty_like(q), np.empty_like(q)
     for it in range(1, MAX_ITERATIONS + 1):
@@ -226,14 +230,16 @@ def _admm(const: np.ndarray, solver: Solver) -> np.ndarray:
         q += x
         if not check:
             continue
-        new = live & (np.abs(a, out=a).max(axis=-1) <= tol) if not last else live
+        # the step's squared length by a matmul: a max over K per row costs 5 passes
+        new = live & (np.multiply(a, a, out=a) @ ones <= tol) if not last else live
         f, r = np.nonzero(new)
         out[f, rows[r]] = np.maximum(q[f, r], 0.0)
         live &= ~new
         keep = live.any(axis=0)
-        if not keep.any():
+        left = np.count_nonzero(keep)
+        if not left:
             break
-        if not keep.all():
+        if left <= COMPACT * len(rows):  # finished rows leave (a copy) once enough have
             rows, live = rows[keep], live[:, keep]
             q, const = q[:, keep], const[:, keep]
             a, x = np.empty_like(q), np.empty_like(q)
