@@ -218,7 +218,7 @@ def test_mouth_press_is_au24_and_au23_has_no_shape():
     assert shapes[arkit.ARKIT_INDEX["mouthPressLeft"]] == pytest.approx(0.5)
     assert shapes[arkit.ARKIT_INDEX["mouthPressRight"]] == 0
     w[:] = 0
-    w[[rb.COLUMN_INDEX[(23, s)] for s in "RL"]] = 1.0
+    w[rb.COLUMN_INDEX[(23, "B")]] = 1.0
     assert not arkit.arkit_weights(w).any()
 
 
@@ -226,4 +226,5 @@ def test_every_au_the_generator_uses_has_a_column():
     """The r >= 0.9 tests above cover every AU the built-in database shows."""
     used = {au for prototype in fm.EXPRESSIONS.values() for au in prototype}
     assert used <= set(rb.BASIS_AUS) and not fm.UNFITTED_AUS
-    assert 24 in rb.BASIS_AUS and len(rb.COLUMNS) == rb.K == 35  # 17 AUs + AU45, 26 one column
+    assert 24 in rb.BASIS_AUS and (24, "L") in rb.COLUMN_INDEX  # mouthPressLeft/Right
+    assert len(rb.COLUMNS) == rb.K == 2 * 14 + 4  # 17 AUs and AU45; 1, 23, 25, 26 one column

@@ -287,7 +287,6 @@ def test_glb_morph_targets_redraw_the_solved_face(takes):
 
     rng = np.random.default_rng(0)
     w = rng.random((40, rb.K)) * (rng.random((40, rb.K)) < 0.4)
-    w[:, rb.COLUMN_INDEX[(1, "L")]] = w[:, rb.COLUMN_INDEX[(1, "R")]]  # browInnerUp: one shape
     from sim.rig.arkit import TABLE
 
     w[:, TABLE.sum(axis=1) == 0] = 0  # AUs ARKit has no shape for (AU25; AU23 beside AU24)

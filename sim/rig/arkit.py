@@ -64,7 +64,7 @@ _SIDED: tuple[tuple[str, int, float], ...] = (
 # (ARKit shape, [(AU, side, gain)]) for shapes of both sides or the midline.
 _MIDLINE: tuple[tuple[str, tuple[tuple[int, str, float], ...]], ...] = (
     ("jawOpen", ((26, "B", 1.0),)),
-    ("browInnerUp", ((1, "R", 0.5), (1, "L", 0.5))),
+    ("browInnerUp", ((1, "B", 1.0),)),
 )
 
 

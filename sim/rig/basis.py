@@ -7,10 +7,16 @@ Retargeting: the neutral is mapped into the generator's *face units* by the
 similarity that best fits the generator's mean face onto it; the fields are evaluated
 there and mapped back with that similarity's rotation and scale.
 
-Each AU but the jaw drop (AU26) is split into the subject's right and left halves
+Each AU with a sided ARKit shape is split into the subject's right and left halves
 (``face_model.side_weights``: they add up to the bilateral field), so one-sided
 expressions and ARKit's Left/Right shapes come out of one fit. "Left" is the
-subject's left, image right, as in ARKit and FACS.
+subject's left, image right, as in ARKit and FACS. AU1, AU23, AU25 and AU26 keep one
+column (``BILATERAL_ONLY``): ARKit has one shape for AU1 (browInnerUp) and AU26
+(jawOpen) and none for AU23 and AU25, and OpenFace scores every AU on both sides
+together. A half of the lip tightener is also hard to tell from the other AUs of its
+side (its corner drawn in cancels a corner puller's or stretcher's), so sided AU23
+columns fitted tracker jitter as AU23 (built-in database seed 3: r 0.888; one column:
+0.941).
 """
 
 from __future__ import annotations
@@ -24,8 +30,8 @@ from sim.data.procrustes import fit_similarity, to_complex, to_real
 
 #: Action units the basis has a field for (the generator's, plus the blink AU45).
 BASIS_AUS: tuple[int, ...] = (*fm.AU_CODES, 45)
-#: Units that act on the whole face at once (one column, side "B").
-BILATERAL_ONLY: frozenset[int] = frozenset({26})
+#: Units fitted as one column for both sides (side "B"; see the module docstring).
+BILATERAL_ONLY: frozenset[int] = frozenset({1, 23, 25, 26})
 #: Basis columns: (AU, side) with side "R" (subject's right = image left), "L", or "B".
 COLUMNS: tuple[tuple[int, str], ...] = tuple(
     (au, side) for au in BASIS_AUS for side in (("B",) if au in BILATERAL_ONLY else ("R", "L"))
