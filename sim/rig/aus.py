@@ -181,12 +181,13 @@ def solve_weights(disp: np.ndarray, solver: Solver) -> np.ndarray:
             f"expected displacements of shape ({solver.n_faces}, T, 68, 2), got {disp.shape}"
         )
     out = np.empty((n, t, rb.K))
-    limit = 2.0**_DISP_BOUND
+    limit = 2.0 ** (_DISP_BOUND + _DISP_STEP)
+    # face units on the 2^-_DISP_STEP grid; scaling by a power of two is exact, so one
+    # multiply by ``to_units * 2^_DISP_STEP`` gives the bits of the two
+    scale = (solver.to_units * 2.0**_DISP_STEP)[:, None, None]
     for lo in range(0, t, CHUNK):
-        d = disp[:, lo : lo + CHUNK].reshape(n, -1, 136).astype(np.float64)
-        d *= solver.to_units[:, None, None]
+        d = np.multiply(disp[:, lo : lo + CHUNK].reshape(n, -1, 136), scale)  # float64
         np.clip(d, -limit, limit, out=d)
-        d *= 2.0**_DISP_STEP
         const = np.rint(d, out=d) @ solver.project  # exact: integers times the grid
         out[:, lo : lo + CHUNK] = _admm(const, solver) * solver.unscale[:, None, :]
     return out
@@ -281,7 +282,7 @@ def solve_aus(frames: np.ndarray, neutral: np.ndarray) -> np.ndarray:
         solver = shared or make_solver(neutral[f0:f1])
         step = max(1, BATCH_FRAMES // (f1 - f0))
         for lo in range(0, t, step):
-            disp = flat[f0:f1, lo : lo + step].astype(np.float64) - neutral[f0:f1, None]
+            disp = flat[f0:f1, lo : lo + step] - neutral[f0:f1, None]  # float64
             if shared is not None:  # the faces' frames as one face's
                 disp = disp.reshape(1, -1, 68, 2)
             out[f0:f1, lo : lo + step] = solve_weights(disp, solver).reshape(f1 - f0, -1, rb.K)
