@@ -37,7 +37,7 @@ PRESENCE = 1.0
 RIDGE = 0.05
 RIDGE_AUS = frozenset({5, 7, 45})
 #: ADMM penalty on the unit-diagonal normal equations, and its over-relaxation (1.5-1.8
-#: is Boyd et al.'s advice): about 35 iterations a frame to within 1e-3 of the optimum.
+#: is Boyd et al.'s advice): about 30 iterations a frame to within 1e-3 of the optimum.
 RHO = 0.14
 ALPHA = 1.8
 #: A frame is done when the scaled weights (``w * sqrt(G_kk)``, face units) of its last
@@ -65,6 +65,9 @@ BATCH_FRAMES = 8 * CHUNK
 # 53 bits (``_exact_grid``).
 _DISP_BOUND, _DISP_STEP = 2, 20
 _ITER_BOUND, _ITER_STEP = 4, 24
+# A step is measured on the iteration's grid, clipped to 2^_STEP_BOUND units (a step that
+# long is far from done): K squares below 2^(2 * 20 + 5) add up exactly.
+_STEP_BOUND = 20
 _MANTISSA = 52
 
 
@@ -201,7 +204,8 @@ def _admm(const: np.ndarray, solver: Solver) -> np.ndarray:
     is ``x = c + rho M |q|`` and ``q += alpha (x - z)``. With ``z = (q + |q|) / 2`` that
     is ``q' = (1 - alpha / 2) q + alpha c + alpha (rho M - I / 2) |q|``: ``const`` is
     ``alpha c``, ``solver.step`` the matrix, and ``|q|`` is rounded onto the integer
-    grid (exact matmul), which moves ``z`` by half a grid unit at most. The step
+    grid (exact matmul), which moves ``z`` by half a grid unit at most (and clipped at
+    2^(_ITER_BOUND + _ITER_STEP), which no face's weights reach). The step
     ``q' - q`` bounds both residuals: the primal one is ``step / alpha`` and ``z``
     moves by at most ``|step|``, so a frame is done when its step is no longer than
     ``TOL``. Rows (frames) every face has finished leave the working arrays; a
@@ -213,6 +217,7 @@ def _admm(const: np.ndarray, solver: Solver) -> np.ndarray:
     live = np.ones((n, t), dtype=bool)  # per face and working row: still iterating
     tol = (TOL * 2.0**_ITER_STEP) ** 2
     limit = 2.0 ** (_ITER_BOUND + _ITER_STEP)
+    step_limit = 2.0**_STEP_BOUND
     keep_q = 1.0 - ALPHA / 2
     ones = np.ones(k)
     q = np.zeros_like(const)
@@ -231,7 +236,10 @@ def _admm(const: np.ndarray, solver: Solver) -> np.ndarray:
         q += x
         if not check:
             continue
-        # the step's squared length by a matmul: a max over K per row costs 5 passes
+        # the step's squared length by a matmul (a max over K per row costs 5 passes),
+        # exact like the iteration's: integers below 2^_STEP_BOUND squared and summed
+        np.clip(a, -step_limit, step_limit, out=a)
+        np.rint(a, out=a)
         new = live & (np.multiply(a, a, out=a) @ ones <= tol) if not last else live
         f, r = np.nonzero(new)
         out[f, rows[r]] = np.maximum(q[f, r], 0.0)
@@ -279,7 +287,7 @@ def solve_aus(frames: np.ndarray, neutral: np.ndarray) -> np.ndarray:
     shared = make_solver(neutral[0]) if n > 1 and (neutral == neutral[0]).all() else None
     for f0 in range(0, n, FACE_GROUP):
         f1 = min(n, f0 + FACE_GROUP)
-        solver = shared or make_solver(neutral[f0:f1])
+        solver = shared if shared is not None else make_solver(neutral[f0:f1])
         step = max(1, BATCH_FRAMES // (f1 - f0))
         for lo in range(0, t, step):
             disp = flat[f0:f1, lo : lo + step] - neutral[f0:f1, None]  # float64
