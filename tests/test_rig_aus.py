@@ -95,6 +95,20 @@ def test_a_frame_gets_the_same_bits_in_any_batch(faces):
     assert aus.solve_aus(frames[1, order], faces[1]).tobytes() == whole[1, order].tobytes()
 
 
+def test_face_groups_and_a_shared_neutral_change_no_bit(faces, monkeypatch):
+    """``solve_aus`` builds matrices per face group, one set for a shared neutral."""
+    rng = np.random.default_rng(6)
+    w = rng.random((5, 90, rb.K)) * (rng.random((5, 90, rb.K)) < 0.3)
+    frames = aus.resynthesise(w, faces[1]) + rng.normal(0.0, 0.4, (5, 90, 68, 2))
+    alone = np.stack([aus.solve_aus(f, faces[1]) for f in frames])
+    assert aus.solve_aus(frames, faces[1]).tobytes() == alone.tobytes()  # one solver
+    own = np.concatenate([faces, faces[:2]])  # five faces, two groups of two and one
+    want = np.stack([aus.solve_aus(f, n) for f, n in zip(frames, own, strict=True)])
+    monkeypatch.setattr(aus, "FACE_GROUP", 2)
+    monkeypatch.setattr(aus, "BATCH_FRAMES", 70)  # 35 frames a face per batch
+    assert aus.solve_aus(frames, own).tobytes() == want.tobytes()
+
+
 @pytest.fixture(scope="module")
 def generated():
     """Built-in-like neutral-to-peak sequences with known AU curves (no blinks)."""
