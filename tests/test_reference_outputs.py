@@ -25,7 +25,7 @@ from fakes import graph_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAZA_SHA256 = {
-    "tracks.npz": "983393340368476665e1933f0f3aa5e95a37e922555940de50ac4f8717dea469",
+    "tracks.npz": "917fcbf664c54a139019bf1c3a1c2eb94fbd1f028219caead51e2a26265a5474",
     "events.jsonl": "f7b7f89d0934daac00594d898d9bf6106f541efd3a148ca59836de6faeb211a8",
 }
 

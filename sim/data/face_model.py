@@ -435,11 +435,11 @@ def au_fields(neutral: np.ndarray, unfitted: bool = False) -> np.ndarray:
     # middle of each lip's red presses in most (the thicker lower lip most, the cupid's
     # bow flattens), so both outer lines straighten; the lip line widens a little. The
     # skin bulges it makes above and below the lips carry no landmark.
-    _set(au(24), [49, 50, 51], 0.0, [0.002, 0.016, 0.010])
-    _set(au(24), [59, 58, 57], 0.0, [-0.010, -0.032, -0.040])
-    _set(au(24), 48, -0.006, 0.002)
-    _set(au(24), 60, -0.006, 0.0)
-    _set(au(24), [61, 67], -0.004, 0.0)
+    _set(au(24), [49, 50, 51], 0.0, [0.002, 0.020, 0.012])
+    _set(au(24), [59, 58, 57], 0.0, [-0.008, -0.034, -0.046])
+    _set(au(24), 48, -0.008, 0.002)
+    _set(au(24), 60, -0.008, 0.0)
+    _set(au(24), [61, 67], -0.006, 0.0)
     # AU25 lips part (without the jaw): the lower lip drops, the upper one lifts a little.
     # The inner lip lines separate most; the outer lower lip follows less.
     _set(au(25), [59, 58, 57], 0.0, [0.010, 0.016, 0.018])
