@@ -10,6 +10,7 @@ import numpy as np
 
 from sim.data.labels import LABELS
 from sim.frames import FrameStore
+from sim.motion.lags import RegionLags, lag_patterns
 from sim.scene.schema import FaceSettings
 from sim.tables import ClipKind, FaceState, FaceTable, RequestTable
 from sim.tick import TickQueues
@@ -35,7 +36,8 @@ class SynthesisSystem(esper.Processor):
     variant): faces share ``face.variants`` clips per start, drawn with the seeded
     rng, stored once; faces served the same request in one tick take the variants in
     turn, and a group over twice ``face.variants`` then burst variants up to
-    ``face.burst_variants``. At most
+    ``face.burst_variants``; the second and later faces on one clip in a tick play
+    versions of it (``lagged``: other peaks, regions setting off apart). At most
     ``face.max_clips_per_tick`` new clips are synthesised per tick (cache hits are
     free); other requests wait, in order, for the next tick.
     """
@@ -70,6 +72,29 @@ class SynthesisSystem(esper.Processor):
         self.next_seq = 0
         self.cache: dict[tuple, int] = {}
         self.clips_made = 0
+        self.lags = self._lag_patterns()
+        self.clips_lagged = 0
+
+    def _lag_patterns(self) -> RegionLags | None:
+        """The lag patterns (``sim.motion.lags``), None when ``face.region_lag`` is 0.
+
+        Drawn from a child of the world's rng (``spawn`` leaves the parent's stream
+        as it is), which also makes the versions' peak swaps: switching lags on moves
+        no draw of the world's rng by itself."""
+        region_of = getattr(self.clips, "landmark_regions", None)
+        fps = float(getattr(self.clips, "fps", 30.0))
+        max_lag = int(round(self.settings.region_lag * fps))
+        if region_of is None or max_lag < 1 or self.settings.lag_patterns < 2:
+            return None
+        region_of = np.asarray(region_of, np.int64)
+        n_regions = int(region_of.max()) + 1
+        (self.lag_rng,) = self.rng.spawn(1)
+        patterns = lag_patterns(self.settings.lag_patterns, n_regions, max_lag, self.lag_rng)
+        # px per clip frame: the synthesiser's cap on landmark speed
+        cap = getattr(self.clips, "max_speed", None)
+        if cap is not None:
+            cap = cap * float(getattr(self.clips, "db_fps", fps)) / fps
+        return RegionLags(patterns, region_of, cap)
 
     @property
     def pending(self) -> np.ndarray:
@@ -138,6 +163,10 @@ class SynthesisSystem(esper.Processor):
                 cid = cache[key] = self.store.add(clip.frames, clip.end_nodes, clip.label)
                 self.clips_made += 1
                 made += 1
+            # the k-th face to take this clip in the tick plays it with lag pattern k
+            n_slots = n_burst if burst else n_var
+            if self.lags is not None and k >= n_slots:
+                cid = self.lagged(key, cid, (k // n_slots) % len(self.lags))
             cids[i] = cid
         ok = cids >= 0
         rows = ready[ok]
@@ -158,6 +187,30 @@ class SynthesisSystem(esper.Processor):
         shown = rows[rq.kind[rows] != ClipKind.NEUTRAL]
         f.action[shown] = rq.action[shown]
         rq.kind[rows] = ClipKind.NONE
+
+    def lagged(self, key: tuple, cid: int, pattern: int) -> int:
+        """Clip id of clip ``cid`` (cache ``key``) in its version ``pattern`` (0: ``cid``).
+
+        An action clip first ends on other peaks of its label where the synthesiser
+        can do that (``repeak``: the same expression from another sample), then every
+        clip plays with lag pattern ``pattern``. Made from the stored frames (no
+        synthesis, outside the synthesis budget) and cached like any clip."""
+        if pattern == 0:
+            return cid
+        lag_key = (*key, "lag", pattern)
+        out = self.cache.get(lag_key)
+        if out is None:
+            st = self.store
+            frames = st.frames[st.offsets[cid] : st.offsets[cid] + st.lengths[cid]]
+            stored = st.clips[cid]
+            ends = stored.end_nodes
+            repeak = getattr(self.clips, "repeak", None)
+            if key[0] == ClipKind.ACTION and repeak is not None:
+                frames, ends = repeak(frames, ends, stored.label, self.lag_rng)
+            lagged = self.lags.apply(frames, pattern)
+            out = self.cache[lag_key] = st.add(lagged, ends, stored.label)
+            self.clips_lagged += 1
+        return out
 
     def make(self, kind: int, label: str, start: dict[str, int]) -> Clip:
         variation = self.settings.variation

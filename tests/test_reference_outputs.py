@@ -8,9 +8,16 @@ older code under the same key and give other bytes: the test owns its cache.)
 Changed deliberately by issue 11's burst variants (faces served the same request in one
 tick take the clip variants in turn, then burst variants); with main's
 ``systems/synthesis.py`` the tree gives main's bytes (7ea109e4... / b1e75f13...).
+Changed deliberately again by issue 11's per-region lags (``face.region_lag``): faces
+that share a clip in one tick play their own version of it (other peaks of the label,
+regions setting off apart), so those faces end on other nodes, their next clips start
+there and more clips are made from the world's rng, whose later draws (action
+tie-breaks) move: the events change too. With ``face: {region_lag: 0}`` the tree gives
+the bytes before it (6e3e1a20... / 5b05c7d8...).
 Changed deliberately by issue 13's AU23/AU24 fields (told apart so the AU solver can fit
 AU24): the built-in database's anger mouths, and so its graphs and every clip, differ
-(f5858b9 gave 6e3e1a20... / 5b05c7d8...).
+(main with the lags alone pinned 09784940... / 89996344...; the fields alone gave
+917fcbf6... / f7b7f89d...).
 """
 
 from __future__ import annotations
@@ -25,8 +32,8 @@ from fakes import graph_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAZA_SHA256 = {
-    "tracks.npz": "917fcbf664c54a139019bf1c3a1c2eb94fbd1f028219caead51e2a26265a5474",
-    "events.jsonl": "f7b7f89d0934daac00594d898d9bf6106f541efd3a148ca59836de6faeb211a8",
+    "tracks.npz": "00b6150b6cb1bdcbef274280cfa6cda90e7b2930842e007f3d2664c0dd45c653",
+    "events.jsonl": "93888bbca2fd02148e9d22d2f4ae5085ad2529f8315b55dec60f61cbf7d08d69",
 }
 
 

@@ -1,0 +1,155 @@
+"""Per-region lags: one clip played with its facial regions starting a few frames apart.
+
+Faces that take the same clip in one tick (a burst, or two faces sharing a bank
+variant) differ by their latency and time warp only, and two faces whose start delay
+and speed nearly cancel move alike. A *lag pattern* starts each region of a clip a
+few frames late (it holds its first pose meanwhile) and lets it catch up, so that
+every region still reaches its end pose on the clip's last frame: region peaks stay
+together (paper sec. 5, step 3) and the clip keeps its length, so what the crowd does
+and when (clip ends, chains, returns) is unchanged; only how each face moves is its
+own. The k-th face to share a clip in a tick plays it with the k-th pattern: the same
+expression, with the mouth, brows and eyes setting off at their own moments, as in
+real faces. A lagged clip is an interpolation of the stored clip's frames (no
+synthesis) with both ends exactly the clip's. ``SynthesisSystem`` gives an action clip
+other peaks of its label first (``Synthesizer.repeak``): together they are the
+*versions* of a clip that faces sharing it in one tick play.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import numpy as np
+
+
+def lag_patterns(
+    n_patterns: int, n_regions: int, max_lag: int, rng: np.random.Generator
+) -> np.ndarray:
+    """(n_patterns, n_regions) int64 lags in frames, ``0 .. max_lag``.
+
+    Pattern 0 is no lag (the clip as made). In every other pattern the least lagged
+    region starts at once (a common delay is the face's latency, not a lag) and some
+    region starts later (a draw of equal lags gets one region at ``max_lag``). Drawn
+    from ``rng`` (the caller hands its own stream).
+    """
+    if n_patterns < 1 or n_regions < 1 or max_lag < 0:
+        raise ValueError(
+            f"expected n_patterns >= 1, n_regions >= 1, max_lag >= 0; "
+            f"got {n_patterns}, {n_regions}, {max_lag}"
+        )
+    out = np.zeros((n_patterns, n_regions), np.int64)
+    if max_lag == 0 or n_regions == 1 or n_patterns == 1:
+        return out
+    lags = rng.integers(0, max_lag + 1, size=(n_patterns - 1, n_regions))
+    lags -= lags.min(axis=1, keepdims=True)
+    # a pattern whose regions all drew the same lag gets one region at max_lag
+    flat = lags.max(axis=1) == 0
+    lags[flat, rng.integers(0, n_regions, size=int(flat.sum()))] = max_lag
+    out[1:] = lags
+    return out
+
+
+def lagged_times(n_frames: int, lags: np.ndarray) -> np.ndarray:
+    """Source time (frames) of each region at each frame of a lagged clip, (T, R) float64.
+
+    Region r holds frame 0 for ``lags[r]`` frames (at most half the clip), then plays
+    the whole clip in the frames left: ``s = (t - lag) * (T - 1) / (T - 1 - lag)``.
+    """
+    span = n_frames - 1
+    lag = np.minimum(np.asarray(lags, np.float64), span // 2)  # (R,)
+    t = np.arange(n_frames, dtype=np.float64)[:, None]
+    s = (t - lag) * (span / np.maximum(span - lag, 1.0))
+    return np.clip(s, 0.0, float(span))
+
+
+def lag_clip(frames: np.ndarray, region_of: np.ndarray, lags: np.ndarray) -> np.ndarray:
+    """``frames`` (T, L, 2) with each region starting ``lags`` (R,) frames late.
+
+    ``region_of`` (L,): each landmark's region, -1 outside every region (never lagged).
+    Returns a new float32 (T, L, 2) array, linearly interpolated between frames, whose
+    first and last frames are exactly ``frames[0]`` and ``frames[-1]``.
+    """
+    n = frames.shape[0]
+    out = np.array(frames, dtype=np.float32)
+    if n < 3 or not np.any(lags):
+        return out
+    return _interpolate(out, *_lag_index(n, region_of, lags))
+
+
+def _lag_index(n: int, region_of: np.ndarray, lags: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``lag_clip``'s flat source indices (T, L) into (T * L) rows and weights (T, L, 1)."""
+    s = lagged_times(n, lags)  # (T, R)
+    at = s[:, np.maximum(region_of, 0)]  # (T, L)
+    at[:, region_of < 0] = np.arange(n, dtype=np.float64)[:, None]
+    i0 = np.minimum(at.astype(np.int64), n - 2)
+    w = (at - i0).astype(np.float32)[..., None]
+    flat0 = i0 * len(region_of) + np.arange(len(region_of))
+    return flat0, flat0 + len(region_of), w
+
+
+def _interpolate(out: np.ndarray, flat0: np.ndarray, flat1: np.ndarray, w: np.ndarray):
+    rows = out.reshape(-1, 2)
+    a = rows[flat0]
+    res = a + (rows[flat1] - a) * w
+    res[0], res[-1] = out[0], out[-1]
+    return res
+
+
+def speed_bounded(lags: np.ndarray, speeds: np.ndarray, n_frames: int, cap: float) -> np.ndarray:
+    """``lags`` (R,) cut so that no region's catch-up outruns ``cap``.
+
+    A region lagged by ``l`` frames plays ``T - 1`` frames of motion in ``T - 1 - l``,
+    so its fastest landmark, ``speeds`` (R,) px/frame, becomes ``speed * (T - 1) /
+    (T - 1 - l)``; the lag is cut to keep that at or under ``cap`` (0 for a region
+    already at the cap)."""
+    span = n_frames - 1
+    room = np.floor(span * (1.0 - np.asarray(speeds, np.float64) / cap))
+    return np.minimum(lags, np.maximum(room, 0.0).astype(np.int64))
+
+
+class RegionLags:
+    """Lag patterns (P, R) and the regions of the landmarks (L,) they apply to.
+
+    ``apply`` is ``lag_clip`` with each (clip length, lags)'s indices and weights kept
+    (least recently used dropped first): a burst lags clips of a few lengths. With a
+    speed ``cap`` (px/frame), the lags are cut so that no region moves faster than it
+    (``speed_bounded``): catching up must not outrun the fastest motion recorded.
+    """
+
+    CACHE = 256
+
+    def __init__(
+        self, patterns: np.ndarray, region_of: np.ndarray, cap: float | None = None
+    ) -> None:
+        self.patterns = np.asarray(patterns, np.int64)
+        self.region_of = np.asarray(region_of, np.int64)
+        self.cap = cap
+        n_regions = self.patterns.shape[1]
+        self._members = [np.flatnonzero(self.region_of == r) for r in range(n_regions)]
+        self._index: OrderedDict[tuple, tuple[np.ndarray, ...]] = OrderedDict()
+
+    def __len__(self) -> int:
+        return len(self.patterns)
+
+    def apply(self, frames: np.ndarray, pattern: int) -> np.ndarray:
+        """``frames`` (T, L, 2) played with pattern ``pattern``: a new float32 array."""
+        n, lags = frames.shape[0], self.patterns[pattern]
+        out = np.array(frames, dtype=np.float32)
+        if n < 3 or not lags.any():
+            return out
+        if self.cap is not None:
+            d = out[1:] - out[:-1]
+            sq = (d * d).sum(axis=-1)  # (T - 1, L)
+            fastest = np.sqrt([sq[:, m].max() if m.size else 0.0 for m in self._members])
+            lags = speed_bounded(lags, fastest, n, self.cap)
+            if not lags.any():
+                return out
+        key = (n, lags.tobytes())
+        index = self._index.get(key)
+        if index is None:
+            index = self._index[key] = _lag_index(n, self.region_of, lags)
+            if len(self._index) > self.CACHE:
+                self._index.popitem(last=False)
+        else:
+            self._index.move_to_end(key)
+        return _interpolate(out, *index)
