@@ -14,6 +14,10 @@ regions setting off apart), so those faces end on other nodes, their next clips 
 there and more clips are made from the world's rng, whose later draws (action
 tie-breaks) move: the events change too. With ``face: {region_lag: 0}`` the tree gives
 the bytes before it (6e3e1a20... / 5b05c7d8...).
+Changed deliberately by issue 13's AU23/AU24 fields (told apart so the AU solver can fit
+AU24): the built-in database's anger mouths, and so its graphs and every clip, differ
+(main with the lags alone pinned 09784940... / 89996344...; the fields alone gave
+917fcbf6... / f7b7f89d...).
 """
 
 from __future__ import annotations
@@ -28,8 +32,8 @@ from fakes import graph_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAZA_SHA256 = {
-    "tracks.npz": "097849407d9b4abbcbb32089313dd6c48db556c0cbf418b9b524af0b00cede4d",
-    "events.jsonl": "899963440ca429517adcdbdeda8192863298a5407f6b2aac7b2d3b439480be30",
+    "tracks.npz": "00b6150b6cb1bdcbef274280cfa6cda90e7b2930842e007f3d2664c0dd45c653",
+    "events.jsonl": "93888bbca2fd02148e9d22d2f4ae5085ad2529f8315b55dec60f61cbf7d08d69",
 }
 
 

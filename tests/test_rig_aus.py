@@ -95,6 +95,20 @@ def test_a_frame_gets_the_same_bits_in_any_batch(faces):
     assert aus.solve_aus(frames[1, order], faces[1]).tobytes() == whole[1, order].tobytes()
 
 
+def test_face_groups_and_a_shared_neutral_change_no_bit(faces, monkeypatch):
+    """``solve_aus`` builds matrices per face group, one set for a shared neutral."""
+    rng = np.random.default_rng(6)
+    w = rng.random((5, 90, rb.K)) * (rng.random((5, 90, rb.K)) < 0.3)
+    frames = aus.resynthesise(w, faces[1]) + rng.normal(0.0, 0.4, (5, 90, 68, 2))
+    alone = np.stack([aus.solve_aus(f, faces[1]) for f in frames])
+    assert aus.solve_aus(frames, faces[1]).tobytes() == alone.tobytes()  # one solver
+    own = np.concatenate([faces, faces[:2]])  # five faces, two groups of two and one
+    want = np.stack([aus.solve_aus(f, n) for f, n in zip(frames, own, strict=True)])
+    monkeypatch.setattr(aus, "FACE_GROUP", 2)
+    monkeypatch.setattr(aus, "BATCH_FRAMES", 70)  # 35 frames a face per batch
+    assert aus.solve_aus(frames, own).tobytes() == want.tobytes()
+
+
 @pytest.fixture(scope="module")
 def generated():
     """Built-in-like neutral-to-peak sequences with known AU curves (no blinks)."""
@@ -210,12 +224,21 @@ def test_builtin_database_peaks_match_the_generators_intensities():
     assert min(r.values()) >= 0.9, r
 
 
-def test_mouth_press_follows_au24_where_the_basis_has_it():
-    """ARKit's mouthPress is AU24 (Ozel's table); until the generator has an AU24 field
-    it comes from AU23 at 0.6."""
-    au, gain = (24, 1.0) if 24 in rb.BASIS_AUS else (23, 0.6)
+def test_mouth_press_is_au24_and_au23_has_no_shape():
+    """ARKit's mouthPress is AU24 (Ozel's table), sided; AU23 drives no shape."""
     w = np.zeros(rb.K)
-    w[rb.COLUMN_INDEX[(au, "L")]] = 0.5
+    w[rb.COLUMN_INDEX[(24, "L")]] = 0.5
     shapes = arkit.arkit_weights(w)
-    assert shapes[arkit.ARKIT_INDEX["mouthPressLeft"]] == pytest.approx(0.5 * gain)
+    assert shapes[arkit.ARKIT_INDEX["mouthPressLeft"]] == pytest.approx(0.5)
     assert shapes[arkit.ARKIT_INDEX["mouthPressRight"]] == 0
+    w[:] = 0
+    w[rb.COLUMN_INDEX[(23, "B")]] = 1.0
+    assert not arkit.arkit_weights(w).any()
+
+
+def test_every_au_the_generator_uses_has_a_column():
+    """The r >= 0.9 tests above cover every AU the built-in database shows."""
+    used = {au for prototype in fm.EXPRESSIONS.values() for au in prototype}
+    assert used <= set(rb.BASIS_AUS) and not fm.UNFITTED_AUS
+    assert 24 in rb.BASIS_AUS and (24, "L") in rb.COLUMN_INDEX  # mouthPressLeft/Right
+    assert len(rb.COLUMNS) == rb.K == 2 * 14 + 4  # 17 AUs and AU45; 1, 23, 25, 26 one column
