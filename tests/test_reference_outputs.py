@@ -13,11 +13,15 @@ that share a clip in one tick play their own version of it (other peaks of the l
 regions setting off apart), so those faces end on other nodes, their next clips start
 there and more clips are made from the world's rng, whose later draws (action
 tie-breaks) move: the events change too. With ``face: {region_lag: 0}`` the tree gives
-the bytes before it (6e3e1a20... deflated, 6f64e32d... stored / 5b05c7d8...).
+the bytes before it (6e3e1a20... / 5b05c7d8...).
+Changed deliberately by issue 13's AU23/AU24 fields (told apart so the AU solver can fit
+AU24): the built-in database's anger mouths, and so its graphs and every clip, differ
+(main with the lags alone pinned 09784940... / 89996344...; the fields alone gave
+917fcbf6... / f7b7f89d...).
 tracks.npz is stored, not deflated, since issue 15's demo work (deflate saved 11% for a
 quarter of the demo's CPU): its bytes changed and its arrays did not
 (``TRACKS_ARRAYS_SHA256`` pins them apart from the container; main's deflated
-097849407d... holds the same arrays).
+00b6150b6c... holds the same arrays).
 """
 
 from __future__ import annotations
@@ -33,13 +37,13 @@ from fakes import graph_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAZA_SHA256 = {
-    "tracks.npz": "d24bcda4f732a2a2fef031312368856287b8e3b966ed1e84a46d765f8f3ee151",
-    "events.jsonl": "899963440ca429517adcdbdeda8192863298a5407f6b2aac7b2d3b439480be30",
+    "tracks.npz": "45f7ad56b51ca965d27f75b12104ae9f14ad3e0c587786cdabe92cec254d992a",
+    "events.jsonl": "93888bbca2fd02148e9d22d2f4ae5085ad2529f8315b55dec60f61cbf7d08d69",
 }
 
 #: The arrays of tracks.npz (key, dtype, shape and bytes of each, in order): the same
-#: for main's deflated file and the stored one since (before the lags, 84d3f742...).
-TRACKS_ARRAYS_SHA256 = "e52897229c45969f7d7ed12f3371ef1c355b559d9f3c9e0f474f4c5cfc8fa75a"
+#: for main's deflated file and the stored one since.
+TRACKS_ARRAYS_SHA256 = "230f2b81c984547f5a0e07a396b562d27ffbee01cc7150e6b45b4a1f375a3664"
 
 
 def arrays_sha256(path: Path) -> str:

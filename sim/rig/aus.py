@@ -7,7 +7,7 @@ found by over-relaxed ADMM (Boyd et al., "Distributed Optimization and Statistic
 Learning via ADMM", 2011, sec. 3.4.3 and 4.2) on the unit-diagonal normal equations:
 every iteration is one (K, K) matmul with a precomputed inverse and a clip at zero, so
 it runs vectorised over frames and faces with no per-frame Python loop. A frame stops
-when its primal and dual residuals fall below ``TOL``.
+when its last step, which bounds both residuals, falls below ``TOL``.
 
 Exact arithmetic, so a frame's weights never depend on its batch: the matmuls' inputs
 are rounded to fixed-point grids (``_DISP_*``, ``_ITER_*``) fine enough for the fit and
@@ -37,17 +37,26 @@ PRESENCE = 1.0
 RIDGE = 0.05
 RIDGE_AUS = frozenset({5, 7, 45})
 #: ADMM penalty on the unit-diagonal normal equations, and its over-relaxation (1.5-1.8
-#: is Boyd et al.'s advice): about 35 iterations a frame to within 1e-3 of the optimum.
+#: is Boyd et al.'s advice): about 30 iterations a frame to within 1e-3 of the optimum.
 RHO = 0.14
 ALPHA = 1.8
-#: A frame is done when no scaled weight (``w * sqrt(G_kk)``, face units) is further
-#: than this from its copy (primal) or moved more than this in the last iteration (dual).
-TOL = 4e-6
-#: Iterations at most, and how often frames are tested for convergence.
+#: A frame is done when the scaled weights (``w * sqrt(G_kk)``, face units) of its last
+#: ADMM step moved by no more than this (Euclidean length): both residuals are then
+#: below it (see ``_admm``).
+TOL = 7e-6
+#: Iterations at most, the first one that tests frames for convergence (few finish
+#: before it), and how often they are tested from there.
 MAX_ITERATIONS = 400
-CHECK_EVERY = 8
+FIRST_CHECK = 20
+CHECK_EVERY = 4
+#: Finished frames leave the working arrays once at most this share of them is left.
+COMPACT = 0.8
 #: Frames per chunk: keeps the iteration's arrays in cache.
 CHUNK = 512
+#: ``solve_aus``: faces whose matrices are built together, and frames (over all of
+#: them) per ``solve_weights`` call; bounds the memory of long crowd takes.
+FACE_GROUP = 64
+BATCH_FRAMES = 8 * CHUNK
 
 # Fixed-point grids of the exact matmuls (see the module doc), as powers of two: values
 # are clipped to 2^BOUND and rounded to 2^-STEP. Displacements are in face units (|d|
@@ -56,6 +65,9 @@ CHUNK = 512
 # 53 bits (``_exact_grid``).
 _DISP_BOUND, _DISP_STEP = 2, 20
 _ITER_BOUND, _ITER_STEP = 4, 24
+# A step is measured on the iteration's grid, clipped to 2^_STEP_BOUND units (a step that
+# long is far from done): K squares below 2^(2 * 20 + 5) add up exactly.
+_STEP_BOUND = 20
 _MANTISSA = 52
 
 
@@ -75,9 +87,11 @@ class Solver:
         ``basis @ basis^T`` plus the lid ridge: the fit minimises
         ``w G w / 2 - w B d`` over ``w >= 0``.
     project : ndarray, shape (n, 136, K)
-        Grid-scaled map from rounded displacements to the ADMM x-step's constant term.
+        Grid-scaled map from rounded displacements to ``alpha`` times the ADMM x-step's
+        constant term.
     step : ndarray, shape (n, K, K)
-        Grid-scaled ``rho (G_s + rho I)^-1`` on the unit-diagonal normal equations.
+        Grid-scaled ``alpha (rho (G_s + rho I)^-1 - I / 2)`` on the unit-diagonal
+        normal equations: one over-relaxed iteration's map of ``|q|`` (see ``_admm``).
     unscale : ndarray, shape (n, K)
         Scaled weights to weights: ``1 / sqrt(diag G)`` in face units.
     to_units : ndarray, shape (n,)
@@ -137,8 +151,12 @@ def make_solver(neutral: np.ndarray) -> Solver:
     return Solver(
         basis=b,
         gram=gram,
-        project=_exact_grid(project, 136, _DISP_BOUND + _DISP_STEP, _ITER_STEP - _DISP_STEP),
-        step=_exact_grid(RHO * inverse, rb.K, _ITER_BOUND + _ITER_STEP, 0),
+        project=_exact_grid(
+            ALPHA * project, 136, _DISP_BOUND + _DISP_STEP, _ITER_STEP - _DISP_STEP
+        ),
+        step=_exact_grid(
+            ALPHA * (RHO * inverse - np.eye(rb.K) / 2), rb.K, _ITER_BOUND + _ITER_STEP, 0
+        ),
         unscale=np.exp2(-_ITER_STEP) / diag,
         to_units=to_units,
     )
@@ -166,12 +184,13 @@ def solve_weights(disp: np.ndarray, solver: Solver) -> np.ndarray:
             f"expected displacements of shape ({solver.n_faces}, T, 68, 2), got {disp.shape}"
         )
     out = np.empty((n, t, rb.K))
-    limit = 2.0**_DISP_BOUND
+    limit = 2.0 ** (_DISP_BOUND + _DISP_STEP)
+    # face units on the 2^-_DISP_STEP grid; scaling by a power of two is exact, so one
+    # multiply by ``to_units * 2^_DISP_STEP`` gives the bits of the two
+    scale = (solver.to_units * 2.0**_DISP_STEP)[:, None, None]
     for lo in range(0, t, CHUNK):
-        d = disp[:, lo : lo + CHUNK].reshape(n, -1, 136).astype(np.float64)
-        d *= solver.to_units[:, None, None]
+        d = np.multiply(disp[:, lo : lo + CHUNK].reshape(n, -1, 136), scale)  # float64
         np.clip(d, -limit, limit, out=d)
-        d *= 2.0**_DISP_STEP
         const = np.rint(d, out=d) @ solver.project  # exact: integers times the grid
         out[:, lo : lo + CHUNK] = _admm(const, solver) * solver.unscale[:, None, :]
     return out
@@ -182,49 +201,67 @@ def _admm(const: np.ndarray, solver: Solver) -> np.ndarray:
 
     Over-relaxed ADMM for ``min |.|^2 s.t. w >= 0`` with ``z = max(q, 0)`` and the scaled
     dual ``u = min(q, 0)`` kept in one array ``q``: then ``z - u = |q|``, so an iteration
-    is ``x = const + rho M |q|`` and ``q += alpha (x - z)``. Rows (frames) every face has
-    finished leave the working arrays; a finished face's row keeps its value in ``out``.
+    is ``x = c + rho M |q|`` and ``q += alpha (x - z)``. With ``z = (q + |q|) / 2`` that
+    is ``q' = (1 - alpha / 2) q + alpha c + alpha (rho M - I / 2) |q|``: ``const`` is
+    ``alpha c``, ``solver.step`` the matrix, and ``|q|`` is rounded onto the integer
+    grid (exact matmul), which moves ``z`` by half a grid unit at most (and clipped at
+    2^(_ITER_BOUND + _ITER_STEP), which no face's weights reach). The step
+    ``q' - q`` bounds both residuals: the primal one is ``step / alpha`` and ``z``
+    moves by at most ``|step|``, so a frame is done when its step is no longer than
+    ``TOL``. Rows (frames) every face has finished leave the working arrays; a
+    finished face's row keeps its value in ``out``.
     """
     n, t, k = const.shape
     out = np.zeros((n, t, k))
     rows = np.arange(t)
-    done = np.zeros((n, t), dtype=bool)
-    tol = TOL * 2.0**_ITER_STEP
+    live = np.ones((n, t), dtype=bool)  # per face and working row: still iterating
+    tol = (TOL * 2.0**_ITER_STEP) ** 2
     limit = 2.0 ** (_ITER_BOUND + _ITER_STEP)
+    step_limit = 2.0**_STEP_BOUND
+    keep_q = 1.0 - ALPHA / 2
+    ones = np.ones(k)
     q = np.zeros_like(const)
-    a, x, z = np.empty_like(q), np.empty_like(q), np.empty_like(q)
+    a, x = np.empty_like(q), np.empty_like(q)
     for it in range(1, MAX_ITERATIONS + 1):
         np.abs(q, out=a)
         np.minimum(a, limit, out=a)
         np.matmul(np.rint(a, out=a), solver.step, out=x)  # exact: integers times the grid
         x += const
-        np.maximum(q, 0.0, out=z)
-        x -= z  # the primal residual
-        check = it % CHECK_EVERY == 0 or it == MAX_ITERATIONS
+        last = it == MAX_ITERATIONS
+        check = last or (it >= FIRST_CHECK and (it - FIRST_CHECK) % CHECK_EVERY == 0)
         if check:
-            primal = np.abs(x).max(axis=-1)
-        x *= ALPHA
+            np.multiply(q, keep_q - 1.0, out=a)
+            a += x  # the step q' - q
+        q *= keep_q
         q += x
         if not check:
             continue
-        np.maximum(q, 0.0, out=a)
-        dual = np.abs(a - z).max(axis=-1)
-        new = ~done[:, rows] & (((primal <= tol) & (dual <= tol)) | (it == MAX_ITERATIONS))
+        # the step's squared length by a matmul (a max over K per row costs 5 passes),
+        # exact like the iteration's: integers below 2^_STEP_BOUND squared and summed
+        np.clip(a, -step_limit, step_limit, out=a)
+        np.rint(a, out=a)
+        new = live & (np.multiply(a, a, out=a) @ ones <= tol) if not last else live
         f, r = np.nonzero(new)
-        out[f, rows[r]] = a[f, r]
-        done[f, rows[r]] = True
-        keep = ~done[:, rows].all(axis=0)
-        if not keep.any():
+        out[f, rows[r]] = np.maximum(q[f, r], 0.0)
+        live &= ~new
+        keep = live.any(axis=0)
+        left = np.count_nonzero(keep)
+        if not left:
             break
-        if not keep.all():
-            rows = rows[keep]
+        if left <= COMPACT * len(rows):  # finished rows leave (a copy) once enough have
+            rows, live = rows[keep], live[:, keep]
             q, const = q[:, keep], const[:, keep]
-            a, x, z = np.empty_like(q), np.empty_like(q), np.empty_like(q)
+            a, x = np.empty_like(q), np.empty_like(q)
     return out
 
 
 def solve_aus(frames: np.ndarray, neutral: np.ndarray) -> np.ndarray:
     """AU weights of aligned landmark frames.
+
+    Each face's matrices are built once (one solver for all when the faces share one
+    neutral), and the frames are solved in batches of at most ``BATCH_FRAMES``; a frame's
+    weights do not depend on the batch (``solve_weights``), so any cut of the faces or
+    the frames, a bake chunk's included, gives the same bits.
 
     Parameters
     ----------
@@ -238,19 +275,25 @@ def solve_aus(frames: np.ndarray, neutral: np.ndarray) -> np.ndarray:
     ndarray, shape (..., T, K)
         Weights per basis column, 1.0 = full intensity.
     """
-    frames = np.asarray(frames)  # float32 tracks stay float32 until a chunk is solved
+    frames = np.asarray(frames)  # float32 tracks stay float32 until a batch is solved
     neutral = np.asarray(neutral, dtype=np.float64)
     if frames.ndim < 3 or frames.shape[-2:] != (68, 2):
         raise ValueError(f"expected frames of shape (..., T, 68, 2), got {frames.shape}")
     lead, t = frames.shape[:-3], frames.shape[-3]
     neutral = np.broadcast_to(neutral, (*lead, 68, 2)).reshape(-1, 68, 2)
     flat = frames.reshape(-1, t, 68, 2)
-    solver = make_solver(neutral)
-    out = np.empty((flat.shape[0], t, rb.K))
-    step = max(CHUNK, CHUNK * 64 // flat.shape[0])  # bounded memory for long crowd takes
-    for lo in range(0, t, step):
-        disp = flat[:, lo : lo + step].astype(np.float64) - neutral[:, None]
-        out[:, lo : lo + step] = solve_weights(disp, solver)
+    n = flat.shape[0]
+    out = np.empty((n, t, rb.K))
+    shared = make_solver(neutral[0]) if n > 1 and (neutral == neutral[0]).all() else None
+    for f0 in range(0, n, FACE_GROUP):
+        f1 = min(n, f0 + FACE_GROUP)
+        solver = shared if shared is not None else make_solver(neutral[f0:f1])
+        step = max(1, BATCH_FRAMES // (f1 - f0))
+        for lo in range(0, t, step):
+            disp = flat[f0:f1, lo : lo + step] - neutral[f0:f1, None]  # float64
+            if shared is not None:  # the faces' frames as one face's
+                disp = disp.reshape(1, -1, 68, 2)
+            out[f0:f1, lo : lo + step] = solve_weights(disp, solver).reshape(f1 - f0, -1, rb.K)
     return out.reshape(*lead, t, rb.K)
 
 
