@@ -191,6 +191,37 @@ MOUTH = np.arange(48, 68)
 MIN_NOSE_TO_MOUTH = 0.19
 
 
+#: Standard deviations of the per-face asymmetry offsets ``real_asymmetry`` draws, in
+#: draw order: name -> (sd, shape after the face axis).
+_ASYMMETRY_DRAWS: tuple[tuple[str, float, tuple[int, ...]], ...] = (
+    ("noise", 0.009, (N_LANDMARKS, 2)),
+    ("eye", 0.018, (1,)),
+    ("brow", 0.030, (1,)),
+    ("mouth", 0.006, (1,)),
+    ("chin", 0.030, (1,)),
+    ("nose", 0.011, (1,)),
+    ("corner", 0.006, (2, 2)),  # (image left|right, xy)
+    ("eye_scale", 0.06, (1, 1)),
+    ("arch", 0.012, (1,)),
+    ("lip", 0.004, (12,)),  # outer lip thickness, y only
+)
+
+
+def asymmetry_draws(rng: np.random.Generator, n: int) -> dict[str, np.ndarray]:
+    """The random part of ``real_asymmetry`` for ``n`` faces, drawn in its fixed order.
+
+    Returns name -> float64 array ``(n, *shape)`` (``_ASYMMETRY_DRAWS``); the same values
+    as ``rng.normal(0, sd, shape)`` one after the other (drawn standard and scaled in
+    place: the same bits, without a (n, 68, 2) temporary).
+    """
+    out = {}
+    for name, sd, shape in _ASYMMETRY_DRAWS:
+        z = rng.standard_normal((n, *shape))
+        z *= sd
+        out[name] = z
+    return out
+
+
 def real_asymmetry(rng: np.random.Generator, neutral: np.ndarray) -> np.ndarray:
     """Departures from mirror symmetry as large as real faces' (about 0.04 IOD).
 
@@ -209,8 +240,16 @@ def real_asymmetry(rng: np.random.Generator, neutral: np.ndarray) -> np.ndarray:
         from the midline, inner and outer lines alike) so that the inner lip line of a
         closed mouth never crosses the outer one or itself.
     """
-    n = neutral.shape[0]
-    out = rng.normal(0.0, 0.009, (n, N_LANDMARKS, 2))
+    draws = asymmetry_draws(rng, neutral.shape[0])
+    return apply_asymmetry(draws, neutral, draws.pop("noise"))
+
+
+def apply_asymmetry(
+    draws: dict[str, np.ndarray], neutral: np.ndarray, out: np.ndarray
+) -> np.ndarray:
+    """``real_asymmetry``'s offsets from its draws: ``out`` (n, 68, 2), the landmark
+    noise, becomes the offsets (in place); ``draws`` hold the other values, (n, ...)
+    rows for the same faces as ``neutral`` (n, 68, 2)."""
     # Contours stay smooth: the jaw's irregularity varies slowly along it, the nose
     # bridge stays straight, nostrils and eyes keep their shape.
     kernel = np.array([1.0, 2.0, 3.0, 2.0, 1.0])
@@ -218,19 +257,17 @@ def real_asymmetry(rng: np.random.Generator, neutral: np.ndarray) -> np.ndarray:
     out[:, 27:31] *= 0.2
     out[:, 31:36] *= 0.4  # the nostril line keeps its curve
     out[:, 36:48] *= 0.45
-    eye, brow, mouth, chin, nose = (
-        rng.normal(0.0, sd, (n, 1)) for sd in (0.018, 0.030, 0.006, 0.030, 0.011)
-    )
-    corner = rng.normal(0.0, 0.006, (n, 2, 2))  # (face, image left|right, xy)
+    eye, brow, mouth, chin, nose = (draws[k] for k in ("eye", "brow", "mouth", "chin", "nose"))
+    corner = draws["corner"]  # (face, image left|right, xy)
     # One eye a little larger, one brow more arched than the other.
-    eye_scale = rng.normal(0.0, 0.06, (n, 1, 1))
-    arch = rng.normal(0.0, 0.012, (n, 1))
+    eye_scale = draws["eye_scale"]
+    arch = draws["arch"]
     for eye_idx, sign in ((np.arange(36, 42), 1.0), (np.arange(42, 48), -1.0)):
         rel = neutral[:, eye_idx] - neutral[:, eye_idx].mean(1, keepdims=True)
         out[:, eye_idx] += sign * eye_scale / 2 * rel
     out[:, [18, 19, 20], 1] -= arch / 2
     out[:, [23, 24, 25], 1] += arch / 2
-    lip = rng.normal(0.0, 0.004, (n, 12))  # outer lip thickness, y only
+    lip = draws["lip"].copy()
     half = (neutral[:, 54, 0] - neutral[:, 48, 0])[:, None] / 2  # (n, 1)
     u = np.clip(neutral[:, MOUTH, 0] / half, -1.0, 1.0)  # -1 left corner .. +1 right
     out[:, MOUTH] = (
@@ -271,8 +308,23 @@ def sample_neutrals(rng: np.random.Generator, n: int) -> np.ndarray:
     ndarray, shape (n, 68, 2)
         Face units (x centred, y down, eye line at 0).
     """
+    draws = neutral_draws(rng, n)
+    return neutrals_from(draws, 0, n)
+
+
+def neutral_draws(rng: np.random.Generator, n: int) -> dict[str, np.ndarray]:
+    """Every random value ``sample_neutrals`` uses for ``n`` faces, in its draw order:
+    ``params`` (n, P) then ``asymmetry_draws``' (n, ...) arrays. ``neutrals_from``
+    builds any block of the faces from them, so big crowds are built block by block."""
+    return {"params": sample_params(rng, n), **asymmetry_draws(rng, n)}
+
+
+def neutrals_from(draws: dict[str, np.ndarray], start: int, stop: int) -> np.ndarray:
+    """Faces ``start:stop`` (k, 68, 2) of ``neutral_draws``' faces, face units (each
+    face's values depend on its own draws only: any split gives the same bits)."""
+    block = {k: v[start:stop] for k, v in draws.items()}
     centre = default_params()
-    params = centre + (sample_params(rng, n) - centre) * REAL_SPREAD
+    params = centre + (block["params"] - centre) * REAL_SPREAD
     # Vertical proportions go together (a long nose, a lower mouth, a lower chin), and
     # the philtrum never closes: the nostrils stay above the upper lip.
     nose, mouth, chin = (PARAM_NAMES.index(k) for k in ("nose_length", "mouth_y", "chin_y"))
@@ -281,7 +333,7 @@ def sample_neutrals(rng: np.random.Generator, n: int) -> np.ndarray:
     params[:, mouth] = np.maximum(params[:, mouth], params[:, nose] + MIN_NOSE_TO_MOUTH)
     faces = neutral_face(params)
     faces[:, 17:27, 1] -= BROW_LIFT
-    faces += real_asymmetry(rng, faces)
+    faces += apply_asymmetry(block, faces, block["noise"].copy())
     return faces
 
 

@@ -114,6 +114,57 @@ def sample_faces(rng: np.random.Generator, k: int, mean: np.ndarray) -> np.ndarr
     return apply_similarity(place, faces)
 
 
+#: Faces built per block by ``crowd_identities``: a block's float64 temporaries stay in
+#: cache (a whole million-face crowd in float64 at once is gigabytes of page faults).
+BLOCK = 8192
+
+
+def crowd_identities(
+    rng: np.random.Generator,
+    n: int,
+    mean: np.ndarray,
+    given: dict[int, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Every character's neutral face and retargeting maps, built block by block.
+
+    The same values, bit for bit, as ``sample_faces`` (drawn from ``rng`` in its
+    order), faces ``given`` in their rows (``align_to``), cast to float32, then
+    ``retarget_maps``: every draw is made first, then each block of ``BLOCK`` faces is
+    built, placed and retargeted on its own.
+
+    Parameters
+    ----------
+    rng : draws ``n`` faces (68 landmarks; other layouts are the mean face).
+    n : characters.
+    mean : ndarray, shape (L, 2)
+    given : row -> a neutral face (68, 2) in any frame, for the rows it names.
+
+    Returns
+    -------
+    neutral : ndarray, shape (n, L, 2), float32
+    retarget : ndarray, shape (n, R, 2, 2), float32
+    """
+    mean32 = np.asarray(mean, np.float32)
+    regions = region_list(mean32.shape[0])
+    neutral = np.empty((n, *mean32.shape), np.float32)
+    if mean32.shape[0] == 68:
+        draws = fm.neutral_draws(rng, n)
+        place = fit_similarity(fm.mean_neutral()[None], mean32.astype(np.float64)[None])
+        for a in range(0, n, BLOCK):
+            b = min(n, a + BLOCK)
+            neutral[a:b] = apply_similarity(place, fm.neutrals_from(draws, a, b))
+        del draws
+    else:
+        neutral[:] = mean32
+    if given:
+        rows = np.array(sorted(given))
+        neutral[rows] = align_to(np.stack([given[r] for r in rows]), mean32)
+    retarget = np.empty((n, len(regions), 2, 2), np.float32)
+    for a in range(0, n, BLOCK):
+        retarget[a : a + BLOCK] = retarget_maps(neutral[a : a + BLOCK], mean32, regions)
+    return neutral, retarget
+
+
 def sample_bank(rng: np.random.Generator, k: int, mean: np.ndarray) -> IdentityBank:
     """K identities drawn from the face model (spread and asymmetry of real faces)."""
     faces = sample_faces(rng, k, mean).astype(np.float32)

@@ -104,10 +104,6 @@ def build_face_table(
     mean = np.asarray(mean, np.float32)
     n_lm = mean.shape[0]
     regions = fid.region_list(n_lm)
-    if n_lm == 68:
-        drawn = fid.sample_faces(rng, n, mean)  # (n, 68, 2)
-    else:
-        drawn = np.broadcast_to(mean, (n, n_lm, 2)).astype(np.float64)
     given = {}
     for row, spec in enumerate(faces):
         if spec is None:
@@ -124,12 +120,7 @@ def build_face_table(
             given[row] = subjects[spec.subject]
         else:
             given[row] = spec.neutral
-    faces_arr = np.array(drawn, np.float64)
-    if given:
-        rows = np.array(sorted(given))
-        faces_arr[rows] = fid.align_to(np.stack([given[r] for r in rows]), mean)
-    neutral = faces_arr.astype(np.float32)
-    retarget = fid.retarget_maps(neutral, mean, regions)
+    neutral, retarget = fid.crowd_identities(rng, n, mean, given)  # block by block
     # each face has its own expressive style: how much each region moves (one person
     # smiles with the mouth, another with the eyes too)
     retarget *= rng.uniform(1 - STYLE, 1 + STYLE, (n, len(regions)))[:, :, None, None].astype(
