@@ -88,9 +88,41 @@ def retarget_maps(
         gram = x.T @ x + ridge * np.eye(2)
         rhs = np.einsum("li,klj->kij", x, y) + ridge * s[:, None, None] * np.eye(2)
         a = np.linalg.solve(gram[None], rhs).transpose(0, 2, 1)  # (K, 2, 2): y = a @ x
-        u, sv, vt = np.linalg.svd(a)
-        out[:, r] = u @ (np.clip(sv, *RETARGET_GAIN)[..., None] * vt)
+        out[:, r] = clip_gain(a)
     return out.astype(np.float32)
+
+
+def clip_gain(a: np.ndarray) -> np.ndarray:
+    """``a`` (K, 2, 2) float64 with its singular values clipped to ``RETARGET_GAIN``.
+
+    The result, cast to float32, is bit for bit that of the SVD route
+    ``u @ (clip(s) * vt)`` (LAPACK, one call per matrix: most of a big build). A map
+    whose singular values (closed form for 2x2) sit inside the range with a margin,
+    and whose entries are not within ``_F32_SLACK`` of a float32 rounding boundary, is
+    returned as it is: the SVD route would give it back within about 1e-15 of
+    ``|a|``, which rounds to the same float32. Only the others go through the SVD.
+    """
+    p, q, r, t = a[:, 0, 0], a[:, 0, 1], a[:, 1, 0], a[:, 1, 1]
+    big = 0.5 * np.hypot(p + t, q - r)  # s1 = big + small, s2 = |big - small|
+    small = 0.5 * np.hypot(p - t, q + r)
+    lo, hi = RETARGET_GAIN
+    inside = (np.abs(big - small) > lo + _GAIN_MARGIN) & (big + small < hi - _GAIN_MARGIN)
+    slack = _F32_SLACK * np.abs(a).max(axis=(1, 2), keepdims=True)
+    steady = ((a - slack).astype(np.float32) == (a + slack).astype(np.float32)).all(axis=(1, 2))
+    out = a.copy()
+    svd = np.flatnonzero(~(inside & steady))
+    if svd.size:
+        u, sv, vt = np.linalg.svd(a[svd])
+        out[svd] = u @ (np.clip(sv, lo, hi)[..., None] * vt)
+    return out
+
+
+#: Singular values this close to a ``RETARGET_GAIN`` bound take the SVD route (the
+#: closed form is good to about 1e-15).
+_GAIN_MARGIN = 1e-9
+#: Relative distance (of a map's largest entry) an entry must keep from a float32
+#: rounding boundary to skip the SVD route (which moves it by about 1e-15).
+_F32_SLACK = 1e-12
 
 
 def bank_from_faces(faces: np.ndarray, mean: np.ndarray) -> IdentityBank:
