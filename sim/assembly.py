@@ -8,12 +8,14 @@ module (the layering test, ``tests/test_layers.py``, keeps it so).
 from __future__ import annotations
 
 import gc
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from components import Affection, Character, FaceTrack, Knowledge, Mood, Personality
+from components import Affection, Character, Crowd, FaceTrack, Knowledge, Mood, Personality
 from sim.actions import ActionTable
 from sim.behaviour.decay import DecayPool
 from sim.errors import SceneError
@@ -22,6 +24,7 @@ from sim.face.table import build_face_table
 from sim.frames import FrameStore
 from sim.layout import Layout, layout_rows
 from sim.recorder import Tracks
+from sim.rows import ByRow, PerBlock, Sparse
 from sim.scene.schema import Scene
 from sim.tables import (
     ContagionTable,
@@ -135,7 +138,7 @@ def _build_world(
     index = cKDTree(layout.position.astype(np.float64)) if layout.n else None
     clock, queues = Clock(1.0 / float(scene.tick_rate)), TickQueues()
     store = FrameStore(tables.face.pose.shape[1], tables.face.regions)
-    components = _components(layout, tables, scene)
+    components = _components(layout, tables)
     mindmaps = [scene.mindmaps[m] for m in layout.mindmaps]
     tracks = Tracks() if record else None
     systems = _systems(
@@ -166,7 +169,8 @@ def _build_world(
         actions=actions,
         store=store,
         clips=clips,
-        components=components,
+        components=components.entities,
+        knowledge=components.knowledge,
         systems=systems,
         priority=PRIORITY,
         tracks=tracks,
@@ -179,14 +183,16 @@ def _build_world(
 def _tables(scene: Scene, layout: Layout, clips: ClipSource) -> Tables:
     n, e = layout.n, len(scene.emotions)
     regions = tuple(clips.source_nodes())
+    # the layout's columns become the tables' (the layout is not read after the build:
+    # a copy would only double them)
     placement = PlacementTable(n)
-    placement.position[:] = layout.position
-    placement.radius[:] = layout.radius
-    placement.mindmap_id[:] = layout.mindmap_id
+    placement.position = _column(layout.position, placement.position)
+    placement.radius = _column(layout.radius, placement.radius)
+    placement.mindmap_id = _column(layout.mindmap_id, placement.mindmap_id)
     mood = MoodTable(n, e)
-    mood.personality[:] = layout.personality
-    mood.mood[:] = layout.mood
-    mood.context[:] = layout.context
+    mood.personality = _column(layout.personality, mood.personality)
+    mood.mood = _column(layout.mood, mood.mood)
+    mood.context = _column(layout.context, mood.context)
     decay = DecayPool(n, e, np.float32)
     decay.restart(np.any(mood.mood != mood.personality, axis=1), mood.mood)  # a start mood fades
     face = FaceTable(n, int(clips.n_landmarks), regions)
@@ -201,6 +207,14 @@ def _tables(scene: Scene, layout: Layout, clips: ClipSource) -> Tables:
         face=face,
         requests=RequestTable(n),
     )
+
+
+def _column(values: np.ndarray, like: np.ndarray) -> np.ndarray:
+    """``values`` as the column ``like`` is (dtype, shape, C order): adopted, not copied."""
+    out = np.ascontiguousarray(values, like.dtype)
+    if out.shape != like.shape:
+        raise ValueError(f"column of shape {like.shape} given {out.shape}")
+    return out
 
 
 def _faces(scene: Scene, layout: Layout, mean: np.ndarray, rng: np.random.Generator):
@@ -242,29 +256,58 @@ def _configure_decay(scene: Scene, layout: Layout, decay: DecayPool) -> None:
         )
 
 
-def _components(layout: Layout, tables: Tables, scene: Scene) -> list[tuple]:
-    """Per row: Character, Mood, Personality, Affection, Knowledge, FaceTrack."""
-    out = []
-    towards: dict[int, dict] = {}  # crowd members share one affection mapping: convert once
-    maps = [layout.mindmaps[m] for m in layout.mindmap_id.tolist()]
-    for row, name in enumerate(layout.names):
-        c = Character(name, maps[row], row, layout.crowd[row])
-        spec = layout.affection[row]
-        conv = towards.get(id(spec))
-        if conv is None:
-            conv = towards[id(spec)] = {k: tuple(v.tolist()) for k, v in spec.items()}
-        a = Affection(dict(conv))
-        out.append(
-            (
-                c,
-                Mood(tables.mood, row),
-                Personality(tables.mood, row),
-                a,
-                Knowledge(),
-                FaceTrack(tables.face, row),
-            )
+@dataclass(slots=True)
+class Characters:
+    """The esper entities' components, and who each row is for the systems.
+
+    Attributes
+    ----------
+    entities : per entity, its components: a named character's ``Character, Mood,
+        Personality, Affection, Knowledge, FaceTrack`` (one row), a crowd's ``Crowd,
+        Mood, Personality, Affection, FaceTrack`` (its rows).
+    by_row : row -> its ``Character`` (a crowd member's made when asked for).
+    affection : row -> its ``Affection`` (a crowd's members share their crowd's).
+    knowledge : row -> its ``Knowledge`` (a crowd member's made when first used, then kept).
+    """
+
+    entities: list[tuple]
+    by_row: Sequence[Character]
+    affection: Sequence[Affection]
+    knowledge: Sparse
+
+
+def _components(layout: Layout, tables: Tables) -> Characters:
+    """One entity per named character and per crowd; nothing per crowd member."""
+    rows = layout.rows
+    entities, named, affection = [], {}, []
+    for b in rows.blocks:
+        # affection is read as tuples in the scene's emotion order (eq. 2)
+        aff = Affection({k: tuple(v.tolist()) for k, v in b.affection.items()})
+        affection.append(aff)
+        handles = (
+            Mood(tables.mood, b.rows),
+            Personality(tables.mood, b.rows),
+            aff,
         )
-    return out
+        if b.crowd is None:
+            c = named[b.start] = Character(b.name, b.mindmap, b.start, None)
+            entities.append((c, *handles, Knowledge(), FaceTrack(tables.face, b.start)))
+        else:
+            crowd = Crowd(b.crowd, b.mindmap, slice(b.start, b.stop))
+            entities.append((crowd, *handles, FaceTrack(tables.face, b.rows)))
+
+    def character(row: int) -> Character:
+        c = named.get(row)
+        if c is None:
+            b = rows.block_of(row)
+            c = Character(b.name_of(row), b.mindmap, row, b.crowd)
+        return c
+
+    knowledge = Sparse(rows.n, lambda row: Knowledge())
+    for ent in entities:  # a named character's component is its row's knowledge
+        if isinstance(ent[0], Character):
+            knowledge.made[ent[0].row] = ent[4]
+    return Characters(entities, ByRow(rows.n, character), PerBlock(rows, affection), knowledge)
 
 
 def _systems(
@@ -285,8 +328,7 @@ def _systems(
 ) -> dict:
     t = tables
     targets, sources = event_targets(scene, layout)
-    by_row = list(zip(*components, strict=True)) if components else [(), (), (), (), (), ()]
-    chars, _, _, affs, knows, _ = by_row
+    chars, affs, knows = components.by_row, components.affection, components.knowledge
     mindmaps = [scene.mindmaps[m] for m in layout.mindmaps]
     rate = None if t.life is None or not scene.life.timing else t.life.rate
     poses = PlayingPoses(t.face, store, rate)  # one writer of the playing faces' poses
@@ -342,8 +384,7 @@ def _systems(
 def event_targets(scene: Scene, layout: Layout) -> tuple[list[np.ndarray], list[int]]:
     """Per scene event: the rows it reaches (sorted int64) and its source row (or -1)."""
     xy = layout.position.astype(np.float64)
-    row_of = {nm: i for i, nm in enumerate(layout.names)}
-    crowd = np.array([c or "" for c in layout.crowd])
+    who = layout.rows
     targets, sources = [], []
     for ev in scene.events:
         t = ev.target
@@ -353,14 +394,19 @@ def event_targets(scene: Scene, layout: Layout) -> tuple[list[np.ndarray], list[
             d = xy - np.asarray(t.center)
             rows = np.nonzero(np.einsum("ij,ij->i", d, d) <= t.radius**2)[0]
         else:
-            parts = [
-                np.array([row_of[nm]]) if nm in row_of else np.flatnonzero(crowd == nm)
-                for nm in t.names
-            ]
+            parts = [_named_rows(who, nm) for nm in t.names]
             rows = np.unique(np.concatenate(parts))
         targets.append(rows.astype(np.int64))
-        sources.append(-1 if ev.source is None else row_of[ev.source])
+        sources.append(-1 if ev.source is None else who.row_of(ev.source))
     return targets, sources
+
+
+def _named_rows(who, name: str) -> np.ndarray:
+    """The row of the character ``name``, else the rows of the crowd ``name``."""
+    try:
+        return np.array([who.row_of(name)])
+    except KeyError:
+        return who.crowd_rows(name)
 
 
 def scene_graphs(scene: Scene, *, progress: Progress | None = None) -> MotionGraphs:

@@ -7,11 +7,13 @@ seed give the same rows.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from sim import crowd_layouts
+from sim.rows import PerBlock, RowBlock, RowNames, Rows
 from sim.scene.schema import CrowdSpec, Scene
 
 
@@ -21,17 +23,20 @@ class Layout:
 
     Attributes
     ----------
-    names : N unique names (crowd members are ``crowd-001`` ...).
+    rows : the row blocks (``sim.rows.Rows``): a named character or a crowd each.
+    names : N unique names (crowd members are ``crowd-001`` ...), made when read.
     crowd : per row, the generated crowd it belongs to, or None.
     mindmap_id : (N,) int16, index into ``mindmaps`` (the scene's mind map names).
     position : (N, 2) float32 metres.
     personality, mood, context : (N, E) float32.
     radius : (N,) float32 perception radius, metres.
-    affection : per row, source name -> (E,) weights.
+    affection : per row, source name -> (E,) weights (one mapping per block).
+
+    ``sim.assembly`` adopts the arrays as the world's table columns (no copy): once a
+    world is built from it they are the live state, not the start.
     """
 
-    names: list[str]
-    crowd: list[str | None]
+    rows: Rows
     mindmaps: list[str]
     mindmap_id: np.ndarray
     position: np.ndarray
@@ -39,35 +44,44 @@ class Layout:
     mood: np.ndarray
     context: np.ndarray
     radius: np.ndarray
-    affection: list[dict[str, np.ndarray]]
 
     @property
     def n(self) -> int:
-        return len(self.names)
+        return self.rows.n
+
+    @property
+    def names(self) -> RowNames:
+        return self.rows.names
+
+    @property
+    def crowd(self) -> Sequence[str | None]:
+        return PerBlock(self.rows, [b.crowd for b in self.rows.blocks])
+
+    @property
+    def affection(self) -> Sequence[dict[str, np.ndarray]]:
+        return PerBlock(self.rows, [b.affection for b in self.rows.blocks])
 
 
 def layout_rows(scene: Scene, rng: np.random.Generator) -> Layout:
-    """The rows of ``scene``'s characters, crowd values drawn from ``rng``."""
+    """The rows of ``scene``'s characters, crowd values drawn from ``rng``.
+
+    Built per block (a named character, a crowd), never per crowd member.
+    """
     e = len(scene.emotions)
-    names: list[str] = []
-    crowd: list[str | None] = []
-    maps: list[str] = []
-    pos, pers, mood, own_ctx, aff, radius = [], [], [], [], [], []
+    blocks: list[RowBlock] = []
+    pos, pers, mood, own_ctx, radius = [], [], [], [], []
     for c in scene.characters:
-        names.append(c.name)
-        crowd.append(None)
-        maps.append(c.mindmap)
+        row = len(blocks)
+        blocks.append(RowBlock(row, row + 1, c.name, None, c.mindmap, c.affection))
         pos.append(np.asarray(c.position, np.float32)[None])
         pers.append(c.personality[None])
         mood.append(c.mood[None])
         own_ctx.append(None if c.context is None else c.context[None])
-        aff.append(c.affection)
         radius.append(c.perception_radius)
+    row = len(blocks)
     for cr in scene.crowds:
-        width = max(len(str(cr.count)), 3)
-        names.extend(f"{cr.name}-{i + 1:0{width}d}" for i in range(cr.count))
-        crowd.extend([cr.name] * cr.count)
-        maps.extend([cr.mindmap] * cr.count)
+        blocks.append(RowBlock(row, row + cr.count, cr.name, cr.name, cr.mindmap, cr.affection))
+        row += cr.count
         pos.append(crowd_positions(cr, rng))
         p = rng.uniform(cr.personality_lo, cr.personality_hi, (cr.count, e)).astype(np.float32)
         pers.append(p)
@@ -75,34 +89,29 @@ def layout_rows(scene: Scene, rng: np.random.Generator) -> Layout:
             mood.append(p.copy())
         else:
             mood.append(rng.uniform(cr.mood_lo, cr.mood_hi, (cr.count, e)).astype(np.float32))
-        own_ctx.append(None if cr.context is None else np.tile(cr.context, (cr.count, 1)))
-        aff.extend([cr.affection] * cr.count)
-        radius.extend([cr.perception_radius] * cr.count)
-    n = len(names)
+        own_ctx.append(None if cr.context is None else cr.context)
+        radius.append(cr.perception_radius)
+    rows = Rows(blocks)
+    n = rows.n
     position = np.concatenate(pos).astype(np.float32) if pos else np.zeros((0, 2), np.float32)
     context = np.zeros((n, e), np.float32)
     # background context: the last listed zone holding the character wins; own beats zones
     for zone in scene.contexts:
         context[zone.contains(position.astype(np.float64))] = zone.weights
-    row = 0
-    sizes = [1] * len(scene.characters) + [c.count for c in scene.crowds]
-    for chunk, size in zip(own_ctx, sizes, strict=True):
+    for block, chunk in zip(rows.blocks, own_ctx, strict=True):
         if chunk is not None:
-            context[row : row + size] = chunk
-        row += size
+            context[block.start : block.stop] = chunk
     mindmaps = list(scene.mindmaps)
     default_r = scene.perception.radius
     return Layout(
-        names=names,
-        crowd=crowd,
+        rows=rows,
         mindmaps=mindmaps,
-        mindmap_id=np.array([mindmaps.index(m) for m in maps], np.int16),
+        mindmap_id=rows.per_row([mindmaps.index(b.mindmap) for b in rows.blocks], np.int16),
         position=position,
         personality=_rows(pers, e),
         mood=_rows(mood, e),
         context=context,
-        radius=np.array([default_r if r is None else r for r in radius], np.float32),
-        affection=aff,
+        radius=rows.per_row([default_r if r is None else r for r in radius], np.float32),
     )
 
 

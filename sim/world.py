@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import itertools
 import weakref
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import esper
@@ -52,7 +52,9 @@ class World:
     actions : every performing action by code.
     store : the clip frame store.
     clips : the clip source.
-    components : per row, the character's components (``Character`` first).
+    components : per esper entity, its components (a named character's, ``Character``
+        first, or a crowd's, ``Crowd`` first: ``components``' docstring).
+    knowledge : row -> the character's ``Knowledge`` (made on first use).
     systems : step name (``systems.order.PRIORITY``) -> processor, in tick order.
     priority : step name -> esper priority.
     tracks : the recording (None when not recording).
@@ -76,6 +78,7 @@ class World:
         store: FrameStore,
         clips: ClipSource,
         components: list[tuple[Any, ...]],
+        knowledge: Sequence[Any],
         systems: dict[str, esper.Processor],
         priority: Mapping[str, int],
         tracks: Tracks | None,
@@ -94,9 +97,8 @@ class World:
         # a tick leaves the poses of playing faces unwritten: ``poses`` writes them
         self._playing_poses = playing_poses
         self.mindmap_list = mindmaps
-        self.names = layout.names
-        self._row_of = {nm: i for i, nm in enumerate(self.names)}
-        self._crowd_names = np.array([c or "" for c in layout.crowd])
+        self.names = layout.names  # made when read (``sim.rows.RowNames``)
+        self.knowledge = knowledge
         self._events: list[dict] = []
         self._composed_at = -1  # tick of the last composition of ``poses``
         self._ctx = f"crowdface-world-{next(_ids)}"
@@ -154,7 +156,7 @@ class World:
     @property
     def crowd_of(self) -> list[str]:
         """Each character's crowd name, "" for named characters."""
-        return [c or "" for c in self.layout.crowd]
+        return self.layout.rows.crowd_of()
 
     @property
     def moods(self) -> np.ndarray:
@@ -304,11 +306,12 @@ class World:
         return None if code == NO_ACTION else self.actions.names[code]
 
     def row_of(self, name: str) -> int:
-        return self._row_of[name]
+        """The row of the character ``name`` (KeyError when there is none)."""
+        return self.layout.rows.row_of(name)
 
     def crowd_rows(self, crowd: str) -> np.ndarray:
         """Rows (sorted, int64) of the members of the generated crowd ``crowd``."""
-        return np.flatnonzero(self._crowd_names == crowd)
+        return self.layout.rows.crowd_rows(crowd)
 
     def rows_within(self, position: np.ndarray | tuple[float, float], radius: float) -> np.ndarray:
         """Rows (sorted) of characters within ``radius`` of ``position``."""

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import components
-from components import Character, FaceTrack, Mood, Personality
+from components import Affection, Character, Crowd, FaceTrack, Mood, Personality
 from sim.assembly import build_world
 from sim.scene import load_scene
 
@@ -23,8 +23,14 @@ def plaza(builtin_graphs):
 
 
 def _by_row(world, kind):
+    """Row -> the component ``kind`` of its character (a crowd member: its crowd's
+    handle narrowed to the member's row)."""
     esper.switch_world(world._ctx)
     out = {c.row: esper.component_for_entity(e, kind) for e, c in esper.get_component(Character)}
+    for e, crowd in esper.get_component(Crowd):
+        handle = esper.component_for_entity(e, kind)
+        for row in range(crowd.rows.start, crowd.rows.stop):
+            out[row] = type(handle)(handle.table, row)
     assert sorted(out) == list(range(len(world.names)))
     return out
 
@@ -59,3 +65,18 @@ def test_writing_a_component_writes_the_column(plaza):
 def test_no_component_is_empty():
     """Position and Perception held only a row; the tables hold their data now."""
     assert not hasattr(components, "Position") and not hasattr(components, "Perception")
+
+
+def test_a_crowd_is_one_entity_whose_handles_are_its_rows(plaza):
+    esper.switch_world(plaza._ctx)
+    crowds = esper.get_components(Crowd, Mood, FaceTrack, Affection)
+    assert [(c.name, c.rows) for _, (c, *_) in crowds] == [("townsfolk", slice(5, 205))]
+    assert len(esper.get_component(Character)) == 5  # the named characters
+    _, (crowd, mood, face, _) = crowds[0]
+    mood.values[3] = 0.5  # the members' (k, E) view
+    assert np.all(plaza.moods[crowd.rows.start + 3] == 0.5)
+    assert np.array_equal(face.state, plaza.tables.face.state[crowd.rows])
+    assert plaza.names[crowd.rows.start] == "townsfolk-001"
+    assert plaza.row_of("townsfolk-200") == 204 and list(plaza.crowd_rows("townsfolk")) == [
+        *range(5, 205)
+    ]
