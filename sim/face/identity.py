@@ -148,7 +148,7 @@ def sample_faces(rng: np.random.Generator, k: int, mean: np.ndarray) -> np.ndarr
 
 #: Faces built per block by ``crowd_identities``: a block's float64 temporaries stay in
 #: cache (a whole million-face crowd in float64 at once is gigabytes of page faults).
-BLOCK = 8192
+BLOCK = 1024
 
 
 def crowd_identities(

@@ -39,6 +39,11 @@ PRECISION_PX = 0.1
 _CHUNK = 1024
 
 
+#: Rows ``IdleMotion.start`` rebases at a time (a million faces at once touched
+#: gigabytes of temporaries).
+_START_BLOCK = 4096
+
+
 @dataclass(slots=True)
 class IdleState:
     """Columnar idle state of n characters (R regions, in the graphs' order).
@@ -169,7 +174,8 @@ class IdleMotion:
             dirty=np.ones(n, dtype=bool),
         )
         state.t = np.maximum(state.t, self.move_s)  # everyone starts at rest on its anchor
-        self._rebase(state, np.arange(n))
+        for a in range(0, n, _START_BLOCK):  # block by block: no (n, 2 L) temporaries
+            self._rebase(state, np.arange(a, min(n, a + _START_BLOCK)))
         return state
 
     def set_nodes(self, state: IdleState, rows: np.ndarray, nodes: dict[str, np.ndarray]) -> None:
