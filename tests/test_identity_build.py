@@ -67,3 +67,18 @@ def test_other_layouts_rest_on_the_mean():
     neutral, retarget = fid.crowd_identities(np.random.default_rng(0), 5, mean)
     assert np.array_equal(neutral, np.broadcast_to(mean, (5, 10, 2)))
     assert retarget.shape == (5, 1, 2, 2) and retarget.dtype == np.float32
+
+
+def test_replayed_draws_are_the_one_shot_draws_and_leave_the_generator_alike():
+    from sim.data.replay import ReplayedNormals
+
+    draws = (("a", 0.5, (3, 2)), ("b", 1.0, ()), ("c", 0.01, (4,)))
+    rng = np.random.default_rng(12)
+    replay = ReplayedNormals(rng, 1001, draws, 64)
+    ref = np.random.default_rng(12)
+    whole = {name: ref.normal(0.0, sd, (1001, *shape)) for name, sd, shape in draws}
+    assert rng.bit_generator.state == ref.bit_generator.state
+    for k in reversed(range(replay.blocks)):  # any order
+        got = replay.block(k)
+        for name in whole:
+            assert np.array_equal(got[name], whole[name][replay.rows(k)])

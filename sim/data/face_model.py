@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import convolve1d
 
+from sim.data.replay import ReplayedNormals
 from sim.data.sequence import N_LANDMARKS
 
 #: Per-subject proportion parameters: name -> (mean, standard deviation), face units.
@@ -71,10 +72,14 @@ def default_params() -> np.ndarray:
 
 def sample_params(rng: np.random.Generator, n: int) -> np.ndarray:
     """Draw ``n`` subjects' proportions, shape (n, P): normal, clipped to 2.5 sd."""
+    return params_from(rng.standard_normal((n, len(SHAPE_PARAMS))))
+
+
+def params_from(z: np.ndarray) -> np.ndarray:
+    """Proportions (n, P) from standard normal draws ``z`` (n, P) (``sample_params``)."""
     mean = default_params()
     sd = np.array([s for _, s in SHAPE_PARAMS.values()])
-    z = np.clip(rng.standard_normal((n, mean.size)), -2.5, 2.5)
-    return mean + z * sd
+    return mean + np.clip(z, -2.5, 2.5) * sd
 
 
 def neutral_face(params: np.ndarray) -> np.ndarray:
@@ -308,23 +313,27 @@ def sample_neutrals(rng: np.random.Generator, n: int) -> np.ndarray:
     ndarray, shape (n, 68, 2)
         Face units (x centred, y down, eye line at 0).
     """
-    draws = neutral_draws(rng, n)
-    return neutrals_from(draws, 0, n)
+    draws = {"params": rng.standard_normal((n, len(SHAPE_PARAMS))), **asymmetry_draws(rng, n)}
+    return neutrals_from(draws)
 
 
-def neutral_draws(rng: np.random.Generator, n: int) -> dict[str, np.ndarray]:
-    """Every random value ``sample_neutrals`` uses for ``n`` faces, in its draw order:
-    ``params`` (n, P) then ``asymmetry_draws``' (n, ...) arrays. ``neutrals_from``
-    builds any block of the faces from them, so big crowds are built block by block."""
-    return {"params": sample_params(rng, n), **asymmetry_draws(rng, n)}
+#: Every draw of ``sample_neutrals``, in order: name -> (sd, shape after the face axis).
+NEUTRAL_DRAWS = (("params", 1.0, (len(SHAPE_PARAMS),)), *_ASYMMETRY_DRAWS)
 
 
-def neutrals_from(draws: dict[str, np.ndarray], start: int, stop: int) -> np.ndarray:
-    """Faces ``start:stop`` (k, 68, 2) of ``neutral_draws``' faces, face units (each
-    face's values depend on its own draws only: any split gives the same bits)."""
-    block = {k: v[start:stop] for k, v in draws.items()}
+def neutral_draws(rng: np.random.Generator, n: int, block: int) -> ReplayedNormals:
+    """``sample_neutrals``' draws for ``n`` faces, replayed ``block`` faces at a time:
+    ``neutrals_from(draws.block(k))`` is block ``k`` of its faces, bit for bit, and
+    ``rng`` ends where ``sample_neutrals`` leaves it (nothing of size n is kept)."""
+    return ReplayedNormals(rng, n, NEUTRAL_DRAWS, block)
+
+
+def neutrals_from(draws: dict[str, np.ndarray]) -> np.ndarray:
+    """Faces (k, 68, 2), face units, from their draws (``NEUTRAL_DRAWS`` names, each
+    (k, ...)); each face depends on its own rows only, so any split gives the same bits.
+    The arrays are used up (the landmark noise becomes the offsets, in place)."""
     centre = default_params()
-    params = centre + (block["params"] - centre) * REAL_SPREAD
+    params = centre + (params_from(draws["params"]) - centre) * REAL_SPREAD
     # Vertical proportions go together (a long nose, a lower mouth, a lower chin), and
     # the philtrum never closes: the nostrils stay above the upper lip.
     nose, mouth, chin = (PARAM_NAMES.index(k) for k in ("nose_length", "mouth_y", "chin_y"))
@@ -333,7 +342,7 @@ def neutrals_from(draws: dict[str, np.ndarray], start: int, stop: int) -> np.nda
     params[:, mouth] = np.maximum(params[:, mouth], params[:, nose] + MIN_NOSE_TO_MOUTH)
     faces = neutral_face(params)
     faces[:, 17:27, 1] -= BROW_LIFT
-    faces += apply_asymmetry(block, faces, block["noise"].copy())
+    faces += apply_asymmetry(draws, faces, draws["noise"])
     return faces
 
 

@@ -180,12 +180,11 @@ def crowd_identities(
     regions = region_list(mean32.shape[0])
     neutral = np.empty((n, *mean32.shape), np.float32)
     if mean32.shape[0] == 68:
-        draws = fm.neutral_draws(rng, n)
+        draws = fm.neutral_draws(rng, n, BLOCK)  # drawn now, replayed block by block
         place = fit_similarity(fm.mean_neutral()[None], mean32.astype(np.float64)[None])
-        for a in range(0, n, BLOCK):
-            b = min(n, a + BLOCK)
-            neutral[a:b] = apply_similarity(place, fm.neutrals_from(draws, a, b))
-        del draws
+        for k in range(draws.blocks):
+            faces = fm.neutrals_from(draws.block(k))
+            neutral[draws.rows(k)] = apply_similarity(place, faces)
     else:
         neutral[:] = mean32
     if given:
