@@ -19,7 +19,11 @@ that world (target 5 s; ``detail`` has the resident memory it added per characte
 
 ``bytes_per_character``: memory the world allocates per character (tracemalloc,
 the difference between a 12,000- and a 2,000-character world, so fixed costs such
-as the graphs cancel); ``detail`` has the columnar tables' share.
+as the graphs cancel, after a warm-up build: the first build's imports once made
+it read about 1.4 KB low); ``detail`` has the columnar tables' share.
+
+``build_world_s_10k`` / ``build_world_s_100k``: the build alone at 10k and 100k
+(median of 3 after a warm-up build; ``detail`` has the time per character).
 """
 
 from __future__ import annotations
@@ -153,6 +157,7 @@ def _allocated(n: int, graphs) -> tuple[int, int]:
 
 def _bytes(quick: bool) -> list[Record]:
     graphs = _graphs(_scene(10))
+    _allocated(10, graphs)  # warm-up: a first build's imports are not per character
     small, pools_small = _allocated(2_000, graphs)
     big, pools_big = _allocated(12_000, graphs)
     per = (big - small) / 10_000
@@ -160,7 +165,30 @@ def _bytes(quick: bool) -> list[Record]:
     return [Record("bytes_per_character", per, "B", None, "lower", detail)]
 
 
+def _builds(quick: bool) -> list[Record]:
+    """``build_world_s_10k`` / ``build_world_s_100k``: median wall time of
+    ``build_world`` (graphs given, modules imported: a warm-up build first)."""
+    from sim.assembly import build_world
+
+    scene = _scene(10)
+    graphs = _graphs(scene)
+    build_world(scene, graphs=graphs).close()  # warm-up
+    out = []
+    for name, n in (("build_world_s_10k", 10_000), ("build_world_s_100k", 100_000)):
+        scene, times = _scene(n), []
+        for _ in range(1 if quick else 3):
+            t0 = time.perf_counter()
+            world = build_world(scene, graphs=graphs)
+            times.append(time.perf_counter() - t0)
+            world.close()
+        us = round(statistics.median(times) / n * 1e6, 2)
+        detail = {"characters": n, "runs": len(times), "per_character_us": us}
+        out.append(Record(name, statistics.median(times), "s", None, "lower", detail))
+    return out
+
+
 BENCHMARKS: list[Bench] = [
+    Bench(("build_world_s_10k", "build_world_s_100k"), _builds),
     Bench(("tick_ms_1k", "tick_ms_10k", "tick_ms_100k"), _ticks),
     Bench(("bytes_per_character",), _bytes),
     Bench(("build_world_s_1m", "tick_ms_1m"), _million),
