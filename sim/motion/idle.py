@@ -174,8 +174,12 @@ class IdleMotion:
             dirty=np.ones(n, dtype=bool),
         )
         state.t = np.maximum(state.t, self.move_s)  # everyone starts at rest on its anchor
-        for a in range(0, n, _START_BLOCK):  # block by block: no (n, 2 L) temporaries
-            self._rebase(state, np.arange(a, min(n, a + _START_BLOCK)))
+        if n and bool((cur == cur[:, :1]).all()):  # a fresh world: all on the same nodes
+            # at rest, a hop's change is 0 (delta, reach, written keep their zeros)
+            state.base[:] = self.tables().hop(cur[:, :1], cur[:, :1])[0]
+        else:
+            for a in range(0, n, _START_BLOCK):  # block by block: no (n, 2 L) temporaries
+                self._rebase(state, np.arange(a, min(n, a + _START_BLOCK)))
         return state
 
     def set_nodes(self, state: IdleState, rows: np.ndarray, nodes: dict[str, np.ndarray]) -> None:
