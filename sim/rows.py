@@ -187,6 +187,10 @@ class PerBlock(Sequence[Any]):
     def __getitem__(self, row):  # type: ignore[override]
         return self._objects[self._index[id(self._rows.block_of(int(row)))]]
 
+    def __iter__(self) -> Iterator[Any]:
+        for b, obj in zip(self._rows.blocks, self._objects, strict=True):
+            yield from [obj] * b.count
+
 
 class ByRow(Sequence[Any]):
     """Row -> ``get(row)``, made each time it is asked for (nothing kept per row)."""

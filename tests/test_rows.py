@@ -54,6 +54,7 @@ def test_per_row_values_come_from_the_blocks(rows):
     assert ids.dtype == np.int16 and list(np.bincount(ids)) == [1, 1, 1200, 2]
     aff = PerBlock(rows, [b.affection for b in rows.blocks])
     assert aff[5] is aff[1000] is rows.blocks[2].affection and aff[0] == {}
+    assert list(aff) == [aff[r] for r in range(rows.n)]
     made = []
     kept = Sparse(rows.n, lambda r: made.append(r) or {"row": r})
     assert kept[7] is kept[7] and made == [7]  # made once, then kept
