@@ -62,3 +62,20 @@ def test_per_row_values_come_from_the_blocks(rows):
     for seq in (kept, ByRow(rows.n, int), aff):
         with pytest.raises(IndexError):
             seq[rows.n]
+
+
+def test_event_targets_name_characters_members_and_crowds():
+    from pathlib import Path
+
+    from sim.assembly import event_targets
+    from sim.layout import layout_rows
+    from sim.scene import load_scene
+    from sim.scene.schema import EventSpec, Target
+
+    scene = load_scene(Path(__file__).resolve().parents[1] / "scenes" / "plaza.yaml")
+    names = ("carl", "townsfolk-007", "townsfolk", "alice")
+    scene.events = [EventSpec(0.0, "gift", Target(names=names), source="townsfolk-200")]
+    layout = layout_rows(scene, np.random.default_rng(0))
+    (rows,), (source,) = event_targets(scene, layout)
+    assert rows.dtype == np.int64 and list(rows) == [0, 2, *range(5, 205)]
+    assert source == 204 and layout.names[11] == "townsfolk-007"
