@@ -86,14 +86,14 @@ def layout_rows(scene: Scene, rng: np.random.Generator) -> Layout:
         p = rng.uniform(cr.personality_lo, cr.personality_hi, (cr.count, e)).astype(np.float32)
         pers.append(p)
         if cr.mood_lo is None:
-            mood.append(p.copy())
+            mood.append(p)  # concatenated: a copy of its own
         else:
             mood.append(rng.uniform(cr.mood_lo, cr.mood_hi, (cr.count, e)).astype(np.float32))
         own_ctx.append(None if cr.context is None else cr.context)
         radius.append(cr.perception_radius)
     rows = Rows(blocks)
     n = rows.n
-    position = np.concatenate(pos).astype(np.float32) if pos else np.zeros((0, 2), np.float32)
+    position = np.concatenate(pos, dtype=np.float32) if pos else np.zeros((0, 2), np.float32)
     context = np.zeros((n, e), np.float32)
     # background context: the last listed zone holding the character wins; own beats zones
     for zone in scene.contexts:
@@ -116,7 +116,7 @@ def layout_rows(scene: Scene, rng: np.random.Generator) -> Layout:
 
 
 def _rows(chunks: list[np.ndarray], e: int) -> np.ndarray:
-    return np.concatenate(chunks).astype(np.float32) if chunks else np.zeros((0, e), np.float32)
+    return np.concatenate(chunks, dtype=np.float32) if chunks else np.zeros((0, e), np.float32)
 
 
 def crowd_positions(cr: CrowdSpec, rng: np.random.Generator) -> np.ndarray:
