@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import convolve1d
 
+from sim.data.replay import ReplayedNormals
 from sim.data.sequence import N_LANDMARKS
 
 #: Per-subject proportion parameters: name -> (mean, standard deviation), face units.
@@ -72,10 +73,14 @@ def default_params() -> np.ndarray:
 
 def sample_params(rng: np.random.Generator, n: int) -> np.ndarray:
     """Draw ``n`` subjects' proportions, shape (n, P): normal, clipped to 2.5 sd."""
+    return params_from(rng.standard_normal((n, len(SHAPE_PARAMS))))
+
+
+def params_from(z: np.ndarray) -> np.ndarray:
+    """Proportions (n, P) from standard normal draws ``z`` (n, P) (``sample_params``)."""
     mean = default_params()
     sd = np.array([s for _, s in SHAPE_PARAMS.values()])
-    z = np.clip(rng.standard_normal((n, mean.size)), -2.5, 2.5)
-    return mean + z * sd
+    return mean + np.clip(z, -2.5, 2.5) * sd
 
 
 def neutral_face(params: np.ndarray) -> np.ndarray:
@@ -192,6 +197,37 @@ MOUTH = np.arange(48, 68)
 MIN_NOSE_TO_MOUTH = 0.19
 
 
+#: Standard deviations of the per-face asymmetry offsets ``real_asymmetry`` draws, in
+#: draw order: name -> (sd, shape after the face axis).
+_ASYMMETRY_DRAWS: tuple[tuple[str, float, tuple[int, ...]], ...] = (
+    ("noise", 0.009, (N_LANDMARKS, 2)),
+    ("eye", 0.018, (1,)),
+    ("brow", 0.030, (1,)),
+    ("mouth", 0.006, (1,)),
+    ("chin", 0.030, (1,)),
+    ("nose", 0.011, (1,)),
+    ("corner", 0.006, (2, 2)),  # (image left|right, xy)
+    ("eye_scale", 0.06, (1, 1)),
+    ("arch", 0.012, (1,)),
+    ("lip", 0.004, (12,)),  # outer lip thickness, y only
+)
+
+
+def asymmetry_draws(rng: np.random.Generator, n: int) -> dict[str, np.ndarray]:
+    """The random part of ``real_asymmetry`` for ``n`` faces, drawn in its fixed order.
+
+    Returns name -> float64 array ``(n, *shape)`` (``_ASYMMETRY_DRAWS``); the same values
+    as ``rng.normal(0, sd, shape)`` one after the other (drawn standard and scaled in
+    place: the same bits, without a (n, 68, 2) temporary).
+    """
+    out = {}
+    for name, sd, shape in _ASYMMETRY_DRAWS:
+        z = rng.standard_normal((n, *shape))
+        z *= sd
+        out[name] = z
+    return out
+
+
 def real_asymmetry(rng: np.random.Generator, neutral: np.ndarray) -> np.ndarray:
     """Departures from mirror symmetry as large as real faces' (about 0.04 IOD).
 
@@ -210,8 +246,16 @@ def real_asymmetry(rng: np.random.Generator, neutral: np.ndarray) -> np.ndarray:
         from the midline, inner and outer lines alike) so that the inner lip line of a
         closed mouth never crosses the outer one or itself.
     """
-    n = neutral.shape[0]
-    out = rng.normal(0.0, 0.009, (n, N_LANDMARKS, 2))
+    draws = asymmetry_draws(rng, neutral.shape[0])
+    return apply_asymmetry(draws, neutral, draws.pop("noise"))
+
+
+def apply_asymmetry(
+    draws: dict[str, np.ndarray], neutral: np.ndarray, out: np.ndarray
+) -> np.ndarray:
+    """``real_asymmetry``'s offsets from its draws: ``out`` (n, 68, 2), the landmark
+    noise, becomes the offsets (in place); ``draws`` hold the other values, (n, ...)
+    rows for the same faces as ``neutral`` (n, 68, 2)."""
     # Contours stay smooth: the jaw's irregularity varies slowly along it, the nose
     # bridge stays straight, nostrils and eyes keep their shape.
     kernel = np.array([1.0, 2.0, 3.0, 2.0, 1.0])
@@ -219,19 +263,17 @@ def real_asymmetry(rng: np.random.Generator, neutral: np.ndarray) -> np.ndarray:
     out[:, 27:31] *= 0.2
     out[:, 31:36] *= 0.4  # the nostril line keeps its curve
     out[:, 36:48] *= 0.45
-    eye, brow, mouth, chin, nose = (
-        rng.normal(0.0, sd, (n, 1)) for sd in (0.018, 0.030, 0.006, 0.030, 0.011)
-    )
-    corner = rng.normal(0.0, 0.006, (n, 2, 2))  # (face, image left|right, xy)
+    eye, brow, mouth, chin, nose = (draws[k] for k in ("eye", "brow", "mouth", "chin", "nose"))
+    corner = draws["corner"]  # (face, image left|right, xy)
     # One eye a little larger, one brow more arched than the other.
-    eye_scale = rng.normal(0.0, 0.06, (n, 1, 1))
-    arch = rng.normal(0.0, 0.012, (n, 1))
+    eye_scale = draws["eye_scale"]
+    arch = draws["arch"]
     for eye_idx, sign in ((np.arange(36, 42), 1.0), (np.arange(42, 48), -1.0)):
         rel = neutral[:, eye_idx] - neutral[:, eye_idx].mean(1, keepdims=True)
         out[:, eye_idx] += sign * eye_scale / 2 * rel
     out[:, [18, 19, 20], 1] -= arch / 2
     out[:, [23, 24, 25], 1] += arch / 2
-    lip = rng.normal(0.0, 0.004, (n, 12))  # outer lip thickness, y only
+    lip = draws["lip"].copy()
     half = (neutral[:, 54, 0] - neutral[:, 48, 0])[:, None] / 2  # (n, 1)
     u = np.clip(neutral[:, MOUTH, 0] / half, -1.0, 1.0)  # -1 left corner .. +1 right
     out[:, MOUTH] = (
@@ -272,8 +314,27 @@ def sample_neutrals(rng: np.random.Generator, n: int) -> np.ndarray:
     ndarray, shape (n, 68, 2)
         Face units (x centred, y down, eye line at 0).
     """
+    draws = {"params": rng.standard_normal((n, len(SHAPE_PARAMS))), **asymmetry_draws(rng, n)}
+    return neutrals_from(draws)
+
+
+#: Every draw of ``sample_neutrals``, in order: name -> (sd, shape after the face axis).
+NEUTRAL_DRAWS = (("params", 1.0, (len(SHAPE_PARAMS),)), *_ASYMMETRY_DRAWS)
+
+
+def neutral_draws(rng: np.random.Generator, n: int, block: int) -> ReplayedNormals:
+    """``sample_neutrals``' draws for ``n`` faces, replayed ``block`` faces at a time:
+    ``neutrals_from(draws.block(k))`` is block ``k`` of its faces, bit for bit, and
+    ``rng`` ends where ``sample_neutrals`` leaves it (nothing of size n is kept)."""
+    return ReplayedNormals(rng, n, NEUTRAL_DRAWS, block)
+
+
+def neutrals_from(draws: dict[str, np.ndarray]) -> np.ndarray:
+    """Faces (k, 68, 2), face units, from their draws (``NEUTRAL_DRAWS`` names, each
+    (k, ...)); each face depends on its own rows only, so any split gives the same bits.
+    The arrays are used up (the landmark noise becomes the offsets, in place)."""
     centre = default_params()
-    params = centre + (sample_params(rng, n) - centre) * REAL_SPREAD
+    params = centre + (params_from(draws["params"]) - centre) * REAL_SPREAD
     # Vertical proportions go together (a long nose, a lower mouth, a lower chin), and
     # the philtrum never closes: the nostrils stay above the upper lip.
     nose, mouth, chin = (PARAM_NAMES.index(k) for k in ("nose_length", "mouth_y", "chin_y"))
@@ -282,7 +343,7 @@ def sample_neutrals(rng: np.random.Generator, n: int) -> np.ndarray:
     params[:, mouth] = np.maximum(params[:, mouth], params[:, nose] + MIN_NOSE_TO_MOUTH)
     faces = neutral_face(params)
     faces[:, 17:27, 1] -= BROW_LIFT
-    faces += real_asymmetry(rng, faces)
+    faces += apply_asymmetry(draws, faces, draws["noise"])
     return faces
 
 
