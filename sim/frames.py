@@ -34,12 +34,29 @@ class FrameStore:
     ) -> None:
         self.regions = regions
         self.frames = np.zeros((capacity, n_landmarks, 2), np.float32)
-        self.end = np.zeros((0, len(regions)), np.int32)  # clip id -> end node per region
         self.used = 0
         self.max_frames = max_frames
         self.clips: list[StoredClip | None] = []
-        self.offsets = np.zeros(0, np.int64)  # clip id -> offset (mirrors clips)
-        self.lengths = np.zeros(0, np.int32)
+        # per clip id, with room to grow: ids are never reused, so a run makes ever
+        # more of them, and growing these by one row per clip copied them every time
+        self._offsets = np.zeros(64, np.int64)
+        self._lengths = np.zeros(64, np.int32)
+        self._end = np.zeros((64, len(regions)), np.int32)
+
+    @property
+    def offsets(self) -> np.ndarray:
+        """(C,) int64 clip id -> first frame (a view: writes go to the store)."""
+        return self._offsets[: len(self.clips)]
+
+    @property
+    def lengths(self) -> np.ndarray:
+        """(C,) int32 clip id -> frames (0 once dropped; a view)."""
+        return self._lengths[: len(self.clips)]
+
+    @property
+    def end(self) -> np.ndarray:
+        """(C, R) int32 clip id -> end node per region (a view)."""
+        return self._end[: len(self.clips)]
 
     def add(self, frames: np.ndarray, end_nodes: dict[str, int], label: str) -> int:
         """Store ``frames`` (T, L, 2); return the new clip id."""
@@ -50,11 +67,14 @@ class FrameStore:
             bigger[: self.used] = self.frames[: self.used]
             self.frames = bigger
         self.frames[self.used : self.used + t] = frames
+        cid = len(self.clips)
+        if cid == len(self._offsets):  # double the per-clip columns
+            self._offsets = np.concatenate([self._offsets, np.zeros_like(self._offsets)])
+            self._lengths = np.concatenate([self._lengths, np.zeros_like(self._lengths)])
+            self._end = np.concatenate([self._end, np.zeros_like(self._end)])
+        ends = [end_nodes[r] for r in self.regions]  # before the clip: a missing region raises
+        self._offsets[cid], self._lengths[cid], self._end[cid] = self.used, t, ends
         self.clips.append(StoredClip(self.used, t, dict(end_nodes), label))
-        self.offsets = np.append(self.offsets, self.used)
-        self.lengths = np.append(self.lengths, t)
-        ends = np.array([[end_nodes[r] for r in self.regions]], np.int32)
-        self.end = np.concatenate([self.end, ends])
         self.used += t
         return len(self.clips) - 1
 
