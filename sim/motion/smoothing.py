@@ -20,7 +20,6 @@ from functools import lru_cache
 
 import numpy as np
 from scipy.ndimage import convolve1d
-from scipy.signal import savgol_coeffs
 
 from sim.data.sigmoid import fit_sigmoid
 
@@ -67,6 +66,8 @@ def savgol(
 
 @lru_cache(maxsize=64)
 def _coeffs(window: int, polyorder: int) -> np.ndarray:
+    from scipy.signal import savgol_coeffs  # here: scipy.signal costs ~0.5 s to import
+
     return savgol_coeffs(window, polyorder).astype(np.float32)
 
 
@@ -74,6 +75,8 @@ def _coeffs(window: int, polyorder: int) -> np.ndarray:
 def _edges(window: int, polyorder: int) -> tuple[np.ndarray, np.ndarray]:
     """``mode="interp"`` ends: the window's polynomial fit evaluated at its first and
     last ``window // 2`` positions, as (window // 2, window) matrices on the window."""
+    from scipy.signal import savgol_coeffs
+
     half = window // 2
 
     def at(pos: int) -> np.ndarray:
