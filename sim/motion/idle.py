@@ -42,11 +42,6 @@ PRECISION_PX = 0.1
 _CHUNK = 1024
 
 
-#: Rows ``IdleMotion.start`` rebases at a time (a million faces at once touched
-#: gigabytes of temporaries).
-_START_BLOCK = 4096
-
-
 @dataclass(slots=True)
 class IdleState:
     """Columnar idle state of n characters (R regions, in the graphs' order).
@@ -188,8 +183,7 @@ class IdleMotion:
             stale=np.zeros(n, dtype=bool),
         )
         state.t = np.maximum(state.t, self.move_s)  # everyone starts at rest on its anchor
-        for a in range(0, n, _START_BLOCK):  # block by block: no (n, 2 L) temporaries
-            self._rebase(state, np.arange(a, min(n, a + _START_BLOCK)))
+        # no _rebase: prev == cur, so every hop's reach is 0, as reach and written start
         return state
 
     def set_nodes(self, state: IdleState, rows: np.ndarray, nodes: dict[str, np.ndarray]) -> None:
