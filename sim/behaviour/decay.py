@@ -222,7 +222,12 @@ class DecayPool:
         """
         if not lag >= 0.0:
             raise ValueError(f"lag must be >= 0, got {lag!r}")
-        self.start[rows] = mood[rows]
+        if isinstance(rows, np.ndarray) and rows.dtype.kind in "iu" and rows.ndim == 1:
+            _put_rows(
+                self.start, rows, mood.take(rows, axis=0).astype(self.start.dtype, copy=False)
+            )
+        else:
+            self.start[rows] = mood[rows]
         self.elapsed[rows] = -float(lag)
         self.active[rows] = True
 
@@ -246,37 +251,60 @@ class DecayPool:
         rows = np.flatnonzero(active)
         if rows.size == 0:
             return rows
-        # most rows decaying (a crowd after a wave): whole columns beat gathers; rows
-        # at rest keep their elapsed time, so they cross no hint and keep their mood
-        dense = 4 * rows.size > 3 * active.size
-        sel = slice(None) if dense else rows
-        prev = self.elapsed[sel].copy()
+        # Gathers by ``take`` (row fancy-indexing of (N, E) is several times slower);
+        # rows at rest are not touched at all.
+        prev = self.elapsed.take(rows)
         now = prev + dt
-        if dense:
-            np.copyto(now, prev, where=~active)
-        self.elapsed[sel] = now
+        self.elapsed[rows] = now
         np.maximum(prev, 0.0, out=prev)  # still in a restart's lag
         np.maximum(now, 0.0, out=now)
-        dur = self.duration[sel]
-        curve = self.curve[sel]
-        if curve.size and not (curve != curve[0]).any():  # one curve (one mind map): the
-            curve = curve[:1].reshape(())  # scalar branch, same values, no masks
-        res = decay_mood(self.start[sel], target[sel], now, dur, curve)
+        dur = self.duration.take(rows)
+        curve = self.curve.take(rows)
+        if not (curve != curve[0]).any():  # one curve (one mind map): the scalar
+            curve = curve[:1].reshape(())  # branch, same values, no masks
+        res = self._decayed(rows, now, dur, curve, target)
         if self.hints.any():
-            due = hints_due(prev, now, dur, self.hint_interval[sel]) & self.hints[sel]
+            due = hints_due(prev, now, dur, self.hint_interval.take(rows))
+            due &= self.hints.take(rows)
         else:
             due = np.zeros(now.shape, bool)
-        if dense:
-            # whole rows where active, as one (N,) masked copy of E-float records
-            # (a (N, E) mask broadcast from (N, 1) copies element by element)
-            row = np.dtype((np.void, mood.dtype.itemsize * mood.shape[1]))
-            if mood.flags.c_contiguous and res.flags.c_contiguous and mood.dtype == res.dtype:
-                np.copyto(mood.view(row).reshape(-1), res.view(row).reshape(-1), where=active)
-            else:
-                np.copyto(mood, res, where=active[:, None])
-            due_rows = np.flatnonzero(due)
-            active &= now < dur
-            return due_rows
-        mood[rows] = res
+        _put_rows(mood, rows, res)
         active[rows[now >= dur]] = False
         return rows[due]
+
+    def _decayed(
+        self,
+        rows: np.ndarray,
+        now: np.ndarray,
+        dur: np.ndarray,
+        curve: np.ndarray,
+        target: np.ndarray,
+    ) -> np.ndarray:
+        """``decay_mood(start[rows], target[rows], now, dur, curve)``, bit for bit, with
+        the rows gathered by ``take`` and no other (k, E) temporary."""
+        dt = self.start.dtype
+        if dur.size and dur.min() > 0:
+            u = now / dur
+        else:
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                u = np.where(dur > 0, now / np.where(dur > 0, dur, 1.0), 1.0)
+        # one fraction per element, flat: broadcasting (k, 1) over (k, E) runs an
+        # inner loop of E elements per row
+        f = np.repeat(decay_fraction(u, curve).astype(dt), self.start.shape[1])
+        res = self.start.take(rows, axis=0)
+        flat = res.reshape(-1)
+        flat *= 1 - f
+        towards = target.take(rows, axis=0).astype(dt, copy=False).reshape(-1)
+        towards *= f
+        flat += towards
+        return res
+
+
+def _put_rows(pool: np.ndarray, rows: np.ndarray, values: np.ndarray) -> None:
+    """``pool[rows] = values`` for (N, E) ``pool``: one (N,) scatter of E-float records
+    when the layouts allow (row fancy-assignment goes element by element)."""
+    if pool.flags.c_contiguous and values.flags.c_contiguous and pool.dtype == values.dtype:
+        row = np.dtype((np.void, pool.dtype.itemsize * pool.shape[1]))
+        pool.view(row).reshape(-1)[rows] = values.view(row).reshape(-1)
+    else:
+        pool[rows] = values
