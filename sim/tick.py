@@ -29,6 +29,22 @@ class Stimulus:
 
 
 @dataclass(slots=True)
+class StimulusBatch:
+    """Many stimuli as columns (k,), in queue order: what perception, events and world
+    stimuli queue (one object per stimulus costs about a microsecond each, a blast
+    reaches thousands). Same meaning per row as ``Stimulus``.
+    """
+
+    target: np.ndarray  # (k,) int64 rows
+    names: list[str]  # the distinct stimulus names the rows use
+    name: np.ndarray  # (k,) int64 index into ``names``
+    source: np.ndarray  # (k,) int64 rows, -1 = nobody
+    hop: np.ndarray  # (k,) int64
+    weights: np.ndarray | None = None  # (E,) world stimulus weights, for every row
+    origin: tuple[float, float] | None = None  # for every row
+
+
+@dataclass(slots=True)
 class Requests:
     """Clips to synthesise, as one batch: rows (n,), a kind, label and action codes (n,).
 
@@ -46,7 +62,7 @@ class Requests:
 class TickQueues:
     """What systems hand each other within and across ticks (a shared resource)."""
 
-    stimuli: list[Stimulus] = field(default_factory=list)
+    stimuli: list[Stimulus | StimulusBatch] = field(default_factory=list)
     performed: list[tuple[int, str]] = field(default_factory=list)  # (row, action) to perceive
     requests: list[Requests] = field(default_factory=list)
     log: list[tuple] = field(default_factory=list)  # raw events.jsonl records

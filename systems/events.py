@@ -6,7 +6,7 @@ import esper
 import numpy as np
 
 from sim.scene.schema import EventSpec
-from sim.tick import Clock, Stimulus, TickQueues
+from sim.tick import Clock, StimulusBatch, TickQueues
 
 
 class EventSystem(esper.Processor):
@@ -41,9 +41,11 @@ class EventSystem(esper.Processor):
             src = self.sources[self.next]
             weights = ev.weights if ev.world else None
             origin = ev.target.center if ev.world else None
-            self.queues.stimuli.extend(
-                Stimulus(int(t), ev.stimulus, src, weights, origin=origin)
-                for t in self.targets[self.next]
-                if t != src
+            rows = self.targets[self.next]
+            rows = rows[rows != src]
+            k = len(rows)
+            zeros = np.zeros(k, np.int64)
+            self.queues.stimuli.append(
+                StimulusBatch(rows, [ev.stimulus], zeros, zeros + src, zeros, weights, origin)
             )
             self.next += 1

@@ -10,7 +10,7 @@ from scipy.spatial import cKDTree
 
 from sim.scene.schema import PerceptionSettings
 from sim.tables import ContagionTable, PlacementTable
-from sim.tick import Clock, Stimulus, TickQueues
+from sim.tick import Clock, StimulusBatch, TickQueues
 
 
 class PerceptionSystem(esper.Processor):
@@ -76,8 +76,4 @@ class PerceptionSystem(esper.Processor):
         win = np.sort(ok[first])
         targets, who = recv[win], src[win]
         c.last_perceived[targets] = now
-        rows_l, hops_l = rows.tolist(), hops.tolist()
-        self.queues.stimuli.extend(
-            Stimulus(t, names[k], rows_l[k], None, hops_l[k])
-            for t, k in zip(targets.tolist(), who.tolist(), strict=True)
-        )
+        self.queues.stimuli.append(StimulusBatch(targets, names, who, rows[who], hops[who]))

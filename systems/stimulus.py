@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
+from itertools import repeat
 
 import esper
 import numpy as np
@@ -76,79 +78,192 @@ class StimulusSystem(esper.Processor):
         self.characters, self.affection = characters, affection
         self.knowledge = knowledge
         self.zero = np.zeros(len(emotions), np.float32)
-        self._resolved: dict[tuple, tuple[np.ndarray | None, str | None]] = {}
+        self._owner: np.ndarray | None = None  # row -> index into ``_owners`` (lazy)
+        self._owners: list[Affection] = []
         self._choices: list[ActionChoice] = []
         self._choices_for: tuple = ()  # the code table and maps they were built from
 
     def process(self, dt: float) -> None:
-        batch, self.queues.stimuli = self.queues.stimuli, []
-        if not batch:
+        queued, self.queues.stimuli = self.queues.stimuli, []
+        if not queued:
             return
-        self._resolved = {}  # this tick's shared answers (see ``resolve``)
-        resolved = [self.resolve(s) for s in batch]
-        live = [(s, w, how) for s, (w, how) in zip(batch, resolved, strict=True) if w is not None]
-        for s, (w, _) in zip(batch, resolved, strict=True):
-            if w is None:
-                self.log(s, None, None, None, None)
-        # rounds: each round holds each receiver at most once, in queue order
-        while live:
-            seen: set[int] = set()
-            this, rest = [], []
-            for item in live:
-                (rest if item[0].target in seen else this).append(item)
-                seen.add(item[0].target)
-            self.apply(this)
-            live = rest
+        b = self.columns(queued)
+        w_row, how, weights = self.resolve_all(b)
+        unknown = np.flatnonzero(w_row < 0)
+        if len(unknown):  # nobody knows them: logged first
+            self.log_rows(b, unknown, None, None, None, None)
+        live = np.flatnonzero(w_row >= 0)
+        if not len(live):
+            return
+        # rounds: each round holds each receiver at most once, in queue order (the
+        # k-th stimulus of a receiver this tick is in round k)
+        t = b.target[live]
+        order = np.argsort(t, kind="stable")
+        ts = t[order]
+        first = np.r_[True, ts[1:] != ts[:-1]]
+        pos = np.arange(len(ts))
+        rank = np.empty(len(ts), np.int64)
+        rank[order] = pos - np.maximum.accumulate(np.where(first, pos, 0))
+        if not rank.any():
+            self.apply(b, live, w_row, how, weights)
+            return
+        for r in range(int(rank.max()) + 1):
+            self.apply(b, live[rank == r], w_row, how, weights)
 
-    def resolve(self, s: Stimulus) -> tuple[np.ndarray | None, str | None]:
+    def columns(self, queued: list) -> _Columns:
+        """The queue (``Stimulus`` objects and ``StimulusBatch``es) as one set of columns."""
+        keys: dict[tuple, int] = {}  # (name, id(weights) or None) -> key index
+        info: list[tuple[str, np.ndarray | None]] = []
+
+        def key(name: str, weights: np.ndarray | None) -> int:
+            kk = (name, None if weights is None else id(weights))
+            k = keys.get(kk)
+            if k is None:
+                k = keys[kk] = len(info)
+                info.append((name, weights))
+            return k
+
+        parts: list[tuple[np.ndarray, ...]] = []
+        singles: list[Stimulus] = []
+
+        def flush() -> None:
+            if singles:
+                k = len(singles)
+                origin = np.array(
+                    [(np.nan, np.nan) if s.origin is None else s.origin for s in singles],
+                    np.float32,
+                ).reshape(k, 2)
+                parts.append(
+                    (
+                        np.fromiter((s.target for s in singles), np.int64, k),
+                        np.fromiter((key(s.name, s.weights) for s in singles), np.int64, k),
+                        np.fromiter((s.source for s in singles), np.int64, k),
+                        np.fromiter((s.hop for s in singles), np.int64, k),
+                        origin,
+                    )
+                )
+                singles.clear()
+
+        for item in queued:
+            if isinstance(item, Stimulus):
+                singles.append(item)
+                continue
+            flush()
+            k = len(item.target)
+            local = np.array([key(n, item.weights) for n in item.names], np.int64)
+            origin = np.full((k, 2), np.nan, np.float32)
+            if item.origin is not None:
+                origin[:] = item.origin
+            parts.append(
+                (
+                    np.asarray(item.target, np.int64),
+                    local[np.asarray(item.name, np.int64)],
+                    np.asarray(item.source, np.int64),
+                    np.asarray(item.hop, np.int64),
+                    origin,
+                )
+            )
+        flush()
+        cols = [np.concatenate(c) for c in zip(*parts, strict=True)]
+        return _Columns(*cols, info)
+
+    def resolve_all(self, b: _Columns) -> tuple[np.ndarray, list, list]:
+        """Per stimulus, the row of its weights in ``weights`` and the ``how`` of that
+        row (-1: nobody knows it). A world stimulus and a stimulus the receiver's mind
+        map knows resolve alike for every receiver of a mind map: answered once per
+        (mind map, stimulus) (a blast reaches thousands); the rest (learned, copied,
+        unknown) one by one in queue order, as copying changes what a receiver knows.
+        """
+        mids = self.placement.mindmap_id.take(b.target).astype(np.int64)
+        pair = mids * len(b.keys) + b.key
+        uniq, inv = np.unique(pair, return_inverse=True)
+        weights: list[np.ndarray] = []
+        how: list[str] = []
+        lut = np.full(len(uniq), -2, np.int64)  # -2: one by one
+        for u, p in enumerate(uniq.tolist()):
+            mid, k = divmod(p, len(b.keys))
+            name, world = b.keys[k]
+            receiver = self.mindmaps[mid]
+            if world is None and not receiver.knows(name):
+                continue
+            w, h = resolve_stimulus(name, receiver, {}, None, None, world)
+            if w is not None:
+                lut[u] = len(weights)
+                weights.append(np.asarray(w, np.float32))
+                how.append(h)
+            else:
+                lut[u] = -1
+        w_row = lut[inv.reshape(-1)]
+        for i in np.flatnonzero(w_row == -2).tolist():
+            w, h = self.resolve_one(b, i)
+            if w is None:
+                w_row[i] = -1
+            else:
+                w_row[i] = len(weights)
+                weights.append(w)
+                how.append(h)
+        return w_row, how, weights
+
+    def resolve_one(self, b: _Columns, i: int) -> tuple[np.ndarray | None, str | None]:
+        target, source = int(b.target[i]), int(b.source[i])
+        name, world = b.keys[int(b.key[i])]
         mindmap_id = self.placement.mindmap_id
-        mid = int(mindmap_id[s.target])
-        receiver = self.mindmaps[mid]
-        # A world stimulus (one weights object for everyone it reaches) and a stimulus
-        # the receiver's mind map knows resolve alike for every receiver of a mind map:
-        # answer those once per tick (a blast reaches thousands).
-        if s.weights is not None:
-            key = ("world", id(s.weights), mid)
-        elif receiver.knows(s.name):
-            key = ("known", s.name, mid)
-        else:
-            key = None
-        if key is not None:
-            hit = self._resolved.get(key)
-            if hit is None:
-                w, how = resolve_stimulus(s.name, receiver, {}, None, None, s.weights)
-                hit = self._resolved[key] = (None if w is None else np.asarray(w, np.float32), how)
-            return hit
-        learned = self.knowledge[s.target].learned
-        source = source_learned = None
-        if s.source >= 0:
-            source = self.mindmaps[mindmap_id[s.source]]
-            source_learned = self.knowledge[s.source].learned
-        w, how = resolve_stimulus(s.name, receiver, learned, source, source_learned, s.weights)
+        receiver = self.mindmaps[int(mindmap_id[target])]
+        learned = self.knowledge[target].learned
+        src = source_learned = None
+        if source >= 0:
+            src = self.mindmaps[int(mindmap_id[source])]
+            source_learned = self.knowledge[source].learned
+        w, how = resolve_stimulus(name, receiver, learned, src, source_learned, world)
         if w is not None and how == "copied":
-            learned[s.name] = np.asarray(w, np.float32).copy()  # the copy persists
+            learned[name] = np.asarray(w, np.float32).copy()  # the copy persists
         return (None if w is None else np.asarray(w, np.float32)), how
 
-    def affect(self, s: Stimulus) -> np.ndarray:
-        if s.source < 0:
-            return self.zero
-        towards = self.affection[s.target].towards
+    def affects(self, rows: np.ndarray, sources: np.ndarray) -> np.ndarray:
+        """Affection (k, E) float32 of each receiver towards its stimulus' source (eq.
+        2), zero with no source or none felt; only rows whose ``Affection`` holds any
+        are looked up one by one."""
+        out = np.zeros((len(rows), len(self.emotions)), np.float32)
+        sourced = np.flatnonzero(sources >= 0)
+        if not len(sourced):
+            return out
+        if self._owner is None:  # which Affection object each row reads (shared by a crowd)
+            objs = list(self.affection)
+            ids = np.fromiter(map(id, objs), np.int64, len(objs))
+            uniq, first, owner = np.unique(ids, return_index=True, return_inverse=True)
+            self._owner = owner.reshape(-1).astype(np.int32)
+            self._owners = [objs[k] for k in first.tolist()]
+        owner = self._owner.take(rows[sourced])
+        felt = np.array([bool(self._owners[o].towards) for o in np.unique(owner).tolist()])
+        if not len(felt) or not felt.any():
+            return out
+        has = np.isin(owner, np.unique(owner)[felt])
+        for k in sourced[has].tolist():
+            out[k] = self.affect(int(rows[k]), int(sources[k]))
+        return out
+
+    def affect(self, target: int, source: int) -> np.ndarray:
+        towards = self.affection[target].towards
         if not towards:
             return self.zero
-        src = self.characters[s.source]
+        src = self.characters[source]
         vec = towards.get(src.name)
         if vec is None and src.crowd is not None:
             vec = towards.get(src.crowd)
         return self.zero if vec is None else np.asarray(vec, np.float32)
 
-    def apply(self, items: list[tuple[Stimulus, np.ndarray, str]]) -> None:
+    def apply(
+        self, b: _Columns, items: np.ndarray, w_row: np.ndarray, how: list, weights: list
+    ) -> None:
         m, mindmap_id = self.mood, self.placement.mindmap_id
-        rows = np.fromiter((s.target for s, _, _ in items), np.int64, len(items))
-        before = m.mood[rows].copy()
-        emot = np.stack([w for _, w, _ in items])
-        affect = np.stack([self.affect(s) for s, _, _ in items])
-        sourced = np.fromiter((s.source >= 0 for s, _, _ in items), bool, len(items))
-        mids = mindmap_id[rows]
+        rows = b.target[items]
+        sources = b.source[items]
+        before = m.mood.take(rows, axis=0)
+        wr = w_row[items]
+        emot = np.stack(weights)[wr]
+        affect = self.affects(rows, sources)
+        sourced = sources >= 0
+        mids = mindmap_id.take(rows)
         for mid in np.unique(mids).tolist():
             sel = np.nonzero(mids == mid)[0]
             prm = self.mindmaps[mid].params
@@ -162,17 +277,17 @@ class StimulusSystem(esper.Processor):
                 m.mood[r], stim, pt, alpha=prm.alpha, beta=prm.beta, form=prm.form
             )
         self.queues.restarted.append(rows)
-        after = m.mood[rows]
+        after = m.mood.take(rows, axis=0)
         codes = choose_actions(self.choices(), mids, after, self.rng)
         acted = codes >= 0
         names = self.actions.names
         chosen = [names[c] if c >= 0 else None for c in codes.tolist()]
-        for k, (s, _, how) in enumerate(items):
-            self.log(s, how, before[k], after[k], chosen[k])
+        self.log_rows(b, items, [how[k] for k in wr.tolist()], before, after, chosen)
         if acted.any():
-            hops = np.fromiter((s.hop for s, _, _ in items), np.int16, len(items))
+            hops = b.hop[items].astype(np.int16)
             if self.appearance is not None:  # reaction latency grows with the distance
-                far = self.distances([items[k][0] for k in np.flatnonzero(acted).tolist()])
+                ka = items[acted]
+                far = self.distances(b.target[ka], b.source[ka], b.origin[ka])
                 delay = self.delay_per_metre * far
             rows, codes = rows[acted], codes[acted]
             if self.appearance is not None:
@@ -181,17 +296,11 @@ class StimulusSystem(esper.Processor):
             labels = self.actions.labels[codes]
             self.queues.requests.append(Requests(rows, ClipKind.ACTION, labels, codes))
 
-    def distances(self, stimuli: list[Stimulus]) -> np.ndarray:
-        """Metres (k,) from each stimulus' source (its performer, or its origin) to its
-        target; 0 with neither. One pass over the batch (float32 differences)."""
+    def distances(self, target: np.ndarray, source: np.ndarray, origin: np.ndarray) -> np.ndarray:
+        """Metres (k,) from each stimulus' source (its performer, or its ``origin`` (k,
+        2) float32, NaN for none) to its target; 0 with neither (float32 differences)."""
         pos = self.placement.position
-        k = len(stimuli)
-        target = np.fromiter((s.target for s in stimuli), np.int64, k)
-        source = np.fromiter((s.source for s in stimuli), np.int64, k)
-        origin = np.array(
-            [(np.nan, np.nan) if s.origin is None else s.origin for s in stimuli], np.float32
-        ).reshape(k, 2)
-        far = np.zeros(k, np.float64)
+        far = np.zeros(len(target), np.float64)
         sourced = source >= 0
         d = pos[target[sourced]] - pos[source[sourced]]
         far[sourced] = np.hypot(d[:, 0], d[:, 1])
@@ -222,14 +331,45 @@ class StimulusSystem(esper.Processor):
         names = [self.actions.names[c] for c in codes.tolist()]
         self.queues.performed.extend(zip(rows.tolist(), names, strict=True))
 
-    def log(
+    def log_rows(
         self,
-        s: Stimulus,
-        how: str | None,
+        b: _Columns,
+        items: np.ndarray,
+        how: list | None,
         before: np.ndarray | None,
         after: np.ndarray | None,
-        action: str | None,
+        action: list | None,
     ) -> None:
-        """Keep the raw record; ``event_record`` formats it when someone reads it."""
-        rec = (self.clock.tick, self.clock.time, s.target, s.source, s.name, how, s.hop)
-        self.queues.log.append((*rec, before, after, action))
+        """Keep the raw records of stimuli ``items``; ``event_record`` formats them when
+        someone reads them."""
+        k = len(items)
+        names = [b.keys[i][0] for i in b.key[items].tolist()]
+        none = repeat(None, k)
+        self.queues.log.extend(
+            zip(
+                repeat(self.clock.tick, k),
+                repeat(self.clock.time, k),
+                b.target[items].tolist(),
+                b.source[items].tolist(),
+                names,
+                none if how is None else how,
+                b.hop[items].tolist(),
+                repeat(None, k) if before is None else before,
+                repeat(None, k) if after is None else after,
+                repeat(None, k) if action is None else action,
+                strict=False,
+            )
+        )
+
+
+@dataclass(slots=True)
+class _Columns:
+    """One tick's stimuli as columns (k,): ``key`` indexes ``keys``, (name, world
+    weights or None); ``origin`` (k, 2) float32, NaN where none."""
+
+    target: np.ndarray
+    key: np.ndarray
+    source: np.ndarray
+    hop: np.ndarray
+    origin: np.ndarray
+    keys: list[tuple[str, np.ndarray | None]]
