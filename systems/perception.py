@@ -56,7 +56,16 @@ class PerceptionSystem(esper.Processor):
         if not keep.any():
             return
         rows = rows[keep]
-        names = [n for (_, n), k in zip(performed, keep, strict=True) if k]
+        distinct: dict[str, int] = {}  # action name -> index, in first-use order
+        name = np.fromiter(
+            (
+                distinct.setdefault(n, len(distinct))
+                for (_, n), k in zip(performed, keep, strict=True)
+                if k
+            ),
+            np.int64,
+            len(rows),
+        )
         hops = hops[keep]
         near = self.tree.query_ball_point(
             pl.position[rows].astype(np.float64), pl.radius[rows], return_sorted=True
@@ -76,4 +85,6 @@ class PerceptionSystem(esper.Processor):
         win = np.sort(ok[first])
         targets, who = recv[win], src[win]
         c.last_perceived[targets] = now
-        self.queues.stimuli.append(StimulusBatch(targets, names, who, rows[who], hops[who]))
+        self.queues.stimuli.append(
+            StimulusBatch(targets, list(distinct), name[who], rows[who], hops[who])
+        )

@@ -12,9 +12,10 @@ import numpy as np
 from components import Affection, Character, Knowledge
 from sim.actions import ActionTable
 from sim.behaviour.choose import ActionChoice, choose_actions
+from sim.behaviour.columns import put_rows
 from sim.behaviour.knowledge import resolve_stimulus
 from sim.behaviour.mindmap import MindMap
-from sim.behaviour.mood import ptraits, stimulus_vector, update_mood
+from sim.behaviour.mood import mood_after_stimuli
 from sim.face.table import AppearanceTable
 from sim.tables import ClipKind, ContagionTable, FaceTable, MoodTable, PlacementTable
 from sim.tick import Clock, Requests, Stimulus, TickQueues
@@ -100,10 +101,11 @@ class StimulusSystem(esper.Processor):
         t = b.target[live]
         order = np.argsort(t, kind="stable")
         ts = t[order]
-        first = np.r_[True, ts[1:] != ts[:-1]]
         pos = np.arange(len(ts))
+        start = np.where(ts != np.roll(ts, 1), pos, 0)  # a receiver's first, in sorted order
+        start[0] = 0
         rank = np.empty(len(ts), np.int64)
-        rank[order] = pos - np.maximum.accumulate(np.where(first, pos, 0))
+        rank[order] = pos - np.maximum.accumulate(start)
         if not rank.any():
             self.apply(b, live, w_row, how, weights)
             return
@@ -234,10 +236,14 @@ class StimulusSystem(esper.Processor):
             self._owner = owner.reshape(-1).astype(np.int32)
             self._owners = [objs[k] for k in first.tolist()]
         owner = self._owner.take(rows[sourced])
-        felt = np.array([bool(self._owners[o].towards) for o in np.unique(owner).tolist()])
-        if not len(felt) or not felt.any():
+        if len(self._owners) <= 64:  # a crowd or a few named: ask them all
+            felt = np.array([bool(o.towards) for o in self._owners])[owner]
+        else:
+            ids, inv = np.unique(owner, return_inverse=True)
+            felt = np.array([bool(self._owners[o].towards) for o in ids.tolist()])[inv]
+        if not felt.any():
             return out
-        has = np.isin(owner, np.unique(owner)[felt])
+        has = felt
         for k in sourced[has].tolist():
             out[k] = self.affect(int(rows[k]), int(sources[k]))
         return out
@@ -262,22 +268,30 @@ class StimulusSystem(esper.Processor):
         wr = w_row[items]
         emot = np.stack(weights)[wr]
         affect = self.affects(rows, sources)
-        sourced = sources >= 0
+        lam = np.zeros(len(rows), np.float32)
         mids = mindmap_id.take(rows)
-        for mid in np.unique(mids).tolist():
-            sel = np.nonzero(mids == mid)[0]
+        after = np.empty_like(before)
+        one = not (mids != mids[0]).any()
+        for mid in [int(mids[0])] if one else np.unique(mids).tolist():
+            sel = slice(None) if one else np.flatnonzero(mids == mid)
             prm = self.mindmaps[mid].params
             r = rows[sel]
             # eq. 2 weighs the action against affection towards its source; a stimulus
             # with no source (a world event, a scripted one) has no second term.
-            lam = np.where(sourced[sel], np.float32(prm.lam), np.float32(0.0))
-            stim = stimulus_vector(emot[sel], affect[sel], lam=lam)
-            pt = ptraits(m.personality[r], m.context[r])
-            m.mood[r] = update_mood(
-                m.mood[r], stim, pt, alpha=prm.alpha, beta=prm.beta, form=prm.form
+            lam[sel] = np.where(sources[sel] >= 0, np.float32(prm.lam), np.float32(0.0))
+            after[sel] = mood_after_stimuli(
+                before[sel],
+                emot[sel],
+                affect[sel],
+                lam[sel],
+                m.personality.take(r, axis=0),
+                m.context.take(r, axis=0),
+                alpha=prm.alpha,
+                beta=prm.beta,
+                form=prm.form,
             )
+        put_rows(m.mood, rows, after)
         self.queues.restarted.append(rows)
-        after = m.mood.take(rows, axis=0)
         codes = choose_actions(self.choices(), mids, after, self.rng)
         acted = codes >= 0
         names = self.actions.names

@@ -119,26 +119,39 @@ def choose_actions(
     mids = np.asarray(mids)
     k = len(m)
     out = np.full(k, -1, np.int32)
-    cand = np.zeros((k, max((c.weights.shape[1] for c in choices), default=1)), bool)
-    codes = np.full(cand.shape, -1, np.int32)
-    e = m.argmax(axis=1) if k else np.zeros(0, np.int64)
-    for mid in np.unique(mids).tolist():
-        sel = np.flatnonzero(mids == mid)
-        c = choices[mid]
-        w = c.weights[e[sel]]  # (s, J)
-        dist = np.abs(w - m[sel, e[sel]][:, None])
-        has = ~np.isnan(dist).all(axis=1)
-        sel, dist = sel[has], dist[has]
-        if not len(sel):
-            continue
-        # A tiny epsilon keeps exact ties in when fuzziness is 0 despite rounding.
-        near = dist <= np.nanmin(dist, axis=1)[:, None] + c.fuzziness + 1e-12
-        cand[sel, : near.shape[1]] = near
-        codes[sel, : near.shape[1]] = c.codes[e[sel]]
-    count = cand.sum(axis=1)
-    one = count == 1
-    out[one] = codes[one, cand[one].argmax(axis=1)]
-    for row in np.flatnonzero(count > 1).tolist():  # rare: ties within fuzziness
-        picks = np.flatnonzero(cand[row])
-        out[row] = codes[row, picks[rng.integers(picks.size)]]
+    if not k:
+        return out
+    e = m.argmax(axis=1)
+    value = np.take_along_axis(m, e[:, None], axis=1)  # (k, 1) the dominant emotion's
+    # each row's candidate weights and codes (k, J), gathered per mind map (NaN / -1 pad)
+    if not (mids != mids[0]).any():
+        c = choices[int(mids[0])]
+        w, codes = c.weights[e], c.codes[e]
+        fuzz: float | np.ndarray = c.fuzziness
+    else:
+        j = max(c.weights.shape[1] for c in choices)
+        w = np.full((k, j), np.nan)
+        codes = np.full((k, j), -1, np.int32)
+        fuzz = np.zeros((k, 1))
+        for mid in np.unique(mids).tolist():
+            sel = np.flatnonzero(mids == mid)
+            c = choices[mid]
+            w[sel, : c.weights.shape[1]] = c.weights[e[sel]]
+            codes[sel, : c.weights.shape[1]] = c.codes[e[sel]]
+            fuzz[sel] = c.fuzziness
+    dist = np.abs(w - value)
+    # fmin skips the NaN padding (nanmin, without its checks); an emotion without
+    # actions has NaN in its first column and no candidate
+    best = np.fmin.reduce(dist, axis=1, keepdims=True)
+    # A tiny epsilon keeps exact ties in when fuzziness is 0 despite rounding.
+    near = dist <= best + fuzz + 1e-12
+    count = near.sum(axis=1)
+    pick = near.argmax(axis=1)
+    many = np.flatnonzero(count > 1)  # ties within fuzziness: one draw each, row order
+    if len(many):
+        # one draw per row with bounds (n,) is the same stream as n scalar draws
+        draw = rng.integers(0, count[many])
+        pick[many] = (np.cumsum(near[many], axis=1) > draw[:, None]).argmax(axis=1)
+    has = count > 0
+    out[has] = codes[has, pick[has]]
     return out

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from sim.behaviour.columns import put_rows
 from sim.behaviour.mindmap import CURVES
 
 #: Steepness of the sigmoid curve (before normalisation).
@@ -223,9 +224,7 @@ class DecayPool:
         if not lag >= 0.0:
             raise ValueError(f"lag must be >= 0, got {lag!r}")
         if isinstance(rows, np.ndarray) and rows.dtype.kind in "iu" and rows.ndim == 1:
-            _put_rows(
-                self.start, rows, mood.take(rows, axis=0).astype(self.start.dtype, copy=False)
-            )
+            put_rows(self.start, rows, mood.take(rows, axis=0).astype(self.start.dtype, copy=False))
         else:
             self.start[rows] = mood[rows]
         self.elapsed[rows] = -float(lag)
@@ -268,7 +267,7 @@ class DecayPool:
             due &= self.hints.take(rows)
         else:
             due = np.zeros(now.shape, bool)
-        _put_rows(mood, rows, res)
+        put_rows(mood, rows, res)
         active[rows[now >= dur]] = False
         return rows[due]
 
@@ -298,13 +297,3 @@ class DecayPool:
         towards *= f
         flat += towards
         return res
-
-
-def _put_rows(pool: np.ndarray, rows: np.ndarray, values: np.ndarray) -> None:
-    """``pool[rows] = values`` for (N, E) ``pool``: one (N,) scatter of E-float records
-    when the layouts allow (row fancy-assignment goes element by element)."""
-    if pool.flags.c_contiguous and values.flags.c_contiguous and pool.dtype == values.dtype:
-        row = np.dtype((np.void, pool.dtype.itemsize * pool.shape[1]))
-        pool.view(row).reshape(-1)[rows] = values.view(row).reshape(-1)
-    else:
-        pool[rows] = values

@@ -185,3 +185,53 @@ def update_mood(
     else:
         np.abs(res, out=res)
     return res
+
+
+def mood_after_stimuli(
+    mood: np.ndarray,
+    action_emot: np.ndarray,
+    affect: np.ndarray,
+    lam: np.ndarray,
+    personality: np.ndarray,
+    context: np.ndarray,
+    *,
+    alpha: float,
+    beta: float,
+    form: str,
+) -> np.ndarray:
+    """Eq. 2-4 at once for k receivers of one mind map: ``update_mood(mood,
+    stimulus_vector(action_emot, affect, lam), ptraits(personality, context))``, bit for
+    bit, without the argument checks (the stimulus system's hot path; its inputs come
+    from the tables and the checked mind map).
+
+    Parameters
+    ----------
+    mood, action_emot, affect, personality, context : ndarray, shape (k, E), float32
+    lam : ndarray, shape (k,), float32
+        Eq. 2's lambda per receiver (0 where the stimulus has no source).
+    alpha, beta : float
+        The mind map's, in [0, 1].
+    form : {"blend", "paper"}
+
+    Returns
+    -------
+    ndarray, shape (k, E), float32, fresh
+    """
+    dt = mood.dtype
+    lam = lam.reshape(-1, 1)
+    stim = np.multiply(action_emot, 1 - lam, dtype=dt)  # eq. 2
+    stim += np.multiply(affect, lam, dtype=dt)
+    pt = np.add(personality, context, dtype=dt)  # eq. 3
+    pt *= 0.5
+    a, b = dt.type(alpha), dt.type(beta)
+    sign = np.add if form == "blend" else np.subtract  # eq. 4
+    stim *= b * a
+    res = np.multiply(mood, 1 - b, dtype=dt)
+    sign(res, stim, out=res)
+    pt *= b * (1 - a)
+    sign(res, pt, out=res)
+    if form == "blend":
+        np.clip(res, 0, 1, out=res)
+    else:
+        np.abs(res, out=res)
+    return res
