@@ -193,6 +193,7 @@ class DecayPool:
         self.hints = np.zeros(n, dtype=bool)
         self.curve = np.full(n, CURVES.index("sigmoid"), dtype=np.int8)
         self.active = np.zeros(n, dtype=bool)
+        self._steps: dict[float, _Steps | None] = {}  # by dt; None: parameters vary by row
 
     def configure(
         self,
@@ -212,6 +213,7 @@ class DecayPool:
         self.curve[rows] = curve_codes(curve)
         self.hints[rows] = hint_interval is not None
         self.hint_interval[rows] = 0.0 if hint_interval is None else hint_interval
+        self._steps = {}  # the step tables (``_steps_for``) hold the old parameters
 
     def restart(self, rows: Any, mood: np.ndarray, *, lag: float = 0.0) -> None:
         """Start the decay of ``rows`` afresh from ``mood[rows]`` (after a stimulus).
@@ -255,6 +257,24 @@ class DecayPool:
         prev = self.elapsed.take(rows)
         now = prev + dt
         self.elapsed[rows] = now
+        steps = self._steps_for(dt)
+        if steps is not None:
+            # every row on the table's steps (checked: the raw elapsed time before
+            # this step is the table's, so the time after it is too): the fraction,
+            # hint and end are looked up, not computed
+            k = now * (1.0 / dt)
+            k += 0.5
+            k = k.astype(np.intp)
+            np.clip(k, 0, len(steps.prev) - 1, out=k)
+            if (steps.prev.take(k) == prev).all():
+                res = self.start.take(rows, axis=0)
+                res *= steps.keep.take(k, axis=0)
+                towards = target.take(rows, axis=0).astype(res.dtype, copy=False)
+                towards *= steps.frac.take(k, axis=0)
+                res += towards
+                put_rows(mood, rows, res)
+                active[rows[steps.end.take(k)]] = False
+                return rows[steps.due.take(k)]
         np.maximum(prev, 0.0, out=prev)  # still in a restart's lag
         np.maximum(now, 0.0, out=now)
         dur = self.duration.take(rows)
@@ -270,6 +290,28 @@ class DecayPool:
         put_rows(mood, rows, res)
         active[rows[now >= dur]] = False
         return rows[due]
+
+    def _steps_for(self, dt: float) -> _Steps | None:
+        """The step table of ``dt`` when every row has the same parameters (one mind
+        map), else None. Made once per dt and ``configure``."""
+        if dt in self._steps:
+            return self._steps[dt]
+        steps = None
+        n = len(self.duration)
+        cols = (self.duration, self.curve, self.hints, self.hint_interval)
+        if n and dt > 0 and all((c == c[0]).all() for c in cols):
+            dur, curve, hints, interval = (c[0] for c in cols)
+            steps = _Steps.make(
+                float(dt),
+                float(dur),
+                int(curve),
+                bool(hints),
+                float(interval),
+                self.start.dtype,
+                self.start.shape[1],
+            )
+        self._steps[dt] = steps
+        return steps
 
     def _decayed(
         self,
@@ -297,3 +339,52 @@ class DecayPool:
         towards *= f
         flat += towards
         return res
+
+
+class _Steps:
+    """What a decay with one set of parameters does at each step ``k`` of ``dt``.
+
+    Every row restarted with ``lag`` 0 or ``dt`` and advanced by ``dt`` has, after
+    step ``k`` of its decay, the raw elapsed time ``now[k]`` (the same float64 sums
+    for every row), so its fraction, hint and end are the table's at ``k``: computed
+    here once, by the same functions ``advance`` calls otherwise, so bit for bit the
+    same. ``prev[k]`` is the raw elapsed time before step ``k`` (``-dt`` at ``k = 0``,
+    a restart's lag); ``advance`` uses the table only where it holds for every row.
+
+    Attributes
+    ----------
+    prev : ndarray, shape (K,), float64
+    frac, keep : ndarray, shape (K, E)
+        The curve fraction ``f`` and ``1 - f`` in the pool's dtype, per element.
+    due, end : ndarray, shape (K,), bool
+        A hint is due at step ``k``; the decay is over after it.
+    """
+
+    def __init__(self, prev, frac, keep, due, end) -> None:
+        self.prev, self.frac, self.keep, self.due, self.end = prev, frac, keep, due, end
+
+    @classmethod
+    def make(
+        cls,
+        dt: float,
+        duration: float,
+        curve: int,
+        hints: bool,
+        interval: float,
+        dtype: np.dtype,
+        n_emotions: int,
+    ) -> _Steps:
+        now = [0.0]  # -dt + dt: the raw time after a lagged restart's first step
+        while now[-1] < duration:  # the decay ends at the first step reaching it
+            now.append(now[-1] + dt)
+        now_a = np.array(now)
+        prev = np.r_[-dt, now_a[:-1]]
+        p, t = np.maximum(prev, 0.0), np.maximum(now_a, 0.0)
+        dur = np.full(len(t), duration)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            u = np.where(dur > 0, t / np.where(dur > 0, dur, 1.0), 1.0)
+        f = decay_fraction(u, np.int8(curve).reshape(())).astype(dtype)
+        frac = np.repeat(f[:, None], n_emotions, axis=1)
+        keep = np.repeat((1 - f)[:, None], n_emotions, axis=1)
+        due = hints_due(p, t, dur, np.full(len(t), interval)) if hints else np.zeros(len(t), bool)
+        return cls(prev, frac, keep, due, t >= dur)
