@@ -49,40 +49,44 @@ class PerceptionSystem(esper.Processor):
         if not performed or not self.settings.enabled or self.tree is None:
             return
         pl, c, s = self.placement, self.contagion, self.settings
-        performed.sort(key=lambda x: x[0])  # by row: never rely on arrival order
         rows = np.fromiter((r for r, _ in performed), np.int64, len(performed))
-        hops = c.hop[rows].astype(np.int64) + 1
+        by_row = np.argsort(rows, kind="stable")  # never rely on arrival order
+        rows = rows[by_row]
+        hops = c.hop.take(rows).astype(np.int64) + 1
         keep = hops <= s.max_hops
         if not keep.any():
             return
-        rows = rows[keep]
+        kept = by_row[keep].tolist()
+        rows, hops = rows[keep], hops[keep]
         distinct: dict[str, int] = {}  # action name -> index, in first-use order
         name = np.fromiter(
-            (
-                distinct.setdefault(n, len(distinct))
-                for (_, n), k in zip(performed, keep, strict=True)
-                if k
-            ),
+            (distinct.setdefault(performed[k][1], len(distinct)) for k in kept),
             np.int64,
-            len(rows),
+            len(kept),
         )
-        hops = hops[keep]
         near = self.tree.query_ball_point(
-            pl.position[rows].astype(np.float64), pl.radius[rows], return_sorted=True
+            pl.position.take(rows, axis=0).astype(np.float64),
+            pl.radius.take(rows),
+            return_sorted=True,
         )
         now = self.clock.time
-        free = (now - c.last_perceived) >= s.refractory
         # Every (performer, neighbour) pair at once, performers in row order and each
         # one's neighbours ascending: a free neighbour is claimed by the first
         # performer that reaches it, as a loop over performers would.
         lens = np.fromiter(map(len, near), np.int64, len(near))
         recv = np.fromiter(itertools.chain.from_iterable(near), np.int64, int(lens.sum()))
         src = np.repeat(np.arange(len(rows)), lens)
-        ok = np.flatnonzero(free[recv] & (recv != rows[src]))
+        free = (now - c.last_perceived.take(recv)) >= s.refractory
+        ok = np.flatnonzero(free & (recv != rows[src]))
         if not len(ok):
             return
-        _, first = np.unique(recv[ok], return_index=True)
-        win = np.sort(ok[first])
+        claim = recv[ok]
+        order = np.argsort(claim, kind="stable")  # each receiver's first claim
+        sorted_claim = claim[order]
+        first = np.empty(len(order), bool)
+        first[0] = True
+        np.not_equal(sorted_claim[1:], sorted_claim[:-1], out=first[1:])
+        win = np.sort(ok[order[first]])
         targets, who = recv[win], src[win]
         c.last_perceived[targets] = now
         self.queues.stimuli.append(
