@@ -79,6 +79,7 @@ class StimulusSystem(esper.Processor):
         self.characters, self.affection = characters, affection
         self.knowledge = knowledge
         self.zero = np.zeros(len(emotions), np.float32)
+        self._known: dict[tuple[int, str], tuple[MindMap, np.ndarray]] = {}
         self._owner: np.ndarray | None = None  # row -> index into ``_owners`` (lazy)
         self._owners: list[Affection] = []
         self._choices: list[ActionChoice] = []
@@ -176,22 +177,24 @@ class StimulusSystem(esper.Processor):
         (mind map, stimulus) (a blast reaches thousands); the rest (learned, copied,
         unknown) one by one in queue order, as copying changes what a receiver knows.
         """
-        mids = self.placement.mindmap_id.take(b.target).astype(np.int64)
-        pair = mids * len(b.keys) + b.key
-        uniq, inv = np.unique(pair, return_inverse=True)
+        mids = self.placement.mindmap_id.take(b.target)
         weights: list[np.ndarray] = []
         how: list[str] = []
-        lut = np.full(len(uniq), -2, np.int64)  # -2: one by one
-        for u, p in enumerate(uniq.tolist()):
-            mid, k = divmod(p, len(b.keys))
+        nk = len(b.keys)
+        if len(mids) and not (mids != mids[0]).any():  # one mind map: per stimulus name
+            pairs, inv = [(int(mids[0]), k) for k in range(nk)], b.key
+        else:
+            uniq, inv = np.unique(mids.astype(np.int64) * nk + b.key, return_inverse=True)
+            pairs = [divmod(p, nk) for p in uniq.tolist()]
+        lut = np.full(len(pairs), -2, np.int64)  # -2: one by one
+        for u, (mid, k) in enumerate(pairs):
             name, world = b.keys[k]
-            receiver = self.mindmaps[mid]
-            if world is None and not receiver.knows(name):
+            w, h = self.shared_answer(mid, name, world)
+            if h is None:
                 continue
-            w, h = resolve_stimulus(name, receiver, {}, None, None, world)
             if w is not None:
                 lut[u] = len(weights)
-                weights.append(np.asarray(w, np.float32))
+                weights.append(w)
                 how.append(h)
             else:
                 lut[u] = -1
@@ -205,6 +208,26 @@ class StimulusSystem(esper.Processor):
                 weights.append(w)
                 how.append(h)
         return w_row, how, weights
+
+    def shared_answer(
+        self, mid: int, name: str, world: np.ndarray | None
+    ) -> tuple[np.ndarray | None, str | None]:
+        """What stimulus ``name`` (``world`` weights or None) means to every receiver of
+        mind map ``mid`` alike, or (None, None) when it depends on the receiver. A known
+        name's answer is kept across ticks (for as long as the mind map is the same
+        object: ``World.update_mindmap`` swaps it)."""
+        receiver = self.mindmaps[mid]
+        if world is None:
+            hit = self._known.get((mid, name))
+            if hit is not None and hit[0] is receiver:
+                return hit[1], "known"
+            if not receiver.knows(name):
+                return None, None
+        w, h = resolve_stimulus(name, receiver, {}, None, None, world)
+        w32 = None if w is None else np.asarray(w, np.float32)
+        if world is None and w32 is not None:
+            self._known[(mid, name)] = (receiver, w32)
+        return w32, h
 
     def resolve_one(self, b: _Columns, i: int) -> tuple[np.ndarray | None, str | None]:
         target, source = int(b.target[i]), int(b.source[i])
