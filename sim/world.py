@@ -26,7 +26,7 @@ from sim.frames import FrameStore
 from sim.layout import Layout
 from sim.scene.schema import Scene
 from sim.tables import NO_ACTION, ClipKind, Tables
-from sim.tick import Clock, Stimulus, TickQueues
+from sim.tick import Clock, Stimulus, StimulusBatch, TickQueues
 
 if TYPE_CHECKING:
     from sim.face.play import PlayingPoses
@@ -230,8 +230,10 @@ class World:
         if radius < 0:
             raise SceneError(f"world stimulus {name!r}: radius must be >= 0, got {radius}")
         origin = (float(position[0]), float(position[1]))
-        for row in self.rows_within(position, radius).tolist():
-            self.queues.stimuli.append(Stimulus(row, name, -1, vec, origin=origin))
+        rows = self.rows_within(position, radius)
+        zeros = np.zeros(len(rows), np.int64)  # one batch: a blast reaches thousands
+        batch = StimulusBatch(rows, [name], zeros, zeros - 1, zeros, vec, origin)
+        self.queues.stimuli.append(batch)
 
     def update_mindmap(self, name: str, mindmap: MindMap) -> np.ndarray:
         """Swap mind map ``name`` for ``mindmap`` (an edit), live, for every character
