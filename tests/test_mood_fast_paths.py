@@ -1,0 +1,138 @@
+"""The mood part's fast paths give the checked, general paths' bits.
+
+- ``DecayPool``'s step table (one set of decay parameters) against the computed path
+  (the same rows with parameters that vary by row), including a lag off the table;
+- ``mood_after_stimuli`` against eq. 2-4 composed from the checked functions;
+- ``choose_actions``' one bounded draw against the row-by-row scalar draws (same
+  stream, same generator state after);
+- ``put_rows`` against fancy assignment;
+- a ``StimulusBatch`` against the same stimuli queued one ``Stimulus`` at a time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_choose import mindmap
+from test_systems import make_world
+
+from sim.behaviour.choose import ActionChoice, choose_action, choose_actions
+from sim.behaviour.columns import put_rows
+from sim.behaviour.decay import DecayPool
+from sim.behaviour.mood import mood_after_stimuli, ptraits, stimulus_vector, update_mood
+from sim.tick import Stimulus, StimulusBatch
+
+DT = 1 / 30
+
+
+def _run_pool(n_extra: int, lags: list[float], seed: int = 4):
+    """A pool of 60 decaying rows (+ ``n_extra`` idle rows with another duration, which
+    takes the table away), restarted at random ticks; moods, hints, ends per step."""
+    rng = np.random.default_rng(seed)
+    n, e = 60 + n_extra, 5
+    pool = DecayPool(n, e, np.float32)
+    pool.configure(slice(None), duration=1.5, curve="sigmoid", hint_interval=0.4)
+    if n_extra:
+        pool.configure(slice(60, None), duration=9.0, curve="linear")
+    target = np.vstack([rng.random((60, e), dtype=np.float32), np.zeros((n_extra, e), np.float32)])
+    mood = target.copy()
+    out = []
+    for step in range(120):
+        if step % 7 == 0:
+            rows = rng.choice(60, 9, replace=False)
+            mood[rows] = rng.random((9, e), dtype=np.float32)
+            pool.restart(rows, mood, lag=lags[step % len(lags)])
+        due = pool.advance(DT, mood, target)
+        out.append((mood[:60].tobytes(), due.tolist(), pool.active[:60].tolist()))
+    return out, pool
+
+
+@pytest.mark.parametrize("lags", [[DT, 0.0], [DT, 0.0, 0.07]])
+def test_decay_step_table_gives_the_computed_bits(lags):
+    fast, pool = _run_pool(0, lags)
+    assert pool._steps[DT] is not None  # one set of parameters: the table exists
+    slow, other = _run_pool(1, lags)
+    assert other._steps[DT] is None  # parameters vary by row: computed
+    assert fast == slow
+    assert any(due for _, due, _ in fast)  # hints were due along the way
+
+
+def test_mood_kernel_is_eq_2_to_4_bit_for_bit():
+    rng = np.random.default_rng(2)
+    k, e = 257, 7
+    mood, emot, affect, pers, ctx = (rng.random((k, e), dtype=np.float32) for _ in range(5))
+    lam = np.where(rng.random(k) < 0.5, np.float32(0.3), np.float32(0.0))
+    for form in ("blend", "paper"):
+        want = update_mood(
+            mood,
+            stimulus_vector(emot, affect, lam=lam),
+            ptraits(pers, ctx),
+            alpha=0.6,
+            beta=0.5,
+            form=form,
+        )
+        got = mood_after_stimuli(mood, emot, affect, lam, pers, ctx, alpha=0.6, beta=0.5, form=form)
+        assert got.dtype == np.float32 and got.tobytes() == want.tobytes()
+
+
+def test_batched_draws_are_the_scalar_draws():
+    mm = mindmap()
+    codes = {name: k for k, name in enumerate(mm.actions)}
+    moods = np.random.default_rng(1).random((300, 3)).astype(np.float32)
+    moods[::3] = (0.32, 0.1, 0.1)  # inside the smile/grin tie: drawn
+    a, b = np.random.default_rng(7), np.random.default_rng(7)
+    got = choose_actions([ActionChoice(mm, codes)], np.zeros(300, np.int16), moods, a)
+    want = [choose_action(mm, m, b) for m in moods]
+    assert got.tolist() == [-1 if w is None else codes[w.name] for w in want]
+    assert a.bit_generator.state == b.bit_generator.state
+
+
+def test_put_rows_is_fancy_assignment():
+    rng = np.random.default_rng(0)
+    pool = rng.random((50, 7), dtype=np.float32)
+    rows = rng.choice(50, 20, replace=False)
+    values = rng.random((20, 7), dtype=np.float32)
+    want = pool.copy()
+    want[rows] = values
+    put_rows(pool, rows, values)
+    np.testing.assert_array_equal(pool, want)
+    mixed = pool.astype(np.float64)  # another dtype: the plain path
+    put_rows(mixed, rows, values)
+    np.testing.assert_array_equal(mixed[rows], values.astype(np.float64))
+
+
+def test_a_batch_is_its_stimuli_one_by_one(tmp_path):
+    """The same mixed queue (known, copied, unknown, world weights, a receiver twice)
+    as objects and as batches: the same moods, events and performers."""
+    results = []
+    for batched in (False, True):
+        w = make_world(tmp_path)
+        ann, ben, cat, jo = (w.row_of(x) for x in ("ann", "ben", "cat", "jo"))
+        blast = np.array([0.0] * len(w.emotions), np.float32)
+        blast[w.emotions.index("fear")] = 0.9
+        items = [
+            (ben, "gift", ann, 0, None, None),  # known, with affection towards ann
+            (jo, "smile", ann, 1, None, None),  # jester copies smile from ann
+            (cat, "nonsense", -1, 0, None, None),  # nobody knows it
+            (ben, "insult", cat, 0, None, None),  # ben again: a second round
+            (ann, "explosion", -1, 0, blast, (0.5, 0.0)),  # world weights, an origin
+            (cat, "explosion", -1, 0, blast, (0.5, 0.0)),
+        ]
+        if batched:
+            for t, name, src, hop, weights, origin in items:
+                one = np.array([t])
+                w.queues.stimuli.append(
+                    StimulusBatch(
+                        one, [name], one * 0, one * 0 + src, one * 0 + hop, weights, origin
+                    )
+                )
+        else:
+            for t, name, src, hop, weights, origin in items:
+                w.queues.stimuli.append(Stimulus(t, name, src, weights, hop, origin))
+        w.step()
+        results.append((w.moods.tobytes(), w.events, sorted(w.queues.performed)))
+        w.close()
+    assert results[0] == results[1]
+    events = results[0][1]
+    assert {e["how"] for e in events} == {"known", "copied", "unknown", "world"}
+    assert [e["target"] for e in events].count("ben") == 2
