@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import itertools
-
 import esper
 import numpy as np
 from scipy.spatial import cKDTree
 
+from sim.behaviour.neighbours import Neighbours
 from sim.scene.schema import PerceptionSettings
 from sim.tables import ContagionTable, PlacementTable
 from sim.tick import Clock, StimulusBatch, TickQueues
@@ -43,6 +42,7 @@ class PerceptionSystem(esper.Processor):
         self.placement, self.contagion = placement, contagion
         self.clock, self.queues, self.settings = clock, queues, settings
         self.tree = tree
+        self.neighbours: Neighbours | None = None  # made at the first performance
 
     def process(self, dt: float) -> None:
         performed, self.queues.performed = self.queues.performed, []
@@ -64,17 +64,13 @@ class PerceptionSystem(esper.Processor):
             np.int64,
             len(kept),
         )
-        near = self.tree.query_ball_point(
-            pl.position.take(rows, axis=0).astype(np.float64),
-            pl.radius.take(rows),
-            return_sorted=True,
-        )
+        if self.neighbours is None:
+            self.neighbours = Neighbours(self.tree, pl.position, pl.radius)
         now = self.clock.time
         # Every (performer, neighbour) pair at once, performers in row order and each
         # one's neighbours ascending: a free neighbour is claimed by the first
         # performer that reaches it, as a loop over performers would.
-        lens = np.fromiter(map(len, near), np.int64, len(near))
-        recv = np.fromiter(itertools.chain.from_iterable(near), np.int64, int(lens.sum()))
+        lens, recv = self.neighbours.of(rows)
         src = np.repeat(np.arange(len(rows)), lens)
         free = (now - c.last_perceived.take(recv)) >= s.refractory
         ok = np.flatnonzero(free & (recv != rows[src]))

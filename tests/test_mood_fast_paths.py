@@ -136,3 +136,26 @@ def test_a_batch_is_its_stimuli_one_by_one(tmp_path):
     events = results[0][1]
     assert {e["how"] for e in events} == {"known", "copied", "unknown", "world"}
     assert [e["target"] for e in events].count("ben") == 2
+
+
+def test_kept_neighbours_are_the_trees_answers():
+    """Across blocks, on a grid whose radii hit neighbours exactly (1 and 2 m), with
+    rows asked for in any order and more than once."""
+    from scipy.spatial import cKDTree
+
+    from sim.behaviour import neighbours as nb
+
+    side = 90  # 8,100 rows: two blocks
+    k = np.arange(side * side)
+    position = np.stack([k % side, k // side], axis=1).astype(np.float32)
+    radius = np.random.default_rng(3).choice([1.0, 1.6, 2.0], len(k)).astype(np.float32)
+    tree = cKDTree(position.astype(np.float64))
+    kept = nb.Neighbours(tree, position, radius)
+    rows = np.random.default_rng(4).choice(len(k), 300)
+    lens, flat = kept.of(rows)
+    want = tree.query_ball_point(
+        position[rows].astype(np.float64), radius[rows], return_sorted=True
+    )
+    assert lens.tolist() == [len(w) for w in want]
+    assert flat.tolist() == [j for w in want for j in w]
+    assert kept.built.all() and kept.of(rows[:0])[1].size == 0
