@@ -50,7 +50,7 @@ class PerceptionSystem(esper.Processor):
             return
         pl, c, s = self.placement, self.contagion, self.settings
         rows = np.fromiter((r for r, _ in performed), np.int64, len(performed))
-        by_row = np.argsort(rows, kind="stable")  # never rely on arrival order
+        by_row = rows.argsort(kind="stable")  # never rely on arrival order
         rows = rows[by_row]
         hops = c.hop.take(rows).astype(np.int64) + 1
         keep = hops <= s.max_hops
@@ -71,18 +71,19 @@ class PerceptionSystem(esper.Processor):
         # one's neighbours ascending: a free neighbour is claimed by the first
         # performer that reaches it, as a loop over performers would.
         lens, recv = self.neighbours.of(rows)
-        src = np.repeat(np.arange(len(rows)), lens)
+        src = np.arange(len(rows)).repeat(lens)
         free = (now - c.last_perceived.take(recv)) >= s.refractory
-        ok = np.flatnonzero(free & (recv != rows[src]))
+        ok = (free & (recv != rows[src])).nonzero()[0]
         if not len(ok):
             return
         claim = recv[ok]
-        order = np.argsort(claim, kind="stable")  # each receiver's first claim
+        order = claim.argsort(kind="stable")  # each receiver's first claim
         sorted_claim = claim[order]
         first = np.empty(len(order), bool)
         first[0] = True
         np.not_equal(sorted_claim[1:], sorted_claim[:-1], out=first[1:])
-        win = np.sort(ok[order[first]])
+        win = ok[order[first]]
+        win.sort()
         targets, who = recv[win], src[win]
         c.last_perceived[targets] = now
         self.queues.stimuli.append(

@@ -91,20 +91,20 @@ class StimulusSystem(esper.Processor):
             return
         b = self.columns(queued)
         w_row, how, weights = self.resolve_all(b)
-        unknown = np.flatnonzero(w_row < 0)
+        unknown = (w_row < 0).nonzero()[0]
         if len(unknown):  # nobody knows them: logged first
             self.log_rows(b, unknown, None, None, None, None)
-        live = np.flatnonzero(w_row >= 0)
+        live = (w_row >= 0).nonzero()[0]
         if not len(live):
             return
         # rounds: each round holds each receiver at most once, in queue order (the
         # k-th stimulus of a receiver this tick is in round k)
         t = b.target[live]
-        order = np.argsort(t, kind="stable")
+        order = t.argsort(kind="stable")
         ts = t[order]
         pos = np.arange(len(ts))
-        start = np.where(ts != np.roll(ts, 1), pos, 0)  # a receiver's first, in sorted order
-        start[0] = 0
+        start = np.zeros(len(ts), np.int64)  # where each receiver's run starts, sorted
+        np.multiply(pos[1:], ts[1:] != ts[:-1], out=start[1:])
         rank = np.empty(len(ts), np.int64)
         rank[order] = pos - np.maximum.accumulate(start)
         if not rank.any():
@@ -170,7 +170,7 @@ class StimulusSystem(esper.Processor):
         cols = [np.concatenate(c) for c in zip(*parts, strict=True)]
         return _Columns(*cols, info)
 
-    def resolve_all(self, b: _Columns) -> tuple[np.ndarray, list, list]:
+    def resolve_all(self, b: _Columns) -> tuple[np.ndarray, list, np.ndarray]:
         """Per stimulus, the row of its weights in ``weights`` and the ``how`` of that
         row (-1: nobody knows it). A world stimulus and a stimulus the receiver's mind
         map knows resolve alike for every receiver of a mind map: answered once per
@@ -199,7 +199,7 @@ class StimulusSystem(esper.Processor):
             else:
                 lut[u] = -1
         w_row = lut[inv.reshape(-1)]
-        for i in np.flatnonzero(w_row == -2).tolist():
+        for i in (w_row == -2).nonzero()[0].tolist():
             w, h = self.resolve_one(b, i)
             if w is None:
                 w_row[i] = -1
@@ -207,7 +207,8 @@ class StimulusSystem(esper.Processor):
                 w_row[i] = len(weights)
                 weights.append(w)
                 how.append(h)
-        return w_row, how, weights
+        table = np.array(weights, np.float32).reshape(len(weights), len(self.emotions))
+        return w_row, how, table
 
     def shared_answer(
         self, mid: int, name: str, world: np.ndarray | None
@@ -249,7 +250,7 @@ class StimulusSystem(esper.Processor):
         2), zero with no source or none felt; only rows whose ``Affection`` holds any
         are looked up one by one."""
         out = np.zeros((len(rows), len(self.emotions)), np.float32)
-        sourced = np.flatnonzero(sources >= 0)
+        sourced = (sources >= 0).nonzero()[0]
         if not len(sourced):
             return out
         if self._owner is None:  # which Affection object each row reads (shared by a crowd)
@@ -282,21 +283,21 @@ class StimulusSystem(esper.Processor):
         return self.zero if vec is None else np.asarray(vec, np.float32)
 
     def apply(
-        self, b: _Columns, items: np.ndarray, w_row: np.ndarray, how: list, weights: list
+        self, b: _Columns, items: np.ndarray, w_row: np.ndarray, how: list, weights: np.ndarray
     ) -> None:
         m, mindmap_id = self.mood, self.placement.mindmap_id
         rows = b.target[items]
         sources = b.source[items]
         before = m.mood.take(rows, axis=0)
         wr = w_row[items]
-        emot = np.stack(weights)[wr]
+        emot = weights[wr]
         affect = self.affects(rows, sources)
         lam = np.zeros(len(rows), np.float32)
         mids = mindmap_id.take(rows)
         after = np.empty_like(before)
         one = not (mids != mids[0]).any()
         for mid in [int(mids[0])] if one else np.unique(mids).tolist():
-            sel = slice(None) if one else np.flatnonzero(mids == mid)
+            sel = slice(None) if one else (mids == mid).nonzero()[0]
             prm = self.mindmaps[mid].params
             r = rows[sel]
             # eq. 2 weighs the action against affection towards its source; a stimulus

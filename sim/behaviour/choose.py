@@ -122,7 +122,7 @@ def choose_actions(
     if not k:
         return out
     e = m.argmax(axis=1)
-    value = np.take_along_axis(m, e[:, None], axis=1)  # (k, 1) the dominant emotion's
+    value = m.max(axis=1, keepdims=True)  # (k, 1) the dominant emotion's
     # each row's candidate weights and codes (k, J), gathered per mind map (NaN / -1 pad)
     if not (mids != mids[0]).any():
         c = choices[int(mids[0])]
@@ -147,11 +147,11 @@ def choose_actions(
     near = dist <= best + fuzz + 1e-12
     count = near.sum(axis=1)
     pick = near.argmax(axis=1)
-    many = np.flatnonzero(count > 1)  # ties within fuzziness: one draw each, row order
+    many = (count > 1).nonzero()[0]  # ties within fuzziness: one draw each, row order
     if len(many):
         # one draw per row with bounds (n,) is the same stream as n scalar draws
         draw = rng.integers(0, count[many])
-        pick[many] = (np.cumsum(near[many], axis=1) > draw[:, None]).argmax(axis=1)
+        pick[many] = (near[many].cumsum(axis=1) > draw[:, None]).argmax(axis=1)
     has = count > 0
     out[has] = codes[has, pick[has]]
     return out

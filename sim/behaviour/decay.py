@@ -249,7 +249,7 @@ class DecayPool:
             Row indices, ascending, whose hint interval elapsed during this step.
         """
         active = self.active
-        rows = np.flatnonzero(active)
+        rows = active.nonzero()[0]
         if rows.size == 0:
             return rows
         # Gathers by ``take`` (row fancy-indexing of (N, E) is several times slower);

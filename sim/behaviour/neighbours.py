@@ -48,11 +48,11 @@ class Neighbours:
         for b in missing.tolist():
             self._build(b)
         lens = self.count.take(rows).astype(np.int64)
-        ends = np.cumsum(lens)
+        ends = lens.cumsum()
         total = int(ends[-1]) if len(ends) else 0
         # position in ``flat`` of each neighbour: its row's start plus its rank in the row
         at = np.arange(total, dtype=np.int64)
-        at += np.repeat(self.start.take(rows) - (ends - lens), lens)
+        at += (self.start.take(rows) - (ends - lens)).repeat(lens)
         return lens, self.flat.take(at).astype(np.int64)
 
     def _build(self, block: int) -> None:
