@@ -47,11 +47,11 @@ class DecaySystem(esper.Processor):
             rows, q.restarted = np.concatenate(q.restarted), []
             self.decay.restart(rows, m.mood, lag=self.clock.dt)
         due = self.decay.advance(dt, m.mood, m.personality)
-        due = due[self.face.state[due] == FaceState.IDLE]
+        due = due[self.face.state.take(due) == FaceState.IDLE]
         if not len(due):
             return
-        mids = self.placement.mindmap_id[due]
-        code = self.actions.representative[mids, m.mood[due].argmax(axis=1)]
+        mids = self.placement.mindmap_id.take(due)
+        code = self.actions.representative[mids, m.mood.take(due, axis=0).argmax(axis=1)]
         due, code = due[code >= 0], code[code >= 0]
         if len(due):
             q.requests.append(Requests(due, ClipKind.HINT, self.actions.labels[code], code))

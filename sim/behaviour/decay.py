@@ -265,7 +265,8 @@ class DecayPool:
             k = now * (1.0 / dt)
             k += 0.5
             k = k.astype(np.intp)
-            np.clip(k, 0, len(steps.prev) - 1, out=k)
+            np.minimum(k, len(steps.prev) - 1, out=k)  # (np.clip's wrapper costs more)
+            np.maximum(k, 0, out=k)
             if (steps.prev.take(k) == prev).all():
                 res = self.start.take(rows, axis=0)
                 res *= steps.keep.take(k, axis=0)
