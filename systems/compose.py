@@ -16,7 +16,7 @@ from sim.tick import Clock
 AMPLITUDE_TAU = 0.3
 _LIFE = ("blink_rate", "blink_len", "head_amp", "head_freq", "head_phase", "gain")
 _LIFE += ("latency", "rate", "blink_start", "next_saccade", "gaze", "head_expr", "blink")
-_LIFE += ("head", "height", "arousal")
+_LIFE += ("head", "height", "arousal", "wobble_omega", "wobble_phase")
 
 
 class ComposeSystem(esper.Processor):
@@ -46,6 +46,7 @@ class ComposeSystem(esper.Processor):
         self.face, self.mood, self.appearance, self.life = face, mood, appearance, life
         self.clock, self.rng, self.actions = clock, rng, actions
         self._target = np.empty(0, np.float32)  # reused: amplitude targets
+        self._wobble = np.empty(0, np.float32)  # reused: their wobble
 
     def process(self, dt: float) -> None:
         f, a, life = self.face, self.appearance, self.life
@@ -55,6 +56,10 @@ class ComposeSystem(esper.Processor):
             self._target = np.empty(n, np.float32)
         if life.config.amplitude:  # eases towards the mood's amplitude, in place
             target = amplitude_from_mood(mood, life.gain, out=self._target)
+            if life.config.wobble > 0:
+                if self._wobble.shape != (n,):
+                    self._wobble = np.empty(n, np.float32)
+                target *= life.wobble(self.clock.time, self._wobble)
             target -= a.amplitude
             target *= np.float32(1 - np.exp(-dt / AMPLITUDE_TAU))
             a.amplitude += target

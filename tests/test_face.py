@@ -91,7 +91,21 @@ def test_blink_closes_the_lids(bank):
 def test_amplitude_follows_mood_intensity():
     mood = np.array([[0.3, 0.0], [0.9, 0.1]], np.float32)
     low, high = amplitude_from_mood(mood, np.ones(2, np.float32))
-    assert low < 0.7 < 1.0 < high
+    assert 0.6 < low < 0.8 < 1.0 < high  # weak still reads; strong shows more
+
+
+def test_held_expressions_wobble_per_character():
+    rng = np.random.default_rng(3)
+    table = LifeTable(500, LifeConfig(), rng, np.full(500, 230.0), np.zeros(2, np.float32))
+    out = np.empty(500, np.float32)
+    w = np.stack([table.wobble(t, out).copy() for t in np.arange(0, 4, 1 / 30)])  # (T, n)
+    assert w.min() >= 0.9 - 1e-6 and w.max() <= 1.1 + 1e-6  # life.wobble 0.1
+    assert np.ptp(w, axis=0).min() > 0.1  # every face drifts within 4 s
+    assert np.abs(np.corrcoef(w.T)).mean() < 0.5  # and not in step
+    late = table.wobble(3600 * 24 * 30 + 1.0, out).copy()  # a month in: the phase holds
+    assert np.allclose(late, table.wobble(1.0, out), atol=1e-4)
+    steady = LifeTable(5, LifeConfig(wobble=0.0), rng, np.full(5, 230.0), np.zeros(2))
+    assert (steady.wobble(1.7, np.empty(5, np.float32)) == 1).all()
 
 
 def _run_life(config: LifeConfig, n: int, seconds: float, mood_value: float = 0.0):

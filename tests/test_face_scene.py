@@ -115,15 +115,15 @@ def test_reactions_to_one_stimulus_are_not_clones(tmp_path, graphs):
 
 
 def test_amplitude_follows_mood(tmp_path, graphs):
-    low = _scene(tmp_path, "life: {timing: false}\n")
+    low = _scene(tmp_path, "life: {timing: false, wobble: 0}\n")
     with build_world(load_scene(low), graphs=graphs) as w:
         ann = w.row_of("ann")
         w.tables.mood.mood[ann] = 0.3
-        for _ in range(20):
+        for _ in range(40):  # 1.3 s: settled (AMPLITUDE_TAU 0.3 s)
             w.step()
         weak = float(w.face.amplitude[ann])
         w.tables.mood.mood[ann] = 0.9
-        for _ in range(20):
+        for _ in range(40):
             w.step()
         assert w.face.amplitude[ann] > 1.35 * weak  # mood 0.9 shows more than mood 0.3
 
@@ -161,6 +161,7 @@ def test_face_from_a_subject_and_from_a_neutral_file(tmp_path, graphs, real_data
         ("life: {blink: {duration: 2s}}\n", "", r"scene.yaml:\d+:\d+: duration: expected a time"),
         ("life: {head: {amplitude: -1}}\n", "", r"scene.yaml:\d+:\d+: amplitude"),
         ("life: {tails: true}\n", "", r"scene.yaml:\d+:\d+: .*unknown key 'tails'"),
+        ("life: {wobble: 0.5}\n", "", r"scene.yaml:\d+:\d+: wobble: expected a number <= 0.3"),
         ("", "face: {neutral: ../x.csv}", r"scene.yaml:\d+:\d+: face.neutral: .*inside"),
         ("", "face: {neutral: /etc/passwd}", r"scene.yaml:\d+:\d+: face.neutral: .*inside"),
         ("", "face: {neutral: short.csv}", r"scene.yaml:\d+:\d+: face.neutral: .*49 landmarks"),

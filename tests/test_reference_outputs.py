@@ -22,6 +22,10 @@ tracks.npz is stored, not deflated, since issue 15's demo work (deflate saved 11
 quarter of the demo's CPU): its bytes changed and its arrays did not
 (``TRACKS_ARRAYS_SHA256`` pins them apart from the container; main's deflated
 00b6150b6c... holds the same arrays).
+Changed deliberately by issue 11's expression strength (session 4): a weak mood shows
+0.6 of the expression, not 0.4, and a held expression's strength drifts per character
+(``life.wobble``, drawn from a stream of its own): the poses change, the events do not
+(the tracks before were 45f7ad56... / arrays 230f2b81...).
 """
 
 from __future__ import annotations
@@ -37,13 +41,13 @@ from fakes import graph_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAZA_SHA256 = {
-    "tracks.npz": "45f7ad56b51ca965d27f75b12104ae9f14ad3e0c587786cdabe92cec254d992a",
+    "tracks.npz": "065be56201f552263f46457d04a836eb692d9b73a5f278051c98139683647155",
     "events.jsonl": "93888bbca2fd02148e9d22d2f4ae5085ad2529f8315b55dec60f61cbf7d08d69",
 }
 
 #: The arrays of tracks.npz (key, dtype, shape and bytes of each, in order): the same
 #: for main's deflated file and the stored one since.
-TRACKS_ARRAYS_SHA256 = "230f2b81c984547f5a0e07a396b562d27ffbee01cc7150e6b45b4a1f375a3664"
+TRACKS_ARRAYS_SHA256 = "571fbecd0f2b02e48309985fea47b911fee1e8b92bb2b5b68376c7dddfbfc194"
 
 
 def arrays_sha256(path: Path) -> str:

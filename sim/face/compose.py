@@ -115,12 +115,20 @@ def remove_head(poses: np.ndarray, head: np.ndarray, center: np.ndarray) -> np.n
     return (np.stack([x, y], -1) + c).astype(np.float32)
 
 
+#: Expression amplitude ``clip(FLOOR + SLOPE * mood, FLOOR, CEIL) * gain``: a weak
+#: mood still shows a readable expression (0.6 of it; 0.4 read as a twitch and left
+#: weakly moved faces alike), a strong one a little more than the database's.
+AMP_FLOOR = 0.6
+AMP_SLOPE = 0.55
+AMP_CEIL = 1.15
+
+
 def amplitude_from_mood(
     mood: np.ndarray, gain: np.ndarray, out: np.ndarray | None = None
 ) -> np.ndarray:
     """Expression amplitude from the dominant mood value (N, E) -> (N,).
 
-    A mood of 0.3 shows about 0.62 of the synthesised expression, 0.9 about 1.05; each
+    A mood of 0.3 shows about 0.77 of the synthesised expression, 0.9 about 1.1; each
     character's ``gain`` (N,) (how expressive it is) scales that. ``out`` (N,) float32:
     where to write (the same values, no temporaries; needs float32 ``mood`` and ``gain``).
     """
@@ -128,13 +136,13 @@ def amplitude_from_mood(
         np.copyto(out, mood[:, 0])  # max over emotions, a column at a time (fast on
         for j in range(1, mood.shape[1]):  # (N, 7) rows; the same values as max(axis=1))
             np.maximum(out, mood[:, j], out=out)
-        out *= 0.72
-        out += 0.4
-        np.clip(out, 0.4, 1.15, out=out)
+        out *= AMP_SLOPE
+        out += AMP_FLOOR
+        np.clip(out, AMP_FLOOR, AMP_CEIL, out=out)
         out *= gain
         return out
     m = mood.max(axis=1) if mood.shape[1] else np.zeros(len(mood), np.float32)
-    res = (np.clip(0.4 + 0.72 * m, 0.4, 1.15) * gain).astype(np.float32)
+    res = (np.clip(AMP_FLOOR + AMP_SLOPE * m, AMP_FLOOR, AMP_CEIL) * gain).astype(np.float32)
     if out is not None:
         out[:] = res
         return out

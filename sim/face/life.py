@@ -32,7 +32,24 @@ class LifeConfig:
     latency_per_metre: float = 0.06  # more for each metre from the stimulus source
     warp: float = 0.2  # spread of per-character playback speed (0.2 = +-20 %)
     amplitude: bool = True  # expression strength follows mood intensity
+    wobble: float = 0.1  # a held expression's strength varies by up to +-10 % (0 = steady)
 
+
+#: The expression strength wobbles at k / WOBBLE_PERIOD_S Hz, k a per-character
+#: integer: every frequency repeats within the period, so the phase is exact in
+#: float32 at any clock time (the clock is reduced modulo the period first).
+WOBBLE_PERIOD_S = 64.0
+WOBBLE_HZ = (0.25, 0.6)
+WOBBLE_STREAM = 0xB0B  # spawn key of the wobble's own generator
+
+
+def _substream(rng: np.random.Generator, key: int) -> np.random.Generator:
+    """A generator derived from ``rng``'s seed and ``key``: neither advances ``rng``
+    nor counts as one of its spawned children (``Generator.spawn`` would move every
+    later child, such as the synthesiser's)."""
+    ss = rng.bit_generator.seed_seq
+    child = np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, key))
+    return np.random.Generator(type(rng.bit_generator)(child))
 
 #: Head pose that goes with an expression at full amplitude: label -> (roll rad,
 #: log scale, tx, ty), translations in face heights (y down: + is a nod down).
@@ -93,12 +110,30 @@ class LifeTable:
         # state
         self.blink_start = rng.uniform(0, 60 / self.blink_rate).astype(np.float64)
         self.next_saccade = rng.exponential(c.saccade_interval, n)
+        # held expressions are not frozen: their strength drifts slowly per character
+        # (drawn from a stream of its own, so the world's draws and the behaviour
+        # they decide stay as they were without it)
+        own = _substream(rng, WOBBLE_STREAM)
+        lo, hi = (round(f * WOBBLE_PERIOD_S) for f in WOBBLE_HZ)
+        cycles = own.integers(lo, hi + 1, n).astype(np.float32)
+        self.wobble_omega = cycles * np.float32(2 * np.pi / WOBBLE_PERIOD_S)  # rad/s
+        self.wobble_phase = own.uniform(0, 2 * np.pi, n).astype(np.float32)
         self.gaze = np.zeros((n, 2), np.float32)
         self.head_expr = np.zeros((n, 4), np.float32)
         self.blink = np.zeros(n, np.float32)
         self.head = np.zeros((n, 4), np.float32)
         self._scratch: _LifeBuffers | None = None  # made at the first step
         self._head_at: float | None = None  # time of the step whose head is not written
+
+    def wobble(self, t: float, out: np.ndarray) -> np.ndarray:
+        """Write the expression strength factors ``1 + w sin(omega t + phase)`` at time
+        ``t`` into ``out`` (n,) float32 (no temporaries) and return it."""
+        np.multiply(self.wobble_omega, np.float32(t % WOBBLE_PERIOD_S), out=out)
+        out += self.wobble_phase
+        np.sin(out, out=out)
+        out *= np.float32(self.config.wobble)
+        out += np.float32(1.0)
+        return out
 
     def _buffers(self) -> _LifeBuffers:
         if self._scratch is None:

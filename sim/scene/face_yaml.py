@@ -28,7 +28,9 @@ def read_life(top: Fields, tick_rate: float) -> LifeConfig:
         top.raw("life", None)
         return d
     if top.raw("life") is False:
-        return LifeConfig(blink=False, head=False, eyes=False, timing=False, amplitude=False)
+        return LifeConfig(
+            blink=False, head=False, eyes=False, timing=False, amplitude=False, wobble=0.0
+        )
     f = top.sub("life")
     values: dict[str, Any] = {}
 
@@ -60,6 +62,7 @@ def read_life(top: Fields, tick_rate: float) -> LifeConfig:
     if not isinstance(amp, bool):
         raise f.fail("amplitude", f"amplitude: expected true or false, got {type_name(amp)}")
     values["amplitude"] = amp
+    values["wobble"] = f.float("wobble", d.wobble, min=0.0, max=0.3)
     f.done()
     return LifeConfig(**{**_asdict(d), **values})
 
