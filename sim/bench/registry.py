@@ -8,6 +8,7 @@ MODULES = (
     "sim.bench.bench_synth",
     "sim.bench.bench_mood",
     "sim.bench.bench_crowd",
+    "sim.bench.bench_recording",
     "sim.bench.bench_blast",
     "sim.bench.bench_face",
     "sim.bench.bench_render",
