@@ -6,8 +6,13 @@ import numpy as np
 
 
 def event_record(raw: tuple, names: list[str], emotions: tuple[str, ...]) -> dict:
-    """One events.jsonl record from a raw log entry of ``StimulusSystem``."""
-    tick, time, target, source, name, how, hop, before, after, action = raw
+    """One events.jsonl record from a raw log entry of ``StimulusSystem``.
+
+    ``raw``: (tick, time, target row, source row or -1, stimulus, how or None, hop,
+    moods before and after as (k, E) blocks shared by a batch's records or None, this
+    record's row in them, action or None).
+    """
+    tick, time, target, source, name, how, hop, before, after, row, action = raw
     rec = {
         "tick": tick,
         "time": round(time, 6),
@@ -21,8 +26,8 @@ def event_record(raw: tuple, names: list[str], emotions: tuple[str, ...]) -> dic
     if hop:
         rec["hop"] = hop
     if before is not None:
-        rec["mood_before"] = _mood(emotions, before)
-        rec["mood_after"] = _mood(emotions, after)
+        rec["mood_before"] = _mood(emotions, before[row])
+        rec["mood_after"] = _mood(emotions, after[row])
     rec["action"] = action
     return rec
 

@@ -319,8 +319,9 @@ class StimulusSystem(esper.Processor):
         codes = choose_actions(self.choices(), mids, after, self.rng)
         acted = codes >= 0
         names = self.actions.names
-        chosen = [names[c] if c >= 0 else None for c in codes.tolist()]
-        self.log_rows(b, items, [how[k] for k in wr.tolist()], before, after, chosen)
+        # object-array gathers: one C loop each, where a blast logs 10,000 stimuli
+        chosen = np.array([*names, None], object)[codes].tolist()  # code -1: None
+        self.log_rows(b, items, np.array(how, object)[wr].tolist(), before, after, chosen)
         if acted.any():
             hops = b.hop[items].astype(np.int16)
             if self.appearance is not None:  # reaction latency grows with the distance
@@ -381,8 +382,8 @@ class StimulusSystem(esper.Processor):
         """Keep the raw records of stimuli ``items``; ``event_record`` formats them when
         someone reads them."""
         k = len(items)
-        names = [b.keys[i][0] for i in b.key[items].tolist()]
-        none = repeat(None, k)
+        names = np.array([name for name, _ in b.keys], object)[b.key[items]].tolist()
+        # the moods stay (k, E) blocks, each record names its row: no view per record
         self.queues.log.extend(
             zip(
                 repeat(self.clock.tick, k),
@@ -390,10 +391,11 @@ class StimulusSystem(esper.Processor):
                 b.target[items].tolist(),
                 b.source[items].tolist(),
                 names,
-                none if how is None else how,
+                repeat(None, k) if how is None else how,
                 b.hop[items].tolist(),
-                repeat(None, k) if before is None else before,
-                repeat(None, k) if after is None else after,
+                repeat(before, k),
+                repeat(after, k),
+                range(k),
                 repeat(None, k) if action is None else action,
                 strict=False,
             )
