@@ -367,7 +367,7 @@ class StimulusSystem(esper.Processor):
         self.face.chain_next[rows] = self.actions.then[codes]
         self.contagion.hop[rows] = hops
         self.contagion.last_perceived[rows] = self.clock.time  # a performer ignores its echo
-        names = [self.actions.names[c] for c in codes.tolist()]
+        names = np.array(self.actions.names, object)[codes].tolist()
         self.queues.performed.extend(zip(rows.tolist(), names, strict=True))
 
     def log_rows(
