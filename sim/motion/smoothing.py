@@ -64,26 +64,157 @@ def savgol(
     return out
 
 
+#: ``scipy.signal.savgol_coeffs`` for the windows a clip uses (7, and 5 or 3 for short
+#: clips; order 2): the filter, then ``mode="interp"``'s head and tail rows (see
+#: ``_edges``), as scipy gives them. Importing ``scipy.signal`` costs 0.5-1.2 s (it pulls
+#: in ``scipy.stats``), which would land inside the first tick that smooths a clip; the
+#: table gives the same float32 coefficients without it (tested against scipy).
+_TABLE: dict[tuple[int, int], tuple[tuple[float, ...], ...]] = {
+    (3, 2): (
+        (5.370910556221937e-18, 1.0000000000000002, 8.51500779741196e-17),
+        (1.0, 1.0567821420927806e-16, 7.736201794275087e-18),
+        (2.1375953975838433e-16, -6.661338147750939e-16, 1.0000000000000007),
+    ),
+    (5, 2): (
+        (
+            -0.08571428571428574,
+            0.34285714285714275,
+            0.4857142857142856,
+            0.3428571428571427,
+            -0.08571428571428584,
+        ),
+        (
+            0.885714285714287,
+            0.25714285714285645,
+            -0.0857142857142858,
+            -0.14285714285714307,
+            0.08571428571428591,
+        ),
+        (
+            0.25714285714285734,
+            0.37142857142857116,
+            0.3428571428571424,
+            0.1714285714285711,
+            -0.1428571428571427,
+        ),
+        (
+            -0.14285714285714274,
+            0.1714285714285712,
+            0.3428571428571427,
+            0.3714285714285714,
+            0.2571428571428573,
+        ),
+        (
+            0.08571428571428663,
+            -0.14285714285714315,
+            -0.08571428571428732,
+            0.2571428571428567,
+            0.8857142857142883,
+        ),
+    ),
+    (7, 2): (
+        (
+            -0.09523809523809523,
+            0.14285714285714296,
+            0.285714285714286,
+            0.3333333333333336,
+            0.285714285714286,
+            0.142857142857143,
+            -0.09523809523809529,
+        ),
+        (
+            0.7619047619047598,
+            0.357142857142857,
+            0.07142857142857145,
+            -0.09523809523809484,
+            -0.14285714285714235,
+            -0.07142857142857145,
+            0.11904761904761849,
+        ),
+        (
+            0.35714285714285654,
+            0.2857142857142851,
+            0.21428571428571375,
+            0.14285714285714246,
+            0.07142857142857116,
+            -4.081330233206724e-17,
+            -0.07142857142857124,
+        ),
+        (
+            0.0714285714285714,
+            0.21428571428571414,
+            0.2857142857142853,
+            0.28571428571428525,
+            0.21428571428571397,
+            0.07142857142857123,
+            -0.14285714285714274,
+        ),
+        (
+            -0.14285714285714293,
+            0.07142857142857163,
+            0.21428571428571455,
+            0.28571428571428603,
+            0.28571428571428603,
+            0.21428571428571444,
+            0.07142857142857141,
+        ),
+        (
+            -0.07142857142857167,
+            -2.65096933671025e-17,
+            0.07142857142857158,
+            0.14285714285714302,
+            0.21428571428571433,
+            0.28571428571428553,
+            0.35714285714285665,
+        ),
+        (
+            0.11904761904761929,
+            -0.07142857142857124,
+            -0.14285714285714274,
+            -0.09523809523809527,
+            0.07142857142857141,
+            0.3571428571428565,
+            0.7619047619047608,
+        ),
+    ),
+}
+
+
+def _table(window: int, polyorder: int) -> tuple[np.ndarray, ...] | None:
+    rows = _TABLE.get((window, polyorder))
+    return None if rows is None else tuple(np.array(r) for r in rows)
+
+
 @lru_cache(maxsize=64)
 def _coeffs(window: int, polyorder: int) -> np.ndarray:
-    from scipy.signal import savgol_coeffs  # here: scipy.signal costs ~0.5 s to import
+    rows = _table(window, polyorder)
+    if rows is not None:
+        out = rows[0].astype(np.float32)
+    else:
+        from scipy.signal import savgol_coeffs  # other windows: scipy (slow to import)
 
-    return savgol_coeffs(window, polyorder).astype(np.float32)
+        out = savgol_coeffs(window, polyorder).astype(np.float32)
+    out.setflags(write=False)
+    return out
 
 
 @lru_cache(maxsize=64)
 def _edges(window: int, polyorder: int) -> tuple[np.ndarray, np.ndarray]:
     """``mode="interp"`` ends: the window's polynomial fit evaluated at its first and
     last ``window // 2`` positions, as (window // 2, window) matrices on the window."""
-    from scipy.signal import savgol_coeffs
-
     half = window // 2
+    rows = _table(window, polyorder)
+    if rows is None:
+        from scipy.signal import savgol_coeffs
 
-    def at(pos: int) -> np.ndarray:
-        return savgol_coeffs(window, polyorder, pos=pos, use="dot")
+        def at(pos: int) -> np.ndarray:
+            return savgol_coeffs(window, polyorder, pos=pos, use="dot")
 
-    head = np.stack([at(i) for i in range(half)]).astype(np.float32)
-    tail = np.stack([at(window - half + i) for i in range(half)]).astype(np.float32)
+        rows = (None, *(at(i) for i in range(half)), *(at(window - half + i) for i in range(half)))
+    head = np.stack(rows[1 : 1 + half]).astype(np.float32)
+    tail = np.stack(rows[1 + half :]).astype(np.float32)
+    head.setflags(write=False)
+    tail.setflags(write=False)
     return head, tail
 
 

@@ -1,0 +1,77 @@
+"""Speed work on synthesis keeps its numbers (issue 15, session 4).
+
+The Savitzky-Golay table stands in for ``scipy.signal`` (whose import would land in
+a tick), the frame store compacts and grows without changing a stored frame, and the
+vectorised pieces of variation give the bytes their loops gave.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.motion import smoothing
+
+
+@pytest.mark.parametrize("window", [3, 5, 7])
+def test_savgol_table_is_scipys(window):
+    from scipy.signal import savgol_coeffs
+
+    smoothing._coeffs.cache_clear()
+    smoothing._edges.cache_clear()
+    want = savgol_coeffs(window, 2).astype(np.float32)
+    assert smoothing._coeffs(window, 2).tobytes() == want.tobytes()
+    half = window // 2
+    head, tail = smoothing._edges(window, 2)
+    want_head = np.stack([savgol_coeffs(window, 2, pos=i, use="dot") for i in range(half)])
+    want_tail = np.stack(
+        [savgol_coeffs(window, 2, pos=window - half + i, use="dot") for i in range(half)]
+    )
+    assert head.tobytes() == want_head.astype(np.float32).tobytes()
+    assert tail.tobytes() == want_tail.astype(np.float32).tobytes()
+
+
+def test_savgol_matches_scipy_filter_without_importing_it():
+    """Same filter as ``savgol_filter`` (other windows fall back to scipy)."""
+    from scipy.signal import savgol_filter
+
+    rng = np.random.default_rng(3)
+    for t in (3, 4, 5, 6, 9, 40):
+        y = rng.normal(size=(t, 6)).astype(np.float32)
+        w = min(7, t if t % 2 else t - 1)
+        got = smoothing.savgol(y)
+        want = savgol_filter(y, w, 2, axis=0, mode="interp")
+        np.testing.assert_allclose(got, want, atol=1e-5)
+    y = rng.normal(size=(30, 4)).astype(np.float32)  # a window outside the table
+    np.testing.assert_allclose(
+        smoothing.savgol(y, window=9, polyorder=3),
+        savgol_filter(y, 9, 3, axis=0, mode="interp"),
+        atol=1e-5,
+    )
+
+
+def test_a_synthesised_clip_does_not_import_scipy_signal(builtin_graphs, tmp_path_factory):
+    """Its import (0.5-1.2 s) would otherwise land in the first tick that smooths."""
+    import os
+    import subprocess
+    import sys
+
+    from fakes import graph_cache
+
+    code = (
+        "import sys, numpy as np\n"
+        "from sim.motion.cache import graphs_for\n"
+        "from sim.motion.synth import Synthesizer\n"
+        "s = Synthesizer(graphs_for('builtin', compression=0.9))\n"
+        "rng = np.random.default_rng(0)\n"
+        "c = s.clip('happiness', rng)\n"
+        "s.to_neutral(c.end_nodes, rng)\n"
+        "s.clip('sadness', rng, start=c.end_nodes)\n"
+        "print(sorted(m for m in sys.modules if m.startswith('scipy.signal')))\n"
+    )
+    env = {**os.environ, "CROWDFACE_CACHE": str(graph_cache(tmp_path_factory))}
+    r = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "[]"
