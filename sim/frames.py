@@ -7,6 +7,10 @@ from dataclasses import dataclass
 import numpy as np
 
 
+#: Frames of room past ``max_frames`` (compaction runs at the next tick's start).
+GROW_SLACK = 8192
+
+
 @dataclass(slots=True)
 class StoredClip:
     """A clip in the frame store: frames ``offset:offset+length``; where it ends."""
@@ -29,10 +33,16 @@ class FrameStore:
         self,
         n_landmarks: int,
         regions: tuple[str, ...],
-        capacity: int = 4096,
+        capacity: int | None = None,
         max_frames: int = 1 << 16,
     ) -> None:
         self.regions = regions
+        # Room for max_frames up front (default): zeros come from calloc, so pages are
+        # mapped as clips first write them, and the store never copies itself into a
+        # twice bigger array while it fills (at 100k faces four doublings, 4k to 64k
+        # frames, took 0.3 s of page faults in the first second).
+        if capacity is None:
+            capacity = max_frames + GROW_SLACK
         self.frames = np.zeros((capacity, n_landmarks, 2), np.float32)
         self.used = 0
         self.max_frames = max_frames
@@ -83,21 +93,39 @@ class FrameStore:
 
     def compact(self, live: np.ndarray) -> None:
         """Drop every clip not in ``live`` (clip ids); ids of live clips stay valid."""
-        keep = np.unique(live[live >= 0]).tolist()
-        keep_set = set(keep)
-        for cid in range(len(self.clips)):
-            if cid not in keep_set:
-                self.clips[cid] = None
-                self.lengths[cid] = 0
-        # in place, lowest offset first: a clip only ever moves down, onto frames of
+        n = len(self.clips)
+        keep = np.unique(live[live >= 0])  # sorted ids
+        lengths = self._lengths[:n]
+        drop = lengths > 0  # clips not dropped before (every clip has frames)
+        drop[keep] = False
+        for cid in np.flatnonzero(drop).tolist():
+            self.clips[cid] = None
+        lengths[drop] = 0
+        # In place, lowest offset first: a clip only ever moves down, onto frames of
         # dropped clips or its own (a fresh array of the store's size costs page faults:
-        # seconds at 100k faces). Offsets grow with ids, so the layout is the id order.
-        used = 0
-        for cid in sorted(keep, key=lambda c: self.clips[c].offset):
-            c = self.clips[cid]
-            if c.offset != used:
-                self.frames[used : used + c.length] = self.frames[c.offset : c.offset + c.length]
-            c.offset = used
-            self.offsets[cid] = used
-            used += c.length
-        self.used = used  # frames past ``used`` are free (never read)
+        # seconds at 100k faces). Offsets grow with ids, so the layout is the id order,
+        # and clips that lay side by side move as one block.
+        old = self._offsets[keep]
+        size = lengths[keep].astype(np.int64)
+        new = np.cumsum(size) - size
+        self._offsets[keep] = new
+        for cid, at in zip(keep.tolist(), new.tolist(), strict=True):
+            self.clips[cid].offset = at
+        shift = old - new
+        cut = np.flatnonzero((shift[1:] != shift[:-1]) | (old[1:] != old[:-1] + size[:-1])) + 1
+        firsts = np.concatenate([[0], cut]).astype(np.int64)
+        ends = np.concatenate([cut, [keep.size]]).astype(np.int64)
+        for a, b in zip(firsts.tolist(), ends.tolist(), strict=True):
+            if a < b and shift[a] > 0:
+                self._move_down(int(new[a]), int(shift[a]), int(new[b - 1] + size[b - 1] - new[a]))
+        self.used = int(new[-1] + size[-1]) if keep.size else 0  # frames past it are free
+
+    def _move_down(self, dst: int, shift: int, count: int) -> None:
+        """Frames ``dst + shift ..`` (``count`` of them) to ``dst ..``, in pieces that do
+        not overlap their source (numpy copies an overlapping source first: a temporary
+        as big as the block)."""
+        piece = max(shift, 256)
+        f = self.frames
+        for at in range(dst, dst + count, piece):
+            m = min(piece, dst + count - at)
+            f[at : at + m] = f[at + shift : at + shift + m]

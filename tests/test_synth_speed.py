@@ -75,3 +75,59 @@ def test_a_synthesised_clip_does_not_import_scipy_signal(builtin_graphs, tmp_pat
     )
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "[]"
+
+
+class _OldStore:
+    """The frame store's compaction before the speed work, clip by clip (reference)."""
+
+    def __init__(self, store):
+        self.s = store
+
+    def compact(self, live):
+        s = self.s
+        keep = np.unique(live[live >= 0]).tolist()
+        keep_set = set(keep)
+        for cid in range(len(s.clips)):
+            if cid not in keep_set:
+                s.clips[cid] = None
+                s.lengths[cid] = 0
+        used = 0
+        for cid in sorted(keep, key=lambda c: s.clips[c].offset):
+            c = s.clips[cid]
+            if c.offset != used:
+                s.frames[used : used + c.length] = s.frames[c.offset : c.offset + c.length]
+            c.offset = used
+            s.offsets[cid] = used
+            used += c.length
+        s.used = used
+
+
+def test_frame_store_compacts_as_it_did():
+    from sim.frames import FrameStore
+
+    rng = np.random.default_rng(5)
+    new, old = (FrameStore(3, ("a", "b"), capacity=64) for _ in range(2))
+    ref = _OldStore(old)
+    for step in range(40):
+        for _ in range(int(rng.integers(1, 30))):
+            t = int(rng.integers(2, 700 if step % 7 == 0 else 60))
+            frames = rng.normal(size=(t, 3, 2)).astype(np.float32)
+            ends = {"a": int(rng.integers(9)), "b": int(rng.integers(9))}
+            assert new.add(frames, ends, "x") == old.add(frames, ends, "x")
+        n = len(new.clips)
+        alive = np.flatnonzero(new.lengths > 0)  # faces play only clips still stored
+        live = rng.choice(alive, size=int(rng.integers(0, n + 1)), replace=True).astype(np.int32)
+        live[rng.random(live.size) < 0.2] = -1
+        if step % 5 == 4:  # runs of neighbours: clips that move as one block
+            live = alive[alive.size // 3 :].astype(np.int32)
+        if rng.random() < 0.8 and step % 5 != 4:
+            live = live[: live.size // 2]
+        new.compact(live.copy())
+        ref.compact(live.copy())
+        assert new.used == old.used
+        assert new.frames[: new.used].tobytes() == old.frames[: old.used].tobytes()
+        assert new.offsets.tolist() == old.offsets.tolist()
+        assert new.lengths.tolist() == old.lengths.tolist()
+        assert [c and (c.offset, c.length) for c in new.clips] == [
+            c and (c.offset, c.length) for c in old.clips
+        ]
