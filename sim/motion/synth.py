@@ -66,6 +66,8 @@ SPEED_SHARE = 0.9
 CACHE_SIZE = 1024
 #: Smoothed region walks kept (``Synthesizer._smooth_regions``; ~1-5 kB each).
 SMOOTHED_SIZE = 4096
+#: Timed region walks kept (``Synthesizer._walk``; ~1-5 kB each).
+WALKS_SIZE = 8192
 #: A start whose every region is within this (mean landmark px) of the neutral source,
 #: as idle hops leave a face, counts as neutral: its clip is neutral-to-peak.
 NEAR_NEUTRAL_PX = 1.5
@@ -221,6 +223,8 @@ class Synthesizer:
         self._cache: OrderedDict[tuple, _Base] = OrderedDict()
         # (region, walk, length, hint turn, sigmoid) -> smoothed (T, Lr, 2) frames
         self._smoothed: OrderedDict[tuple, np.ndarray] = OrderedDict()
+        # (region, kind, label, start, target) -> what ``_walk`` returns
+        self._walks: dict[tuple, tuple] = {}
 
     def _region(self, g) -> _Region:
         lm = np.asarray(g.landmarks, dtype=np.int64)
@@ -429,9 +433,11 @@ class Synthesizer:
         return np.sqrt([float(sq[:, r.lm].max()) for r in self._regions])
 
     def cache_clear(self) -> None:
-        """Forget the cached base clips and smoothed regions (shortest-path trees stay)."""
+        """Forget the cached base clips, region walks and smoothed regions (shortest-path
+        trees stay)."""
         self._cache.clear()
         self._smoothed.clear()
+        self._walks.clear()
 
     # -- internals -------------------------------------------------------------------
 
@@ -540,10 +546,28 @@ class Synthesizer:
                 fallback = 1.0
         return r.timing.neutral_to(node, fallback if fallback is not None else 1.0)
 
+    def _walk(self, i: int, kind: str, k: int, s: int, t: int) -> tuple:
+        """Region i's plan (``_plan``), timed poses (``RegionTiming.sequence``) and node
+        centres (``_centres``) from node s to t, kept: the crowd's bases (every start
+        an idle hop or a varied end leaves) share most of their regions' walks."""
+        key = (i, kind, k, s, t)
+        hit = self._walks.get(key)
+        if hit is None:
+            r = self._regions[i]
+            path, length, std, own = self._plan(r, kind, k, s, t, 1.0)
+            seq = r.timing.sequence(path)
+            seq.setflags(write=False)
+            centres = _centres(r.timing.counts[path], seq.shape[0])
+            centres.setflags(write=False)
+            if len(self._walks) >= WALKS_SIZE:  # oldest first (dicts keep their order)
+                del self._walks[next(iter(self._walks))]
+            hit = self._walks[key] = (path, length, std, own, seq, centres)
+        return hit
+
     def _build(self, kind, k, starts, targets, fraction) -> _Base:
         plans = [
-            self._plan(r, kind, k, s, t, fraction)
-            for r, s, t in zip(self._regions, starts, targets, strict=True)
+            self._walk(i, kind, k, s, t)
+            for i, (s, t) in enumerate(zip(starts, targets, strict=True))
         ]
         lengths = np.array([p[1] for p in plans])
         stds = np.array([p[2] for p in plans])
@@ -551,11 +575,9 @@ class Synthesizer:
         n = self._n_out(self._common_length(lengths, own))
         frames = np.empty((n, self.n_landmarks, 2), dtype=np.float32)
         frames[:] = self.neutral
-        centres = []
-        for r, (path, *_) in zip(self._regions, plans, strict=True):
-            seq = r.timing.sequence(path)
-            frames[:, r.lm] += resample(seq, n)
-            centres.append(_centres(r.timing.counts[path], seq.shape[0]))
+        for r, p in zip(self._regions, plans, strict=True):
+            frames[:, r.lm] += resample(p[4], n)
+        centres = [p[5] for p in plans]
         paths = [p[0] for p in plans]
         # what a region's smoothed frames depend on: its walk, the common length and
         # the hint's turn (smoothing works on each coordinate alone)
@@ -788,8 +810,7 @@ class Synthesizer:
         hit = base.at_n.get(n)
         if hit is None:
             progress = resample(base.progress, n)
-            x = _unit(n)
-            interp = [_interp_weights(c, x) for c in base.centres]
+            interp = _interp_weights_all(base.centres, _unit(n))
             per_landmark = progress[:, self._region_of]  # (n, L)
             hit = base.at_n[n] = (progress, 1.0 - progress, interp, per_landmark)
         return hit
@@ -941,6 +962,30 @@ def _interp_weights(centres: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, ...
     w = np.where(span > 0, (x - centres[i0]) / np.where(span > 0, span, 1.0), 0.0)
     w = np.clip(w, 0.0, 1.0).astype(np.float32).reshape(-1, 1, 1)
     return i0, 1.0 - w, w
+
+
+def _interp_weights_all(centres: list[np.ndarray], x: np.ndarray) -> list[tuple]:
+    """``_interp_weights`` of every region's centres at times ``x`` (n,), in one pass.
+
+    The centres are padded with inf to one (R, P) table; a lower node is the count of
+    centres at or before x, less one (``searchsorted(side="right")`` on sorted
+    centres), and the weights come from the same float64 differences, bit for bit.
+    """
+    r = len(centres)
+    sizes = np.array([c.size for c in centres])
+    table = np.full((r, int(sizes.max()) + 1), np.inf)
+    for i, c in enumerate(centres):
+        table[i, : c.size] = c
+    count = (table[:, None, :] <= x[None, :, None]).sum(axis=2)  # (R, n)
+    i0 = np.clip(count - 1, 0, (sizes - 2)[:, None])
+    lo = np.take_along_axis(table, i0, axis=1)
+    span = np.take_along_axis(table, i0 + 1, axis=1) - lo
+    with np.errstate(invalid="ignore"):  # inf - inf on padding, masked out below
+        w = np.where(span > 0, (x - lo) / np.where(span > 0, span, 1.0), 0.0)
+    w = np.clip(w, 0.0, 1.0).astype(np.float32)
+    w1 = w.reshape(r, -1, 1, 1)
+    w0 = 1.0 - w1
+    return [(i0[i], w0[i], w1[i]) for i in range(r)]
 
 
 def _warp_grid(x: np.ndarray, r: int) -> tuple[np.ndarray, ...]:
