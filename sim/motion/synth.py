@@ -810,9 +810,33 @@ class Synthesizer:
         hit = base.at_n.get(n)
         if hit is None:
             progress = resample(base.progress, n)
-            interp = _interp_weights_all(base.centres, _unit(n))
-            per_landmark = progress[:, self._region_of]  # (n, L)
-            hit = base.at_n[n] = (progress, 1.0 - progress, interp, per_landmark)
+            remaining = 1.0 - progress
+            i0, w = _interp_weights_all(base.centres, _unit(n))
+            w1 = w.reshape(w.shape + (1, 1))
+            interp = [(i0[i], (1.0 - w1)[i], w1[i]) for i in range(len(base.centres))]
+            of = self._region_of
+            per_landmark = progress[:, of]  # (n, L)
+            # The same per landmark (its region's), for swaps of all regions at once:
+            # flat rows (n L,) of a (P L,) node table, and the progress, weights and
+            # taper as (n, L, 2), both coordinates, so that products with (n, L, 2)
+            # arrays run over whole rows (a trailing axis of 2 broadcast from 1 makes
+            # numpy loop two numbers at a time: ~5x slower at clip sizes).
+            lm = np.arange(self.n_landmarks)
+            rows = (i0[of].T * self.n_landmarks + lm).ravel()
+
+            def both(a: np.ndarray) -> np.ndarray:
+                return np.repeat(a[:, :, None], 2, axis=2)
+
+            lm_w1 = both(w[of].T)
+            by_landmark = (
+                rows,
+                rows + self.n_landmarks,
+                both(1.0 - w[of].T),
+                lm_w1,
+                both(remaining[:, of]),
+                both(per_landmark),
+            )
+            hit = base.at_n[n] = (progress, remaining, interp, per_landmark, by_landmark)
         return hit
 
     def _varied_length(self, c: _Choice) -> float:
@@ -832,10 +856,12 @@ class Synthesizer:
 
         Returns the frames (T, L, 2) and the walked paths by region.
         """
+        if not self._overlap:
+            return self._apply_swaps_disjoint(base, c, plain)
         n = plain.shape[0]
         frames = plain.copy()
         if any(rc.swaps is not None or rc.alt >= 0 for rc in c.regions):
-            progress, remaining, interp, per_landmark = self._at_n(base, n)
+            progress, remaining, interp, per_landmark, _ = self._at_n(base, n)
         delta = shifts = None
         swapped: list[tuple[_Region, np.ndarray]] = []  # disjoint regions: their deltas
         paths: dict[str, np.ndarray] = {}
@@ -880,6 +906,47 @@ class Synthesizer:
                 width = part.shape[1] * 2
                 frames[:, r.lm] += flat[:, at : at + width].reshape(part.shape)
                 at += width
+        return frames, paths
+
+    def _apply_swaps_disjoint(
+        self, base: _Base, c: _Choice, plain: np.ndarray
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """``_apply_swaps`` for regions that share no landmark, all regions at once.
+
+        Every region's node deltas go into one (P, L, 2) table (zero where a region has
+        no swap) read through per-landmark interpolation, and the whole face's delta
+        is smoothed in one call: Savitzky-Golay and the pinned ends treat each column
+        on its own and leave a zero column zero, so these are the bytes of the region
+        by region form.
+        """
+        n = plain.shape[0]
+        paths = {r.name: rc.path for r, rc in zip(self._regions, c.regions, strict=True)}
+        nodes = shifts = None
+        for i, (r, rc) in enumerate(zip(self._regions, c.regions, strict=True)):
+            if rc.swaps is not None:
+                if nodes is None:
+                    size = max(p.size for p in base.paths)
+                    nodes = np.zeros((size, self.n_landmarks, 2), np.float32)
+                at, cand = rc.swaps
+                path = base.paths[i]
+                rows = (at, r.lm) if isinstance(r.lm, slice) else (at[:, None], r.lm)
+                nodes[rows] = r.disp[cand] - r.disp[path[at]]
+            if rc.alt >= 0:
+                if shifts is None:
+                    shifts = np.zeros(plain.shape[1:], np.float32)
+                shifts[r.lm] = r.disp[rc.alt] - r.disp[base.paths[i][-1]]
+        if nodes is None and shifts is None:
+            return plain.copy(), paths
+        _, _, _, _, (i0, i1, w0, w1, taper, moved) = self._at_n(base, n)
+        # each landmark moves with its own region's progress
+        frames = plain + moved * shifts if shifts is not None else plain.copy()
+        if nodes is not None:
+            # a landmark's (x, y) as one 8-byte item: one flat take per node row
+            flat = nodes.view(np.complex64).ravel()
+            lo = flat.take(i0).view(np.float32).reshape(frames.shape)
+            hi = flat.take(i1).view(np.float32).reshape(frames.shape)
+            part = (lo * w0 + hi * w1) * taper
+            frames += self._smooth_delta(part.reshape(n, -1)).reshape(frames.shape)
         return frames, paths
 
     def _smooth_delta(self, flat: np.ndarray) -> np.ndarray:
@@ -964,8 +1031,9 @@ def _interp_weights(centres: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, ...
     return i0, 1.0 - w, w
 
 
-def _interp_weights_all(centres: list[np.ndarray], x: np.ndarray) -> list[tuple]:
-    """``_interp_weights`` of every region's centres at times ``x`` (n,), in one pass.
+def _interp_weights_all(centres: list[np.ndarray], x: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``_interp_weights`` of every region's centres at times ``x`` (n,), in one pass:
+    the lower nodes (R, n) and the weights w (R, n) float32 of the upper ones.
 
     The centres are padded with inf to one (R, P) table; a lower node is the count of
     centres at or before x, less one (``searchsorted(side="right")`` on sorted
@@ -982,10 +1050,7 @@ def _interp_weights_all(centres: list[np.ndarray], x: np.ndarray) -> list[tuple]
     span = np.take_along_axis(table, i0 + 1, axis=1) - lo
     with np.errstate(invalid="ignore"):  # inf - inf on padding, masked out below
         w = np.where(span > 0, (x - lo) / np.where(span > 0, span, 1.0), 0.0)
-    w = np.clip(w, 0.0, 1.0).astype(np.float32)
-    w1 = w.reshape(r, -1, 1, 1)
-    w0 = 1.0 - w1
-    return [(i0[i], w0[i], w1[i]) for i in range(r)]
+    return i0, np.clip(w, 0.0, 1.0).astype(np.float32)
 
 
 def _warp_grid(x: np.ndarray, r: int) -> tuple[np.ndarray, ...]:
