@@ -479,7 +479,9 @@ class Synthesizer:
         """Step 3: the one length (db frames) every region is resampled to."""
         if self.length_rule == "longest":
             return float(lengths.max())
-        w = 1.0 / (np.nan_to_num(stds) + LENGTH_STD_FLOOR) ** 2
+        # the spreads are finite (RegionTiming keeps its own spreads nan_to_num'd and
+        # _plan gives 0 where there is none), so no nan_to_num: the same numbers
+        w = 1.0 / (stds + LENGTH_STD_FLOOR) ** 2
         return float((w * lengths).sum() / w.sum())
 
     def _make(self, kind, k, starts, targets, rng, variation, fraction=1.0) -> Clip:
@@ -687,7 +689,7 @@ class Synthesizer:
         w = (pos - i0).astype(np.float32)
         m = np.zeros((r, n, n), dtype=np.float32)
         m[ri, ti, i0] = 1.0 - w
-        m[ri, ti, i0 + 1] += w
+        m[ri, ti, i0 + 1] = w  # i0 + 1 != i0: the slot holds 0, and 0 + w is w
         # every landmark is rewritten below unless some lie outside all regions
         out = frames.copy() if self._outside.size else np.empty_like(frames)
         for i, reg in enumerate(self._regions):
@@ -847,7 +849,7 @@ class Synthesizer:
         # says little about how much the expression's duration varies: draw from the
         # regions' typical spread instead (the speed cap still holds).
         mean = self._common_length(c.lengths, c.own)
-        return max(mean + c.z * float(np.mean(c.stds)), 0.5 * mean)
+        return max(mean + c.z * float(c.stds.sum() / c.stds.size), 0.5 * mean)  # np.mean
 
     def _apply_swaps(
         self, base: _Base, c: _Choice, plain: np.ndarray
