@@ -131,3 +131,16 @@ def test_frame_store_compacts_as_it_did():
         assert [c and (c.offset, c.length) for c in new.clips] == [
             c and (c.offset, c.length) for c in old.clips
         ]
+
+
+def test_clip_helper_is_np_clip_bit_for_bit():
+    from sim.motion.synth import _clip
+
+    rng = np.random.default_rng(1)
+    a = np.concatenate([[-0.0, 0.0, -1.0, 1.0, 2.0, np.nan], rng.normal(size=500)])
+    for lo, hi in ((0.0, 1.0), (-0.0, 1.0), (-0.95, 0.95)):
+        got, want = _clip(a, lo, hi), np.clip(a, lo, hi)
+        assert got.tobytes() == want.tobytes()
+    ints = rng.integers(-5, 9, size=(3, 40))
+    bound = np.array([[2], [0], [-1]])
+    assert _clip(ints, 0, bound).tobytes() == np.clip(ints, 0, bound).tobytes()

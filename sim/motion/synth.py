@@ -605,7 +605,7 @@ class Synthesizer:
             e = d[-1]
             ee = float((e * e).sum())
             if ee > 1e-9:  # monotone: the share of the way done so far
-                p = np.clip((d * e).sum(axis=(1, 2)) / ee, 0.0, 1.0)
+                p = _clip((d * e).sum(axis=(1, 2)) / ee, 0.0, 1.0)
                 progress[:, i] = np.maximum.accumulate(p)
                 moving[i] = True
         # A region that stays put (its nearest peak is where it starts, e.g. the source
@@ -783,7 +783,7 @@ class Synthesizer:
         warps = None
         if base.kind != HINT:
             wu = 2.0 * draws[at:] - 1.0
-            warps = np.clip(GLOBAL_WARP * wu[0] + REGION_WARP * wu[1:], -MAX_WARP, MAX_WARP)
+            warps = _clip(GLOBAL_WARP * wu[0] + REGION_WARP * wu[1:], -MAX_WARP, MAX_WARP)
         return _Choice(z, lengths, stds, own, regions, warps)
 
     def _prepare_choices(self, base: _Base, peak_kind: bool) -> None:
@@ -994,6 +994,13 @@ class Synthesizer:
         return frames
 
 
+def _clip(a: np.ndarray, lo, hi) -> np.ndarray:
+    """``np.clip(a, lo, hi)`` without its Python wrapper (~5 us a call at clip sizes).
+    The bound comes first: where a equals it, maximum/minimum return the bound, as
+    clip does (so a -0.0 clipped at 0.0 is 0.0, bit for bit)."""
+    return np.minimum(hi, np.maximum(lo, a))
+
+
 def _fastest(frames: np.ndarray) -> float:
     """Largest per-frame landmark speed of (T, L, 2), px/frame (0 for one frame)."""
     if frames.shape[0] < 2:
@@ -1014,7 +1021,7 @@ def _centres(counts: np.ndarray, n: int) -> np.ndarray:
     first = np.concatenate([[0], np.cumsum(counts)[:-1]])
     c = (first + (counts - 1) / 2.0 - head) / (n - 1)
     c[0], c[-1] = 0.0, 1.0
-    return np.maximum.accumulate(np.clip(c, 0.0, 1.0))
+    return np.maximum.accumulate(_clip(c, 0.0, 1.0))
 
 
 def _interp_nodes(centres: np.ndarray, values: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -1047,12 +1054,12 @@ def _interp_weights_all(centres: list[np.ndarray], x: np.ndarray) -> tuple[np.nd
     for i, c in enumerate(centres):
         table[i, : c.size] = c
     count = (table[:, None, :] <= x[None, :, None]).sum(axis=2)  # (R, n)
-    i0 = np.clip(count - 1, 0, (sizes - 2)[:, None])
+    i0 = _clip(count - 1, 0, (sizes - 2)[:, None])
     lo = np.take_along_axis(table, i0, axis=1)
     span = np.take_along_axis(table, i0 + 1, axis=1) - lo
     with np.errstate(invalid="ignore"):  # inf - inf on padding, masked out below
         w = np.where(span > 0, (x - lo) / np.where(span > 0, span, 1.0), 0.0)
-    return i0, np.clip(w, 0.0, 1.0).astype(np.float32)
+    return i0, _clip(w, 0.0, 1.0).astype(np.float32)
 
 
 def _warp_grid(x: np.ndarray, r: int) -> tuple[np.ndarray, ...]:

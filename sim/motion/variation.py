@@ -25,7 +25,7 @@ PEAK_ALTERNATIVES = 64
 
 def draw_z(rng: np.random.Generator) -> float:
     """One standard-normal draw, clipped to ``[-Z_CLIP, Z_CLIP]``."""
-    return float(np.clip(rng.standard_normal(), -Z_CLIP, Z_CLIP))
+    return min(max(float(rng.standard_normal()), -Z_CLIP), Z_CLIP)  # np.clip on a float
 
 
 class Neighbours:
