@@ -144,3 +144,24 @@ def test_clip_helper_is_np_clip_bit_for_bit():
     ints = rng.integers(-5, 9, size=(3, 40))
     bound = np.array([[2], [0], [-1]])
     assert _clip(ints, 0, bound).tobytes() == np.clip(ints, 0, bound).tobytes()
+
+
+def test_interp_weights_of_all_regions_are_each_regions():
+    from sim.motion.synth import _centres, _interp_weights, _interp_weights_all, _unit
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        cs = []
+        for _ in range(int(rng.integers(1, 7))):
+            p = int(rng.integers(1, 12))
+            counts = rng.integers(1, 5, size=p)
+            cs.append(_centres(counts, int(counts.sum())))
+        if rng.random() < 0.3:  # ties: nodes that share a centre
+            cs.append(np.array([0.0, 0.25, 0.25, 0.5, 1.0]))
+        x = _unit(int(rng.integers(2, 60)))
+        i0, w = _interp_weights_all(cs, x)
+        for i, c in enumerate(cs):
+            j0, w0, w1 = _interp_weights(c, x)
+            assert i0[i].tolist() == j0.tolist()
+            assert w[i].tobytes() == w1.ravel().tobytes()
+            assert (1.0 - w[i]).tobytes() == w0.ravel().tobytes()

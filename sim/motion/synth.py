@@ -807,38 +807,45 @@ class Synthesizer:
         base.at_n = {}
 
     def _at_n(self, base: _Base, n: int) -> tuple:
-        """``base``'s progress resampled to n frames, 1 - that, and each region's node
-        interpolation at n frames (``_interp_nodes``' indices and weights), cached."""
+        """``base``'s progress resampled to n frames, 1 - that, each region's node
+        interpolation at n frames (``_interp_nodes``' indices and weights) and the
+        progress per landmark (n, L), cached (regions that share landmarks)."""
         hit = base.at_n.get(n)
         if hit is None:
             progress = resample(base.progress, n)
-            remaining = 1.0 - progress
             i0, w = _interp_weights_all(base.centres, _unit(n))
             w1 = w.reshape(w.shape + (1, 1))
             interp = [(i0[i], (1.0 - w1)[i], w1[i]) for i in range(len(base.centres))]
+            per_landmark = progress[:, self._region_of]
+            hit = base.at_n[n] = (progress, 1.0 - progress, interp, per_landmark)
+        return hit
+
+    def _moved_at_n(self, base: _Base, n: int) -> np.ndarray:
+        """(n, L, 2) float32: each landmark's region progress at n frames, cached.
+
+        Both coordinates are spelled out so that products with (n, L, 2) arrays run
+        over whole rows (an axis of 2 broadcast from 1 makes numpy loop two numbers at
+        a time: several times slower at clip sizes)."""
+        key = (n, "moved")
+        hit = base.at_n.get(key)
+        if hit is None:
+            per_landmark = resample(base.progress, n)[:, self._region_of]
+            hit = base.at_n[key] = np.repeat(per_landmark[:, :, None], 2, axis=2)
+        return hit
+
+    def _swaps_at_n(self, base: _Base, n: int) -> tuple[np.ndarray, ...]:
+        """What swaps of disjoint regions read at n frames, cached: each landmark's
+        lower and upper node as flat rows (n L,) of a (P L,) node table, and its
+        region's weights and taper (``1 - progress``), (n, L, 2) float32."""
+        key = (n, "swaps")
+        hit = base.at_n.get(key)
+        if hit is None:
             of = self._region_of
-            per_landmark = progress[:, of]  # (n, L)
-            # The same per landmark (its region's), for swaps of all regions at once:
-            # flat rows (n L,) of a (P L,) node table, and the progress, weights and
-            # taper as (n, L, 2), both coordinates, so that products with (n, L, 2)
-            # arrays run over whole rows (a trailing axis of 2 broadcast from 1 makes
-            # numpy loop two numbers at a time: ~5x slower at clip sizes).
-            lm = np.arange(self.n_landmarks)
-            rows = (i0[of].T * self.n_landmarks + lm).ravel()
-
-            def both(a: np.ndarray) -> np.ndarray:
-                return np.repeat(a[:, :, None], 2, axis=2)
-
-            lm_w1 = both(w[of].T)
-            by_landmark = (
-                rows,
-                rows + self.n_landmarks,
-                both(1.0 - w[of].T),
-                lm_w1,
-                both(remaining[:, of]),
-                both(per_landmark),
-            )
-            hit = base.at_n[n] = (progress, remaining, interp, per_landmark, by_landmark)
+            i0, w = _interp_weights_all(base.centres, _unit(n))
+            rows = (i0[of].T * self.n_landmarks + np.arange(self.n_landmarks)).ravel()
+            w1 = np.repeat(w[of].T[:, :, None], 2, axis=2)
+            taper = 1.0 - self._moved_at_n(base, n)
+            hit = base.at_n[key] = (rows, rows + self.n_landmarks, 1.0 - w1, w1, taper)
         return hit
 
     def _varied_length(self, c: _Choice) -> float:
@@ -863,7 +870,7 @@ class Synthesizer:
         n = plain.shape[0]
         frames = plain.copy()
         if any(rc.swaps is not None or rc.alt >= 0 for rc in c.regions):
-            progress, remaining, interp, per_landmark, _ = self._at_n(base, n)
+            progress, remaining, interp, per_landmark = self._at_n(base, n)
         delta = shifts = None
         swapped: list[tuple[_Region, np.ndarray]] = []  # disjoint regions: their deltas
         paths: dict[str, np.ndarray] = {}
@@ -939,10 +946,11 @@ class Synthesizer:
                 shifts[r.lm] = r.disp[rc.alt] - r.disp[base.paths[i][-1]]
         if nodes is None and shifts is None:
             return plain.copy(), paths
-        _, _, _, _, (i0, i1, w0, w1, taper, moved) = self._at_n(base, n)
         # each landmark moves with its own region's progress
-        frames = plain + moved * shifts if shifts is not None else plain.copy()
+        moved = None if shifts is None else self._moved_at_n(base, n)
+        frames = plain.copy() if moved is None else plain + moved * shifts
         if nodes is not None:
+            i0, i1, w0, w1, taper = self._swaps_at_n(base, n)
             # a landmark's (x, y) as one 8-byte item: one flat take per node row
             flat = nodes.view(np.complex64).ravel()
             lo = flat.take(i0).view(np.float32).reshape(frames.shape)
@@ -1044,19 +1052,24 @@ def _interp_weights_all(centres: list[np.ndarray], x: np.ndarray) -> tuple[np.nd
     """``_interp_weights`` of every region's centres at times ``x`` (n,), in one pass:
     the lower nodes (R, n) and the weights w (R, n) float32 of the upper ones.
 
-    The centres are padded with inf to one (R, P) table; a lower node is the count of
-    centres at or before x, less one (``searchsorted(side="right")`` on sorted
+    The centres are padded with inf to one (R, P + 1) table; a lower node is the count
+    of centres at or before x, less one (``searchsorted(side="right")`` on sorted
     centres), and the weights come from the same float64 differences, bit for bit.
     """
     r = len(centres)
     sizes = np.array([c.size for c in centres])
-    table = np.full((r, int(sizes.max()) + 1), np.inf)
+    width = int(sizes.max()) + 1
+    table = np.full((r, width), np.inf)
     for i, c in enumerate(centres):
         table[i, : c.size] = c
     count = (table[:, None, :] <= x[None, :, None]).sum(axis=2)  # (R, n)
     i0 = _clip(count - 1, 0, (sizes - 2)[:, None])
-    lo = np.take_along_axis(table, i0, axis=1)
-    span = np.take_along_axis(table, i0 + 1, axis=1) - lo
+    # rows of the flat table; a one-node walk's -1 reads the padding before its row
+    # (inf), as the table's own -1 would: its weight is 0 either way
+    at = i0 + (np.arange(r) * width)[:, None]
+    flat = table.ravel()
+    lo = flat.take(at)
+    span = flat.take(at + 1) - lo
     with np.errstate(invalid="ignore"):  # inf - inf on padding, masked out below
         w = np.where(span > 0, (x - lo) / np.where(span > 0, span, 1.0), 0.0)
     return i0, _clip(w, 0.0, 1.0).astype(np.float32)
