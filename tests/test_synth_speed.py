@@ -165,3 +165,22 @@ def test_interp_weights_of_all_regions_are_each_regions():
             assert i0[i].tolist() == j0.tolist()
             assert w[i].tobytes() == w1.ravel().tobytes()
             assert (1.0 - w[i]).tobytes() == w0.ravel().tobytes()
+
+
+def test_early_peak_test_is_peak_frames(builtin_graphs):
+    from sim.motion.synth import PEAK_SLACK, Synthesizer
+    from sim.motion.timing import peak_frames
+
+    s = Synthesizer(builtin_graphs)
+    rng = np.random.default_rng(2)
+    for _ in range(300):
+        n = int(rng.integers(1, 40))
+        frames = s.neutral + rng.normal(scale=rng.choice([0.05, 1.0, 4.0]), size=(n, 68, 2))
+        frames = frames.astype(np.float32)
+        if n > 3 and rng.random() < 0.5:  # a held peak: ties at the top
+            frames[n // 2 :] = frames[n // 2]
+        d = frames - s.neutral
+        mag = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) @ s._region_mean
+        f = peak_frames(mag)
+        want = (f >= 0) & (f < n - 1 - PEAK_SLACK)
+        assert s._peaks_early(frames, n).tolist() == want.tolist()

@@ -36,7 +36,7 @@ from sim.errors import SynthesisError
 from sim.motion.clip import Clip
 from sim.motion.paths import RegionPaths
 from sim.motion.smoothing import pin_ends, savgol, smooth
-from sim.motion.timing import RegionTiming, peak_frames, resample
+from sim.motion.timing import PEAK_TOL, PEAK_TOL_PX, STILL_PX, RegionTiming, resample
 from sim.motion.variation import Neighbours, draw_z
 
 NEUTRAL_TO_PEAK = "neutral-to-peak"
@@ -671,8 +671,16 @@ class Synthesizer:
         d = frames - self.neutral
         sq = d[..., 0] * d[..., 0]  # (d * d).sum(-1), bit for bit (see _fastest)
         sq += d[..., 1] * d[..., 1]
-        f = peak_frames(np.sqrt(sq, out=sq) @ self._region_mean)
-        return (f >= 0) & (f < n - 1 - PEAK_SLACK)
+        mag = np.sqrt(sq, out=sq) @ self._region_mean  # (n, R)
+        # ``peak_frames(mag)`` is in [0, n - 1 - PEAK_SLACK) exactly where the region
+        # moves (top >= STILL_PX) and none of its last frames is within the peak's
+        # tolerance of its top: the same test without locating the peak
+        cut = n - 1 - PEAK_SLACK
+        if cut <= 0:
+            return np.zeros(mag.shape[1], dtype=bool)
+        top = mag.max(axis=0)
+        late = (mag[cut:] >= top - np.maximum(top * PEAK_TOL, PEAK_TOL_PX)).any(axis=0)
+        return (top >= STILL_PX) & ~late
 
     def _warp(self, frames: np.ndarray, x: np.ndarray, a: np.ndarray) -> np.ndarray:
         """``frames`` (n, L, 2) with region i replayed at times ``x + a[i] x (1 - x)``.
@@ -700,7 +708,12 @@ class Synthesizer:
         """A fresh version of ``base``: choose (every draw), time, swap, undo, cap speed."""
         choice = self._choose(base, rng)
         n = self._n_out(self._varied_length(choice))
-        plain = resample(base.frames, n)
+        plain = base.at_n.get((n, "plain")) if base.at_n is not None else None
+        if plain is None:
+            plain = resample(base.frames, n)  # read-only: every stage copies it first
+            plain.setflags(write=False)
+            if base.at_n is not None:
+                base.at_n[(n, "plain")] = plain
         frames, paths = self._apply_swaps(base, choice, plain)
         if choice.warps is not None and n > 2:
             warped = self._warp(frames, _unit(n), choice.warps)
