@@ -184,3 +184,46 @@ def test_early_peak_test_is_peak_frames(builtin_graphs):
         f = peak_frames(mag)
         want = (f >= 0) & (f < n - 1 - PEAK_SLACK)
         assert s._peaks_early(frames, n).tolist() == want.tolist()
+
+
+def _clip_digest(graphs) -> str:
+    """sha256 of clips of every kind: each label from neutral, hints, no variation,
+    a chain from varied ends with returns to neutral, and cold rebuilds."""
+    import hashlib
+
+    from sim.motion.synth import Synthesizer
+
+    labels = ("anger", "contempt", "disgust", "fear", "happiness", "sadness", "surprise")
+    h = hashlib.sha256()
+
+    def add(clip):
+        h.update(np.ascontiguousarray(clip.frames).tobytes())
+        h.update(repr(sorted(clip.end_nodes.items())).encode() + clip.kind.encode())
+        for name in sorted(clip.paths):
+            h.update(np.asarray(clip.paths[name], np.int64).tobytes())
+
+    for seed in (0, 1):
+        s, rng = Synthesizer(graphs), np.random.default_rng(seed)
+        for lab in labels:
+            add(s.clip(lab, rng))
+            add(s.clip(lab, None, variation=False))
+            add(s.hint(lab, rng))
+        end = s.clip("fear", rng).end_nodes
+        for i in range(24):
+            lab = labels[(3 * i + seed) % 7]
+            c = s.to_neutral(end, rng) if i % 4 == 3 else s.clip(lab, rng, start=end)
+            add(c)
+            end = c.end_nodes
+        for lab in labels[:3]:
+            s.cache_clear()
+            add(s.clip(lab, rng))
+    return h.hexdigest()
+
+
+#: ``_clip_digest`` of the ``builtin`` graphs on 0756f64, before the speed work of
+#: session 4: the fast paths give the same clips, byte for byte.
+CLIPS_SHA256 = "3d3929e939415398c213f5eb0aad4602f4d6650c3916239504d2147ba19465f4"
+
+
+def test_clips_are_the_bytes_before_the_speed_work(builtin_graphs):
+    assert _clip_digest(builtin_graphs) == CLIPS_SHA256
