@@ -691,13 +691,15 @@ class Synthesizer:
         Each region's linear interpolation is one (n, n) matrix product.
         """
         n, r = frames.shape[0], a.size
-        xa, xx, ri, ti = _warp_grid(x, r)
+        xa, xx, rows = _warp_grid(x, r)
         pos = (xa + xx * a[:, None]) * (n - 1)  # (R, n)
         i0 = np.minimum(pos.astype(np.int64), n - 2)
         w = (pos - i0).astype(np.float32)
         m = np.zeros((r, n, n), dtype=np.float32)
-        m[ri, ti, i0] = 1.0 - w
-        m[ri, ti, i0 + 1] = w  # i0 + 1 != i0: the slot holds 0, and 0 + w is w
+        at = rows + i0  # flat slots of m[i, t, i0[i, t]]
+        flat = m.reshape(-1)
+        flat[at] = 1.0 - w
+        flat[at + 1] = w  # i0 + 1 != i0: the slot holds 0, and 0 + w is w
         # every landmark is rewritten below unless some lie outside all regions
         out = frames.copy() if self._outside.size else np.empty_like(frames)
         for i, reg in enumerate(self._regions):
@@ -1099,7 +1101,10 @@ def _warp_grid_n(n: int, r: int) -> tuple[np.ndarray, ...]:
 
 
 def _warp_parts(x: np.ndarray, r: int) -> tuple[np.ndarray, ...]:
-    out = (x[None], (x * (1.0 - x))[None], np.arange(r)[:, None], np.arange(x.size)[None])
+    """x (1, n), x (1 - x) (1, n) and the flat first slot (R, n) of each matrix row."""
+    n = x.size
+    rows = (np.arange(r)[:, None] * n + np.arange(n)[None]) * n
+    out = (x[None], (x * (1.0 - x))[None], rows)
     for a in out:
         a.setflags(write=False)
     return out
