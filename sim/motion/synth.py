@@ -1085,8 +1085,8 @@ def _interp_weights_all(centres: list[np.ndarray], x: np.ndarray) -> tuple[np.nd
     flat = table.ravel()
     lo = flat.take(at)
     span = flat.take(at + 1) - lo
-    with np.errstate(invalid="ignore"):  # inf - inf on padding, masked out below
-        w = np.where(span > 0, (x - lo) / np.where(span > 0, span, 1.0), 0.0)
+    # (a one-node walk reads inf below a finite centre: span -inf, weight 0, no NaN)
+    w = np.where(span > 0, (x - lo) / np.where(span > 0, span, 1.0), 0.0)
     return i0, _clip(w, 0.0, 1.0).astype(np.float32)
 
 
