@@ -6,7 +6,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-
 #: Frames of room past ``max_frames`` (compaction runs at the next tick's start).
 GROW_SLACK = 8192
 
