@@ -66,8 +66,8 @@ SPEED_SHARE = 0.9
 CACHE_SIZE = 1024
 #: Smoothed region walks kept (``Synthesizer._smooth_regions``; ~1-5 kB each).
 SMOOTHED_SIZE = 4096
-#: Timed region walks kept (``Synthesizer._walk``; ~1-5 kB each).
-WALKS_SIZE = 8192
+#: Timed region walks kept (``Synthesizer._walk``; ~1-5 kB each, like the smoothed ones).
+WALKS_SIZE = 4096
 #: A start whose every region is within this (mean landmark px) of the neutral source,
 #: as idle hops leave a face, counts as neutral: its clip is neutral-to-peak.
 NEAR_NEUTRAL_PX = 1.5
