@@ -135,6 +135,9 @@ def _build_world(
         # identities and life, drawn after everything else the scene draws (a stand-in
         # source with a point-like neutral has no face to give an identity to)
         tables.appearance, tables.life = _faces(scene, layout, np.asarray(neutral), rng)
+        if record:  # read from the first tick on: made now, not inside a system's step
+            tables.appearance.make()
+            _ = tables.life.height
     index = cKDTree(layout.position.astype(np.float64)) if layout.n else None
     clock, queues = Clock(1.0 / float(scene.tick_rate)), TickQueues()
     store = FrameStore(tables.face.pose.shape[1], tables.face.regions)

@@ -162,7 +162,7 @@ def crowd_identities(
     The same values, bit for bit, as ``sample_faces`` (drawn from ``rng`` in its
     order), faces ``given`` in their rows (``align_to``), cast to float32, then
     ``retarget_maps``: every draw is made first, then each block of ``BLOCK`` faces is
-    built, placed and retargeted on its own.
+    built, placed and retargeted on its own (``CrowdIdentities``, made at once).
 
     Parameters
     ----------
@@ -176,24 +176,61 @@ def crowd_identities(
     neutral : ndarray, shape (n, L, 2), float32
     retarget : ndarray, shape (n, R, 2, 2), float32
     """
-    mean32 = np.asarray(mean, np.float32)
-    regions = region_list(mean32.shape[0])
-    neutral = np.empty((n, *mean32.shape), np.float32)
-    if mean32.shape[0] == 68:
-        draws = fm.neutral_draws(rng, n, BLOCK)  # drawn now, replayed block by block
-        place = fit_similarity(fm.mean_neutral()[None], mean32.astype(np.float64)[None])
-        for k in range(draws.blocks):
-            faces = fm.neutrals_from(draws.block(k))
-            neutral[draws.rows(k)] = apply_similarity(place, faces)
-    else:
-        neutral[:] = mean32
-    if given:
-        rows = np.array(sorted(given))
-        neutral[rows] = align_to(np.stack([given[r] for r in rows]), mean32)
-    retarget = np.empty((n, len(regions), 2, 2), np.float32)
-    for a in range(0, n, BLOCK):
-        retarget[a : a + BLOCK] = retarget_maps(neutral[a : a + BLOCK], mean32, regions)
-    return neutral, retarget
+    ids = CrowdIdentities(rng, n, mean, given)
+    neutral = ids.neutral()
+    return neutral, ids.retarget(neutral)
+
+
+class CrowdIdentities:
+    """``crowd_identities``' draws, made now; its faces, made when asked for.
+
+    The draws advance ``rng`` as ``crowd_identities`` does (so every later draw of the
+    world is the same), but only the generator states of each block are kept
+    (``sim.data.replay``): a million faces cost a few kilobytes until someone reads
+    their landmarks, and the build does not pay for building them.
+
+    Parameters
+    ----------
+    rng, n, mean, given : as ``crowd_identities``.
+    """
+
+    def __init__(
+        self,
+        rng: np.random.Generator,
+        n: int,
+        mean: np.ndarray,
+        given: dict[int, np.ndarray] | None = None,
+    ) -> None:
+        self.n = int(n)
+        self.mean = np.asarray(mean, np.float32)
+        self.regions = region_list(self.mean.shape[0])
+        self.given = dict(given or {})
+        # drawn now: replayed block by block when the faces are made
+        self.draws = fm.neutral_draws(rng, n, BLOCK) if self.mean.shape[0] == 68 else None
+
+    def neutral(self) -> np.ndarray:
+        """(n, L, 2) float32: every face's neutral (a fresh array)."""
+        mean32 = self.mean
+        neutral = np.empty((self.n, *mean32.shape), np.float32)
+        if self.draws is not None:
+            draws = self.draws
+            place = fit_similarity(fm.mean_neutral()[None], mean32.astype(np.float64)[None])
+            for k in range(draws.blocks):
+                faces = fm.neutrals_from(draws.block(k))
+                neutral[draws.rows(k)] = apply_similarity(place, faces)
+        else:
+            neutral[:] = mean32
+        if self.given:
+            rows = np.array(sorted(self.given))
+            neutral[rows] = align_to(np.stack([self.given[r] for r in rows]), mean32)
+        return neutral
+
+    def retarget(self, neutral: np.ndarray) -> np.ndarray:
+        """(n, R, 2, 2) float32: the retargeting maps of ``neutral`` (``self.neutral()``)."""
+        out = np.empty((self.n, len(self.regions), 2, 2), np.float32)
+        for a in range(0, self.n, BLOCK):
+            out[a : a + BLOCK] = retarget_maps(neutral[a : a + BLOCK], self.mean, self.regions)
+        return out
 
 
 def sample_bank(rng: np.random.Generator, k: int, mean: np.ndarray) -> IdentityBank:

@@ -8,12 +8,14 @@ the expression so exports can carry it as pose columns.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 
 from sim.data.labels import LABELS
+from sim.face.lazy import MadeOnRead
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,26 +60,32 @@ class LifeTable:
     n : characters.
     config : the scene's settings.
     rng : the world's generator (draws the per-character parameters now).
-    face_height : ndarray, shape (n,)
-        Each character's neutral face height in pixels (head translations scale by it).
+    face_height : ndarray, shape (n,), or a function that returns it
+        Each character's neutral face height in pixels (head translations scale by it);
+        a function is called when ``height`` is first read (the neutrals are made then).
     arousal : ndarray, shape (E,)
         Weight of each emotion in speeding up blinks (fear, surprise, anger: 1).
     """
 
     NAME: ClassVar[str] = "life"
 
+    height = MadeOnRead(lambda t: np.asarray(t._height_of(), np.float32))
+
     def __init__(
         self,
         n: int,
         config: LifeConfig,
         rng: np.random.Generator,
-        face_height: np.ndarray,
+        face_height: np.ndarray | Callable[[], np.ndarray],
         arousal: np.ndarray,
     ) -> None:
         c = config
         self.config = c
         self.arousal = np.asarray(arousal, np.float32)
-        self.height = np.asarray(face_height, np.float32)
+        if callable(face_height):  # made when the head is first read
+            self._height_of = face_height
+        else:
+            self.height = np.asarray(face_height, np.float32)
         # per-character constants, drawn in one fixed order
         self.blink_rate = np.clip(c.blink_rate * np.exp(rng.normal(0, 0.3, n)), 0.5, 60)
         self.blink_len = np.clip(c.blink_duration * rng.uniform(0.8, 1.25, n), 0.1, 0.4)

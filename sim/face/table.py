@@ -9,13 +9,13 @@ database subject or a neutral file.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 
 from sim.errors import SceneError
 from sim.face import identity as fid
+from sim.face.lazy import MadeOnRead
 from sim.face.life import LifeConfig, LifeTable, arousal_weights, settle_head
 from sim.scene.schema import FaceSpec
 
@@ -23,15 +23,17 @@ from sim.scene.schema import FaceSpec
 STYLE = 0.25
 
 
-@dataclass(slots=True)
 class AppearanceTable:
     """Columns of N faces with L landmarks and R retargeted regions.
 
     Attributes
     ----------
     mean : (L, 2) the motion graphs' mean neutral (what clips are synthesised on).
-    neutral : (N, L, 2) each character's own neutral, float32.
-    retarget : (N, R, 2, 2) per-region displacement maps, float32.
+    neutral : (N, L, 2) each character's own neutral, float32; made at its first read
+        from ``identities`` (``sim.face.identity.CrowdIdentities``: the draws are made
+        at the build, the faces when someone reads a landmark).
+    retarget : (N, R, 2, 2) per-region displacement maps times each face's ``style``,
+        float32; made at its first read, as ``neutral``.
     regions : R landmark index arrays (slices where contiguous).
     amplitude : (N,) current expression strength.
     delay : (N,) extra reaction latency of the next action clip, seconds (distance).
@@ -41,13 +43,40 @@ class AppearanceTable:
 
     NAME: ClassVar[str] = "appearance"
 
-    mean: np.ndarray
-    neutral: np.ndarray
-    retarget: np.ndarray
-    regions: tuple
-    amplitude: np.ndarray
-    delay: np.ndarray
-    pose: np.ndarray
+    neutral = MadeOnRead(lambda t: t._identities.neutral())
+    retarget = MadeOnRead(lambda t: t._make_retarget())
+
+    def __init__(
+        self,
+        mean: np.ndarray,
+        regions: tuple,
+        amplitude: np.ndarray,
+        delay: np.ndarray,
+        pose: np.ndarray,
+        neutral: np.ndarray | None = None,
+        retarget: np.ndarray | None = None,
+        identities: fid.CrowdIdentities | None = None,
+        style: np.ndarray | None = None,
+    ) -> None:
+        self.mean, self.regions = mean, regions
+        self.amplitude, self.delay, self.pose = amplitude, delay, pose
+        if neutral is not None:
+            self.neutral = neutral
+        if retarget is not None:
+            self.retarget = retarget
+        self._identities = identities
+        self._style = style  # (N, R) float32, folded into retarget when it is made
+
+    def _make_retarget(self) -> np.ndarray:
+        out = self._identities.retarget(self.neutral)
+        if self._style is not None:
+            out *= self._style[:, :, None, None]
+            self._style = None
+        return out
+
+    def make(self) -> None:
+        """Make the identity columns now (a world that reads its faces every tick)."""
+        _ = self.neutral, self.retarget
 
 
 def compose_table(pose: np.ndarray, looks: AppearanceTable, life: LifeTable) -> np.ndarray:
@@ -124,21 +153,23 @@ def build_face_table(
             given[row] = subjects[spec.subject]
         else:
             given[row] = spec.neutral
-    neutral, retarget = fid.crowd_identities(rng, n, mean, given)  # block by block
+    identities = fid.CrowdIdentities(rng, n, mean, given)  # drawn now, made when read
     # each face has its own expressive style: how much each region moves (one person
     # smiles with the mouth, another with the eyes too)
-    retarget *= rng.uniform(1 - STYLE, 1 + STYLE, (n, len(regions)))[:, :, None, None].astype(
-        np.float32
-    )
-    height = np.ptp(neutral[:, :, 1], axis=1)
-    table = LifeTable(n, life, rng, height, arousal_weights(emotions))
+    style = rng.uniform(1 - STYLE, 1 + STYLE, (n, len(regions))).astype(np.float32)
     looks = AppearanceTable(
         mean=mean,
-        neutral=neutral,
-        retarget=retarget,
         regions=region_slices(n_lm),
         amplitude=np.ones(n, np.float32),
         delay=np.zeros(n, np.float32),
         pose=np.empty((0, n_lm, 2), np.float32),  # composed when first read
+        identities=identities,
+        style=style,
     )
+    table = LifeTable(n, life, rng, lambda: face_heights(looks.neutral), arousal_weights(emotions))
     return looks, table
+
+
+def face_heights(neutral: np.ndarray) -> np.ndarray:
+    """(N,) float32 height in pixels of each neutral face (N, L, 2)."""
+    return np.ptp(neutral[:, :, 1], axis=1).astype(np.float32)
