@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from sim.behaviour.decay import DecayPool
+from sim.face.blend import BlendOffsets
 from sim.face.life import LifeTable
 from sim.face.table import AppearanceTable
 from sim.motion.idle import IdleState
@@ -48,12 +49,17 @@ class ClipKind(IntEnum):
 
 
 def columns(table: Any) -> dict[str, np.ndarray]:
-    """Name -> array of every column of ``table`` (a table class or a slots dataclass)."""
+    """Name -> array of every column of ``table`` (a table class or a slots dataclass);
+    a sparse column (``BlendOffsets``) as the dense array it reads as."""
+    return {k: np.asarray(v) if isinstance(v, BlendOffsets) else v for k, v in _held(table).items()}
+
+
+def _held(table: Any) -> dict[str, np.ndarray | BlendOffsets]:
     if dataclasses.is_dataclass(table):
         items = ((f.name, getattr(table, f.name)) for f in dataclasses.fields(table))
     else:
         items = vars(table).items()
-    return {k: v for k, v in items if isinstance(v, np.ndarray)}
+    return {k: v for k, v in items if isinstance(v, np.ndarray | BlendOffsets)}
 
 
 class PlacementTable:
@@ -103,7 +109,8 @@ class FaceTable:
     face rests on (the neutral source, or where its last clip ended: the next clip's
     start and the idle hops' centre); ``pose`` (N, L, 2) float32 the face now;
     ``offset`` (N, L, 2) float32 pose at a clip's start minus its first frame, faded
-    out over ``BLEND_FRAMES``.
+    out over ``BLEND_FRAMES`` (``sim.face.blend.BlendOffsets``: held only for the faces
+    in their blend; playback ends it, then it reads 0).
     """
 
     def __init__(self, n: int, n_landmarks: int, regions: tuple[str, ...]) -> None:
@@ -117,7 +124,7 @@ class FaceTable:
         self.hold_left = np.zeros(n, np.float32)
         self.anchor = np.zeros((len(regions), n), np.int64)
         self.pose = np.zeros((n, n_landmarks, 2), np.float32)
-        self.offset = np.zeros((n, n_landmarks, 2), np.float32)
+        self.offset = BlendOffsets(n, n_landmarks)
 
 
 class RequestTable:
@@ -162,5 +169,5 @@ class Tables:
         }
 
     def nbytes(self) -> int:
-        """Bytes held by every column."""
-        return sum(a.nbytes for t in self.by_name().values() for a in columns(t).values())
+        """Bytes held by every column (a sparse column's own, not its dense size)."""
+        return sum(a.nbytes for t in self.by_name().values() for a in _held(t).values())

@@ -37,6 +37,10 @@ SHARED: dict[str, tuple[frozenset[str], str]] = {
         frozenset({"stimulus", "playback"}),
         "a reaction starts a then: chain, playback plays its next action when a clip ends",
     ),
+    "face.offset": (
+        frozenset({"synthesis", "playback"}),
+        "synthesis sets a clip's blend offset, playback drops it when the blend is over",
+    ),
     "appearance.delay": (
         frozenset({"stimulus", "synthesis"}),
         "a reaction sets its distance latency, synthesis spends it when the clip starts",

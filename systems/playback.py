@@ -10,6 +10,7 @@ from sim.face.play import PlayingPoses, advance_cursors
 from sim.frames import FrameStore
 from sim.scene.schema import FaceSettings
 from sim.tables import (
+    BLEND_FRAMES,
     NO_ACTION,
     ClipKind,
     FaceState,
@@ -26,7 +27,8 @@ class PlaybackSystem(esper.Processor):
     and when its clip ends, not every tick: a tick touches a few numbers per face.
 
     A clip's first ``BLEND_FRAMES`` fade from the pose the face had when it started
-    (an idle hop away from the clip's start node) into the clip.
+    (an idle hop away from the clip's start node) into the clip; playback drops the
+    offset when the blend is over (``sim.face.blend.BlendOffsets``).
 
     A finished action or hint clip holds its peak for ``face.hold`` (half for hints;
     idle motion keeps it alive), plays the next action of its ``then:`` chain if any,
@@ -40,7 +42,7 @@ class PlaybackSystem(esper.Processor):
         | {"face.hold_left", "face.chain_next", "life.rate"}
     )
     WRITES = frozenset(
-        {"face.cursor", "face.pose", "face.state", "face.action", "face.anchor"}
+        {"face.cursor", "face.pose", "face.state", "face.action", "face.anchor", "face.offset"}
         | {"face.hold_left", "face.chain_next"}
     )
 
@@ -75,6 +77,8 @@ class PlaybackSystem(esper.Processor):
             if done.any():
                 self.poses.write(playing[done])  # the last frame stays when the clip ends
                 self.finish(playing[done], cid[done])
+                f.offset.release(playing[done])
+            f.offset.end(f.cursor, BLEND_FRAMES)  # blends over: their offsets are not read
         if len(holding):
             f.hold_left[holding] -= dt
             expired = holding[f.hold_left[holding] <= 0]

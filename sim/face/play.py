@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sim.face.blend import BlendOffsets
 from sim.frames import FrameStore
 from sim.motion.idle import IdleMotion, IdleState
 from sim.motion.playback import BLEND_FRAMES
@@ -66,7 +67,7 @@ def write_poses(
     clip_lengths: np.ndarray,
     clip_id: np.ndarray,
     cursor: np.ndarray,
-    offset: np.ndarray,
+    offset: np.ndarray | BlendOffsets,
     rows: np.ndarray,
     rate: np.ndarray | None,
     pose: np.ndarray,
@@ -114,7 +115,10 @@ def write_poses(
         sel = np.flatnonzero(fresh[i:j])
         if sel.size:
             o = d[: sel.size]
-            np.take(offset, rows[i:j][sel], axis=0, out=o)
+            if isinstance(offset, BlendOffsets):
+                offset.take(rows[i:j][sel], out=o)
+            else:
+                np.take(offset, rows[i:j][sel], axis=0, out=o)
             o *= w[i:j][sel][:, None, None]
             p[sel] += o
         pose[rows[i:j]] = p

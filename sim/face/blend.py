@@ -1,0 +1,125 @@
+"""``FaceTable.offset``: clip-start blend offsets, kept only while a face blends.
+
+A clip's first ``BLEND_FRAMES`` fade from the pose the face had when it started
+(``play_clips``); afterwards the offset is never read again. A dense (N, L, 2) column
+held 544 bytes per face for the few faces in their blend; this holds one int32 slot
+per face and a pool row per face in its blend.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+#: Pool rows a fresh pool holds (it doubles when full).
+START_SLOTS = 64
+
+
+class BlendOffsets:
+    """Reads as the (N, L, 2) float32 column it replaces: ``offsets[rows]`` and
+    ``offsets[rows] = values`` index faces; ``np.asarray(offsets)`` is the dense
+    column. A face whose blend is over (``end``, ``release``) reads 0.
+
+    Attributes
+    ----------
+    slot : (N,) int32 pool row of each face (0: none; pool row 0 stays 0).
+    pool : (M, L, 2) float32 offsets of the faces in their blend.
+    owner : (M,) int64 face of each pool row (-1: free).
+    """
+
+    def __init__(self, n: int, n_landmarks: int) -> None:
+        self.shape = (int(n), int(n_landmarks), 2)
+        self.dtype = np.dtype(np.float32)
+        self.slot = np.zeros(n, np.int32)
+        self.pool = np.zeros((START_SLOTS, n_landmarks, 2), np.float32)
+        self.owner = np.full(START_SLOTS, -1, np.int64)
+        self._free = np.arange(START_SLOTS - 1, 0, -1, dtype=np.int32)  # a stack; 0 is kept
+        self._n_free = START_SLOTS - 1
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    @property
+    def ndim(self) -> int:
+        return 3
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held (not the dense column's)."""
+        return self.slot.nbytes + self.pool.nbytes + self.owner.nbytes + self._free.nbytes
+
+    def __getitem__(self, rows: Any) -> np.ndarray:
+        return self.pool[self.slot[rows]]
+
+    def __setitem__(self, rows: Any, values: Any) -> None:
+        """Set the offsets of faces ``rows`` (distinct), giving pool rows to new ones."""
+        rows = self._rows(rows)
+        slots = self.slot[rows]
+        new = np.flatnonzero(slots == 0)
+        if new.size:
+            if new.size > 1 and np.unique(rows[new]).size != new.size:
+                raise ValueError("BlendOffsets: the rows set at once must be distinct")
+            got = self._take(new.size)
+            slots[new] = got
+            self.slot[rows[new]] = got
+            self.owner[got] = rows[new]
+        self.pool[slots] = np.broadcast_to(values, (rows.size, *self.shape[1:]))
+
+    def take(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """``out`` (k, L, 2) = the offsets of faces ``rows`` (k,)."""
+        return np.take(self.pool, self.slot[rows], axis=0, out=out)
+
+    def end(self, cursor: np.ndarray, blend_frames: float) -> None:
+        """Release the faces whose cursor (N,) reached ``blend_frames`` (blend over)."""
+        used = np.flatnonzero(self.owner >= 0)
+        if used.size:
+            rows = self.owner[used]
+            self.release(rows[cursor[rows] >= blend_frames])
+
+    def release(self, rows: np.ndarray) -> None:
+        """Drop the offsets of faces ``rows`` (they read 0 from now on)."""
+        slots = np.unique(self.slot[self._rows(rows)])
+        slots = slots[slots != 0]
+        if not slots.size:
+            return
+        self.slot[self.owner[slots]] = 0
+        self.owner[slots] = -1
+        self.pool[slots] = 0.0
+        self._push(slots)
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        dense = self.pool[self.slot]
+        return dense if dtype is None else dense.astype(dtype, copy=False)
+
+    def copy(self) -> np.ndarray:
+        """The dense (N, L, 2) column."""
+        return np.asarray(self)
+
+    def astype(self, dtype: Any, copy: bool = True) -> np.ndarray:
+        return np.asarray(self).astype(dtype, copy=False)
+
+    def _rows(self, rows: Any) -> np.ndarray:
+        """Face indices (k,) int64 of an index (int, slice, int or bool array)."""
+        if isinstance(rows, slice):
+            return np.arange(*rows.indices(self.shape[0]))
+        rows = np.asarray(rows)
+        return np.flatnonzero(rows) if rows.dtype == bool else rows.reshape(-1).astype(np.int64)
+
+    def _take(self, k: int) -> np.ndarray:
+        while self._n_free < k:
+            self._grow()
+        self._n_free -= k
+        return self._free[self._n_free : self._n_free + k][::-1].copy()
+
+    def _push(self, slots: np.ndarray) -> None:
+        while self._n_free + slots.size > self._free.size:
+            self._free = np.concatenate([self._free, np.zeros_like(self._free)])
+        self._free[self._n_free : self._n_free + slots.size] = np.sort(slots)[::-1]
+        self._n_free += slots.size
+
+    def _grow(self) -> None:
+        m = len(self.pool)
+        self.pool = np.concatenate([self.pool, np.zeros_like(self.pool)])
+        self.owner = np.concatenate([self.owner, np.full(m, -1, np.int64)])
+        self._push(np.arange(m, 2 * m, dtype=np.int32))
