@@ -11,7 +11,7 @@ from sim.tick import TickQueues
 
 _IDLE = ("prev", "cur", "t", "interval", "reach", "written", "dirty")
 _IDLE += ("last_rows", "last_w")  # what the last write wrote (a bake records it)
-_IDLE += ("pose_prev", "pose_cur", "pose_w", "stale")  # writes not yet blended
+_IDLE += ("pose_prev", "pose_cur", "pose_w", "stale", "marked")  # writes not yet blended
 
 
 class IdleSystem(esper.Processor):

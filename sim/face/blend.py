@@ -25,7 +25,7 @@ class BlendOffsets:
     ----------
     slot : (N,) int32 pool row of each face (0: none; pool row 0 stays 0).
     pool : (M, L, 2) float32 offsets of the faces in their blend.
-    owner : (M,) int64 face of each pool row (-1: free).
+    owner : (M,) int64 face of each pool row (-1: free; a freed row keeps its values).
     """
 
     def __init__(self, n: int, n_landmarks: int) -> None:
@@ -79,13 +79,16 @@ class BlendOffsets:
 
     def release(self, rows: np.ndarray) -> None:
         """Drop the offsets of faces ``rows`` (they read 0 from now on)."""
-        slots = np.unique(self.slot[self._rows(rows)])
+        slots = self.slot[self._rows(rows)]
         slots = slots[slots != 0]
         if not slots.size:
             return
+        if slots.size > 1:  # a face named twice frees its row once
+            freed = np.zeros(len(self.pool), bool)
+            freed[slots] = True
+            slots = np.flatnonzero(freed).astype(np.int32)
         self.slot[self.owner[slots]] = 0
-        self.owner[slots] = -1
-        self.pool[slots] = 0.0
+        self.owner[slots] = -1  # the pool row keeps its values until it is reused
         self._push(slots)
 
     def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
@@ -115,7 +118,7 @@ class BlendOffsets:
     def _push(self, slots: np.ndarray) -> None:
         while self._n_free + slots.size > self._free.size:
             self._free = np.concatenate([self._free, np.zeros_like(self._free)])
-        self._free[self._n_free : self._n_free + slots.size] = np.sort(slots)[::-1]
+        self._free[self._n_free : self._n_free + slots.size] = slots[::-1]
         self._n_free += slots.size
 
     def _grow(self) -> None:

@@ -69,6 +69,9 @@ class IdleState:
         The blend weight of the last write.
     stale : ndarray, shape (n,), bool
         Written (``mark_poses``) but not yet blended into the output (``flush``).
+    marked : ndarray, shape (n,), bool
+        ``pose_prev``/``pose_cur`` hold the current hop (a write copies the nodes only
+        of faces whose hop started since their last write).
     last_dt : float
         The ``dt`` of the last ``advance`` (faces that moved during it are written).
     last_rows, last_w : ndarray, shape (k,)
@@ -86,6 +89,7 @@ class IdleState:
     pose_cur: np.ndarray
     pose_w: np.ndarray
     stale: np.ndarray
+    marked: np.ndarray
     last_dt: float = 0.0
     last_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     last_w: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
@@ -181,6 +185,7 @@ class IdleMotion:
             pose_cur=cur.astype(np.int32),
             pose_w=np.zeros(n, dtype=np.float32),
             stale=np.zeros(n, dtype=bool),
+            marked=np.ones(n, dtype=bool),
         )
         state.t = np.maximum(state.t, self.move_s)  # everyone starts at rest on its anchor
         # no _rebase: prev == cur, so every hop's reach is 0, as reach and written start
@@ -220,7 +225,7 @@ class IdleMotion:
         ``anchor`` (R, n) int64 is the node each face hops around (``node_array``).
         """
         mask = np.asarray(mask, dtype=bool)
-        state.t += dt * mask
+        np.add(state.t, dt, out=state.t, where=mask)  # t + dt * mask, without its temporary
         state.last_dt = float(dt)
         rows = np.flatnonzero((state.t >= state.interval) & mask)
         if rows.size == 0:
@@ -273,8 +278,11 @@ class IdleMotion:
             keep |= state.dirty[rows]
             rows, w = rows[keep], w[keep]
         if rows.size:
-            state.pose_prev[:, rows] = state.prev[:, rows]
-            state.pose_cur[:, rows] = state.cur[:, rows]
+            hop = rows[~state.marked[rows]]  # a new hop since the face's last write
+            if hop.size:
+                state.pose_prev[:, hop] = state.prev[:, hop]
+                state.pose_cur[:, hop] = state.cur[:, hop]
+                state.marked[hop] = True
             state.pose_w[rows] = w
             state.stale[rows] = True
             state.written[rows] = w
@@ -342,6 +350,7 @@ class IdleMotion:
             np.maximum(reach, np.abs(b).max(axis=1, initial=0.0), out=reach)
         state.reach[rows] = reach
         state.written[rows] = 0.0  # the hop starts where the last one was written to end
+        state.marked[rows] = False  # pose_prev/pose_cur still hold the last write's hop
 
     def _draw_intervals(self, rng: np.random.Generator, shape) -> np.ndarray:
         return np.maximum(rng.uniform(0.5, 1.5, shape) * self.hop_interval_s, self.move_s)
