@@ -40,6 +40,8 @@ MAX_OFFSET_PX = 1.5
 PRECISION_PX = 0.1
 #: Rows ``write_poses`` blends per chunk (its buffers stay in cache).
 _CHUNK = 1024
+#: Regions with at most this many nodes keep a pair table of hop reaches (4 MB).
+_REACH_TABLE_NODES = 1024
 
 
 @dataclass(slots=True)
@@ -161,6 +163,12 @@ class IdleMotion:
             self._cand.append(_candidates(Neighbours(g), disp, max_offset_px))
             self.names.append(name)
             self.n_nodes.append(len(disp))
+        # per region, the reach of each node pair a hop has taken (-1: not yet), where
+        # a dense pair table is small
+        self._reach = [
+            np.full((k, k), -1.0, np.float32) if k <= _REACH_TABLE_NODES else None
+            for k in self.n_nodes
+        ]
         covered = np.zeros(self._neutral.size, bool)
         for cols in self._cols:
             covered[cols] = True
@@ -345,9 +353,16 @@ class IdleMotion:
         """Start the current hop of ``rows``: its reach (largest coordinate change)."""
         reach = np.zeros(rows.size, np.float32)
         for r, poses in enumerate(self._poses):
-            a, b = poses.take(state.prev[r, rows], axis=0), poses.take(state.cur[r, rows], axis=0)
-            b -= a  # as IdleTables.hop computes the change
-            np.maximum(reach, np.abs(b).max(axis=1, initial=0.0), out=reach)
+            prev, cur = state.prev[r, rows], state.cur[r, rows]
+            known = self._reach[r]
+            if known is None:
+                np.maximum(reach, _hop_reach(poses, prev, cur), out=reach)
+                continue
+            got = known[prev, cur]
+            miss = np.flatnonzero(got < 0)
+            if miss.size:  # a pair's reach is its own: computed once, the same bits
+                got[miss] = known[prev[miss], cur[miss]] = _hop_reach(poses, prev[miss], cur[miss])
+            np.maximum(reach, got, out=reach)
         state.reach[rows] = reach
         state.written[rows] = 0.0  # the hop starts where the last one was written to end
         state.marked[rows] = False  # pose_prev/pose_cur still hold the last write's hop
@@ -424,6 +439,14 @@ class IdleTables:
             a = poses.take(prev[r], axis=0)
             base[:, cols] = a
             delta[:, cols] = poses.take(cur[r], axis=0) - a
+
+
+def _hop_reach(poses: np.ndarray, prev: np.ndarray, cur: np.ndarray) -> np.ndarray:
+    """(k,) float32 largest coordinate change of hops ``prev`` -> ``cur`` (k,) nodes of
+    a region whose node poses are ``poses`` (N_r, 2 Lr)."""
+    a, b = poses.take(prev, axis=0), poses.take(cur, axis=0)
+    b -= a  # as IdleTables.hop computes the change
+    return np.abs(b).max(axis=1, initial=0.0)
 
 
 def column_index(cols: np.ndarray) -> slice | np.ndarray:
