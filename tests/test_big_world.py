@@ -106,3 +106,25 @@ def test_a_crowd_built_and_not_read_holds_under_1500_bytes_a_face(builtin_graphs
         poses = w.poses  # a reader makes what it reads
         assert poses.shape == (w.tables.n, 68, 2) and np.isfinite(poses).all()
         assert "neutral" in vars(w.tables.appearance)
+
+
+def test_hop_reaches_kept_per_pair_are_the_computed_ones(builtin_graphs):
+    from sim.motion import idle as im
+
+    motion = im.IdleMotion(builtin_graphs, hop_interval_s=1.0, hold_s=0.3, fps=30.0)
+    rng = np.random.default_rng(3)
+    nodes = {r: np.zeros(2000, np.int64) for r in motion.names}
+    state = motion.start(nodes, rng)
+    for r, k in enumerate(motion.n_nodes):
+        state.prev[r] = rng.integers(0, k, 2000)
+        state.cur[r] = rng.integers(0, k, 2000)
+    rows = np.arange(0, 2000, 3)
+    want = np.zeros(rows.size, np.float32)
+    for r, poses in enumerate(motion._poses):
+        reach = im._hop_reach(poses, state.prev[r, rows], state.cur[r, rows])
+        np.maximum(want, reach, out=want)
+    for _ in range(2):  # computed, then read from the pair tables
+        motion._rebase(state, rows)
+        assert np.array_equal(state.reach[rows], want)
+        assert not state.marked[rows].any() and state.marked[1::3].all()
+    assert any(t is not None and (t >= 0).any() for t in motion._reach)
