@@ -23,6 +23,7 @@ from sim.face.play import PlayingPoses
 from sim.face.table import build_face_table
 from sim.frames import FrameStore
 from sim.layout import Layout, layout_rows
+from sim.motion.idle import IdleMotion
 from sim.recorder import Tracks
 from sim.rows import ByRow, PerBlock, Sparse
 from sim.scene.schema import Scene
@@ -121,8 +122,6 @@ def _build_world(
     _configure_decay(scene, layout, tables.decay)
     if scene.idle.enabled:
         if idle is None:
-            from sim.motion.idle import IdleMotion
-
             idle = IdleMotion(
                 graphs, hop_interval_s=scene.idle.hop_interval, hold_s=scene.idle.hold, fps=CLIP_FPS
             )
@@ -201,7 +200,6 @@ def _tables(scene: Scene, layout: Layout, clips: ClipSource) -> Tables:
     face = FaceTable(n, int(clips.n_landmarks), regions)
     for j, node in enumerate(clips.source_nodes().values()):
         face.anchor[j] = node
-    face.pose[:] = np.asarray(clips.neutral, np.float32)
     return Tables(
         placement=placement,
         mood=mood,
@@ -335,7 +333,15 @@ def _systems(
     mindmaps = [scene.mindmaps[m] for m in layout.mindmaps]
     rate = None if t.life is None or not scene.life.timing else t.life.rate
     # writes the poses the tick leaves unwritten (playing faces, idle writes)
-    poses = PlayingPoses(t.face, store, rate, None if idle is None else (idle, t.idle))
+    # face.pose rows get the neutral when first read or written (PlayingPoses.rest),
+    # unless an idle motion that writes face.pose itself (a stand-in) runs
+    neutral = np.asarray(clips.neutral, np.float32)
+    deferred = idle is None or isinstance(idle, IdleMotion)
+    if not deferred:
+        t.face.pose[:] = neutral
+    poses = PlayingPoses(
+        t.face, store, rate, None if idle is None else (idle, t.idle), neutral if deferred else None
+    )
     procs = {
         "events": EventSystem(scene.events, targets, sources, clock, queues),
         "perception": PerceptionSystem(
@@ -360,7 +366,15 @@ def _systems(
         ),
         "decay": DecaySystem(t.placement, t.mood, t.decay, t.face, clock, queues, actions),
         "synthesis": SynthesisSystem(
-            t.face, t.requests, store, clips, queues, rng, scene.face, t.appearance, t.life,
+            t.face,
+            t.requests,
+            store,
+            clips,
+            queues,
+            rng,
+            scene.face,
+            t.appearance,
+            t.life,
             poses,
         ),
         "playback": PlaybackSystem(

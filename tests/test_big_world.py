@@ -103,9 +103,14 @@ def test_a_crowd_built_and_not_read_holds_under_1500_bytes_a_face(builtin_graphs
             w.step()
         per = w.nbytes() / w.tables.n
         assert per < 1500, per
+        # pose rows nobody read or wrote are still the zero pages of the build
+        play = w.systems["playback"].poses
+        untouched = np.flatnonzero(play.unposed)
+        assert len(untouched) > 0.5 * w.tables.n
+        assert not w.tables.face.pose[untouched].any()
         poses = w.poses  # a reader makes what it reads
         assert poses.shape == (w.tables.n, 68, 2) and np.isfinite(poses).all()
-        assert "neutral" in vars(w.tables.appearance)
+        assert "neutral" in vars(w.tables.appearance) and not play.unposed.any()
 
 
 def test_hop_reaches_kept_per_pair_are_the_computed_ones(builtin_graphs):

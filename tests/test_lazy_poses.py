@@ -40,6 +40,7 @@ class _EagerLife(LifeTable):
 
 
 def _eager(world) -> None:
+    world.systems["playback"].poses.settle()  # the base filled every pose at the build
     idle = world.systems["idle"]
     eager = _EagerIdle(idle.face, idle.idle, idle.motion, idle.queues, idle.rng)
     esper.switch_world(world._ctx)

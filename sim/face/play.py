@@ -132,6 +132,11 @@ class PlayingPoses:
     blend (``IdleState.stale``). Between reads their rows of ``FaceTable.pose`` are
     stale; every other row is exact. ``sync`` makes every row exact; ``settle(rows)``
     makes the rows of idle faces exact (what a clip's start blends from).
+
+    With ``rest`` (L, 2), the pose every face starts in, a row is given it when it is
+    first read or written, not at the build: ``FaceTable.pose`` is zeros (pages the
+    system has not handed out) until then, so a million-face world that reads a few
+    faces touches only theirs (the 544 MB fill was most of a big build).
     """
 
     def __init__(
@@ -140,25 +145,42 @@ class PlayingPoses:
         store: FrameStore,
         rate: np.ndarray | None,
         idle: tuple[IdleMotion, IdleState] | None = None,
+        rest: np.ndarray | None = None,
     ) -> None:
         self.face, self.store, self.rate = face, store, rate
         self.scratch = PlayScratch()
+        self.rest = None if rest is None else np.asarray(rest, np.float32)
+        # rows of face.pose not yet given ``rest`` (none without it)
+        self.unposed = np.ones(len(face.state) if rest is not None else 0, bool)
+        self._left = len(self.unposed)
         # only IdleMotion defers its writes (another idle motion writes them itself)
         self.idle = idle if idle is not None and isinstance(idle[0], IdleMotion) else None
 
     def write(self, rows: np.ndarray) -> None:
         """Write the poses of playing faces ``rows`` (k,)."""
         f, st = self.face, self.store
+        if self._left:  # a write gives the rows their whole pose
+            self._posed(rows[self.unposed[rows]])
         write_poses(
             st.frames, st.offsets, st.lengths, f.clip_id, f.cursor, f.offset, rows,
             self.rate, f.pose, self.scratch,
         )  # fmt: skip
 
     def settle(self, rows: np.ndarray | None = None) -> None:
-        """Blend the idle writes not yet blended, of faces ``rows`` (k,) or all."""
+        """Blend the idle writes not yet blended, of faces ``rows`` (k,) or all; rows
+        never written yet get ``rest`` first."""
+        if self._left:
+            new = np.flatnonzero(self.unposed) if rows is None else rows[self.unposed[rows]]
+            if new.size:
+                self.face.pose[new] = self.rest
+                self._posed(new)
         if self.idle is not None:
             motion, state = self.idle
             motion.flush(state, self.face.pose, rows)
+
+    def _posed(self, rows: np.ndarray) -> None:
+        self.unposed[rows] = False
+        self._left -= rows.size
 
     def sync(self) -> None:
         """Write the poses of every idle face not yet written and every playing face."""
