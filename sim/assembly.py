@@ -126,7 +126,8 @@ def _build_world(
                 graphs, hop_interval_s=scene.idle.hop_interval, hold_s=scene.idle.hold, fps=CLIP_FPS
             )
         f = tables.face
-        tables.idle = idle.start({r: f.anchor[j].copy() for j, r in enumerate(f.regions)}, rng)
+        # start copies the anchors into its own (R, n) arrays
+        tables.idle = idle.start({r: f.anchor[j] for j, r in enumerate(f.regions)}, rng)
     else:
         idle = None
     neutral = getattr(clips, "neutral", None)

@@ -182,7 +182,7 @@ class IdleMotion:
         n = cur.shape[1]
         interval = self._draw_intervals(rng, n)
         state = IdleState(
-            prev=cur.copy(),
+            prev=cur,  # node_array made it: not the caller's
             cur=cur.copy(),
             t=rng.random(n) * interval,
             interval=interval,
