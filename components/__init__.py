@@ -148,6 +148,7 @@ class FaceTrack:
 
     @property
     def pose(self) -> np.ndarray:
-        """(L, 2) float32 view of ``FaceTable.pose[row]`` (a playing face's row is
-        written when the poses are read: ``World.poses``, the recorder)."""
+        """(L, 2) float32 view of ``FaceTable.pose[row]`` (a playing face's row, and a
+        row nobody has read yet, is written when the poses are read: ``World.poses``,
+        the recorder)."""
         return self.table.pose[self.row]
