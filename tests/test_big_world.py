@@ -133,3 +133,22 @@ def test_hop_reaches_kept_per_pair_are_the_computed_ones(builtin_graphs):
         assert np.array_equal(state.reach[rows], want)
         assert not state.marked[rows].any() and state.marked[1::3].all()
     assert any(t is not None and (t >= 0).any() for t in motion._reach)
+
+
+@pytest.mark.parametrize("n", [1, 70_001])
+def test_life_draws_block_by_block_give_the_one_shot_bits(n):
+    from sim.face import life
+
+    bound = np.array([np.deg2rad(1.4), 0.008, 0.008, 0.006]) * 0.7
+    one, blocks = np.random.default_rng(7), np.random.default_rng(7)
+    want = [
+        (one.uniform(0.3, 1.0, (n, 4, 2)) * bound[None, :, None] / 2).astype(np.float32),
+        one.uniform(0, 2 * np.pi, (n, 4, 2)).astype(np.float32),
+    ]
+    got = [
+        life.uniform32(blocks, 0.3, 1.0, n, bound[:, None] / 2),
+        life.uniform32(blocks, 0, 2 * np.pi, n),
+    ]
+    for w, g in zip(want, got, strict=True):
+        assert np.array_equal(w.view(np.int32), g.view(np.int32))
+    assert one.random() == blocks.random()  # the stream goes on where it did

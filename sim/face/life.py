@@ -90,11 +90,9 @@ class LifeTable:
         self.blink_rate = np.clip(c.blink_rate * np.exp(rng.normal(0, 0.3, n)), 0.5, 60)
         self.blink_len = np.clip(c.blink_duration * rng.uniform(0.8, 1.25, n), 0.1, 0.4)
         bound = np.array([np.deg2rad(1.4), 0.008, 0.008, 0.006]) * c.head_amplitude
-        self.head_amp = (rng.uniform(0.3, 1.0, (n, 4, 2)) * bound[None, :, None] / 2).astype(
-            np.float32
-        )
-        self.head_freq = rng.uniform(0.04, 0.25, (n, 4, 2)).astype(np.float32)  # Hz
-        self.head_phase = rng.uniform(0, 2 * np.pi, (n, 4, 2)).astype(np.float32)
+        self.head_amp = uniform32(rng, 0.3, 1.0, n, bound[:, None] / 2)
+        self.head_freq = uniform32(rng, 0.04, 0.25, n)  # Hz
+        self.head_phase = uniform32(rng, 0, 2 * np.pi, n)
         self.gain = rng.uniform(0.78, 1.22, n).astype(np.float32)  # expressiveness
         self.latency = (c.latency * np.exp(rng.normal(0, 0.5, n))).astype(np.float32)
         self.rate = (1.0 + c.warp * rng.uniform(-1, 1, n)).astype(np.float32)  # time warp
@@ -178,6 +176,33 @@ class LifeTable:
             mean = 60.0 / (self.blink_rate[done] * speed)
             gap = rng.gamma(3.0, mean / 3.0)
             self.blink_start[done] += self.blink_len[done] + np.maximum(gap, 0.25)
+
+
+#: Faces per block of ``uniform32``'s float64 draws (4 MB: no 64 MB temporaries).
+_DRAW_BLOCK = 65536
+
+
+def uniform32(
+    rng: np.random.Generator, low: float, high: float, n: int, factor: np.ndarray | None = None
+) -> np.ndarray:
+    """``(rng.uniform(low, high, (n, 4, 2)) * factor).astype(float32)``, block by block.
+
+    The same bits and the same draws (``uniform`` is ``low + (high - low) * random()``
+    per value, in order), through one reused float64 block instead of (n, 4, 2)
+    temporaries; ``factor`` (4, 2) float64 or None.
+    """
+    out = np.empty((n, 4, 2), np.float32)
+    buf = np.empty((min(n, _DRAW_BLOCK), 4, 2))
+    span = high - low
+    for a in range(0, n, _DRAW_BLOCK):
+        b = buf[: min(_DRAW_BLOCK, n - a)]
+        rng.random(out=b)
+        b *= span
+        b += low
+        if factor is not None:
+            b *= factor
+        out[a : a + len(b)] = b
+    return out
 
 
 def settle_head(life: LifeTable) -> None:
