@@ -58,13 +58,11 @@ class ComposeSystem(esper.Processor):
             target -= a.amplitude
             target *= np.float32(1 - np.exp(-dt / AMPLITUDE_TAU))
             a.amplitude += target
-        labels = self.actions.labels
-        hidden = (f.action == NO_ACTION) | (f.state == FaceState.IDLE)
-        if len(labels):
-            label = labels[np.maximum(f.action, 0)]
-            label[hidden] = -1
-        else:
-            label = np.full(n, -1)
+        # the expression shown: -1 for no action (code NO_ACTION, row 0) and idle faces
+        # (the table is read each tick: a live mind-map edit replaces its codes)
+        label_of = np.concatenate([[-1], self.actions.labels]).astype(np.int16)
+        label = label_of[f.action - NO_ACTION]
+        label[f.state == FaceState.IDLE] = -1
         life.step(self.clock.time, dt, self.rng, mood, label, a.amplitude)
         # the landmarks themselves are composed where they are read (World.poses,
         # the recorder): sim.face.table.compose_table

@@ -147,8 +147,8 @@ class LifeTable:
             # (column by column where a per-face factor scales (n, 4) rows: numpy's
             # broadcast loops over rows of 4 are many times slower)
             target = buf.target  # (n, 4)
-            none = len(_HEAD_TABLE)  # the zero row: no expression shown
-            np.take(_HEAD_OR_ZERO, np.where(label >= 0, label, none), axis=0, out=target)
+            # label -1 (no expression shown) takes the last row: the zero row
+            np.take(_HEAD_OR_ZERO, label, axis=0, out=target)
             scale = np.multiply(strength, c.head_amplitude, out=buf.scale)
             for j in range(4):
                 target[:, j] *= scale
