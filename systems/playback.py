@@ -28,7 +28,8 @@ class PlaybackSystem(esper.Processor):
 
     A clip's first ``BLEND_FRAMES`` fade from the pose the face had when it started
     (an idle hop away from the clip's start node) into the clip; playback drops the
-    offset when the blend is over (``sim.face.blend.BlendOffsets``).
+    offset when the clip ends, and those whose blend is over when the pool that holds
+    them runs short (``sim.face.blend.BlendOffsets``).
 
     A finished action or hint clip holds its peak for ``face.hold`` (half for hints;
     idle motion keeps it alive), plays the next action of its ``then:`` chain if any,
@@ -78,7 +79,8 @@ class PlaybackSystem(esper.Processor):
                 self.poses.write(playing[done])  # the last frame stays when the clip ends
                 self.finish(playing[done], cid[done])
                 f.offset.release(playing[done])
-            f.offset.end(f.cursor, BLEND_FRAMES)  # blends over: their offsets are not read
+            if f.offset.crowded():  # blends over: their offsets are never read again
+                f.offset.end(f.cursor, BLEND_FRAMES)
         if len(holding):
             f.hold_left[holding] -= dt
             expired = holding[f.hold_left[holding] <= 0]

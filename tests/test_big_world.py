@@ -62,8 +62,11 @@ def test_a_playing_crowd_holds_offsets_only_for_faces_in_their_blend(builtin_gra
         for _ in range(w.ticks_for(6.0)):
             w.step()
             held = np.flatnonzero(f.offset.slot)
-            # every face holding an offset plays its clip's first BLEND_FRAMES
-            assert (f.state[held] == FaceState.PLAYING).all()
+            assert (f.state[held] == FaceState.PLAYING).all()  # an ended clip lets go
+            assert len(f.offset.pool) <= max(4 * len(held), START_SLOTS)  # reclaimed
+            f.offset.end(f.cursor, BLEND_FRAMES)
+            held = np.flatnonzero(f.offset.slot)
+            # then every face holding an offset plays its clip's first BLEND_FRAMES
             assert (f.cursor[held] < BLEND_FRAMES).all()
         assert f.offset.nbytes < 0.2 * w.tables.n * f.pose[0].nbytes + 64 * 1024
 

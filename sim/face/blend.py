@@ -70,6 +70,11 @@ class BlendOffsets:
         """``out`` (k, L, 2) = the offsets of faces ``rows`` (k,)."""
         return np.take(self.pool, self.slot[rows], axis=0, out=out)
 
+    def crowded(self) -> bool:
+        """Whether under a quarter of the pool is free (time to ``end`` blends: a blend
+        that is over is never read, so it can wait until its row is wanted)."""
+        return 4 * self._n_free < len(self.pool)
+
     def end(self, cursor: np.ndarray, blend_frames: float) -> None:
         """Release the faces whose cursor (N,) reached ``blend_frames`` (blend over)."""
         used = np.flatnonzero(self.owner >= 0)
