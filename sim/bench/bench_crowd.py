@@ -20,7 +20,9 @@ that world (target 5 s; ``detail`` has the resident memory it added per characte
 ``bytes_per_character``: memory the world allocates per character (tracemalloc,
 the difference between a 12,000- and a 2,000-character world, both built after a
 warm-up build, so fixed costs such as the graphs and one-time caches cancel);
-``detail`` has the columnar tables' share.
+``detail`` has the columnar tables' share (target 1,500 B). Identities and pose rows
+nobody reads are not made (``appearance.neutral`` at the first read, blend offsets only
+while a face blends): the record is what a world that is only ticked holds.
 
 ``build_world_s_10k`` / ``build_world_s_100k``: the build alone at 10k and 100k
 (median of 3 after a warm-up build; ``detail`` has the time per character).
@@ -43,6 +45,7 @@ WARMUP_S = 3.0
 TARGET_10K_MS = 1000.0 / 60.0  # also the 100k target (issue 15)
 TARGET_1M_MS = 200.0
 TARGET_BUILD_1M_S = 5.0
+TARGET_BYTES = 1500.0  # per character (issue 15)
 WARMUP_1M_S = 1.0  # a million faces warm up faster than they time out a 3 s warm-up
 
 
@@ -165,7 +168,7 @@ def _bytes(quick: bool) -> list[Record]:
     big, pools_big = _allocated(12_000, graphs)
     per = (big - small) / 10_000
     detail = {"pools_bytes_per_character": round((pools_big - pools_small) / 10_000, 1)}
-    return [Record("bytes_per_character", per, "B", None, "lower", detail)]
+    return [Record("bytes_per_character", per, "B", TARGET_BYTES, "lower", detail)]
 
 
 def _builds(quick: bool) -> list[Record]:
