@@ -36,7 +36,7 @@ from sim.errors import SynthesisError
 from sim.motion.clip import Clip
 from sim.motion.paths import RegionPaths
 from sim.motion.smoothing import pin_ends, savgol, smooth
-from sim.motion.timing import RegionTiming, peak_frames, resample
+from sim.motion.timing import PEAK_TOL, PEAK_TOL_PX, STILL_PX, RegionTiming, resample
 from sim.motion.variation import Neighbours, draw_z
 
 NEUTRAL_TO_PEAK = "neutral-to-peak"
@@ -66,6 +66,8 @@ SPEED_SHARE = 0.9
 CACHE_SIZE = 1024
 #: Smoothed region walks kept (``Synthesizer._smooth_regions``; ~1-5 kB each).
 SMOOTHED_SIZE = 4096
+#: Timed region walks kept (``Synthesizer._walk``; ~1-5 kB each, like the smoothed ones).
+WALKS_SIZE = 4096
 #: A start whose every region is within this (mean landmark px) of the neutral source,
 #: as idle hops leave a face, counts as neutral: its clip is neutral-to-peak.
 NEAR_NEUTRAL_PX = 1.5
@@ -221,6 +223,8 @@ class Synthesizer:
         self._cache: OrderedDict[tuple, _Base] = OrderedDict()
         # (region, walk, length, hint turn, sigmoid) -> smoothed (T, Lr, 2) frames
         self._smoothed: OrderedDict[tuple, np.ndarray] = OrderedDict()
+        # (region, kind, label, start, target) -> what ``_walk`` returns
+        self._walks: dict[tuple, tuple] = {}
 
     def _region(self, g) -> _Region:
         lm = np.asarray(g.landmarks, dtype=np.int64)
@@ -429,9 +433,11 @@ class Synthesizer:
         return np.sqrt([float(sq[:, r.lm].max()) for r in self._regions])
 
     def cache_clear(self) -> None:
-        """Forget the cached base clips and smoothed regions (shortest-path trees stay)."""
+        """Forget the cached base clips, region walks and smoothed regions (shortest-path
+        trees stay)."""
         self._cache.clear()
         self._smoothed.clear()
+        self._walks.clear()
 
     # -- internals -------------------------------------------------------------------
 
@@ -473,7 +479,9 @@ class Synthesizer:
         """Step 3: the one length (db frames) every region is resampled to."""
         if self.length_rule == "longest":
             return float(lengths.max())
-        w = 1.0 / (np.nan_to_num(stds) + LENGTH_STD_FLOOR) ** 2
+        # the spreads are finite (RegionTiming keeps its own spreads nan_to_num'd and
+        # _plan gives 0 where there is none), so no nan_to_num: the same numbers
+        w = 1.0 / (stds + LENGTH_STD_FLOOR) ** 2
         return float((w * lengths).sum() / w.sum())
 
     def _make(self, kind, k, starts, targets, rng, variation, fraction=1.0) -> Clip:
@@ -540,10 +548,28 @@ class Synthesizer:
                 fallback = 1.0
         return r.timing.neutral_to(node, fallback if fallback is not None else 1.0)
 
+    def _walk(self, i: int, kind: str, k: int, s: int, t: int) -> tuple:
+        """Region i's plan (``_plan``), timed poses (``RegionTiming.sequence``) and node
+        centres (``_centres``) from node s to t, kept: the crowd's bases (every start
+        an idle hop or a varied end leaves) share most of their regions' walks."""
+        key = (i, kind, k, s, t)
+        hit = self._walks.get(key)
+        if hit is None:
+            r = self._regions[i]
+            path, length, std, own = self._plan(r, kind, k, s, t, 1.0)
+            seq = r.timing.sequence(path)
+            seq.setflags(write=False)
+            centres = _centres(r.timing.counts[path], seq.shape[0])
+            centres.setflags(write=False)
+            if len(self._walks) >= WALKS_SIZE:  # oldest first (dicts keep their order)
+                del self._walks[next(iter(self._walks))]
+            hit = self._walks[key] = (path, length, std, own, seq, centres)
+        return hit
+
     def _build(self, kind, k, starts, targets, fraction) -> _Base:
         plans = [
-            self._plan(r, kind, k, s, t, fraction)
-            for r, s, t in zip(self._regions, starts, targets, strict=True)
+            self._walk(i, kind, k, s, t)
+            for i, (s, t) in enumerate(zip(starts, targets, strict=True))
         ]
         lengths = np.array([p[1] for p in plans])
         stds = np.array([p[2] for p in plans])
@@ -551,11 +577,9 @@ class Synthesizer:
         n = self._n_out(self._common_length(lengths, own))
         frames = np.empty((n, self.n_landmarks, 2), dtype=np.float32)
         frames[:] = self.neutral
-        centres = []
-        for r, (path, *_) in zip(self._regions, plans, strict=True):
-            seq = r.timing.sequence(path)
-            frames[:, r.lm] += resample(seq, n)
-            centres.append(_centres(r.timing.counts[path], seq.shape[0]))
+        for r, p in zip(self._regions, plans, strict=True):
+            frames[:, r.lm] += resample(p[4], n)
+        centres = [p[5] for p in plans]
         paths = [p[0] for p in plans]
         # what a region's smoothed frames depend on: its walk, the common length and
         # the hint's turn (smoothing works on each coordinate alone)
@@ -581,7 +605,7 @@ class Synthesizer:
             e = d[-1]
             ee = float((e * e).sum())
             if ee > 1e-9:  # monotone: the share of the way done so far
-                p = np.clip((d * e).sum(axis=(1, 2)) / ee, 0.0, 1.0)
+                p = _clip((d * e).sum(axis=(1, 2)) / ee, 0.0, 1.0)
                 progress[:, i] = np.maximum.accumulate(p)
                 moving[i] = True
         # A region that stays put (its nearest peak is where it starts, e.g. the source
@@ -647,8 +671,16 @@ class Synthesizer:
         d = frames - self.neutral
         sq = d[..., 0] * d[..., 0]  # (d * d).sum(-1), bit for bit (see _fastest)
         sq += d[..., 1] * d[..., 1]
-        f = peak_frames(np.sqrt(sq, out=sq) @ self._region_mean)
-        return (f >= 0) & (f < n - 1 - PEAK_SLACK)
+        mag = np.sqrt(sq, out=sq) @ self._region_mean  # (n, R)
+        # ``peak_frames(mag)`` is in [0, n - 1 - PEAK_SLACK) exactly where the region
+        # moves (top >= STILL_PX) and none of its last frames is within the peak's
+        # tolerance of its top: the same test without locating the peak
+        cut = n - 1 - PEAK_SLACK
+        if cut <= 0:
+            return np.zeros(mag.shape[1], dtype=bool)
+        top = mag.max(axis=0)
+        late = (mag[cut:] >= top - np.maximum(top * PEAK_TOL, PEAK_TOL_PX)).any(axis=0)
+        return (top >= STILL_PX) & ~late
 
     def _warp(self, frames: np.ndarray, x: np.ndarray, a: np.ndarray) -> np.ndarray:
         """``frames`` (n, L, 2) with region i replayed at times ``x + a[i] x (1 - x)``.
@@ -659,13 +691,15 @@ class Synthesizer:
         Each region's linear interpolation is one (n, n) matrix product.
         """
         n, r = frames.shape[0], a.size
-        xa, xx, ri, ti = _warp_grid(x, r)
+        xa, xx, rows = _warp_grid(x, r)
         pos = (xa + xx * a[:, None]) * (n - 1)  # (R, n)
         i0 = np.minimum(pos.astype(np.int64), n - 2)
         w = (pos - i0).astype(np.float32)
         m = np.zeros((r, n, n), dtype=np.float32)
-        m[ri, ti, i0] = 1.0 - w
-        m[ri, ti, i0 + 1] += w
+        at = rows + i0  # flat slots of m[i, t, i0[i, t]]
+        flat = m.reshape(-1)
+        flat[at] = 1.0 - w
+        flat[at + 1] = w  # i0 + 1 != i0: the slot holds 0, and 0 + w is w
         # every landmark is rewritten below unless some lie outside all regions
         out = frames.copy() if self._outside.size else np.empty_like(frames)
         for i, reg in enumerate(self._regions):
@@ -676,7 +710,12 @@ class Synthesizer:
         """A fresh version of ``base``: choose (every draw), time, swap, undo, cap speed."""
         choice = self._choose(base, rng)
         n = self._n_out(self._varied_length(choice))
-        plain = resample(base.frames, n)
+        plain = base.at_n.get((n, "plain")) if base.at_n is not None else None
+        if plain is None:
+            plain = resample(base.frames, n)  # read-only: every stage copies it first
+            plain.setflags(write=False)
+            if base.at_n is not None:
+                base.at_n[(n, "plain")] = plain
         frames, paths = self._apply_swaps(base, choice, plain)
         if choice.warps is not None and n > 2:
             warped = self._warp(frames, _unit(n), choice.warps)
@@ -759,7 +798,7 @@ class Synthesizer:
         warps = None
         if base.kind != HINT:
             wu = 2.0 * draws[at:] - 1.0
-            warps = np.clip(GLOBAL_WARP * wu[0] + REGION_WARP * wu[1:], -MAX_WARP, MAX_WARP)
+            warps = _clip(GLOBAL_WARP * wu[0] + REGION_WARP * wu[1:], -MAX_WARP, MAX_WARP)
         return _Choice(z, lengths, stds, own, regions, warps)
 
     def _prepare_choices(self, base: _Base, peak_kind: bool) -> None:
@@ -783,15 +822,45 @@ class Synthesizer:
         base.at_n = {}
 
     def _at_n(self, base: _Base, n: int) -> tuple:
-        """``base``'s progress resampled to n frames, 1 - that, and each region's node
-        interpolation at n frames (``_interp_nodes``' indices and weights), cached."""
+        """``base``'s progress resampled to n frames, 1 - that, each region's node
+        interpolation at n frames (``_interp_nodes``' indices and weights) and the
+        progress per landmark (n, L), cached (regions that share landmarks)."""
         hit = base.at_n.get(n)
         if hit is None:
             progress = resample(base.progress, n)
-            x = _unit(n)
-            interp = [_interp_weights(c, x) for c in base.centres]
-            per_landmark = progress[:, self._region_of]  # (n, L)
+            i0, w = _interp_weights_all(base.centres, _unit(n))
+            w1 = w.reshape(w.shape + (1, 1))
+            interp = [(i0[i], (1.0 - w1)[i], w1[i]) for i in range(len(base.centres))]
+            per_landmark = progress[:, self._region_of]
             hit = base.at_n[n] = (progress, 1.0 - progress, interp, per_landmark)
+        return hit
+
+    def _moved_at_n(self, base: _Base, n: int) -> np.ndarray:
+        """(n, L, 2) float32: each landmark's region progress at n frames, cached.
+
+        Both coordinates are spelled out so that products with (n, L, 2) arrays run
+        over whole rows (an axis of 2 broadcast from 1 makes numpy loop two numbers at
+        a time: several times slower at clip sizes)."""
+        key = (n, "moved")
+        hit = base.at_n.get(key)
+        if hit is None:
+            per_landmark = resample(base.progress, n)[:, self._region_of]
+            hit = base.at_n[key] = np.repeat(per_landmark[:, :, None], 2, axis=2)
+        return hit
+
+    def _swaps_at_n(self, base: _Base, n: int) -> tuple[np.ndarray, ...]:
+        """What swaps of disjoint regions read at n frames, cached: each landmark's
+        lower and upper node as flat rows (n L,) of a (P L,) node table, and its
+        region's weights and taper (``1 - progress``), (n, L, 2) float32."""
+        key = (n, "swaps")
+        hit = base.at_n.get(key)
+        if hit is None:
+            of = self._region_of
+            i0, w = _interp_weights_all(base.centres, _unit(n))
+            rows = (i0[of].T * self.n_landmarks + np.arange(self.n_landmarks)).ravel()
+            w1 = np.repeat(w[of].T[:, :, None], 2, axis=2)
+            taper = 1.0 - self._moved_at_n(base, n)
+            hit = base.at_n[key] = (rows, rows + self.n_landmarks, 1.0 - w1, w1, taper)
         return hit
 
     def _varied_length(self, c: _Choice) -> float:
@@ -802,7 +871,7 @@ class Synthesizer:
         # says little about how much the expression's duration varies: draw from the
         # regions' typical spread instead (the speed cap still holds).
         mean = self._common_length(c.lengths, c.own)
-        return max(mean + c.z * float(np.mean(c.stds)), 0.5 * mean)
+        return max(mean + c.z * float(c.stds.sum() / c.stds.size), 0.5 * mean)  # np.mean
 
     def _apply_swaps(
         self, base: _Base, c: _Choice, plain: np.ndarray
@@ -811,6 +880,8 @@ class Synthesizer:
 
         Returns the frames (T, L, 2) and the walked paths by region.
         """
+        if not self._overlap:
+            return self._apply_swaps_disjoint(base, c, plain)
         n = plain.shape[0]
         frames = plain.copy()
         if any(rc.swaps is not None or rc.alt >= 0 for rc in c.regions):
@@ -861,6 +932,48 @@ class Synthesizer:
                 at += width
         return frames, paths
 
+    def _apply_swaps_disjoint(
+        self, base: _Base, c: _Choice, plain: np.ndarray
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """``_apply_swaps`` for regions that share no landmark, all regions at once.
+
+        Every region's node deltas go into one (P, L, 2) table (zero where a region has
+        no swap) read through per-landmark interpolation, and the whole face's delta
+        is smoothed in one call: Savitzky-Golay and the pinned ends treat each column
+        on its own and leave a zero column zero, so these are the bytes of the region
+        by region form.
+        """
+        n = plain.shape[0]
+        paths = {r.name: rc.path for r, rc in zip(self._regions, c.regions, strict=True)}
+        nodes = shifts = None
+        for i, (r, rc) in enumerate(zip(self._regions, c.regions, strict=True)):
+            if rc.swaps is not None:
+                if nodes is None:
+                    size = max(p.size for p in base.paths)
+                    nodes = np.zeros((size, self.n_landmarks, 2), np.float32)
+                at, cand = rc.swaps
+                path = base.paths[i]
+                rows = (at, r.lm) if isinstance(r.lm, slice) else (at[:, None], r.lm)
+                nodes[rows] = r.disp[cand] - r.disp[path[at]]
+            if rc.alt >= 0:
+                if shifts is None:
+                    shifts = np.zeros(plain.shape[1:], np.float32)
+                shifts[r.lm] = r.disp[rc.alt] - r.disp[base.paths[i][-1]]
+        if nodes is None and shifts is None:
+            return plain.copy(), paths
+        # each landmark moves with its own region's progress
+        moved = None if shifts is None else self._moved_at_n(base, n)
+        frames = plain.copy() if moved is None else plain + moved * shifts
+        if nodes is not None:
+            i0, i1, w0, w1, taper = self._swaps_at_n(base, n)
+            # a landmark's (x, y) as one 8-byte item: one flat take per node row
+            flat = nodes.view(np.complex64).ravel()
+            lo = flat.take(i0).view(np.float32).reshape(frames.shape)
+            hi = flat.take(i1).view(np.float32).reshape(frames.shape)
+            part = (lo * w0 + hi * w1) * taper
+            frames += self._smooth_delta(part.reshape(n, -1)).reshape(frames.shape)
+        return frames, paths
+
     def _smooth_delta(self, flat: np.ndarray) -> np.ndarray:
         """Swap deltas (n, D): Savitzky-Golay (if smoothing), both ends pinned to 0."""
         if self.smoothing:  # the ends are pinned to 0 below, so "nearest" edges do
@@ -904,6 +1017,13 @@ class Synthesizer:
         return frames
 
 
+def _clip(a: np.ndarray, lo, hi) -> np.ndarray:
+    """``np.clip(a, lo, hi)`` without its Python wrapper (~5 us a call at clip sizes).
+    The bound comes first: where a equals it, maximum/minimum return the bound, as
+    clip does (so a -0.0 clipped at 0.0 is 0.0, bit for bit)."""
+    return np.minimum(hi, np.maximum(lo, a))
+
+
 def _fastest(frames: np.ndarray) -> float:
     """Largest per-frame landmark speed of (T, L, 2), px/frame (0 for one frame)."""
     if frames.shape[0] < 2:
@@ -924,7 +1044,7 @@ def _centres(counts: np.ndarray, n: int) -> np.ndarray:
     first = np.concatenate([[0], np.cumsum(counts)[:-1]])
     c = (first + (counts - 1) / 2.0 - head) / (n - 1)
     c[0], c[-1] = 0.0, 1.0
-    return np.maximum.accumulate(np.clip(c, 0.0, 1.0))
+    return np.maximum.accumulate(_clip(c, 0.0, 1.0))
 
 
 def _interp_nodes(centres: np.ndarray, values: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -943,6 +1063,33 @@ def _interp_weights(centres: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, ...
     return i0, 1.0 - w, w
 
 
+def _interp_weights_all(centres: list[np.ndarray], x: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``_interp_weights`` of every region's centres at times ``x`` (n,), in one pass:
+    the lower nodes (R, n) and the weights w (R, n) float32 of the upper ones.
+
+    The centres are padded with inf to one (R, P + 1) table; a lower node is the count
+    of centres at or before x, less one (``searchsorted(side="right")`` on sorted
+    centres), and the weights come from the same float64 differences, bit for bit.
+    """
+    r = len(centres)
+    sizes = np.array([c.size for c in centres])
+    width = int(sizes.max()) + 1
+    table = np.full((r, width), np.inf)
+    for i, c in enumerate(centres):
+        table[i, : c.size] = c
+    count = (table[:, None, :] <= x[None, :, None]).sum(axis=2)  # (R, n)
+    i0 = _clip(count - 1, 0, (sizes - 2)[:, None])
+    # rows of the flat table; a one-node walk's -1 reads the padding before its row
+    # (inf), as the table's own -1 would: its weight is 0 either way
+    at = i0 + (np.arange(r) * width)[:, None]
+    flat = table.ravel()
+    lo = flat.take(at)
+    span = flat.take(at + 1) - lo
+    # (a one-node walk reads inf below a finite centre: span -inf, weight 0, no NaN)
+    w = np.where(span > 0, (x - lo) / np.where(span > 0, span, 1.0), 0.0)
+    return i0, _clip(w, 0.0, 1.0).astype(np.float32)
+
+
 def _warp_grid(x: np.ndarray, r: int) -> tuple[np.ndarray, ...]:
     """``_warp``'s fixed parts for times ``x`` (n,) and r regions, cached by (n, r)."""
     return _warp_grid_n(x.size, r) if x is _unit(x.size) else _warp_parts(x, r)
@@ -954,7 +1101,10 @@ def _warp_grid_n(n: int, r: int) -> tuple[np.ndarray, ...]:
 
 
 def _warp_parts(x: np.ndarray, r: int) -> tuple[np.ndarray, ...]:
-    out = (x[None], (x * (1.0 - x))[None], np.arange(r)[:, None], np.arange(x.size)[None])
+    """x (1, n), x (1 - x) (1, n) and the flat first slot (R, n) of each matrix row."""
+    n = x.size
+    rows = (np.arange(r)[:, None] * n + np.arange(n)[None]) * n
+    out = (x[None], (x * (1.0 - x))[None], rows)
     for a in out:
         a.setflags(write=False)
     return out
