@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections import Counter
 from typing import TYPE_CHECKING
 
 import esper
@@ -129,50 +128,7 @@ class SynthesisSystem(esper.Processor):
         ready = ready[np.argsort(rq.seq[ready], kind="stable")]
         if self.store.full():
             self.compact()
-        # clips start from the face's anchor (idle hops stay within a pixel or two of
-        # it): a crowd then shares a few clips per anchor; playback blends the offset
-        start = f.anchor[:, ready].T
-        if self.settings.variation:
-            variants = self.rng.integers(self.settings.variants, size=len(ready)).tolist()
-        else:
-            variants = [0] * len(ready)
-        kinds, labels = rq.kind[ready].tolist(), rq.label[ready].tolist()
-        cids = np.full(len(ready), -1, np.int32)
-        made, cache, regions = 0, self.cache, f.regions
-        n_var = self.settings.variants if self.settings.variation else 1
-        n_burst = max(n_var, self.settings.burst_variants) if self.settings.variation else 1
-        # Faces asking for the same clip in one tick get different variants: in turn
-        # from the first one's draw through the bank, then burst variants (made like
-        # any clip, within the synthesis budget, and kept for later bursts). Each its
-        # own draw would give some variants several faces and others none: faces
-        # reacting together would move alike.
-        # Burst variants only for groups over twice the bank (an event reaching many
-        # faces at once): the small groups contagion makes every tick share the bank,
-        # two faces a variant at most, so the steady tick makes no more clips.
-        requests = list(zip(kinds, labels, map(tuple, start.tolist()), strict=True))
-        group = Counter(requests)
-        turn: dict[tuple, list[int]] = {}
-        for i, request in enumerate(requests):
-            seen = turn.get(request)
-            if seen is None:
-                turn[request] = seen = [variants[i], 0]
-            k = seen[1]
-            seen[1] += 1
-            burst = k >= n_var and group[request] > 2 * n_var
-            key = (*request, k % n_burst if burst else (seen[0] + k) % n_var)
-            cid = cache.get(key)
-            if cid is None:
-                if made >= self.settings.max_clips_per_tick:
-                    continue  # over this tick's synthesis budget: wait for the next
-                clip = self.make(key[0], LABELS[key[1]], dict(zip(regions, key[2], strict=True)))
-                cid = cache[key] = self.store.add(clip.frames, clip.end_nodes, clip.label)
-                self.clips_made += 1
-                made += 1
-            # the k-th face to take this clip in the tick plays it with lag pattern k
-            n_slots = n_burst if burst else n_var
-            if self.lags is not None and k >= n_slots:
-                cid = self.lagged(key, cid, (k // n_slots) % len(self.lags))
-            cids[i] = cid
+        cids = self.serve(ready)
         ok = cids >= 0
         rows = ready[ok]
         f.state[rows], f.kind[rows], f.clip_id[rows], f.cursor[rows] = (
@@ -194,6 +150,71 @@ class SynthesisSystem(esper.Processor):
         shown = rows[rq.kind[rows] != ClipKind.NEUTRAL]
         f.action[shown] = rq.action[shown]
         rq.kind[rows] = ClipKind.NONE
+
+    def serve(self, ready: np.ndarray) -> np.ndarray:
+        """Clip id for each of ``ready`` (rows, in request order); -1: wait a tick.
+
+        Faces asking for the same clip (kind, label, start nodes) in one tick get
+        different variants: in turn from the first one's draw through the bank, then
+        burst variants (made like any clip, within the synthesis budget, and kept for
+        later bursts). Each its own draw would give some variants several faces and
+        others none: faces reacting together would move alike. Burst variants only for
+        groups over twice the bank (an event reaching many faces at once): the small
+        groups contagion makes every tick share the bank, two faces a variant at most,
+        so the steady tick makes no more clips. The k-th face to take a clip plays its
+        version k (``lagged``). Grouping is numpy; Python runs once per distinct clip.
+        """
+        f, rq, st = self.face, self.requests, self.settings
+        n = len(ready)
+        start = f.anchor[:, ready].T  # (n, R)
+        variants = self.rng.integers(st.variants, size=n) if st.variation else np.zeros(n, int)
+        n_var = st.variants if st.variation else 1
+        n_burst = max(n_var, st.burst_variants) if st.variation else 1
+        request = np.column_stack([rq.kind[ready], rq.label[ready], start]).astype(np.int64)
+        _, first, group, size = np.unique(
+            request, axis=0, return_index=True, return_inverse=True, return_counts=True
+        )
+        group = group.reshape(-1)
+        # k: the face's turn within its group, in request order
+        order = np.argsort(group, kind="stable")
+        k = np.empty(n, np.int64)
+        k[order] = np.arange(n) - np.repeat(np.cumsum(size) - size, size)
+        burst = (k >= n_var) & (size[group] > 2 * n_var)
+        variant = np.where(burst, k % n_burst, (variants[first[group]] + k) % n_var)
+        slots = np.where(burst, n_burst, n_var)
+        n_versions = 1 if self.lags is None else len(self.lags)
+        version = np.where(k >= slots, (k // slots) % n_versions, 0)
+        # one step per distinct clip (make) and distinct version, at its first face
+        clip_of = group * n_burst + variant
+        _, clip_first, clip_inv = np.unique(clip_of, return_index=True, return_inverse=True)
+        ver_of = clip_of * n_versions + version
+        _, ver_first, ver_inv = np.unique(ver_of, return_index=True, return_inverse=True)
+        ver_cid = np.full(len(ver_first), -1, np.int64)
+        ver_first = ver_first[version[ver_first] > 0]
+        steps = sorted([(i, 0) for i in clip_first.tolist()] + [(i, 1) for i in ver_first.tolist()])
+        clip_cid = np.full(len(clip_first), -1, np.int64)
+        kinds, labels = request[:, 0].tolist(), request[:, 1].tolist()
+        made, cache, regions = 0, self.cache, f.regions
+        for i, is_version in steps:
+            key = (kinds[i], labels[i], tuple(start[i].tolist()), int(variant[i]))
+            if is_version:
+                base = int(clip_cid[clip_inv[i]])
+                if base >= 0:
+                    ver_cid[ver_inv[i]] = self.lagged(key, base, int(version[i]))
+                continue
+            cid = cache.get(key)
+            if cid is None:
+                if made >= st.max_clips_per_tick:
+                    continue  # over this tick's synthesis budget: wait for the next
+                clip = self.make(key[0], LABELS[key[1]], dict(zip(regions, key[2], strict=True)))
+                cid = cache[key] = self.store.add(clip.frames, clip.end_nodes, clip.label)
+                self.clips_made += 1
+                made += 1
+            clip_cid[clip_inv[i]] = cid
+        cids = clip_cid[clip_inv]
+        lagged = (version > 0) & (cids >= 0)
+        cids[lagged] = ver_cid[ver_inv[lagged]]
+        return cids.astype(np.int32)
 
     def lagged(self, key: tuple, cid: int, pattern: int) -> int:
         """Clip id of clip ``cid`` (cache ``key``) in its version ``pattern`` (0: ``cid``).
