@@ -7,9 +7,10 @@ from typing import TYPE_CHECKING
 import esper
 import numpy as np
 
-from sim.data.labels import LABELS
+from sim.data.labels import LABELS, NEUTRAL
 from sim.frames import FrameStore
 from sim.motion.lags import RegionLags, lag_patterns
+from sim.motion.versions import restart
 from sim.scene.schema import FaceSettings
 from sim.tables import ClipKind, FaceState, FaceTable, RequestTable
 from sim.tick import TickQueues
@@ -20,6 +21,10 @@ if TYPE_CHECKING:
     from sim.face.table import AppearanceTable
     from sim.motion.clip import Clip
     from sim.motion.source import ClipSource
+
+#: Share of the store's ``max_frames`` that compaction keeps for recently served clips
+#: nobody plays at that moment (the cache's bank).
+KEEP_SHARE = 0.5
 
 #: Rank of a request by ``ClipKind`` (ACTION > HINT > NEUTRAL; NONE: nothing pending).
 _RANK = np.array([2, 1, 0, -1], np.int8)
@@ -78,6 +83,20 @@ class SynthesisSystem(esper.Processor):
         self.clips_made = 0
         self.lags = self._lag_patterns()
         self.clips_lagged = 0
+        self.clips_reversed = 0  # returns to neutral made by reversing an onset
+        self.clips_restarted = 0  # clips restarted from another peak (no synthesis)
+        self.ticks = 0
+        self.sources = dict(clips.source_nodes())
+        self._returns: dict[int, int] = {}  # action clip id -> its return to neutral
+        self._n_var = settings.variants if settings.variation else 1
+        self._mask, self._region_idx, self._cap = self._region_map()
+        # per clip id (ids only grow): the tick it was last served, and whether it is
+        # an onset (an action from the neutral source) whose reverse is a return
+        self._last_used = np.zeros(64, np.int64)
+        self._onset = np.zeros(64, bool)
+        self._base_of = np.full(64, -1, np.int64)  # a re-peaked version's base clip
+        self._restarted: dict[tuple[int, int], int] = {}  # (clip, version) -> restart
+        self._kept = 0  # frames the last compaction kept
 
     def _lag_patterns(self) -> RegionLags | None:
         """The lag patterns (``sim.motion.lags``), None when ``face.region_lag`` is 0.
@@ -99,6 +118,21 @@ class SynthesisSystem(esper.Processor):
         if cap is not None:
             cap = cap * float(getattr(self.clips, "db_fps", fps)) / fps
         return RegionLags(patterns, region_of, cap)
+
+    def _region_map(self) -> tuple[np.ndarray | None, np.ndarray | None, float | None]:
+        """(L, R) region mask, (L,) region of each landmark (0 outside every region,
+        which never moves) and the speed cap in px per clip frame, for restarts;
+        Nones for a clip source without ``landmark_regions``."""
+        region_of = getattr(self.clips, "landmark_regions", None)
+        if region_of is None:
+            return None, None, None
+        region_of = np.asarray(region_of, np.int64)
+        mask = (region_of[:, None] == np.arange(int(region_of.max()) + 1)).astype(np.float32)
+        cap = getattr(self.clips, "max_speed", None)
+        if cap is not None:
+            fps = float(getattr(self.clips, "fps", 30.0))
+            cap = cap * float(getattr(self.clips, "db_fps", fps)) / fps
+        return mask, np.maximum(region_of, 0), cap
 
     @property
     def pending(self) -> np.ndarray:
@@ -126,9 +160,16 @@ class SynthesisSystem(esper.Processor):
         if not len(ready):
             return
         ready = ready[np.argsort(rq.seq[ready], kind="stable")]
-        if self.store.full():
+        self.ticks += 1
+        if self.store.full() and self.store.used > 2 * self._kept:
             self.compact()
-        cids = self.serve(ready)
+        cids = np.full(len(ready), -1, np.int32)
+        back = rq.kind[ready] == ClipKind.NEUTRAL
+        if self.settings.returns == "reversed" and back.any():
+            cids[back] = self.returns(ready[back])
+        todo = cids < 0
+        cids[todo] = self.serve(ready[todo])
+        self._last_used[cids[cids >= 0]] = self.ticks
         ok = cids >= 0
         rows = ready[ok]
         f.state[rows], f.kind[rows], f.clip_id[rows], f.cursor[rows] = (
@@ -166,7 +207,12 @@ class SynthesisSystem(esper.Processor):
         """
         f, rq, st = self.face, self.requests, self.settings
         n = len(ready)
-        start = f.anchor[:, ready].T  # (n, R)
+        start = f.anchor[:, ready].T.copy()  # (n, R)
+        # a face on a re-peaked version asks for the clip from its base's end nodes,
+        # restarted from the version's end pose (``sim.motion.versions``)
+        via = self._versions_held(ready)
+        held = via >= 0
+        start[held] = self.store.end[self._base_of[via[held]]]
         variants = self.rng.integers(st.variants, size=n) if st.variation else np.zeros(n, int)
         n_var = st.variants if st.variation else 1
         n_burst = max(n_var, st.burst_variants) if st.variation else 1
@@ -195,6 +241,7 @@ class SynthesisSystem(esper.Processor):
         clip_cid = np.full(len(clip_first), -1, np.int64)
         kinds, labels = request[:, 0].tolist(), request[:, 1].tolist()
         made, cache, regions = 0, self.cache, f.regions
+        sources = tuple(self.sources.values())
         for i, is_version in steps:
             key = (kinds[i], labels[i], tuple(start[i].tolist()), int(variant[i]))
             if is_version:
@@ -208,13 +255,67 @@ class SynthesisSystem(esper.Processor):
                     continue  # over this tick's synthesis budget: wait for the next
                 clip = self.make(key[0], LABELS[key[1]], dict(zip(regions, key[2], strict=True)))
                 cid = cache[key] = self.store.add(clip.frames, clip.end_nodes, clip.label)
+                self._note(cid, key[0] == ClipKind.ACTION and key[2] == sources)
                 self.clips_made += 1
                 made += 1
             clip_cid[clip_inv[i]] = cid
         cids = clip_cid[clip_inv]
         lagged = (version > 0) & (cids >= 0)
         cids[lagged] = ver_cid[ver_inv[lagged]]
+        held &= cids >= 0
+        if held.any():
+            pairs, inv = np.unique(
+                np.stack([cids[held], via[held]], 1), axis=0, return_inverse=True
+            )
+            out = [self.restarted(int(c), int(v)) for c, v in pairs.tolist()]
+            cids[held] = np.array(out, np.int64)[inv.reshape(-1)]
         return cids.astype(np.int32)
+
+    def _versions_held(self, rows: np.ndarray) -> np.ndarray:
+        """(n,) the re-peaked version each of ``rows`` ended its last clip on, -1: none."""
+        f, st = self.face, self.store
+        out = np.full(len(rows), -1, np.int64)
+        if self.lags is None or not len(st.clips):
+            return out
+        cid = f.clip_id[rows].astype(np.int64)
+        known = (cid >= 0) & (cid < min(len(st.clips), len(self._base_of)))
+        c = np.where(known, cid, 0)
+        base = self._base_of[c]
+        ok = known & (base >= 0) & (st.lengths[c] > 0)
+        ok &= st.lengths[np.maximum(base, 0)] > 0
+        ok &= (st.end[c] == f.anchor[:, rows].T).all(axis=1)  # still where it ended
+        out[ok] = c[ok]
+        return out
+
+    def restarted(self, cid: int, version: int) -> int:
+        """Clip ``cid`` (made from the base end of re-peaked ``version``) restarted from
+        ``version``'s end pose; ``cid`` itself where that would outrun the speed cap
+        (playback's blend then covers the peak difference). Made once, cached."""
+        key = (cid, version)
+        out = self._restarted.get(key)
+        if out is None:
+            st = self.store
+            last = int(st.offsets[version]) + int(st.lengths[version]) - 1
+            base = int(self._base_of[version])
+            base_last = int(st.offsets[base]) + int(st.lengths[base]) - 1
+            delta = st.frames[last] - st.frames[base_last]
+            a = int(st.offsets[cid])
+            frames = restart(
+                st.frames[a : a + int(st.lengths[cid])],
+                delta,
+                self._mask,
+                self._region_idx,
+                self._cap,
+            )
+            if frames is None:
+                out = cid
+            else:
+                stored = st.clips[cid]
+                out = st.add(frames, stored.end_nodes, stored.label)
+                self._note(out, False, int(self._base_of[cid]))
+                self.clips_restarted += 1
+            self._restarted[key] = out
+        return out
 
     def lagged(self, key: tuple, cid: int, pattern: int) -> int:
         """Clip id of clip ``cid`` (cache ``key``) in its version ``pattern`` (0: ``cid``).
@@ -237,8 +338,96 @@ class SynthesisSystem(esper.Processor):
                 frames, ends = repeak(frames, ends, stored.label, self.lag_rng)
             lagged = self.lags.apply(frames, pattern)
             out = self.cache[lag_key] = st.add(lagged, ends, stored.label)
+            # the same start (an onset's version is an onset); other ends: a base
+            base = cid if ends != stored.end_nodes else -1
+            self._note(out, bool(self._onset[cid]), base)
             self.clips_lagged += 1
         return out
+
+    def returns(self, rows: np.ndarray) -> np.ndarray:
+        """Clip ids of the returns to neutral of ``rows`` made from stored frames, -1
+        where the synthesiser must make one (``face.returns: reversed``).
+
+        The synthesiser walks back to neutral through the database's reversed copies:
+        without variation its return from an onset's peak is that onset reversed to
+        within 0.01 px. So a face whose last clip was an onset (an action from the
+        neutral source, or a version of one) plays it backwards, keeping the onset's
+        variation and version. A face that reached its peak otherwise (a transition, a
+        chain) plays the reversed bank onset of its label (``face.variants``, from the
+        source) whose peak is nearest, restarted from its own peak
+        (``sim.motion.versions``): 0.5-0.9 px RMS from the synthesiser's own return,
+        as far as its variation moves that return (0.3-0.9 px). One per clip, cached,
+        no synthesis, outside ``face.max_clips_per_tick``. A hint's return, a label
+        with no onset in the bank yet, or a restart over the speed cap is synthesised.
+        """
+        f, st = self.face, self.store
+        out = np.full(len(rows), -1, np.int64)
+        if not len(st.clips):
+            return out
+        cid = f.clip_id[rows].astype(np.int64)
+        known = (cid >= 0) & (cid < min(len(st.clips), len(self._onset)))
+        c = np.where(known, cid, 0)
+        ok = known & (st.lengths[c] > 0) & (f.kind[rows] == ClipKind.ACTION)
+        ok &= (st.end[c] == f.anchor[:, rows].T).all(axis=1)  # still where the clip ended
+        if ok.any():
+            clips, inv = np.unique(c[ok], return_inverse=True)
+            back = np.array([self.return_of(int(u)) for u in clips.tolist()], np.int64)
+            out[ok] = back[inv.reshape(-1)]
+            self._last_used[clips] = self.ticks  # a kept clip keeps its return
+        return out
+
+    def return_of(self, cid: int) -> int:
+        """The return to neutral from action clip ``cid``'s end (``returns``), -1: none."""
+        out = self._returns.get(cid)
+        if out is not None:
+            return out
+        st = self.store
+        if self._onset[cid]:
+            a = int(st.offsets[cid])
+            frames = st.frames[a : a + int(st.lengths[cid])][::-1]
+            self.clips_reversed += 1
+        else:
+            frames = self._restarted_return(cid)
+            if frames is None:
+                return -1
+        out = self._returns[cid] = st.add(frames, self.sources, NEUTRAL)
+        self._note(out, False)
+        return out
+
+    def _restarted_return(self, cid: int) -> np.ndarray | None:
+        """The reversed bank onset of clip ``cid``'s label nearest its peak, restarted
+        from that peak; None without a stored bank onset or a region map."""
+        st = self.store
+        if self._mask is None:
+            return None
+        label = LABELS.index(st.clips[cid].label)
+        sources = tuple(self.sources.values())
+        bank = [self.cache.get((ClipKind.ACTION, label, sources, v)) for v in range(self._n_var)]
+        bank = [b for b in bank if b is not None and st.lengths[b] > 0]
+        if not bank:
+            return None
+        last = st.frames[st.offsets[cid] + st.lengths[cid] - 1]  # (L, 2)
+        peaks = st.frames[st.offsets[bank] + st.lengths[bank] - 1]  # (B, L, 2)
+        gap = np.sqrt(((peaks - last) ** 2).sum(axis=-1)).mean(axis=1)
+        onset = bank[int(np.argmin(gap))]
+        back = self.return_of(onset)
+        a = int(st.offsets[back])
+        frames = st.frames[a : a + int(st.lengths[back])]
+        out = restart(frames, last - frames[0], self._mask, self._region_idx, self._cap)
+        if out is not None:
+            self.clips_restarted += 1
+        return out
+
+    def _note(self, cid: int, onset: bool, base: int = -1) -> None:
+        """Record a new clip id: whether it is an onset, the base clip of a re-peaked
+        version (-1: none); served this tick."""
+        if cid >= len(self._onset):
+            grow = max(2 * len(self._onset), cid + 1) - len(self._onset)
+            self._onset = np.concatenate([self._onset, np.zeros(grow, bool)])
+            self._last_used = np.concatenate([self._last_used, np.zeros(grow, np.int64)])
+            self._base_of = np.concatenate([self._base_of, np.full(grow, -1, np.int64)])
+        self._onset[cid], self._base_of[cid] = onset, base
+        self._last_used[cid] = self.ticks
 
     def make(self, kind: int, label: str, start: dict[str, int]) -> Clip:
         variation = self.settings.variation
@@ -249,9 +438,29 @@ class SynthesisSystem(esper.Processor):
         return self.clips.to_neutral(start, self.rng, variation=variation)
 
     def compact(self) -> None:
-        """Free frames of clips nobody plays; forget their cache entries."""
-        f = self.face
-        live = f.clip_id[f.state == FaceState.PLAYING]
-        self.store.compact(live)
-        keep = set(np.unique(live).tolist())
-        self.cache = {k: v for k, v in self.cache.items() if v in keep}
+        """Free the frames of clips nobody needs; forget their cache entries.
+
+        Kept: the clips of faces playing, holding or waiting (a holding face's onset
+        becomes its return), and besides them the most recently served clips up to
+        ``KEEP_SHARE`` of the store's ``max_frames``: the bank a steady crowd keeps
+        asking for. Keeping only the playing clips (as before) forgot every clip a
+        100k crowd was not playing at that moment, at every tick once the live clips
+        alone filled the store: most requests then missed. The next compaction waits
+        until the store holds twice what this one kept (amortised, never every tick).
+        """
+        f, st = self.face, self.store
+        live = np.unique(f.clip_id[f.state != FaceState.IDLE])
+        live = live[(live >= 0) & (live < len(st.clips))]
+        spare = np.setdiff1d(np.flatnonzero(st.lengths > 0), live)
+        # most recently served first; among equals, the newest
+        spare = spare[np.lexsort((-spare, -self._last_used[spare]))]
+        fits = np.cumsum(st.lengths[spare]) <= KEEP_SHARE * st.max_frames
+        keep = np.union1d(live, spare[fits])
+        bases = self._base_of[keep]
+        keep = np.union1d(keep, bases[bases >= 0])  # a kept version restarts from its base
+        st.compact(keep)
+        self._kept = st.used
+        kept = set(keep.tolist())
+        self.cache = {k: v for k, v in self.cache.items() if v in kept}
+        self._returns = {k: v for k, v in self._returns.items() if k in kept and v in kept}
+        self._restarted = {k: v for k, v in self._restarted.items() if v in kept and {*k} <= kept}

@@ -27,6 +27,7 @@ from sim.limits import (
 from sim.names import crowd_member_name, member_of, name_problem, quoted, shorten
 from sim.scene.face_yaml import read_face, read_life
 from sim.scene.schema import (
+    RETURNS,
     CharacterSpec,
     CrowdSpec,
     DatabaseSettings,
@@ -315,6 +316,7 @@ class _Reader:
             burst_variants=f.int("burst_variants", d.burst_variants, min=1),
             region_lag=f.time("region_lag", d.region_lag, tick_rate=self.tick_rate),
             lag_patterns=f.int("lag_patterns", d.lag_patterns, min=1),
+            returns=f.str("returns", d.returns, choices=RETURNS),
         )
         if out.burst_variants > MAX_BURST_VARIANTS:
             raise f.fail(

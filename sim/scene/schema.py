@@ -138,6 +138,10 @@ class IdleSettings:
     hold: float = 0.6
 
 
+#: How a face returns to neutral from an onset (``FaceSettings.returns``).
+RETURNS = ("reversed", "synthesised")
+
+
 @dataclass(slots=True)
 class FaceSettings:
     """How reactions play: peak hold before returning to neutral, synthesis budget."""
@@ -149,6 +153,7 @@ class FaceSettings:
     burst_variants: int = 64  # ... when many faces ask for it in one tick
     region_lag: float = 0.2  # s: most a region of a face starts after the others (0: off)
     lag_patterns: int = 16  # lag patterns the faces sharing a clip in one tick take in turn
+    returns: str = "reversed"  # an onset's return to neutral: played backwards, or synthesised
 
 
 @dataclass(slots=True)

@@ -1,0 +1,69 @@
+"""Follow-up clips of a re-peaked version, made from the base clip's follow-ups.
+
+A version of a clip (``Synthesizer.repeak``) ends on other peaks of its label, so the
+face's next clip (a chained action, a transition, a return) would start from nodes
+the cache has not seen: every version multiplied the follow-up clips a crowd
+synthesises. Instead, the follow-up is the one made from the *base* clip's end
+nodes, *restarted* from the version's end pose: each region's difference between the
+two peaks fades out along that region's own progress through the follow-up (the
+mirror of ``repeak``, which fades a peak change in), so the clip starts exactly on
+the pose the face holds and ends exactly on the follow-up's end. Costs a few array
+operations, no synthesis.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def region_progress(frames: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Each region's progress through ``frames`` (T, L, 2), (T, R) float32 in [0, 1].
+
+    ``mask`` (L, R) is 1 where a landmark belongs to a region. Progress is the
+    projection of the region's displacement from the first frame onto its whole
+    displacement, never decreasing (as ``Synthesizer.repeak``'s); a region that
+    stays put progresses with the clip's time.
+    """
+    d = frames - frames[0]
+    e = d[-1]
+    num = (d * e).sum(axis=-1) @ mask  # (T, R)
+    ee = (e * e).sum(axis=-1) @ mask  # (R,)
+    moving = ee > 1e-9
+    prog = np.clip(num / np.where(moving, ee, 1.0), 0.0, 1.0)
+    prog = np.maximum.accumulate(prog, axis=0)
+    prog[:, ~moving] = np.linspace(0.0, 1.0, frames.shape[0])[:, None]
+    return prog.astype(np.float32)
+
+
+def restart(
+    frames: np.ndarray,
+    delta: np.ndarray,
+    mask: np.ndarray,
+    region_of: np.ndarray,
+    cap: float | None = None,
+) -> np.ndarray | None:
+    """``frames`` (T, L, 2) started from ``frames[0] + delta`` (L, 2), or None.
+
+    Region r's landmarks move ``(1 - progress_r(t)) * delta``: all of ``delta`` on
+    the first frame, none on the last. ``region_of`` (L,) is each landmark's region
+    (a landmark outside every region must have a zero ``delta``). None when the
+    restart would move a landmark faster than ``cap`` px/frame where the clip did
+    not (the caller then synthesises the clip from the real start).
+    Returns a new float32 array whose last frame is exactly ``frames[-1]``.
+    """
+    src = np.asarray(frames, np.float32)
+    if src.shape[0] < 2:
+        return None
+    prog = region_progress(src, mask)
+    out = src + (1.0 - prog[:, region_of, None]) * np.asarray(delta, np.float32)
+    out[-1] = src[-1]
+    if cap is not None:
+        fast_new, fast_old = _fastest(out), _fastest(src)
+        if fast_new > cap and fast_new > fast_old:
+            return None
+    return out
+
+
+def _fastest(frames: np.ndarray) -> float:
+    d = frames[1:] - frames[:-1]
+    return float(np.sqrt((d * d).sum(axis=-1).max()))
