@@ -26,6 +26,12 @@ if TYPE_CHECKING:
 #: nobody plays at that moment (the cache's bank).
 KEEP_SHARE = 0.5
 
+#: Seconds before its start that an action's clip is made (``SynthesisSystem.process``).
+DUE_AHEAD_S = 0.1
+
+#: ``returns``: the face waits for the next tick (its return is over the version budget).
+WAIT = -2
+
 #: Rank of a request by ``ClipKind`` (ACTION > HINT > NEUTRAL; NONE: nothing pending).
 _RANK = np.array([2, 1, 0, -1], np.int8)
 
@@ -97,6 +103,13 @@ class SynthesisSystem(esper.Processor):
         self._base_of = np.full(64, -1, np.int64)  # a re-peaked version's base clip
         self._restarted: dict[tuple[int, int], int] = {}  # (clip, version) -> restart
         self._kept = 0  # frames the last compaction kept
+        # per face: the turn of its waiting request (variant, version; -1: none yet)
+        # and the tick it asked (a wait for the budget is taken off its latency)
+        n = len(face.state)
+        self._slot_variant = np.full(n, -1, np.int16)
+        self._slot_version = np.full(n, -1, np.int16)
+        self._asked = np.zeros(n, np.int32)
+        self._derived_left = settings.max_versions_per_tick
 
     def _lag_patterns(self) -> RegionLags | None:
         """The lag patterns (``sim.motion.lags``), None when ``face.region_lag`` is 0.
@@ -140,8 +153,10 @@ class SynthesisSystem(esper.Processor):
         return np.nonzero(self.requests.kind != ClipKind.NONE)[0]
 
     def merge(self) -> None:
-        """Fold this tick's request batches into the request table."""
+        """Fold this tick's request batches into the request table; give the faces
+        that asked their turns (``_take_turns``)."""
         rq = self.requests
+        asked = []
         for req in self.queues.requests:
             rows = np.asarray(req.rows, np.int64)
             take = _RANK[req.kind] >= _RANK[rq.kind[rows]]
@@ -150,25 +165,39 @@ class SynthesisSystem(esper.Processor):
             rq.seq[fresh] = self.next_seq + np.arange(len(fresh))
             self.next_seq += len(fresh)
             rq.kind[r], rq.label[r], rq.action[r] = req.kind, req.labels[take], req.actions[take]
+            self._asked[r] = self.ticks  # its wait counts from now
+            asked.append(r)
         self.queues.requests = []
+        if asked:
+            rows = np.unique(np.concatenate(asked))
+            self._take_turns(rows[np.argsort(rq.seq[rows], kind="stable")])
 
     def process(self, dt: float) -> None:
+        self.ticks += 1
         self.merge()
         f, rq = self.face, self.requests
         cand = self.pending
         ready = cand[f.state[cand] != FaceState.PLAYING]
+        timing = self.life is not None and self.life.config.timing
+        if timing and len(ready):
+            # an action is served when it is due (its latency nearly over), not when
+            # asked: a face far from a blast keeps its idle life meanwhile, and the
+            # clips a blast needs are made as its wave spreads
+            due = (rq.kind[ready] != ClipKind.ACTION) | (self._late(ready, dt) <= DUE_AHEAD_S)
+            ready = ready[due]
         if not len(ready):
             return
         ready = ready[np.argsort(rq.seq[ready], kind="stable")]
-        self.ticks += 1
         if self.store.full() and self.store.used > 2 * self._kept:
             self.compact()
+        self._derived_left = self.settings.max_versions_per_tick
         cids = np.full(len(ready), -1, np.int32)
         back = rq.kind[ready] == ClipKind.NEUTRAL
         if self.settings.returns == "reversed" and back.any():
             cids[back] = self.returns(ready[back])
-        todo = cids < 0
+        todo = cids == -1
         cids[todo] = self.serve(ready[todo])
+        cids[cids < 0] = -1
         self._last_used[cids[cids >= 0]] = self.ticks
         ok = cids >= 0
         rows = ready[ok]
@@ -181,55 +210,47 @@ class SynthesisSystem(esper.Processor):
         if self.poses is not None:
             self.poses.settle(rows)
         f.offset[rows] = f.pose[rows] - self.store.frames[self.store.offsets[cids[ok]]]
-        if self.life is not None and self.life.config.timing:
-            # an action starts after the face's own latency plus its distance term:
-            # a negative cursor holds the current pose until then
+        if timing:
+            # an action starts after the face's own latency plus its distance term,
+            # counted from when it was asked: a negative cursor holds the pose for
+            # what is left of it
             acts = rows[rq.kind[rows] == ClipKind.ACTION]
             fps = float(getattr(self.clips, "fps", 30.0))
-            f.cursor[acts] = -(self.life.latency[acts] + self.appearance.delay[acts]) * fps
+            f.cursor[acts] = -np.maximum(self._late(acts, dt), 0.0) * fps
             self.appearance.delay[acts] = 0.0
         shown = rows[rq.kind[rows] != ClipKind.NEUTRAL]
         f.action[shown] = rq.action[shown]
         rq.kind[rows] = ClipKind.NONE
 
+    def _late(self, rows: np.ndarray, dt: float) -> np.ndarray:
+        """(n,) seconds until the actions of ``rows`` are to start (<= 0: due)."""
+        waited = (self.ticks - self._asked[rows]) * dt
+        return self.life.latency[rows] + self.appearance.delay[rows] - waited
+
     def serve(self, ready: np.ndarray) -> np.ndarray:
         """Clip id for each of ``ready`` (rows, in request order); -1: wait a tick.
 
-        Faces asking for the same clip (kind, label, start nodes) in one tick get
-        different variants: in turn from the first one's draw through the bank, then
-        burst variants (made like any clip, within the synthesis budget, and kept for
-        later bursts). Each its own draw would give some variants several faces and
-        others none: faces reacting together would move alike. Burst variants only for
-        groups over twice the bank (an event reaching many faces at once): the small
-        groups contagion makes every tick share the bank, two faces a variant at most,
-        so the steady tick makes no more clips. The k-th face to take a clip plays its
-        version k (``lagged``). Grouping is numpy; Python runs once per distinct clip.
+        Each face plays the variant and version of its turn (``_take_turns``): the
+        clip of its (kind, label, start nodes, variant) from the cache, or synthesised
+        within ``face.max_clips_per_tick``, then its version (``lagged``) and, for a
+        face on a re-peaked version, restarted from there (``restarted``), both within
+        ``face.max_versions_per_tick``. Grouping is numpy; Python runs once per
+        distinct clip, version and restart.
         """
         f, rq, st = self.face, self.requests, self.settings
-        n = len(ready)
         start = f.anchor[:, ready].T.copy()  # (n, R)
         # a face on a re-peaked version asks for the clip from its base's end nodes,
         # restarted from the version's end pose (``sim.motion.versions``)
         via = self._versions_held(ready)
         held = via >= 0
         start[held] = self.store.end[self._base_of[via[held]]]
-        variants = self.rng.integers(st.variants, size=n) if st.variation else np.zeros(n, int)
-        n_var = st.variants if st.variation else 1
-        n_burst = max(n_var, st.burst_variants) if st.variation else 1
+        n_burst = max(st.variants, st.burst_variants) if st.variation else 1
         request = np.column_stack([rq.kind[ready], rq.label[ready], start]).astype(np.int64)
-        _, first, group, size = np.unique(
-            request, axis=0, return_index=True, return_inverse=True, return_counts=True
-        )
+        _, group = np.unique(request, axis=0, return_inverse=True)
         group = group.reshape(-1)
-        # k: the face's turn within its group, in request order
-        order = np.argsort(group, kind="stable")
-        k = np.empty(n, np.int64)
-        k[order] = np.arange(n) - np.repeat(np.cumsum(size) - size, size)
-        burst = (k >= n_var) & (size[group] > 2 * n_var)
-        variant = np.where(burst, k % n_burst, (variants[first[group]] + k) % n_var)
-        slots = np.where(burst, n_burst, n_var)
+        variant = np.maximum(self._slot_variant[ready], 0).astype(np.int64)
+        version = np.maximum(self._slot_version[ready], 0).astype(np.int64)
         n_versions = 1 if self.lags is None else len(self.lags)
-        version = np.where(k >= slots, (k // slots) % n_versions, 0)
         # one step per distinct clip (make) and distinct version, at its first face
         clip_of = group * n_burst + variant
         _, clip_first, clip_inv = np.unique(clip_of, return_index=True, return_inverse=True)
@@ -264,12 +285,47 @@ class SynthesisSystem(esper.Processor):
         cids[lagged] = ver_cid[ver_inv[lagged]]
         held &= cids >= 0
         if held.any():
-            pairs, inv = np.unique(
-                np.stack([cids[held], via[held]], 1), axis=0, return_inverse=True
-            )
+            pair = np.stack([cids[held], via[held]], 1)
+            pairs, inv = np.unique(pair, axis=0, return_inverse=True)
             out = [self.restarted(int(c), int(v)) for c, v in pairs.tolist()]
             cids[held] = np.array(out, np.int64)[inv.reshape(-1)]
         return cids.astype(np.int32)
+
+    def _take_turns(self, rows: np.ndarray) -> None:
+        """Give the faces that asked this tick (``rows``, in request order) their turns:
+        the variant and version each will play (``_slot_variant``, ``_slot_version``).
+
+        Faces asking for the same clip (kind, label, start nodes) in one tick take the
+        bank's variants in turn from the request's own draw: each its own draw would
+        give some variants several faces and others none, and faces reacting together
+        would move alike. A group over twice the bank (an event reaching many faces at
+        once) then takes burst variants (made like any clip, within the synthesis
+        budget, kept for later bursts); the small groups contagion makes every tick
+        share the bank, two faces a variant at most, so the steady tick makes no more
+        clips. The k-th face past those plays version k of its clip (``lagged``).
+        Turns are taken when asked, not when served: a face keeps its turn while it
+        waits for its latency or a budget, so faces reacting together stay apart.
+        """
+        st, f, rq = self.settings, self.face, self.requests
+        n_var = st.variants if st.variation else 1
+        n_burst = max(n_var, st.burst_variants) if st.variation else 1
+        start = f.anchor[:, rows].T.copy()
+        via = self._versions_held(rows)
+        held = via >= 0
+        start[held] = self.store.end[self._base_of[via[held]]]
+        request = np.column_stack([rq.kind[rows], rq.label[rows], start])
+        _, group, size = np.unique(request, axis=0, return_inverse=True, return_counts=True)
+        group = group.reshape(-1)
+        order = np.argsort(group, kind="stable")
+        k = np.empty(len(rows), np.int64)
+        k[order] = np.arange(len(rows)) - np.repeat(np.cumsum(size) - size, size)
+        v0 = self.rng.integers(st.variants, size=len(size)) if st.variation else 0 * size
+        burst = (k >= n_var) & (size[group] > 2 * n_var)
+        variant = np.where(burst, k % n_burst, (v0[group] + k) % n_var)
+        slots = np.where(burst, n_burst, n_var)
+        n_versions = 1 if self.lags is None else len(self.lags)
+        self._slot_variant[rows] = variant
+        self._slot_version[rows] = np.where(k >= slots, (k // slots) % n_versions, 0)
 
     def _versions_held(self, rows: np.ndarray) -> np.ndarray:
         """(n,) the re-peaked version each of ``rows`` ended its last clip on, -1: none."""
@@ -294,6 +350,9 @@ class SynthesisSystem(esper.Processor):
         key = (cid, version)
         out = self._restarted.get(key)
         if out is None:
+            if self._derived_left <= 0:
+                return -1  # over this tick's version budget: wait for the next
+            self._derived_left -= 1
             st = self.store
             last = int(st.offsets[version]) + int(st.lengths[version]) - 1
             base = int(self._base_of[version])
@@ -329,6 +388,9 @@ class SynthesisSystem(esper.Processor):
         lag_key = (*key, "lag", pattern)
         out = self.cache.get(lag_key)
         if out is None:
+            if self._derived_left <= 0:
+                return -1  # over this tick's version budget: wait for the next
+            self._derived_left -= 1
             st = self.store
             frames = st.frames[st.offsets[cid] : st.offsets[cid] + st.lengths[cid]]
             stored = st.clips[cid]
@@ -381,6 +443,9 @@ class SynthesisSystem(esper.Processor):
         out = self._returns.get(cid)
         if out is not None:
             return out
+        if self._derived_left <= 0:
+            return WAIT  # over this tick's version budget: wait for the next
+        self._derived_left -= 1
         st = self.store
         if self._onset[cid]:
             a = int(st.offsets[cid])

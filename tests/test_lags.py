@@ -108,6 +108,11 @@ def _react(world, ticks=12):
     for row in range(len(world.names)):
         world.send_stimulus(row, "gift")
     world.step()
+    # a clip is made when its face's latency is nearly over: step until all have one
+    for _ in range(20):
+        if (world.tables.face.clip_id >= 0).all():
+            break
+        world.step()
     cid = world.tables.face.clip_id.copy()
     poses = []
     for _ in range(ticks):

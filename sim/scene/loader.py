@@ -317,6 +317,7 @@ class _Reader:
             region_lag=f.time("region_lag", d.region_lag, tick_rate=self.tick_rate),
             lag_patterns=f.int("lag_patterns", d.lag_patterns, min=1),
             returns=f.str("returns", d.returns, choices=RETURNS),
+            max_versions_per_tick=f.int("max_versions_per_tick", d.max_versions_per_tick, min=1),
         )
         if out.burst_variants > MAX_BURST_VARIANTS:
             raise f.fail(

@@ -154,6 +154,7 @@ class FaceSettings:
     region_lag: float = 0.2  # s: most a region of a face starts after the others (0: off)
     lag_patterns: int = 16  # lag patterns the faces sharing a clip in one tick take in turn
     returns: str = "reversed"  # an onset's return to neutral: played backwards, or synthesised
+    max_versions_per_tick: int = 64  # versions, restarts, returns made from stored frames
 
 
 @dataclass(slots=True)
