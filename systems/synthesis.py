@@ -36,6 +36,22 @@ WAIT = -2
 _RANK = np.array([2, 1, 0, -1], np.int8)
 
 
+def row_groups(rows: np.ndarray) -> np.ndarray:
+    """(n,) int64 group of each of ``rows`` (n, C) non-negative ints: equal rows, equal
+    groups, numbered 0.. in sorted order (``np.unique(rows, axis=0)``'s inverse).
+
+    Rows become one int64 each (mixed radix) where their ranges allow, so grouping is
+    a 1-D sort: ``np.unique`` along an axis is ten times slower on a blast's rows.
+    """
+    if not len(rows):
+        return np.zeros(0, np.int64)
+    dims = rows.max(axis=0).astype(np.int64) + 1
+    if float(np.prod(dims.astype(np.float64))) < 2.0**62:
+        keys = np.ravel_multi_index(tuple(rows.T.astype(np.int64)), tuple(dims.tolist()))
+        return np.unique(keys, return_inverse=True)[1].reshape(-1)
+    return np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1)
+
+
 class SynthesisSystem(esper.Processor):
     """Serve clip requests of faces that are not mid-clip.
 
@@ -246,8 +262,7 @@ class SynthesisSystem(esper.Processor):
         start[held] = self.store.end[self._base_of[via[held]]]
         n_burst = max(st.variants, st.burst_variants) if st.variation else 1
         request = np.column_stack([rq.kind[ready], rq.label[ready], start]).astype(np.int64)
-        _, group = np.unique(request, axis=0, return_inverse=True)
-        group = group.reshape(-1)
+        group = row_groups(request)
         variant = np.maximum(self._slot_variant[ready], 0).astype(np.int64)
         version = np.maximum(self._slot_version[ready], 0).astype(np.int64)
         n_versions = 1 if self.lags is None else len(self.lags)
@@ -314,8 +329,8 @@ class SynthesisSystem(esper.Processor):
         held = via >= 0
         start[held] = self.store.end[self._base_of[via[held]]]
         request = np.column_stack([rq.kind[rows], rq.label[rows], start])
-        _, group, size = np.unique(request, axis=0, return_inverse=True, return_counts=True)
-        group = group.reshape(-1)
+        group = row_groups(request)
+        size = np.bincount(group)
         order = np.argsort(group, kind="stable")
         k = np.empty(len(rows), np.int64)
         k[order] = np.arange(len(rows)) - np.repeat(np.cumsum(size) - size, size)
