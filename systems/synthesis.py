@@ -360,8 +360,9 @@ class SynthesisSystem(esper.Processor):
 
     def restarted(self, cid: int, version: int) -> int:
         """Clip ``cid`` (made from the base end of re-peaked ``version``) restarted from
-        ``version``'s end pose; ``cid`` itself where that would outrun the speed cap
-        (playback's blend then covers the peak difference). Made once, cached."""
+        ``version``'s end pose, made once and cached; -1: the face waits a tick. Where
+        a restart would outrun the speed cap, ``version`` stops counting as re-peaked:
+        its faces' follow-ups are then synthesised from its own end nodes."""
         key = (cid, version)
         out = self._restarted.get(key)
         if out is None:
@@ -382,13 +383,12 @@ class SynthesisSystem(esper.Processor):
                 self._cap,
             )
             if frames is None:
-                out = cid
-            else:
-                stored = st.clips[cid]
-                out = st.add(frames, stored.end_nodes, stored.label)
-                self._note(out, False, int(self._base_of[cid]))
-                self.clips_restarted += 1
-            self._restarted[key] = out
+                self._base_of[version] = -1
+                return -1
+            stored = st.clips[cid]
+            out = self._restarted[key] = st.add(frames, stored.end_nodes, stored.label)
+            self._note(out, False, int(self._base_of[cid]))
+            self.clips_restarted += 1
         return out
 
     def lagged(self, key: tuple, cid: int, pattern: int) -> int:
