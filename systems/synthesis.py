@@ -186,7 +186,13 @@ class SynthesisSystem(esper.Processor):
         self.queues.requests = []
         if asked:
             rows = np.unique(np.concatenate(asked))
-            self._take_turns(rows[np.argsort(rq.seq[rows], kind="stable")])
+            order = np.argsort(rq.seq[rows], kind="stable")
+            if self.life is not None and self.life.config.timing:
+                # the faces due first take the first turns (the bank, then bursts), so a
+                # blast's burst variants are made as its wave needs them
+                late = self.life.latency[rows] + self.appearance.delay[rows]
+                order = np.lexsort((rq.seq[rows], late))
+            self._take_turns(rows[order])
 
     def process(self, dt: float) -> None:
         self.ticks += 1
@@ -307,7 +313,7 @@ class SynthesisSystem(esper.Processor):
         return cids.astype(np.int32)
 
     def _take_turns(self, rows: np.ndarray) -> None:
-        """Give the faces that asked this tick (``rows``, in request order) their turns:
+        """Give the faces that asked this tick (``rows``, in turn order) their turns:
         the variant and version each will play (``_slot_variant``, ``_slot_version``).
 
         Faces asking for the same clip (kind, label, start nodes) in one tick take the

@@ -56,6 +56,14 @@ def world(tmp_path, graphs):
         yield w
 
 
+def _until_served(world, rows, seconds: float = 2.0) -> None:
+    """Step until every face of ``rows`` plays a clip (served when its latency is due)."""
+    for _ in range(world.ticks_for(seconds)):
+        if (world.tables.face.state[rows] == FaceState.PLAYING).all():
+            return
+        world.step()
+
+
 def test_gift_makes_the_receiver_smile(world):
     ann = world.row_of("ann")
     h = world.emotions.index("happiness")
@@ -64,6 +72,7 @@ def test_gift_makes_the_receiver_smile(world):
     world.send_stimulus(ann, "gift", source=world.row_of("ben"))
     world.step()
     assert world.moods[ann, h] > before
+    _until_served(world, [ann])  # a clip is made when the face's latency is nearly over
     assert world.tables.face.state[ann] == FaceState.PLAYING
     clip = world.store.clips[world.tables.face.clip_id[ann]]
     assert clip.label == "happiness" and world.current_action(ann) in ("smile", "beam")
@@ -82,6 +91,7 @@ def test_explosion_frightens_inside_only(world):
     outside = [world.row_of("ann"), world.row_of("ben")]
     assert np.all(world.moods[ring, f] > before[ring] + 0.3)
     np.testing.assert_array_equal(world.moods[outside, f], before[outside])
+    _until_served(world, ring)
     assert {world.store.clips[world.tables.face.clip_id[i]].label for i in ring} == {"fear"}
 
 
