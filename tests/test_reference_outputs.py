@@ -22,6 +22,13 @@ tracks.npz is stored, not deflated, since issue 15's demo work (deflate saved 11
 quarter of the demo's CPU): its bytes changed and its arrays did not
 (``TRACKS_ARRAYS_SHA256`` pins them apart from the container; main's deflated
 00b6150b6c... holds the same arrays).
+Changed deliberately by issue 15's synthesis policy (``systems/synthesis.py``): returns
+to neutral made from stored frames (``face.returns``), follow-ups of re-peaked versions
+restarted from their base's, actions served when due and turns taken when asked. Fewer
+clips are synthesised, so the world's rng draws move: 28 of 405 events choose another
+action and the tracks differ by 0.93 px per landmark on average (the amount of motion is
+the same: 2.04 px from the first frame before, 2.03 after). Before it: 45f7ad56... /
+93888bbc... (arrays 230f2b81...).
 """
 
 from __future__ import annotations
@@ -37,13 +44,13 @@ from fakes import graph_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAZA_SHA256 = {
-    "tracks.npz": "45f7ad56b51ca965d27f75b12104ae9f14ad3e0c587786cdabe92cec254d992a",
-    "events.jsonl": "93888bbca2fd02148e9d22d2f4ae5085ad2529f8315b55dec60f61cbf7d08d69",
+    "tracks.npz": "5ab83a0756d9950bd599499c318257e582aa19984f095cdfa96124b85c8df5f8",
+    "events.jsonl": "54e1e2f5c312c02d8dc921f0eab00bead99654e63c0e75cb8638a4daf142229a",
 }
 
 #: The arrays of tracks.npz (key, dtype, shape and bytes of each, in order): the same
 #: for main's deflated file and the stored one since.
-TRACKS_ARRAYS_SHA256 = "230f2b81c984547f5a0e07a396b562d27ffbee01cc7150e6b45b4a1f375a3664"
+TRACKS_ARRAYS_SHA256 = "fd7589814bae437c4e6513c12f91d0bcaf41ed449c8862a7ca464313bd6ff607"
 
 
 def arrays_sha256(path: Path) -> str:
