@@ -118,6 +118,7 @@ class SynthesisSystem(esper.Processor):
         self._onset = np.zeros(64, bool)
         self._base_of = np.full(64, -1, np.int64)  # a re-peaked version's base clip
         self._restarted: dict[tuple[int, int], int] = {}  # (clip, version) -> restart
+        self._stand_ins: dict[int, int] = {}  # action clip -> its stand-in (-1: none)
         self._kept = 0  # frames the last compaction kept
         # per face: the turn of its waiting request (variant, version; -1: none yet)
         # and the tick it asked (a wait for the budget is taken off its latency)
@@ -263,9 +264,9 @@ class SynthesisSystem(esper.Processor):
         start = f.anchor[:, ready].T.copy()  # (n, R)
         # a face on a re-peaked version asks for the clip from its base's end nodes,
         # restarted from the version's end pose (``sim.motion.versions``)
-        via = self._versions_held(ready)
+        via, base = self._stand_ins_held(ready)
         held = via >= 0
-        start[held] = self.store.end[self._base_of[via[held]]]
+        start[held] = self.store.end[base[held]]
         n_burst = max(st.variants, st.burst_variants) if st.variation else 1
         request = np.column_stack([rq.kind[ready], rq.label[ready], start]).astype(np.int64)
         group = row_groups(request)
@@ -287,9 +288,9 @@ class SynthesisSystem(esper.Processor):
         for i, is_version in steps:
             key = (kinds[i], labels[i], tuple(start[i].tolist()), int(variant[i]))
             if is_version:
-                base = int(clip_cid[clip_inv[i]])
-                if base >= 0:
-                    ver_cid[ver_inv[i]] = self.lagged(key, base, int(version[i]))
+                made_of = int(clip_cid[clip_inv[i]])
+                if made_of >= 0:
+                    ver_cid[ver_inv[i]] = self.lagged(key, made_of, int(version[i]))
                 continue
             cid = cache.get(key)
             if cid is None:
@@ -306,9 +307,9 @@ class SynthesisSystem(esper.Processor):
         cids[lagged] = ver_cid[ver_inv[lagged]]
         held &= cids >= 0
         if held.any():
-            pair = np.stack([cids[held], via[held]], 1)
+            pair = np.stack([cids[held], via[held], base[held]], 1)
             pairs, inv = np.unique(pair, axis=0, return_inverse=True)
-            out = [self.restarted(int(c), int(v)) for c, v in pairs.tolist()]
+            out = [self.restarted(c, v, b) for c, v, b in pairs.tolist()]
             cids[held] = np.array(out, np.int64)[inv.reshape(-1)]
         return cids.astype(np.int32)
 
@@ -331,9 +332,9 @@ class SynthesisSystem(esper.Processor):
         n_var = st.variants if st.variation else 1
         n_burst = max(n_var, st.burst_variants) if st.variation else 1
         start = f.anchor[:, rows].T.copy()
-        via = self._versions_held(rows)
+        via, base = self._stand_ins_held(rows)
         held = via >= 0
-        start[held] = self.store.end[self._base_of[via[held]]]
+        start[held] = self.store.end[base[held]]
         request = np.column_stack([rq.kind[rows], rq.label[rows], start])
         group = row_groups(request)
         size = np.bincount(group)
@@ -348,27 +349,72 @@ class SynthesisSystem(esper.Processor):
         self._slot_variant[rows] = variant
         self._slot_version[rows] = np.where(k >= slots, (k // slots) % n_versions, 0)
 
-    def _versions_held(self, rows: np.ndarray) -> np.ndarray:
-        """(n,) the re-peaked version each of ``rows`` ended its last clip on, -1: none."""
+    def _stand_ins_held(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(n,) the clip each of ``rows`` ended its last action on where that clip has a
+        stand-in, and (n,) the stand-in (``_stand_in``); -1: none (the face's next
+        clip starts from its own anchor nodes)."""
         f, st = self.face, self.store
-        out = np.full(len(rows), -1, np.int64)
-        if self.lags is None or not len(st.clips):
-            return out
+        via, base = np.full(len(rows), -1, np.int64), np.full(len(rows), -1, np.int64)
+        if self._mask is None or not len(st.clips):
+            return via, base
         cid = f.clip_id[rows].astype(np.int64)
         known = (cid >= 0) & (cid < min(len(st.clips), len(self._base_of)))
         c = np.where(known, cid, 0)
-        base = self._base_of[c]
-        ok = known & (base >= 0) & (st.lengths[c] > 0)
-        ok &= st.lengths[np.maximum(base, 0)] > 0
+        ok = known & (st.lengths[c] > 0) & (f.kind[rows] == ClipKind.ACTION)
         ok &= (st.end[c] == f.anchor[:, rows].T).all(axis=1)  # still where it ended
-        out[ok] = c[ok]
+        if ok.any():
+            clips, inv = np.unique(c[ok], return_inverse=True)
+            stand = np.array([self._stand_in(u) for u in clips.tolist()], np.int64)
+            base[ok] = stand[inv.reshape(-1)]
+            ok &= base >= 0
+            ok &= st.lengths[np.maximum(base, 0)] > 0
+            via[ok] = c[ok]
+        base[~ok] = -1
+        return via, base
+
+    def _stand_in(self, cid: int) -> int:
+        """The clip whose end nodes the follow-ups of action clip ``cid`` are made from
+        (then restarted from ``cid``'s peak), -1: ``cid``'s own.
+
+        A re-peaked version's stand-in is its base. A clip that reached its peak
+        another way (a transition, a chain, a restart) has the bank onset of its label
+        nearest its peak: the transitions a crowd makes then start from a few peaks
+        per label, not from every peak a transition ever ended on (misses would
+        multiply at every step). Onsets and their lagged versions keep their own."""
+        out = self._stand_ins.get(cid)
+        if out is None:
+            base = int(self._base_of[cid])
+            if base >= 0:
+                out = base
+            elif self._onset[cid]:
+                out = -1
+            else:
+                out = self._nearest_bank(cid)
+            self._stand_ins[cid] = out
         return out
 
-    def restarted(self, cid: int, version: int) -> int:
-        """Clip ``cid`` (made from the base end of re-peaked ``version``) restarted from
-        ``version``'s end pose, made once and cached; -1: the face waits a tick. Where
-        a restart would outrun the speed cap, ``version`` stops counting as re-peaked:
-        its faces' follow-ups are then synthesised from its own end nodes."""
+    def _nearest_bank(self, cid: int) -> int:
+        """The stored bank onset (``face.variants`` from the neutral source) of clip
+        ``cid``'s label whose peak is nearest ``cid``'s last frame, -1: none."""
+        st = self.store
+        label = st.clips[cid].label
+        if label not in LABELS or label == NEUTRAL:
+            return -1
+        k, sources = LABELS.index(label), tuple(self.sources.values())
+        bank = [self.cache.get((ClipKind.ACTION, k, sources, v)) for v in range(self._n_var)]
+        bank = [b for b in bank if b is not None and st.lengths[b] > 0 and b != cid]
+        if not bank:
+            return -1
+        last = st.frames[st.offsets[cid] + st.lengths[cid] - 1]  # (L, 2)
+        peaks = st.frames[st.offsets[bank] + st.lengths[bank] - 1]  # (B, L, 2)
+        gap = np.sqrt(((peaks - last) ** 2).sum(axis=-1)).mean(axis=1)
+        return bank[int(np.argmin(gap))]
+
+    def restarted(self, cid: int, version: int, base: int) -> int:
+        """Clip ``cid`` (made from the end nodes of ``base``, the stand-in of
+        ``version``) restarted from ``version``'s end pose, made once and cached; -1:
+        the face waits a tick. Where a restart would outrun the speed cap, ``version``
+        loses its stand-in: its faces' follow-ups are then made from its own end."""
         key = (cid, version)
         out = self._restarted.get(key)
         if out is None:
@@ -377,7 +423,6 @@ class SynthesisSystem(esper.Processor):
             self._derived_left -= 1
             st = self.store
             last = int(st.offsets[version]) + int(st.lengths[version]) - 1
-            base = int(self._base_of[version])
             base_last = int(st.offsets[base]) + int(st.lengths[base]) - 1
             delta = st.frames[last] - st.frames[base_last]
             a = int(st.offsets[cid])
@@ -389,7 +434,7 @@ class SynthesisSystem(esper.Processor):
                 self._cap,
             )
             if frames is None:
-                self._base_of[version] = -1
+                self._stand_ins[version] = -1
                 return -1
             stored = st.clips[cid]
             out = self._restarted[key] = st.add(frames, stored.end_nodes, stored.label)
@@ -486,16 +531,10 @@ class SynthesisSystem(esper.Processor):
         st = self.store
         if self._mask is None:
             return None
-        label = LABELS.index(st.clips[cid].label)
-        sources = tuple(self.sources.values())
-        bank = [self.cache.get((ClipKind.ACTION, label, sources, v)) for v in range(self._n_var)]
-        bank = [b for b in bank if b is not None and st.lengths[b] > 0]
-        if not bank:
+        onset = self._nearest_bank(cid)
+        if onset < 0:
             return None
         last = st.frames[st.offsets[cid] + st.lengths[cid] - 1]  # (L, 2)
-        peaks = st.frames[st.offsets[bank] + st.lengths[bank] - 1]  # (B, L, 2)
-        gap = np.sqrt(((peaks - last) ** 2).sum(axis=-1)).mean(axis=1)
-        onset = bank[int(np.argmin(gap))]
         back = self.return_of(onset)
         a = int(st.offsets[back])
         frames = st.frames[a : a + int(st.lengths[back])]
@@ -542,11 +581,13 @@ class SynthesisSystem(esper.Processor):
         spare = spare[np.lexsort((-spare, -self._last_used[spare]))]
         fits = np.cumsum(st.lengths[spare]) <= KEEP_SHARE * st.max_frames
         keep = np.union1d(live, spare[fits])
-        bases = self._base_of[keep]
-        keep = np.union1d(keep, bases[bases >= 0])  # a kept version restarts from its base
+        stand = [self._stand_ins.get(c, -1) for c in keep.tolist()]
+        bases = np.concatenate([self._base_of[keep], np.array(stand, np.int64)])
+        keep = np.union1d(keep, bases[bases >= 0])  # a kept clip restarts from its stand-in
         st.compact(keep)
         self._kept = st.used
         kept = set(keep.tolist())
         self.cache = {k: v for k, v in self.cache.items() if v in kept}
         self._returns = {k: v for k, v in self._returns.items() if k in kept and v in kept}
         self._restarted = {k: v for k, v in self._restarted.items() if v in kept and {*k} <= kept}
+        self._stand_ins = {k: v for k, v in self._stand_ins.items() if k in kept and v in kept}
