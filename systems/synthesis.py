@@ -376,39 +376,39 @@ class SynthesisSystem(esper.Processor):
         """The clip whose end nodes the follow-ups of action clip ``cid`` are made from
         (then restarted from ``cid``'s peak), -1: ``cid``'s own.
 
-        A re-peaked version's stand-in is its base. A clip that reached its peak
-        another way (a transition, a chain, a restart) has the bank onset of its label
-        nearest its peak: the transitions a crowd makes then start from a few peaks
-        per label, not from every peak a transition ever ended on (misses would
-        multiply at every step). Onsets and their lagged versions keep their own."""
+        A clip that ends on the end nodes of a bank onset of its label (``face.variants``
+        from the neutral source, or a lagged version of one) keeps its own. Any other
+        (a burst variant, a re-peaked version, a transition, a chain, a restart) has the
+        bank onset of its label nearest its peak: the transitions a crowd makes then
+        start from a few peaks per label, not from every peak a clip ever ended on
+        (misses would multiply at every step)."""
         out = self._stand_ins.get(cid)
         if out is None:
-            base = int(self._base_of[cid])
-            if base >= 0:
-                out = base
-            elif self._onset[cid]:
-                out = -1
-            else:
-                out = self._nearest_bank(cid)
+            st = self.store
+            bank = self._bank(st.clips[cid].label)
+            own = bank and (st.end[bank] == st.end[cid]).all(axis=1).any()
+            out = -1 if own else self._nearest(cid, bank)
             self._stand_ins[cid] = out
         return out
 
-    def _nearest_bank(self, cid: int) -> int:
-        """The stored bank onset (``face.variants`` from the neutral source) of clip
-        ``cid``'s label whose peak is nearest ``cid``'s last frame, -1: none."""
+    def _nearest(self, cid: int, clips: list[int]) -> int:
+        """Of ``clips``, the one whose last frame is nearest clip ``cid``'s, -1: none."""
+        if not clips:
+            return -1
         st = self.store
-        label = st.clips[cid].label
-        if label not in LABELS or label == NEUTRAL:
-            return -1
-        k, sources = LABELS.index(label), tuple(self.sources.values())
-        bank = [self.cache.get((ClipKind.ACTION, k, sources, v)) for v in range(self._n_var)]
-        bank = [b for b in bank if b is not None and st.lengths[b] > 0 and b != cid]
-        if not bank:
-            return -1
         last = st.frames[st.offsets[cid] + st.lengths[cid] - 1]  # (L, 2)
-        peaks = st.frames[st.offsets[bank] + st.lengths[bank] - 1]  # (B, L, 2)
+        peaks = st.frames[st.offsets[clips] + st.lengths[clips] - 1]  # (B, L, 2)
         gap = np.sqrt(((peaks - last) ** 2).sum(axis=-1)).mean(axis=1)
-        return bank[int(np.argmin(gap))]
+        return clips[int(np.argmin(gap))]
+
+    def _bank(self, label: str) -> list[int]:
+        """The stored bank onsets of ``label`` (``face.variants`` clips from the neutral
+        source), clip ids; [] for none or for ``neutral``."""
+        if label not in LABELS or label == NEUTRAL:
+            return []
+        st, k, sources = self.store, LABELS.index(label), tuple(self.sources.values())
+        bank = [self.cache.get((ClipKind.ACTION, k, sources, v)) for v in range(self._n_var)]
+        return [b for b in bank if b is not None and st.lengths[b] > 0]
 
     def restarted(self, cid: int, version: int, base: int) -> int:
         """Clip ``cid`` (made from the end nodes of ``base``, the stand-in of
@@ -531,7 +531,7 @@ class SynthesisSystem(esper.Processor):
         st = self.store
         if self._mask is None:
             return None
-        onset = self._nearest_bank(cid)
+        onset = self._nearest(cid, self._bank(st.clips[cid].label))
         if onset < 0:
             return None
         last = st.frames[st.offsets[cid] + st.lengths[cid] - 1]  # (L, 2)
