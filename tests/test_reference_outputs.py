@@ -22,13 +22,19 @@ tracks.npz is stored, not deflated, since issue 15's demo work (deflate saved 11
 quarter of the demo's CPU): its bytes changed and its arrays did not
 (``TRACKS_ARRAYS_SHA256`` pins them apart from the container; main's deflated
 00b6150b6c... holds the same arrays).
+Changed deliberately by issue 11's expression strength (session 4): a weak mood shows
+0.6 of the expression, not 0.4, and a held expression's strength drifts per character
+(``life.wobble``, drawn from a stream of its own): the poses change, the events do not
+(the tracks before were 45f7ad56... / arrays 230f2b81...).
 Changed deliberately by issue 15's synthesis policy (``systems/synthesis.py``): returns
 to neutral made from stored frames (``face.returns``), follow-ups of re-peaked versions
 restarted from their base's, actions served when due and turns taken when asked. Fewer
 clips are synthesised, so the world's rng draws move: 28 of 405 events choose another
 action and the tracks differ by 0.93 px per landmark on average (the amount of motion is
-the same: 2.04 px from the first frame before, 2.03 after). Before it: 45f7ad56... /
-93888bbc... (arrays 230f2b81...).
+the same: 2.04 px from the first frame before, 2.03 after). Measured on its own branch (before
+the merge with the strength change); before it: 45f7ad56... / 93888bbc... (arrays
+230f2b81...), with the strength change alone 065be562... / 93888bbc... (arrays
+571fbecd...).
 """
 
 from __future__ import annotations
