@@ -27,14 +27,12 @@ Changed deliberately by issue 11's expression strength (session 4): a weak mood 
 (``life.wobble``, drawn from a stream of its own): the poses change, the events do not
 (the tracks before were 45f7ad56... / arrays 230f2b81...).
 Changed deliberately by issue 15's synthesis policy (``systems/synthesis.py``): returns
-to neutral made from stored frames (``face.returns``), follow-ups of re-peaked versions
-restarted from their base's, actions served when due and turns taken when asked. Fewer
-clips are synthesised, so the world's rng draws move: 28 of 405 events choose another
-action and the tracks differ by 0.93 px per landmark on average (the amount of motion is
-the same: 2.04 px from the first frame before, 2.03 after). Measured on its own branch (before
-the merge with the strength change); before it: 45f7ad56... / 93888bbc... (arrays
-230f2b81...), with the strength change alone 065be562... / 93888bbc... (arrays
-571fbecd...).
+to neutral made from stored frames (``face.returns``), follow-ups restarted from stand-in
+peaks (``sim.motion.versions``), actions served when due and turns taken when asked.
+Fewer clips are synthesised, so the world's rng draws move: against main with the
+strength change (065be562... / 93888bbc..., arrays 571fbecd...) 22 of 405 events choose
+another action and the tracks differ by 1.06 px per landmark on average; the amount of
+motion is the same (2.24 px from the first frame, both).
 """
 
 from __future__ import annotations
@@ -50,13 +48,13 @@ from fakes import graph_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAZA_SHA256 = {
-    "tracks.npz": "5ab83a0756d9950bd599499c318257e582aa19984f095cdfa96124b85c8df5f8",
-    "events.jsonl": "54e1e2f5c312c02d8dc921f0eab00bead99654e63c0e75cb8638a4daf142229a",
+    "tracks.npz": "c0978dcce7158052baf1bd4a867d1f0b421233bee31a55d7b7b6c81174e914f7",
+    "events.jsonl": "5a6557308381cf3622d119c898c94c242c97b8fc5198492dd72d3ea213967791",
 }
 
 #: The arrays of tracks.npz (key, dtype, shape and bytes of each, in order): the same
 #: for main's deflated file and the stored one since.
-TRACKS_ARRAYS_SHA256 = "fd7589814bae437c4e6513c12f91d0bcaf41ed449c8862a7ca464313bd6ff607"
+TRACKS_ARRAYS_SHA256 = "550c72b7bf5217e36b1bdda61d129047effceb006f968b3750fa676b88e0d6da"
 
 
 def arrays_sha256(path: Path) -> str:
