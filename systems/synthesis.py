@@ -520,6 +520,7 @@ class SynthesisSystem(esper.Processor):
         else:
             frames = self._restarted_return(cid)
             if frames is None:
+                self._returns[cid] = -1  # synthesised: asked once, not every tick
                 return -1
         out = self._returns[cid] = st.add(frames, self.sources, NEUTRAL)
         self._note(out, False)
