@@ -58,15 +58,15 @@ class SynthesisSystem(esper.Processor):
     Requests are columns (``RequestTable``, one pending request per face): a face
     mid-clip keeps its request until the clip ends (no pose jumps); a newer request of
     a higher or equal rank (action > hint > return to neutral) replaces an older one.
-    Clips start from the face's anchor nodes (``face.anchor``: the neutral source, or
-    the node its last clip ended on) and are cached by (kind, label, start nodes,
-    variant): faces share ``face.variants`` clips per start, drawn with the seeded
-    rng, stored once; faces served the same request in one tick take the variants in
-    turn, and a group over twice ``face.variants`` then burst variants up to
-    ``face.burst_variants``; the second and later faces on one clip in a tick play
-    versions of it (``lagged``: other peaks, regions setting off apart). At most
-    ``face.max_clips_per_tick`` new clips are synthesised per tick (cache hits are
-    free); other requests wait, in order, for the next tick.
+    A face takes its turn when it asks (``_take_turns``: the bank's ``face.variants``
+    in turn, burst variants up to ``face.burst_variants``, then versions) and an
+    action is served when due (its latency nearly over). Clips start from the face's
+    anchor nodes (the neutral source, or the nodes its last clip ended on; for a clip
+    with a stand-in, the stand-in's, restarted from the face's peak) and are cached by
+    (kind, label, start nodes, variant). At most ``face.max_clips_per_tick`` clips are
+    synthesised and ``face.max_versions_per_tick`` made from stored frames (versions,
+    restarts, returns) per tick; other requests wait, their wait taken off their
+    latency. Returns to neutral are made from stored frames (``returns``).
     """
 
     READS = frozenset(
