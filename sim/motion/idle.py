@@ -40,6 +40,8 @@ MAX_OFFSET_PX = 1.5
 PRECISION_PX = 0.1
 #: Rows ``write_poses`` blends per chunk (its buffers stay in cache).
 _CHUNK = 1024
+#: Regions with at most this many nodes keep a pair table of hop reaches (4 MB).
+_REACH_TABLE_NODES = 1024
 
 
 @dataclass(slots=True)
@@ -69,6 +71,9 @@ class IdleState:
         The blend weight of the last write.
     stale : ndarray, shape (n,), bool
         Written (``mark_poses``) but not yet blended into the output (``flush``).
+    marked : ndarray, shape (n,), bool
+        ``pose_prev``/``pose_cur`` hold the current hop (a write copies the nodes only
+        of faces whose hop started since their last write).
     last_dt : float
         The ``dt`` of the last ``advance`` (faces that moved during it are written).
     last_rows, last_w : ndarray, shape (k,)
@@ -86,6 +91,7 @@ class IdleState:
     pose_cur: np.ndarray
     pose_w: np.ndarray
     stale: np.ndarray
+    marked: np.ndarray
     last_dt: float = 0.0
     last_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     last_w: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
@@ -157,6 +163,12 @@ class IdleMotion:
             self._cand.append(_candidates(Neighbours(g), disp, max_offset_px))
             self.names.append(name)
             self.n_nodes.append(len(disp))
+        # per region, the reach of each node pair a hop has taken (-1: not yet), where
+        # a dense pair table is small
+        self._reach = [
+            np.full((k, k), -1.0, np.float32) if k <= _REACH_TABLE_NODES else None
+            for k in self.n_nodes
+        ]
         covered = np.zeros(self._neutral.size, bool)
         for cols in self._cols:
             covered[cols] = True
@@ -170,7 +182,7 @@ class IdleMotion:
         n = cur.shape[1]
         interval = self._draw_intervals(rng, n)
         state = IdleState(
-            prev=cur.copy(),
+            prev=cur,  # node_array made it: not the caller's
             cur=cur.copy(),
             t=rng.random(n) * interval,
             interval=interval,
@@ -181,6 +193,7 @@ class IdleMotion:
             pose_cur=cur.astype(np.int32),
             pose_w=np.zeros(n, dtype=np.float32),
             stale=np.zeros(n, dtype=bool),
+            marked=np.ones(n, dtype=bool),
         )
         state.t = np.maximum(state.t, self.move_s)  # everyone starts at rest on its anchor
         # no _rebase: prev == cur, so every hop's reach is 0, as reach and written start
@@ -220,7 +233,7 @@ class IdleMotion:
         ``anchor`` (R, n) int64 is the node each face hops around (``node_array``).
         """
         mask = np.asarray(mask, dtype=bool)
-        state.t += dt * mask
+        np.add(state.t, dt, out=state.t, where=mask)  # t + dt * mask, without its temporary
         state.last_dt = float(dt)
         rows = np.flatnonzero((state.t >= state.interval) & mask)
         if rows.size == 0:
@@ -273,8 +286,11 @@ class IdleMotion:
             keep |= state.dirty[rows]
             rows, w = rows[keep], w[keep]
         if rows.size:
-            state.pose_prev[:, rows] = state.prev[:, rows]
-            state.pose_cur[:, rows] = state.cur[:, rows]
+            hop = rows[~state.marked[rows]]  # a new hop since the face's last write
+            if hop.size:
+                state.pose_prev[:, hop] = state.prev[:, hop]
+                state.pose_cur[:, hop] = state.cur[:, hop]
+                state.marked[hop] = True
             state.pose_w[rows] = w
             state.stale[rows] = True
             state.written[rows] = w
@@ -337,11 +353,19 @@ class IdleMotion:
         """Start the current hop of ``rows``: its reach (largest coordinate change)."""
         reach = np.zeros(rows.size, np.float32)
         for r, poses in enumerate(self._poses):
-            a, b = poses.take(state.prev[r, rows], axis=0), poses.take(state.cur[r, rows], axis=0)
-            b -= a  # as IdleTables.hop computes the change
-            np.maximum(reach, np.abs(b).max(axis=1, initial=0.0), out=reach)
+            prev, cur = state.prev[r, rows], state.cur[r, rows]
+            known = self._reach[r]
+            if known is None:
+                np.maximum(reach, _hop_reach(poses, prev, cur), out=reach)
+                continue
+            got = known[prev, cur]
+            miss = np.flatnonzero(got < 0)
+            if miss.size:  # a pair's reach is its own: computed once, the same bits
+                got[miss] = known[prev[miss], cur[miss]] = _hop_reach(poses, prev[miss], cur[miss])
+            np.maximum(reach, got, out=reach)
         state.reach[rows] = reach
         state.written[rows] = 0.0  # the hop starts where the last one was written to end
+        state.marked[rows] = False  # pose_prev/pose_cur still hold the last write's hop
 
     def _draw_intervals(self, rng: np.random.Generator, shape) -> np.ndarray:
         return np.maximum(rng.uniform(0.5, 1.5, shape) * self.hop_interval_s, self.move_s)
@@ -415,6 +439,14 @@ class IdleTables:
             a = poses.take(prev[r], axis=0)
             base[:, cols] = a
             delta[:, cols] = poses.take(cur[r], axis=0) - a
+
+
+def _hop_reach(poses: np.ndarray, prev: np.ndarray, cur: np.ndarray) -> np.ndarray:
+    """(k,) float32 largest coordinate change of hops ``prev`` -> ``cur`` (k,) nodes of
+    a region whose node poses are ``poses`` (N_r, 2 Lr)."""
+    a, b = poses.take(prev, axis=0), poses.take(cur, axis=0)
+    b -= a  # as IdleTables.hop computes the change
+    return np.abs(b).max(axis=1, initial=0.0)
 
 
 def column_index(cols: np.ndarray) -> slice | np.ndarray:
