@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-from collections import Counter
 from typing import TYPE_CHECKING
 
 import esper
 import numpy as np
 
-from sim.data.labels import LABELS
+from sim.data.labels import LABELS, NEUTRAL
 from sim.frames import FrameStore
 from sim.motion.lags import RegionLags, lag_patterns
+from sim.motion.versions import restart
 from sim.scene.schema import FaceSettings
 from sim.tables import ClipKind, FaceState, FaceTable, RequestTable
 from sim.tick import TickQueues
@@ -22,8 +22,34 @@ if TYPE_CHECKING:
     from sim.motion.clip import Clip
     from sim.motion.source import ClipSource
 
+#: Share of the store's ``max_frames`` that compaction keeps for recently served clips
+#: nobody plays at that moment (the cache's bank).
+KEEP_SHARE = 0.5
+
+#: Seconds before its start that an action's clip is made (``SynthesisSystem.process``).
+DUE_AHEAD_S = 0.1
+
+#: ``returns``: the face waits for the next tick (its return is over the version budget).
+WAIT = -2
+
 #: Rank of a request by ``ClipKind`` (ACTION > HINT > NEUTRAL; NONE: nothing pending).
 _RANK = np.array([2, 1, 0, -1], np.int8)
+
+
+def row_groups(rows: np.ndarray) -> np.ndarray:
+    """(n,) int64 group of each of ``rows`` (n, C) non-negative ints: equal rows, equal
+    groups, numbered 0.. in sorted order (``np.unique(rows, axis=0)``'s inverse).
+
+    Rows become one int64 each (mixed radix) where their ranges allow, so grouping is
+    a 1-D sort: ``np.unique`` along an axis is ten times slower on a blast's rows.
+    """
+    if not len(rows):
+        return np.zeros(0, np.int64)
+    dims = rows.max(axis=0).astype(np.int64) + 1
+    if float(np.prod(dims.astype(np.float64))) < 2.0**62:
+        keys = np.ravel_multi_index(tuple(rows.T.astype(np.int64)), tuple(dims.tolist()))
+        return np.unique(keys, return_inverse=True)[1].reshape(-1)
+    return np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1)
 
 
 class SynthesisSystem(esper.Processor):
@@ -32,15 +58,15 @@ class SynthesisSystem(esper.Processor):
     Requests are columns (``RequestTable``, one pending request per face): a face
     mid-clip keeps its request until the clip ends (no pose jumps); a newer request of
     a higher or equal rank (action > hint > return to neutral) replaces an older one.
-    Clips start from the face's anchor nodes (``face.anchor``: the neutral source, or
-    the node its last clip ended on) and are cached by (kind, label, start nodes,
-    variant): faces share ``face.variants`` clips per start, drawn with the seeded
-    rng, stored once; faces served the same request in one tick take the variants in
-    turn, and a group over twice ``face.variants`` then burst variants up to
-    ``face.burst_variants``; the second and later faces on one clip in a tick play
-    versions of it (``lagged``: other peaks, regions setting off apart). At most
-    ``face.max_clips_per_tick`` new clips are synthesised per tick (cache hits are
-    free); other requests wait, in order, for the next tick.
+    A face takes its turn when it asks (``_take_turns``: the bank's ``face.variants``
+    in turn, burst variants up to ``face.burst_variants``, then versions) and an
+    action is served when due (its latency nearly over). Clips start from the face's
+    anchor nodes (the neutral source, or the nodes its last clip ended on; for a clip
+    with a stand-in, the stand-in's, restarted from the face's peak) and are cached by
+    (kind, label, start nodes, variant). At most ``face.max_clips_per_tick`` clips are
+    synthesised and ``face.max_versions_per_tick`` made from stored frames (versions,
+    restarts, returns) per tick; other requests wait, their wait taken off their
+    latency. Returns to neutral are made from stored frames (``returns``).
     """
 
     READS = frozenset(
@@ -79,6 +105,28 @@ class SynthesisSystem(esper.Processor):
         self.clips_made = 0
         self.lags = self._lag_patterns()
         self.clips_lagged = 0
+        self.clips_reversed = 0  # returns to neutral made by reversing an onset
+        self.clips_restarted = 0  # clips restarted from another peak (no synthesis)
+        self.ticks = 0
+        self.sources = dict(clips.source_nodes())
+        self._returns: dict[int, int] = {}  # action clip id -> its return to neutral
+        self._n_var = settings.variants if settings.variation else 1
+        self._mask, self._region_idx, self._cap = self._region_map()
+        # per clip id (ids only grow): the tick it was last served, and whether it is
+        # an onset (an action from the neutral source) whose reverse is a return
+        self._last_used = np.zeros(64, np.int64)
+        self._onset = np.zeros(64, bool)
+        self._base_of = np.full(64, -1, np.int64)  # a re-peaked version's base clip
+        self._restarted: dict[tuple[int, int], int] = {}  # (clip, version) -> restart
+        self._stand_ins: dict[int, int] = {}  # action clip -> its stand-in (-1: none)
+        self._kept = 0  # frames the last compaction kept
+        # per face: the turn of its waiting request (variant, version; -1: none yet)
+        # and the tick it asked (a wait for the budget is taken off its latency)
+        n = len(face.state)
+        self._slot_variant = np.full(n, -1, np.int16)
+        self._slot_version = np.full(n, -1, np.int16)
+        self._asked = np.zeros(n, np.int32)
+        self._derived_left = settings.max_versions_per_tick
 
     def _lag_patterns(self) -> RegionLags | None:
         """The lag patterns (``sim.motion.lags``), None when ``face.region_lag`` is 0.
@@ -101,14 +149,31 @@ class SynthesisSystem(esper.Processor):
             cap = cap * float(getattr(self.clips, "db_fps", fps)) / fps
         return RegionLags(patterns, region_of, cap)
 
+    def _region_map(self) -> tuple[np.ndarray | None, np.ndarray | None, float | None]:
+        """(L, R) region mask, (L,) region of each landmark (0 outside every region,
+        which never moves) and the speed cap in px per clip frame, for restarts;
+        Nones for a clip source without ``landmark_regions``."""
+        region_of = getattr(self.clips, "landmark_regions", None)
+        if region_of is None:
+            return None, None, None
+        region_of = np.asarray(region_of, np.int64)
+        mask = (region_of[:, None] == np.arange(int(region_of.max()) + 1)).astype(np.float32)
+        cap = getattr(self.clips, "max_speed", None)
+        if cap is not None:
+            fps = float(getattr(self.clips, "fps", 30.0))
+            cap = cap * float(getattr(self.clips, "db_fps", fps)) / fps
+        return mask, np.maximum(region_of, 0), cap
+
     @property
     def pending(self) -> np.ndarray:
         """Rows with a request waiting."""
         return np.nonzero(self.requests.kind != ClipKind.NONE)[0]
 
     def merge(self) -> None:
-        """Fold this tick's request batches into the request table."""
+        """Fold this tick's request batches into the request table; give the faces
+        that asked their turns (``_take_turns``)."""
         rq = self.requests
+        asked = []
         for req in self.queues.requests:
             rows = np.asarray(req.rows, np.int64)
             take = _RANK[req.kind] >= _RANK[rq.kind[rows]]
@@ -117,62 +182,46 @@ class SynthesisSystem(esper.Processor):
             rq.seq[fresh] = self.next_seq + np.arange(len(fresh))
             self.next_seq += len(fresh)
             rq.kind[r], rq.label[r], rq.action[r] = req.kind, req.labels[take], req.actions[take]
+            self._asked[r] = self.ticks  # its wait counts from now
+            asked.append(r)
         self.queues.requests = []
+        if asked:
+            rows = np.unique(np.concatenate(asked))
+            order = np.argsort(rq.seq[rows], kind="stable")
+            if self.life is not None and self.life.config.timing:
+                # the faces due first take the first turns (the bank, then bursts), so a
+                # blast's burst variants are made as its wave needs them
+                late = self.life.latency[rows] + self.appearance.delay[rows]
+                order = np.lexsort((rq.seq[rows], late))
+            self._take_turns(rows[order])
 
     def process(self, dt: float) -> None:
+        self.ticks += 1
         self.merge()
         f, rq = self.face, self.requests
         cand = self.pending
         ready = cand[f.state[cand] != FaceState.PLAYING]
+        timing = self.life is not None and self.life.config.timing
+        if timing and len(ready):
+            # an action is served when it is due (its latency nearly over), not when
+            # asked: a face far from a blast keeps its idle life meanwhile, and the
+            # clips a blast needs are made as its wave spreads
+            due = (rq.kind[ready] != ClipKind.ACTION) | (self._late(ready, dt) <= DUE_AHEAD_S)
+            ready = ready[due]
         if not len(ready):
             return
         ready = ready[np.argsort(rq.seq[ready], kind="stable")]
-        if self.store.full():
+        if self.store.full() and self.store.used > 2 * self._kept:
             self.compact()
-        # clips start from the face's anchor (idle hops stay within a pixel or two of
-        # it): a crowd then shares a few clips per anchor; playback blends the offset
-        start = f.anchor[:, ready].T
-        if self.settings.variation:
-            variants = self.rng.integers(self.settings.variants, size=len(ready)).tolist()
-        else:
-            variants = [0] * len(ready)
-        kinds, labels = rq.kind[ready].tolist(), rq.label[ready].tolist()
+        self._derived_left = self.settings.max_versions_per_tick
         cids = np.full(len(ready), -1, np.int32)
-        made, cache, regions = 0, self.cache, f.regions
-        n_var = self.settings.variants if self.settings.variation else 1
-        n_burst = max(n_var, self.settings.burst_variants) if self.settings.variation else 1
-        # Faces asking for the same clip in one tick get different variants: in turn
-        # from the first one's draw through the bank, then burst variants (made like
-        # any clip, within the synthesis budget, and kept for later bursts). Each its
-        # own draw would give some variants several faces and others none: faces
-        # reacting together would move alike.
-        # Burst variants only for groups over twice the bank (an event reaching many
-        # faces at once): the small groups contagion makes every tick share the bank,
-        # two faces a variant at most, so the steady tick makes no more clips.
-        requests = list(zip(kinds, labels, map(tuple, start.tolist()), strict=True))
-        group = Counter(requests)
-        turn: dict[tuple, list[int]] = {}
-        for i, request in enumerate(requests):
-            seen = turn.get(request)
-            if seen is None:
-                turn[request] = seen = [variants[i], 0]
-            k = seen[1]
-            seen[1] += 1
-            burst = k >= n_var and group[request] > 2 * n_var
-            key = (*request, k % n_burst if burst else (seen[0] + k) % n_var)
-            cid = cache.get(key)
-            if cid is None:
-                if made >= self.settings.max_clips_per_tick:
-                    continue  # over this tick's synthesis budget: wait for the next
-                clip = self.make(key[0], LABELS[key[1]], dict(zip(regions, key[2], strict=True)))
-                cid = cache[key] = self.store.add(clip.frames, clip.end_nodes, clip.label)
-                self.clips_made += 1
-                made += 1
-            # the k-th face to take this clip in the tick plays it with lag pattern k
-            n_slots = n_burst if burst else n_var
-            if self.lags is not None and k >= n_slots:
-                cid = self.lagged(key, cid, (k // n_slots) % len(self.lags))
-            cids[i] = cid
+        back = rq.kind[ready] == ClipKind.NEUTRAL
+        if self.settings.returns == "reversed" and back.any():
+            cids[back] = self.returns(ready[back])
+        todo = cids == -1
+        cids[todo] = self.serve(ready[todo])
+        cids[cids < 0] = -1
+        self._last_used[cids[cids >= 0]] = self.ticks
         ok = cids >= 0
         rows = ready[ok]
         f.state[rows], f.kind[rows], f.clip_id[rows], f.cursor[rows] = (
@@ -184,16 +233,214 @@ class SynthesisSystem(esper.Processor):
         if self.poses is not None:
             self.poses.settle(rows)
         f.offset[rows] = f.pose[rows] - self.store.frames[self.store.offsets[cids[ok]]]
-        if self.life is not None and self.life.config.timing:
-            # an action starts after the face's own latency plus its distance term:
-            # a negative cursor holds the current pose until then
+        if timing:
+            # an action starts after the face's own latency plus its distance term,
+            # counted from when it was asked: a negative cursor holds the pose for
+            # what is left of it
             acts = rows[rq.kind[rows] == ClipKind.ACTION]
             fps = float(getattr(self.clips, "fps", 30.0))
-            f.cursor[acts] = -(self.life.latency[acts] + self.appearance.delay[acts]) * fps
+            f.cursor[acts] = -np.maximum(self._late(acts, dt), 0.0) * fps
             self.appearance.delay[acts] = 0.0
         shown = rows[rq.kind[rows] != ClipKind.NEUTRAL]
         f.action[shown] = rq.action[shown]
         rq.kind[rows] = ClipKind.NONE
+
+    def _late(self, rows: np.ndarray, dt: float) -> np.ndarray:
+        """(n,) seconds until the actions of ``rows`` are to start (<= 0: due)."""
+        waited = (self.ticks - self._asked[rows]) * dt
+        return self.life.latency[rows] + self.appearance.delay[rows] - waited
+
+    def serve(self, ready: np.ndarray) -> np.ndarray:
+        """Clip id for each of ``ready`` (rows, in request order); -1: wait a tick.
+
+        Each face plays the variant and version of its turn (``_take_turns``): the
+        clip of its (kind, label, start nodes, variant) from the cache, or synthesised
+        within ``face.max_clips_per_tick``, then its version (``lagged``) and, for a
+        face on a re-peaked version, restarted from there (``restarted``), both within
+        ``face.max_versions_per_tick``. Grouping is numpy; Python runs once per
+        distinct clip, version and restart.
+        """
+        f, rq, st = self.face, self.requests, self.settings
+        start = f.anchor[:, ready].T.copy()  # (n, R)
+        # a face on a re-peaked version asks for the clip from its base's end nodes,
+        # restarted from the version's end pose (``sim.motion.versions``)
+        via, base = self._stand_ins_held(ready)
+        held = via >= 0
+        start[held] = self.store.end[base[held]]
+        n_burst = max(st.variants, st.burst_variants) if st.variation else 1
+        request = np.column_stack([rq.kind[ready], rq.label[ready], start]).astype(np.int64)
+        group = row_groups(request)
+        variant = np.maximum(self._slot_variant[ready], 0).astype(np.int64)
+        version = np.maximum(self._slot_version[ready], 0).astype(np.int64)
+        n_versions = 1 if self.lags is None else len(self.lags)
+        # one step per distinct clip (make) and distinct version, at its first face
+        clip_of = group * n_burst + variant
+        _, clip_first, clip_inv = np.unique(clip_of, return_index=True, return_inverse=True)
+        ver_of = clip_of * n_versions + version
+        _, ver_first, ver_inv = np.unique(ver_of, return_index=True, return_inverse=True)
+        ver_cid = np.full(len(ver_first), -1, np.int64)
+        ver_first = ver_first[version[ver_first] > 0]
+        steps = sorted([(i, 0) for i in clip_first.tolist()] + [(i, 1) for i in ver_first.tolist()])
+        clip_cid = np.full(len(clip_first), -1, np.int64)
+        kinds, labels = request[:, 0].tolist(), request[:, 1].tolist()
+        made, cache, regions = 0, self.cache, f.regions
+        sources = tuple(self.sources.values())
+        for i, is_version in steps:
+            key = (kinds[i], labels[i], tuple(start[i].tolist()), int(variant[i]))
+            if is_version:
+                made_of = int(clip_cid[clip_inv[i]])
+                if made_of >= 0:
+                    ver_cid[ver_inv[i]] = self.lagged(key, made_of, int(version[i]))
+                continue
+            cid = cache.get(key)
+            if cid is None:
+                if made >= st.max_clips_per_tick:
+                    continue  # over this tick's synthesis budget: wait for the next
+                clip = self.make(key[0], LABELS[key[1]], dict(zip(regions, key[2], strict=True)))
+                cid = cache[key] = self.store.add(clip.frames, clip.end_nodes, clip.label)
+                self._note(cid, key[0] == ClipKind.ACTION and key[2] == sources)
+                self.clips_made += 1
+                made += 1
+            clip_cid[clip_inv[i]] = cid
+        cids = clip_cid[clip_inv]
+        lagged = (version > 0) & (cids >= 0)
+        cids[lagged] = ver_cid[ver_inv[lagged]]
+        held &= cids >= 0
+        if held.any():
+            pair = np.stack([cids[held], via[held], base[held]], 1)
+            pairs, inv = np.unique(pair, axis=0, return_inverse=True)
+            out = [self.restarted(c, v, b) for c, v, b in pairs.tolist()]
+            cids[held] = np.array(out, np.int64)[inv.reshape(-1)]
+        return cids.astype(np.int32)
+
+    def _take_turns(self, rows: np.ndarray) -> None:
+        """Give the faces that asked this tick (``rows``, in turn order) their turns:
+        the variant and version each will play (``_slot_variant``, ``_slot_version``).
+
+        Faces asking for the same clip (kind, label, start nodes) in one tick take the
+        bank's variants in turn from the request's own draw: each its own draw would
+        give some variants several faces and others none, and faces reacting together
+        would move alike. A group over twice the bank (an event reaching many faces at
+        once) then takes burst variants (made like any clip, within the synthesis
+        budget, kept for later bursts); the small groups contagion makes every tick
+        share the bank, two faces a variant at most, so the steady tick makes no more
+        clips. The k-th face past those plays version k of its clip (``lagged``).
+        Turns are taken when asked, not when served: a face keeps its turn while it
+        waits for its latency or a budget, so faces reacting together stay apart.
+        """
+        st, f, rq = self.settings, self.face, self.requests
+        n_var = st.variants if st.variation else 1
+        n_burst = max(n_var, st.burst_variants) if st.variation else 1
+        start = f.anchor[:, rows].T.copy()
+        via, base = self._stand_ins_held(rows)
+        held = via >= 0
+        start[held] = self.store.end[base[held]]
+        request = np.column_stack([rq.kind[rows], rq.label[rows], start])
+        group = row_groups(request)
+        size = np.bincount(group)
+        order = np.argsort(group, kind="stable")
+        k = np.empty(len(rows), np.int64)
+        k[order] = np.arange(len(rows)) - np.repeat(np.cumsum(size) - size, size)
+        v0 = self.rng.integers(st.variants, size=len(size)) if st.variation else 0 * size
+        burst = (k >= n_var) & (size[group] > 2 * n_var)
+        variant = np.where(burst, k % n_burst, (v0[group] + k) % n_var)
+        slots = np.where(burst, n_burst, n_var)
+        n_versions = 1 if self.lags is None else len(self.lags)
+        self._slot_variant[rows] = variant
+        self._slot_version[rows] = np.where(k >= slots, (k // slots) % n_versions, 0)
+
+    def _stand_ins_held(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(n,) the clip each of ``rows`` ended its last action on where that clip has a
+        stand-in, and (n,) the stand-in (``_stand_in``); -1: none (the face's next
+        clip starts from its own anchor nodes)."""
+        f, st = self.face, self.store
+        via, base = np.full(len(rows), -1, np.int64), np.full(len(rows), -1, np.int64)
+        if self._mask is None or not len(st.clips):
+            return via, base
+        cid = f.clip_id[rows].astype(np.int64)
+        known = (cid >= 0) & (cid < min(len(st.clips), len(self._base_of)))
+        c = np.where(known, cid, 0)
+        ok = known & (st.lengths[c] > 0) & (f.kind[rows] == ClipKind.ACTION)
+        ok &= (st.end[c] == f.anchor[:, rows].T).all(axis=1)  # still where it ended
+        if ok.any():
+            clips, inv = np.unique(c[ok], return_inverse=True)
+            stand = np.array([self._stand_in(u) for u in clips.tolist()], np.int64)
+            base[ok] = stand[inv.reshape(-1)]
+            ok &= base >= 0
+            ok &= st.lengths[np.maximum(base, 0)] > 0
+            via[ok] = c[ok]
+        base[~ok] = -1
+        return via, base
+
+    def _stand_in(self, cid: int) -> int:
+        """The clip whose end nodes the follow-ups of action clip ``cid`` are made from
+        (then restarted from ``cid``'s peak), -1: ``cid``'s own.
+
+        A clip that ends on the end nodes of a bank onset of its label (``face.variants``
+        from the neutral source, or a lagged version of one) keeps its own. Any other
+        (a burst variant, a re-peaked version, a transition, a chain, a restart) has the
+        bank onset of its label nearest its peak: the transitions a crowd makes then
+        start from a few peaks per label, not from every peak a clip ever ended on
+        (misses would multiply at every step)."""
+        out = self._stand_ins.get(cid)
+        if out is None:
+            st = self.store
+            bank = self._bank(st.clips[cid].label)
+            own = bank and (st.end[bank] == st.end[cid]).all(axis=1).any()
+            out = -1 if own else self._nearest(cid, bank)
+            self._stand_ins[cid] = out
+        return out
+
+    def _nearest(self, cid: int, clips: list[int]) -> int:
+        """Of ``clips``, the one whose last frame is nearest clip ``cid``'s, -1: none."""
+        if not clips:
+            return -1
+        st = self.store
+        last = st.frames[st.offsets[cid] + st.lengths[cid] - 1]  # (L, 2)
+        peaks = st.frames[st.offsets[clips] + st.lengths[clips] - 1]  # (B, L, 2)
+        gap = np.sqrt(((peaks - last) ** 2).sum(axis=-1)).mean(axis=1)
+        return clips[int(np.argmin(gap))]
+
+    def _bank(self, label: str) -> list[int]:
+        """The stored bank onsets of ``label`` (``face.variants`` clips from the neutral
+        source), clip ids; [] for none or for ``neutral``."""
+        if label not in LABELS or label == NEUTRAL:
+            return []
+        st, k, sources = self.store, LABELS.index(label), tuple(self.sources.values())
+        bank = [self.cache.get((ClipKind.ACTION, k, sources, v)) for v in range(self._n_var)]
+        return [b for b in bank if b is not None and st.lengths[b] > 0]
+
+    def restarted(self, cid: int, version: int, base: int) -> int:
+        """Clip ``cid`` (made from the end nodes of ``base``, the stand-in of
+        ``version``) restarted from ``version``'s end pose, made once and cached; -1:
+        the face waits a tick. Where a restart would outrun the speed cap, ``version``
+        loses its stand-in: its faces' follow-ups are then made from its own end."""
+        key = (cid, version)
+        out = self._restarted.get(key)
+        if out is None:
+            if self._derived_left <= 0:
+                return -1  # over this tick's version budget: wait for the next
+            self._derived_left -= 1
+            st = self.store
+            last = int(st.offsets[version]) + int(st.lengths[version]) - 1
+            base_last = int(st.offsets[base]) + int(st.lengths[base]) - 1
+            delta = st.frames[last] - st.frames[base_last]
+            a = int(st.offsets[cid])
+            frames = restart(
+                st.frames[a : a + int(st.lengths[cid])],
+                delta,
+                self._mask,
+                self._region_idx,
+                self._cap,
+            )
+            if frames is None:
+                self._stand_ins[version] = -1
+                return -1
+            stored = st.clips[cid]
+            out = self._restarted[key] = st.add(frames, stored.end_nodes, stored.label)
+            self._note(out, False, int(self._base_of[cid]))
+            self.clips_restarted += 1
+        return out
 
     def lagged(self, key: tuple, cid: int, pattern: int) -> int:
         """Clip id of clip ``cid`` (cache ``key``) in its version ``pattern`` (0: ``cid``).
@@ -207,6 +454,9 @@ class SynthesisSystem(esper.Processor):
         lag_key = (*key, "lag", pattern)
         out = self.cache.get(lag_key)
         if out is None:
+            if self._derived_left <= 0:
+                return -1  # over this tick's version budget: wait for the next
+            self._derived_left -= 1
             st = self.store
             frames = st.frames[st.offsets[cid] : st.offsets[cid] + st.lengths[cid]]
             stored = st.clips[cid]
@@ -216,8 +466,94 @@ class SynthesisSystem(esper.Processor):
                 frames, ends = repeak(frames, ends, stored.label, self.lag_rng)
             lagged = self.lags.apply(frames, pattern)
             out = self.cache[lag_key] = st.add(lagged, ends, stored.label)
+            # the same start (an onset's version is an onset); other ends: a base
+            base = cid if ends != stored.end_nodes else -1
+            self._note(out, bool(self._onset[cid]), base)
             self.clips_lagged += 1
         return out
+
+    def returns(self, rows: np.ndarray) -> np.ndarray:
+        """Clip ids of the returns to neutral of ``rows`` made from stored frames, -1
+        where the synthesiser must make one (``face.returns: reversed``).
+
+        The synthesiser walks back to neutral through the database's reversed copies:
+        without variation its return from an onset's peak is that onset reversed to
+        within 0.01 px. So a face whose last clip was an onset (an action from the
+        neutral source, or a version of one) plays it backwards, keeping the onset's
+        variation and version. A face that reached its peak otherwise (a transition, a
+        chain) plays the reversed bank onset of its label (``face.variants``, from the
+        source) whose peak is nearest, restarted from its own peak
+        (``sim.motion.versions``): 0.5-0.9 px RMS from the synthesiser's own return,
+        as far as its variation moves that return (0.3-0.9 px). One per clip, cached,
+        no synthesis, outside ``face.max_clips_per_tick``. A hint's return, a label
+        with no onset in the bank yet, or a restart over the speed cap is synthesised.
+        """
+        f, st = self.face, self.store
+        out = np.full(len(rows), -1, np.int64)
+        if not len(st.clips):
+            return out
+        cid = f.clip_id[rows].astype(np.int64)
+        known = (cid >= 0) & (cid < min(len(st.clips), len(self._onset)))
+        c = np.where(known, cid, 0)
+        ok = known & (st.lengths[c] > 0) & (f.kind[rows] == ClipKind.ACTION)
+        ok &= (st.end[c] == f.anchor[:, rows].T).all(axis=1)  # still where the clip ended
+        if ok.any():
+            clips, inv = np.unique(c[ok], return_inverse=True)
+            back = np.array([self.return_of(int(u)) for u in clips.tolist()], np.int64)
+            out[ok] = back[inv.reshape(-1)]
+            self._last_used[clips] = self.ticks  # a kept clip keeps its return
+        return out
+
+    def return_of(self, cid: int) -> int:
+        """The return to neutral from action clip ``cid``'s end (``returns``), -1: none."""
+        out = self._returns.get(cid)
+        if out is not None:
+            return out
+        if self._derived_left <= 0:
+            return WAIT  # over this tick's version budget: wait for the next
+        self._derived_left -= 1
+        st = self.store
+        if self._onset[cid]:
+            a = int(st.offsets[cid])
+            frames = st.frames[a : a + int(st.lengths[cid])][::-1]
+            self.clips_reversed += 1
+        else:
+            frames = self._restarted_return(cid)
+            if frames is None:
+                self._returns[cid] = -1  # synthesised: asked once, not every tick
+                return -1
+        out = self._returns[cid] = st.add(frames, self.sources, NEUTRAL)
+        self._note(out, False)
+        return out
+
+    def _restarted_return(self, cid: int) -> np.ndarray | None:
+        """The reversed bank onset of clip ``cid``'s label nearest its peak, restarted
+        from that peak; None without a stored bank onset or a region map."""
+        st = self.store
+        if self._mask is None:
+            return None
+        onset = self._nearest(cid, self._bank(st.clips[cid].label))
+        if onset < 0:
+            return None
+        last = st.frames[st.offsets[cid] + st.lengths[cid] - 1]  # (L, 2)
+        back = self.return_of(onset)
+        a = int(st.offsets[back])
+        frames = st.frames[a : a + int(st.lengths[back])]
+        out = restart(frames, last - frames[0], self._mask, self._region_idx, self._cap)
+        if out is not None:
+            self.clips_restarted += 1
+        return out
+
+    def _note(self, cid: int, onset: bool, base: int = -1) -> None:
+        """Record a new clip id: whether it is an onset, the base clip of a re-peaked
+        version (-1: none); served this tick."""
+        if cid >= len(self._onset):
+            grow = max(2 * len(self._onset), cid + 1) - len(self._onset)
+            self._onset = np.concatenate([self._onset, np.zeros(grow, bool)])
+            self._last_used = np.concatenate([self._last_used, np.zeros(grow, np.int64)])
+            self._base_of = np.concatenate([self._base_of, np.full(grow, -1, np.int64)])
+        self._onset[cid], self._base_of[cid] = onset, base
+        self._last_used[cid] = self.ticks
 
     def make(self, kind: int, label: str, start: dict[str, int]) -> Clip:
         variation = self.settings.variation
@@ -228,9 +564,31 @@ class SynthesisSystem(esper.Processor):
         return self.clips.to_neutral(start, self.rng, variation=variation)
 
     def compact(self) -> None:
-        """Free frames of clips nobody plays; forget their cache entries."""
-        f = self.face
-        live = f.clip_id[f.state == FaceState.PLAYING]
-        self.store.compact(live)
-        keep = set(np.unique(live).tolist())
-        self.cache = {k: v for k, v in self.cache.items() if v in keep}
+        """Free the frames of clips nobody needs; forget their cache entries.
+
+        Kept: the clips of faces playing, holding or waiting (a holding face's onset
+        becomes its return), and besides them the most recently served clips up to
+        ``KEEP_SHARE`` of the store's ``max_frames``: the bank a steady crowd keeps
+        asking for. Keeping only the playing clips (as before) forgot every clip a
+        100k crowd was not playing at that moment, at every tick once the live clips
+        alone filled the store: most requests then missed. The next compaction waits
+        until the store holds twice what this one kept (amortised, never every tick).
+        """
+        f, st = self.face, self.store
+        live = np.unique(f.clip_id[f.state != FaceState.IDLE])
+        live = live[(live >= 0) & (live < len(st.clips))]
+        spare = np.setdiff1d(np.flatnonzero(st.lengths > 0), live)
+        # most recently served first; among equals, the newest
+        spare = spare[np.lexsort((-spare, -self._last_used[spare]))]
+        fits = np.cumsum(st.lengths[spare]) <= KEEP_SHARE * st.max_frames
+        keep = np.union1d(live, spare[fits])
+        stand = [self._stand_ins.get(c, -1) for c in keep.tolist()]
+        bases = np.concatenate([self._base_of[keep], np.array(stand, np.int64)])
+        keep = np.union1d(keep, bases[bases >= 0])  # a kept clip restarts from its stand-in
+        st.compact(keep)
+        self._kept = st.used
+        kept = set(keep.tolist())
+        self.cache = {k: v for k, v in self.cache.items() if v in kept}
+        self._returns = {k: v for k, v in self._returns.items() if k in kept and v in kept}
+        self._restarted = {k: v for k, v in self._restarted.items() if v in kept and {*k} <= kept}
+        self._stand_ins = {k: v for k, v in self._stand_ins.items() if k in kept and v in kept}

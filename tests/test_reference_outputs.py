@@ -26,6 +26,13 @@ Changed deliberately by issue 11's expression strength (session 4): a weak mood 
 0.6 of the expression, not 0.4, and a held expression's strength drifts per character
 (``life.wobble``, drawn from a stream of its own): the poses change, the events do not
 (the tracks before were 45f7ad56... / arrays 230f2b81...).
+Changed deliberately by issue 15's synthesis policy (``systems/synthesis.py``): returns
+to neutral made from stored frames (``face.returns``), follow-ups restarted from stand-in
+peaks (``sim.motion.versions``), actions served when due and turns taken when asked.
+Fewer clips are synthesised, so the world's rng draws move: against main with the
+strength change (065be562... / 93888bbc..., arrays 571fbecd...) 22 of 405 events choose
+another action and the tracks differ by 1.06 px per landmark on average; the amount of
+motion is the same (2.24 px from the first frame, both).
 """
 
 from __future__ import annotations
@@ -41,13 +48,13 @@ from fakes import graph_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAZA_SHA256 = {
-    "tracks.npz": "065be56201f552263f46457d04a836eb692d9b73a5f278051c98139683647155",
-    "events.jsonl": "93888bbca2fd02148e9d22d2f4ae5085ad2529f8315b55dec60f61cbf7d08d69",
+    "tracks.npz": "c0978dcce7158052baf1bd4a867d1f0b421233bee31a55d7b7b6c81174e914f7",
+    "events.jsonl": "5a6557308381cf3622d119c898c94c242c97b8fc5198492dd72d3ea213967791",
 }
 
 #: The arrays of tracks.npz (key, dtype, shape and bytes of each, in order): the same
 #: for main's deflated file and the stored one since.
-TRACKS_ARRAYS_SHA256 = "571fbecd0f2b02e48309985fea47b911fee1e8b92bb2b5b68376c7dddfbfc194"
+TRACKS_ARRAYS_SHA256 = "550c72b7bf5217e36b1bdda61d129047effceb006f968b3750fa676b88e0d6da"
 
 
 def arrays_sha256(path: Path) -> str:
