@@ -47,6 +47,8 @@ class ComposeSystem(esper.Processor):
         self.clock, self.rng, self.actions = clock, rng, actions
         self._target = np.empty(0, np.float32)  # reused: amplitude targets
         self._wobble = np.empty(0, np.float32)  # reused: their wobble
+        self._code = np.empty(0, np.int32)  # reused: action codes - NO_ACTION
+        self._label = np.empty(0, np.intp)  # reused: the label each face shows
 
     def process(self, dt: float) -> None:
         f, a, life = self.face, self.appearance, self.life
@@ -64,10 +66,16 @@ class ComposeSystem(esper.Processor):
             target *= np.float32(1 - np.exp(-dt / AMPLITUDE_TAU))
             a.amplitude += target
         # the expression shown: -1 for no action (code NO_ACTION, row 0) and idle faces
-        # (the table is read each tick: a live mind-map edit replaces its codes)
-        label_of = np.concatenate([[-1], self.actions.labels]).astype(np.int16)
-        label = label_of[f.action - NO_ACTION]
-        label[f.state == FaceState.IDLE] = -1
+        # (the table is read each tick: a live mind-map edit replaces its codes);
+        # label + 1 is taken (intp, mode="clip": numpy's fast path) and zeroed for idle
+        # faces by a product (a masked store of half the crowd mispredicts: 3x slower)
+        if self._label.shape != (n,):
+            self._code, self._label = np.empty(n, np.int32), np.empty(n, np.intp)
+        label_of = np.concatenate([[0], np.asarray(self.actions.labels, np.intp) + 1])
+        code = np.subtract(f.action, NO_ACTION, out=self._code)
+        label = np.take(label_of, code, out=self._label, mode="clip")
+        np.multiply(label, f.state != FaceState.IDLE, out=label)
+        label -= 1
         life.step(self.clock.time, dt, self.rng, mood, label, a.amplitude)
         # the landmarks themselves are composed where they are read (World.poses,
         # the recorder): sim.face.table.compose_table

@@ -42,7 +42,7 @@ class IdleSystem(esper.Processor):
         if q.reanchored:
             rows, q.reanchored = np.concatenate(q.reanchored), []
             anchor = f.anchor
-            nodes = {r: anchor[j, rows] for j, r in enumerate(f.regions)}
+            nodes = {r: anchor[j][rows] for j, r in enumerate(f.regions)}
             self.motion.set_nodes(self.idle, rows, nodes)
         mask = f.state != FaceState.PLAYING
         if not mask.any():

@@ -65,7 +65,7 @@ HEAD_WITH: dict[str, tuple[float, float, float, float]] = {
     "contempt": (0.045, 0.0, 0.01, -0.01),  # tilted, chin up
 }
 _HEAD_TABLE = np.array([HEAD_WITH.get(lab, (0.0, 0.0, 0.0, 0.0)) for lab in LABELS], np.float32)
-_HEAD_OR_ZERO = np.vstack([_HEAD_TABLE, np.zeros((1, 4), np.float32)])  # [-1]: none
+_ZERO_THEN_HEAD = np.vstack([np.zeros((1, 4), np.float32), _HEAD_TABLE])  # [label + 1]
 
 
 class LifeTable:
@@ -182,8 +182,10 @@ class LifeTable:
             # (column by column where a per-face factor scales (n, 4) rows: numpy's
             # broadcast loops over rows of 4 are many times slower)
             target = buf.target  # (n, 4)
-            # label -1 (no expression shown) takes the last row: the zero row
-            np.take(_HEAD_OR_ZERO, label, axis=0, out=target)
+            # label -1 (no expression shown) takes row 0, the zero row; intp indices
+            # and mode="clip" (all in range) take the fast path (6x the checked int16 one)
+            row = np.add(label, 1, out=buf.row)
+            np.take(_ZERO_THEN_HEAD, row, axis=0, out=target, mode="clip")
             scale = np.multiply(strength, c.head_amplitude, out=buf.scale)
             for j in range(4):
                 target[:, j] *= scale
@@ -270,6 +272,7 @@ class _LifeBuffers:
         self.wave = np.empty((n, 4, 2), np.float32)
         self.target = np.empty((n, 4), np.float32)
         self.scale = np.empty(n, np.float32)
+        self.row = np.empty(n, np.intp)
         self.u = np.empty(n, np.float64)
 
 

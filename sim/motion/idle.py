@@ -173,6 +173,7 @@ class IdleMotion:
         for cols in self._cols:
             covered[cols] = True
         self._uncovered = np.flatnonzero(~covered)  # flat pose columns of no region
+        self._buf, self._flags = np.empty(0), np.empty(0, bool)  # per-tick scratch
 
     # -- state ---------------------------------------------------------------------
 
@@ -206,8 +207,8 @@ class IdleMotion:
         for name, v in nodes.items():
             r = self._region_index(name)
             v = self._check_nodes(r, np.asarray(v, dtype=np.int64).reshape(-1))
-            state.prev[r, rows] = v
-            state.cur[r, rows] = v
+            state.prev[r][rows] = v
+            state.cur[r][rows] = v
         state.t[rows] = np.maximum(state.t[rows], self.move_s)  # at rest; the hold runs on
         self._rebase(state, rows)
         state.dirty[rows] = True
@@ -233,15 +234,21 @@ class IdleMotion:
         ``anchor`` (R, n) int64 is the node each face hops around (``node_array``).
         """
         mask = np.asarray(mask, dtype=bool)
-        np.add(state.t, dt, out=state.t, where=mask)  # t + dt * mask, without its temporary
+        # t + dt * mask through a reused buffer: t + 0.0 is t, bit for bit, and two
+        # plain passes are ~9x faster than np.add(..., where=mask)
+        step = self._scratch(state.n)
+        np.multiply(mask, dt, out=step)
+        state.t += step
         state.last_dt = float(dt)
-        rows = np.flatnonzero((state.t >= state.interval) & mask)
+        due = np.greater_equal(state.t, state.interval, out=self._flags)
+        rows = np.flatnonzero(np.logical_and(due, mask, out=due))
         if rows.size == 0:
             return
         for r in range(len(self.names)):
             indptr, indices = self._cand[r]
-            a = anchor[r, rows]
-            cur = state.cur[r, rows]
+            # a region's row (a view), then a 1-d gather: ~2x the (r, rows) fancy index
+            a = anchor[r][rows]
+            cur = state.cur[r][rows]
             lo = indptr[a]
             deg = indptr[a + 1] - lo
             home = cur == a  # at the anchor: go to a neighbour; away: a neighbour or home
@@ -249,8 +256,8 @@ class IdleMotion:
             j = np.minimum((rng.random(rows.size) * span).astype(np.int64), np.maximum(span - 1, 0))
             pick = j < deg
             target = np.where(pick, indices[np.where(pick, lo + j, 0)] if indices.size else a, a)
-            state.prev[r, rows] = cur
-            state.cur[r, rows] = np.where(target == cur, a, target)
+            state.prev[r][rows] = cur
+            state.cur[r][rows] = np.where(target == cur, a, target)
         state.t[rows] -= state.interval[rows]
         state.interval[rows] = self._draw_intervals(rng, rows.size)
         self._rebase(state, rows)
@@ -276,26 +283,31 @@ class IdleMotion:
             rows = np.flatnonzero(mask)
             w = self._weights(state, rows)
         else:
-            rows = np.flatnonzero(((state.t < self.move_s + state.last_dt) | state.dirty) & mask)
+            moving = np.less(state.t, self.move_s + state.last_dt, out=self._scratch_flags(state.n))
+            moving |= state.dirty
+            rows = np.flatnonzero(np.logical_and(moving, mask, out=moving))
             w = self._weights(state, rows)
             # Rewrite a face only once its pose has moved by precision_px since the last
             # write (or it arrives, or was re-anchored): the output is never further
             # than that from the exact pose, and far fewer rows are written per tick.
-            keep = state.reach[rows] * np.abs(w - state.written[rows]) >= self.precision_px
-            keep |= (w >= 1.0) & (state.written[rows] < 1.0)
+            written = state.written[rows]
+            keep = state.reach[rows] * np.abs(w - written) >= self.precision_px
+            keep |= (w >= 1.0) & (written < 1.0)
             keep |= state.dirty[rows]
-            rows, w = rows[keep], w[keep]
+            kept = np.flatnonzero(keep)  # then gathers: ~2x boolean indexing, twice
+            rows, w = rows.take(kept), w.take(kept)
         if rows.size:
             hop = rows[~state.marked[rows]]  # a new hop since the face's last write
             if hop.size:
-                state.pose_prev[:, hop] = state.prev[:, hop]
-                state.pose_cur[:, hop] = state.cur[:, hop]
+                for r in range(len(state.prev)):  # 1-d per region: ~2x the (:, hop) copy
+                    state.pose_prev[r][hop] = state.prev[r][hop]
+                    state.pose_cur[r][hop] = state.cur[r][hop]
                 state.marked[hop] = True
             state.pose_w[rows] = w
             state.stale[rows] = True
             state.written[rows] = w
         state.last_rows, state.last_w = rows, w
-        state.dirty &= ~mask
+        np.greater(state.dirty, mask, out=state.dirty)  # dirty & ~mask in one pass
 
     def flush(self, state: IdleState, out: np.ndarray, rows: np.ndarray | None = None) -> None:
         """Blend the faces written but not yet blended (of ``rows`` (k,), or all) into
@@ -344,6 +356,17 @@ class IdleMotion:
 
     # -- helpers -------------------------------------------------------------------
 
+    def _scratch(self, n: int) -> np.ndarray:
+        """A reused (n,) float64 buffer and (``_flags``) an (n,) bool one: no fresh
+        pages per tick."""
+        if self._buf.shape != (n,):
+            self._buf, self._flags = np.empty(n), np.empty(n, bool)
+        return self._buf
+
+    def _scratch_flags(self, n: int) -> np.ndarray:
+        self._scratch(n)
+        return self._flags
+
     def _weights(self, state: IdleState, rows: np.ndarray) -> np.ndarray:
         """Smoothstep blend weights (float32) of the current hops of ``rows``."""
         u = np.minimum(state.t[rows] * (1.0 / self.move_s), 1.0).astype(np.float32)
@@ -353,7 +376,7 @@ class IdleMotion:
         """Start the current hop of ``rows``: its reach (largest coordinate change)."""
         reach = np.zeros(rows.size, np.float32)
         for r, poses in enumerate(self._poses):
-            prev, cur = state.prev[r, rows], state.cur[r, rows]
+            prev, cur = state.prev[r][rows], state.cur[r][rows]
             known = self._reach[r]
             if known is None:
                 np.maximum(reach, _hop_reach(poses, prev, cur), out=reach)
