@@ -53,6 +53,7 @@ def _substream(rng: np.random.Generator, key: int) -> np.random.Generator:
     child = np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, key))
     return np.random.Generator(type(rng.bit_generator)(child))
 
+
 #: Head pose that goes with an expression at full amplitude: label -> (roll rad,
 #: log scale, tx, ty), translations in face heights (y down: + is a nod down).
 HEAD_WITH: dict[str, tuple[float, float, float, float]] = {
