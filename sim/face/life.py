@@ -171,7 +171,10 @@ class LifeTable:
         if c.blink:
             self._blinks(t, rng, mood)
         if c.eyes:
-            due = np.nonzero(self.next_saccade <= t)[0]
+            # faces whose saccade may fall due before the window's end: next_saccade
+            # changes only here, so the others cannot be due (nonzero(next <= t))
+            soon = self._buffers().eyes.rows(t, self.next_saccade, np.less_equal)
+            due = soon[self.next_saccade[soon] <= t]
             if len(due):
                 g = rng.normal(0.0, [0.022, 0.008], (len(due), 2))
                 self.gaze[due] = np.clip(g, [-0.05, -0.02], [0.05, 0.02])
@@ -202,12 +205,21 @@ class LifeTable:
         settle_head(self)
 
     def _blinks(self, t: float, rng: np.random.Generator, mood: np.ndarray) -> None:
-        u = np.subtract(t, self.blink_start, out=self._buffers().u)
-        u /= self.blink_len
+        # u = (t - blink_start) / blink_len is > 0 (shut or done) only where
+        # blink_start < t; faces whose blink starts after the window's end read 0
+        # until then (written 0 when the window opens), so only the window's rows,
+        # sorted as nonzero gives them, are computed: the same values and draws
+        win = self._buffers().blinks
+        fresh = win.stale(t)
+        soon = win.rows(t, self.blink_start, np.less)
+        if fresh:
+            self.blink[:] = 0.0
+        u = np.subtract(t, self.blink_start[soon])
+        u /= self.blink_len[soon]
         shut = (u > 0) & (u < 1)
-        self.blink[:] = 0.0
-        self.blink[shut] = np.sin(np.pi * u[shut]) ** 0.6
-        done = np.nonzero(u >= 1)[0]
+        self.blink[soon] = 0.0
+        self.blink[soon[shut]] = np.sin(np.pi * u[shut]) ** 0.6
+        done = soon[u >= 1]
         if len(done):
             # arousal (fear, surprise, anger) raises the rate by up to 60 %
             speed = 1.0 + 0.6 * np.clip(mood[done] @ self.arousal, 0.0, 1.0)
@@ -266,15 +278,47 @@ def settle_head(life: LifeTable) -> None:
     head[:, 3] *= height
 
 
+#: Seconds a ``_Window`` of upcoming blinks or saccades looks ahead (its rows are
+#: found in one pass over the crowd, then only they are checked each tick).
+WINDOW_S = 0.25
+
+
+class _Window:
+    """The rows whose next event (a blink's start, a saccade) is at or before the end
+    of a short window of time: a superset of the rows any tick in it can touch, found
+    once per window. Only the step moves the event times, and a row it moves stays in
+    the window; a clock that goes back or jumps past the window opens a new one."""
+
+    def __init__(self) -> None:
+        self.end = -np.inf
+        self.last = np.inf
+        self._rows = np.zeros(0, np.int64)
+
+    def stale(self, t: float) -> bool:
+        """Whether time ``t`` needs a new window."""
+        return not (self.last <= t <= self.end)
+
+    def rows(self, t: float, when: np.ndarray, before) -> np.ndarray:
+        """(k,) sorted rows with ``before(when, end)`` (``np.less`` / ``np.less_equal``)
+        for a window holding ``t``."""
+        if self.stale(t):
+            self.end = t + WINDOW_S
+            self._rows = np.flatnonzero(before(when, self.end))
+        self.last = t
+        return self._rows
+
+
 class _LifeBuffers:
-    """Scratch arrays ``LifeTable.step`` reuses every tick (not columns: no state)."""
+    """Scratch arrays ``LifeTable.step`` reuses every tick (not columns: no state
+    beyond the windows, which a new step can always rebuild)."""
 
     def __init__(self, n: int) -> None:
         self.wave = np.empty((n, 4, 2), np.float32)
         self.target = np.empty((n, 4), np.float32)
         self.scale = np.empty(n, np.float32)
         self.row = np.empty(n, np.intp)
-        self.u = np.empty(n, np.float64)
+        self.blinks = _Window()
+        self.eyes = _Window()
 
 
 def arousal_weights(emotions: tuple[str, ...]) -> np.ndarray:
