@@ -121,6 +121,8 @@ def remove_head(poses: np.ndarray, head: np.ndarray, center: np.ndarray) -> np.n
 AMP_FLOOR = 0.6
 AMP_SLOPE = 0.55
 AMP_CEIL = 1.15
+#: Rows of mood ``amplitude_from_mood`` reduces per block (16384 x 7 float32: 460 kB).
+_MAX_BLOCK = 16384
 
 
 def amplitude_from_mood(
@@ -133,9 +135,14 @@ def amplitude_from_mood(
     where to write (the same values, no temporaries; needs float32 ``mood`` and ``gain``).
     """
     if out is not None and mood.shape[1] and mood.dtype == gain.dtype == np.float32:
-        np.copyto(out, mood[:, 0])  # max over emotions, a column at a time (fast on
-        for j in range(1, mood.shape[1]):  # (N, 7) rows; the same values as max(axis=1))
-            np.maximum(out, mood[:, j], out=out)
+        # max over emotions, a column at a time (fast on (N, 7) rows; the same values
+        # as max(axis=1)), a block of rows at a time: the block's strided columns stay
+        # in cache, where each column of the whole crowd was a pass over all of mood
+        for s in range(0, len(mood), _MAX_BLOCK):
+            m, o = mood[s : s + _MAX_BLOCK], out[s : s + _MAX_BLOCK]
+            np.copyto(o, m[:, 0])
+            for j in range(1, mood.shape[1]):
+                np.maximum(o, m[:, j], out=o)
         out *= AMP_SLOPE
         out += AMP_FLOOR
         np.clip(out, AMP_FLOOR, AMP_CEIL, out=out)
