@@ -164,11 +164,32 @@ class IdleMotion:
             self.names.append(name)
             self.n_nodes.append(len(disp))
         # per region, the reach of each node pair a hop has taken (-1: not yet), where
-        # a dense pair table is small
-        self._reach = [
-            np.full((k, k), -1.0, np.float32) if k <= _REACH_TABLE_NODES else None
-            for k in self.n_nodes
-        ]
+        # a dense pair table is small: views into one flat table, so a hop's regions
+        # are looked up at once
+        small = [k for k in self.n_nodes if k <= _REACH_TABLE_NODES]
+        pairs = np.full(sum(k * k for k in small), -1.0, np.float32)
+        self._reach: list[np.ndarray | None] = []
+        self._pair_off = np.zeros(len(self.n_nodes), np.int64)
+        at = 0
+        for r, k in enumerate(self.n_nodes):
+            if k > _REACH_TABLE_NODES:
+                self._reach.append(None)
+                continue
+            self._pair_off[r] = at
+            self._reach.append(pairs[at : at + k * k].reshape(k, k))
+            at += k * k
+        self._pairs = pairs if len(small) == len(self.n_nodes) and small else None
+        # the candidate lists of every region as one CSR over global node ids
+        # (region r's node a is node_off[r] + a), so a hop draws all regions at once
+        self._node_off = np.cumsum([0, *self.n_nodes[:-1]]).astype(np.int64)
+        self._n_nodes = np.asarray(self.n_nodes, np.int64)
+        ind_off = np.cumsum([0] + [len(ind) for _, ind in self._cand]).astype(np.int64)
+        parts = [ptr[:-1] + ind_off[r] for r, (ptr, _) in enumerate(self._cand)]
+        self._indptr = np.concatenate([*parts, ind_off[-1:]]).astype(np.int64)
+        self._indices = np.concatenate(
+            [np.zeros(0, np.int64)] + [np.asarray(ind, np.int64) for _, ind in self._cand]
+        )
+        self._regions = np.arange(len(self.names), dtype=np.int64)[:, None]  # (R, 1)
         covered = np.zeros(self._neutral.size, bool)
         for cols in self._cols:
             covered[cols] = True
@@ -244,20 +265,22 @@ class IdleMotion:
         rows = np.flatnonzero(np.logical_and(due, mask, out=due))
         if rows.size == 0:
             return
-        for r in range(len(self.names)):
-            indptr, indices = self._cand[r]
-            # a region's row (a view), then a 1-d gather: ~2x the (r, rows) fancy index
-            a = anchor[r][rows]
-            cur = state.cur[r][rows]
-            lo = indptr[a]
-            deg = indptr[a + 1] - lo
-            home = cur == a  # at the anchor: go to a neighbour; away: a neighbour or home
-            span = np.where(home, deg, deg + 1)
-            j = np.minimum((rng.random(rows.size) * span).astype(np.int64), np.maximum(span - 1, 0))
-            pick = j < deg
-            target = np.where(pick, indices[np.where(pick, lo + j, 0)] if indices.size else a, a)
-            state.prev[r][rows] = cur
-            state.cur[r][rows] = np.where(target == cur, a, target)
+        # every region at once, (R, k): the draws are region by region, as
+        # rng.random((R, k)) gives them (R calls of rng.random(k) gave the same)
+        flat = rows + state.n * self._regions  # (R, k) into the flattened (R, n) columns
+        a = anchor.take(flat)
+        cur = state.cur.take(flat)
+        g = a + self._node_off[:, None]  # global node ids
+        lo = self._indptr[g]
+        deg = self._indptr[g + 1] - lo
+        home = cur == a  # at the anchor: go to a neighbour; away: a neighbour or home
+        span = np.where(home, deg, deg + 1)
+        j = np.minimum((rng.random(flat.shape) * span).astype(np.int64), np.maximum(span - 1, 0))
+        pick = j < deg
+        indices = self._indices
+        target = np.where(pick, indices[np.where(pick, lo + j, 0)], a) if indices.size else a
+        state.prev.put(flat, cur)
+        state.cur.put(flat, np.where(target == cur, a, target))
         state.t[rows] -= state.interval[rows]
         state.interval[rows] = self._draw_intervals(rng, rows.size)
         self._rebase(state, rows)
@@ -374,6 +397,33 @@ class IdleMotion:
 
     def _rebase(self, state: IdleState, rows: np.ndarray) -> None:
         """Start the current hop of ``rows``: its reach (largest coordinate change)."""
+        if self._pairs is not None and rows.size:  # every region's pairs in one table
+            self._state_reach(state, rows)
+        else:
+            self._region_reach(state, rows)
+        state.written[rows] = 0.0  # the hop starts where the last one was written to end
+        state.marked[rows] = False  # pose_prev/pose_cur still hold the last write's hop
+
+    def _state_reach(self, state: IdleState, rows: np.ndarray) -> None:
+        """``_rebase``'s reach, every region's pairs looked up at once (R, k)."""
+        flat = rows + state.n * self._regions
+        prev, cur = state.prev.take(flat), state.cur.take(flat)
+        pair = prev * self._n_nodes[:, None]
+        pair += cur
+        pair += self._pair_off[:, None]
+        got = self._pairs.take(pair)
+        miss = np.flatnonzero(got < 0)
+        if miss.size:  # a pair's reach is its own: computed once, the same bits
+            mr, mk = np.divmod(miss, rows.size)
+            for r in np.unique(mr).tolist():
+                m = mk[mr == r]
+                got[r, m] = self._pairs[pair[r, m]] = _hop_reach(
+                    self._poses[r], prev[r, m], cur[r, m]
+                )
+        # max over regions (>= 0): what np.maximum from zeros region by region gives
+        state.reach[rows] = got.max(axis=0)
+
+    def _region_reach(self, state: IdleState, rows: np.ndarray) -> None:
         reach = np.zeros(rows.size, np.float32)
         for r, poses in enumerate(self._poses):
             prev, cur = state.prev[r][rows], state.cur[r][rows]
@@ -387,8 +437,6 @@ class IdleMotion:
                 got[miss] = known[prev[miss], cur[miss]] = _hop_reach(poses, prev[miss], cur[miss])
             np.maximum(reach, got, out=reach)
         state.reach[rows] = reach
-        state.written[rows] = 0.0  # the hop starts where the last one was written to end
-        state.marked[rows] = False  # pose_prev/pose_cur still hold the last write's hop
 
     def _draw_intervals(self, rng: np.random.Generator, shape) -> np.ndarray:
         return np.maximum(rng.uniform(0.5, 1.5, shape) * self.hop_interval_s, self.move_s)
