@@ -58,7 +58,7 @@ class BlendOffsets:
         slots = self.slot[rows]
         new = np.flatnonzero(slots == 0)
         if new.size:
-            if new.size > 1 and np.unique(rows[new]).size != new.size:
+            if new.size > 1 and not _distinct(rows[new]):
                 raise ValueError("BlendOffsets: the rows set at once must be distinct")
             got = self._take(new.size)
             slots[new] = got
@@ -131,3 +131,11 @@ class BlendOffsets:
         self.pool = np.concatenate([self.pool, np.zeros_like(self.pool)])
         self.owner = np.concatenate([self.owner, np.full(m, -1, np.int64)])
         self._push(np.arange(m, 2 * m, dtype=np.int32))
+
+
+def _distinct(rows: np.ndarray) -> bool:
+    """Whether ``rows`` (k,) holds no row twice: one pass where they are sorted (as
+    callers give them), ``np.unique``'s sort otherwise."""
+    if bool(np.all(rows[1:] > rows[:-1])):
+        return True
+    return np.unique(rows).size == rows.size

@@ -12,6 +12,8 @@ the halves equal to ``play_clips``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from sim.face.blend import BlendOffsets
@@ -34,7 +36,7 @@ class PlayScratch:
 
     def get(self, shape: tuple[int, ...]) -> tuple[np.ndarray, ...]:
         """Three float32 buffers and one float64 buffer of ``shape``."""
-        size = int(np.prod(shape))
+        size = math.prod(shape)  # np.prod of a tuple costs ~10 us a call
         if self.size < size:
             self.size = size
             self.f32 = np.empty((3, size), np.float32)
