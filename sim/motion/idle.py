@@ -65,8 +65,10 @@ class IdleState:
         Blend weight of the pose last written to the output.
     dirty : ndarray, shape (n,), bool
         Pose must be written even if not moving (just started or re-anchored).
-    pose_prev, pose_cur : ndarray, shape (R, n), int32
-        The hop of the last write (its nodes), until ``flush`` blends it into the output.
+    pose_prev, pose_cur : ndarray, shape (n, R), int32
+        The hop of the last write (its nodes), until ``flush`` blends it into the output;
+        face-major, so a face's regions share a cache line (writes and flushes touch
+        scattered faces: one miss a face, not one a region).
     pose_w : ndarray, shape (n,), float32
         The blend weight of the last write.
     stale : ndarray, shape (n,), bool
@@ -211,8 +213,8 @@ class IdleMotion:
             reach=np.zeros(n, dtype=np.float32),
             written=np.zeros(n, dtype=np.float32),
             dirty=np.ones(n, dtype=bool),
-            pose_prev=cur.astype(np.int32),
-            pose_cur=cur.astype(np.int32),
+            pose_prev=np.ascontiguousarray(cur.T, dtype=np.int32),
+            pose_cur=np.ascontiguousarray(cur.T, dtype=np.int32),
             pose_w=np.zeros(n, dtype=np.float32),
             stale=np.zeros(n, dtype=bool),
             marked=np.ones(n, dtype=bool),
@@ -322,9 +324,9 @@ class IdleMotion:
         if rows.size:
             hop = rows[~state.marked[rows]]  # a new hop since the face's last write
             if hop.size:
-                for r in range(len(state.prev)):  # 1-d per region: ~2x the (:, hop) copy
-                    state.pose_prev[r][hop] = state.prev[r][hop]
-                    state.pose_cur[r][hop] = state.cur[r][hop]
+                flat = hop + state.n * self._regions  # (R, k) into the flat (R, n)
+                state.pose_prev[hop] = state.prev.take(flat).T
+                state.pose_cur[hop] = state.cur.take(flat).T
                 state.marked[hop] = True
             state.pose_w[rows] = w
             state.stale[rows] = True
@@ -350,11 +352,12 @@ class IdleMotion:
         for i in range(0, todo.size, _CHUNK):
             r = todo[i : i + _CHUNK]
             w = state.pose_w[r][:, None]
+            hop_prev, hop_cur = state.pose_prev[r], state.pose_cur[r]  # (k, R)
             # region by region, blend(base, delta, w) as IdleTables.hop builds them:
             # the same float32 operations per value, without whole-face rows
             for j, (cols, poses) in enumerate(zip(self._cols, self._poses, strict=True)):
-                a = poses.take(state.pose_prev[j, r], axis=0)
-                d = poses.take(state.pose_cur[j, r], axis=0)
+                a = poses.take(hop_prev[:, j], axis=0)
+                d = poses.take(hop_cur[:, j], axis=0)
                 d -= a
                 d *= w
                 d += a
