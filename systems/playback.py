@@ -73,7 +73,7 @@ class PlaybackSystem(esper.Processor):
         if len(playing):
             cid = f.clip_id[playing]
             done = advance_cursors(
-                f.clip_id, st.lengths, f.cursor, playing, self.fps * dt, self.rate
+                f.clip_id, st.lengths, f.cursor, playing, self.fps * dt, self.rate, cid
             )
             if done.any():
                 self.poses.write(playing[done])  # the last frame stays when the clip ends
@@ -82,8 +82,9 @@ class PlaybackSystem(esper.Processor):
             if f.offset.crowded():  # blends over: their offsets are never read again
                 f.offset.end(f.cursor, BLEND_FRAMES)
         if len(holding):
-            f.hold_left[holding] -= dt
-            expired = holding[f.hold_left[holding] <= 0]
+            left = f.hold_left[holding] - dt
+            f.hold_left[holding] = left
+            expired = holding[left <= 0]
             if len(expired):
                 f.state[expired] = FaceState.WAITING  # asked once; the request waits
                 zeros = np.zeros(len(expired), np.int16)

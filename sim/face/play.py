@@ -52,14 +52,18 @@ def advance_cursors(
     rows: np.ndarray,
     step: float,
     rate: np.ndarray | None,
+    cid: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Advance the cursors of faces ``rows`` (k,) by ``step`` frames (times ``rate``).
+    """Advance the cursors of faces ``rows`` (k,) (distinct) by ``step`` frames (times
+    ``rate``); ``cid`` (k,) is ``clip_id[rows]`` if the caller has it.
 
     Returns ``done`` (k,) bool: the face shows its clip's last frame (``play_clips``).
     """
-    cursor[rows] += step if rate is None else step * rate[rows]
-    last = clip_lengths[clip_id[rows]].astype(np.int64) - 1
-    cur = np.clip(cursor[rows], 0.0, last.astype(np.float32))
+    at = cursor[rows]  # each column gathered once (scattered faces: cache misses)
+    at += step if rate is None else step * rate[rows]
+    cursor[rows] = at
+    last = clip_lengths[clip_id[rows] if cid is None else cid].astype(np.int64) - 1
+    cur = np.clip(at, 0.0, last.astype(np.float32))
     return cur.astype(np.int64) >= last
 
 

@@ -54,7 +54,8 @@ class IdleState:
     Attributes
     ----------
     prev, cur : ndarray, shape (R, n), int64
-        Node the current hop left, node it goes to.
+        Node the current hop left, node it goes to (``start`` makes them views of
+        face-major (n, R) arrays: a face's regions in one cache line).
     t : ndarray, shape (n,), float64
         Seconds since the current hop started.
     interval : ndarray, shape (n,), float64
@@ -205,9 +206,12 @@ class IdleMotion:
         cur = self.node_array(nodes)
         n = cur.shape[1]
         interval = self._draw_intervals(rng, n)
+        # (R, n) views of face-major (n, R) storage: a hop reads and writes a face's
+        # regions in one cache line, not R of them (see _gather)
+        face_major = np.ascontiguousarray(cur.T)
         state = IdleState(
-            prev=cur,  # node_array made it: not the caller's
-            cur=cur.copy(),
+            prev=face_major.T,
+            cur=face_major.copy().T,
             t=rng.random(n) * interval,
             interval=interval,
             reach=np.zeros(n, dtype=np.float32),
@@ -270,8 +274,8 @@ class IdleMotion:
         # every region at once, (R, k): the draws are region by region, as
         # rng.random((R, k)) gives them (R calls of rng.random(k) gave the same)
         flat = rows + state.n * self._regions  # (R, k) into the flattened (R, n) columns
-        a = anchor.take(flat)
-        cur = state.cur.take(flat)
+        a = _gather(anchor, rows, flat)
+        cur = _gather(state.cur, rows, flat)
         g = a + self._node_off[:, None]  # global node ids
         lo = self._indptr[g]
         deg = self._indptr[g + 1] - lo
@@ -281,8 +285,8 @@ class IdleMotion:
         pick = j < deg
         indices = self._indices
         target = np.where(pick, indices[np.where(pick, lo + j, 0)], a) if indices.size else a
-        state.prev.put(flat, cur)
-        state.cur.put(flat, np.where(target == cur, a, target))
+        _scatter(state.prev, rows, flat, cur)
+        _scatter(state.cur, rows, flat, np.where(target == cur, a, target))
         state.t[rows] -= state.interval[rows]
         state.interval[rows] = self._draw_intervals(rng, rows.size)
         self._rebase(state, rows)
@@ -325,8 +329,8 @@ class IdleMotion:
             hop = rows[~state.marked[rows]]  # a new hop since the face's last write
             if hop.size:
                 flat = hop + state.n * self._regions  # (R, k) into the flat (R, n)
-                state.pose_prev[hop] = state.prev.take(flat).T
-                state.pose_cur[hop] = state.cur.take(flat).T
+                state.pose_prev[hop] = _gather(state.prev, hop, flat).T
+                state.pose_cur[hop] = _gather(state.cur, hop, flat).T
                 state.marked[hop] = True
             state.pose_w[rows] = w
             state.stale[rows] = True
@@ -410,7 +414,7 @@ class IdleMotion:
     def _state_reach(self, state: IdleState, rows: np.ndarray) -> None:
         """``_rebase``'s reach, every region's pairs looked up at once (R, k)."""
         flat = rows + state.n * self._regions
-        prev, cur = state.prev.take(flat), state.cur.take(flat)
+        prev, cur = _gather(state.prev, rows, flat), _gather(state.cur, rows, flat)
         pair = prev * self._n_nodes[:, None]
         pair += cur
         pair += self._pair_off[:, None]
@@ -513,6 +517,32 @@ class IdleTables:
             a = poses.take(prev[r], axis=0)
             base[:, cols] = a
             delta[:, cols] = poses.take(cur[r], axis=0) - a
+
+
+def _gather(col: np.ndarray, rows: np.ndarray, flat: np.ndarray) -> np.ndarray:
+    """(R, k) ``col[:, rows]`` of an (R, n) column; ``flat`` (R, k) is ``rows + n r``.
+
+    A view of face-major storage (``IdleMotion.start`` makes them) gathers whole
+    faces, one cache line each; a C-ordered column through its flat index (take on a
+    strided array would copy it whole first).
+    """
+    fm = col.T
+    if fm.flags.c_contiguous:
+        return fm[rows].T
+    if col.flags.c_contiguous:
+        return col.take(flat)
+    return np.take(col, rows, axis=1)
+
+
+def _scatter(col: np.ndarray, rows: np.ndarray, flat: np.ndarray, values: np.ndarray) -> None:
+    """``col[:, rows] = values`` (R, k), as ``_gather`` reads."""
+    fm = col.T
+    if fm.flags.c_contiguous:
+        fm[rows] = values.T
+    elif col.flags.c_contiguous:
+        col.put(flat, values)
+    else:
+        col[:, rows] = values
 
 
 def _hop_reach(poses: np.ndarray, prev: np.ndarray, cur: np.ndarray) -> np.ndarray:
