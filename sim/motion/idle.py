@@ -329,8 +329,8 @@ class IdleMotion:
             hop = rows[~state.marked[rows]]  # a new hop since the face's last write
             if hop.size:
                 flat = hop + state.n * self._regions  # (R, k) into the flat (R, n)
-                state.pose_prev[hop] = _gather(state.prev, hop, flat).T
-                state.pose_cur[hop] = _gather(state.cur, hop, flat).T
+                put_rows(state.pose_prev, hop, _gather(state.prev, hop, flat).T)
+                put_rows(state.pose_cur, hop, _gather(state.cur, hop, flat).T)
                 state.marked[hop] = True
             state.pose_w[rows] = w
             state.stale[rows] = True
@@ -356,7 +356,8 @@ class IdleMotion:
         for i in range(0, todo.size, _CHUNK):
             r = todo[i : i + _CHUNK]
             w = state.pose_w[r][:, None]
-            hop_prev, hop_cur = state.pose_prev[r], state.pose_cur[r]  # (k, R)
+            hop_prev = state.pose_prev.take(r, axis=0)  # (k, R)
+            hop_cur = state.pose_cur.take(r, axis=0)
             # region by region, blend(base, delta, w) as IdleTables.hop builds them:
             # the same float32 operations per value, without whole-face rows
             for j, (cols, poses) in enumerate(zip(self._cols, self._poses, strict=True)):
@@ -528,7 +529,7 @@ def _gather(col: np.ndarray, rows: np.ndarray, flat: np.ndarray) -> np.ndarray:
     """
     fm = col.T
     if fm.flags.c_contiguous:
-        return fm[rows].T
+        return fm.take(rows, axis=0).T  # take: ~5x fancy indexing on (k, R) rows
     if col.flags.c_contiguous:
         return col.take(flat)
     return np.take(col, rows, axis=1)
@@ -538,11 +539,22 @@ def _scatter(col: np.ndarray, rows: np.ndarray, flat: np.ndarray, values: np.nda
     """``col[:, rows] = values`` (R, k), as ``_gather`` reads."""
     fm = col.T
     if fm.flags.c_contiguous:
-        fm[rows] = values.T
+        put_rows(fm, rows, values.T)
     elif col.flags.c_contiguous:
         col.put(flat, values)
     else:
         col[:, rows] = values
+
+
+def put_rows(table: np.ndarray, rows: np.ndarray, values: np.ndarray) -> None:
+    """``table[rows] = values`` for a C-contiguous (n, m) ``table``, ``values`` (k, m):
+    each row put as one item (~3x the fancy assignment of short rows)."""
+    if not table.flags.c_contiguous or table.ndim != 2:
+        table[rows] = values
+        return
+    item = np.dtype((np.void, table.dtype.itemsize * table.shape[1]))
+    src = np.ascontiguousarray(values, dtype=table.dtype)
+    np.put(table.view(item).reshape(-1), rows, src.view(item).reshape(-1))
 
 
 def _hop_reach(poses: np.ndarray, prev: np.ndarray, cur: np.ndarray) -> np.ndarray:
