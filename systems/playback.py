@@ -94,11 +94,7 @@ class PlaybackSystem(esper.Processor):
 
     def finish(self, rows: np.ndarray, cids: np.ndarray) -> None:
         f = self.face
-        end = self.store.end.take(cids, axis=0).T  # (R, k); take: ~5x fancy indexing
-        if f.anchor.flags.c_contiguous:  # one put through the flat index, same values
-            f.anchor.put(rows + len(f.state) * np.arange(len(end))[:, None], end)
-        else:
-            f.anchor[:, rows] = end
+        f.anchor[:, rows] = self.store.end.take(cids, axis=0).T  # take: ~5x fancy indexing
         if self.idle:
             self.queues.reanchored.append(rows)
         kind = f.kind[rows]
