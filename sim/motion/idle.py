@@ -198,6 +198,7 @@ class IdleMotion:
             covered[cols] = True
         self._uncovered = np.flatnonzero(~covered)  # flat pose columns of no region
         self._buf, self._flags = np.empty(0), np.empty(0, bool)  # per-tick scratch
+        self._flush_buf = np.empty((0, 0), np.float32)  # flush's rows
 
     # -- state ---------------------------------------------------------------------
 
@@ -351,10 +352,15 @@ class IdleMotion:
             return
         self._check_out(state, out)
         flat = out.reshape(state.n, -1)
-        if self._uncovered.size:  # columns no region moves: base neutral, change 0
-            flat[np.ix_(todo, self._uncovered)] = self._neutral[self._uncovered]
+        if self._flush_buf.shape[1] != flat.shape[1]:
+            self._flush_buf = np.empty((_CHUNK, flat.shape[1]), np.float32)
         for i in range(0, todo.size, _CHUNK):
             r = todo[i : i + _CHUNK]
+            # whole rows assembled in a reused buffer, then put one row an item: a
+            # face's row is written once, not a piece per region
+            row = self._flush_buf[: r.size]
+            if self._uncovered.size:  # columns no region moves: base neutral, change 0
+                row[:, self._uncovered] = self._neutral[self._uncovered]
             w = state.pose_w[r][:, None]
             hop_prev = state.pose_prev.take(r, axis=0)  # (k, R)
             hop_cur = state.pose_cur.take(r, axis=0)
@@ -366,10 +372,8 @@ class IdleMotion:
                 d -= a
                 d *= w
                 d += a
-                if isinstance(cols, slice):
-                    flat[r, cols] = d
-                else:
-                    flat[r[:, None], cols] = d
+                row[:, cols] = d
+            put_rows(flat, r, row)
         state.stale[todo] = False
 
     def _check_out(self, state: IdleState, out: np.ndarray) -> None:
