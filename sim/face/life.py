@@ -173,13 +173,16 @@ class LifeTable:
         if c.eyes:
             # faces whose saccade may fall due before the window's end: next_saccade
             # changes only here, so the others cannot be due (nonzero(next <= t))
-            soon = self._buffers().eyes.rows(t, self.next_saccade, np.less_equal)
-            due = soon[self.next_saccade[soon] <= t]
+            # (the window keeps its rows' times packed: no gather a tick)
+            win = self._buffers().eyes
+            soon = win.rows(t, self.next_saccade, np.less_equal)
+            at = np.flatnonzero(win.times <= t)
+            due = soon[at]
             if len(due):
-                g = rng.normal(0.0, [0.022, 0.008], (len(due), 2))
-                self.gaze[due] = np.clip(g, [-0.05, -0.02], [0.05, 0.02])
+                g = rng.normal(0.0, _GAZE_SD, (len(due), 2))
+                _put_pairs(self.gaze, due, np.clip(g, _GAZE_LO, _GAZE_HI))
                 fix = rng.lognormal(np.log(c.saccade_interval * 0.8), 0.5, len(due))
-                self.next_saccade[due] = t + np.clip(fix, 0.15, 4.0)
+                self.next_saccade[due] = win.times[at] = t + np.clip(fix, 0.15, 4.0)
         if c.head:
             buf = self._buffers()
             # head_expr eases towards the head pose of the expression shown (0: none)
@@ -209,23 +212,28 @@ class LifeTable:
         # blink_start < t; faces whose blink starts after the window's end read 0
         # until then (written 0 when the window opens), so only the window's rows,
         # sorted as nonzero gives them, are computed: the same values and draws
+        # (the window keeps its rows' start times and lengths packed)
         win = self._buffers().blinks
         fresh = win.stale(t)
         soon = win.rows(t, self.blink_start, np.less)
         if fresh:
             self.blink[:] = 0.0
-        u = np.subtract(t, self.blink_start[soon])
-        u /= self.blink_len[soon]
+            win.lens = self.blink_len[soon]
+        u = np.subtract(t, win.times)
+        u /= win.lens
         shut = (u > 0) & (u < 1)
-        self.blink[soon] = 0.0
-        self.blink[soon[shut]] = np.sin(np.pi * u[shut]) ** 0.6
-        done = soon[u >= 1]
+        closure = np.zeros(len(soon))  # float64 as computed, cast where stored
+        closure[shut] = np.sin(np.pi * u[shut]) ** 0.6
+        self.blink[soon] = closure
+        at = np.flatnonzero(u >= 1)
+        done = soon[at]
         if len(done):
             # arousal (fear, surprise, anger) raises the rate by up to 60 %
             speed = 1.0 + 0.6 * np.clip(mood[done] @ self.arousal, 0.0, 1.0)
             mean = 60.0 / (self.blink_rate[done] * speed)
             gap = rng.gamma(3.0, mean / 3.0)
-            self.blink_start[done] += self.blink_len[done] + np.maximum(gap, 0.25)
+            start = self.blink_start[done] + (win.lens[at] + np.maximum(gap, 0.25))
+            self.blink_start[done] = win.times[at] = start
 
 
 #: Faces per block of ``uniform32``'s float64 draws (4 MB: no 64 MB temporaries).
@@ -278,6 +286,20 @@ def settle_head(life: LifeTable) -> None:
     head[:, 3] *= height
 
 
+_GAZE_SD = np.array([0.022, 0.008])  # x, y (interocular distances)
+_GAZE_LO, _GAZE_HI = np.array([-0.05, -0.02]), np.array([0.05, 0.02])
+
+
+def _put_pairs(table: np.ndarray, rows: np.ndarray, values: np.ndarray) -> None:
+    """``table[rows] = values`` for an (n, 2) float32 ``table``: each pair one
+    complex64 item (fancy assignment of short rows is several times slower)."""
+    if not table.flags.c_contiguous:
+        table[rows] = values
+        return
+    pairs = np.ascontiguousarray(values, np.float32).view(np.complex64).reshape(-1)
+    table.view(np.complex64).reshape(-1)[rows] = pairs
+
+
 #: Seconds a ``_Window`` of upcoming blinks or saccades looks ahead (its rows are
 #: found in one pass over the crowd, then only they are checked each tick).
 WINDOW_S = 0.25
@@ -293,6 +315,8 @@ class _Window:
         self.end = -np.inf
         self.last = np.inf
         self._rows = np.zeros(0, np.int64)
+        self.times = np.zeros(0)  # (k,) the event times of the rows, kept by the caller
+        self.lens = np.zeros(0)  # (k,) blinks: their lengths
 
     def stale(self, t: float) -> bool:
         """Whether time ``t`` needs a new window."""
@@ -304,6 +328,7 @@ class _Window:
         if self.stale(t):
             self.end = t + WINDOW_S
             self._rows = np.flatnonzero(before(when, self.end))
+            self.times = when[self._rows]
         self.last = t
         return self._rows
 
