@@ -185,20 +185,26 @@ class LifeTable:
                 self.next_saccade[due] = win.times[at] = t + np.clip(fix, 0.15, 4.0)
         if c.head:
             buf = self._buffers()
+            ease = np.float32(1 - np.exp(-dt / 0.45))
             # head_expr eases towards the head pose of the expression shown (0: none)
             # (column by column where a per-face factor scales (n, 4) rows: numpy's
-            # broadcast loops over rows of 4 are many times slower)
-            target = buf.target  # (n, 4)
-            # label -1 (no expression shown) takes row 0, the zero row; intp indices
-            # and mode="clip" (all in range) take the fast path (6x the checked int16 one)
-            row = np.add(label, 1, out=buf.row)
-            np.take(_ZERO_THEN_HEAD, row, axis=0, out=target, mode="clip")
-            scale = np.multiply(strength, c.head_amplitude, out=buf.scale)
-            for j in range(4):
-                target[:, j] *= scale
-            target -= self.head_expr
-            target *= np.float32(1 - np.exp(-dt / 0.45))
-            self.head_expr += target
+            # broadcast loops over rows of 4 are many times slower), a block of faces
+            # at a time so the block's rows stay in cache through the passes
+            for s in range(0, len(label), _HEAD_BLOCK):
+                e = s + _HEAD_BLOCK
+                target = buf.target[s:e]  # (b, 4)
+                # label -1 (no expression shown) takes row 0, the zero row; intp
+                # indices and mode="clip" (all in range) take numpy's fast path (6x
+                # the checked int16 one)
+                row = np.add(label[s:e], 1, out=buf.row[s:e])
+                np.take(_ZERO_THEN_HEAD, row, axis=0, out=target, mode="clip")
+                scale = np.multiply(strength[s:e], c.head_amplitude, out=buf.scale[s:e])
+                for j in range(4):
+                    target[:, j] *= scale
+                expr = self.head_expr[s:e]
+                target -= expr
+                target *= ease
+                expr += target
             # the head itself (a sine per face and axis: most of life's cost) is written
             # when read; it is a pure function of t and head_expr
             self._head_at = float(t)
@@ -299,6 +305,9 @@ def _put_pairs(table: np.ndarray, rows: np.ndarray, values: np.ndarray) -> None:
     pairs = np.ascontiguousarray(values, np.float32).view(np.complex64).reshape(-1)
     table.view(np.complex64).reshape(-1)[rows] = pairs
 
+
+#: Faces per block of the head's easing (16384 x 4 float32 rows: 256 kB a column).
+_HEAD_BLOCK = 16384
 
 #: Seconds a ``_Window`` of upcoming blinks or saccades looks ahead (its rows are
 #: found in one pass over the crowd, then only they are checked each tick).
