@@ -114,3 +114,41 @@ def test_precision_bound_on_skipped_writes():
         lazy.write_poses(sb, ob, mask)
         worst = max(worst, float(np.abs(oa - ob).max()))
     assert 0.0 < worst <= 0.1 + 1e-5
+
+
+def test_face_major_and_c_ordered_node_columns_move_alike():
+    """start() keeps prev/cur face-major (views read as (R, n)); a state whose columns
+    are plain C-ordered arrays (a test's, a bake's) takes the other paths, same bits."""
+    import dataclasses
+
+    g = toy_graphs()
+    brows = toy_region("brows")
+    brows.landmarks = np.array([20, 21])
+    g = dataclasses.replace(g, regions={"mouth": g.regions["mouth"], "brows": brows})
+    motion = IdleMotion(g, hop_interval_s=0.5, hold_s=0.2, fps=30)
+    n = 300
+    start = {"mouth": np.zeros(n, np.int64), "brows": np.zeros(n, np.int64)}
+    fast = motion.start(start, np.random.default_rng(4))
+    assert fast.prev.shape == (2, n) and fast.prev.T.flags.c_contiguous
+    plain = dataclasses.replace(
+        fast,
+        **{f.name: np.array(getattr(fast, f.name), copy=True) for f in dataclasses.fields(fast)
+           if isinstance(getattr(fast, f.name), np.ndarray)},
+    )  # fmt: skip
+    plain.prev, plain.cur = np.ascontiguousarray(fast.prev), np.ascontiguousarray(fast.cur)
+    assert plain.prev.flags.c_contiguous
+    anchor = np.zeros((2, n), np.int64)
+    outs = [np.zeros((n, 68, 2), np.float32) for _ in range(2)]
+    rngs = [np.random.default_rng(8), np.random.default_rng(8)]
+    mask = np.ones(n, bool)
+    mask[::5] = False
+    for k in range(120):
+        for state, out, rng in zip((fast, plain), outs, rngs, strict=True):
+            motion.advance(state, mask, 1 / 30, rng, anchor=anchor)
+            if k == 60:
+                motion.set_nodes(state, np.arange(0, n, 7), {"mouth": np.full(43, 3)})
+            motion.write_poses(state, out, mask)
+        np.testing.assert_array_equal(fast.prev, plain.prev)
+        np.testing.assert_array_equal(fast.cur, plain.cur)
+        np.testing.assert_array_equal(outs[0], outs[1])
+    assert (fast.cur != 0).any()  # they moved
