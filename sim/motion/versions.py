@@ -13,6 +13,8 @@ operations, no synthesis.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 
@@ -26,13 +28,15 @@ def region_progress(frames: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """
     d = frames - frames[0]
     e = d[-1]
-    num = (d * e).sum(axis=-1) @ mask  # (T, R)
-    ee = (e * e).sum(axis=-1) @ mask  # (R,)
+    num = _dot2(d, e) @ mask  # (T, R)
+    ee = _dot2(e, e) @ mask  # (R,)
     moving = ee > 1e-9
-    prog = np.clip(num / np.where(moving, ee, 1.0), 0.0, 1.0)
+    # np.clip(x, 0, 1) without its wrapper, bit for bit (the bound first, as clip)
+    prog = np.minimum(1.0, np.maximum(0.0, num / np.where(moving, ee, 1.0)))
     prog = np.maximum.accumulate(prog, axis=0)
-    prog[:, ~moving] = np.linspace(0.0, 1.0, frames.shape[0])[:, None]
-    return prog.astype(np.float32)
+    if not moving.all():
+        prog[:, ~moving] = _unit(frames.shape[0])[:, None]
+    return prog.astype(np.float32, copy=False)
 
 
 def restart(
@@ -55,7 +59,10 @@ def restart(
     if src.shape[0] < 2:
         return None
     prog = region_progress(src, mask)
-    out = src + (1.0 - prog[:, region_of, None]) * np.asarray(delta, np.float32)
+    # both coordinates spelled out: a product with an axis of 2 broadcast from 1 makes
+    # numpy loop two numbers at a time (several times slower at clip sizes)
+    fade = np.repeat((1.0 - prog[:, region_of])[:, :, None], 2, axis=2)
+    out = src + fade * np.asarray(delta, np.float32)
     out[-1] = src[-1]
     if cap is not None:
         fast_new, fast_old = _fastest(out), _fastest(src)
@@ -64,6 +71,22 @@ def restart(
     return out
 
 
+@lru_cache(maxsize=256)
+def _unit(n: int) -> np.ndarray:
+    """``np.linspace(0, 1, n)``, cached (read-only)."""
+    x = np.linspace(0.0, 1.0, n)
+    x.setflags(write=False)
+    return x
+
+
+def _dot2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``(a * b).sum(axis=-1)`` of (..., 2) arrays, bit for bit: two products and one
+    sum, without a reduction over a length-2 axis (numpy's slowest case)."""
+    out = a[..., 0] * b[..., 0]
+    out += a[..., 1] * b[..., 1]
+    return out
+
+
 def _fastest(frames: np.ndarray) -> float:
     d = frames[1:] - frames[:-1]
-    return float(np.sqrt((d * d).sum(axis=-1).max()))
+    return float(np.sqrt(_dot2(d, d).max()))
