@@ -281,16 +281,30 @@ class SynthesisSystem(esper.Processor):
         ver_cid = np.full(len(ver_first), -1, np.int64)
         ver_first = ver_first[version[ver_first] > 0]
         steps = sorted([(i, 0) for i in clip_first.tolist()] + [(i, 1) for i in ver_first.tolist()])
-        clip_cid = np.full(len(clip_first), -1, np.int64)
-        kinds, labels = request[:, 0].tolist(), request[:, 1].tolist()
         made, cache, regions = 0, self.cache, f.regions
         sources = tuple(self.sources.values())
-        for i, is_version in steps:
-            key = (kinds[i], labels[i], tuple(start[i].tolist()), int(variant[i]))
+        # The loop runs once per distinct clip and version (hundreds a tick at 100k
+        # faces, nearly all cache hits): Python lists and ints, no numpy scalars.
+        at = [i for i, _ in steps]
+        keys = zip(
+            request[at, 0].tolist(),
+            request[at, 1].tolist(),
+            map(tuple, start[at].tolist()),
+            variant[at].tolist(),
+            strict=True,
+        )
+        clip_slot, ver_slot = clip_inv.tolist(), ver_inv.tolist()
+        versions = version.tolist()
+        clip_ids = [-1] * len(clip_first)
+        ver_ids = ver_cid.tolist()
+        for (i, is_version), key in zip(steps, keys, strict=True):
             if is_version:
-                made_of = int(clip_cid[clip_inv[i]])
+                made_of = clip_ids[clip_slot[i]]
                 if made_of >= 0:
-                    ver_cid[ver_inv[i]] = self.lagged(key, made_of, int(version[i]))
+                    out = cache.get((*key, "lag", versions[i]))  # lagged's cache hit
+                    ver_ids[ver_slot[i]] = (
+                        self.lagged(key, made_of, versions[i]) if out is None else out
+                    )
                 continue
             cid = cache.get(key)
             if cid is None:
@@ -301,10 +315,10 @@ class SynthesisSystem(esper.Processor):
                 self._note(cid, key[0] == ClipKind.ACTION and key[2] == sources)
                 self.clips_made += 1
                 made += 1
-            clip_cid[clip_inv[i]] = cid
-        cids = clip_cid[clip_inv]
+            clip_ids[clip_slot[i]] = cid
+        cids = np.array(clip_ids, np.int64)[clip_inv]
         lagged = (version > 0) & (cids >= 0)
-        cids[lagged] = ver_cid[ver_inv[lagged]]
+        cids[lagged] = np.array(ver_ids, np.int64)[ver_inv[lagged]]
         held &= cids >= 0
         if held.any():
             pair = np.stack([cids[held], via[held], base[held]], 1)
@@ -364,7 +378,15 @@ class SynthesisSystem(esper.Processor):
         ok &= (st.end[c] == f.anchor[:, rows].T).all(axis=1)  # still where it ended
         if ok.any():
             clips, inv = np.unique(c[ok], return_inverse=True)
-            stand = np.array([self._stand_in(u) for u in clips.tolist()], np.int64)
+            known_in = self._stand_ins  # _stand_in's cache hits without the call
+            stand = [known_in.get(u) for u in clips.tolist()]
+            stand = np.array(
+                [
+                    self._stand_in(u) if v is None else v
+                    for u, v in zip(clips.tolist(), stand, strict=True)
+                ],
+                np.int64,
+            )
             base[ok] = stand[inv.reshape(-1)]
             ok &= base >= 0
             ok &= st.lengths[np.maximum(base, 0)] > 0
@@ -499,7 +521,15 @@ class SynthesisSystem(esper.Processor):
         ok &= (st.end[c] == f.anchor[:, rows].T).all(axis=1)  # still where the clip ended
         if ok.any():
             clips, inv = np.unique(c[ok], return_inverse=True)
-            back = np.array([self.return_of(int(u)) for u in clips.tolist()], np.int64)
+            made = self._returns  # return_of's cache hits without the call; misses in order
+            back = [made.get(u) for u in clips.tolist()]
+            back = np.array(
+                [
+                    self.return_of(u) if b is None else b
+                    for u, b in zip(clips.tolist(), back, strict=True)
+                ],
+                np.int64,
+            )
             out[ok] = back[inv.reshape(-1)]
             self._last_used[clips] = self.ticks  # a kept clip keeps its return
         return out
