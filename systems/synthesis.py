@@ -280,12 +280,15 @@ class SynthesisSystem(esper.Processor):
         _, ver_first, ver_inv = np.unique(ver_of, return_index=True, return_inverse=True)
         ver_cid = np.full(len(ver_first), -1, np.int64)
         ver_first = ver_first[version[ver_first] > 0]
-        steps = sorted([(i, 0) for i in clip_first.tolist()] + [(i, 1) for i in ver_first.tolist()])
+        # the steps in (face, clip before version) order, as sorted (i, is_version) pairs
+        at = np.concatenate([clip_first, ver_first])
+        flags = np.repeat(np.array([False, True]), [len(clip_first), len(ver_first)])
+        order = np.lexsort((flags, at))
+        at, flags = at[order], flags[order]
         made, cache, regions = 0, self.cache, f.regions
         sources = tuple(self.sources.values())
         # The loop runs once per distinct clip and version (hundreds a tick at 100k
         # faces, nearly all cache hits): Python lists and ints, no numpy scalars.
-        at = [i for i, _ in steps]
         keys = zip(
             request[at, 0].tolist(),
             request[at, 1].tolist(),
@@ -297,7 +300,7 @@ class SynthesisSystem(esper.Processor):
         versions = version.tolist()
         clip_ids = [-1] * len(clip_first)
         ver_ids = ver_cid.tolist()
-        for (i, is_version), key in zip(steps, keys, strict=True):
+        for i, is_version, key in zip(at.tolist(), flags.tolist(), keys, strict=True):
             if is_version:
                 made_of = clip_ids[clip_slot[i]]
                 if made_of >= 0:
