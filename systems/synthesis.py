@@ -423,7 +423,10 @@ class SynthesisSystem(esper.Processor):
         st = self.store
         last = st.frames[st.offsets[cid] + st.lengths[cid] - 1]  # (L, 2)
         peaks = st.frames[st.offsets[clips] + st.lengths[clips] - 1]  # (B, L, 2)
-        gap = np.sqrt(((peaks - last) ** 2).sum(axis=-1)).mean(axis=1)
+        d = peaks - last
+        sq = d[..., 0] * d[..., 0]  # ((peaks - last) ** 2).sum(-1), bit for bit, without
+        sq += d[..., 1] * d[..., 1]  # a reduction over the axis of 2 (numpy's slowest)
+        gap = np.sqrt(sq).mean(axis=1)
         return clips[int(np.argmin(gap))]
 
     def _bank(self, label: str) -> list[int]:

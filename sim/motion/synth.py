@@ -401,16 +401,20 @@ class Synthesizer:
             return out, ends
         # each region's progress, 0 at the first frame .. 1 at the last (as _build's),
         # all regions at once: per-landmark sums, then the (L, R) region indicator
+        # (sums over (x, y) as two products and a sum, bit for bit: see _fastest)
         d = out - out[0]
         e = d[-1]
-        num = (d * e).sum(axis=-1) @ self._region_mask  # (T, R)
-        ee = (e * e).sum(axis=-1) @ self._region_mask  # (R,)
+        num = d[..., 0] * e[..., 0]
+        num += d[..., 1] * e[..., 1]
+        num = num @ self._region_mask  # (T, R)
+        ee = (e[..., 0] * e[..., 0] + e[..., 1] * e[..., 1]) @ self._region_mask  # (R,)
         moving = ee > 1e-9
-        prog = np.clip(num / np.where(moving, ee, 1.0), 0.0, 1.0)
+        prog = _clip(num / np.where(moving, ee, 1.0), 0.0, 1.0)  # float32
         prog = np.maximum.accumulate(prog, axis=0)
-        # a region that stays put moves with the clip's time
-        prog[:, ~moving] = np.linspace(0.0, 1.0, out.shape[0], dtype=np.float32)[:, None]
-        moved = out + prog[:, self._region_of, None].astype(np.float32) * shift
+        if not moving.all():  # a region that stays put moves with the clip's time
+            prog[:, ~moving] = _unit(out.shape[0])[:, None]
+        # both coordinates spelled out (see _moved_at_n)
+        moved = out + np.repeat(prog[:, self._region_of, None], 2, axis=2) * shift
         # a swap that would make its region peak early (and come back), or move faster
         # than the speed cap (see _cap_speed), is not made
         bad = self._peaks_early(moved, out.shape[0]) & ~self._peaks_early(out, out.shape[0])
