@@ -381,21 +381,44 @@ class SynthesisSystem(esper.Processor):
         ok &= (st.end[c] == f.anchor[:, rows].T).all(axis=1)  # still where it ended
         if ok.any():
             clips, inv = np.unique(c[ok], return_inverse=True)
-            known_in = self._stand_ins  # _stand_in's cache hits without the call
-            stand = [known_in.get(u) for u in clips.tolist()]
-            stand = np.array(
-                [
-                    self._stand_in(u) if v is None else v
-                    for u, v in zip(clips.tolist(), stand, strict=True)
-                ],
-                np.int64,
-            )
+            stand = np.array(self._stand_ins_of(clips.tolist()), np.int64)
             base[ok] = stand[inv.reshape(-1)]
             ok &= base >= 0
             ok &= st.lengths[np.maximum(base, 0)] > 0
             via[ok] = c[ok]
         base[~ok] = -1
         return via, base
+
+    def _stand_ins_of(self, clips: list[int]) -> list[int]:
+        """``_stand_in`` of each of ``clips`` (distinct ids), the ones not known yet
+        found together per label: a 100k crowd meets dozens of new clips a tick, and
+        one small gather and distance per clip cost more than the arithmetic. The same
+        numbers as ``_stand_in``'s (``_nearest``'s per-landmark distances and means)."""
+        known = self._stand_ins
+        out = [known.get(u) for u in clips]
+        new = [u for u, v in zip(clips, out, strict=True) if v is None]
+        if not new:
+            return out
+        st = self.store
+        by_label: dict[str, list[int]] = {}
+        for u in new:
+            by_label.setdefault(st.clips[u].label, []).append(u)
+        for label, cids in by_label.items():
+            bank = self._bank(label)
+            if not bank:
+                known.update(dict.fromkeys(cids, -1))
+                continue
+            c = np.array(cids, np.int64)
+            own = (st.end[bank][None] == st.end[c][:, None]).all(axis=2).any(axis=1)
+            last = st.frames[st.offsets[c] + st.lengths[c] - 1]  # (M, L, 2)
+            peaks = st.frames[st.offsets[bank] + st.lengths[bank] - 1]  # (B, L, 2)
+            d = peaks[None] - last[:, None]  # (M, B, L, 2)
+            sq = d[..., 0] * d[..., 0]
+            sq += d[..., 1] * d[..., 1]
+            near = np.argmin(np.sqrt(sq).mean(axis=2), axis=1)  # (M,)
+            for u, o, j in zip(cids, own.tolist(), near.tolist(), strict=True):
+                known[u] = -1 if o else bank[j]
+        return [known[u] for u in clips]
 
     def _stand_in(self, cid: int) -> int:
         """The clip whose end nodes the follow-ups of action clip ``cid`` are made from
