@@ -10,7 +10,7 @@ import numpy as np
 from sim.data.labels import LABELS, NEUTRAL
 from sim.frames import FrameStore
 from sim.motion.lags import RegionLags, lag_patterns
-from sim.motion.versions import restart
+from sim.motion.versions import region_progress, restart, top_speed
 from sim.scene.schema import FaceSettings
 from sim.tables import ClipKind, FaceState, FaceTable, RequestTable
 from sim.tick import TickQueues
@@ -119,6 +119,8 @@ class SynthesisSystem(esper.Processor):
         self._base_of = np.full(64, -1, np.int64)  # a re-peaked version's base clip
         self._restarted: dict[tuple[int, int], int] = {}  # (clip, version) -> restart
         self._stand_ins: dict[int, int] = {}  # action clip -> its stand-in (-1: none)
+        # clip -> (its region progress, its top speed): what a restart from it reads
+        self._restart_src: dict[int, tuple[np.ndarray, float]] = {}
         self._kept = 0  # frames the last compaction kept
         # per face: the turn of its waiting request (variant, version; -1: none yet)
         # and the tick it asked (a wait for the budget is taken off its latency)
@@ -477,13 +479,7 @@ class SynthesisSystem(esper.Processor):
             base_last = int(st.offsets[base]) + int(st.lengths[base]) - 1
             delta = st.frames[last] - st.frames[base_last]
             a = int(st.offsets[cid])
-            frames = restart(
-                st.frames[a : a + int(st.lengths[cid])],
-                delta,
-                self._mask,
-                self._region_idx,
-                self._cap,
-            )
+            frames = self._restart(cid, st.frames[a : a + int(st.lengths[cid])], delta)
             if frames is None:
                 self._stand_ins[version] = -1
                 return -1
@@ -598,10 +594,27 @@ class SynthesisSystem(esper.Processor):
         back = self.return_of(onset)
         a = int(st.offsets[back])
         frames = st.frames[a : a + int(st.lengths[back])]
-        out = restart(frames, last - frames[0], self._mask, self._region_idx, self._cap)
+        out = self._restart(back, frames, last - frames[0])
         if out is not None:
             self.clips_restarted += 1
         return out
+
+    def _restart(self, cid: int, frames: np.ndarray, delta: np.ndarray) -> np.ndarray | None:
+        """``restart`` of ``frames`` (stored clip ``cid``'s) by ``delta``: their progress
+        and top speed kept per clip (many versions and returns restart the same few)."""
+        src = self._restart_src.get(cid)
+        if src is None and cid >= 0 and len(frames) >= 2:
+            src = self._restart_src[cid] = (region_progress(frames, self._mask), top_speed(frames))
+        progress, fastest = (None, None) if src is None else src
+        return restart(
+            frames,
+            delta,
+            self._mask,
+            self._region_idx,
+            self._cap,
+            progress=progress,
+            fastest=fastest,
+        )
 
     def _note(self, cid: int, onset: bool, base: int = -1) -> None:
         """Record a new clip id: whether it is an onset, the base clip of a re-peaked
@@ -651,3 +664,4 @@ class SynthesisSystem(esper.Processor):
         self._returns = {k: v for k, v in self._returns.items() if k in kept and v in kept}
         self._restarted = {k: v for k, v in self._restarted.items() if v in kept and {*k} <= kept}
         self._stand_ins = {k: v for k, v in self._stand_ins.items() if k in kept and v in kept}
+        self._restart_src = {k: v for k, v in self._restart_src.items() if k in kept}

@@ -45,6 +45,9 @@ def restart(
     mask: np.ndarray,
     region_of: np.ndarray,
     cap: float | None = None,
+    *,
+    progress: np.ndarray | None = None,
+    fastest: float | None = None,
 ) -> np.ndarray | None:
     """``frames`` (T, L, 2) started from ``frames[0] + delta`` (L, 2), or None.
 
@@ -54,18 +57,21 @@ def restart(
     restart would move a landmark faster than ``cap`` px/frame where the clip did
     not (the caller then synthesises the clip from the real start).
     Returns a new float32 array whose last frame is exactly ``frames[-1]``.
+    ``progress`` (``region_progress(frames, mask)``) and ``fastest`` (``frames``' top
+    landmark speed) may be given where the caller keeps them per source clip.
     """
     src = np.asarray(frames, np.float32)
     if src.shape[0] < 2:
         return None
-    prog = region_progress(src, mask)
+    prog = region_progress(src, mask) if progress is None else progress
     # both coordinates spelled out: a product with an axis of 2 broadcast from 1 makes
     # numpy loop two numbers at a time (several times slower at clip sizes)
     fade = np.repeat((1.0 - prog[:, region_of])[:, :, None], 2, axis=2)
     out = src + fade * np.asarray(delta, np.float32)
     out[-1] = src[-1]
     if cap is not None:
-        fast_new, fast_old = _fastest(out), _fastest(src)
+        fast_new = _fastest(out)
+        fast_old = _fastest(src) if fastest is None else fastest
         if fast_new > cap and fast_new > fast_old:
             return None
     return out
@@ -85,6 +91,11 @@ def _dot2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     out = a[..., 0] * b[..., 0]
     out += a[..., 1] * b[..., 1]
     return out
+
+
+def top_speed(frames: np.ndarray) -> float:
+    """Largest per-frame landmark speed of (T, L, 2), px/frame (``restart``'s test)."""
+    return _fastest(np.asarray(frames, np.float32))
 
 
 def _fastest(frames: np.ndarray) -> float:
