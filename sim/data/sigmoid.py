@@ -194,18 +194,6 @@ def _ends_ok(ku: np.ndarray, t0: np.ndarray, n: int) -> np.ndarray:
     return (first <= END_SHARE) & (last <= END_SHARE)
 
 
-def _argmax_abs(proj: np.ndarray) -> np.ndarray:
-    """``np.argmax(np.abs(proj), axis=1)`` of (K, G) without the (K, G) temporary (a
-    fresh one is page faults at clip sizes, ~0.5 MB): the first index of the row's
-    largest |value| is the first of its maximum or of its minimum, whichever is larger
-    in magnitude (the earlier one on a tie), exactly as argmax of abs picks."""
-    rows = np.arange(proj.shape[0])
-    hi = np.argmax(proj, axis=1)
-    lo = np.argmin(proj, axis=1)
-    top, bottom = proj[rows, hi], -proj[rows, lo]
-    return np.where(top > bottom, hi, np.where(bottom > top, lo, np.minimum(hi, lo)))
-
-
 def _fit_chunk(y: np.ndarray, refine: int) -> tuple[np.ndarray, ...]:
     """Grid search + LM on one block of columns, in normalised time u in [0, 1]."""
     n = y.shape[0]
@@ -215,7 +203,7 @@ def _fit_chunk(y: np.ndarray, refine: int) -> tuple[np.ndarray, ...]:
     syy = (yc**2).sum(axis=0)
     proj = yc.T @ basis  # (K, G): the only O(G T K) step
     bmax = AMPLITUDE_BOUND * (y.max(axis=0) - y.min(axis=0))  # (K,)
-    best = _argmax_abs(proj)
+    best = np.argmax(np.abs(proj), axis=1)
     cols = np.arange(y.shape[1])
     over = np.flatnonzero(np.abs(proj[cols, best]) > bmax * root[best])  # |b| = |proj| / root
     if over.size:  # the few columns whose best grid point is out of bounds: the best within
