@@ -77,16 +77,6 @@ def _sigmoid(x: np.ndarray) -> np.ndarray:
     return 0.5 * (1.0 + np.tanh(0.5 * x))
 
 
-def _sigmoid_into(x: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """``_sigmoid(x)`` written into ``out`` (x's shape; may be x): the same four
-    operations, bit for bit, without temporaries."""
-    np.multiply(0.5, x, out=out)
-    np.tanh(out, out=out)
-    out += 1.0
-    out *= 0.5
-    return out
-
-
 def _check(y: np.ndarray) -> np.ndarray:
     y = np.asarray(y)
     if y.ndim != 2:
@@ -182,15 +172,8 @@ def _ends_ok(ku: np.ndarray, t0: np.ndarray, n: int) -> np.ndarray:
     if n < 4:
         return np.ones(np.shape(ku), dtype=bool)
     h = 1.0 / (n - 1)
-    # the four sigmoids as one (4, ...) array: one set of calls (LM steps call this on
-    # a few hundred columns, where each numpy call costs more than its arithmetic)
-    x = np.empty((4,) + np.shape(ku))
-    np.multiply(ku, h - t0, out=x[0])
-    np.multiply(-ku, t0, out=x[1])
-    np.multiply(ku, 1.0 - t0, out=x[2])
-    np.multiply(ku, 1.0 - h - t0, out=x[3])
-    s = _sigmoid_into(x, x)
-    first, last = s[0] - s[1], s[2] - s[3]
+    first = _sigmoid(ku * (h - t0)) - _sigmoid(-ku * t0)
+    last = _sigmoid(ku * (1.0 - t0)) - _sigmoid(ku * (1.0 - h - t0))
     return (first <= END_SHARE) & (last <= END_SHARE)
 
 
@@ -251,18 +234,11 @@ def _levenberg_marquardt(
             break
         y = yt[act]
         pa, pb, pk, pt, ps, pl = a[act], b[act], ku[act], t0[act], sse[act], lam[act]
-        # In place where the same operations allow it (bit for bit the expressions of
-        # the comments): the arrays are clip-sized, allocation is a good part of a step.
         d = u[None, :] - pt[:, None]
-        s = _sigmoid_into(pk[:, None] * d, np.empty_like(d))
-        ds = 1.0 - s
-        ds *= s  # s * (1 - s)
-        r = np.multiply(pb[:, None], s)
-        r += pa[:, None]
-        np.subtract(y, r, out=r)  # y - (a + b s)
-        jk = np.multiply(pb[:, None], ds)
-        jk *= d  # b ds d
-        cols = (s, jk, np.multiply(-(pb * pk)[:, None], ds))  # d f / d(b, k, t0)
+        s = _sigmoid(pk[:, None] * d)
+        ds = s * (1.0 - s)
+        r = y - (pa[:, None] + pb[:, None] * s)
+        cols = (s, pb[:, None] * ds * d, -(pb * pk)[:, None] * ds)  # d f / d(b, k, t0)
         jtj = np.empty(pa.shape + (4, 4))
         jtr = np.empty(pa.shape + (4,))
         jtj[:, 0, 0] = u.size
@@ -276,19 +252,11 @@ def _levenberg_marquardt(
         damp = pl[:, None] * np.einsum("kpp->kp", jtj) + tiny[act, None]
         step = np.linalg.solve(jtj + damp[:, :, None] * np.eye(4), jtr[..., None])[..., 0]
         na, nb = pa + step[:, 0], pb + step[:, 1]
-        # np.clip without its wrapper, bit for bit (the bound first, as clip)
-        nk = np.minimum(_K_RANGE[1], np.maximum(_K_RANGE[0], pk + step[:, 2]))
-        nt = np.minimum(_T0_RANGE[1], np.maximum(_T0_RANGE[0], pt + step[:, 3]))
-        np.subtract(u[None, :], nt[:, None], out=d)
-        d *= nk[:, None]
-        nr = _sigmoid_into(d, d)
-        nr *= nb[:, None]
-        nr += na[:, None]
-        np.subtract(y, nr, out=nr)  # y - (a + b sigmoid(k (u - t0)))
-        nr *= nr
-        nsse = nr.sum(axis=1)
-        ok = _ends_ok(nk, nt, u.size)
-        ok &= np.abs(nb) <= bmax[act]
+        nk = np.clip(pk + step[:, 2], *_K_RANGE)
+        nt = np.clip(pt + step[:, 3], *_T0_RANGE)
+        nr = y - (na[:, None] + nb[:, None] * _sigmoid(nk[:, None] * (u[None, :] - nt[:, None])))
+        nsse = (nr**2).sum(axis=1)
+        ok = _ends_ok(nk, nt, u.size) & (np.abs(nb) <= bmax[act])
         better = np.isfinite(nsse) & (nsse < ps) & ok
         win = act[better]
         a[win], b[win], ku[win], t0[win], sse[win] = (
