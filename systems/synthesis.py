@@ -10,7 +10,7 @@ import numpy as np
 from sim.data.labels import LABELS, NEUTRAL
 from sim.frames import FrameStore
 from sim.motion.lags import RegionLags, lag_patterns
-from sim.motion.versions import restart
+from sim.motion.versions import region_progress, restart, top_speed
 from sim.scene.schema import FaceSettings
 from sim.tables import ClipKind, FaceState, FaceTable, RequestTable
 from sim.tick import TickQueues
@@ -119,6 +119,8 @@ class SynthesisSystem(esper.Processor):
         self._base_of = np.full(64, -1, np.int64)  # a re-peaked version's base clip
         self._restarted: dict[tuple[int, int], int] = {}  # (clip, version) -> restart
         self._stand_ins: dict[int, int] = {}  # action clip -> its stand-in (-1: none)
+        # clip -> (its region progress, its top speed): what a restart from it reads
+        self._restart_src: dict[int, tuple[np.ndarray, float]] = {}
         self._kept = 0  # frames the last compaction kept
         # per face: the turn of its waiting request (variant, version; -1: none yet)
         # and the tick it asked (a wait for the budget is taken off its latency)
@@ -280,17 +282,34 @@ class SynthesisSystem(esper.Processor):
         _, ver_first, ver_inv = np.unique(ver_of, return_index=True, return_inverse=True)
         ver_cid = np.full(len(ver_first), -1, np.int64)
         ver_first = ver_first[version[ver_first] > 0]
-        steps = sorted([(i, 0) for i in clip_first.tolist()] + [(i, 1) for i in ver_first.tolist()])
-        clip_cid = np.full(len(clip_first), -1, np.int64)
-        kinds, labels = request[:, 0].tolist(), request[:, 1].tolist()
+        # the steps in (face, clip before version) order, as sorted (i, is_version) pairs
+        at = np.concatenate([clip_first, ver_first])
+        flags = np.repeat(np.array([False, True]), [len(clip_first), len(ver_first)])
+        order = np.lexsort((flags, at))
+        at, flags = at[order], flags[order]
         made, cache, regions = 0, self.cache, f.regions
         sources = tuple(self.sources.values())
-        for i, is_version in steps:
-            key = (kinds[i], labels[i], tuple(start[i].tolist()), int(variant[i]))
+        # The loop runs once per distinct clip and version (hundreds a tick at 100k
+        # faces, nearly all cache hits): Python lists and ints, no numpy scalars.
+        keys = zip(
+            request[at, 0].tolist(),
+            request[at, 1].tolist(),
+            map(tuple, start[at].tolist()),
+            variant[at].tolist(),
+            strict=True,
+        )
+        clip_slot, ver_slot = clip_inv.tolist(), ver_inv.tolist()
+        versions = version.tolist()
+        clip_ids = [-1] * len(clip_first)
+        ver_ids = ver_cid.tolist()
+        for i, is_version, key in zip(at.tolist(), flags.tolist(), keys, strict=True):
             if is_version:
-                made_of = int(clip_cid[clip_inv[i]])
+                made_of = clip_ids[clip_slot[i]]
                 if made_of >= 0:
-                    ver_cid[ver_inv[i]] = self.lagged(key, made_of, int(version[i]))
+                    out = cache.get((*key, "lag", versions[i]))  # lagged's cache hit
+                    ver_ids[ver_slot[i]] = (
+                        self.lagged(key, made_of, versions[i]) if out is None else out
+                    )
                 continue
             cid = cache.get(key)
             if cid is None:
@@ -301,10 +320,10 @@ class SynthesisSystem(esper.Processor):
                 self._note(cid, key[0] == ClipKind.ACTION and key[2] == sources)
                 self.clips_made += 1
                 made += 1
-            clip_cid[clip_inv[i]] = cid
-        cids = clip_cid[clip_inv]
+            clip_ids[clip_slot[i]] = cid
+        cids = np.array(clip_ids, np.int64)[clip_inv]
         lagged = (version > 0) & (cids >= 0)
-        cids[lagged] = ver_cid[ver_inv[lagged]]
+        cids[lagged] = np.array(ver_ids, np.int64)[ver_inv[lagged]]
         held &= cids >= 0
         if held.any():
             pair = np.stack([cids[held], via[held], base[held]], 1)
@@ -364,13 +383,44 @@ class SynthesisSystem(esper.Processor):
         ok &= (st.end[c] == f.anchor[:, rows].T).all(axis=1)  # still where it ended
         if ok.any():
             clips, inv = np.unique(c[ok], return_inverse=True)
-            stand = np.array([self._stand_in(u) for u in clips.tolist()], np.int64)
+            stand = np.array(self._stand_ins_of(clips.tolist()), np.int64)
             base[ok] = stand[inv.reshape(-1)]
             ok &= base >= 0
             ok &= st.lengths[np.maximum(base, 0)] > 0
             via[ok] = c[ok]
         base[~ok] = -1
         return via, base
+
+    def _stand_ins_of(self, clips: list[int]) -> list[int]:
+        """``_stand_in`` of each of ``clips`` (distinct ids), the ones not known yet
+        found together per label: a 100k crowd meets dozens of new clips a tick, and
+        one small gather and distance per clip cost more than the arithmetic. The same
+        numbers as ``_stand_in``'s (``_nearest``'s per-landmark distances and means)."""
+        known = self._stand_ins
+        out = [known.get(u) for u in clips]
+        new = [u for u, v in zip(clips, out, strict=True) if v is None]
+        if not new:
+            return out
+        st = self.store
+        by_label: dict[str, list[int]] = {}
+        for u in new:
+            by_label.setdefault(st.clips[u].label, []).append(u)
+        for label, cids in by_label.items():
+            bank = self._bank(label)
+            if not bank:
+                known.update(dict.fromkeys(cids, -1))
+                continue
+            c = np.array(cids, np.int64)
+            own = (st.end[bank][None] == st.end[c][:, None]).all(axis=2).any(axis=1)
+            last = st.frames[st.offsets[c] + st.lengths[c] - 1]  # (M, L, 2)
+            peaks = st.frames[st.offsets[bank] + st.lengths[bank] - 1]  # (B, L, 2)
+            d = peaks[None] - last[:, None]  # (M, B, L, 2)
+            sq = d[..., 0] * d[..., 0]
+            sq += d[..., 1] * d[..., 1]
+            near = np.argmin(np.sqrt(sq).mean(axis=2), axis=1)  # (M,)
+            for u, o, j in zip(cids, own.tolist(), near.tolist(), strict=True):
+                known[u] = -1 if o else bank[j]
+        return [known[u] for u in clips]
 
     def _stand_in(self, cid: int) -> int:
         """The clip whose end nodes the follow-ups of action clip ``cid`` are made from
@@ -398,7 +448,10 @@ class SynthesisSystem(esper.Processor):
         st = self.store
         last = st.frames[st.offsets[cid] + st.lengths[cid] - 1]  # (L, 2)
         peaks = st.frames[st.offsets[clips] + st.lengths[clips] - 1]  # (B, L, 2)
-        gap = np.sqrt(((peaks - last) ** 2).sum(axis=-1)).mean(axis=1)
+        d = peaks - last
+        sq = d[..., 0] * d[..., 0]  # ((peaks - last) ** 2).sum(-1), bit for bit, without
+        sq += d[..., 1] * d[..., 1]  # a reduction over the axis of 2 (numpy's slowest)
+        gap = np.sqrt(sq).mean(axis=1)
         return clips[int(np.argmin(gap))]
 
     def _bank(self, label: str) -> list[int]:
@@ -426,13 +479,7 @@ class SynthesisSystem(esper.Processor):
             base_last = int(st.offsets[base]) + int(st.lengths[base]) - 1
             delta = st.frames[last] - st.frames[base_last]
             a = int(st.offsets[cid])
-            frames = restart(
-                st.frames[a : a + int(st.lengths[cid])],
-                delta,
-                self._mask,
-                self._region_idx,
-                self._cap,
-            )
+            frames = self._restart(cid, st.frames[a : a + int(st.lengths[cid])], delta)
             if frames is None:
                 self._stand_ins[version] = -1
                 return -1
@@ -499,7 +546,15 @@ class SynthesisSystem(esper.Processor):
         ok &= (st.end[c] == f.anchor[:, rows].T).all(axis=1)  # still where the clip ended
         if ok.any():
             clips, inv = np.unique(c[ok], return_inverse=True)
-            back = np.array([self.return_of(int(u)) for u in clips.tolist()], np.int64)
+            made = self._returns  # return_of's cache hits without the call; misses in order
+            back = [made.get(u) for u in clips.tolist()]
+            back = np.array(
+                [
+                    self.return_of(u) if b is None else b
+                    for u, b in zip(clips.tolist(), back, strict=True)
+                ],
+                np.int64,
+            )
             out[ok] = back[inv.reshape(-1)]
             self._last_used[clips] = self.ticks  # a kept clip keeps its return
         return out
@@ -539,10 +594,27 @@ class SynthesisSystem(esper.Processor):
         back = self.return_of(onset)
         a = int(st.offsets[back])
         frames = st.frames[a : a + int(st.lengths[back])]
-        out = restart(frames, last - frames[0], self._mask, self._region_idx, self._cap)
+        out = self._restart(back, frames, last - frames[0])
         if out is not None:
             self.clips_restarted += 1
         return out
+
+    def _restart(self, cid: int, frames: np.ndarray, delta: np.ndarray) -> np.ndarray | None:
+        """``restart`` of ``frames`` (stored clip ``cid``'s) by ``delta``: their progress
+        and top speed kept per clip (many versions and returns restart the same few)."""
+        src = self._restart_src.get(cid)
+        if src is None and cid >= 0 and len(frames) >= 2:
+            src = self._restart_src[cid] = (region_progress(frames, self._mask), top_speed(frames))
+        progress, fastest = (None, None) if src is None else src
+        return restart(
+            frames,
+            delta,
+            self._mask,
+            self._region_idx,
+            self._cap,
+            progress=progress,
+            fastest=fastest,
+        )
 
     def _note(self, cid: int, onset: bool, base: int = -1) -> None:
         """Record a new clip id: whether it is an onset, the base clip of a re-peaked
@@ -592,3 +664,4 @@ class SynthesisSystem(esper.Processor):
         self._returns = {k: v for k, v in self._returns.items() if k in kept and v in kept}
         self._restarted = {k: v for k, v in self._restarted.items() if v in kept and {*k} <= kept}
         self._stand_ins = {k: v for k, v in self._stand_ins.items() if k in kept and v in kept}
+        self._restart_src = {k: v for k, v in self._restart_src.items() if k in kept}
