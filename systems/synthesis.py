@@ -577,13 +577,17 @@ class SynthesisSystem(esper.Processor):
             if frames is None:
                 self._returns[cid] = -1  # synthesised: asked once, not every tick
                 return -1
+            if isinstance(frames, int):  # WAIT: the bank onset's own return is over budget
+                self._derived_left += 1  # nothing was made for cid
+                return WAIT
         out = self._returns[cid] = st.add(frames, self.sources, NEUTRAL)
         self._note(out, False)
         return out
 
-    def _restarted_return(self, cid: int) -> np.ndarray | None:
+    def _restarted_return(self, cid: int) -> np.ndarray | int | None:
         """The reversed bank onset of clip ``cid``'s label nearest its peak, restarted
-        from that peak; None without a stored bank onset or a region map."""
+        from that peak; None without a stored bank onset or a region map; ``WAIT`` when
+        that onset's reversal is over this tick's budget."""
         st = self.store
         if self._mask is None:
             return None
@@ -592,6 +596,8 @@ class SynthesisSystem(esper.Processor):
             return None
         last = st.frames[st.offsets[cid] + st.lengths[cid] - 1]  # (L, 2)
         back = self.return_of(onset)
+        if back < 0:  # an onset always reverses, so only WAIT: never index from the end
+            return WAIT
         a = int(st.offsets[back])
         frames = st.frames[a : a + int(st.lengths[back])]
         out = self._restart(back, frames, last - frames[0])

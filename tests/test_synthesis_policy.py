@@ -149,6 +149,39 @@ def test_same_seed_same_bytes_other_seed_differs(tmp_path, builtin_graphs):
     assert not np.array_equal(a, run(4))
 
 
+def test_a_restarted_return_over_budget_waits_and_takes_no_other_clip(tmp_path, builtin_graphs):
+    # a transition's return restarts the nearest bank onset reversed; when that onset's
+    # own reversal is over this tick's budget, the return waits (it once indexed the
+    # store with WAIT, -2: another clip's frames, kept as the return for good)
+    world = _world(tmp_path, builtin_graphs)
+    try:
+        for row in range(24):  # smiles (onsets: the bank); gasps, then smiles (transitions)
+            world.send_stimulus(row, "gift" if row < 12 else "boo")
+        for _ in range(world.ticks_for(1.5)):
+            world.step()
+        synthesis, st = world.systems["synthesis"], world.store
+        smiles = [
+            cid
+            for cid in range(len(st.clips))
+            if st.clips[cid].label == "happiness" and not synthesis._onset[cid]
+        ]
+        bank = synthesis._bank("happiness")
+        assert smiles and bank
+        cid = smiles[0]
+        onset = synthesis._nearest(cid, bank)
+        synthesis._returns.pop(cid, None)
+        synthesis._returns.pop(onset, None)
+        synthesis._derived_left = 1  # room for cid's return, none for the onset's reversal
+        assert synthesis.return_of(cid) == -2  # WAIT
+        assert cid not in synthesis._returns and synthesis._derived_left == 1
+        synthesis._derived_left = 2
+        back = synthesis.return_of(cid)
+        assert back >= 0 and st.clips[back].label == "neutral"
+        np.testing.assert_allclose(_clip(st, back)[0], _clip(st, cid)[-1], atol=1e-3)
+    finally:
+        world.close()
+
+
 def test_an_action_is_served_when_due_and_starts_on_time(tmp_path, builtin_graphs):
     path = tmp_path / "late.yaml"
     text = textwrap.dedent(SCENE.format(seed=3, extra="")).replace("latency: 100ms", "latency: 1s")
