@@ -198,6 +198,21 @@ def test_lags_are_cut_so_that_catching_up_never_outruns_the_speed_cap():
     np.testing.assert_array_equal(out[[0, -1]], frames[[0, -1]])
 
 
+def test_capped_lags_use_each_regions_own_fastest_landmark():
+    # regions 0 and 2 hold landmarks, region 1 none, one landmark is outside every region
+    rng = np.random.default_rng(8)
+    region_of = np.array([2, 0, -1, 2, 0])
+    patterns = lag_patterns(8, 3, 4, rng)
+    lags = RegionLags(patterns, region_of, cap=0.8)
+    for n in (3, 9, 30):
+        frames = np.cumsum(rng.normal(0, 0.3, (n, 5, 2)), axis=0).astype(np.float32)
+        step = np.linalg.norm(np.diff(frames.astype(np.float64), axis=0), axis=-1)  # (T-1, L)
+        fastest = np.array([step[:, region_of == r].max(initial=0.0) for r in range(3)])
+        for p in range(len(lags)):
+            want = lag_clip(frames, region_of, speed_bounded(patterns[p], fastest, n, 0.8))
+            np.testing.assert_allclose(lags.apply(frames, p), want, atol=1e-6)
+
+
 def test_versions_stay_under_the_synthesisers_speed_cap(builtin_graphs):
     synth = Synthesizer(builtin_graphs)
     rng = np.random.default_rng(3)

@@ -125,7 +125,12 @@ class RegionLags:
         self.region_of = np.asarray(region_of, np.int64)
         self.cap = cap
         n_regions = self.patterns.shape[1]
-        self._members = [np.flatnonzero(self.region_of == r) for r in range(n_regions)]
+        # landmarks grouped by region, for one gather + one max per region run (reduceat)
+        inside = np.flatnonzero((self.region_of >= 0) & (self.region_of < n_regions))
+        self._by_region = inside[np.argsort(self.region_of[inside], kind="stable")]
+        counts = np.bincount(self.region_of[inside], minlength=n_regions)
+        self._has = np.flatnonzero(counts)  # regions with landmarks (others: speed 0)
+        self._starts = (np.cumsum(counts) - counts)[self._has]
         self._index: OrderedDict[tuple, tuple[np.ndarray, ...]] = OrderedDict()
 
     def __len__(self) -> int:
@@ -139,8 +144,15 @@ class RegionLags:
             return out
         if self.cap is not None:
             d = out[1:] - out[:-1]
-            sq = (d * d).sum(axis=-1)  # (T - 1, L)
-            fastest = np.sqrt([sq[:, m].max() if m.size else 0.0 for m in self._members])
+            # x^2 + y^2 written out: the same float32 bits as a sum over the last axis,
+            # whose length-2 reduction costs most of this call
+            sq = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]  # (T - 1, L)
+            per = np.maximum.reduceat(sq.take(self._by_region, axis=1).max(axis=0), self._starts)
+            if len(self._has) == len(lags):
+                fastest = np.sqrt(per)  # float32, as before
+            else:  # an empty region: its 0.0 made the old per-region list float64
+                fastest = np.zeros(len(lags), np.float64)
+                fastest[self._has] = np.sqrt(per.astype(np.float64))
             lags = speed_bounded(lags, fastest, n, self.cap)
             if not lags.any():
                 return out
