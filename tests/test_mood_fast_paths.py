@@ -1,7 +1,8 @@
 """The mood part's fast paths give the checked, general paths' bits.
 
-- ``DecayPool``'s step table (one set of decay parameters) against the computed path
-  (the same rows with parameters that vary by row), including a lag off the table;
+- ``DecayPool``'s step table (one set of decay parameters) and its compact set of
+  running rows against the computed path (the same rows with parameters that vary by
+  row), including a lag off the table, a change of ``dt`` and a ``configure``;
 - ``mood_after_stimuli`` against eq. 2-4 composed from the checked functions;
 - ``choose_actions``' one bounded draw against the row-by-row scalar draws (same
   stream, same generator state after);
@@ -25,9 +26,10 @@ from sim.tick import Stimulus, StimulusBatch
 DT = 1 / 30
 
 
-def _run_pool(n_extra: int, lags: list[float], seed: int = 4):
+def _run_pool(n_extra: int, lags: list[float], seed: int = 4, dts: tuple = (DT,), steps=120):
     """A pool of 60 decaying rows (+ ``n_extra`` idle rows with another duration, which
-    takes the table away), restarted at random ticks; moods, hints, ends per step."""
+    takes the table away), restarted at random ticks; moods, hints, ends and elapsed
+    times per step (``dts`` in turn, 40 steps each)."""
     rng = np.random.default_rng(seed)
     n, e = 60 + n_extra, 5
     pool = DecayPool(n, e, np.float32)
@@ -37,13 +39,15 @@ def _run_pool(n_extra: int, lags: list[float], seed: int = 4):
     target = np.vstack([rng.random((60, e), dtype=np.float32), np.zeros((n_extra, e), np.float32)])
     mood = target.copy()
     out = []
-    for step in range(120):
+    for step in range(steps):
         if step % 7 == 0:
             rows = rng.choice(60, 9, replace=False)
             mood[rows] = rng.random((9, e), dtype=np.float32)
             pool.restart(rows, mood, lag=lags[step % len(lags)])
-        due = pool.advance(DT, mood, target)
+        due = pool.advance(dts[step // 40 % len(dts)], mood, target)
         out.append((mood[:60].tobytes(), due.tolist(), pool.active[:60].tolist()))
+        if step % 5 == 0:  # reading ``elapsed`` brings the running rows' up to date
+            out.append(pool.elapsed[:60].tobytes())
     return out, pool
 
 
@@ -51,10 +55,31 @@ def _run_pool(n_extra: int, lags: list[float], seed: int = 4):
 def test_decay_step_table_gives_the_computed_bits(lags):
     fast, pool = _run_pool(0, lags)
     assert pool._steps[DT] is not None  # one set of parameters: the table exists
+    assert (pool._running is None) == (0.07 in lags)  # an odd lag leaves the running set
     slow, other = _run_pool(1, lags)
     assert other._steps[DT] is None  # parameters vary by row: computed
     assert fast == slow
-    assert any(due for _, due, _ in fast)  # hints were due along the way
+    assert any(due for _, due, _ in fast[::2])  # hints were due along the way
+
+
+def test_running_set_survives_dt_changes_and_reconfiguring():
+    dts = (DT, 0.05, DT, DT, DT)
+    fast, pool = _run_pool(0, [DT, 0.0, DT], dts=dts, steps=200)
+    assert pool._running is not None  # back on the table after the change
+    slow, _ = _run_pool(1, [DT, 0.0, DT], dts=dts, steps=200)
+    assert fast == slow
+    # parameters change while rows run: the set goes, the computed path takes over
+    mood = np.random.default_rng(1).random((60, 5), dtype=np.float32)
+    target = np.zeros_like(mood)
+    pool.restart(np.arange(60), mood, lag=DT)
+    pool.advance(DT, mood, target)
+    assert pool._running is not None
+    pool.configure(slice(0, 30), duration=0.5, curve="linear")
+    assert pool._running is None
+    for _ in range(20):
+        pool.advance(DT, mood, target)
+    assert not pool.active[:30].any() and pool.active[30:].all()
+    np.testing.assert_array_equal(mood[:30], 0.0)
 
 
 def test_mood_kernel_is_eq_2_to_4_bit_for_bit():

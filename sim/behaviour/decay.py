@@ -170,6 +170,11 @@ class DecayPool:
     ``dt`` seconds, writes the decayed moods into ``mood`` and returns the rows due a
     representative hint. A decay that reaches its duration stops, exactly at the target.
 
+    While every row shares one step table (one set of parameters, restarts with lag 0
+    or ``dt``, the same ``dt`` each step), the running rows are kept as a compact set
+    (``_Running``): a step gathers and scatters only them, with no pass over the N rows
+    and no float time arithmetic; ``elapsed`` is brought up to date when read.
+
     Attributes
     ----------
     start : ndarray, shape (N, E)
@@ -187,13 +192,27 @@ class DecayPool:
 
     def __init__(self, n: int, n_emotions: int, dtype: Any = np.float32) -> None:
         self.start = np.zeros((n, n_emotions), dtype=dtype)
-        self.elapsed = np.zeros(n)
+        self._elapsed = np.zeros(n)
         self.duration = np.full(n, 5.0)
         self.hint_interval = np.zeros(n)
         self.hints = np.zeros(n, dtype=bool)
         self.curve = np.full(n, CURVES.index("sigmoid"), dtype=np.int8)
         self.active = np.zeros(n, dtype=bool)
         self._steps: dict[float, _Steps | None] = {}  # by dt; None: parameters vary by row
+        self._running: _Running | None = None  # the running rows on one step table
+
+    @property
+    def elapsed(self) -> np.ndarray:
+        """Seconds since each decay started, shape (N,), float64 (see the class)."""
+        if self._running is not None:
+            self._running.sync(self._elapsed)
+        return self._elapsed
+
+    def _leave_running(self) -> None:
+        """Back to the whole-pool path (``elapsed`` written for every running row)."""
+        if self._running is not None:
+            self._running.sync(self._elapsed)
+            self._running = None
 
     def configure(
         self,
@@ -209,6 +228,7 @@ class DecayPool:
         ``duration`` and ``hint_interval`` are seconds, scalars or one per row
         (``hint_interval`` None: no hints).
         """
+        self._leave_running()  # its table holds the old parameters
         self.duration[rows] = duration
         self.curve[rows] = curve_codes(curve)
         self.hints[rows] = hint_interval is not None
@@ -225,12 +245,20 @@ class DecayPool:
         """
         if not lag >= 0.0:
             raise ValueError(f"lag must be >= 0, got {lag!r}")
+        run = self._running
+        if run is not None and not run.takes(lag):
+            self._leave_running()
+            run = None
         if isinstance(rows, np.ndarray) and rows.dtype.kind in "iu" and rows.ndim == 1:
             put_rows(self.start, rows, mood.take(rows, axis=0).astype(self.start.dtype, copy=False))
         else:
             self.start[rows] = mood[rows]
-        self.elapsed[rows] = -float(lag)
+            if run is not None:
+                rows = np.arange(len(self.active))[rows]
+        self._elapsed[rows] = -float(lag)
         self.active[rows] = True
+        if run is not None:
+            run.restart(np.asarray(rows, np.intp), self.start, lag)
 
     def advance(self, dt: float, mood: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Advance running decays by ``dt`` s; write ``mood``; return rows due a hint.
@@ -248,15 +276,20 @@ class DecayPool:
         ndarray of int64
             Row indices, ascending, whose hint interval elapsed during this step.
         """
+        run = self._running
+        if run is not None:
+            if run.dt == dt:
+                return run.advance(mood, target, self.active, self._elapsed)
+            self._leave_running()
         active = self.active
         rows = active.nonzero()[0]
         if rows.size == 0:
             return rows
         # Gathers by ``take`` (row fancy-indexing of (N, E) is several times slower);
         # rows at rest are not touched at all.
-        prev = self.elapsed.take(rows)
+        prev = self._elapsed.take(rows)
         now = prev + dt
-        self.elapsed[rows] = now
+        self._elapsed[rows] = now
         steps = self._steps_for(dt)
         if steps is not None:
             # every row on the table's steps (checked: the raw elapsed time before
@@ -274,7 +307,11 @@ class DecayPool:
                 towards *= steps.frac.take(k, axis=0)
                 res += towards
                 put_rows(mood, rows, res)
-                active[rows[steps.end.take(k)]] = False
+                end = steps.end.take(k)
+                active[rows[end]] = False
+                # from now on only the running rows are stepped (each on the table)
+                left = ~end
+                self._running = _Running(steps, dt, rows[left], k[left], self.start)
                 return rows[steps.due.take(k)]
         np.maximum(prev, 0.0, out=prev)  # still in a restart's lag
         np.maximum(now, 0.0, out=now)
@@ -359,10 +396,16 @@ class _Steps:
         The curve fraction ``f`` and ``1 - f`` in the pool's dtype, per element.
     due, end : ndarray, shape (K,), bool
         A hint is due at step ``k``; the decay is over after it.
+    after : ndarray, shape (K + 1,), float64
+        The raw elapsed time after step ``k - 1`` (``-dt`` at 0: a lagged restart).
+    event : ndarray, shape (K,), uint8
+        ``due`` + 2 ``end``: one gather tells whether anything happens at a step.
     """
 
-    def __init__(self, prev, frac, keep, due, end) -> None:
+    def __init__(self, prev, frac, keep, due, end, after) -> None:
         self.prev, self.frac, self.keep, self.due, self.end = prev, frac, keep, due, end
+        self.after = after
+        self.event = due.astype(np.uint8) + 2 * end.astype(np.uint8)
 
     @classmethod
     def make(
@@ -388,4 +431,119 @@ class _Steps:
         frac = np.repeat(f[:, None], n_emotions, axis=1)
         keep = np.repeat((1 - f)[:, None], n_emotions, axis=1)
         due = hints_due(p, t, dur, np.full(len(t), interval)) if hints else np.zeros(len(t), bool)
-        return cls(prev, frac, keep, due, t >= dur)
+        return cls(prev, frac, keep, due, t >= dur, np.r_[-dt, now_a])
+
+
+class _Running:
+    """The running decays of a pool on one step table (``_Steps`` of ``dt``), compact.
+
+    Rows ``rows[:n]`` (in no order), each at step ``k[:n]`` of its decay (the step it
+    last made; -1: restarted with lag ``dt``, not stepped yet) and its start mood
+    ``start[:n]`` (a copy of the pool's). ``pos`` (N,) is each row's place, -1 for a
+    row at rest. A step adds 1 to every ``k`` and looks the fraction, hint and end up
+    in the table, as ``DecayPool.advance``'s table path does, so the bits are the same;
+    an ended row leaves (the last rows fill its place). Restarts with lag 0 or ``dt``
+    join (or move back to step 0); any other lag or ``dt`` ends the running set.
+    """
+
+    def __init__(
+        self, steps: _Steps, dt: float, rows: np.ndarray, k: np.ndarray, start: np.ndarray
+    ) -> None:
+        self.steps, self.dt = steps, dt
+        n, cap = len(rows), max(64, 2 * len(rows))
+        self.rows = np.empty(cap, np.intp)
+        self.k = np.empty(cap, np.intp)
+        self.start = np.empty((cap, start.shape[1]), start.dtype)
+        self.pos = np.full(len(start), -1, np.intp)
+        self.rows[:n], self.k[:n] = rows, k
+        self.start[:n] = start.take(rows, axis=0)
+        self.pos[rows] = np.arange(n)
+        self.n = n
+        self.stale = False  # the pool's ``elapsed`` lags behind ``k``
+
+    def takes(self, lag: float) -> bool:
+        """Whether a restart with ``lag`` stays on the table (lag 0 needs a step 1)."""
+        return lag == self.dt or (lag == 0.0 and len(self.steps.prev) > 1)
+
+    def restart(self, rows: np.ndarray, start: np.ndarray, lag: float) -> None:
+        """Rows (k,) restarted from ``start[rows]`` (the pool's, written) with ``lag``."""
+        k0 = -1 if lag == self.dt else 0
+        at = self.pos.take(rows)
+        new = at < 0
+        if new.any():
+            add = rows[new]
+            if len(add) > 1:
+                add = np.unique(add)  # a row restarted twice in one call joins once
+            n, m = self.n, len(add)
+            if n + m > len(self.rows):
+                self._grow(n + m)
+            self.rows[n : n + m] = add
+            self.pos[add] = np.arange(n, n + m)
+            self.n = n + m
+            at = self.pos.take(rows)
+        self.k[at] = k0
+        put_rows(self.start, at, start.take(rows, axis=0))
+
+    def _grow(self, need: int) -> None:
+        cap = max(need, 2 * len(self.rows))
+        for name in ("rows", "k", "start"):
+            old = getattr(self, name)
+            grown = np.empty((cap, *old.shape[1:]), old.dtype)
+            grown[: self.n] = old[: self.n]
+            setattr(self, name, grown)
+
+    def sync(self, elapsed: np.ndarray) -> None:
+        """Write the raw elapsed time of every running row into ``elapsed`` (N,)."""
+        if self.stale:
+            n = self.n
+            elapsed[self.rows[:n]] = self.steps.after.take(self.k[:n] + 1)
+            self.stale = False
+
+    def advance(
+        self, mood: np.ndarray, target: np.ndarray, active: np.ndarray, elapsed: np.ndarray
+    ) -> np.ndarray:
+        """One step of every running row: ``mood`` written, ended rows out of
+        ``active`` (their ``elapsed`` written); the rows due a hint, ascending."""
+        n, steps = self.n, self.steps
+        if not n:
+            return np.zeros(0, np.intp)
+        rows, k = self.rows[:n], self.k[:n]
+        k += 1
+        self.stale = True
+        res = steps.keep.take(k, axis=0)
+        res *= self.start[:n]
+        towards = target.take(rows, axis=0).astype(res.dtype, copy=False)
+        towards *= steps.frac.take(k, axis=0)
+        res += towards
+        put_rows(mood, rows, res)
+        event = steps.event.take(k)
+        hit = event.nonzero()[0]
+        if not len(hit):
+            return hit
+        what = event.take(hit)
+        due = rows.take(hit[(what & 1) != 0])
+        due.sort()
+        gone = hit[what >= 2]
+        if len(gone):
+            done = rows.take(gone)
+            active[done] = False
+            elapsed[done] = steps.after.take(k.take(gone) + 1)
+            self.pos[done] = -1
+            self._fill(gone)
+        return due
+
+    def _fill(self, gone: np.ndarray) -> None:
+        """Drop places ``gone`` (ascending): the last live rows move into them."""
+        n = self.n
+        m = n - len(gone)
+        tail = np.ones(n - m, bool)
+        tail[gone[gone >= m] - m] = False
+        src = np.arange(m, n)[tail]  # live rows past the new end
+        dst = gone[: len(src)]  # the holes before it (``gone`` ascending)
+        if len(src):
+            moved = self.rows.take(src)
+            self.rows[dst] = moved
+            self.k[dst] = self.k.take(src)
+            put_rows(self.start, dst, self.start.take(src, axis=0))
+            self.pos[moved] = dst
+        self.n = m
