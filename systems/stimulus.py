@@ -84,6 +84,8 @@ class StimulusSystem(esper.Processor):
         self._owners: list[Affection] = []
         self._choices: list[ActionChoice] = []
         self._choices_for: tuple = ()  # the code table and maps they were built from
+        self._names_for: list | None = None  # ``actions.names`` that ``_names`` was made of
+        self._names = np.zeros(0, object)  # action names by code, then None (code -1)
 
     def process(self, dt: float) -> None:
         queued, self.queues.stimuli = self.queues.stimuli, []
@@ -100,6 +102,9 @@ class StimulusSystem(esper.Processor):
         # rounds: each round holds each receiver at most once, in queue order (the
         # k-th stimulus of a receiver this tick is in round k)
         t = b.target[live]
+        if len(t) <= 256 and len(set(t.tolist())) == len(t):  # a tick's few: all distinct
+            self.apply(b, live, w_row, how, weights)
+            return
         order = t.argsort(kind="stable")
         ts = t[order]
         pos = np.arange(len(ts))
@@ -126,25 +131,22 @@ class StimulusSystem(esper.Processor):
                 info.append((name, weights))
             return k
 
-        parts: list[tuple[np.ndarray, ...]] = []
+        blocks: list[np.ndarray] = []  # (4, k) int64 each: target, key, source, hop
+        origins: list[np.ndarray | None] = []  # (k, 2) float32 each; None: no origins
+        sizes: list[int] = []
         singles: list[Stimulus] = []
 
         def flush() -> None:
             if singles:
-                k = len(singles)
-                origin = np.array(
-                    [(np.nan, np.nan) if s.origin is None else s.origin for s in singles],
-                    np.float32,
-                ).reshape(k, 2)
-                parts.append(
-                    (
-                        np.fromiter((s.target for s in singles), np.int64, k),
-                        np.fromiter((key(s.name, s.weights) for s in singles), np.int64, k),
-                        np.fromiter((s.source for s in singles), np.int64, k),
-                        np.fromiter((s.hop for s in singles), np.int64, k),
-                        origin,
-                    )
-                )
+                rows = [(s.target, key(s.name, s.weights), s.source, s.hop) for s in singles]
+                blocks.append(np.array(rows, np.int64).T)
+                if all(s.origin is None for s in singles):
+                    origins.append(None)
+                else:
+                    nan = (np.nan, np.nan)
+                    got = [nan if s.origin is None else s.origin for s in singles]
+                    origins.append(np.array(got, np.float32).reshape(len(singles), 2))
+                sizes.append(len(singles))
                 singles.clear()
 
         for item in queued:
@@ -152,23 +154,25 @@ class StimulusSystem(esper.Processor):
                 singles.append(item)
                 continue
             flush()
-            k = len(item.target)
             local = np.array([key(n, item.weights) for n in item.names], np.int64)
-            origin = np.full((k, 2), np.nan, np.float32)
-            if item.origin is not None:
-                origin[:] = item.origin
-            parts.append(
-                (
-                    np.asarray(item.target, np.int64),
-                    local[np.asarray(item.name, np.int64)],
-                    np.asarray(item.source, np.int64),
-                    np.asarray(item.hop, np.int64),
-                    origin,
-                )
-            )
+            name = local[np.asarray(item.name, np.int64)]
+            blocks.append(np.array([item.target, name, item.source, item.hop], np.int64))
+            k = len(name)
+            if item.origin is None:
+                origins.append(None)
+            else:
+                origins.append(np.broadcast_to(np.asarray(item.origin, np.float32), (k, 2)))
+            sizes.append(k)
         flush()
-        cols = [np.concatenate(c) for c in zip(*parts, strict=True)]
-        return _Columns(*cols, info)
+        cols = np.concatenate(blocks, axis=1) if len(blocks) > 1 else blocks[0]
+        if all(o is None for o in origins):
+            origin = np.full((cols.shape[1], 2), np.nan, np.float32)
+        else:
+            none = np.float32(np.nan)
+            pairs = zip(origins, sizes, strict=True)
+            origin = np.concatenate([np.full((k, 2), none) if o is None else o for o, k in pairs])
+        cols = np.ascontiguousarray(cols)
+        return _Columns(cols[0], cols[1], cols[2], cols[3], origin, info)
 
     def resolve_all(self, b: _Columns) -> tuple[np.ndarray, list, np.ndarray]:
         """Per stimulus, the row of its weights in ``weights`` and the ``how`` of that
@@ -177,11 +181,13 @@ class StimulusSystem(esper.Processor):
         (mind map, stimulus) (a blast reaches thousands); the rest (learned, copied,
         unknown) one by one in queue order, as copying changes what a receiver knows.
         """
-        mids = self.placement.mindmap_id.take(b.target)
         weights: list[np.ndarray] = []
         how: list[str] = []
         nk = len(b.keys)
-        if len(mids) and not (mids != mids[0]).any():  # one mind map: per stimulus name
+        mids = None if len(self.mindmaps) == 1 else self.placement.mindmap_id.take(b.target)
+        if mids is None:  # a world of one mind map
+            pairs, inv = [(0, k) for k in range(nk)], b.key
+        elif len(mids) and not (mids != mids[0]).any():  # one mind map: per stimulus name
             pairs, inv = [(int(mids[0]), k) for k in range(nk)], b.key
         else:
             uniq, inv = np.unique(mids.astype(np.int64) * nk + b.key, return_inverse=True)
@@ -250,17 +256,20 @@ class StimulusSystem(esper.Processor):
         2), zero with no source or none felt; only rows whose ``Affection`` holds any
         are looked up one by one."""
         out = np.zeros((len(rows), len(self.emotions)), np.float32)
-        sourced = (sources >= 0).nonzero()[0]
-        if not len(sourced):
-            return out
         if self._owner is None:  # which Affection object each row reads (shared by a crowd)
             objs = list(self.affection)
             ids = np.fromiter(map(id, objs), np.int64, len(objs))
             uniq, first, owner = np.unique(ids, return_index=True, return_inverse=True)
             self._owner = owner.reshape(-1).astype(np.int32)
             self._owners = [objs[k] for k in first.tolist()]
+        few = len(self._owners) <= 64  # a crowd or a few named
+        if few and not any(o.towards for o in self._owners):  # nobody feels anything
+            return out
+        sourced = (sources >= 0).nonzero()[0]
+        if not len(sourced):
+            return out
         owner = self._owner.take(rows[sourced])
-        if len(self._owners) <= 64:  # a crowd or a few named: ask them all
+        if few:  # ask them all
             felt = np.array([bool(o.towards) for o in self._owners])[owner]
         else:
             ids, inv = np.unique(owner, return_inverse=True)
@@ -292,8 +301,27 @@ class StimulusSystem(esper.Processor):
         wr = w_row[items]
         emot = weights[wr]
         affect = self.affects(rows, sources)
-        lam = np.zeros(len(rows), np.float32)
         mids = mindmap_id.take(rows)
+        if len(self.mindmaps) == 1:  # the whole batch at once
+            prm = self.mindmaps[0].params
+            r = rows
+            # eq. 2 weighs the action against affection towards its source; a stimulus
+            # with no source (a world event, a scripted one) has no second term.
+            lam = np.where(sources >= 0, np.float32(prm.lam), np.float32(0.0))
+            after = mood_after_stimuli(
+                before,
+                emot,
+                affect,
+                lam,
+                m.personality.take(r, axis=0),
+                m.context.take(r, axis=0),
+                alpha=prm.alpha,
+                beta=prm.beta,
+                form=prm.form,
+            )
+            self.finish(b, items, rows, mids, before, after, how, wr)
+            return
+        lam = np.zeros(len(rows), np.float32)
         after = np.empty_like(before)
         one = not (mids != mids[0]).any()
         for mid in [int(mids[0])] if one else np.unique(mids).tolist():
@@ -314,13 +342,30 @@ class StimulusSystem(esper.Processor):
                 beta=prm.beta,
                 form=prm.form,
             )
-        put_rows(m.mood, rows, after)
+        self.finish(b, items, rows, mids, before, after, how, wr)
+
+    def finish(
+        self,
+        b: _Columns,
+        items: np.ndarray,
+        rows: np.ndarray,
+        mids: np.ndarray,
+        before: np.ndarray,
+        after: np.ndarray,
+        how: list,
+        wr: np.ndarray,
+    ) -> None:
+        """The moods ``after`` (k, E) of ``rows`` (k,) land: decay restarts, actions are
+        chosen and performed, the stimuli ``items`` are logged."""
+        put_rows(self.mood.mood, rows, after)
         self.queues.restarted.append(rows)
         codes = choose_actions(self.choices(), mids, after, self.rng)
         acted = codes >= 0
         names = self.actions.names
+        if self._names_for is not names:
+            self._names, self._names_for = np.array([*names, None], object), names
         # object-array gathers: one C loop each, where a blast logs 10,000 stimuli
-        chosen = np.array([*names, None], object)[codes].tolist()  # code -1: None
+        chosen = self._names[codes].tolist()  # code -1: None
         self.log_rows(b, items, np.array(how, object)[wr].tolist(), before, after, chosen)
         if acted.any():
             hops = b.hop[items].astype(np.int16)
@@ -331,7 +376,7 @@ class StimulusSystem(esper.Processor):
             rows, codes = rows[acted], codes[acted]
             if self.appearance is not None:
                 self.appearance.delay[rows] = delay
-            self.perform(rows, codes, hops[acted])
+            self.perform(rows, codes, hops[acted], [c for c in chosen if c is not None])
             labels = self.actions.labels[codes]
             self.queues.requests.append(Requests(rows, ClipKind.ACTION, labels, codes))
 
@@ -339,13 +384,12 @@ class StimulusSystem(esper.Processor):
         """Metres (k,) from each stimulus' source (its performer, or its ``origin`` (k,
         2) float32, NaN for none) to its target; 0 with neither (float32 differences)."""
         pos = self.placement.position
-        far = np.zeros(len(target), np.float64)
-        sourced = source >= 0
-        d = pos[target[sourced]] - pos[source[sourced]]
-        far[sourced] = np.hypot(d[:, 0], d[:, 1])
-        placed = ~sourced & ~np.isnan(origin[:, 0])
-        d = pos[target[placed]] - origin[placed]
-        far[placed] = np.hypot(d[:, 0], d[:, 1])
+        sourced = (source >= 0)[:, None]
+        # from the performer where there is one, else from the origin (NaN: none)
+        at = np.where(sourced, pos.take(np.maximum(source, 0), axis=0), origin)
+        d = pos.take(target, axis=0) - at
+        far = np.hypot(d[:, 0], d[:, 1]).astype(np.float64)
+        far[np.isnan(far)] = 0.0
         return far
 
     def choices(self) -> list[ActionChoice]:
@@ -360,14 +404,17 @@ class StimulusSystem(esper.Processor):
             self._choices_for = now
         return self._choices
 
-    def perform(self, rows: np.ndarray, codes: np.ndarray, hops: np.ndarray) -> None:
-        """Start the actions ``codes`` (k,) of ``rows`` (k,), with their ``then:`` chains;
-        others perceive them next tick."""
+    def perform(
+        self, rows: np.ndarray, codes: np.ndarray, hops: np.ndarray, names: list | None = None
+    ) -> None:
+        """Start the actions ``codes`` (k,) of ``rows`` (k,) (``names``: theirs, when
+        known), with their ``then:`` chains; others perceive them next tick."""
         # MindMap checks every then: target and refuses cycles, so chains end
         self.face.chain_next[rows] = self.actions.then[codes]
         self.contagion.hop[rows] = hops
         self.contagion.last_perceived[rows] = self.clock.time  # a performer ignores its echo
-        names = np.array(self.actions.names, object)[codes].tolist()
+        if names is None:
+            names = np.array(self.actions.names, object)[codes].tolist()
         self.queues.performed.extend(zip(rows.tolist(), names, strict=True))
 
     def log_rows(

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_choose import mindmap
+from test_choose import MAP, mindmap
 from test_systems import make_world
 
 from sim.behaviour.choose import ActionChoice, choose_action, choose_actions
@@ -100,16 +100,35 @@ def test_mood_kernel_is_eq_2_to_4_bit_for_bit():
         assert got.dtype == np.float32 and got.tobytes() == want.tobytes()
 
 
-def test_batched_draws_are_the_scalar_draws():
-    mm = mindmap()
-    codes = {name: k for k, name in enumerate(mm.actions)}
+# the same actions declared out of weight order (candidates not consecutive), and a
+# wide fuzziness (all three happiness actions can tie)
+UNORDERED = MAP.replace("laugh: {emotion: happiness, weight: 0.8}", "").replace(
+    "  smile:", "  laugh: {emotion: happiness, weight: 0.8}\n  smile:"
+)
+
+
+@pytest.mark.parametrize("which", ["ordered", "unordered", "wide", "two maps"])
+def test_batched_draws_are_the_scalar_draws(which):
+    maps = {
+        "ordered": [mindmap()],
+        "unordered": [mindmap(UNORDERED)],
+        "wide": [mindmap(UNORDERED.replace("fuzziness: 0.05", "fuzziness: 0.6"))],
+        "two maps": [mindmap(), mindmap(UNORDERED.replace("fuzziness: 0.05", "fuzziness: 0.3"))],
+    }[which]
+    codes = {name: k for k, name in enumerate(maps[0].actions)}
+    choices = [ActionChoice(mm, codes) for mm in maps]
+    ordered = {"ordered": [True], "two maps": [True, False]}.get(which, [False])
+    assert [c.ordered for c in choices] == ordered
     moods = np.random.default_rng(1).random((300, 3)).astype(np.float32)
     moods[::3] = (0.32, 0.1, 0.1)  # inside the smile/grin tie: drawn
+    mids = np.random.default_rng(2).integers(0, len(maps), 300).astype(np.int16)
     a, b = np.random.default_rng(7), np.random.default_rng(7)
-    got = choose_actions([ActionChoice(mm, codes)], np.zeros(300, np.int16), moods, a)
-    want = [choose_action(mm, m, b) for m in moods]
+    got = choose_actions(choices, mids, moods, a)
+    want = [choose_action(maps[i], m, b) for i, m in zip(mids.tolist(), moods, strict=True)]
+    assert got.dtype == np.int32
     assert got.tolist() == [-1 if w is None else codes[w.name] for w in want]
     assert a.bit_generator.state == b.bit_generator.state
+    assert -1 in got.tolist()  # sadness has no action
 
 
 def test_put_rows_is_fancy_assignment():

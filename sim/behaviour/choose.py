@@ -81,6 +81,10 @@ class ActionChoice:
         Their codes (``codes[name]``), -1 padding.
     fuzziness : float
         The mind map's.
+    ordered : bool
+        Every emotion's actions are declared by ascending weight. Then the
+        candidates of a mood are consecutive (``|weight - value|`` falls, then rises,
+        along them, rounding included), so the k-th candidate is the first plus k.
     """
 
     def __init__(self, mindmap: MindMap, codes: dict[str, int]) -> None:
@@ -92,6 +96,9 @@ class ActionChoice:
             self.weights[e, : len(actions)] = [a.weight for a in actions]
             self.codes[e, : len(actions)] = [codes[a.name] for a in actions]
         self.fuzziness = float(mindmap.params.fuzziness)
+        self.ordered = all(
+            all(a.weight <= b.weight for a, b in zip(acts, acts[1:], strict=False)) for acts in per
+        )
 
 
 def choose_actions(
@@ -115,30 +122,33 @@ def choose_actions(
     -------
     ndarray, shape (k,), int32
     """
-    m = np.asarray(moods, np.float64)
-    mids = np.asarray(mids)
-    k = len(m)
-    out = np.full(k, -1, np.int32)
+    moods = np.asarray(moods)
+    k = len(moods)
     if not k:
-        return out
-    e = m.argmax(axis=1)
-    value = m.max(axis=1, keepdims=True)  # (k, 1) the dominant emotion's
+        return np.full(0, -1, np.int32)
+    e = moods.argmax(axis=1)
+    # the dominant emotion's value, float64 as the distances are (exact from float32)
+    value = moods.max(axis=1, keepdims=True).astype(np.float64, copy=False)
     # each row's candidate weights and codes (k, J), gathered per mind map (NaN / -1 pad)
-    if not (mids != mids[0]).any():
-        c = choices[int(mids[0])]
-        w, codes = c.weights[e], c.codes[e]
+    mids = np.asarray(mids)
+    if len(choices) == 1 or not (mids != mids[0]).any():
+        c = choices[0 if len(choices) == 1 else int(mids[0])]
+        w, codes = c.weights.take(e, axis=0), c.codes.take(e, axis=0)
         fuzz: float | np.ndarray = c.fuzziness
+        ordered = c.ordered
     else:
         j = max(c.weights.shape[1] for c in choices)
         w = np.full((k, j), np.nan)
         codes = np.full((k, j), -1, np.int32)
         fuzz = np.zeros((k, 1))
+        ordered = True
         for mid in np.unique(mids).tolist():
             sel = np.flatnonzero(mids == mid)
             c = choices[mid]
             w[sel, : c.weights.shape[1]] = c.weights[e[sel]]
             codes[sel, : c.weights.shape[1]] = c.codes[e[sel]]
             fuzz[sel] = c.fuzziness
+            ordered = ordered and c.ordered
     dist = np.abs(w - value)
     # fmin skips the NaN padding (nanmin, without its checks); an emotion without
     # actions has NaN in its first column and no candidate
@@ -151,7 +161,10 @@ def choose_actions(
     if len(many):
         # one draw per row with bounds (n,) is the same stream as n scalar draws
         draw = rng.integers(0, count[many])
-        pick[many] = (near[many].cumsum(axis=1) > draw[:, None]).argmax(axis=1)
-    has = count > 0
-    out[has] = codes[has, pick[has]]
-    return out
+        if ordered:  # consecutive candidates: the draw-th after the first
+            pick[many] += draw
+        else:
+            pick[many] = (near[many].cumsum(axis=1) > draw[:, None]).argmax(axis=1)
+    # a row without candidates (its emotion has no action) has -1 in every column
+    chosen = np.take_along_axis(codes, pick[:, None], axis=1).reshape(k)
+    return np.where(count > 0, chosen, np.int32(-1))

@@ -171,9 +171,9 @@ class DecayPool:
     representative hint. A decay that reaches its duration stops, exactly at the target.
 
     While every row shares one step table (one set of parameters, restarts with lag 0
-    or ``dt``, the same ``dt`` each step), the running rows are kept as a compact set
-    (``_Running``): a step gathers and scatters only them, with no pass over the N rows
-    and no float time arithmetic; ``elapsed`` is brought up to date when read.
+    or ``dt``, the same ``dt`` each step), each running row keeps its step number
+    (``_Running``): a step is an integer increment and table look-ups, with no float
+    time arithmetic and no check; ``elapsed`` is brought up to date when read.
 
     Attributes
     ----------
@@ -205,13 +205,13 @@ class DecayPool:
     def elapsed(self) -> np.ndarray:
         """Seconds since each decay started, shape (N,), float64 (see the class)."""
         if self._running is not None:
-            self._running.sync(self._elapsed)
+            self._running.sync(self._elapsed, self.active)
         return self._elapsed
 
     def _leave_running(self) -> None:
         """Back to the whole-pool path (``elapsed`` written for every running row)."""
         if self._running is not None:
-            self._running.sync(self._elapsed)
+            self._running.sync(self._elapsed, self.active)
             self._running = None
 
     def configure(
@@ -253,12 +253,11 @@ class DecayPool:
             put_rows(self.start, rows, mood.take(rows, axis=0).astype(self.start.dtype, copy=False))
         else:
             self.start[rows] = mood[rows]
-            if run is not None:
-                rows = np.arange(len(self.active))[rows]
-        self._elapsed[rows] = -float(lag)
+        if run is None:
+            self._elapsed[rows] = -float(lag)
+        else:  # the step says it (``elapsed`` is written when read)
+            run.restart(rows, lag)
         self.active[rows] = True
-        if run is not None:
-            run.restart(np.asarray(rows, np.intp), self.start, lag)
 
     def advance(self, dt: float, mood: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Advance running decays by ``dt`` s; write ``mood``; return rows due a hint.
@@ -279,7 +278,7 @@ class DecayPool:
         run = self._running
         if run is not None:
             if run.dt == dt:
-                return run.advance(mood, target, self.active, self._elapsed)
+                return run.advance(self.start, mood, target, self.active, self._elapsed)
             self._leave_running()
         active = self.active
         rows = active.nonzero()[0]
@@ -311,7 +310,7 @@ class DecayPool:
                 active[rows[end]] = False
                 # from now on only the running rows are stepped (each on the table)
                 left = ~end
-                self._running = _Running(steps, dt, rows[left], k[left], self.start)
+                self._running = _Running(steps, dt, rows[left], k[left], len(active))
                 return rows[steps.due.take(k)]
         np.maximum(prev, 0.0, out=prev)  # still in a restart's lag
         np.maximum(now, 0.0, out=now)
@@ -435,83 +434,58 @@ class _Steps:
 
 
 class _Running:
-    """The running decays of a pool on one step table (``_Steps`` of ``dt``), compact.
+    """The running decays of a pool on one step table (``_Steps`` of ``dt``).
 
-    Rows ``rows[:n]`` (in no order), each at step ``k[:n]`` of its decay (the step it
-    last made; -1: restarted with lag ``dt``, not stepped yet) and its start mood
-    ``start[:n]`` (a copy of the pool's). ``pos`` (N,) is each row's place, -1 for a
-    row at rest. A step adds 1 to every ``k`` and looks the fraction, hint and end up
-    in the table, as ``DecayPool.advance``'s table path does, so the bits are the same;
-    an ended row leaves (the last rows fill its place). Restarts with lag 0 or ``dt``
-    join (or move back to step 0); any other lag or ``dt`` ends the running set.
+    ``k`` (N,) is the step each running row last made (-1: restarted with lag ``dt``,
+    not stepped yet; 0 after a restart with lag 0); rows at rest hold stale values. A
+    step adds 1 to the running rows' ``k`` and looks the fraction, hint and end up in
+    the table, as ``DecayPool.advance``'s table path does after its check, so the bits
+    are the same. The rows are gathered in ascending order (``active.nonzero()``), which
+    keeps the (N, E) gathers and the scatter of the moods close to sequential.
     """
 
-    def __init__(
-        self, steps: _Steps, dt: float, rows: np.ndarray, k: np.ndarray, start: np.ndarray
-    ) -> None:
+    def __init__(self, steps: _Steps, dt: float, rows: np.ndarray, k: np.ndarray, n: int) -> None:
         self.steps, self.dt = steps, dt
-        n, cap = len(rows), max(64, 2 * len(rows))
-        self.rows = np.empty(cap, np.intp)
-        self.k = np.empty(cap, np.intp)
-        self.start = np.empty((cap, start.shape[1]), start.dtype)
-        self.pos = np.full(len(start), -1, np.intp)
-        self.rows[:n], self.k[:n] = rows, k
-        self.start[:n] = start.take(rows, axis=0)
-        self.pos[rows] = np.arange(n)
-        self.n = n
+        self.k = np.zeros(n, np.intp)
+        self.k[rows] = k
         self.stale = False  # the pool's ``elapsed`` lags behind ``k``
 
     def takes(self, lag: float) -> bool:
         """Whether a restart with ``lag`` stays on the table (lag 0 needs a step 1)."""
         return lag == self.dt or (lag == 0.0 and len(self.steps.prev) > 1)
 
-    def restart(self, rows: np.ndarray, start: np.ndarray, lag: float) -> None:
-        """Rows (k,) restarted from ``start[rows]`` (the pool's, written) with ``lag``."""
-        k0 = -1 if lag == self.dt else 0
-        at = self.pos.take(rows)
-        new = at < 0
-        if new.any():
-            add = rows[new]
-            if len(add) > 1:
-                add = np.unique(add)  # a row restarted twice in one call joins once
-            n, m = self.n, len(add)
-            if n + m > len(self.rows):
-                self._grow(n + m)
-            self.rows[n : n + m] = add
-            self.pos[add] = np.arange(n, n + m)
-            self.n = n + m
-            at = self.pos.take(rows)
-        self.k[at] = k0
-        put_rows(self.start, at, start.take(rows, axis=0))
+    def restart(self, rows: Any, lag: float) -> None:
+        """Rows restarted with ``lag`` (one ``takes``): at step -1 or 0."""
+        self.k[rows] = -1 if lag == self.dt else 0
+        self.stale = True
 
-    def _grow(self, need: int) -> None:
-        cap = max(need, 2 * len(self.rows))
-        for name in ("rows", "k", "start"):
-            old = getattr(self, name)
-            grown = np.empty((cap, *old.shape[1:]), old.dtype)
-            grown[: self.n] = old[: self.n]
-            setattr(self, name, grown)
-
-    def sync(self, elapsed: np.ndarray) -> None:
+    def sync(self, elapsed: np.ndarray, active: np.ndarray) -> None:
         """Write the raw elapsed time of every running row into ``elapsed`` (N,)."""
         if self.stale:
-            n = self.n
-            elapsed[self.rows[:n]] = self.steps.after.take(self.k[:n] + 1)
+            rows = active.nonzero()[0]
+            elapsed[rows] = self.steps.after.take(self.k.take(rows) + 1)
             self.stale = False
 
     def advance(
-        self, mood: np.ndarray, target: np.ndarray, active: np.ndarray, elapsed: np.ndarray
+        self,
+        start: np.ndarray,
+        mood: np.ndarray,
+        target: np.ndarray,
+        active: np.ndarray,
+        elapsed: np.ndarray,
     ) -> np.ndarray:
         """One step of every running row: ``mood`` written, ended rows out of
         ``active`` (their ``elapsed`` written); the rows due a hint, ascending."""
-        n, steps = self.n, self.steps
-        if not n:
-            return np.zeros(0, np.intp)
-        rows, k = self.rows[:n], self.k[:n]
+        rows = active.nonzero()[0]
+        if not len(rows):
+            return rows
+        steps = self.steps
+        k = self.k.take(rows)
         k += 1
+        self.k[rows] = k
         self.stale = True
         res = steps.keep.take(k, axis=0)
-        res *= self.start[:n]
+        res *= start.take(rows, axis=0)
         towards = target.take(rows, axis=0).astype(res.dtype, copy=False)
         towards *= steps.frac.take(k, axis=0)
         res += towards
@@ -521,29 +495,9 @@ class _Running:
         if not len(hit):
             return hit
         what = event.take(hit)
-        due = rows.take(hit[(what & 1) != 0])
-        due.sort()
         gone = hit[what >= 2]
         if len(gone):
             done = rows.take(gone)
             active[done] = False
             elapsed[done] = steps.after.take(k.take(gone) + 1)
-            self.pos[done] = -1
-            self._fill(gone)
-        return due
-
-    def _fill(self, gone: np.ndarray) -> None:
-        """Drop places ``gone`` (ascending): the last live rows move into them."""
-        n = self.n
-        m = n - len(gone)
-        tail = np.ones(n - m, bool)
-        tail[gone[gone >= m] - m] = False
-        src = np.arange(m, n)[tail]  # live rows past the new end
-        dst = gone[: len(src)]  # the holes before it (``gone`` ascending)
-        if len(src):
-            moved = self.rows.take(src)
-            self.rows[dst] = moved
-            self.k[dst] = self.k.take(src)
-            put_rows(self.start, dst, self.start.take(src, axis=0))
-            self.pos[moved] = dst
-        self.n = m
+        return rows.take(hit[(what & 1) != 0])
