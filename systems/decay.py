@@ -47,6 +47,8 @@ class DecaySystem(esper.Processor):
             rows, q.restarted = np.concatenate(q.restarted), []
             self.decay.restart(rows, m.mood, lag=self.clock.dt)
         due = self.decay.advance(dt, m.mood, m.personality)
+        if not len(due):
+            return
         due = due[self.face.state.take(due) == FaceState.IDLE]
         if not len(due):
             return

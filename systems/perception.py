@@ -49,7 +49,8 @@ class PerceptionSystem(esper.Processor):
         if not performed or not self.settings.enabled or self.tree is None:
             return
         pl, c, s = self.placement, self.contagion, self.settings
-        rows = np.fromiter((r for r, _ in performed), np.int64, len(performed))
+        performers, actions = zip(*performed, strict=True)
+        rows = np.array(performers, np.int64)
         by_row = rows.argsort(kind="stable")  # never rely on arrival order
         rows = rows[by_row]
         hops = c.hop.take(rows).astype(np.int64) + 1
@@ -59,11 +60,7 @@ class PerceptionSystem(esper.Processor):
         kept = by_row[keep].tolist()
         rows, hops = rows[keep], hops[keep]
         distinct: dict[str, int] = {}  # action name -> index, in first-use order
-        name = np.fromiter(
-            (distinct.setdefault(performed[k][1], len(distinct)) for k in kept),
-            np.int64,
-            len(kept),
-        )
+        name = np.array([distinct.setdefault(actions[k], len(distinct)) for k in kept], np.int64)
         if self.neighbours is None:
             self.neighbours = Neighbours(self.tree, pl.position, pl.radius)
         now = self.clock.time

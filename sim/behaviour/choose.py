@@ -133,7 +133,8 @@ def choose_actions(
     mids = np.asarray(mids)
     if len(choices) == 1 or not (mids != mids[0]).any():
         c = choices[0 if len(choices) == 1 else int(mids[0])]
-        w, codes = c.weights.take(e, axis=0), c.codes.take(e, axis=0)
+        w = c.weights.take(e, axis=0)
+        codes, at = c.codes.reshape(-1), e * c.codes.shape[1]  # flat, each row's first
         fuzz: float | np.ndarray = c.fuzziness
         ordered = c.ordered
     else:
@@ -149,6 +150,7 @@ def choose_actions(
             codes[sel, : c.weights.shape[1]] = c.codes[e[sel]]
             fuzz[sel] = c.fuzziness
             ordered = ordered and c.ordered
+        codes, at = codes.reshape(-1), np.arange(0, k * j, j)
     dist = np.abs(w - value)
     # fmin skips the NaN padding (nanmin, without its checks); an emotion without
     # actions has NaN in its first column and no candidate
@@ -166,5 +168,5 @@ def choose_actions(
         else:
             pick[many] = (near[many].cumsum(axis=1) > draw[:, None]).argmax(axis=1)
     # a row without candidates (its emotion has no action) has -1 in every column
-    chosen = np.take_along_axis(codes, pick[:, None], axis=1).reshape(k)
-    return np.where(count > 0, chosen, np.int32(-1))
+    pick += at
+    return np.where(count > 0, codes.take(pick), np.int32(-1))

@@ -39,14 +39,17 @@ class Neighbours:
         self.built = np.zeros((n + BLOCK - 1) // BLOCK, bool)
         self.flat = np.zeros(0, np.int32)
         self.used = 0
+        self.complete = False  # every block built: nothing left to look up
 
     def of(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Every row's neighbours, row after row: (lens (k,), neighbours (sum lens,)),
         both int64; ``rows`` (k,) int64."""
-        blocks = np.unique(rows // BLOCK)
-        missing = blocks[~self.built[blocks]]
-        for b in missing.tolist():
-            self._build(b)
+        if not self.complete:
+            blocks = np.unique(rows // BLOCK)
+            missing = blocks[~self.built[blocks]]
+            for b in missing.tolist():
+                self._build(b)
+            self.complete = bool(self.built.all())
         lens = self.count.take(rows).astype(np.int64)
         ends = lens.cumsum()
         total = int(ends[-1]) if len(ends) else 0
