@@ -93,17 +93,19 @@ class StimulusSystem(esper.Processor):
             return
         b = self.columns(queued)
         w_row, how, weights = self.resolve_all(b)
-        unknown = (w_row < 0).nonzero()[0]
-        if len(unknown):  # nobody knows them: logged first
-            self.log_rows(b, unknown, None, None, None, None)
-        live = (w_row >= 0).nonzero()[0]
-        if not len(live):
-            return
+        known = w_row >= 0
+        if not known.all():
+            unknown = (~known).nonzero()[0]  # nobody knows them: logged first
+            self.log_rows(b.select(unknown), None, None, None, None)
+            live = known.nonzero()[0]
+            if not len(live):
+                return
+            b, w_row = b.select(live), w_row[live]
         # rounds: each round holds each receiver at most once, in queue order (the
         # k-th stimulus of a receiver this tick is in round k)
-        t = b.target[live]
+        t = b.target
         if len(t) <= 256 and len(set(t.tolist())) == len(t):  # a tick's few: all distinct
-            self.apply(b, live, w_row, how, weights)
+            self.apply(b, w_row, how, weights)
             return
         order = t.argsort(kind="stable")
         ts = t[order]
@@ -113,10 +115,11 @@ class StimulusSystem(esper.Processor):
         rank = np.empty(len(ts), np.int64)
         rank[order] = pos - np.maximum.accumulate(start)
         if not rank.any():
-            self.apply(b, live, w_row, how, weights)
+            self.apply(b, w_row, how, weights)
             return
         for r in range(int(rank.max()) + 1):
-            self.apply(b, live[rank == r], w_row, how, weights)
+            now = rank == r
+            self.apply(b.select(now), w_row[now], how, weights)
 
     def columns(self, queued: list) -> _Columns:
         """The queue (``Stimulus`` objects and ``StimulusBatch``es) as one set of columns."""
@@ -171,8 +174,7 @@ class StimulusSystem(esper.Processor):
             none = np.float32(np.nan)
             pairs = zip(origins, sizes, strict=True)
             origin = np.concatenate([np.full((k, 2), none) if o is None else o for o, k in pairs])
-        cols = np.ascontiguousarray(cols)
-        return _Columns(cols[0], cols[1], cols[2], cols[3], origin, info)
+        return _Columns(np.ascontiguousarray(cols), origin, info)
 
     def resolve_all(self, b: _Columns) -> tuple[np.ndarray, list, np.ndarray]:
         """Per stimulus, the row of its weights in ``weights`` and the ``how`` of that
@@ -291,14 +293,12 @@ class StimulusSystem(esper.Processor):
             vec = towards.get(src.crowd)
         return self.zero if vec is None else np.asarray(vec, np.float32)
 
-    def apply(
-        self, b: _Columns, items: np.ndarray, w_row: np.ndarray, how: list, weights: np.ndarray
-    ) -> None:
+    def apply(self, b: _Columns, wr: np.ndarray, how: list, weights: np.ndarray) -> None:
+        """Eq. 2-4 for the stimuli ``b`` (one round), their weights' rows ``wr``."""
         m, mindmap_id = self.mood, self.placement.mindmap_id
-        rows = b.target[items]
-        sources = b.source[items]
+        rows = b.target
+        sources = b.source
         before = m.mood.take(rows, axis=0)
-        wr = w_row[items]
         emot = weights[wr]
         affect = self.affects(rows, sources)
         mids = mindmap_id.take(rows)
@@ -319,7 +319,7 @@ class StimulusSystem(esper.Processor):
                 beta=prm.beta,
                 form=prm.form,
             )
-            self.finish(b, items, rows, mids, before, after, how, wr)
+            self.finish(b, rows, mids, before, after, how, wr)
             return
         lam = np.zeros(len(rows), np.float32)
         after = np.empty_like(before)
@@ -342,12 +342,11 @@ class StimulusSystem(esper.Processor):
                 beta=prm.beta,
                 form=prm.form,
             )
-        self.finish(b, items, rows, mids, before, after, how, wr)
+        self.finish(b, rows, mids, before, after, how, wr)
 
     def finish(
         self,
         b: _Columns,
-        items: np.ndarray,
         rows: np.ndarray,
         mids: np.ndarray,
         before: np.ndarray,
@@ -356,7 +355,7 @@ class StimulusSystem(esper.Processor):
         wr: np.ndarray,
     ) -> None:
         """The moods ``after`` (k, E) of ``rows`` (k,) land: decay restarts, actions are
-        chosen and performed, the stimuli ``items`` are logged."""
+        chosen and performed, the stimuli ``b`` are logged."""
         put_rows(self.mood.mood, rows, after)
         self.queues.restarted.append(rows)
         codes = choose_actions(self.choices(), mids, after, self.rng)
@@ -366,17 +365,16 @@ class StimulusSystem(esper.Processor):
             self._names, self._names_for = np.array([*names, None], object), names
         # object-array gathers: one C loop each, where a blast logs 10,000 stimuli
         chosen = self._names[codes].tolist()  # code -1: None
-        self.log_rows(b, items, np.array(how, object)[wr].tolist(), before, after, chosen)
+        self.log_rows(b, [how[w] for w in wr.tolist()], before, after, chosen)
         if acted.any():
-            hops = b.hop[items].astype(np.int16)
+            hops = b.hop[acted].astype(np.int16)
             if self.appearance is not None:  # reaction latency grows with the distance
-                ka = items[acted]
-                far = self.distances(b.target[ka], b.source[ka], b.origin[ka])
+                far = self.distances(rows[acted], b.source[acted], b.origin[acted])
                 delay = self.delay_per_metre * far
             rows, codes = rows[acted], codes[acted]
             if self.appearance is not None:
                 self.appearance.delay[rows] = delay
-            self.perform(rows, codes, hops[acted], [c for c in chosen if c is not None])
+            self.perform(rows, codes, hops, [c for c in chosen if c is not None])
             labels = self.actions.labels[codes]
             self.queues.requests.append(Requests(rows, ClipKind.ACTION, labels, codes))
 
@@ -420,26 +418,26 @@ class StimulusSystem(esper.Processor):
     def log_rows(
         self,
         b: _Columns,
-        items: np.ndarray,
         how: list | None,
         before: np.ndarray | None,
         after: np.ndarray | None,
         action: list | None,
     ) -> None:
-        """Keep the raw records of stimuli ``items``; ``event_record`` formats them when
+        """Keep the raw records of stimuli ``b``; ``event_record`` formats them when
         someone reads them."""
-        k = len(items)
-        names = np.array([name for name, _ in b.keys], object)[b.key[items]].tolist()
+        target, key, source, hop = b.block.tolist()
+        k = len(target)
+        names = [b.keys[i][0] for i in key]
         # the moods stay (k, E) blocks, each record names its row: no view per record
         self.queues.log.extend(
             zip(
                 repeat(self.clock.tick, k),
                 repeat(self.clock.time, k),
-                b.target[items].tolist(),
-                b.source[items].tolist(),
+                target,
+                source,
                 names,
                 repeat(None, k) if how is None else how,
-                b.hop[items].tolist(),
+                hop,
                 repeat(before, k),
                 repeat(after, k),
                 range(k),
@@ -451,12 +449,30 @@ class StimulusSystem(esper.Processor):
 
 @dataclass(slots=True)
 class _Columns:
-    """One tick's stimuli as columns (k,): ``key`` indexes ``keys``, (name, world
-    weights or None); ``origin`` (k, 2) float32, NaN where none."""
+    """One tick's stimuli (or some of them) as columns (k,): ``block`` (4, k) int64
+    holds ``target``, ``key`` (into ``keys``: (name, world weights or None)),
+    ``source`` and ``hop``; ``origin`` (k, 2) float32, NaN where none."""
 
-    target: np.ndarray
-    key: np.ndarray
-    source: np.ndarray
-    hop: np.ndarray
+    block: np.ndarray
     origin: np.ndarray
     keys: list[tuple[str, np.ndarray | None]]
+
+    @property
+    def target(self) -> np.ndarray:
+        return self.block[0]
+
+    @property
+    def key(self) -> np.ndarray:
+        return self.block[1]
+
+    @property
+    def source(self) -> np.ndarray:
+        return self.block[2]
+
+    @property
+    def hop(self) -> np.ndarray:
+        return self.block[3]
+
+    def select(self, which: np.ndarray) -> _Columns:
+        """The stimuli ``which`` (indices or a mask), in order."""
+        return _Columns(np.ascontiguousarray(self.block[:, which]), self.origin[which], self.keys)
