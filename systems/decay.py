@@ -44,7 +44,8 @@ class DecaySystem(esper.Processor):
     def process(self, dt: float) -> None:
         m, q = self.mood, self.queues
         if q.restarted:
-            rows, q.restarted = np.concatenate(q.restarted), []
+            rows = q.restarted[0] if len(q.restarted) == 1 else np.concatenate(q.restarted)
+            q.restarted = []
             self.decay.restart(rows, m.mood, lag=self.clock.dt)
         due = self.decay.advance(dt, m.mood, m.personality)
         if not len(due):

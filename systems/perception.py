@@ -81,7 +81,7 @@ class PerceptionSystem(esper.Processor):
         np.not_equal(sorted_claim[1:], sorted_claim[:-1], out=first[1:])
         win = ok[order[first]]
         win.sort()
-        targets, who = recv[win], src[win]
+        targets, who = recv[win].astype(np.int64), src[win]
         c.last_perceived[targets] = now
         self.queues.stimuli.append(
             StimulusBatch(targets, list(distinct), name[who], rows[who], hops[who])

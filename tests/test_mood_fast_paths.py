@@ -107,20 +107,24 @@ UNORDERED = MAP.replace("laugh: {emotion: happiness, weight: 0.8}", "").replace(
 )
 
 
-@pytest.mark.parametrize("which", ["ordered", "unordered", "wide", "two maps"])
+@pytest.mark.parametrize("which", ["ordered", "pairs", "unordered", "wide", "two maps"])
 def test_batched_draws_are_the_scalar_draws(which):
     maps = {
         "ordered": [mindmap()],
+        # grin 0.15 from smile and 0.35 from laugh, fuzziness 0.05: ties of two only
+        "pairs": [mindmap(MAP.replace("weight: 0.34", "weight: 0.45"))],
         "unordered": [mindmap(UNORDERED)],
         "wide": [mindmap(UNORDERED.replace("fuzziness: 0.05", "fuzziness: 0.6"))],
         "two maps": [mindmap(), mindmap(UNORDERED.replace("fuzziness: 0.05", "fuzziness: 0.3"))],
     }[which]
     codes = {name: k for k, name in enumerate(maps[0].actions)}
     choices = [ActionChoice(mm, codes) for mm in maps]
-    ordered = {"ordered": [True], "two maps": [True, False]}.get(which, [False])
+    ordered = {"ordered": [True], "pairs": [True], "two maps": [True, False]}.get(which, [False])
     assert [c.ordered for c in choices] == ordered
+    assert [c.pairs for c in choices] == [which == "pairs"] * len(maps)
     moods = np.random.default_rng(1).random((300, 3)).astype(np.float32)
     moods[::3] = (0.32, 0.1, 0.1)  # inside the smile/grin tie: drawn
+    moods[1::7] = (0.37, 0.1, 0.1)  # the "pairs" map's smile/grin tie
     mids = np.random.default_rng(2).integers(0, len(maps), 300).astype(np.int16)
     a, b = np.random.default_rng(7), np.random.default_rng(7)
     got = choose_actions(choices, mids, moods, a)

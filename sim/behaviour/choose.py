@@ -81,6 +81,9 @@ class ActionChoice:
         Their codes (``codes[name]``), -1 padding.
     fuzziness : float
         The mind map's.
+    pairs : bool
+        No mood has more than two candidates (every emotion's weights lie further
+        apart than the fuzziness).
     ordered : bool
         Every emotion's actions are declared by ascending weight. Then the
         candidates of a mood are consecutive (``|weight - value|`` falls, then rises,
@@ -99,6 +102,10 @@ class ActionChoice:
         self.ordered = all(
             all(a.weight <= b.weight for a, b in zip(acts, acts[1:], strict=False)) for acts in per
         )
+        # weights further apart than the fuzziness (and then some, for rounding): at
+        # most one candidate each side of a mood value, so a tie is always two
+        gaps = [np.diff(np.sort([a.weight for a in acts])) for acts in per if len(acts) > 1]
+        self.pairs = all(bool((g > self.fuzziness + 1e-9).all()) for g in gaps)
 
 
 def choose_actions(
@@ -136,13 +143,13 @@ def choose_actions(
         w = c.weights.take(e, axis=0)
         codes, at = c.codes.reshape(-1), e * c.codes.shape[1]  # flat, each row's first
         fuzz: float | np.ndarray = c.fuzziness
-        ordered = c.ordered
+        ordered, pairs = c.ordered, c.pairs
     else:
         j = max(c.weights.shape[1] for c in choices)
         w = np.full((k, j), np.nan)
         codes = np.full((k, j), -1, np.int32)
         fuzz = np.zeros((k, 1))
-        ordered = True
+        ordered, pairs = True, False
         for mid in np.unique(mids).tolist():
             sel = np.flatnonzero(mids == mid)
             c = choices[mid]
@@ -161,8 +168,9 @@ def choose_actions(
     pick = near.argmax(axis=1)
     many = (count > 1).nonzero()[0]  # ties within fuzziness: one draw each, row order
     if len(many):
-        # one draw per row with bounds (n,) is the same stream as n scalar draws
-        draw = rng.integers(0, count[many])
+        # one draw per row with bounds (n,) is the same stream as n scalar draws, and
+        # as one bound for all of them where every tie is two
+        draw = rng.integers(0, 2, len(many)) if pairs else rng.integers(0, count[many])
         if ordered:  # consecutive candidates: the draw-th after the first
             pick[many] += draw
         else:
