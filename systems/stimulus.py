@@ -92,9 +92,9 @@ class StimulusSystem(esper.Processor):
         if not queued:
             return
         b = self.columns(queued)
-        w_row, how, weights = self.resolve_all(b)
-        known = w_row >= 0
-        if not known.all():
+        w_row, how, weights, all_known = self.resolve_all(b)
+        if not all_known:
+            known = w_row >= 0
             unknown = (~known).nonzero()[0]  # nobody knows them: logged first
             self.log_rows(b.select(unknown), None, None, None, None)
             live = known.nonzero()[0]
@@ -176,12 +176,13 @@ class StimulusSystem(esper.Processor):
             origin = np.concatenate([np.full((k, 2), none) if o is None else o for o, k in pairs])
         return _Columns(np.ascontiguousarray(cols), origin, info)
 
-    def resolve_all(self, b: _Columns) -> tuple[np.ndarray, list, np.ndarray]:
+    def resolve_all(self, b: _Columns) -> tuple[np.ndarray, list, np.ndarray, bool]:
         """Per stimulus, the row of its weights in ``weights`` and the ``how`` of that
-        row (-1: nobody knows it). A world stimulus and a stimulus the receiver's mind
-        map knows resolve alike for every receiver of a mind map: answered once per
-        (mind map, stimulus) (a blast reaches thousands); the rest (learned, copied,
-        unknown) one by one in queue order, as copying changes what a receiver knows.
+        row (-1: nobody knows it); and whether everybody knows theirs. A world stimulus
+        and a stimulus the receiver's mind map knows resolve alike for every receiver of
+        a mind map: answered once per (mind map, stimulus) (a blast reaches thousands);
+        the rest (learned, copied, unknown) one by one in queue order, as copying
+        changes what a receiver knows.
         """
         weights: list[np.ndarray] = []
         how: list[str] = []
@@ -194,29 +195,31 @@ class StimulusSystem(esper.Processor):
         else:
             uniq, inv = np.unique(mids.astype(np.int64) * nk + b.key, return_inverse=True)
             pairs = [divmod(p, nk) for p in uniq.tolist()]
-        lut = np.full(len(pairs), -2, np.int64)  # -2: one by one
-        for u, (mid, k) in enumerate(pairs):
+        lut = []  # per pair: the row in ``weights``, -1 nobody knows it, -2 one by one
+        for mid, k in pairs:
             name, world = b.keys[k]
             w, h = self.shared_answer(mid, name, world)
             if h is None:
-                continue
-            if w is not None:
-                lut[u] = len(weights)
+                lut.append(-2)
+            elif w is not None:
+                lut.append(len(weights))
                 weights.append(w)
                 how.append(h)
             else:
-                lut[u] = -1
-        w_row = lut[inv.reshape(-1)]
-        for i in (w_row == -2).nonzero()[0].tolist():
+                lut.append(-1)
+        w_row = np.array(lut, np.int64)[inv.reshape(-1)]
+        all_known = -1 not in lut
+        for i in (w_row == -2).nonzero()[0].tolist() if -2 in lut else ():
             w, h = self.resolve_one(b, i)
             if w is None:
                 w_row[i] = -1
+                all_known = False
             else:
                 w_row[i] = len(weights)
                 weights.append(w)
                 how.append(h)
         table = np.array(weights, np.float32).reshape(len(weights), len(self.emotions))
-        return w_row, how, table
+        return w_row, how, table, all_known
 
     def shared_answer(
         self, mid: int, name: str, world: np.ndarray | None
@@ -366,15 +369,18 @@ class StimulusSystem(esper.Processor):
         # object-array gathers: one C loop each, where a blast logs 10,000 stimuli
         chosen = self._names[codes].tolist()  # code -1: None
         self.log_rows(b, [how[w] for w in wr.tolist()], before, after, chosen)
-        if acted.any():
-            hops = b.hop[acted].astype(np.int16)
+        every = acted.all()  # the usual: no selection
+        if every or acted.any():
+            hops, source, origin = b.hop, b.source, b.origin
+            if not every:
+                hops, source, origin = hops[acted], source[acted], origin[acted]
+                rows, codes = rows[acted], codes[acted]
+            hops = hops.astype(np.int16)
             if self.appearance is not None:  # reaction latency grows with the distance
-                far = self.distances(rows[acted], b.source[acted], b.origin[acted])
-                delay = self.delay_per_metre * far
-            rows, codes = rows[acted], codes[acted]
-            if self.appearance is not None:
+                delay = self.delay_per_metre * self.distances(rows, source, origin)
                 self.appearance.delay[rows] = delay
-            self.perform(rows, codes, hops, [c for c in chosen if c is not None])
+            named = chosen if every else [c for c in chosen if c is not None]
+            self.perform(rows, codes, hops, named)
             labels = self.actions.labels[codes]
             self.queues.requests.append(Requests(rows, ClipKind.ACTION, labels, codes))
 

@@ -135,7 +135,7 @@ def choose_actions(
         return np.full(0, -1, np.int32)
     e = moods.argmax(axis=1)
     # the dominant emotion's value, float64 as the distances are (exact from float32)
-    value = moods.max(axis=1, keepdims=True).astype(np.float64, copy=False)
+    value = np.maximum.reduce(moods, axis=1, keepdims=True).astype(np.float64, copy=False)
     # each row's candidate weights and codes (k, J), gathered per mind map (NaN / -1 pad)
     mids = np.asarray(mids)
     if len(choices) == 1 or not (mids != mids[0]).any():
@@ -164,7 +164,7 @@ def choose_actions(
     best = np.fmin.reduce(dist, axis=1, keepdims=True)
     # A tiny epsilon keeps exact ties in when fuzziness is 0 despite rounding.
     near = dist <= best + fuzz + 1e-12
-    count = near.sum(axis=1)
+    count = np.add.reduce(near, axis=1)  # int64 (``near.sum``, without its wrapper)
     pick = near.argmax(axis=1)
     many = (count > 1).nonzero()[0]  # ties within fuzziness: one draw each, row order
     if len(many):
