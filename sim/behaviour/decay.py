@@ -436,34 +436,38 @@ class _Steps:
 class _Running:
     """The running decays of a pool on one step table (``_Steps`` of ``dt``).
 
-    ``k`` (N,) is the step each running row last made (-1: restarted with lag ``dt``,
-    not stepped yet; 0 after a restart with lag 0); rows at rest hold stale values. A
-    step adds 1 to the running rows' ``k`` and looks the fraction, hint and end up in
-    the table, as ``DecayPool.advance``'s table path does after its check, so the bits
-    are the same. The rows are gathered in ascending order (``active.nonzero()``), which
-    keeps the (N, E) gathers and the scatter of the moods close to sequential.
+    ``steps`` counts this set's steps; a running row's decay is at step
+    ``steps - began[row]`` after them (-1: restarted with lag ``dt``, not stepped yet;
+    0 after a restart with lag 0); rows at rest hold stale values. A step looks the
+    fraction, hint and end up in the table at that step, as ``DecayPool.advance``'s
+    table path does after its check, so the bits are the same; nothing per row is
+    written but the moods. The rows are gathered in ascending order
+    (``active.nonzero()``), which keeps the (N, E) gathers and the scatter of the moods
+    close to sequential.
     """
 
     def __init__(self, steps: _Steps, dt: float, rows: np.ndarray, k: np.ndarray, n: int) -> None:
-        self.steps, self.dt = steps, dt
-        self.k = np.zeros(n, np.intp)
-        self.k[rows] = k
-        self.stale = False  # the pool's ``elapsed`` lags behind ``k``
+        self.table, self.dt = steps, dt
+        self.steps = 0
+        self.began = np.zeros(n, np.intp)
+        self.began[rows] = -k
+        self.stale = False  # the pool's ``elapsed`` lags behind the steps
 
     def takes(self, lag: float) -> bool:
         """Whether a restart with ``lag`` stays on the table (lag 0 needs a step 1)."""
-        return lag == self.dt or (lag == 0.0 and len(self.steps.prev) > 1)
+        return lag == self.dt or (lag == 0.0 and len(self.table.prev) > 1)
 
     def restart(self, rows: Any, lag: float) -> None:
         """Rows restarted with ``lag`` (one ``takes``): at step -1 or 0."""
-        self.k[rows] = -1 if lag == self.dt else 0
+        self.began[rows] = self.steps + (1 if lag == self.dt else 0)
         self.stale = True
 
     def sync(self, elapsed: np.ndarray, active: np.ndarray) -> None:
         """Write the raw elapsed time of every running row into ``elapsed`` (N,)."""
         if self.stale:
             rows = active.nonzero()[0]
-            elapsed[rows] = self.steps.after.take(self.k.take(rows) + 1)
+            k = self.steps - self.began.take(rows)
+            elapsed[rows] = self.table.after.take(k + 1)
             self.stale = False
 
     def advance(
@@ -479,10 +483,10 @@ class _Running:
         rows = active.nonzero()[0]
         if not len(rows):
             return rows
-        steps = self.steps
-        k = self.k.take(rows)
-        k += 1
-        self.k[rows] = k
+        steps = self.table
+        self.steps += 1
+        k = self.began.take(rows)
+        np.subtract(self.steps, k, out=k)  # each row's step
         self.stale = True
         res = steps.keep.take(k, axis=0)
         res *= start.take(rows, axis=0)
