@@ -49,8 +49,7 @@ class PerceptionSystem(esper.Processor):
         if not performed or not self.settings.enabled or self.tree is None:
             return
         pl, c, s = self.placement, self.contagion, self.settings
-        performers, actions = zip(*performed, strict=True)
-        rows = np.array(performers, np.int64)
+        rows = np.fromiter((r for r, _ in performed), np.int64, len(performed))
         by_row = rows.argsort(kind="stable")  # never rely on arrival order
         rows = rows[by_row]
         hops = c.hop.take(rows).astype(np.int64) + 1
@@ -60,7 +59,11 @@ class PerceptionSystem(esper.Processor):
         kept = by_row[keep].tolist()
         rows, hops = rows[keep], hops[keep]
         distinct: dict[str, int] = {}  # action name -> index, in first-use order
-        name = np.array([distinct.setdefault(actions[k], len(distinct)) for k in kept], np.int64)
+        name = np.fromiter(
+            (distinct.setdefault(performed[k][1], len(distinct)) for k in kept),
+            np.int64,
+            len(kept),
+        )
         if self.neighbours is None:
             self.neighbours = Neighbours(self.tree, pl.position, pl.radius)
         now = self.clock.time
@@ -81,7 +84,7 @@ class PerceptionSystem(esper.Processor):
         np.not_equal(sorted_claim[1:], sorted_claim[:-1], out=first[1:])
         win = ok[order[first]]
         win.sort()
-        targets, who = recv[win].astype(np.int64), src[win]
+        targets, who = recv[win], src[win]
         c.last_perceived[targets] = now
         self.queues.stimuli.append(
             StimulusBatch(targets, list(distinct), name[who], rows[who], hops[who])

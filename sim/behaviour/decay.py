@@ -29,6 +29,8 @@ from sim.behaviour.mindmap import CURVES
 
 #: Steepness of the sigmoid curve (before normalisation).
 SIGMOID_K = 10.0
+#: Running rows stepped at once: their (CHUNK, E) temporaries fit a core's cache.
+CHUNK = 4096
 
 
 def curve_codes(curve: str | Sequence[str] | np.ndarray, n: int | None = None) -> np.ndarray:
@@ -488,12 +490,15 @@ class _Running:
         k = self.began.take(rows)
         np.subtract(self.steps, k, out=k)  # each row's step
         self.stale = True
-        res = steps.keep.take(k, axis=0)
-        res *= start.take(rows, axis=0)
-        towards = target.take(rows, axis=0).astype(res.dtype, copy=False)
-        towards *= steps.frac.take(k, axis=0)
-        res += towards
-        put_rows(mood, rows, res)
+        n = len(rows)
+        for lo in range(0, n, CHUNK):  # (CHUNK, E) temporaries stay in the core's cache
+            r, kk = rows[lo : lo + CHUNK], k[lo : lo + CHUNK]
+            res = steps.keep.take(kk, axis=0)
+            res *= start.take(r, axis=0)
+            towards = target.take(r, axis=0).astype(res.dtype, copy=False)
+            towards *= steps.frac.take(kk, axis=0)
+            res += towards
+            put_rows(mood, r, res)
         event = steps.event.take(k)
         hit = event.nonzero()[0]
         if not len(hit):

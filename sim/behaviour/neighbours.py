@@ -42,8 +42,8 @@ class Neighbours:
         self.complete = False  # every block built: nothing left to look up
 
     def of(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Every row's neighbours, row after row: (lens (k,) int64, neighbours (sum
-        lens,) int32); ``rows`` (k,) int64."""
+        """Every row's neighbours, row after row: (lens (k,), neighbours (sum lens,)),
+        both int64; ``rows`` (k,) int64."""
         if not self.complete:
             blocks = np.unique(rows // BLOCK)
             missing = blocks[~self.built[blocks]]
@@ -56,7 +56,7 @@ class Neighbours:
         # position in ``flat`` of each neighbour: its row's start plus its rank in the row
         at = np.arange(total, dtype=np.int64)
         at += (self.start.take(rows) - (ends - lens)).repeat(lens)
-        return lens, self.flat.take(at)
+        return lens, self.flat.take(at).astype(np.int64)
 
     def _build(self, block: int) -> None:
         lo, hi = block * BLOCK, min((block + 1) * BLOCK, len(self.radius))
