@@ -62,6 +62,15 @@ def test_decay_step_table_gives_the_computed_bits(lags):
     assert any(due for _, due, _ in fast[::2])  # hints were due along the way
 
 
+def test_running_rows_in_chunks_give_the_same_bits(monkeypatch):
+    from sim.behaviour import decay
+
+    whole, _ = _run_pool(0, [DT, 0.0])
+    monkeypatch.setattr(decay, "CHUNK", 7)  # 60 rows: several chunks and a short one
+    chunked, pool = _run_pool(0, [DT, 0.0])
+    assert pool._running is not None and chunked == whole
+
+
 def test_running_set_survives_dt_changes_and_reconfiguring():
     dts = (DT, 0.05, DT, DT, DT)
     fast, pool = _run_pool(0, [DT, 0.0, DT], dts=dts, steps=200)
