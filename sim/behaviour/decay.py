@@ -453,6 +453,9 @@ class _Running:
         self.steps = 0
         self.began = np.zeros(n, np.intp)
         self.began[rows] = -k
+        # no running row began before: while the oldest can't be at the last step yet,
+        # no decay ends (a restart only moves a row's start later)
+        self.oldest = -int(k.max()) if len(k) else 0
         self.stale = False  # the pool's ``elapsed`` lags behind the steps
 
     def takes(self, lag: float) -> bool:
@@ -490,23 +493,27 @@ class _Running:
         k = self.began.take(rows)
         np.subtract(self.steps, k, out=k)  # each row's step
         self.stale = True
-        n = len(rows)
+        n, cast = len(rows), target.dtype != start.dtype
         for lo in range(0, n, CHUNK):  # (CHUNK, E) temporaries stay in the core's cache
-            r, kk = rows[lo : lo + CHUNK], k[lo : lo + CHUNK]
+            r, kk = (rows, k) if n <= CHUNK else (rows[lo : lo + CHUNK], k[lo : lo + CHUNK])
             res = steps.keep.take(kk, axis=0)
             res *= start.take(r, axis=0)
-            towards = target.take(r, axis=0).astype(res.dtype, copy=False)
+            towards = target.take(r, axis=0)
+            if cast:
+                towards = towards.astype(res.dtype)
             towards *= steps.frac.take(kk, axis=0)
             res += towards
             put_rows(mood, r, res)
         event = steps.event.take(k)
         hit = event.nonzero()[0]
-        if not len(hit):
-            return hit
+        last = len(steps.prev) - 1  # the step a decay ends at
+        if not len(hit) or self.steps - self.oldest < last:  # only hints, if anything
+            return rows.take(hit)
         what = event.take(hit)
         gone = hit[what >= 2]
         if len(gone):
             done = rows.take(gone)
             active[done] = False
             elapsed[done] = steps.after.take(k.take(gone) + 1)
+            self.oldest = self.steps - last + 1  # every row left is past this step
         return rows.take(hit[(what & 1) != 0])
