@@ -72,8 +72,8 @@ class PerceptionSystem(esper.Processor):
         # performer that reaches it, as a loop over performers would.
         lens, recv = self.neighbours.of(rows)
         src = np.arange(len(rows)).repeat(lens)
-        free = (now - c.last_perceived.take(recv)) >= s.refractory
-        ok = (free & (recv != rows[src])).nonzero()[0]
+        # (a performer is not its own neighbour)
+        ok = ((now - c.last_perceived.take(recv)) >= s.refractory).nonzero()[0]
         if not len(ok):
             return
         claim = recv[ok]

@@ -196,8 +196,9 @@ def test_a_batch_is_its_stimuli_one_by_one(tmp_path):
 
 
 def test_kept_neighbours_are_the_trees_answers():
-    """Across blocks, on a grid whose radii hit neighbours exactly (1 and 2 m), with
-    rows asked for in any order and more than once."""
+    """The tree's answers less the row itself. Across blocks, on a grid whose radii
+    hit neighbours exactly (1 and 2 m), with rows asked for in any order and more than
+    once."""
     from scipy.spatial import cKDTree
 
     from sim.behaviour import neighbours as nb
@@ -213,6 +214,7 @@ def test_kept_neighbours_are_the_trees_answers():
     want = tree.query_ball_point(
         position[rows].astype(np.float64), radius[rows], return_sorted=True
     )
+    want = [[j for j in w if j != row] for w, row in zip(want, rows.tolist(), strict=True)]
     assert lens.tolist() == [len(w) for w in want]
     assert flat.tolist() == [j for w in want for j in w]
     assert kept.built.all() and kept.of(rows[:0])[1].size == 0

@@ -3,9 +3,9 @@
 Positions and radii are written once, when the world is built, so each row's
 neighbours never change. ``Neighbours.of(rows)`` answers what
 ``tree.query_ball_point(position[rows], radius[rows], return_sorted=True)`` answers
-(the same call, made once per block of ``BLOCK`` rows the first time a row of the
-block asks), as flat arrays: no Python list or int per neighbour per tick, where a
-blast's 10,000 performers cost tens of milliseconds of them.
+less each row itself (the same call, made once per block of ``BLOCK`` rows the first
+time a row of the block asks), as flat arrays: no Python list or int per neighbour
+per tick, where a blast's 10,000 performers cost tens of milliseconds of them.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ BLOCK = 4096
 
 
 class Neighbours:
-    """The sorted neighbours (itself included) of every row, within the row's radius.
+    """The sorted neighbours (itself left out) of every row, within the row's radius.
 
     Parameters
     ----------
@@ -65,6 +65,10 @@ class Neighbours:
         )
         lens = np.fromiter(map(len, near), np.int64, len(near))
         got = np.fromiter(itertools.chain.from_iterable(near), np.int32, int(lens.sum()))
+        own = np.arange(hi - lo).repeat(lens)  # each answer's row in the block
+        itself = got == own + lo
+        got = got[~itself]
+        lens -= np.bincount(own[itself], minlength=hi - lo)
         need = self.used + len(got)
         if need > len(self.flat):  # grow by doubling: blocks arrive one by one
             grown = np.zeros(max(need, 2 * len(self.flat)), np.int32)
