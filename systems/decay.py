@@ -10,7 +10,8 @@ from sim.behaviour.decay import DecayPool
 from sim.tables import ClipKind, FaceState, FaceTable, MoodTable, PlacementTable
 from sim.tick import Clock, Requests, TickQueues
 
-_DECAY = ("start", "elapsed", "duration", "hint_interval", "hints", "curve", "active")
+# ``_elapsed``: the pool's stored elapsed times (``DecayPool.elapsed`` reads them up to date)
+_DECAY = ("start", "_elapsed", "duration", "hint_interval", "hints", "curve", "active")
 
 
 class DecaySystem(esper.Processor):
@@ -26,7 +27,7 @@ class DecaySystem(esper.Processor):
         {"placement.mindmap_id", "mood.mood", "mood.personality", "face.state"}
         | {f"decay.{c}" for c in _DECAY}
     )
-    WRITES = frozenset({"mood.mood"} | {f"decay.{c}" for c in ("start", "elapsed", "active")})
+    WRITES = frozenset({"mood.mood"} | {f"decay.{c}" for c in ("start", "_elapsed", "active")})
 
     def __init__(
         self,
