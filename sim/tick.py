@@ -39,7 +39,7 @@ class StimulusBatch:
     names: list[str]  # the distinct stimulus names the rows use
     name: np.ndarray  # (k,) int64 index into ``names``
     source: np.ndarray  # (k,) int64 rows, -1 = nobody
-    hop: np.ndarray  # (k,) int64
+    hop: np.ndarray  # (k,) int (int64 or the contagion column's int16)
     weights: np.ndarray | None = None  # (E,) world stimulus weights, for every row
     origin: tuple[float, float] | None = None  # for every row
 

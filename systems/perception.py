@@ -52,7 +52,7 @@ class PerceptionSystem(esper.Processor):
         rows = np.fromiter((r for r, _ in performed), np.int64, len(performed))
         by_row = rows.argsort(kind="stable")  # never rely on arrival order
         rows = rows[by_row]
-        hops = c.hop.take(rows).astype(np.int64) + 1
+        hops = c.hop.take(rows) + 1  # int16, as the column
         keep = hops <= s.max_hops
         if not keep.any():
             return

@@ -86,6 +86,9 @@ class StimulusSystem(esper.Processor):
         self._choices_for: tuple = ()  # the code table and maps they were built from
         self._names_for: list | None = None  # ``actions.names`` that ``_names`` was made of
         self._names = np.zeros(0, object)  # action names by code, then None (code -1)
+        # read-only blocks sliced per tick: no origin (NaN) and no affection (0)
+        self._no_origin = np.zeros((0, 2), np.float32)
+        self._no_affect = np.zeros((0, len(emotions)), np.float32)
 
     def process(self, dt: float) -> None:
         queued, self.queues.stimuli = self.queues.stimuli, []
@@ -169,7 +172,12 @@ class StimulusSystem(esper.Processor):
         flush()
         cols = np.concatenate(blocks, axis=1) if len(blocks) > 1 else blocks[0]
         if all(o is None for o in origins):
-            origin = np.full((cols.shape[1], 2), np.nan, np.float32)
+            k = cols.shape[1]
+            if len(self._no_origin) < k:
+                size = max(k, 2 * len(self._no_origin))
+                self._no_origin = np.full((size, 2), np.nan, np.float32)
+                self._no_origin.flags.writeable = False
+            origin = self._no_origin[:k]
         else:
             none = np.float32(np.nan)
             pairs = zip(origins, sizes, strict=True)
@@ -259,8 +267,7 @@ class StimulusSystem(esper.Processor):
     def affects(self, rows: np.ndarray, sources: np.ndarray) -> np.ndarray:
         """Affection (k, E) float32 of each receiver towards its stimulus' source (eq.
         2), zero with no source or none felt; only rows whose ``Affection`` holds any
-        are looked up one by one."""
-        out = np.zeros((len(rows), len(self.emotions)), np.float32)
+        are looked up one by one (read-only where nobody feels anything)."""
         if self._owner is None:  # which Affection object each row reads (shared by a crowd)
             objs = list(self.affection)
             ids = np.fromiter(map(id, objs), np.int64, len(objs))
@@ -269,7 +276,13 @@ class StimulusSystem(esper.Processor):
             self._owners = [objs[k] for k in first.tolist()]
         few = len(self._owners) <= 64  # a crowd or a few named
         if few and not any(o.towards for o in self._owners):  # nobody feels anything
-            return out
+            k = len(rows)
+            if len(self._no_affect) < k:
+                e = len(self.emotions)
+                self._no_affect = np.zeros((max(k, 2 * len(self._no_affect)), e), np.float32)
+                self._no_affect.flags.writeable = False
+            return self._no_affect[:k]
+        out = np.zeros((len(rows), len(self.emotions)), np.float32)
         sourced = (sources >= 0).nonzero()[0]
         if not len(sourced):
             return out
@@ -304,7 +317,6 @@ class StimulusSystem(esper.Processor):
         before = m.mood.take(rows, axis=0)
         emot = weights[wr]
         affect = self.affects(rows, sources)
-        mids = mindmap_id.take(rows)
         if len(self.mindmaps) == 1:  # the whole batch at once
             prm = self.mindmaps[0].params
             r = rows
@@ -322,8 +334,9 @@ class StimulusSystem(esper.Processor):
                 beta=prm.beta,
                 form=prm.form,
             )
-            self.finish(b, rows, mids, before, after, how, wr)
+            self.finish(b, rows, None, before, after, how, wr)
             return
+        mids = mindmap_id.take(rows)
         lam = np.zeros(len(rows), np.float32)
         after = np.empty_like(before)
         one = not (mids != mids[0]).any()
@@ -351,14 +364,15 @@ class StimulusSystem(esper.Processor):
         self,
         b: _Columns,
         rows: np.ndarray,
-        mids: np.ndarray,
+        mids: np.ndarray | None,
         before: np.ndarray,
         after: np.ndarray,
         how: list,
         wr: np.ndarray,
     ) -> None:
-        """The moods ``after`` (k, E) of ``rows`` (k,) land: decay restarts, actions are
-        chosen and performed, the stimuli ``b`` are logged."""
+        """The moods ``after`` (k, E) of ``rows`` (k,) land (``mids``: their mind maps,
+        None in a world of one): decay restarts, actions are chosen and performed, the
+        stimuli ``b`` are logged."""
         put_rows(self.mood.mood, rows, after)
         self.queues.restarted.append(rows)
         codes = choose_actions(self.choices(), mids, after, self.rng)

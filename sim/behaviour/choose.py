@@ -109,15 +109,18 @@ class ActionChoice:
 
 
 def choose_actions(
-    choices: list[ActionChoice], mids: np.ndarray, moods: np.ndarray, rng: np.random.Generator
+    choices: list[ActionChoice],
+    mids: np.ndarray | None,
+    moods: np.ndarray,
+    rng: np.random.Generator,
 ) -> np.ndarray:
     """``choose_action`` for a batch: the action code each mood triggers, -1 for none.
 
     Parameters
     ----------
     choices : by mind map id.
-    mids : array_like, shape (k,), int
-        Mind map of each row.
+    mids : array_like, shape (k,), int, or None
+        Mind map of each row (None: there is one, ``choices[0]``).
     moods : array_like, shape (k, E)
         Moods after the stimulus.
     rng : numpy.random.Generator
@@ -137,9 +140,10 @@ def choose_actions(
     # the dominant emotion's value, float64 as the distances are (exact from float32)
     value = np.maximum.reduce(moods, axis=1, keepdims=True).astype(np.float64, copy=False)
     # each row's candidate weights and codes (k, J), gathered per mind map (NaN / -1 pad)
-    mids = np.asarray(mids)
-    if len(choices) == 1 or not (mids != mids[0]).any():
-        c = choices[0 if len(choices) == 1 else int(mids[0])]
+    if mids is not None:
+        mids = np.asarray(mids)
+    if mids is None or len(choices) == 1 or not (mids != mids[0]).any():
+        c = choices[0 if mids is None or len(choices) == 1 else int(mids[0])]
         w = c.weights.take(e, axis=0)
         codes, at = c.codes.reshape(-1), e * c.codes.shape[1]  # flat, each row's first
         fuzz: float | np.ndarray = c.fuzziness
