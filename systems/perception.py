@@ -52,7 +52,7 @@ class PerceptionSystem(esper.Processor):
         rows = np.fromiter((r for r, _ in performed), np.int64, len(performed))
         by_row = rows.argsort(kind="stable")  # never rely on arrival order
         rows = rows[by_row]
-        hops = c.hop.take(rows).astype(np.int64) + 1
+        hops = c.hop.take(rows) + 1  # int16, as the column
         keep = hops <= s.max_hops
         if not keep.any():
             return
@@ -72,8 +72,8 @@ class PerceptionSystem(esper.Processor):
         # performer that reaches it, as a loop over performers would.
         lens, recv = self.neighbours.of(rows)
         src = np.arange(len(rows)).repeat(lens)
-        free = (now - c.last_perceived.take(recv)) >= s.refractory
-        ok = (free & (recv != rows[src])).nonzero()[0]
+        # (a performer is not its own neighbour)
+        ok = ((now - c.last_perceived.take(recv)) >= s.refractory).nonzero()[0]
         if not len(ok):
             return
         claim = recv[ok]

@@ -84,22 +84,32 @@ class StimulusSystem(esper.Processor):
         self._owners: list[Affection] = []
         self._choices: list[ActionChoice] = []
         self._choices_for: tuple = ()  # the code table and maps they were built from
+        self._names_for: list | None = None  # ``actions.names`` that ``_names`` was made of
+        self._names = np.zeros(0, object)  # action names by code, then None (code -1)
+        # read-only blocks sliced per tick: no origin (NaN) and no affection (0)
+        self._no_origin = np.zeros((0, 2), np.float32)
+        self._no_affect = np.zeros((0, len(emotions)), np.float32)
 
     def process(self, dt: float) -> None:
         queued, self.queues.stimuli = self.queues.stimuli, []
         if not queued:
             return
         b = self.columns(queued)
-        w_row, how, weights = self.resolve_all(b)
-        unknown = (w_row < 0).nonzero()[0]
-        if len(unknown):  # nobody knows them: logged first
-            self.log_rows(b, unknown, None, None, None, None)
-        live = (w_row >= 0).nonzero()[0]
-        if not len(live):
-            return
+        w_row, how, weights, all_known = self.resolve_all(b)
+        if not all_known:
+            known = w_row >= 0
+            unknown = (~known).nonzero()[0]  # nobody knows them: logged first
+            self.log_rows(b.select(unknown), None, None, None, None)
+            live = known.nonzero()[0]
+            if not len(live):
+                return
+            b, w_row = b.select(live), w_row[live]
         # rounds: each round holds each receiver at most once, in queue order (the
         # k-th stimulus of a receiver this tick is in round k)
-        t = b.target[live]
+        t = b.target
+        if len(t) <= 256 and len(set(t.tolist())) == len(t):  # a tick's few: all distinct
+            self.apply(b, w_row, how, weights)
+            return
         order = t.argsort(kind="stable")
         ts = t[order]
         pos = np.arange(len(ts))
@@ -108,10 +118,11 @@ class StimulusSystem(esper.Processor):
         rank = np.empty(len(ts), np.int64)
         rank[order] = pos - np.maximum.accumulate(start)
         if not rank.any():
-            self.apply(b, live, w_row, how, weights)
+            self.apply(b, w_row, how, weights)
             return
         for r in range(int(rank.max()) + 1):
-            self.apply(b, live[rank == r], w_row, how, weights)
+            now = rank == r
+            self.apply(b.select(now), w_row[now], how, weights)
 
     def columns(self, queued: list) -> _Columns:
         """The queue (``Stimulus`` objects and ``StimulusBatch``es) as one set of columns."""
@@ -126,25 +137,22 @@ class StimulusSystem(esper.Processor):
                 info.append((name, weights))
             return k
 
-        parts: list[tuple[np.ndarray, ...]] = []
+        blocks: list[np.ndarray] = []  # (4, k) int64 each: target, key, source, hop
+        origins: list[np.ndarray | None] = []  # (k, 2) float32 each; None: no origins
+        sizes: list[int] = []
         singles: list[Stimulus] = []
 
         def flush() -> None:
             if singles:
-                k = len(singles)
-                origin = np.array(
-                    [(np.nan, np.nan) if s.origin is None else s.origin for s in singles],
-                    np.float32,
-                ).reshape(k, 2)
-                parts.append(
-                    (
-                        np.fromiter((s.target for s in singles), np.int64, k),
-                        np.fromiter((key(s.name, s.weights) for s in singles), np.int64, k),
-                        np.fromiter((s.source for s in singles), np.int64, k),
-                        np.fromiter((s.hop for s in singles), np.int64, k),
-                        origin,
-                    )
-                )
+                rows = [(s.target, key(s.name, s.weights), s.source, s.hop) for s in singles]
+                blocks.append(np.array(rows, np.int64).T)
+                if all(s.origin is None for s in singles):
+                    origins.append(None)
+                else:
+                    nan = (np.nan, np.nan)
+                    got = [nan if s.origin is None else s.origin for s in singles]
+                    origins.append(np.array(got, np.float32).reshape(len(singles), 2))
+                sizes.append(len(singles))
                 singles.clear()
 
         for item in queued:
@@ -152,63 +160,74 @@ class StimulusSystem(esper.Processor):
                 singles.append(item)
                 continue
             flush()
-            k = len(item.target)
             local = np.array([key(n, item.weights) for n in item.names], np.int64)
-            origin = np.full((k, 2), np.nan, np.float32)
-            if item.origin is not None:
-                origin[:] = item.origin
-            parts.append(
-                (
-                    np.asarray(item.target, np.int64),
-                    local[np.asarray(item.name, np.int64)],
-                    np.asarray(item.source, np.int64),
-                    np.asarray(item.hop, np.int64),
-                    origin,
-                )
-            )
+            name = local[np.asarray(item.name, np.int64)]
+            blocks.append(np.array([item.target, name, item.source, item.hop], np.int64))
+            k = len(name)
+            if item.origin is None:
+                origins.append(None)
+            else:
+                origins.append(np.broadcast_to(np.asarray(item.origin, np.float32), (k, 2)))
+            sizes.append(k)
         flush()
-        cols = [np.concatenate(c) for c in zip(*parts, strict=True)]
-        return _Columns(*cols, info)
+        cols = np.concatenate(blocks, axis=1) if len(blocks) > 1 else blocks[0]
+        if all(o is None for o in origins):
+            k = cols.shape[1]
+            if len(self._no_origin) < k:
+                size = max(k, 2 * len(self._no_origin))
+                self._no_origin = np.full((size, 2), np.nan, np.float32)
+                self._no_origin.flags.writeable = False
+            origin = self._no_origin[:k]
+        else:
+            none = np.float32(np.nan)
+            pairs = zip(origins, sizes, strict=True)
+            origin = np.concatenate([np.full((k, 2), none) if o is None else o for o, k in pairs])
+        return _Columns(np.ascontiguousarray(cols), origin, info)
 
-    def resolve_all(self, b: _Columns) -> tuple[np.ndarray, list, np.ndarray]:
+    def resolve_all(self, b: _Columns) -> tuple[np.ndarray, list, np.ndarray, bool]:
         """Per stimulus, the row of its weights in ``weights`` and the ``how`` of that
-        row (-1: nobody knows it). A world stimulus and a stimulus the receiver's mind
-        map knows resolve alike for every receiver of a mind map: answered once per
-        (mind map, stimulus) (a blast reaches thousands); the rest (learned, copied,
-        unknown) one by one in queue order, as copying changes what a receiver knows.
+        row (-1: nobody knows it); and whether everybody knows theirs. A world stimulus
+        and a stimulus the receiver's mind map knows resolve alike for every receiver of
+        a mind map: answered once per (mind map, stimulus) (a blast reaches thousands);
+        the rest (learned, copied, unknown) one by one in queue order, as copying
+        changes what a receiver knows.
         """
-        mids = self.placement.mindmap_id.take(b.target)
         weights: list[np.ndarray] = []
         how: list[str] = []
         nk = len(b.keys)
-        if len(mids) and not (mids != mids[0]).any():  # one mind map: per stimulus name
+        mids = None if len(self.mindmaps) == 1 else self.placement.mindmap_id.take(b.target)
+        if mids is None:  # a world of one mind map
+            pairs, inv = [(0, k) for k in range(nk)], b.key
+        elif len(mids) and not (mids != mids[0]).any():  # one mind map: per stimulus name
             pairs, inv = [(int(mids[0]), k) for k in range(nk)], b.key
         else:
             uniq, inv = np.unique(mids.astype(np.int64) * nk + b.key, return_inverse=True)
             pairs = [divmod(p, nk) for p in uniq.tolist()]
-        lut = np.full(len(pairs), -2, np.int64)  # -2: one by one
-        for u, (mid, k) in enumerate(pairs):
+        lut = []  # per pair: the row in ``weights``, -1 nobody knows it, -2 one by one
+        for mid, k in pairs:
             name, world = b.keys[k]
             w, h = self.shared_answer(mid, name, world)
             if h is None:
-                continue
-            if w is not None:
-                lut[u] = len(weights)
+                lut.append(-2)
+            elif w is not None:
+                lut.append(len(weights))
                 weights.append(w)
                 how.append(h)
             else:
-                lut[u] = -1
-        w_row = lut[inv.reshape(-1)]
-        for i in (w_row == -2).nonzero()[0].tolist():
+                lut.append(-1)
+        w_row = np.array(lut, np.int64)[inv.reshape(-1)]
+        all_known = -1 not in lut
+        for i in (w_row == -2).nonzero()[0].tolist() if -2 in lut else ():
             w, h = self.resolve_one(b, i)
             if w is None:
                 w_row[i] = -1
+                all_known = False
             else:
                 w_row[i] = len(weights)
                 weights.append(w)
                 how.append(h)
         table = np.array(weights, np.float32).reshape(len(weights), len(self.emotions))
-        return w_row, how, table
+        return w_row, how, table, all_known
 
     def shared_answer(
         self, mid: int, name: str, world: np.ndarray | None
@@ -248,19 +267,27 @@ class StimulusSystem(esper.Processor):
     def affects(self, rows: np.ndarray, sources: np.ndarray) -> np.ndarray:
         """Affection (k, E) float32 of each receiver towards its stimulus' source (eq.
         2), zero with no source or none felt; only rows whose ``Affection`` holds any
-        are looked up one by one."""
-        out = np.zeros((len(rows), len(self.emotions)), np.float32)
-        sourced = (sources >= 0).nonzero()[0]
-        if not len(sourced):
-            return out
+        are looked up one by one (read-only where nobody feels anything)."""
         if self._owner is None:  # which Affection object each row reads (shared by a crowd)
             objs = list(self.affection)
             ids = np.fromiter(map(id, objs), np.int64, len(objs))
             uniq, first, owner = np.unique(ids, return_index=True, return_inverse=True)
             self._owner = owner.reshape(-1).astype(np.int32)
             self._owners = [objs[k] for k in first.tolist()]
+        few = len(self._owners) <= 64  # a crowd or a few named
+        if few and not any(o.towards for o in self._owners):  # nobody feels anything
+            k = len(rows)
+            if len(self._no_affect) < k:
+                e = len(self.emotions)
+                self._no_affect = np.zeros((max(k, 2 * len(self._no_affect)), e), np.float32)
+                self._no_affect.flags.writeable = False
+            return self._no_affect[:k]
+        out = np.zeros((len(rows), len(self.emotions)), np.float32)
+        sourced = (sources >= 0).nonzero()[0]
+        if not len(sourced):
+            return out
         owner = self._owner.take(rows[sourced])
-        if len(self._owners) <= 64:  # a crowd or a few named: ask them all
+        if few:  # ask them all
             felt = np.array([bool(o.towards) for o in self._owners])[owner]
         else:
             ids, inv = np.unique(owner, return_inverse=True)
@@ -282,18 +309,35 @@ class StimulusSystem(esper.Processor):
             vec = towards.get(src.crowd)
         return self.zero if vec is None else np.asarray(vec, np.float32)
 
-    def apply(
-        self, b: _Columns, items: np.ndarray, w_row: np.ndarray, how: list, weights: np.ndarray
-    ) -> None:
+    def apply(self, b: _Columns, wr: np.ndarray, how: list, weights: np.ndarray) -> None:
+        """Eq. 2-4 for the stimuli ``b`` (one round), their weights' rows ``wr``."""
         m, mindmap_id = self.mood, self.placement.mindmap_id
-        rows = b.target[items]
-        sources = b.source[items]
+        rows = b.target
+        sources = b.source
         before = m.mood.take(rows, axis=0)
-        wr = w_row[items]
         emot = weights[wr]
         affect = self.affects(rows, sources)
-        lam = np.zeros(len(rows), np.float32)
+        if len(self.mindmaps) == 1:  # the whole batch at once
+            prm = self.mindmaps[0].params
+            r = rows
+            # eq. 2 weighs the action against affection towards its source; a stimulus
+            # with no source (a world event, a scripted one) has no second term.
+            lam = np.where(sources >= 0, np.float32(prm.lam), np.float32(0.0))
+            after = mood_after_stimuli(
+                before,
+                emot,
+                affect,
+                lam,
+                m.personality.take(r, axis=0),
+                m.context.take(r, axis=0),
+                alpha=prm.alpha,
+                beta=prm.beta,
+                form=prm.form,
+            )
+            self.finish(b, rows, None, before, after, how, wr)
+            return
         mids = mindmap_id.take(rows)
+        lam = np.zeros(len(rows), np.float32)
         after = np.empty_like(before)
         one = not (mids != mids[0]).any()
         for mid in [int(mids[0])] if one else np.unique(mids).tolist():
@@ -314,24 +358,43 @@ class StimulusSystem(esper.Processor):
                 beta=prm.beta,
                 form=prm.form,
             )
-        put_rows(m.mood, rows, after)
+        self.finish(b, rows, mids, before, after, how, wr)
+
+    def finish(
+        self,
+        b: _Columns,
+        rows: np.ndarray,
+        mids: np.ndarray | None,
+        before: np.ndarray,
+        after: np.ndarray,
+        how: list,
+        wr: np.ndarray,
+    ) -> None:
+        """The moods ``after`` (k, E) of ``rows`` (k,) land (``mids``: their mind maps,
+        None in a world of one): decay restarts, actions are chosen and performed, the
+        stimuli ``b`` are logged."""
+        put_rows(self.mood.mood, rows, after)
         self.queues.restarted.append(rows)
         codes = choose_actions(self.choices(), mids, after, self.rng)
         acted = codes >= 0
         names = self.actions.names
+        if self._names_for is not names:
+            self._names, self._names_for = np.array([*names, None], object), names
         # object-array gathers: one C loop each, where a blast logs 10,000 stimuli
-        chosen = np.array([*names, None], object)[codes].tolist()  # code -1: None
-        self.log_rows(b, items, np.array(how, object)[wr].tolist(), before, after, chosen)
-        if acted.any():
-            hops = b.hop[items].astype(np.int16)
+        chosen = self._names[codes].tolist()  # code -1: None
+        self.log_rows(b, [how[w] for w in wr.tolist()], before, after, chosen)
+        every = acted.all()  # the usual: no selection
+        if every or acted.any():
+            hops, source, origin = b.hop, b.source, b.origin
+            if not every:
+                hops, source, origin = hops[acted], source[acted], origin[acted]
+                rows, codes = rows[acted], codes[acted]
+            hops = hops.astype(np.int16)
             if self.appearance is not None:  # reaction latency grows with the distance
-                ka = items[acted]
-                far = self.distances(b.target[ka], b.source[ka], b.origin[ka])
-                delay = self.delay_per_metre * far
-            rows, codes = rows[acted], codes[acted]
-            if self.appearance is not None:
+                delay = self.delay_per_metre * self.distances(rows, source, origin)
                 self.appearance.delay[rows] = delay
-            self.perform(rows, codes, hops[acted])
+            named = chosen if every else [c for c in chosen if c is not None]
+            self.perform(rows, codes, hops, named)
             labels = self.actions.labels[codes]
             self.queues.requests.append(Requests(rows, ClipKind.ACTION, labels, codes))
 
@@ -339,13 +402,12 @@ class StimulusSystem(esper.Processor):
         """Metres (k,) from each stimulus' source (its performer, or its ``origin`` (k,
         2) float32, NaN for none) to its target; 0 with neither (float32 differences)."""
         pos = self.placement.position
-        far = np.zeros(len(target), np.float64)
-        sourced = source >= 0
-        d = pos[target[sourced]] - pos[source[sourced]]
-        far[sourced] = np.hypot(d[:, 0], d[:, 1])
-        placed = ~sourced & ~np.isnan(origin[:, 0])
-        d = pos[target[placed]] - origin[placed]
-        far[placed] = np.hypot(d[:, 0], d[:, 1])
+        sourced = (source >= 0)[:, None]
+        # from the performer where there is one, else from the origin (NaN: none)
+        at = np.where(sourced, pos.take(np.maximum(source, 0), axis=0), origin)
+        d = pos.take(target, axis=0) - at
+        far = np.hypot(d[:, 0], d[:, 1]).astype(np.float64)
+        far[np.isnan(far)] = 0.0
         return far
 
     def choices(self) -> list[ActionChoice]:
@@ -360,39 +422,42 @@ class StimulusSystem(esper.Processor):
             self._choices_for = now
         return self._choices
 
-    def perform(self, rows: np.ndarray, codes: np.ndarray, hops: np.ndarray) -> None:
-        """Start the actions ``codes`` (k,) of ``rows`` (k,), with their ``then:`` chains;
-        others perceive them next tick."""
+    def perform(
+        self, rows: np.ndarray, codes: np.ndarray, hops: np.ndarray, names: list | None = None
+    ) -> None:
+        """Start the actions ``codes`` (k,) of ``rows`` (k,) (``names``: theirs, when
+        known), with their ``then:`` chains; others perceive them next tick."""
         # MindMap checks every then: target and refuses cycles, so chains end
         self.face.chain_next[rows] = self.actions.then[codes]
         self.contagion.hop[rows] = hops
         self.contagion.last_perceived[rows] = self.clock.time  # a performer ignores its echo
-        names = np.array(self.actions.names, object)[codes].tolist()
+        if names is None:
+            names = np.array(self.actions.names, object)[codes].tolist()
         self.queues.performed.extend(zip(rows.tolist(), names, strict=True))
 
     def log_rows(
         self,
         b: _Columns,
-        items: np.ndarray,
         how: list | None,
         before: np.ndarray | None,
         after: np.ndarray | None,
         action: list | None,
     ) -> None:
-        """Keep the raw records of stimuli ``items``; ``event_record`` formats them when
+        """Keep the raw records of stimuli ``b``; ``event_record`` formats them when
         someone reads them."""
-        k = len(items)
-        names = np.array([name for name, _ in b.keys], object)[b.key[items]].tolist()
+        target, key, source, hop = b.block.tolist()
+        k = len(target)
+        names = [b.keys[i][0] for i in key]
         # the moods stay (k, E) blocks, each record names its row: no view per record
         self.queues.log.extend(
             zip(
                 repeat(self.clock.tick, k),
                 repeat(self.clock.time, k),
-                b.target[items].tolist(),
-                b.source[items].tolist(),
+                target,
+                source,
                 names,
                 repeat(None, k) if how is None else how,
-                b.hop[items].tolist(),
+                hop,
                 repeat(before, k),
                 repeat(after, k),
                 range(k),
@@ -404,12 +469,30 @@ class StimulusSystem(esper.Processor):
 
 @dataclass(slots=True)
 class _Columns:
-    """One tick's stimuli as columns (k,): ``key`` indexes ``keys``, (name, world
-    weights or None); ``origin`` (k, 2) float32, NaN where none."""
+    """One tick's stimuli (or some of them) as columns (k,): ``block`` (4, k) int64
+    holds ``target``, ``key`` (into ``keys``: (name, world weights or None)),
+    ``source`` and ``hop``; ``origin`` (k, 2) float32, NaN where none."""
 
-    target: np.ndarray
-    key: np.ndarray
-    source: np.ndarray
-    hop: np.ndarray
+    block: np.ndarray
     origin: np.ndarray
     keys: list[tuple[str, np.ndarray | None]]
+
+    @property
+    def target(self) -> np.ndarray:
+        return self.block[0]
+
+    @property
+    def key(self) -> np.ndarray:
+        return self.block[1]
+
+    @property
+    def source(self) -> np.ndarray:
+        return self.block[2]
+
+    @property
+    def hop(self) -> np.ndarray:
+        return self.block[3]
+
+    def select(self, which: np.ndarray) -> _Columns:
+        """The stimuli ``which`` (indices or a mask), in order."""
+        return _Columns(np.ascontiguousarray(self.block[:, which]), self.origin[which], self.keys)

@@ -1,7 +1,8 @@
 """The mood part's fast paths give the checked, general paths' bits.
 
-- ``DecayPool``'s step table (one set of decay parameters) against the computed path
-  (the same rows with parameters that vary by row), including a lag off the table;
+- ``DecayPool``'s step table (one set of decay parameters) and its compact set of
+  running rows against the computed path (the same rows with parameters that vary by
+  row), including a lag off the table, a change of ``dt`` and a ``configure``;
 - ``mood_after_stimuli`` against eq. 2-4 composed from the checked functions;
 - ``choose_actions``' one bounded draw against the row-by-row scalar draws (same
   stream, same generator state after);
@@ -13,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_choose import mindmap
+from test_choose import MAP, mindmap
 from test_systems import make_world
 
 from sim.behaviour.choose import ActionChoice, choose_action, choose_actions
@@ -25,9 +26,10 @@ from sim.tick import Stimulus, StimulusBatch
 DT = 1 / 30
 
 
-def _run_pool(n_extra: int, lags: list[float], seed: int = 4):
+def _run_pool(n_extra: int, lags: list[float], seed: int = 4, dts: tuple = (DT,), steps=120):
     """A pool of 60 decaying rows (+ ``n_extra`` idle rows with another duration, which
-    takes the table away), restarted at random ticks; moods, hints, ends per step."""
+    takes the table away), restarted at random ticks; moods, hints, ends and elapsed
+    times per step (``dts`` in turn, 40 steps each)."""
     rng = np.random.default_rng(seed)
     n, e = 60 + n_extra, 5
     pool = DecayPool(n, e, np.float32)
@@ -37,13 +39,15 @@ def _run_pool(n_extra: int, lags: list[float], seed: int = 4):
     target = np.vstack([rng.random((60, e), dtype=np.float32), np.zeros((n_extra, e), np.float32)])
     mood = target.copy()
     out = []
-    for step in range(120):
+    for step in range(steps):
         if step % 7 == 0:
             rows = rng.choice(60, 9, replace=False)
             mood[rows] = rng.random((9, e), dtype=np.float32)
             pool.restart(rows, mood, lag=lags[step % len(lags)])
-        due = pool.advance(DT, mood, target)
+        due = pool.advance(dts[step // 40 % len(dts)], mood, target)
         out.append((mood[:60].tobytes(), due.tolist(), pool.active[:60].tolist()))
+        if step % 5 == 0:  # reading ``elapsed`` brings the running rows' up to date
+            out.append(pool.elapsed[:60].tobytes())
     return out, pool
 
 
@@ -51,10 +55,40 @@ def _run_pool(n_extra: int, lags: list[float], seed: int = 4):
 def test_decay_step_table_gives_the_computed_bits(lags):
     fast, pool = _run_pool(0, lags)
     assert pool._steps[DT] is not None  # one set of parameters: the table exists
+    assert (pool._running is None) == (0.07 in lags)  # an odd lag leaves the running set
     slow, other = _run_pool(1, lags)
     assert other._steps[DT] is None  # parameters vary by row: computed
     assert fast == slow
-    assert any(due for _, due, _ in fast)  # hints were due along the way
+    assert any(due for _, due, _ in fast[::2])  # hints were due along the way
+
+
+def test_running_rows_in_chunks_give_the_same_bits(monkeypatch):
+    from sim.behaviour import decay
+
+    whole, _ = _run_pool(0, [DT, 0.0])
+    monkeypatch.setattr(decay, "CHUNK", 7)  # 60 rows: several chunks and a short one
+    chunked, pool = _run_pool(0, [DT, 0.0])
+    assert pool._running is not None and chunked == whole
+
+
+def test_running_set_survives_dt_changes_and_reconfiguring():
+    dts = (DT, 0.05, DT, DT, DT)
+    fast, pool = _run_pool(0, [DT, 0.0, DT], dts=dts, steps=200)
+    assert pool._running is not None  # back on the table after the change
+    slow, _ = _run_pool(1, [DT, 0.0, DT], dts=dts, steps=200)
+    assert fast == slow
+    # parameters change while rows run: the set goes, the computed path takes over
+    mood = np.random.default_rng(1).random((60, 5), dtype=np.float32)
+    target = np.zeros_like(mood)
+    pool.restart(np.arange(60), mood, lag=DT)
+    pool.advance(DT, mood, target)
+    assert pool._running is not None
+    pool.configure(slice(0, 30), duration=0.5, curve="linear")
+    assert pool._running is None
+    for _ in range(20):
+        pool.advance(DT, mood, target)
+    assert not pool.active[:30].any() and pool.active[30:].all()
+    np.testing.assert_array_equal(mood[:30], 0.0)
 
 
 def test_mood_kernel_is_eq_2_to_4_bit_for_bit():
@@ -75,16 +109,39 @@ def test_mood_kernel_is_eq_2_to_4_bit_for_bit():
         assert got.dtype == np.float32 and got.tobytes() == want.tobytes()
 
 
-def test_batched_draws_are_the_scalar_draws():
-    mm = mindmap()
-    codes = {name: k for k, name in enumerate(mm.actions)}
+# the same actions declared out of weight order (candidates not consecutive), and a
+# wide fuzziness (all three happiness actions can tie)
+UNORDERED = MAP.replace("laugh: {emotion: happiness, weight: 0.8}", "").replace(
+    "  smile:", "  laugh: {emotion: happiness, weight: 0.8}\n  smile:"
+)
+
+
+@pytest.mark.parametrize("which", ["ordered", "pairs", "unordered", "wide", "two maps"])
+def test_batched_draws_are_the_scalar_draws(which):
+    maps = {
+        "ordered": [mindmap()],
+        # grin 0.15 from smile and 0.35 from laugh, fuzziness 0.05: ties of two only
+        "pairs": [mindmap(MAP.replace("weight: 0.34", "weight: 0.45"))],
+        "unordered": [mindmap(UNORDERED)],
+        "wide": [mindmap(UNORDERED.replace("fuzziness: 0.05", "fuzziness: 0.6"))],
+        "two maps": [mindmap(), mindmap(UNORDERED.replace("fuzziness: 0.05", "fuzziness: 0.3"))],
+    }[which]
+    codes = {name: k for k, name in enumerate(maps[0].actions)}
+    choices = [ActionChoice(mm, codes) for mm in maps]
+    ordered = {"ordered": [True], "pairs": [True], "two maps": [True, False]}.get(which, [False])
+    assert [c.ordered for c in choices] == ordered
+    assert [c.pairs for c in choices] == [which == "pairs"] * len(maps)
     moods = np.random.default_rng(1).random((300, 3)).astype(np.float32)
     moods[::3] = (0.32, 0.1, 0.1)  # inside the smile/grin tie: drawn
+    moods[1::7] = (0.37, 0.1, 0.1)  # the "pairs" map's smile/grin tie
+    mids = np.random.default_rng(2).integers(0, len(maps), 300).astype(np.int16)
     a, b = np.random.default_rng(7), np.random.default_rng(7)
-    got = choose_actions([ActionChoice(mm, codes)], np.zeros(300, np.int16), moods, a)
-    want = [choose_action(mm, m, b) for m in moods]
+    got = choose_actions(choices, mids, moods, a)
+    want = [choose_action(maps[i], m, b) for i, m in zip(mids.tolist(), moods, strict=True)]
+    assert got.dtype == np.int32
     assert got.tolist() == [-1 if w is None else codes[w.name] for w in want]
     assert a.bit_generator.state == b.bit_generator.state
+    assert -1 in got.tolist()  # sadness has no action
 
 
 def test_put_rows_is_fancy_assignment():
@@ -139,8 +196,9 @@ def test_a_batch_is_its_stimuli_one_by_one(tmp_path):
 
 
 def test_kept_neighbours_are_the_trees_answers():
-    """Across blocks, on a grid whose radii hit neighbours exactly (1 and 2 m), with
-    rows asked for in any order and more than once."""
+    """The tree's answers less the row itself. Across blocks, on a grid whose radii
+    hit neighbours exactly (1 and 2 m), with rows asked for in any order and more than
+    once."""
     from scipy.spatial import cKDTree
 
     from sim.behaviour import neighbours as nb
@@ -156,6 +214,7 @@ def test_kept_neighbours_are_the_trees_answers():
     want = tree.query_ball_point(
         position[rows].astype(np.float64), radius[rows], return_sorted=True
     )
+    want = [[j for j in w if j != row] for w, row in zip(want, rows.tolist(), strict=True)]
     assert lens.tolist() == [len(w) for w in want]
     assert flat.tolist() == [j for w in want for j in w]
     assert kept.built.all() and kept.of(rows[:0])[1].size == 0

@@ -29,6 +29,8 @@ from sim.behaviour.mindmap import CURVES
 
 #: Steepness of the sigmoid curve (before normalisation).
 SIGMOID_K = 10.0
+#: Running rows stepped at once: their (CHUNK, E) temporaries fit a core's cache.
+CHUNK = 4096
 
 
 def curve_codes(curve: str | Sequence[str] | np.ndarray, n: int | None = None) -> np.ndarray:
@@ -170,6 +172,11 @@ class DecayPool:
     ``dt`` seconds, writes the decayed moods into ``mood`` and returns the rows due a
     representative hint. A decay that reaches its duration stops, exactly at the target.
 
+    While every row shares one step table (one set of parameters, restarts with lag 0
+    or ``dt``, the same ``dt`` each step), each running row keeps its step number
+    (``_Running``): a step is an integer increment and table look-ups, with no float
+    time arithmetic and no check; ``elapsed`` is brought up to date when read.
+
     Attributes
     ----------
     start : ndarray, shape (N, E)
@@ -187,13 +194,27 @@ class DecayPool:
 
     def __init__(self, n: int, n_emotions: int, dtype: Any = np.float32) -> None:
         self.start = np.zeros((n, n_emotions), dtype=dtype)
-        self.elapsed = np.zeros(n)
+        self._elapsed = np.zeros(n)
         self.duration = np.full(n, 5.0)
         self.hint_interval = np.zeros(n)
         self.hints = np.zeros(n, dtype=bool)
         self.curve = np.full(n, CURVES.index("sigmoid"), dtype=np.int8)
         self.active = np.zeros(n, dtype=bool)
         self._steps: dict[float, _Steps | None] = {}  # by dt; None: parameters vary by row
+        self._running: _Running | None = None  # the running rows on one step table
+
+    @property
+    def elapsed(self) -> np.ndarray:
+        """Seconds since each decay started, shape (N,), float64 (see the class)."""
+        if self._running is not None:
+            self._running.sync(self._elapsed, self.active)
+        return self._elapsed
+
+    def _leave_running(self) -> None:
+        """Back to the whole-pool path (``elapsed`` written for every running row)."""
+        if self._running is not None:
+            self._running.sync(self._elapsed, self.active)
+            self._running = None
 
     def configure(
         self,
@@ -209,6 +230,7 @@ class DecayPool:
         ``duration`` and ``hint_interval`` are seconds, scalars or one per row
         (``hint_interval`` None: no hints).
         """
+        self._leave_running()  # its table holds the old parameters
         self.duration[rows] = duration
         self.curve[rows] = curve_codes(curve)
         self.hints[rows] = hint_interval is not None
@@ -225,11 +247,18 @@ class DecayPool:
         """
         if not lag >= 0.0:
             raise ValueError(f"lag must be >= 0, got {lag!r}")
+        run = self._running
+        if run is not None and not run.takes(lag):
+            self._leave_running()
+            run = None
         if isinstance(rows, np.ndarray) and rows.dtype.kind in "iu" and rows.ndim == 1:
             put_rows(self.start, rows, mood.take(rows, axis=0).astype(self.start.dtype, copy=False))
         else:
             self.start[rows] = mood[rows]
-        self.elapsed[rows] = -float(lag)
+        if run is None:
+            self._elapsed[rows] = -float(lag)
+        else:  # the step says it (``elapsed`` is written when read)
+            run.restart(rows, lag)
         self.active[rows] = True
 
     def advance(self, dt: float, mood: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -248,15 +277,20 @@ class DecayPool:
         ndarray of int64
             Row indices, ascending, whose hint interval elapsed during this step.
         """
+        run = self._running
+        if run is not None:
+            if run.dt == dt:
+                return run.advance(self.start, mood, target, self.active, self._elapsed)
+            self._leave_running()
         active = self.active
         rows = active.nonzero()[0]
         if rows.size == 0:
             return rows
         # Gathers by ``take`` (row fancy-indexing of (N, E) is several times slower);
         # rows at rest are not touched at all.
-        prev = self.elapsed.take(rows)
+        prev = self._elapsed.take(rows)
         now = prev + dt
-        self.elapsed[rows] = now
+        self._elapsed[rows] = now
         steps = self._steps_for(dt)
         if steps is not None:
             # every row on the table's steps (checked: the raw elapsed time before
@@ -274,7 +308,11 @@ class DecayPool:
                 towards *= steps.frac.take(k, axis=0)
                 res += towards
                 put_rows(mood, rows, res)
-                active[rows[steps.end.take(k)]] = False
+                end = steps.end.take(k)
+                active[rows[end]] = False
+                # from now on only the running rows are stepped (each on the table)
+                left = ~end
+                self._running = _Running(steps, dt, rows[left], k[left], len(active))
                 return rows[steps.due.take(k)]
         np.maximum(prev, 0.0, out=prev)  # still in a restart's lag
         np.maximum(now, 0.0, out=now)
@@ -359,10 +397,16 @@ class _Steps:
         The curve fraction ``f`` and ``1 - f`` in the pool's dtype, per element.
     due, end : ndarray, shape (K,), bool
         A hint is due at step ``k``; the decay is over after it.
+    after : ndarray, shape (K + 1,), float64
+        The raw elapsed time after step ``k - 1`` (``-dt`` at 0: a lagged restart).
+    event : ndarray, shape (K,), uint8
+        ``due`` + 2 ``end``: one gather tells whether anything happens at a step.
     """
 
-    def __init__(self, prev, frac, keep, due, end) -> None:
+    def __init__(self, prev, frac, keep, due, end, after) -> None:
         self.prev, self.frac, self.keep, self.due, self.end = prev, frac, keep, due, end
+        self.after = after
+        self.event = due.astype(np.uint8) + 2 * end.astype(np.uint8)
 
     @classmethod
     def make(
@@ -388,4 +432,88 @@ class _Steps:
         frac = np.repeat(f[:, None], n_emotions, axis=1)
         keep = np.repeat((1 - f)[:, None], n_emotions, axis=1)
         due = hints_due(p, t, dur, np.full(len(t), interval)) if hints else np.zeros(len(t), bool)
-        return cls(prev, frac, keep, due, t >= dur)
+        return cls(prev, frac, keep, due, t >= dur, np.r_[-dt, now_a])
+
+
+class _Running:
+    """The running decays of a pool on one step table (``_Steps`` of ``dt``).
+
+    ``steps`` counts this set's steps; a running row's decay is at step
+    ``steps - began[row]`` after them (-1: restarted with lag ``dt``, not stepped yet;
+    0 after a restart with lag 0); rows at rest hold stale values. A step looks the
+    fraction, hint and end up in the table at that step, as ``DecayPool.advance``'s
+    table path does after its check, so the bits are the same; nothing per row is
+    written but the moods. The rows are gathered in ascending order
+    (``active.nonzero()``), which keeps the (N, E) gathers and the scatter of the moods
+    close to sequential.
+    """
+
+    def __init__(self, steps: _Steps, dt: float, rows: np.ndarray, k: np.ndarray, n: int) -> None:
+        self.table, self.dt = steps, dt
+        self.steps = 0
+        self.began = np.zeros(n, np.intp)
+        self.began[rows] = -k
+        # no running row began before: while the oldest can't be at the last step yet,
+        # no decay ends (a restart only moves a row's start later)
+        self.oldest = -int(k.max()) if len(k) else 0
+        self.stale = False  # the pool's ``elapsed`` lags behind the steps
+
+    def takes(self, lag: float) -> bool:
+        """Whether a restart with ``lag`` stays on the table (lag 0 needs a step 1)."""
+        return lag == self.dt or (lag == 0.0 and len(self.table.prev) > 1)
+
+    def restart(self, rows: Any, lag: float) -> None:
+        """Rows restarted with ``lag`` (one ``takes``): at step -1 or 0."""
+        self.began[rows] = self.steps + (1 if lag == self.dt else 0)
+        self.stale = True
+
+    def sync(self, elapsed: np.ndarray, active: np.ndarray) -> None:
+        """Write the raw elapsed time of every running row into ``elapsed`` (N,)."""
+        if self.stale:
+            rows = active.nonzero()[0]
+            k = self.steps - self.began.take(rows)
+            elapsed[rows] = self.table.after.take(k + 1)
+            self.stale = False
+
+    def advance(
+        self,
+        start: np.ndarray,
+        mood: np.ndarray,
+        target: np.ndarray,
+        active: np.ndarray,
+        elapsed: np.ndarray,
+    ) -> np.ndarray:
+        """One step of every running row: ``mood`` written, ended rows out of
+        ``active`` (their ``elapsed`` written); the rows due a hint, ascending."""
+        rows = active.nonzero()[0]
+        if not len(rows):
+            return rows
+        steps = self.table
+        self.steps += 1
+        k = self.began.take(rows)
+        np.subtract(self.steps, k, out=k)  # each row's step
+        self.stale = True
+        n, cast = len(rows), target.dtype != start.dtype
+        for lo in range(0, n, CHUNK):  # (CHUNK, E) temporaries stay in the core's cache
+            r, kk = (rows, k) if n <= CHUNK else (rows[lo : lo + CHUNK], k[lo : lo + CHUNK])
+            res = steps.keep.take(kk, axis=0)
+            res *= start.take(r, axis=0)
+            towards = target.take(r, axis=0)
+            if cast:
+                towards = towards.astype(res.dtype)
+            towards *= steps.frac.take(kk, axis=0)
+            res += towards
+            put_rows(mood, r, res)
+        event = steps.event.take(k)
+        hit = event.nonzero()[0]
+        last = len(steps.prev) - 1  # the step a decay ends at
+        if not len(hit) or self.steps - self.oldest < last:  # only hints, if anything
+            return rows.take(hit)
+        what = event.take(hit)
+        gone = hit[what >= 2]
+        if len(gone):
+            done = rows.take(gone)
+            active[done] = False
+            elapsed[done] = steps.after.take(k.take(gone) + 1)
+            self.oldest = self.steps - last + 1  # every row left is past this step
+        return rows.take(hit[(what & 1) != 0])

@@ -3,9 +3,9 @@
 Positions and radii are written once, when the world is built, so each row's
 neighbours never change. ``Neighbours.of(rows)`` answers what
 ``tree.query_ball_point(position[rows], radius[rows], return_sorted=True)`` answers
-(the same call, made once per block of ``BLOCK`` rows the first time a row of the
-block asks), as flat arrays: no Python list or int per neighbour per tick, where a
-blast's 10,000 performers cost tens of milliseconds of them.
+less each row itself (the same call, made once per block of ``BLOCK`` rows the first
+time a row of the block asks), as flat arrays: no Python list or int per neighbour
+per tick, where a blast's 10,000 performers cost tens of milliseconds of them.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ BLOCK = 4096
 
 
 class Neighbours:
-    """The sorted neighbours (itself included) of every row, within the row's radius.
+    """The sorted neighbours (itself left out) of every row, within the row's radius.
 
     Parameters
     ----------
@@ -39,14 +39,17 @@ class Neighbours:
         self.built = np.zeros((n + BLOCK - 1) // BLOCK, bool)
         self.flat = np.zeros(0, np.int32)
         self.used = 0
+        self.complete = False  # every block built: nothing left to look up
 
     def of(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Every row's neighbours, row after row: (lens (k,), neighbours (sum lens,)),
         both int64; ``rows`` (k,) int64."""
-        blocks = np.unique(rows // BLOCK)
-        missing = blocks[~self.built[blocks]]
-        for b in missing.tolist():
-            self._build(b)
+        if not self.complete:
+            blocks = np.unique(rows // BLOCK)
+            missing = blocks[~self.built[blocks]]
+            for b in missing.tolist():
+                self._build(b)
+            self.complete = bool(self.built.all())
         lens = self.count.take(rows).astype(np.int64)
         ends = lens.cumsum()
         total = int(ends[-1]) if len(ends) else 0
@@ -62,6 +65,10 @@ class Neighbours:
         )
         lens = np.fromiter(map(len, near), np.int64, len(near))
         got = np.fromiter(itertools.chain.from_iterable(near), np.int32, int(lens.sum()))
+        own = np.arange(hi - lo).repeat(lens)  # each answer's row in the block
+        itself = got == own + lo
+        got = got[~itself]
+        lens -= np.bincount(own[itself], minlength=hi - lo)
         need = self.used + len(got)
         if need > len(self.flat):  # grow by doubling: blocks arrive one by one
             grown = np.zeros(max(need, 2 * len(self.flat)), np.int32)
