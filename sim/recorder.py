@@ -51,16 +51,22 @@ class Tracks:
         """The tracks.npz arrays, keyed and ordered as ``TRACK_KEYS`` then ``EXTRA_KEYS``."""
         n, e = len(world.names), len(world.emotions)
         shape = world.poses.shape[1:]
-        return {
-            "poses": np.stack(self.poses) if self.poses else np.zeros((0, n, *shape), np.float32),
-            "moods": np.stack(self.moods) if self.moods else np.zeros((0, n, e), np.float32),
-            "positions": world.positions.astype(np.float32),
-            "names": np.array(world.names, dtype=str),
-            "emotions": np.array(world.emotions, dtype=str),
-            "tick_rate": np.array(world.tick_rate, dtype=np.float64),
-            "times": np.array(self.times, dtype=np.float64),
-            "crowd": np.array(world.crowd_of, dtype=str),
-        } | self._head(world) | {"depth": np.array(world.scene.depth, dtype=np.float64)}
+        return (
+            {
+                "poses": np.stack(self.poses)
+                if self.poses
+                else np.zeros((0, n, *shape), np.float32),
+                "moods": np.stack(self.moods) if self.moods else np.zeros((0, n, e), np.float32),
+                "positions": world.positions.astype(np.float32),
+                "names": np.array(world.names, dtype=str),
+                "emotions": np.array(world.emotions, dtype=str),
+                "tick_rate": np.array(world.tick_rate, dtype=np.float64),
+                "times": np.array(self.times, dtype=np.float64),
+                "crowd": np.array(world.crowd_of, dtype=str),
+            }
+            | self._head(world)
+            | {"depth": np.array(world.scene.depth, dtype=np.float64)}
+        )
 
     def _head(self, world: World) -> dict[str, np.ndarray]:
         if world.face is None or len(self.heads) != len(self.times):

@@ -134,9 +134,7 @@ def test_guard_copies_a_neighbours_laugh_reacts_and_keeps_it(tmp_path, guard):
         rec = _receive(w, "gus", "laugh", source="vic")
         assert rec["how"] == "copied" and rec["copied_from"] == "vic"
         esper.switch_world(w._ctx)
-        learned = {
-            c.name: k.learned for _, (c, k) in esper.get_components(Character, Knowledge)
-        }
+        learned = {c.name: k.learned for _, (c, k) in esper.get_components(Character, Knowledge)}
         want = np.zeros(7, np.float32)
         want[H] = 0.6  # the neighbour's weights
         np.testing.assert_array_equal(learned["gus"]["laugh"], want)

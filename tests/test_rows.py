@@ -28,7 +28,12 @@ def test_names_are_the_member_rule_and_made_when_read(rows):
     names = rows.names
     assert len(names) == 1204 and list(names) == want and names == want
     assert [names[i] for i in (0, 1, 2, 1201, 1203, -1)] == [
-        "bob", "alice", "mob-0001", "mob-1200", "few-002", "few-002",
+        "bob",
+        "alice",
+        "mob-0001",
+        "mob-1200",
+        "few-002",
+        "few-002",
     ]
     assert names[1:4] == want[1:4]
     assert np.array_equal(np.array(names, dtype=str), np.array(want, dtype=str))

@@ -62,7 +62,15 @@ def behaviour_pass(
     builder = ScheduleBuilder(len(world.names), t.face.pose.shape[1], regions, step, keyframe_every)
     sched = ScheduleRecorder(t.face, world.store, idle, world.clock, builder)
     keys = KeyframeRecorder(
-        t.face, t.mood, idle, world.clock, keyframe_every, sink, t.appearance, t.life, sched,
+        t.face,
+        t.mood,
+        idle,
+        world.clock,
+        keyframe_every,
+        sink,
+        t.appearance,
+        t.life,
+        sched,
         world.systems["playback"].poses,
     )
     sink.keyframe(0, keys.snapshot())

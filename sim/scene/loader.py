@@ -334,8 +334,7 @@ class _Reader:
         if out.lag_patterns > MAX_LAG_PATTERNS:
             raise f.fail(
                 "lag_patterns",
-                f"lag_patterns: expected an integer <= {MAX_LAG_PATTERNS}, "
-                f"got {out.lag_patterns}",
+                f"lag_patterns: expected an integer <= {MAX_LAG_PATTERNS}, got {out.lag_patterns}",
             )
         f.done()
         return out
