@@ -178,6 +178,7 @@ def test_interrupted_run_keeps_the_previous_files(env, tmp_path):
                 except OSError:  # the child closed the terminal: it ended early
                     break
         proc.send_signal(signal.SIGINT)
+        sent, last = 1, time.monotonic()
         # keep reading like a terminal does: a child blocked on a full pty never exits
         deadline = time.monotonic() + 60
         while proc.poll() is None and time.monotonic() < deadline:
@@ -186,12 +187,17 @@ def test_interrupted_run_keeps_the_previous_files(env, tmp_path):
                     seen += os.read(terminal, 4096)
                 except OSError:
                     break
+            # Python drops a KeyboardInterrupt raised inside a finaliser ("Exception
+            # ignored in ..."): like a user, press Ctrl-C again while nothing happens
+            if b"interrupted" not in seen and time.monotonic() - last > 3.0:
+                proc.send_signal(signal.SIGINT)
+                sent, last = sent + 1, time.monotonic()
         proc.communicate(timeout=60)
     finally:
         proc.kill()
         os.close(terminal)
     assert b"plaza:" in seen and b"/18000" in seen, seen[-300:]
-    assert proc.returncode == 130
+    assert proc.returncode == 130, (sent, seen[-600:])
     assert (out / "tracks.npz").read_bytes() == b"previous run"
     assert [p.name for p in out.iterdir()] == ["tracks.npz"]
 
