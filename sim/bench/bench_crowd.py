@@ -86,6 +86,8 @@ def _tick_times(
         warm = world.ticks_for(warmup_s)
         total = warm + world.ticks_for(seconds)
         times, sent, faults = [], 0, 0
+        spent = _time_systems(world)
+        per_system: dict[str, list[float]] = {name: [] for name in spent}
         for k in range(total):
             acc += per_tick
             m = int(acc)
@@ -99,6 +101,10 @@ def _tick_times(
                 times.append(time.perf_counter() - t0)
                 faults += resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0
                 sent += m
+                for name, took in spent.items():
+                    per_system[name].append(took[0])
+            for took in spent.values():
+                took[0] = 0.0
         synth = world.systems["synthesis"]
         detail = {
             "characters": n,
@@ -107,10 +113,29 @@ def _tick_times(
             "stimuli_received_per_s": round(len(world.queues.log) / (total * world.dt), 1),
             "clips_synthesised": synth.clips_made,
             "page_faults_per_tick": round(faults / max(1, len(times)), 1),
+            # where a median tick goes: each system's own median, ms
+            "systems_ms": {
+                name: round(statistics.median(v) * 1e3, 3) for name, v in per_system.items() if v
+            },
         }
         return times, detail
     finally:
         world.close()
+
+
+def _time_systems(world) -> dict[str, list[float]]:
+    """Wrap every system's ``process`` with a timer: name -> [seconds this tick]."""
+    spent: dict[str, list[float]] = {}
+    for name, proc in world.systems.items():
+        took = spent[name] = [0.0]
+
+        def process(dt: float, inner=proc.process, took=took) -> None:
+            t0 = time.perf_counter()
+            inner(dt)
+            took[0] += time.perf_counter() - t0
+
+        proc.process = process
+    return spent
 
 
 def _tick(
