@@ -318,47 +318,44 @@ class StimulusSystem(esper.Processor):
         emot = weights[wr]
         affect = self.affects(rows, sources)
         if len(self.mindmaps) == 1:  # the whole batch at once
-            prm = self.mindmaps[0].params
-            r = rows
-            # eq. 2 weighs the action against affection towards its source; a stimulus
-            # with no source (a world event, a scripted one) has no second term.
-            lam = np.where(sources >= 0, np.float32(prm.lam), np.float32(0.0))
-            after = mood_after_stimuli(
-                before,
-                emot,
-                affect,
-                lam,
-                m.personality.take(r, axis=0),
-                m.context.take(r, axis=0),
-                alpha=prm.alpha,
-                beta=prm.beta,
-                form=prm.form,
-            )
+            after = self._moods_after(0, rows, before, emot, affect, sources)
             self.finish(b, rows, None, before, after, how, wr)
             return
         mids = mindmap_id.take(rows)
-        lam = np.zeros(len(rows), np.float32)
         after = np.empty_like(before)
         one = not (mids != mids[0]).any()
         for mid in [int(mids[0])] if one else np.unique(mids).tolist():
             sel = slice(None) if one else (mids == mid).nonzero()[0]
-            prm = self.mindmaps[mid].params
-            r = rows[sel]
-            # eq. 2 weighs the action against affection towards its source; a stimulus
-            # with no source (a world event, a scripted one) has no second term.
-            lam[sel] = np.where(sources[sel] >= 0, np.float32(prm.lam), np.float32(0.0))
-            after[sel] = mood_after_stimuli(
-                before[sel],
-                emot[sel],
-                affect[sel],
-                lam[sel],
-                m.personality.take(r, axis=0),
-                m.context.take(r, axis=0),
-                alpha=prm.alpha,
-                beta=prm.beta,
-                form=prm.form,
+            after[sel] = self._moods_after(
+                mid, rows[sel], before[sel], emot[sel], affect[sel], sources[sel]
             )
         self.finish(b, rows, mids, before, after, how, wr)
+
+    def _moods_after(
+        self,
+        mid: int,
+        rows: np.ndarray,
+        before: np.ndarray,
+        emot: np.ndarray,
+        affect: np.ndarray,
+        sources: np.ndarray,
+    ) -> np.ndarray:
+        """Eq. 2-4 for ``rows`` of mind map ``mid``: their moods after, (k, E)."""
+        prm, m = self.mindmaps[mid].params, self.mood
+        # eq. 2 weighs the action against affection towards its source; a stimulus
+        # with no source (a world event, a scripted one) has no second term.
+        lam = np.where(sources >= 0, np.float32(prm.lam), np.float32(0.0))
+        return mood_after_stimuli(
+            before,
+            emot,
+            affect,
+            lam,
+            m.personality.take(rows, axis=0),
+            m.context.take(rows, axis=0),
+            alpha=prm.alpha,
+            beta=prm.beta,
+            form=prm.form,
+        )
 
     def finish(
         self,

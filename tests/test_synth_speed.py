@@ -147,7 +147,8 @@ def test_clip_helper_is_np_clip_bit_for_bit():
 
 
 def test_interp_weights_of_all_regions_are_each_regions():
-    from sim.motion.synth import _centres, _interp_weights, _interp_weights_all, _unit
+    from sim.motion.synth import _centres, _interp_weights, _interp_weights_all
+    from sim.motion.versions import unit_ramp
 
     rng = np.random.default_rng(7)
     for _ in range(200):
@@ -158,7 +159,7 @@ def test_interp_weights_of_all_regions_are_each_regions():
             cs.append(_centres(counts, int(counts.sum())))
         if rng.random() < 0.3:  # ties: nodes that share a centre
             cs.append(np.array([0.0, 0.25, 0.25, 0.5, 1.0]))
-        x = _unit(int(rng.integers(2, 60)))
+        x = unit_ramp(int(rng.integers(2, 60)))
         i0, w = _interp_weights_all(cs, x)
         for i, c in enumerate(cs):
             j0, w0, w1 = _interp_weights(c, x)

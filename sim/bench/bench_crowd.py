@@ -35,6 +35,7 @@ import resource
 import statistics
 import time
 import tracemalloc
+from collections.abc import Callable
 
 import numpy as np
 
@@ -81,36 +82,17 @@ def _tick_times(
         grown = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss0
         built["rss_bytes_per_character"] = round(grown * 1024 / n, 1)
     try:
-        rng = np.random.default_rng(0)
-        per_tick, acc = n * 0.01 / world.tick_rate, 0.0
-        warm = world.ticks_for(warmup_s)
-        total = warm + world.ticks_for(seconds)
-        times, sent, faults = [], 0, 0
-        spent = _time_systems(world)
-        per_system: dict[str, list[float]] = {name: [] for name in spent}
-        for k in range(total):
-            acc += per_tick
-            m = int(acc)
-            acc -= m
-            for row in rng.choice(n, m, replace=False).tolist():
-                world.send_stimulus(row, "gift")
-            f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-            t0 = time.perf_counter()
-            world.step()
-            if k >= warm:
-                times.append(time.perf_counter() - t0)
-                faults += resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0
-                sent += m
-                for name, took in spent.items():
-                    per_system[name].append(took[0])
-            for took in spent.values():
-                took[0] = 0.0
+        times, sent, faults, per_system = timed_ticks(world, warmup_s, seconds)
         synth = world.systems["synthesis"]
         detail = {
             "characters": n,
             "ticks_timed": len(times),
             "stimuli_sent_per_s": round(sent / seconds, 1),
-            "stimuli_received_per_s": round(len(world.queues.log) / (total * world.dt), 1),
+            "stimuli_received_per_s": round(
+                len(world.queues.log)
+                / ((world.ticks_for(warmup_s) + world.ticks_for(seconds)) * world.dt),
+                1,
+            ),
             "clips_synthesised": synth.clips_made,
             "page_faults_per_tick": round(faults / max(1, len(times)), 1),
             # where a median tick goes: each system's own median, ms
@@ -121,6 +103,45 @@ def _tick_times(
         return times, detail
     finally:
         world.close()
+
+
+def timed_ticks(
+    world, warmup_s: float, seconds: float, after_tick: Callable[[], None] | None = None
+) -> tuple[list[float], int, int, dict[str, list[float]]]:
+    """Tick ``world`` for ``warmup_s`` then ``seconds`` with the bench's stimuli (1% of
+    the crowd per second, seeded); ``after_tick`` runs after each tick, untimed.
+
+    Returns the timed ticks' seconds, the stimuli sent in them, their page faults and
+    each system's seconds per timed tick.
+    """
+    n = len(world.names)
+    rng = np.random.default_rng(0)
+    per_tick, acc = n * 0.01 / world.tick_rate, 0.0
+    warm = world.ticks_for(warmup_s)
+    total = warm + world.ticks_for(seconds)
+    times, sent, faults = [], 0, 0
+    spent = _time_systems(world)
+    per_system: dict[str, list[float]] = {name: [] for name in spent}
+    for k in range(total):
+        acc += per_tick
+        m = int(acc)
+        acc -= m
+        for row in rng.choice(n, m, replace=False).tolist():
+            world.send_stimulus(row, "gift")
+        f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        t0 = time.perf_counter()
+        world.step()
+        if k >= warm:
+            times.append(time.perf_counter() - t0)
+            faults += resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0
+            sent += m
+            for name, took in spent.items():
+                per_system[name].append(took[0])
+        for took in spent.values():
+            took[0] = 0.0
+        if after_tick is not None:
+            after_tick()
+    return times, sent, faults, per_system
 
 
 def _time_systems(world) -> dict[str, list[float]]:

@@ -10,13 +10,11 @@ copies are fresh arrays each tick, as in a real run (``detail`` has the page fau
 
 from __future__ import annotations
 
-import resource
 import statistics
-import time
 
 import numpy as np
 
-from sim.bench.bench_crowd import WARMUP_S, _graphs, _scene
+from sim.bench.bench_crowd import WARMUP_S, _graphs, _scene, timed_ticks
 from sim.bench.core import Bench, Record
 
 
@@ -31,25 +29,11 @@ def _recording(quick: bool) -> list[Record]:
     n, seconds = 100_000, 0.5 if quick else 1.0
     scene = _scene(n)
     world = build_world(scene, graphs=_graphs(scene), record=True, record_stride=1)
-    try:
-        rng = np.random.default_rng(0)  # the stimuli of tick_ms_100k
-        per_tick, acc = n * 0.01 / world.tick_rate, 0.0
-        warm = world.ticks_for(1.0 if quick else WARMUP_S)
-        total = warm + world.ticks_for(seconds)
-        times, faults = [], 0
-        for k in range(total):
-            acc += per_tick
-            m = int(acc)
-            acc -= m
-            for row in rng.choice(n, m, replace=False).tolist():
-                world.send_stimulus(row, "gift")
-            f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-            t0 = time.perf_counter()
-            world.step()
-            if k >= warm:
-                times.append(time.perf_counter() - t0)
-                faults += resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0
-            _forget(world.tracks)
+    try:  # the stimuli of tick_ms_100k
+        warmup_s = 1.0 if quick else WARMUP_S
+        times, _, faults, _ = timed_ticks(
+            world, warmup_s, seconds, after_tick=lambda: _forget(world.tracks)
+        )
     finally:
         world.close()
     ms = [t * 1e3 for t in times]

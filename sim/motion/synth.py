@@ -38,6 +38,7 @@ from sim.motion.paths import RegionPaths
 from sim.motion.smoothing import pin_ends, savgol, smooth
 from sim.motion.timing import PEAK_TOL, PEAK_TOL_PX, STILL_PX, RegionTiming, resample
 from sim.motion.variation import Neighbours, draw_z
+from sim.motion.versions import fastest_speed, region_progress, unit_ramp
 
 NEUTRAL_TO_PEAK = "neutral-to-peak"
 PEAK_TO_PEAK = "peak-to-peak"
@@ -399,20 +400,8 @@ class Synthesizer:
                 alts[i] = alt
         if not alts:
             return out, ends
-        # each region's progress, 0 at the first frame .. 1 at the last (as _build's),
-        # all regions at once: per-landmark sums, then the (L, R) region indicator
-        # (sums over (x, y) as two products and a sum, bit for bit: see _fastest)
-        d = out - out[0]
-        e = d[-1]
-        num = d[..., 0] * e[..., 0]
-        num += d[..., 1] * e[..., 1]
-        num = num @ self._region_mask  # (T, R)
-        ee = (e[..., 0] * e[..., 0] + e[..., 1] * e[..., 1]) @ self._region_mask  # (R,)
-        moving = ee > 1e-9
-        prog = _clip(num / np.where(moving, ee, 1.0), 0.0, 1.0)  # float32
-        prog = np.maximum.accumulate(prog, axis=0)
-        if not moving.all():  # a region that stays put moves with the clip's time
-            prog[:, ~moving] = _unit(out.shape[0])[:, None]
+        # each region's progress, 0 at the first frame .. 1 at the last (as _build's)
+        prog = region_progress(out, self._region_mask)
         # both coordinates spelled out (see _moved_at_n)
         moved = out + np.repeat(prog[:, self._region_of, None], 2, axis=2) * shift
         # a swap that would make its region peak early (and come back), or move faster
@@ -624,7 +613,7 @@ class Synthesizer:
             )
             swap_label = int(np.argmax(votes)) if np.any(votes) else -1
         frames.setflags(write=False)
-        fastest = _fastest(frames)
+        fastest = fastest_speed(frames)
         return _Base(
             frames=frames,
             paths=paths,
@@ -673,7 +662,7 @@ class Synthesizer:
     def _peaks_early(self, frames: np.ndarray, n: int) -> np.ndarray:
         """(R,) bool: regions of a neutral-to-peak clip that peak before the end's slack."""
         d = frames - self.neutral
-        sq = d[..., 0] * d[..., 0]  # (d * d).sum(-1), bit for bit (see _fastest)
+        sq = d[..., 0] * d[..., 0]  # (d * d).sum(-1), bit for bit (see versions._dot2)
         sq += d[..., 1] * d[..., 1]
         mag = np.sqrt(sq, out=sq) @ self._region_mean  # (n, R)
         # ``peak_frames(mag)`` is in [0, n - 1 - PEAK_SLACK) exactly where the region
@@ -722,7 +711,7 @@ class Synthesizer:
                 base.at_n[(n, "plain")] = plain
         frames, paths = self._apply_swaps(base, choice, plain)
         if choice.warps is not None and n > 2:
-            warped = self._warp(frames, _unit(n), choice.warps)
+            warped = self._warp(frames, unit_ramp(n), choice.warps)
         else:
             warped = frames
         if base.kind == NEUTRAL_TO_PEAK:
@@ -832,7 +821,7 @@ class Synthesizer:
         hit = base.at_n.get(n)
         if hit is None:
             progress = resample(base.progress, n)
-            i0, w = _interp_weights_all(base.centres, _unit(n))
+            i0, w = _interp_weights_all(base.centres, unit_ramp(n))
             w1 = w.reshape(w.shape + (1, 1))
             interp = [(i0[i], (1.0 - w1)[i], w1[i]) for i in range(len(base.centres))]
             per_landmark = progress[:, self._region_of]
@@ -860,7 +849,7 @@ class Synthesizer:
         hit = base.at_n.get(key)
         if hit is None:
             of = self._region_of
-            i0, w = _interp_weights_all(base.centres, _unit(n))
+            i0, w = _interp_weights_all(base.centres, unit_ramp(n))
             rows = (i0[of].T * self.n_landmarks + np.arange(self.n_landmarks)).ravel()
             w1 = np.repeat(w[of].T[:, :, None], 2, axis=2)
             taper = 1.0 - self._moved_at_n(base, n)
@@ -1015,7 +1004,7 @@ class Synthesizer:
         the data). Linear resampling cannot raise the top speed above
         v * (n - 1) / (m - 1)."""
         cap = self.max_speed * self.db_fps / self.fps
-        fastest = _fastest(frames)
+        fastest = fastest_speed(frames)
         if fastest > cap:
             frames = resample(frames, 1 + math.ceil((len(frames) - 1) * fastest / cap))
         return frames
@@ -1026,18 +1015,6 @@ def _clip(a: np.ndarray, lo, hi) -> np.ndarray:
     The bound comes first: where a equals it, maximum/minimum return the bound, as
     clip does (so a -0.0 clipped at 0.0 is 0.0, bit for bit)."""
     return np.minimum(hi, np.maximum(lo, a))
-
-
-def _fastest(frames: np.ndarray) -> float:
-    """Largest per-frame landmark speed of (T, L, 2), px/frame (0 for one frame)."""
-    if frames.shape[0] < 2:
-        return 0.0
-    d = frames[1:] - frames[:-1]
-    # x^2 + y^2 as two products and one sum: what ``(d * d).sum(-1)`` gives, bit for
-    # bit, without a reduction over a length-2 axis (numpy's slowest case)
-    sq = d[..., 0] * d[..., 0]
-    sq += d[..., 1] * d[..., 1]
-    return float(np.sqrt(sq.max()))  # sqrt is monotone: max first (float32, as before)
 
 
 def _centres(counts: np.ndarray, n: int) -> np.ndarray:
@@ -1096,12 +1073,12 @@ def _interp_weights_all(centres: list[np.ndarray], x: np.ndarray) -> tuple[np.nd
 
 def _warp_grid(x: np.ndarray, r: int) -> tuple[np.ndarray, ...]:
     """``_warp``'s fixed parts for times ``x`` (n,) and r regions, cached by (n, r)."""
-    return _warp_grid_n(x.size, r) if x is _unit(x.size) else _warp_parts(x, r)
+    return _warp_grid_n(x.size, r) if x is unit_ramp(x.size) else _warp_parts(x, r)
 
 
 @lru_cache(maxsize=256)
 def _warp_grid_n(n: int, r: int) -> tuple[np.ndarray, ...]:
-    return _warp_parts(_unit(n), r)
+    return _warp_parts(unit_ramp(n), r)
 
 
 def _warp_parts(x: np.ndarray, r: int) -> tuple[np.ndarray, ...]:
@@ -1112,11 +1089,3 @@ def _warp_parts(x: np.ndarray, r: int) -> tuple[np.ndarray, ...]:
     for a in out:
         a.setflags(write=False)
     return out
-
-
-@lru_cache(maxsize=1024)
-def _unit(n: int) -> np.ndarray:
-    """``np.linspace(0, 1, n)``, cached (read-only)."""
-    x = np.linspace(0.0, 1.0, n)
-    x.setflags(write=False)
-    return x

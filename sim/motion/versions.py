@@ -35,7 +35,7 @@ def region_progress(frames: np.ndarray, mask: np.ndarray) -> np.ndarray:
     prog = np.minimum(1.0, np.maximum(0.0, num / np.where(moving, ee, 1.0)))
     prog = np.maximum.accumulate(prog, axis=0)
     if not moving.all():
-        prog[:, ~moving] = _unit(frames.shape[0])[:, None]
+        prog[:, ~moving] = unit_ramp(frames.shape[0])[:, None]
     return prog.astype(np.float32, copy=False)
 
 
@@ -70,16 +70,16 @@ def restart(
     out = src + fade * np.asarray(delta, np.float32)
     out[-1] = src[-1]
     if cap is not None:
-        fast_new = _fastest(out)
-        fast_old = _fastest(src) if fastest is None else fastest
+        fast_new = fastest_speed(out)
+        fast_old = fastest_speed(src) if fastest is None else fastest
         if fast_new > cap and fast_new > fast_old:
             return None
     return out
 
 
-@lru_cache(maxsize=256)
-def _unit(n: int) -> np.ndarray:
-    """``np.linspace(0, 1, n)``, cached (read-only)."""
+@lru_cache(maxsize=1024)
+def unit_ramp(n: int) -> np.ndarray:
+    """``np.linspace(0, 1, n)``, cached (read-only; shared with ``sim.motion.synth``)."""
     x = np.linspace(0.0, 1.0, n)
     x.setflags(write=False)
     return x
@@ -95,9 +95,13 @@ def _dot2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def top_speed(frames: np.ndarray) -> float:
     """Largest per-frame landmark speed of (T, L, 2), px/frame (``restart``'s test)."""
-    return _fastest(np.asarray(frames, np.float32))
+    return fastest_speed(np.asarray(frames, np.float32))
 
 
-def _fastest(frames: np.ndarray) -> float:
+def fastest_speed(frames: np.ndarray) -> float:
+    """Largest per-frame landmark speed of (T, L, 2), px/frame (0 for one frame); the
+    max before the sqrt (monotone), in the frames' dtype."""
+    if frames.shape[0] < 2:
+        return 0.0
     d = frames[1:] - frames[:-1]
     return float(np.sqrt(_dot2(d, d).max()))
