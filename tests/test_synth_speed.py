@@ -50,6 +50,22 @@ def test_savgol_matches_scipy_filter_without_importing_it():
     )
 
 
+@pytest.mark.parametrize("mode", ["constant", "nearest"])
+def test_direct_filter_is_convolve1d_bit_for_bit(mode):
+    """``smoothing._convolve`` calls scipy.ndimage's C filter without ``convolve1d``'s
+    wrapper: the same bytes, strided input and every window a clip uses included."""
+    from scipy.ndimage import convolve1d
+
+    rng = np.random.default_rng(5)
+    for window in (3, 5, 7):
+        for shape in ((window + 1, 7), (31, 136), (24, 17, 2)):
+            y = (rng.normal(size=shape) * 40.0).astype(np.float32)
+            for arr in (y, y[:, ::2]):
+                got = smoothing._convolve(arr, window, 2, mode)
+                want = convolve1d(arr, smoothing._coeffs(window, 2), axis=0, mode=mode)
+                assert got.dtype == want.dtype and got.tobytes() == want.tobytes()
+
+
 def test_a_synthesised_clip_does_not_import_scipy_signal(builtin_graphs, tmp_path_factory):
     """Its import (0.5-1.2 s) would otherwise land in the first tick that smooths."""
     import os

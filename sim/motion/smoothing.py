@@ -23,6 +23,14 @@ from scipy.ndimage import convolve1d
 
 from sim.data.sigmoid import fit_sigmoid
 
+try:  # scipy.ndimage's C filter behind ``convolve1d``, without its Python checks
+    from scipy.ndimage import _nd_image, _ni_support
+
+    _MODE_CODES = {m: _ni_support._extend_mode_to_code(m) for m in ("constant", "nearest")}
+    _CORRELATE1D = _nd_image.correlate1d
+except (ImportError, AttributeError, TypeError, RuntimeError):  # another scipy: the public way
+    _MODE_CODES, _CORRELATE1D = {}, None
+
 #: Savitzky-Golay window (frames, odd) and polynomial order.
 WINDOW = 7
 POLYORDER = 2
@@ -54,8 +62,8 @@ def savgol(
         return np.array(y, dtype=np.float32)
     y = np.asarray(y, np.float32)
     if mode != "interp":
-        return convolve1d(y, _coeffs(w, polyorder), axis=0, mode=mode)
-    out = convolve1d(y, _coeffs(w, polyorder), axis=0, mode="constant")
+        return _convolve(y, w, polyorder, mode)
+    out = _convolve(y, w, polyorder, "constant")
     head, tail = _edges(w, polyorder)
     half = w // 2
     flat_in, flat_out = y.reshape(t, -1), out.reshape(t, -1)
@@ -178,6 +186,31 @@ _TABLE: dict[tuple[int, int], tuple[tuple[float, ...], ...]] = {
         ),
     ),
 }
+
+
+def _convolve(y: np.ndarray, window: int, polyorder: int, mode: str) -> np.ndarray:
+    """``convolve1d(y, _coeffs(window, polyorder), axis=0, mode=mode)`` for float32 y.
+
+    The same C filter with the same (reversed, float64) weights, called directly:
+    ``convolve1d``'s argument checks and output allocation cost about as much as the
+    filtering itself on clip-sized arrays (~12 us a call), and a varied clip smooths
+    once. Bit for bit the public call's result (tested).
+    """
+    code = _MODE_CODES.get(mode)
+    if _CORRELATE1D is None or code is None:
+        return convolve1d(y, _coeffs(window, polyorder), axis=0, mode=mode)
+    out = np.empty(y.shape, np.float32)
+    _CORRELATE1D(y, _weights(window, polyorder), 0, out, code, 0.0, 0)
+    return out
+
+
+@lru_cache(maxsize=64)
+def _weights(window: int, polyorder: int) -> np.ndarray:
+    """``_coeffs`` reversed as float64, what ``convolve1d`` hands its C filter (an odd
+    window: origin 0)."""
+    out = np.ascontiguousarray(_coeffs(window, polyorder)[::-1], dtype=np.float64)
+    out.setflags(write=False)
+    return out
 
 
 def _table(window: int, polyorder: int) -> tuple[np.ndarray, ...] | None:
