@@ -790,8 +790,14 @@ class Synthesizer:
         # duration (see hint).
         warps = None
         if base.kind != HINT:
-            wu = 2.0 * draws[at:] - 1.0
-            warps = _clip(GLOBAL_WARP * wu[0] + REGION_WARP * wu[1:], -MAX_WARP, MAX_WARP)
+            # on Python floats: the array form's products, sums and bounds, bit for bit
+            g = GLOBAL_WARP * (2.0 * u[at] - 1.0)
+            warps = np.array(
+                [
+                    min(MAX_WARP, max(-MAX_WARP, g + REGION_WARP * (2.0 * v - 1.0)))
+                    for v in u[at + 1 :]
+                ]
+            )
         return _Choice(z, lengths, stds, own, regions, warps)
 
     def _prepare_choices(self, base: _Base, peak_kind: bool) -> None:
