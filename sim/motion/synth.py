@@ -1027,11 +1027,22 @@ def _centres(counts: np.ndarray, n: int) -> np.ndarray:
     """Normalised time (0..1) of each walk node's centre in a sequence of ``n`` poses."""
     if n <= 1 or counts.size < 2:
         return np.linspace(0.0, 1.0, max(counts.size, 1))
-    head = (int(counts[0]) - 1) // 2
-    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    c = (first + (counts - 1) / 2.0 - head) / (n - 1)
-    c[0], c[-1] = 0.0, 1.0
-    return np.maximum.accumulate(_clip(c, 0.0, 1.0))
+    # A walk is a few nodes: Python ints and floats make the same IEEE doubles as the
+    # array form ((first + (counts - 1) / 2 - head) / (n - 1), clipped to [0, 1], then
+    # a running maximum) at a fraction of its numpy calls.
+    cl = counts.tolist()
+    head = (cl[0] - 1) // 2
+    span = n - 1
+    out = [0.0]
+    first = cl[0]
+    top = 0.0
+    for c in cl[1:-1]:
+        v = min(1.0, max(0.0, (first + (c - 1) / 2.0 - head) / span))
+        top = v if v > top else top
+        out.append(top)
+        first += c
+    out.append(1.0)
+    return np.array(out)
 
 
 def _interp_nodes(centres: np.ndarray, values: np.ndarray, x: np.ndarray) -> np.ndarray:

@@ -44,6 +44,8 @@ class RegionTiming:
             [disp[node_of] + vel[node_of] * offset, disp[node_of] - vel[node_of] * offset]
         )
         self.n_run = total
+        self.counts_list = self.counts.tolist()  # for ``sequence``'s index lists
+        self.starts_list = self.starts.tolist()
         self.norm = np.sqrt((disp.astype(np.float64) ** 2).sum(axis=(1, 2)))
         self.mean_disp = np.linalg.norm(disp, axis=-1).mean(axis=1)  # (N,) mean landmark px
         peak = np.asarray(graph.peak, dtype=bool)
@@ -69,20 +71,25 @@ class RegionTiming:
         path = np.asarray(path, dtype=np.int64)
         if path.size == 1:
             return self.disp[path]
-        d = self.disp[path]
+        d = self.disp.take(path, axis=0)  # take: the rows of [] at a third of the cost
         ahead = np.empty_like(d)
         ahead[1:-1] = d[2:] - d[:-2]
         ahead[0] = d[1] - d[0]
         ahead[-1] = d[-1] - d[-2]
-        backwards = (self.vel[path] * ahead).sum(axis=(1, 2)) < 0
-        counts = self.counts[path]
-        base = self.starts[path] + backwards * self.n_run
-        ends = np.cumsum(counts)
-        idx = np.arange(int(ends[-1])) + np.repeat(base - (ends - counts), counts)
-        head = (int(counts[0]) - 1) // 2
-        tail = (int(counts[-1]) - 1) // 2
-        idx = idx[head : idx.size - tail]
-        seq = self.runs[idx]
+        backwards = ((self.vel.take(path, axis=0) * ahead).sum(axis=(1, 2)) < 0).tolist()
+        # the run rows of each node (its own run, or the reversed copy when walked
+        # backwards), as Python ints: a walk is a few nodes, so this is cheaper than
+        # the numpy calls (cumsum, repeat, arange) that give the same indices
+        counts = self.counts_list
+        starts = self.starts_list
+        nodes = path.tolist()
+        idx = []
+        for v, back in zip(nodes, backwards, strict=True):
+            first = starts[v] + (self.n_run if back else 0)
+            idx.extend(range(first, first + counts[v]))
+        head = (counts[nodes[0]] - 1) // 2
+        tail = (counts[nodes[-1]] - 1) // 2
+        seq = self.runs.take(idx[head : len(idx) - tail], axis=0)
         seq[0] = d[0]
         seq[-1] = d[-1]
         return seq
