@@ -96,7 +96,6 @@ class _Base:
     label: int  # label index the swaps look for (-1: none)
     kind: str
     out_label: str  # the Clip's label
-    fastest: float  # largest landmark speed of the base, px/frame
     # what variation needs that depends on the base (and the varied length n) only,
     # filled on first use: each clip would otherwise recompute it
     n_draws: int = 0  # uniform draws of one variation (swaps, then warps)
@@ -593,8 +592,11 @@ class Synthesizer:
             frames = self._smooth_regions(frames, keys, kind in SIGMOID_KINDS)
         progress = np.empty((n, len(self._regions)), dtype=np.float32)
         moving = np.zeros(len(self._regions), dtype=bool)
+        # one difference for the whole face; each region's products and sums stay its
+        # own (contiguous temporaries, as before: the same bits)
+        d_all = frames - frames[0]
         for i, r in enumerate(self._regions):
-            d = frames[:, r.lm] - frames[0, r.lm]
+            d = d_all[:, r.lm]
             e = d[-1]
             ee = float((e * e).sum())
             if ee > 1e-9:  # monotone: the share of the way done so far
@@ -613,7 +615,6 @@ class Synthesizer:
             )
             swap_label = int(np.argmax(votes)) if np.any(votes) else -1
         frames.setflags(write=False)
-        fastest = fastest_speed(frames)
         return _Base(
             frames=frames,
             paths=paths,
@@ -625,7 +626,6 @@ class Synthesizer:
             label=swap_label,
             kind=kind,
             out_label=LABELS[k],
-            fastest=fastest,
         )
 
     def _smooth_regions(self, frames: np.ndarray, keys: list[tuple], sigmoid: bool) -> np.ndarray:

@@ -159,8 +159,8 @@ def resample(seq: np.ndarray, n: int) -> np.ndarray:
     if m == 1:
         return np.repeat(seq, n, axis=0)
     i0, i1, w = resample_index(m, n)
-    a = seq[i0]
-    return a + (seq[i1] - a) * w.reshape((n,) + (1,) * (seq.ndim - 1))
+    a = seq.take(i0, axis=0)  # the rows seq[i0] gives, with less indexing overhead
+    return a + (seq.take(i1, axis=0) - a) * w.reshape((n,) + (1,) * (seq.ndim - 1))
 
 
 @lru_cache(maxsize=4096)
