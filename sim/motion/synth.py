@@ -953,7 +953,8 @@ class Synthesizer:
                 at, cand = rc.swaps
                 path = base.paths[i]
                 rows = (at, r.lm) if isinstance(r.lm, slice) else (at[:, None], r.lm)
-                nodes[rows] = r.disp[cand] - r.disp[path[at]]
+                # take(axis=0): the rows [] gives, with less indexing overhead
+                nodes[rows] = r.disp.take(cand, axis=0) - r.disp.take(path.take(at), axis=0)
             if rc.alt >= 0:
                 if shifts is None:
                     shifts = np.zeros(plain.shape[1:], np.float32)
