@@ -645,8 +645,10 @@ class Synthesizer:
         if missing:
             cols = [frames[:, self._regions[i].lm] for i in missing]
             done = smooth(np.concatenate(cols, axis=1), sigmoid=sigmoid)
-            cuts = np.cumsum([c.shape[1] for c in cols])[:-1]
-            for i, part in zip(missing, np.split(done, cuts, axis=1), strict=True):
+            at = 0
+            for i, col in zip(missing, cols, strict=True):  # np.split's views, by hand
+                part = done[:, at : at + col.shape[1]]
+                at += col.shape[1]
                 part.setflags(write=False)
                 parts[i] = part
         out = np.empty_like(frames)
@@ -809,9 +811,8 @@ class Synthesizer:
         base.swap_tables = []
         for r, p in zip(self._regions, base.paths, strict=True):
             if p.size > 2 and base.label >= 0:
-                indptr, indices = r.nbrs.with_label(base.label)
-                lists = [indices[indptr[v] : indptr[v + 1]].tolist() for v in p[1:-1].tolist()]
-                base.swap_tables.append(lists)
+                table = r.nbrs.label_lists(base.label)
+                base.swap_tables.append([table[v] for v in p[1:-1].tolist()])
             else:
                 base.swap_tables.append(None)
         base.alts = [

@@ -49,6 +49,7 @@ class Neighbours:
         self.peak = np.asarray(graph.peak, dtype=bool)
         self.disp = np.asarray(graph.disp, dtype=np.float32)
         self._by_label: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._lists: dict[int, list[list[int]]] = {}
         self._peak_alt: dict[int, dict[int, np.ndarray]] = {}
 
     def with_label(self, label: int) -> tuple[np.ndarray, np.ndarray]:
@@ -62,6 +63,17 @@ class Neighbours:
             indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
             hit = (indptr, self.indices[keep])
             self._by_label[label] = hit
+        return hit
+
+    def label_lists(self, label: int) -> list[list[int]]:
+        """``with_label``'s neighbours as one Python list per node (read them only):
+        what ``Synthesizer`` picks swaps from, built once per label."""
+        hit = self._lists.get(label)
+        if hit is None:
+            indptr, indices = self.with_label(label)
+            flat, bounds = indices.tolist(), indptr.tolist()
+            hit = [flat[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+            self._lists[label] = hit
         return hit
 
     def pick(
