@@ -225,6 +225,9 @@ class Synthesizer:
         self._smoothed: OrderedDict[tuple, np.ndarray] = OrderedDict()
         # (region, kind, label, start, target) -> what ``_walk`` returns
         self._walks: dict[tuple, tuple] = {}
+        # (label, start) -> the nearest peaks and the clip kind (``clip``); like the
+        # shortest-path trees they depend on the graphs only, so cache_clear keeps them
+        self._targets: dict[tuple, tuple] = {}
 
     def _region(self, g) -> _Region:
         lm = np.asarray(g.landmarks, dtype=np.int64)
@@ -287,10 +290,16 @@ class Synthesizer:
             return self.to_neutral(
                 dict(zip(self.regions, starts, strict=True)), rng, variation=variation
             )
-        targets = tuple(
-            r.paths.nearest_peak(s, k) for r, s in zip(self._regions, starts, strict=True)
-        )
-        kind = self._kind(starts)
+        hit = self._targets.get((k, starts))
+        if hit is None:  # kept: the crowd asks the same few (label, start) pairs again
+            targets = tuple(
+                r.paths.nearest_peak(s, k) for r, s in zip(self._regions, starts, strict=True)
+            )
+            hit = (targets, self._kind(starts))
+            if len(self._targets) >= WALKS_SIZE:  # oldest first
+                del self._targets[next(iter(self._targets))]
+            self._targets[(k, starts)] = hit
+        targets, kind = hit
         return self._make(kind, k, starts, targets, rng, variation)
 
     def clip_to(
