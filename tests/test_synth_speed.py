@@ -162,6 +162,54 @@ def test_clip_helper_is_np_clip_bit_for_bit():
     assert _clip(ints, 0, bound).tobytes() == np.clip(ints, 0, bound).tobytes()
 
 
+def test_walk_centres_on_python_numbers_are_the_array_forms():
+    """``_centres`` computes on Python ints and floats: the bytes of the array form."""
+    from sim.motion.synth import _centres
+
+    def array_form(counts, n):
+        if n <= 1 or counts.size < 2:
+            return np.linspace(0.0, 1.0, max(counts.size, 1))
+        head = (int(counts[0]) - 1) // 2
+        first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        c = (first + (counts - 1) / 2.0 - head) / (n - 1)
+        c[0], c[-1] = 0.0, 1.0
+        return np.maximum.accumulate(np.clip(c, 0.0, 1.0))
+
+    rng = np.random.default_rng(11)
+    for _ in range(3000):
+        counts = rng.integers(1, 9, int(rng.integers(1, 12))).astype(np.int64)
+        fit = int(counts.sum() - (counts[0] - 1) // 2 - (counts[-1] - 1) // 2)
+        n = fit if rng.random() < 0.8 else int(rng.integers(1, 40))
+        got, want = _centres(counts, n), array_form(counts, n)
+        assert got.dtype == want.dtype and got.tobytes() == want.tobytes()
+
+
+def test_walk_sequence_is_the_array_forms(builtin_graphs):
+    """``RegionTiming.sequence`` builds its run indices on Python ints: the rows the
+    cumsum / repeat / arange form picked."""
+    from sim.motion.timing import RegionTiming
+
+    rng = np.random.default_rng(12)
+    for g in builtin_graphs.regions.values():
+        tm = RegionTiming(g)
+        for _ in range(300):
+            path = rng.integers(0, len(tm.counts), int(rng.integers(2, 10)))
+            d = tm.disp[path]
+            ahead = np.empty_like(d)
+            ahead[1:-1] = d[2:] - d[:-2]
+            ahead[0] = d[1] - d[0]
+            ahead[-1] = d[-1] - d[-2]
+            backwards = (tm.vel[path] * ahead).sum(axis=(1, 2)) < 0
+            counts = tm.counts[path]
+            base = tm.starts[path] + backwards * tm.n_run
+            ends = np.cumsum(counts)
+            idx = np.arange(int(ends[-1])) + np.repeat(base - (ends - counts), counts)
+            idx = idx[(int(counts[0]) - 1) // 2 : idx.size - (int(counts[-1]) - 1) // 2]
+            want = tm.runs[idx]
+            want[0], want[-1] = d[0], d[-1]
+            assert tm.sequence(path).tobytes() == want.tobytes()
+
+
 def test_interp_weights_of_all_regions_are_each_regions():
     from sim.motion.synth import _centres, _interp_weights, _interp_weights_all
     from sim.motion.versions import unit_ramp
