@@ -66,6 +66,25 @@ def test_direct_filter_is_convolve1d_bit_for_bit(mode):
                 assert got.dtype == want.dtype and got.tobytes() == want.tobytes()
 
 
+def test_direct_filter_is_used_here_and_a_changed_scipy_falls_back(monkeypatch):
+    """The private call is checked once; one that fails or gives other bits is not used."""
+    from scipy.ndimage import convolve1d
+
+    assert smoothing._direct_filter_works()  # this scipy: the fast path is the one taken
+    y = np.random.default_rng(6).normal(size=(20, 6)).astype(np.float32)
+    want = convolve1d(y, smoothing._coeffs(7, 2), axis=0, mode="constant")
+
+    def changed(*args):
+        raise TypeError("correlate1d() takes 6 positional arguments")
+
+    for broken in (changed, lambda y, w, axis, out, *rest: out.fill(0.0)):
+        monkeypatch.setattr(smoothing, "_CORRELATE1D", broken)
+        smoothing._direct_filter_works.cache_clear()
+        assert smoothing._convolve(y, 7, 2, "constant").tobytes() == want.tobytes()
+    monkeypatch.undo()
+    smoothing._direct_filter_works.cache_clear()
+
+
 def test_a_synthesised_clip_does_not_import_scipy_signal(builtin_graphs, tmp_path_factory):
     """Its import (0.5-1.2 s) would otherwise land in the first tick that smooths."""
     import os

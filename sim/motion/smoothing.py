@@ -197,11 +197,31 @@ def _convolve(y: np.ndarray, window: int, polyorder: int, mode: str) -> np.ndarr
     once. Bit for bit the public call's result (tested).
     """
     code = _MODE_CODES.get(mode)
-    if _CORRELATE1D is None or code is None:
+    if code is None or not _direct_filter_works():
         return convolve1d(y, _coeffs(window, polyorder), axis=0, mode=mode)
     out = np.empty(y.shape, np.float32)
     _CORRELATE1D(y, _weights(window, polyorder), 0, out, code, 0.0, 0)
     return out
+
+
+@lru_cache(maxsize=1)
+def _direct_filter_works() -> bool:
+    """Whether the private C filter takes ``convolve1d``'s arguments and gives its bits,
+    checked once: a scipy that changed the private call's signature or meaning falls
+    back to the public function instead of failing inside a tick."""
+    if _CORRELATE1D is None:
+        return False
+    y = np.linspace(-1.0, 2.0, 9 * 4, dtype=np.float32).reshape(9, 4) ** 3
+    try:
+        for mode, code in _MODE_CODES.items():
+            out = np.empty(y.shape, np.float32)
+            _CORRELATE1D(y, _weights(WINDOW, POLYORDER), 0, out, code, 0.0, 0)
+            want = convolve1d(y, _coeffs(WINDOW, POLYORDER), axis=0, mode=mode)
+            if not np.array_equal(out, want):
+                return False
+    except Exception:  # noqa: BLE001 - any failure of a private API means: do not use it
+        return False
+    return True
 
 
 @lru_cache(maxsize=64)
