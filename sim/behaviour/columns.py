@@ -16,8 +16,9 @@ def put_rows(pool: np.ndarray, rows: np.ndarray, values: np.ndarray) -> None:
     values : ndarray, shape (k, E)
 
     Row fancy-assignment on a 2-D array goes element by element; a view of each row
-    as one void record makes it a 1-D scatter (several times faster). Gathers need no
-    helper: ``pool.take(rows, axis=0)`` is already the fast one.
+    as one void record makes it a 1-D scatter (several times faster), and ``np.put``
+    of the records skips the indexing machinery (a third faster again). Gathers need
+    no helper: ``pool.take(rows, axis=0)`` is already the fast one.
     """
     if (
         pool.ndim == 2
@@ -27,6 +28,6 @@ def put_rows(pool: np.ndarray, rows: np.ndarray, values: np.ndarray) -> None:
         and pool.dtype == values.dtype
     ):
         row = np.dtype((np.void, pool.dtype.itemsize * pool.shape[1]))
-        pool.view(row).reshape(-1)[rows] = values.view(row).reshape(-1)
+        np.put(pool.view(row).reshape(-1), rows, values.view(row).reshape(-1))
     else:
         pool[rows] = values

@@ -302,10 +302,11 @@ class DecayPool:
             np.minimum(k, len(steps.prev) - 1, out=k)  # (np.clip's wrapper costs more)
             np.maximum(k, 0, out=k)
             if (steps.prev.take(k) == prev).all():
-                res = self.start.take(rows, axis=0)
-                res *= steps.keep.take(k, axis=0)
+                frac = steps.frac.take(k, axis=0)
+                res = np.subtract(1, frac)  # 1 - f, as the table's would be
+                res *= self.start.take(rows, axis=0)
                 towards = target.take(rows, axis=0).astype(res.dtype, copy=False)
-                towards *= steps.frac.take(k, axis=0)
+                towards *= frac
                 res += towards
                 put_rows(mood, rows, res)
                 end = steps.end.take(k)
@@ -393,8 +394,9 @@ class _Steps:
     Attributes
     ----------
     prev : ndarray, shape (K,), float64
-    frac, keep : ndarray, shape (K, E)
-        The curve fraction ``f`` and ``1 - f`` in the pool's dtype, per element.
+    frac : ndarray, shape (K, E)
+        The curve fraction ``f`` in the pool's dtype, per element (``1 - f`` is one
+        subtraction from a gathered block, cheaper than a second gather).
     due, end : ndarray, shape (K,), bool
         A hint is due at step ``k``; the decay is over after it.
     after : ndarray, shape (K + 1,), float64
@@ -403,8 +405,8 @@ class _Steps:
         ``due`` + 2 ``end``: one gather tells whether anything happens at a step.
     """
 
-    def __init__(self, prev, frac, keep, due, end, after) -> None:
-        self.prev, self.frac, self.keep, self.due, self.end = prev, frac, keep, due, end
+    def __init__(self, prev, frac, due, end, after) -> None:
+        self.prev, self.frac, self.due, self.end = prev, frac, due, end
         self.after = after
         self.event = due.astype(np.uint8) + 2 * end.astype(np.uint8)
 
@@ -430,9 +432,8 @@ class _Steps:
             u = np.where(dur > 0, t / np.where(dur > 0, dur, 1.0), 1.0)
         f = decay_fraction(u, np.int8(curve).reshape(())).astype(dtype)
         frac = np.repeat(f[:, None], n_emotions, axis=1)
-        keep = np.repeat((1 - f)[:, None], n_emotions, axis=1)
         due = hints_due(p, t, dur, np.full(len(t), interval)) if hints else np.zeros(len(t), bool)
-        return cls(prev, frac, keep, due, t >= dur, np.r_[-dt, now_a])
+        return cls(prev, frac, due, t >= dur, np.r_[-dt, now_a])
 
 
 class _Running:
@@ -496,12 +497,13 @@ class _Running:
         n, cast = len(rows), target.dtype != start.dtype
         for lo in range(0, n, CHUNK):  # (CHUNK, E) temporaries stay in the core's cache
             r, kk = (rows, k) if n <= CHUNK else (rows[lo : lo + CHUNK], k[lo : lo + CHUNK])
-            res = steps.keep.take(kk, axis=0)
+            frac = steps.frac.take(kk, axis=0)
+            res = np.subtract(1, frac)  # 1 - f in the pool's dtype, as make's was
             res *= start.take(r, axis=0)
             towards = target.take(r, axis=0)
             if cast:
                 towards = towards.astype(res.dtype)
-            towards *= steps.frac.take(kk, axis=0)
+            towards *= frac
             res += towards
             put_rows(mood, r, res)
         event = steps.event.take(k)
