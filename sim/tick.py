@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sim.eventlog import EventLog
+
 
 @dataclass(slots=True)
 class Clock:
@@ -65,7 +67,7 @@ class TickQueues:
     stimuli: list[Stimulus | StimulusBatch] = field(default_factory=list)
     performed: list[tuple[int, str]] = field(default_factory=list)  # (row, action) to perceive
     requests: list[Requests] = field(default_factory=list)
-    log: list[tuple] = field(default_factory=list)  # raw events.jsonl records
+    log: EventLog = field(default_factory=EventLog)  # raw events.jsonl records
     # rows whose mood a stimulus moved this tick: their decay restarts (stimulus -> decay)
     restarted: list[np.ndarray] = field(default_factory=list)
     # rows whose clip ended on new anchor nodes (playback -> idle, next tick)

@@ -173,7 +173,7 @@ class World:
     def events(self) -> list[dict]:
         """Every stimulus received so far (the events.jsonl records), in order."""
         raw, done = self.queues.log, self._events
-        done.extend(event_record(r, self.names, self.emotions) for r in raw[len(done) :])
+        done.extend(event_record(r, self.names, self.emotions) for r in raw.records(len(done)))
         return done
 
     def step(self) -> None:

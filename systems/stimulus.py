@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from itertools import repeat
 
 import esper
 import numpy as np
@@ -99,7 +98,7 @@ class StimulusSystem(esper.Processor):
         if not all_known:
             known = w_row >= 0
             unknown = (~known).nonzero()[0]  # nobody knows them: logged first
-            self.log_rows(b.select(unknown), None, None, None, None)
+            self.log_rows(b.select(unknown), None, None, None, None, None)
             live = known.nonzero()[0]
             if not len(live):
                 return
@@ -377,9 +376,7 @@ class StimulusSystem(esper.Processor):
         names = self.actions.names
         if self._names_for is not names:
             self._names, self._names_for = np.array([*names, None], object), names
-        # object-array gathers: one C loop each, where a blast logs 10,000 stimuli
-        chosen = self._names[codes].tolist()  # code -1: None
-        self.log_rows(b, [how[w] for w in wr.tolist()], before, after, chosen)
+        self.log_rows(b, how, wr, before, after, codes)
         every = acted.all()  # the usual: no selection
         if every or acted.any():
             hops, source, origin = b.hop, b.source, b.origin
@@ -390,8 +387,8 @@ class StimulusSystem(esper.Processor):
             if self.appearance is not None:  # reaction latency grows with the distance
                 delay = self.delay_per_metre * self.distances(rows, source, origin)
                 self.appearance.delay[rows] = delay
-            named = chosen if every else [c for c in chosen if c is not None]
-            self.perform(rows, codes, hops, named)
+            # an object-array gather: one C loop, where a blast performs thousands
+            self.perform(rows, codes, hops, self._names[codes].tolist())
             labels = self.actions.labels[codes]
             self.queues.requests.append(Requests(rows, ClipKind.ACTION, labels, codes))
 
@@ -436,31 +433,19 @@ class StimulusSystem(esper.Processor):
         self,
         b: _Columns,
         how: list | None,
+        wr: np.ndarray | None,
         before: np.ndarray | None,
         after: np.ndarray | None,
-        action: list | None,
+        codes: np.ndarray | None,
     ) -> None:
-        """Keep the raw records of stimuli ``b``; ``event_record`` formats them when
-        someone reads them."""
-        target, key, source, hop = b.block.tolist()
-        k = len(target)
-        names = [b.keys[i][0] for i in key]
-        # the moods stay (k, E) blocks, each record names its row: no view per record
-        self.queues.log.extend(
-            zip(
-                repeat(self.clock.tick, k),
-                repeat(self.clock.time, k),
-                target,
-                source,
-                names,
-                repeat(None, k) if how is None else how,
-                hop,
-                repeat(before, k),
-                repeat(after, k),
-                range(k),
-                repeat(None, k) if action is None else action,
-                strict=False,
-            )
+        """Keep the raw records of stimuli ``b`` (``how[wr[i]]``, action code
+        ``codes[i]``; None: unknown, no action) as one block; ``event_record`` formats
+        them when someone reads them."""
+        names = None if codes is None else self._names
+        keys = [name for name, _ in b.keys]
+        clock = self.clock
+        self.queues.log.add(
+            clock.tick, clock.time, b.block, keys, how, wr, before, after, names, codes
         )
 
 

@@ -218,3 +218,50 @@ def test_kept_neighbours_are_the_trees_answers():
     assert lens.tolist() == [len(w) for w in want]
     assert flat.tolist() == [j for w in want for j in w]
     assert kept.built.all() and kept.of(rows[:0])[1].size == 0
+
+
+def test_event_log_blocks_read_from_any_record():
+    """``EventLog`` keeps a batch as one block; its records, read from any record on
+    (mid-block too), are the per-record tuples in order."""
+    from sim.eventlog import EventLog
+
+    log = EventLog()
+    before = np.arange(6, dtype=np.float32).reshape(3, 2)
+    after = before + 1
+    cols = np.array([[4, 5, 6], [1, 0, 1], [-1, 2, -1], [0, 1, 0]], np.int64)
+    names = np.array(["smile", "frown", None], object)
+    log.add(
+        3,
+        0.1,
+        cols,
+        ["gift", "smile"],
+        ["known", "copied"],
+        np.array([0, 1, 0]),
+        before,
+        after,
+        names,
+        np.array([1, -1, 0], np.int32),
+    )
+    log.add(4, 0.2, np.zeros((4, 0), np.int64), [], None, None, None, None, None, None)
+    log.add(
+        4,
+        0.2,
+        np.array([[4], [0], [-1], [0]], np.int64),
+        ["nonsense"],
+        None,
+        None,
+        None,
+        None,
+        None,
+        None,
+    )
+    assert len(log) == 4
+    want = [
+        (3, 0.1, 4, -1, "smile", "known", 0, before, after, 0, "frown"),
+        (3, 0.1, 5, 2, "gift", "copied", 1, before, after, 1, None),
+        (3, 0.1, 6, -1, "smile", "known", 0, before, after, 2, "smile"),
+        (4, 0.2, 4, -1, "nonsense", None, 0, None, None, 0, None),
+    ]
+    assert list(log) == want
+    for start in range(6):
+        assert list(log.records(start)) == want[start:]
