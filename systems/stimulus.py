@@ -79,6 +79,8 @@ class StimulusSystem(esper.Processor):
         self.knowledge = knowledge
         self.zero = np.zeros(len(emotions), np.float32)
         self._known: dict[tuple[int, str], tuple[MindMap, np.ndarray]] = {}
+        # stimulus names -> (the map, ``shared_answers``) in a world of one map
+        self._memo: dict[tuple[str, ...], tuple] = {}
         self._owner: np.ndarray | None = None  # row -> index into ``_owners`` (lazy)
         self._owners: list[Affection] = []
         self._choices: list[ActionChoice] = []
@@ -191,32 +193,35 @@ class StimulusSystem(esper.Processor):
         the rest (learned, copied, unknown) one by one in queue order, as copying
         changes what a receiver knows.
         """
-        weights: list[np.ndarray] = []
-        how: list[str] = []
         nk = len(b.keys)
         mids = None if len(self.mindmaps) == 1 else self.placement.mindmap_id.take(b.target)
         if mids is None:  # a world of one mind map
-            pairs, inv = [(0, k) for k in range(nk)], b.key
+            pairs, inv = None, b.key
         elif len(mids) and not (mids != mids[0]).any():  # one mind map: per stimulus name
             pairs, inv = [(int(mids[0]), k) for k in range(nk)], b.key
         else:
             uniq, inv = np.unique(mids.astype(np.int64) * nk + b.key, return_inverse=True)
             pairs = [divmod(p, nk) for p in uniq.tolist()]
-        lut = []  # per pair: the row in ``weights``, -1 nobody knows it, -2 one by one
-        for mid, k in pairs:
-            name, world = b.keys[k]
-            w, h = self.shared_answer(mid, name, world)
-            if h is None:
-                lut.append(-2)
-            elif w is not None:
-                lut.append(len(weights))
-                weights.append(w)
-                how.append(h)
-            else:
-                lut.append(-1)
-        w_row = np.array(lut, np.int64)[inv.reshape(-1)]
-        all_known = -1 not in lut
-        for i in (w_row == -2).nonzero()[0].tolist() if -2 in lut else ():
+        memo = None
+        if pairs is None and all(world is None for _, world in b.keys):
+            # one map, no world weights: the shared answers follow from the names alone
+            # (and the map, which ``World.update_mindmap`` swaps); a tick's names are
+            # mostly the last tick's
+            names = tuple(name for name, _ in b.keys)
+            memo = self._memo.get(names)
+            if memo is None or memo[0] is not self.mindmaps[0]:
+                memo = self._memo[names] = (self.mindmaps[0], *self.shared_answers(b, None))
+                if len(self._memo) > 256:  # names in new orders: keep the newest
+                    self._memo = {names: memo}
+            _, lut, weights, how, table, one_by_one = memo
+        else:
+            lut, weights, how, table, one_by_one = self.shared_answers(b, pairs)
+        w_row = lut.take(inv.reshape(-1))
+        all_known = not (lut == -1).any()
+        if not one_by_one:
+            return w_row, how, table, all_known
+        weights, how = list(weights), list(how)
+        for i in (w_row == -2).nonzero()[0].tolist():
             w, h = self.resolve_one(b, i)
             if w is None:
                 w_row[i] = -1
@@ -227,6 +232,29 @@ class StimulusSystem(esper.Processor):
                 how.append(h)
         table = np.array(weights, np.float32).reshape(len(weights), len(self.emotions))
         return w_row, how, table, all_known
+
+    def shared_answers(
+        self, b: _Columns, pairs: list[tuple[int, int]] | None
+    ) -> tuple[np.ndarray, list, list, np.ndarray, bool]:
+        """``shared_answer`` for each (mind map, key) pair (None: map 0 and every key):
+        per pair the row in ``weights`` (-1 nobody knows it, -2 one by one), the
+        weights, their ``how``, the weights as a table, and whether any is -2."""
+        weights: list[np.ndarray] = []
+        how: list[str] = []
+        lut = []
+        for mid, k in [(0, k) for k in range(len(b.keys))] if pairs is None else pairs:
+            name, world = b.keys[k]
+            w, h = self.shared_answer(mid, name, world)
+            if h is None:
+                lut.append(-2)
+            elif w is not None:
+                lut.append(len(weights))
+                weights.append(w)
+                how.append(h)
+            else:
+                lut.append(-1)
+        table = np.array(weights, np.float32).reshape(len(weights), len(self.emotions))
+        return np.array(lut, np.int64), weights, how, table, -2 in lut
 
     def shared_answer(
         self, mid: int, name: str, world: np.ndarray | None
