@@ -452,7 +452,9 @@ class _Running:
     def __init__(self, steps: _Steps, dt: float, rows: np.ndarray, k: np.ndarray, n: int) -> None:
         self.table, self.dt = steps, dt
         self.steps = 0
-        self.began = np.zeros(n, np.intp)
+        # int32 halves the bytes a step gathers (100k rows: 400 kB less per tick);
+        # step counts stay far below 2**31 (two years of ticks at 30 per second)
+        self.began = np.zeros(n, np.int32)
         self.began[rows] = -k
         # no running row began before: while the oldest can't be at the last step yet,
         # no decay ends (a restart only moves a row's start later)
@@ -495,8 +497,11 @@ class _Running:
         np.subtract(self.steps, k, out=k)  # each row's step
         self.stale = True
         n, cast = len(rows), target.dtype != start.dtype
-        for lo in range(0, n, CHUNK):  # (CHUNK, E) temporaries stay in the core's cache
-            r, kk = (rows, k) if n <= CHUNK else (rows[lo : lo + CHUNK], k[lo : lo + CHUNK])
+        # (about CHUNK, E) temporaries stay in the core's cache; chunks of equal size
+        # (no short last one: each chunk is a dozen numpy calls)
+        size = -(-n // max(1, (n + CHUNK // 2) // CHUNK))
+        for lo in range(0, n, size):
+            r, kk = (rows, k) if n <= size else (rows[lo : lo + size], k[lo : lo + size])
             frac = steps.frac.take(kk, axis=0)
             res = np.subtract(1, frac)  # 1 - f in the pool's dtype, as make's was
             res *= start.take(r, axis=0)
