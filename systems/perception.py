@@ -43,6 +43,7 @@ class PerceptionSystem(esper.Processor):
         self.clock, self.queues, self.settings = clock, queues, settings
         self.tree = tree
         self.neighbours: Neighbours | None = None  # made at the first performance
+        self._first: np.ndarray | None = None  # (N,) int32 scratch: a receiver's first pair
 
     def process(self, dt: float) -> None:
         performed, self.queues.performed = self.queues.performed, []
@@ -76,14 +77,15 @@ class PerceptionSystem(esper.Processor):
         ok = ((now - c.last_perceived.take(recv)) >= s.refractory).nonzero()[0]
         if not len(ok):
             return
-        claim = recv[ok]
-        order = claim.argsort(kind="stable")  # each receiver's first claim
-        sorted_claim = claim[order]
-        first = np.empty(len(order), bool)
-        first[0] = True
-        np.not_equal(sorted_claim[1:], sorted_claim[:-1], out=first[1:])
-        win = ok[order[first]]
-        win.sort()
+        # each receiver's first pair: the least pair index that names it
+        claim = recv.take(ok)
+        pair = np.arange(len(claim), dtype=np.int32)
+        first = self._first
+        if first is None or len(first) != len(pl.radius):
+            first = self._first = np.zeros(len(pl.radius), np.int32)
+        first[claim] = len(claim)  # more than any pair index
+        np.minimum.at(first, claim, pair)
+        win = ok[first.take(claim) == pair]  # ascending, as ``ok``
         targets, who = recv[win], src[win]
         c.last_perceived[targets] = now
         self.queues.stimuli.append(
