@@ -10,6 +10,9 @@ from sim.behaviour.decay import DecayPool
 from sim.tables import ClipKind, FaceState, FaceTable, MoodTable, PlacementTable
 from sim.tick import Clock, Requests, TickQueues
 
+# (an enum's class attribute costs a lookup through its metaclass, each tick)
+_IDLE, _HINT = FaceState.IDLE, ClipKind.HINT
+
 # ``_elapsed``: the pool's stored elapsed times (``DecayPool.elapsed`` reads them up to date)
 _DECAY = ("start", "_elapsed", "duration", "hint_interval", "hints", "curve", "active")
 
@@ -51,11 +54,11 @@ class DecaySystem(esper.Processor):
         due = self.decay.advance(dt, m.mood, m.personality)
         if not len(due):
             return
-        due = due[self.face.state.take(due) == FaceState.IDLE]
+        due = due[self.face.state.take(due) == _IDLE]
         if not len(due):
             return
         mids = self.placement.mindmap_id.take(due)
         code = self.actions.representative[mids, m.mood.take(due, axis=0).argmax(axis=1)]
         due, code = due[code >= 0], code[code >= 0]
         if len(due):
-            q.requests.append(Requests(due, ClipKind.HINT, self.actions.labels[code], code))
+            q.requests.append(Requests(due, _HINT, self.actions.labels.take(code), code))

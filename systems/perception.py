@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from operator import itemgetter
+
 import esper
 import numpy as np
 from scipy.spatial import cKDTree
@@ -10,6 +12,8 @@ from sim.behaviour.neighbours import Neighbours
 from sim.scene.schema import PerceptionSettings
 from sim.tables import ContagionTable, PlacementTable
 from sim.tick import Clock, StimulusBatch, TickQueues
+
+_row = itemgetter(0)  # of a (row, action) performance
 
 
 class PerceptionSystem(esper.Processor):
@@ -50,15 +54,18 @@ class PerceptionSystem(esper.Processor):
         if not performed or not self.settings.enabled or self.tree is None:
             return
         pl, c, s = self.placement, self.contagion, self.settings
-        rows = np.fromiter((r for r, _ in performed), np.int64, len(performed))
+        rows = np.fromiter(map(_row, performed), np.int64, len(performed))
         by_row = rows.argsort(kind="stable")  # never rely on arrival order
-        rows = rows[by_row]
+        rows = rows.take(by_row)
         hops = c.hop.take(rows) + 1  # int16, as the column
         keep = hops <= s.max_hops
-        if not keep.any():
+        if keep.all():
+            kept = by_row.tolist()
+        elif keep.any():
+            kept = by_row[keep].tolist()
+            rows, hops = rows[keep], hops[keep]
+        else:
             return
-        kept = by_row[keep].tolist()
-        rows, hops = rows[keep], hops[keep]
         distinct: dict[str, int] = {}  # action name -> index, in first-use order
         name = np.fromiter(
             (distinct.setdefault(performed[k][1], len(distinct)) for k in kept),

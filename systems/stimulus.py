@@ -19,6 +19,8 @@ from sim.face.table import AppearanceTable
 from sim.tables import ClipKind, ContagionTable, FaceTable, MoodTable, PlacementTable
 from sim.tick import Clock, Requests, Stimulus, TickQueues
 
+_ACTION = ClipKind.ACTION  # (an enum's class attribute costs a lookup through its metaclass)
+
 
 class StimulusSystem(esper.Processor):
     """Deliver every queued stimulus.
@@ -342,7 +344,7 @@ class StimulusSystem(esper.Processor):
         rows = b.target
         sources = b.source
         before = m.mood.take(rows, axis=0)
-        emot = weights[wr]
+        emot = weights.take(wr, axis=0)
         affect = self.affects(rows, sources)
         if len(self.mindmaps) == 1:  # the whole batch at once
             after = self._moods_after(0, rows, before, emot, affect, sources)
@@ -417,8 +419,8 @@ class StimulusSystem(esper.Processor):
                 self.appearance.delay[rows] = delay
             # an object-array gather: one C loop, where a blast performs thousands
             self.perform(rows, codes, hops, self._names[codes].tolist())
-            labels = self.actions.labels[codes]
-            self.queues.requests.append(Requests(rows, ClipKind.ACTION, labels, codes))
+            labels = self.actions.labels.take(codes)
+            self.queues.requests.append(Requests(rows, _ACTION, labels, codes))
 
     def distances(self, target: np.ndarray, source: np.ndarray, origin: np.ndarray) -> np.ndarray:
         """Metres (k,) from each stimulus' source (its performer, or its ``origin`` (k,
@@ -450,7 +452,7 @@ class StimulusSystem(esper.Processor):
         """Start the actions ``codes`` (k,) of ``rows`` (k,) (``names``: theirs, when
         known), with their ``then:`` chains; others perceive them next tick."""
         # MindMap checks every then: target and refuses cycles, so chains end
-        self.face.chain_next[rows] = self.actions.then[codes]
+        self.face.chain_next[rows] = self.actions.then.take(codes)
         self.contagion.hop[rows] = hops
         self.contagion.last_perceived[rows] = self.clock.time  # a performer ignores its echo
         if names is None:
