@@ -84,17 +84,30 @@ class PerceptionSystem(esper.Processor):
         ok = ((now - c.last_perceived.take(recv)) >= s.refractory).nonzero()[0]
         if not len(ok):
             return
-        # each receiver's first pair: the least pair index that names it
         claim = recv.take(ok)
-        pair = np.arange(len(claim), dtype=np.int32)
-        first = self._first
-        if first is None or len(first) != len(pl.radius):
-            first = self._first = np.zeros(len(pl.radius), np.int32)
-        first[claim] = len(claim)  # more than any pair index
-        np.minimum.at(first, claim, pair)
-        win = ok[first.take(claim) == pair]  # ascending, as ``ok``
+        if len(claim) > 1024:  # a blast's thousands: no sort
+            win = ok[self.first_claims(claim)]
+        else:  # a tick's few: sorting them costs less than the scatters
+            order = claim.argsort(kind="stable")  # each receiver's first claim
+            sorted_claim = claim[order]
+            first = np.empty(len(order), bool)
+            first[0] = True
+            np.not_equal(sorted_claim[1:], sorted_claim[:-1], out=first[1:])
+            win = ok[order[first]]
+            win.sort()
         targets, who = recv[win], src[win]
         c.last_perceived[targets] = now
         self.queues.stimuli.append(
             StimulusBatch(targets, list(distinct), name[who], rows[who], hops[who])
         )
+
+    def first_claims(self, claim: np.ndarray) -> np.ndarray:
+        """Mask (k,) of the claims ``claim`` (k,) (receiver rows, in pair order) that
+        are their receiver's first: the least pair index that names it."""
+        pair = np.arange(len(claim), dtype=np.int32)
+        first = self._first
+        if first is None or len(first) != len(self.placement.radius):
+            first = self._first = np.zeros(len(self.placement.radius), np.int32)
+        first[claim] = len(claim)  # more than any pair index
+        np.minimum.at(first, claim, pair)
+        return first.take(claim) == pair

@@ -265,3 +265,22 @@ def test_event_log_blocks_read_from_any_record():
     assert list(log) == want
     for start in range(6):
         assert list(log.records(start)) == want[start:]
+
+
+def test_first_claims_are_the_sorted_first_claims():
+    """``PerceptionSystem.first_claims`` (a blast's path) marks the claims the sort
+    path (a tick's few) keeps: each receiver's first, in pair order."""
+    from types import SimpleNamespace
+
+    from systems.perception import PerceptionSystem
+
+    rng = np.random.default_rng(3)
+    proc = PerceptionSystem.__new__(PerceptionSystem)
+    proc.placement, proc._first = SimpleNamespace(radius=np.zeros(500)), None
+    for k in (1, 7, 3000):
+        claim = rng.integers(0, 500, k)
+        order = claim.argsort(kind="stable")
+        keep = np.ones(k, bool)
+        keep[1:] = claim[order][1:] != claim[order][:-1]
+        want = np.sort(order[keep])
+        np.testing.assert_array_equal(np.flatnonzero(proc.first_claims(claim)), want)
