@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from itertools import repeat
 
 import esper
 import numpy as np
@@ -19,6 +18,8 @@ from sim.behaviour.mood import mood_after_stimuli
 from sim.face.table import AppearanceTable
 from sim.tables import ClipKind, ContagionTable, FaceTable, MoodTable, PlacementTable
 from sim.tick import Clock, Requests, Stimulus, TickQueues
+
+_ACTION = ClipKind.ACTION  # (an enum's class attribute costs a lookup through its metaclass)
 
 
 class StimulusSystem(esper.Processor):
@@ -80,6 +81,8 @@ class StimulusSystem(esper.Processor):
         self.knowledge = knowledge
         self.zero = np.zeros(len(emotions), np.float32)
         self._known: dict[tuple[int, str], tuple[MindMap, np.ndarray]] = {}
+        # stimulus names -> (the map, ``shared_answers``) in a world of one map
+        self._memo: dict[tuple[str, ...], tuple] = {}
         self._owner: np.ndarray | None = None  # row -> index into ``_owners`` (lazy)
         self._owners: list[Affection] = []
         self._choices: list[ActionChoice] = []
@@ -99,7 +102,7 @@ class StimulusSystem(esper.Processor):
         if not all_known:
             known = w_row >= 0
             unknown = (~known).nonzero()[0]  # nobody knows them: logged first
-            self.log_rows(b.select(unknown), None, None, None, None)
+            self.log_rows(b.select(unknown), None, None, None, None, None)
             live = known.nonzero()[0]
             if not len(live):
                 return
@@ -192,32 +195,35 @@ class StimulusSystem(esper.Processor):
         the rest (learned, copied, unknown) one by one in queue order, as copying
         changes what a receiver knows.
         """
-        weights: list[np.ndarray] = []
-        how: list[str] = []
         nk = len(b.keys)
         mids = None if len(self.mindmaps) == 1 else self.placement.mindmap_id.take(b.target)
         if mids is None:  # a world of one mind map
-            pairs, inv = [(0, k) for k in range(nk)], b.key
+            pairs, inv = None, b.key
         elif len(mids) and not (mids != mids[0]).any():  # one mind map: per stimulus name
             pairs, inv = [(int(mids[0]), k) for k in range(nk)], b.key
         else:
             uniq, inv = np.unique(mids.astype(np.int64) * nk + b.key, return_inverse=True)
             pairs = [divmod(p, nk) for p in uniq.tolist()]
-        lut = []  # per pair: the row in ``weights``, -1 nobody knows it, -2 one by one
-        for mid, k in pairs:
-            name, world = b.keys[k]
-            w, h = self.shared_answer(mid, name, world)
-            if h is None:
-                lut.append(-2)
-            elif w is not None:
-                lut.append(len(weights))
-                weights.append(w)
-                how.append(h)
-            else:
-                lut.append(-1)
-        w_row = np.array(lut, np.int64)[inv.reshape(-1)]
-        all_known = -1 not in lut
-        for i in (w_row == -2).nonzero()[0].tolist() if -2 in lut else ():
+        memo = None
+        if pairs is None and all(world is None for _, world in b.keys):
+            # one map, no world weights: the shared answers follow from the names alone
+            # (and the map, which ``World.update_mindmap`` swaps); a tick's names are
+            # mostly the last tick's
+            names = tuple(name for name, _ in b.keys)
+            memo = self._memo.get(names)
+            if memo is None or memo[0] is not self.mindmaps[0]:
+                memo = self._memo[names] = (self.mindmaps[0], *self.shared_answers(b, None))
+                if len(self._memo) > 256:  # names in new orders: keep the newest
+                    self._memo = {names: memo}
+            _, lut, weights, how, table, one_by_one = memo
+        else:
+            lut, weights, how, table, one_by_one = self.shared_answers(b, pairs)
+        w_row = lut.take(inv.reshape(-1))
+        all_known = not (lut == -1).any()
+        if not one_by_one:
+            return w_row, how, table, all_known
+        weights, how = list(weights), list(how)
+        for i in (w_row == -2).nonzero()[0].tolist():
             w, h = self.resolve_one(b, i)
             if w is None:
                 w_row[i] = -1
@@ -228,6 +234,29 @@ class StimulusSystem(esper.Processor):
                 how.append(h)
         table = np.array(weights, np.float32).reshape(len(weights), len(self.emotions))
         return w_row, how, table, all_known
+
+    def shared_answers(
+        self, b: _Columns, pairs: list[tuple[int, int]] | None
+    ) -> tuple[np.ndarray, list, list, np.ndarray, bool]:
+        """``shared_answer`` for each (mind map, key) pair (None: map 0 and every key):
+        per pair the row in ``weights`` (-1 nobody knows it, -2 one by one), the
+        weights, their ``how``, the weights as a table, and whether any is -2."""
+        weights: list[np.ndarray] = []
+        how: list[str] = []
+        lut = []
+        for mid, k in [(0, k) for k in range(len(b.keys))] if pairs is None else pairs:
+            name, world = b.keys[k]
+            w, h = self.shared_answer(mid, name, world)
+            if h is None:
+                lut.append(-2)
+            elif w is not None:
+                lut.append(len(weights))
+                weights.append(w)
+                how.append(h)
+            else:
+                lut.append(-1)
+        table = np.array(weights, np.float32).reshape(len(weights), len(self.emotions))
+        return np.array(lut, np.int64), weights, how, table, -2 in lut
 
     def shared_answer(
         self, mid: int, name: str, world: np.ndarray | None
@@ -315,7 +344,7 @@ class StimulusSystem(esper.Processor):
         rows = b.target
         sources = b.source
         before = m.mood.take(rows, axis=0)
-        emot = weights[wr]
+        emot = weights.take(wr, axis=0)
         affect = self.affects(rows, sources)
         if len(self.mindmaps) == 1:  # the whole batch at once
             after = self._moods_after(0, rows, before, emot, affect, sources)
@@ -377,9 +406,7 @@ class StimulusSystem(esper.Processor):
         names = self.actions.names
         if self._names_for is not names:
             self._names, self._names_for = np.array([*names, None], object), names
-        # object-array gathers: one C loop each, where a blast logs 10,000 stimuli
-        chosen = self._names[codes].tolist()  # code -1: None
-        self.log_rows(b, [how[w] for w in wr.tolist()], before, after, chosen)
+        self.log_rows(b, how, wr, before, after, codes)
         every = acted.all()  # the usual: no selection
         if every or acted.any():
             hops, source, origin = b.hop, b.source, b.origin
@@ -390,10 +417,10 @@ class StimulusSystem(esper.Processor):
             if self.appearance is not None:  # reaction latency grows with the distance
                 delay = self.delay_per_metre * self.distances(rows, source, origin)
                 self.appearance.delay[rows] = delay
-            named = chosen if every else [c for c in chosen if c is not None]
-            self.perform(rows, codes, hops, named)
-            labels = self.actions.labels[codes]
-            self.queues.requests.append(Requests(rows, ClipKind.ACTION, labels, codes))
+            # an object-array gather: one C loop, where a blast performs thousands
+            self.perform(rows, codes, hops, self._names[codes].tolist())
+            labels = self.actions.labels.take(codes)
+            self.queues.requests.append(Requests(rows, _ACTION, labels, codes))
 
     def distances(self, target: np.ndarray, source: np.ndarray, origin: np.ndarray) -> np.ndarray:
         """Metres (k,) from each stimulus' source (its performer, or its ``origin`` (k,
@@ -425,7 +452,7 @@ class StimulusSystem(esper.Processor):
         """Start the actions ``codes`` (k,) of ``rows`` (k,) (``names``: theirs, when
         known), with their ``then:`` chains; others perceive them next tick."""
         # MindMap checks every then: target and refuses cycles, so chains end
-        self.face.chain_next[rows] = self.actions.then[codes]
+        self.face.chain_next[rows] = self.actions.then.take(codes)
         self.contagion.hop[rows] = hops
         self.contagion.last_perceived[rows] = self.clock.time  # a performer ignores its echo
         if names is None:
@@ -436,31 +463,19 @@ class StimulusSystem(esper.Processor):
         self,
         b: _Columns,
         how: list | None,
+        wr: np.ndarray | None,
         before: np.ndarray | None,
         after: np.ndarray | None,
-        action: list | None,
+        codes: np.ndarray | None,
     ) -> None:
-        """Keep the raw records of stimuli ``b``; ``event_record`` formats them when
-        someone reads them."""
-        target, key, source, hop = b.block.tolist()
-        k = len(target)
-        names = [b.keys[i][0] for i in key]
-        # the moods stay (k, E) blocks, each record names its row: no view per record
-        self.queues.log.extend(
-            zip(
-                repeat(self.clock.tick, k),
-                repeat(self.clock.time, k),
-                target,
-                source,
-                names,
-                repeat(None, k) if how is None else how,
-                hop,
-                repeat(before, k),
-                repeat(after, k),
-                range(k),
-                repeat(None, k) if action is None else action,
-                strict=False,
-            )
+        """Keep the raw records of stimuli ``b`` (``how[wr[i]]``, action code
+        ``codes[i]``; None: unknown, no action) as one block; ``event_record`` formats
+        them when someone reads them."""
+        names = None if codes is None else self._names
+        keys = [name for name, _ in b.keys]
+        clock = self.clock
+        self.queues.log.add(
+            clock.tick, clock.time, b.block, keys, how, wr, before, after, names, codes
         )
 
 

@@ -218,3 +218,69 @@ def test_kept_neighbours_are_the_trees_answers():
     assert lens.tolist() == [len(w) for w in want]
     assert flat.tolist() == [j for w in want for j in w]
     assert kept.built.all() and kept.of(rows[:0])[1].size == 0
+
+
+def test_event_log_blocks_read_from_any_record():
+    """``EventLog`` keeps a batch as one block; its records, read from any record on
+    (mid-block too), are the per-record tuples in order."""
+    from sim.eventlog import EventLog
+
+    log = EventLog()
+    before = np.arange(6, dtype=np.float32).reshape(3, 2)
+    after = before + 1
+    cols = np.array([[4, 5, 6], [1, 0, 1], [-1, 2, -1], [0, 1, 0]], np.int64)
+    names = np.array(["smile", "frown", None], object)
+    log.add(
+        3,
+        0.1,
+        cols,
+        ["gift", "smile"],
+        ["known", "copied"],
+        np.array([0, 1, 0]),
+        before,
+        after,
+        names,
+        np.array([1, -1, 0], np.int32),
+    )
+    log.add(4, 0.2, np.zeros((4, 0), np.int64), [], None, None, None, None, None, None)
+    log.add(
+        4,
+        0.2,
+        np.array([[4], [0], [-1], [0]], np.int64),
+        ["nonsense"],
+        None,
+        None,
+        None,
+        None,
+        None,
+        None,
+    )
+    assert len(log) == 4
+    want = [
+        (3, 0.1, 4, -1, "smile", "known", 0, before, after, 0, "frown"),
+        (3, 0.1, 5, 2, "gift", "copied", 1, before, after, 1, None),
+        (3, 0.1, 6, -1, "smile", "known", 0, before, after, 2, "smile"),
+        (4, 0.2, 4, -1, "nonsense", None, 0, None, None, 0, None),
+    ]
+    assert list(log) == want
+    for start in range(6):
+        assert list(log.records(start)) == want[start:]
+
+
+def test_first_claims_are_the_sorted_first_claims():
+    """``PerceptionSystem.first_claims`` (a blast's path) marks the claims the sort
+    path (a tick's few) keeps: each receiver's first, in pair order."""
+    from types import SimpleNamespace
+
+    from systems.perception import PerceptionSystem
+
+    rng = np.random.default_rng(3)
+    proc = PerceptionSystem.__new__(PerceptionSystem)
+    proc.placement, proc._first = SimpleNamespace(radius=np.zeros(500)), None
+    for k in (1, 7, 3000):
+        claim = rng.integers(0, 500, k)
+        order = claim.argsort(kind="stable")
+        keep = np.ones(k, bool)
+        keep[1:] = claim[order][1:] != claim[order][:-1]
+        want = np.sort(order[keep])
+        np.testing.assert_array_equal(np.flatnonzero(proc.first_claims(claim)), want)
