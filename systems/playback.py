@@ -76,7 +76,7 @@ class PlaybackSystem(esper.Processor):
                 f.clip_id, st.lengths, f.cursor, playing, self.fps * dt, self.rate, cid
             )
             if done.any():
-                self.poses.write(playing[done])  # the last frame stays when the clip ends
+                self.poses.end(playing[done])  # the last frame stays when the clip ends
                 self.finish(playing[done], cid[done])
                 f.offset.release(playing[done])
             if f.offset.crowded():  # blends over: their offsets are never read again

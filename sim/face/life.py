@@ -67,6 +67,7 @@ HEAD_WITH: dict[str, tuple[float, float, float, float]] = {
 }
 _HEAD_TABLE = np.array([HEAD_WITH.get(lab, (0.0, 0.0, 0.0, 0.0)) for lab in LABELS], np.float32)
 _ZERO_THEN_HEAD = np.vstack([np.zeros((1, 4), np.float32), _HEAD_TABLE])  # [label + 1]
+_HEAD_COLS = np.ascontiguousarray(_ZERO_THEN_HEAD.T)  # (4, 1 + labels): an axis a row
 
 
 class LifeTable:
@@ -126,7 +127,8 @@ class LifeTable:
         self.wobble_omega = cycles * np.float32(2 * np.pi / WOBBLE_PERIOD_S)  # rad/s
         self.wobble_phase = own.uniform(0, 2 * np.pi, n).astype(np.float32)
         self.gaze = np.zeros((n, 2), np.float32)
-        self.head_expr = np.zeros((n, 4), np.float32)
+        # (n, 4), stored axis-major ((4, n) C order): the step eases an axis at a time
+        self.head_expr = np.zeros((4, n), np.float32).T
         self.blink = np.zeros(n, np.float32)
         self.head = np.zeros((n, 4), np.float32)
         self._scratch: _LifeBuffers | None = None  # made at the first step
@@ -186,25 +188,26 @@ class LifeTable:
         if c.head:
             buf = self._buffers()
             ease = np.float32(1 - np.exp(-dt / 0.45))
-            # head_expr eases towards the head pose of the expression shown (0: none)
-            # (column by column where a per-face factor scales (n, 4) rows: numpy's
-            # broadcast loops over rows of 4 are many times slower), a block of faces
-            # at a time so the block's rows stay in cache through the passes
+            # head_expr eases towards the head pose of the expression shown (0: none),
+            # axis by axis on its (4, n) storage (contiguous rows: a per-face factor
+            # scales an axis in one SIMD pass, where (n, 4) rows took a strided pass
+            # per axis), a block of faces at a time so the block stays in cache
+            expr_t = self.head_expr.T  # (4, n) C-contiguous
             for s in range(0, len(label), _HEAD_BLOCK):
                 e = s + _HEAD_BLOCK
-                target = buf.target[s:e]  # (b, 4)
                 # label -1 (no expression shown) takes row 0, the zero row; intp
                 # indices and mode="clip" (all in range) take numpy's fast path (6x
                 # the checked int16 one)
                 row = np.add(label[s:e], 1, out=buf.row[s:e])
-                np.take(_ZERO_THEN_HEAD, row, axis=0, out=target, mode="clip")
                 scale = np.multiply(strength[s:e], c.head_amplitude, out=buf.scale[s:e])
+                target = buf.target[: len(row)]
                 for j in range(4):
-                    target[:, j] *= scale
-                expr = self.head_expr[s:e]
-                target -= expr
-                target *= ease
-                expr += target
+                    np.take(_HEAD_COLS[j], row, out=target, mode="clip")
+                    target *= scale
+                    expr = expr_t[j, s:e]
+                    target -= expr
+                    target *= ease
+                    expr += target
             # the head itself (a sine per face and axis: most of life's cost) is written
             # when read; it is a pure function of t and head_expr
             self._head_at = float(t)
@@ -348,7 +351,7 @@ class _LifeBuffers:
 
     def __init__(self, n: int) -> None:
         self.wave = np.empty((n, 4, 2), np.float32)
-        self.target = np.empty((n, 4), np.float32)
+        self.target = np.empty(min(n, _HEAD_BLOCK), np.float32)
         self.scale = np.empty(n, np.float32)
         self.row = np.empty(n, np.intp)
         self.blinks = _Window()

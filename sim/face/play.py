@@ -133,16 +133,20 @@ def write_poses(
 class PlayingPoses:
     """Writes the poses the tick leaves unwritten into ``FaceTable.pose``, on demand.
 
-    Two kinds of face are left: faces playing a clip (the tick advances their cursors
-    only) and idle faces whose write ``IdleMotion.mark_poses`` recorded but did not
-    blend (``IdleState.stale``). Between reads their rows of ``FaceTable.pose`` are
-    stale; every other row is exact. ``sync`` makes every row exact; ``settle(rows)``
-    makes the rows of idle faces exact (what a clip's start blends from).
+    Three kinds of face are left: faces playing a clip (the tick advances their cursors
+    only), faces whose clip ended (``end``: the clip's last frame, written when read
+    unless idle motion rewrites the face first) and idle faces whose write
+    ``IdleMotion.mark_poses`` recorded but did not blend (``IdleState.stale``). Between
+    reads their rows of ``FaceTable.pose`` are stale; every other row is exact. ``sync``
+    makes every row exact; ``settle(rows)`` makes the rows of faces not playing exact
+    (what a clip's start blends from).
 
     With ``rest`` (L, 2), the pose every face starts in, a row is given it when it is
     first read or written, not at the build: ``FaceTable.pose`` is zeros (pages the
     system has not handed out) until then, so a million-face world that reads a few
-    faces touches only theirs (the 544 MB fill was most of a big build).
+    faces touches only theirs (the 544 MB fill was most of a big build). Only such a
+    world (its readers all ``settle``/``sync``) defers the poses of clips that end;
+    without ``rest`` ``end`` writes them at once.
     """
 
     def __init__(
@@ -161,6 +165,13 @@ class PlayingPoses:
         self._left = len(self.unposed)
         # only IdleMotion defers its writes (another idle motion writes them itself)
         self.idle = idle if idle is not None and isinstance(idle[0], IdleMotion) else None
+        # faces whose clip ended and whose last frame is not written yet, with the clip
+        # and cursor it ended on (a new clip overwrites the face's own columns before
+        # its start settles the row); made at the first deferred end
+        self._defer = rest is not None
+        self._ended: np.ndarray | None = None
+        self._end_clip = self._end_cursor = np.zeros(0)
+        self._n_ended = 0
 
     def write(self, rows: np.ndarray) -> None:
         """Write the poses of playing faces ``rows`` (k,)."""
@@ -172,24 +183,76 @@ class PlayingPoses:
             self.rate, f.pose, self.scratch,
         )  # fmt: skip
 
+    def end(self, rows: np.ndarray) -> None:
+        """Faces ``rows`` (k,) (distinct) show the last frame of the clip that just
+        ended: written when read (``settle``), not now; once idle motion has rewritten
+        a face (``IdleSystem`` does, the next tick) the frame is never read and never
+        written. A face still in its clip's blend is written now (the blend offset is
+        released when its clip ends)."""
+        f = self.face
+        if not self._defer:
+            self.write(rows)
+            return
+        at = f.cursor[rows]
+        fresh = at < BLEND_FRAMES
+        if fresh.any():
+            self.write(rows[fresh])
+            rows, at = rows[~fresh], at[~fresh]
+        if not rows.size:
+            return
+        if self.idle is not None:  # an idle write before the end is blended first, so
+            motion, state = self.idle  # any idle write pending with an end came after it
+            if state.stale[rows].any():
+                motion.flush(state, f.pose, rows)
+        if self._ended is None:
+            n = len(f.state)
+            self._ended = np.zeros(n, bool)
+            self._end_clip = np.zeros(n, np.int32)
+            self._end_cursor = np.zeros(n, np.float32)
+        if self._left:  # the deferred write gives the rows their whole pose
+            self._posed(rows[self.unposed[rows]])
+        self._n_ended += rows.size - int(np.count_nonzero(self._ended[rows]))
+        self._ended[rows] = True
+        self._end_clip[rows] = f.clip_id[rows]
+        self._end_cursor[rows] = at
+
     def settle(self, rows: np.ndarray | None = None) -> None:
-        """Blend the idle writes not yet blended, of faces ``rows`` (k,) or all; rows
-        never written yet get ``rest`` first."""
+        """Write the poses of faces ``rows`` (k,) (distinct) or all that are not playing
+        and not yet written: rows never written get ``rest``, then the last frames of
+        clips that ended (``end``), then the idle writes not yet blended."""
         if self._left:
             new = np.flatnonzero(self.unposed) if rows is None else rows[self.unposed[rows]]
             if new.size:
                 self.face.pose[new] = self.rest
                 self._posed(new)
+        if self._n_ended:
+            self._write_ends(rows)
         if self.idle is not None:
             motion, state = self.idle
             motion.flush(state, self.face.pose, rows)
+
+    def _write_ends(self, rows: np.ndarray | None) -> None:
+        ended = np.flatnonzero(self._ended) if rows is None else rows[self._ended[rows]]
+        if not ended.size:
+            return
+        self._ended[ended] = False
+        self._n_ended -= ended.size
+        if self.idle is not None:  # an idle write since the end: the frame is never seen
+            ended = ended[~self.idle[1].stale[ended]]
+        if ended.size:
+            st = self.store
+            write_poses(
+                st.frames, st.offsets, st.lengths, self._end_clip, self._end_cursor,
+                self.face.offset, ended, self.rate, self.face.pose, self.scratch,
+            )  # fmt: skip
 
     def _posed(self, rows: np.ndarray) -> None:
         self.unposed[rows] = False
         self._left -= rows.size
 
     def sync(self) -> None:
-        """Write the poses of every idle face not yet written and every playing face."""
+        """Write the poses of every face not yet written (``settle``) and every playing
+        face."""
         self.settle()
         rows = np.flatnonzero(self.face.state == FaceState.PLAYING)
         if rows.size:
