@@ -48,7 +48,8 @@ class ComposeSystem(esper.Processor):
         self._target = np.empty(0, np.float32)  # reused: amplitude targets
         self._wobble = np.empty(0, np.float32)  # reused: their wobble
         self._code = np.empty(0, np.int32)  # reused: action codes - NO_ACTION
-        self._label = np.empty(0, np.intp)  # reused: the label each face shows
+        self._row = np.empty(0, np.intp)  # reused: the head-table row each face shows
+        self._max_buf = np.empty(0, np.float32)  # reused: the mood maximum's blocks
 
     def process(self, dt: float) -> None:
         f, a, life = self.face, self.appearance, self.life
@@ -57,7 +58,9 @@ class ComposeSystem(esper.Processor):
         if self._target.shape != (n,):
             self._target = np.empty(n, np.float32)
         if life.config.amplitude:  # eases towards the mood's amplitude, in place
-            target = amplitude_from_mood(mood, life.gain, out=self._target)
+            if self._max_buf.size == 0:
+                self._max_buf = np.empty(2 * min(n, 8192) * mood.shape[1], np.float32)
+            target = amplitude_from_mood(mood, life.gain, out=self._target, scratch=self._max_buf)
             if life.config.wobble > 0:
                 if self._wobble.shape != (n,):
                     self._wobble = np.empty(n, np.float32)
@@ -65,17 +68,17 @@ class ComposeSystem(esper.Processor):
             target -= a.amplitude
             target *= np.float32(1 - np.exp(-dt / AMPLITUDE_TAU))
             a.amplitude += target
-        # the expression shown: -1 for no action (code NO_ACTION, row 0) and idle faces
-        # (the table is read each tick: a live mind-map edit replaces its codes);
-        # label + 1 is taken (intp, mode="clip": numpy's fast path) and zeroed for idle
-        # faces by a product (a masked store of half the crowd mispredicts: 3x slower)
-        if self._label.shape != (n,):
-            self._code, self._label = np.empty(n, np.int32), np.empty(n, np.intp)
+        # the row of the head table each face shows: 0 for no action (code NO_ACTION,
+        # row 0) and idle faces (the table is read each tick: a live mind-map edit
+        # replaces its codes), else its label + 1; taken (intp, mode="clip": numpy's
+        # fast path) and zeroed for idle faces by a product (a masked store of half the
+        # crowd mispredicts: 3x slower)
+        if self._row.shape != (n,):
+            self._code, self._row = np.empty(n, np.int32), np.empty(n, np.intp)
         label_of = np.concatenate([[0], np.asarray(self.actions.labels, np.intp) + 1])
         code = np.subtract(f.action, NO_ACTION, out=self._code)
-        label = np.take(label_of, code, out=self._label, mode="clip")
-        np.multiply(label, f.state != FaceState.IDLE, out=label)
-        label -= 1
-        life.step(self.clock.time, dt, self.rng, mood, label, a.amplitude)
+        row = np.take(label_of, code, out=self._row, mode="clip")
+        np.multiply(row, f.state != FaceState.IDLE, out=row)
+        life.step(self.clock.time, dt, self.rng, mood, None, a.amplitude, head_row=row)
         # the landmarks themselves are composed where they are read (World.poses,
         # the recorder): sim.face.table.compose_table

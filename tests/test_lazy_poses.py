@@ -34,8 +34,8 @@ class _EagerIdle(IdleSystem):
 class _EagerLife(LifeTable):
     """The base's life step: the head written every tick."""
 
-    def step(self, *args) -> None:
-        super().step(*args)
+    def step(self, *args, **kwargs) -> None:
+        super().step(*args, **kwargs)
         self.settle()
 
 

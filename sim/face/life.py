@@ -155,8 +155,10 @@ class LifeTable:
         dt: float,
         rng: np.random.Generator,
         mood: np.ndarray,
-        label: np.ndarray,
+        label: np.ndarray | None,
         strength: np.ndarray,
+        *,
+        head_row: np.ndarray | None = None,
     ) -> None:
         """Advance to time ``t``: writes ``blink`` (n,), ``gaze`` (n, 2) and what ``head``
         (n, 4) is made of; ``settle`` writes ``head`` itself, where it is read.
@@ -168,6 +170,8 @@ class LifeTable:
             ``LABELS`` index of the expression shown (-1: none).
         strength : ndarray, shape (n,)
             Its amplitude (how far the head goes with it).
+        head_row : ndarray, shape (n,), intp, optional
+            ``label + 1`` (0: none), if the caller has it; ``label`` is then not read.
         """
         c = self.config
         if c.blink:
@@ -193,12 +197,12 @@ class LifeTable:
             # scales an axis in one SIMD pass, where (n, 4) rows took a strided pass
             # per axis), a block of faces at a time so the block stays in cache
             expr_t = self.head_expr.T  # (4, n) C-contiguous
-            for s in range(0, len(label), _HEAD_BLOCK):
+            for s in range(0, len(strength), _HEAD_BLOCK):
                 e = s + _HEAD_BLOCK
                 # label -1 (no expression shown) takes row 0, the zero row; intp
                 # indices and mode="clip" (all in range) take numpy's fast path (6x
                 # the checked int16 one)
-                row = np.add(label[s:e], 1, out=buf.row[s:e])
+                row = np.add(label[s:e], 1, out=buf.row[s:e]) if head_row is None else head_row[s:e]
                 scale = np.multiply(strength[s:e], c.head_amplitude, out=buf.scale[s:e])
                 target = buf.target[: len(row)]
                 for j in range(4):
@@ -230,13 +234,16 @@ class LifeTable:
             win.lens = self.blink_len[soon]
         u = np.subtract(t, win.times)
         u /= win.lens
-        shut = (u > 0) & (u < 1)
-        closure = np.zeros(len(soon))  # float64 as computed, cast where stored
-        closure[shut] = np.sin(np.pi * u[shut]) ** 0.6
-        self.blink[soon] = closure
+        # only the shut rows and those whose blink just ended are written: a row of
+        # the window reads 0 before its blink starts (a blink's start moves on only
+        # when it ends, and its end writes 0)
+        shut = np.flatnonzero((u > 0) & (u < 1))
+        # float64 as computed, cast where stored
+        self.blink[soon[shut]] = np.sin(np.pi * u[shut]) ** 0.6
         at = np.flatnonzero(u >= 1)
         done = soon[at]
         if len(done):
+            self.blink[done] = 0.0
             # arousal (fear, surprise, anger) raises the rate by up to 60 %
             speed = 1.0 + 0.6 * np.clip(mood[done] @ self.arousal, 0.0, 1.0)
             mean = 60.0 / (self.blink_rate[done] * speed)
