@@ -41,9 +41,12 @@ class IdleSystem(esper.Processor):
         f, q = self.face, self.queues
         if q.reanchored:
             rows, q.reanchored = np.concatenate(q.reanchored), []
-            anchor = f.anchor
-            nodes = {r: anchor[j][rows] for j, r in enumerate(f.regions)}
-            self.motion.set_nodes(self.idle, rows, nodes)
+            if isinstance(self.motion, IdleMotion) and tuple(f.regions) == tuple(self.motion.names):
+                self.motion.set_node_array(self.idle, rows, f.anchor[:, rows])
+            else:
+                anchor = f.anchor
+                nodes = {r: anchor[j][rows] for j, r in enumerate(f.regions)}
+                self.motion.set_nodes(self.idle, rows, nodes)
         mask = f.state != FaceState.PLAYING
         if not mask.any():
             return

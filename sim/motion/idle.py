@@ -232,6 +232,10 @@ class IdleMotion:
         """Put characters ``rows`` at rest on ``nodes`` (the end nodes of a clip, their
         new anchors)."""
         rows = np.asarray(rows, dtype=np.int64)
+        if len(nodes) == len(self.names) and all(name in nodes for name in self.names):
+            array = [np.asarray(nodes[name], dtype=np.int64).reshape(-1) for name in self.names]
+            self.set_node_array(state, rows, np.stack(array) if array else np.zeros((0, 0)))
+            return
         for name, v in nodes.items():
             r = self._region_index(name)
             v = self._check_nodes(r, np.asarray(v, dtype=np.int64).reshape(-1))
@@ -239,6 +243,32 @@ class IdleMotion:
             state.cur[r][rows] = v
         state.t[rows] = np.maximum(state.t[rows], self.move_s)  # at rest; the hold runs on
         self._rebase(state, rows)
+        state.dirty[rows] = True
+
+    def set_node_array(self, state: IdleState, rows: np.ndarray, nodes: np.ndarray) -> None:
+        """``set_nodes`` with every region's nodes at once: ``nodes`` (R, k) int64 in the
+        graphs' region order for the distinct faces ``rows`` (k,)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        nodes = np.asarray(nodes, dtype=np.int64)
+        if nodes.shape != (len(self.names), rows.size):
+            raise SynthesisError(
+                f"expected nodes of shape {(len(self.names), rows.size)}, got {nodes.shape}",
+                param="nodes",
+            )
+        bad = (nodes < 0) | (nodes >= self._n_nodes[:, None])
+        if bad.any():
+            r = int(np.flatnonzero(bad.any(axis=1))[0])
+            self._check_nodes(r, nodes[r])  # raises
+        flat = rows + state.n * self._regions
+        _scatter(state.prev, rows, flat, nodes)
+        _scatter(state.cur, rows, flat, nodes)
+        t = state.t[rows]
+        state.t[rows] = np.maximum(t, self.move_s, out=t)  # at rest; the hold runs on
+        # _rebase of a hop from each node to itself: its reach is 0 (what the pair
+        # table or _hop_reach give such a pair), the hop starts unwritten
+        state.reach[rows] = 0.0
+        state.written[rows] = 0.0
+        state.marked[rows] = False
         state.dirty[rows] = True
 
     def nodes(self, state: IdleState) -> dict[str, np.ndarray]:
