@@ -94,7 +94,10 @@ class PlaybackSystem(esper.Processor):
 
     def finish(self, rows: np.ndarray, cids: np.ndarray) -> None:
         f = self.face
-        f.anchor[:, rows] = self.store.end.take(cids, axis=0).T  # take: ~5x fancy indexing
+        # the (R, k) end nodes put through the flat index of the (R, n) column (take
+        # and put: several times a fancy index over its axis 1)
+        flat = rows + len(f.state) * np.arange(f.anchor.shape[0])[:, None]
+        f.anchor.put(flat, self.store.end.take(cids, axis=0).T)
         if self.idle:
             self.queues.reanchored.append(rows)
         kind = f.kind[rows]

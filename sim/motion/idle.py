@@ -255,13 +255,17 @@ class IdleMotion:
                 f"expected nodes of shape {(len(self.names), rows.size)}, got {nodes.shape}",
                 param="nodes",
             )
-        bad = (nodes < 0) | (nodes >= self._n_nodes[:, None])
-        if bad.any():
-            r = int(np.flatnonzero(bad.any(axis=1))[0])
-            self._check_nodes(r, nodes[r])  # raises
-        flat = rows + state.n * self._regions
-        _scatter(state.prev, rows, flat, nodes)
-        _scatter(state.cur, rows, flat, nodes)
+        if rows.size and (nodes.min() < 0 or (nodes.max(axis=1) >= self._n_nodes).any()):
+            for r in range(len(self.names)):
+                self._check_nodes(r, nodes[r])  # raises for the first bad region
+        if state.prev.T.flags.c_contiguous and state.cur.T.flags.c_contiguous:
+            face_major = np.ascontiguousarray(nodes.T)  # (k, R): a face's regions, one item
+            put_rows(state.prev.T, rows, face_major)
+            put_rows(state.cur.T, rows, face_major)
+        else:
+            flat = rows + state.n * self._regions
+            _scatter(state.prev, rows, flat, nodes)
+            _scatter(state.cur, rows, flat, nodes)
         t = state.t[rows]
         state.t[rows] = np.maximum(t, self.move_s, out=t)  # at rest; the hold runs on
         # _rebase of a hop from each node to itself: its reach is 0 (what the pair
@@ -316,11 +320,12 @@ class IdleMotion:
         pick = j < deg
         indices = self._indices
         target = np.where(pick, indices[np.where(pick, lo + j, 0)], a) if indices.size else a
+        nxt = np.where(target == cur, a, target)
         _scatter(state.prev, rows, flat, cur)
-        _scatter(state.cur, rows, flat, np.where(target == cur, a, target))
+        _scatter(state.cur, rows, flat, nxt)
         state.t[rows] -= state.interval[rows]
         state.interval[rows] = self._draw_intervals(rng, rows.size)
-        self._rebase(state, rows)
+        self._rebase(state, rows, (cur, nxt))
 
     def write_poses(
         self, state: IdleState, out: np.ndarray, mask: np.ndarray, *, all_rows: bool = False
@@ -437,19 +442,27 @@ class IdleMotion:
         u = np.minimum(state.t[rows] * (1.0 / self.move_s), 1.0).astype(np.float32)
         return u * u * (3.0 - 2.0 * u)
 
-    def _rebase(self, state: IdleState, rows: np.ndarray) -> None:
-        """Start the current hop of ``rows``: its reach (largest coordinate change)."""
+    def _rebase(
+        self, state: IdleState, rows: np.ndarray, hop: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> None:
+        """Start the current hop of ``rows``: its reach (largest coordinate change).
+        ``hop``: its (prev, cur) nodes (R, k), if the caller has them."""
         if self._pairs is not None and rows.size:  # every region's pairs in one table
-            self._state_reach(state, rows)
+            self._state_reach(state, rows, hop)
         else:
             self._region_reach(state, rows)
         state.written[rows] = 0.0  # the hop starts where the last one was written to end
         state.marked[rows] = False  # pose_prev/pose_cur still hold the last write's hop
 
-    def _state_reach(self, state: IdleState, rows: np.ndarray) -> None:
+    def _state_reach(
+        self, state: IdleState, rows: np.ndarray, hop: tuple[np.ndarray, np.ndarray] | None
+    ) -> None:
         """``_rebase``'s reach, every region's pairs looked up at once (R, k)."""
-        flat = rows + state.n * self._regions
-        prev, cur = _gather(state.prev, rows, flat), _gather(state.cur, rows, flat)
+        if hop is None:
+            flat = rows + state.n * self._regions
+            prev, cur = _gather(state.prev, rows, flat), _gather(state.cur, rows, flat)
+        else:
+            prev, cur = hop
         pair = prev * self._n_nodes[:, None]
         pair += cur
         pair += self._pair_off[:, None]
