@@ -49,7 +49,6 @@ class ComposeSystem(esper.Processor):
         self._wobble = np.empty(0, np.float32)  # reused: their wobble
         self._code = np.empty(0, np.int32)  # reused: action codes - NO_ACTION
         self._row = np.empty(0, np.intp)  # reused: the head-table row each face shows
-        self._max_buf = np.empty(0, np.float32)  # reused: the mood maximum's blocks
 
     def process(self, dt: float) -> None:
         f, a, life = self.face, self.appearance, self.life
@@ -58,9 +57,7 @@ class ComposeSystem(esper.Processor):
         if self._target.shape != (n,):
             self._target = np.empty(n, np.float32)
         if life.config.amplitude:  # eases towards the mood's amplitude, in place
-            if self._max_buf.size == 0:
-                self._max_buf = np.empty(2 * min(n, 8192) * mood.shape[1], np.float32)
-            target = amplitude_from_mood(mood, life.gain, out=self._target, scratch=self._max_buf)
+            target = amplitude_from_mood(mood, life.gain, out=self._target)
             if life.config.wobble > 0:
                 if self._wobble.shape != (n,):
                     self._wobble = np.empty(n, np.float32)

@@ -58,6 +58,32 @@ def test_cursors_then_poses_equal_play_clips(n, warp):
     assert np.all(pose[others] == -7.0)  # only the rows asked for are written
 
 
+@pytest.mark.parametrize("shortest", [0, 1, 2])
+def test_clip_ends_are_play_clips_ends(shortest):
+    """advance_cursors' one comparison (clips of 2+ frames) and its fallback (shorter
+    clips) end the clips play_clips ends, latencies, whole frames and odd cursors too."""
+    rng = np.random.default_rng(shortest)
+    n = 3000
+    lengths = rng.integers(max(shortest, 1), 60, 40).astype(np.int32)
+    lengths[0] = shortest
+    clip_id = rng.integers(0, 40, n).astype(np.int32)
+    cursor = rng.uniform(-20, 70, n).astype(np.float32)
+    cursor[::3] = np.floor(cursor[::3])
+    cursor[::11] = lengths[clip_id[::11]] - 1
+    cursor[::29], cursor[::31] = np.inf, -np.inf
+    rows = np.sort(rng.choice(n, 2000, replace=False))
+    for rate in (None, (1 + 0.2 * rng.uniform(-1, 1, n)).astype(np.float32)):
+        c1, c2 = cursor.copy(), cursor.copy()
+        frames = np.zeros((int(lengths.sum()) + 1, 68, 2), np.float32)
+        offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+        offset = np.zeros((n, 68, 2), np.float32)
+        with np.errstate(invalid="ignore"):
+            _, want = play_clips(frames, offsets, lengths, clip_id, c1, offset, rows, 1.0, rate)
+            done = advance_cursors(clip_id, lengths, c2, rows, 1.0, rate)
+        assert np.array_equal(done, want)
+        assert np.array_equal(c1, c2)
+
+
 class _EagerPlayback(PlaybackSystem):
     """The playback of the base (before issue 15's lazy poses): ``play_clips`` writes
     every playing face's pose every tick."""

@@ -121,27 +121,28 @@ def remove_head(poses: np.ndarray, head: np.ndarray, center: np.ndarray) -> np.n
 AMP_FLOOR = 0.6
 AMP_SLOPE = 0.55
 AMP_CEIL = 1.15
-#: Rows of mood ``amplitude_from_mood`` reduces per block (8192 x 7 float32: 230 kB,
-#: two buffers of it stay in L2).
-_MAX_BLOCK = 8192
+#: Rows of mood ``amplitude_from_mood`` reduces per block (16384 x 7 float32: 460 kB).
+_MAX_BLOCK = 16384
 
 
 def amplitude_from_mood(
-    mood: np.ndarray,
-    gain: np.ndarray,
-    out: np.ndarray | None = None,
-    scratch: np.ndarray | None = None,
+    mood: np.ndarray, gain: np.ndarray, out: np.ndarray | None = None
 ) -> np.ndarray:
     """Expression amplitude from the dominant mood value (N, E) -> (N,).
 
     A mood of 0.3 shows about 0.77 of the synthesised expression, 0.9 about 1.1; each
     character's ``gain`` (N,) (how expressive it is) scales that. ``out`` (N,) float32:
-    where to write (the same values, no temporaries; needs float32 ``mood`` and ``gain``);
-    ``scratch``: a reused float32 buffer of at least ``2 * 8192 * E`` values (else one
-    is made per call).
+    where to write (the same values, no temporaries; needs float32 ``mood`` and ``gain``).
     """
     if out is not None and mood.shape[1] and mood.dtype == gain.dtype == np.float32:
-        row_max(mood, out, scratch)
+        # max over emotions, a column at a time (fast on (N, 7) rows; the same values
+        # as max(axis=1)), a block of rows at a time: the block's strided columns stay
+        # in cache, where each column of the whole crowd was a pass over all of mood
+        for s in range(0, len(mood), _MAX_BLOCK):
+            m, o = mood[s : s + _MAX_BLOCK], out[s : s + _MAX_BLOCK]
+            np.copyto(o, m[:, 0])
+            for j in range(1, mood.shape[1]):
+                np.maximum(o, m[:, j], out=o)
         out *= AMP_SLOPE
         out += AMP_FLOOR
         np.clip(out, AMP_FLOOR, AMP_CEIL, out=out)
@@ -153,34 +154,3 @@ def amplitude_from_mood(
         out[:] = res
         return out
     return res
-
-
-def row_max(m: np.ndarray, out: np.ndarray, scratch: np.ndarray | None = None) -> np.ndarray:
-    """``m.max(axis=1)`` of an (N, E) array into ``out`` (N,), E >= 1.
-
-    numpy's reduction over short rows costs ~100 ns a row, and a strided pass per
-    column is not vectorised: this takes running maxima of the flat rows over
-    widths 2, 4, .. E (contiguous, SIMD passes, a block of rows at a time in reused
-    buffers) and reads each row's window at its start. Max is exact, so the values are
-    ``max(axis=1)``'s (a zero's sign aside).
-    """
-    n, e = m.shape
-    if not m.flags.c_contiguous:
-        np.copyto(out, m[:, 0])
-        for j in range(1, e):
-            np.maximum(out, m[:, j], out=out)
-        return out
-    size = min(n, _MAX_BLOCK) * e
-    if scratch is None or scratch.size < 2 * size:
-        scratch = np.empty(2 * size, m.dtype)
-    bufs = scratch[:size], scratch[size : 2 * size]
-    for s in range(0, n, _MAX_BLOCK):
-        cur = m[s : s + _MAX_BLOCK].reshape(-1)  # (b E,)
-        width, k = 1, 0
-        while width < e:  # cur[i] = max of the flat values i .. i + width - 1
-            shift = min(width, e - width)
-            nxt = bufs[k][: len(cur) - shift]
-            np.maximum(cur[:-shift], cur[shift:], out=nxt)
-            cur, width, k = nxt, width + shift, 1 - k
-        np.copyto(out[s : s + _MAX_BLOCK], cur[::e])
-    return out

@@ -316,8 +316,8 @@ def _put_pairs(table: np.ndarray, rows: np.ndarray, values: np.ndarray) -> None:
     table.view(np.complex64).reshape(-1)[rows] = pairs
 
 
-#: Faces per block of the head's easing (16384 x 4 float32 rows: 256 kB a column).
-_HEAD_BLOCK = 16384
+#: Faces per block of the head's easing (32768 faces: 128 kB an axis).
+_HEAD_BLOCK = 32768
 
 #: Seconds a ``_Window`` of upcoming blinks or saccades looks ahead (its rows are
 #: found in one pass over the crowd, then only they are checked each tick).

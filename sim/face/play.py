@@ -62,9 +62,13 @@ def advance_cursors(
     at = cursor[rows]  # each column gathered once (scattered faces: cache misses)
     at += step if rate is None else step * rate[rows]
     cursor[rows] = at
-    last = clip_lengths[clip_id[rows] if cid is None else cid].astype(np.int64) - 1
-    cur = np.clip(at, 0.0, last.astype(np.float32))
-    return cur.astype(np.int64) >= last
+    last = clip_lengths[clip_id[rows] if cid is None else cid] - 1
+    if last.size and last.min() <= 0:  # one-frame clips: play_clips' arithmetic as it is
+        last = last.astype(np.int64)
+        return np.clip(at, 0.0, last.astype(np.float32)).astype(np.int64) >= last
+    # with last >= 1 the frame shown, clip(at, 0, last) truncated, reaches last exactly
+    # where at does (NaN neither): one exact comparison for the clip and the cast
+    return at >= last
 
 
 def write_poses(

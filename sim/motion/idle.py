@@ -439,8 +439,16 @@ class IdleMotion:
 
     def _weights(self, state: IdleState, rows: np.ndarray) -> np.ndarray:
         """Smoothstep blend weights (float32) of the current hops of ``rows``."""
-        u = np.minimum(state.t[rows] * (1.0 / self.move_s), 1.0).astype(np.float32)
-        return u * u * (3.0 - 2.0 * u)
+        # in place through the gathered rows (38k moving faces at 100k: no fresh
+        # temporaries), the same operations as u * u * (3.0 - 2.0 * u)
+        t = state.t[rows]
+        t *= 1.0 / self.move_s
+        u = np.minimum(t, 1.0, out=t).astype(np.float32)
+        w = np.multiply(u, u)
+        u *= 2.0
+        np.subtract(3.0, u, out=u)
+        w *= u
+        return w
 
     def _rebase(
         self, state: IdleState, rows: np.ndarray, hop: tuple[np.ndarray, np.ndarray] | None = None
