@@ -23,8 +23,10 @@ class PlaybackSystem(esper.Processor):
     """Advance the clip cursors of playing faces; end clips.
 
     The pose of a playing face, ``frames[offset + cursor]`` (``play_clips``' rule), is
-    written where it is read (``sim.face.play.PlayingPoses``: recorder, ``World.poses``)
-    and when its clip ends, not every tick: a tick touches a few numbers per face.
+    written where it is read (``sim.face.play.PlayingPoses``: recorder, ``World.poses``),
+    not every tick: a tick touches a few numbers per face. So is the last frame of a
+    clip that ends (``PlayingPoses.end``), unless idle motion rewrites the face first;
+    a clip that ends inside its blend is written at once.
 
     A clip's first ``BLEND_FRAMES`` fade from the pose the face had when it started
     (an idle hop away from the clip's start node) into the clip; playback drops the
