@@ -23,8 +23,10 @@ class PlaybackSystem(esper.Processor):
     """Advance the clip cursors of playing faces; end clips.
 
     The pose of a playing face, ``frames[offset + cursor]`` (``play_clips``' rule), is
-    written where it is read (``sim.face.play.PlayingPoses``: recorder, ``World.poses``)
-    and when its clip ends, not every tick: a tick touches a few numbers per face.
+    written where it is read (``sim.face.play.PlayingPoses``: recorder, ``World.poses``),
+    not every tick: a tick touches a few numbers per face. So is the last frame of a
+    clip that ends (``PlayingPoses.end``), unless idle motion rewrites the face first;
+    a clip that ends inside its blend is written at once.
 
     A clip's first ``BLEND_FRAMES`` fade from the pose the face had when it started
     (an idle hop away from the clip's start node) into the clip; playback drops the
@@ -76,7 +78,7 @@ class PlaybackSystem(esper.Processor):
                 f.clip_id, st.lengths, f.cursor, playing, self.fps * dt, self.rate, cid
             )
             if done.any():
-                self.poses.write(playing[done])  # the last frame stays when the clip ends
+                self.poses.end(playing[done])  # the last frame stays when the clip ends
                 self.finish(playing[done], cid[done])
                 f.offset.release(playing[done])
             if f.offset.crowded():  # blends over: their offsets are never read again
@@ -94,7 +96,10 @@ class PlaybackSystem(esper.Processor):
 
     def finish(self, rows: np.ndarray, cids: np.ndarray) -> None:
         f = self.face
-        f.anchor[:, rows] = self.store.end.take(cids, axis=0).T  # take: ~5x fancy indexing
+        # the (R, k) end nodes put through the flat index of the (R, n) column (take
+        # and put: several times a fancy index over its axis 1)
+        flat = rows + len(f.state) * np.arange(f.anchor.shape[0])[:, None]
+        f.anchor.put(flat, self.store.end.take(cids, axis=0).T)
         if self.idle:
             self.queues.reanchored.append(rows)
         kind = f.kind[rows]

@@ -67,6 +67,7 @@ HEAD_WITH: dict[str, tuple[float, float, float, float]] = {
 }
 _HEAD_TABLE = np.array([HEAD_WITH.get(lab, (0.0, 0.0, 0.0, 0.0)) for lab in LABELS], np.float32)
 _ZERO_THEN_HEAD = np.vstack([np.zeros((1, 4), np.float32), _HEAD_TABLE])  # [label + 1]
+_HEAD_COLS = np.ascontiguousarray(_ZERO_THEN_HEAD.T)  # (4, 1 + labels): an axis a row
 
 
 class LifeTable:
@@ -126,7 +127,8 @@ class LifeTable:
         self.wobble_omega = cycles * np.float32(2 * np.pi / WOBBLE_PERIOD_S)  # rad/s
         self.wobble_phase = own.uniform(0, 2 * np.pi, n).astype(np.float32)
         self.gaze = np.zeros((n, 2), np.float32)
-        self.head_expr = np.zeros((n, 4), np.float32)
+        # (n, 4), stored axis-major ((4, n) C order): the step eases an axis at a time
+        self.head_expr = np.zeros((4, n), np.float32).T
         self.blink = np.zeros(n, np.float32)
         self.head = np.zeros((n, 4), np.float32)
         self._scratch: _LifeBuffers | None = None  # made at the first step
@@ -153,8 +155,10 @@ class LifeTable:
         dt: float,
         rng: np.random.Generator,
         mood: np.ndarray,
-        label: np.ndarray,
+        label: np.ndarray | None,
         strength: np.ndarray,
+        *,
+        head_row: np.ndarray | None = None,
     ) -> None:
         """Advance to time ``t``: writes ``blink`` (n,), ``gaze`` (n, 2) and what ``head``
         (n, 4) is made of; ``settle`` writes ``head`` itself, where it is read.
@@ -166,6 +170,8 @@ class LifeTable:
             ``LABELS`` index of the expression shown (-1: none).
         strength : ndarray, shape (n,)
             Its amplitude (how far the head goes with it).
+        head_row : ndarray, shape (n,), intp, optional
+            ``label + 1`` (0: none), if the caller has it; ``label`` is then not read.
         """
         c = self.config
         if c.blink:
@@ -186,25 +192,26 @@ class LifeTable:
         if c.head:
             buf = self._buffers()
             ease = np.float32(1 - np.exp(-dt / 0.45))
-            # head_expr eases towards the head pose of the expression shown (0: none)
-            # (column by column where a per-face factor scales (n, 4) rows: numpy's
-            # broadcast loops over rows of 4 are many times slower), a block of faces
-            # at a time so the block's rows stay in cache through the passes
-            for s in range(0, len(label), _HEAD_BLOCK):
+            # head_expr eases towards the head pose of the expression shown (0: none),
+            # axis by axis on its (4, n) storage (contiguous rows: a per-face factor
+            # scales an axis in one SIMD pass, where (n, 4) rows took a strided pass
+            # per axis), a block of faces at a time so the block stays in cache
+            expr_t = self.head_expr.T  # (4, n) C-contiguous
+            for s in range(0, len(strength), _HEAD_BLOCK):
                 e = s + _HEAD_BLOCK
-                target = buf.target[s:e]  # (b, 4)
                 # label -1 (no expression shown) takes row 0, the zero row; intp
                 # indices and mode="clip" (all in range) take numpy's fast path (6x
                 # the checked int16 one)
-                row = np.add(label[s:e], 1, out=buf.row[s:e])
-                np.take(_ZERO_THEN_HEAD, row, axis=0, out=target, mode="clip")
+                row = np.add(label[s:e], 1, out=buf.row[s:e]) if head_row is None else head_row[s:e]
                 scale = np.multiply(strength[s:e], c.head_amplitude, out=buf.scale[s:e])
+                target = buf.target[: len(row)]
                 for j in range(4):
-                    target[:, j] *= scale
-                expr = self.head_expr[s:e]
-                target -= expr
-                target *= ease
-                expr += target
+                    np.take(_HEAD_COLS[j], row, out=target, mode="clip")
+                    target *= scale
+                    expr = expr_t[j, s:e]
+                    target -= expr
+                    target *= ease
+                    expr += target
             # the head itself (a sine per face and axis: most of life's cost) is written
             # when read; it is a pure function of t and head_expr
             self._head_at = float(t)
@@ -227,13 +234,16 @@ class LifeTable:
             win.lens = self.blink_len[soon]
         u = np.subtract(t, win.times)
         u /= win.lens
-        shut = (u > 0) & (u < 1)
-        closure = np.zeros(len(soon))  # float64 as computed, cast where stored
-        closure[shut] = np.sin(np.pi * u[shut]) ** 0.6
-        self.blink[soon] = closure
+        # only the shut rows and those whose blink just ended are written: a row of
+        # the window reads 0 before its blink starts (a blink's start moves on only
+        # when it ends, and its end writes 0)
+        shut = np.flatnonzero((u > 0) & (u < 1))
+        # float64 as computed, cast where stored
+        self.blink[soon[shut]] = np.sin(np.pi * u[shut]) ** 0.6
         at = np.flatnonzero(u >= 1)
         done = soon[at]
         if len(done):
+            self.blink[done] = 0.0
             # arousal (fear, surprise, anger) raises the rate by up to 60 %
             speed = 1.0 + 0.6 * np.clip(mood[done] @ self.arousal, 0.0, 1.0)
             mean = 60.0 / (self.blink_rate[done] * speed)
@@ -306,8 +316,8 @@ def _put_pairs(table: np.ndarray, rows: np.ndarray, values: np.ndarray) -> None:
     table.view(np.complex64).reshape(-1)[rows] = pairs
 
 
-#: Faces per block of the head's easing (16384 x 4 float32 rows: 256 kB a column).
-_HEAD_BLOCK = 16384
+#: Faces per block of the head's easing (32768 faces: 128 kB an axis).
+_HEAD_BLOCK = 32768
 
 #: Seconds a ``_Window`` of upcoming blinks or saccades looks ahead (its rows are
 #: found in one pass over the crowd, then only they are checked each tick).
@@ -348,7 +358,7 @@ class _LifeBuffers:
 
     def __init__(self, n: int) -> None:
         self.wave = np.empty((n, 4, 2), np.float32)
-        self.target = np.empty((n, 4), np.float32)
+        self.target = np.empty(min(n, _HEAD_BLOCK), np.float32)
         self.scale = np.empty(n, np.float32)
         self.row = np.empty(n, np.intp)
         self.blinks = _Window()

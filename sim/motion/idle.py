@@ -232,6 +232,10 @@ class IdleMotion:
         """Put characters ``rows`` at rest on ``nodes`` (the end nodes of a clip, their
         new anchors)."""
         rows = np.asarray(rows, dtype=np.int64)
+        if len(nodes) == len(self.names) and all(name in nodes for name in self.names):
+            array = [np.asarray(nodes[name], dtype=np.int64).reshape(-1) for name in self.names]
+            self.set_node_array(state, rows, np.stack(array) if array else np.zeros((0, 0)))
+            return
         for name, v in nodes.items():
             r = self._region_index(name)
             v = self._check_nodes(r, np.asarray(v, dtype=np.int64).reshape(-1))
@@ -239,6 +243,36 @@ class IdleMotion:
             state.cur[r][rows] = v
         state.t[rows] = np.maximum(state.t[rows], self.move_s)  # at rest; the hold runs on
         self._rebase(state, rows)
+        state.dirty[rows] = True
+
+    def set_node_array(self, state: IdleState, rows: np.ndarray, nodes: np.ndarray) -> None:
+        """``set_nodes`` with every region's nodes at once: ``nodes`` (R, k) int64 in the
+        graphs' region order for the distinct faces ``rows`` (k,)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        nodes = np.asarray(nodes, dtype=np.int64)
+        if nodes.shape != (len(self.names), rows.size):
+            raise SynthesisError(
+                f"expected nodes of shape {(len(self.names), rows.size)}, got {nodes.shape}",
+                param="nodes",
+            )
+        if rows.size and (nodes.min() < 0 or (nodes.max(axis=1) >= self._n_nodes).any()):
+            for r in range(len(self.names)):
+                self._check_nodes(r, nodes[r])  # raises for the first bad region
+        if state.prev.T.flags.c_contiguous and state.cur.T.flags.c_contiguous:
+            face_major = np.ascontiguousarray(nodes.T)  # (k, R): a face's regions, one item
+            put_rows(state.prev.T, rows, face_major)
+            put_rows(state.cur.T, rows, face_major)
+        else:
+            flat = rows + state.n * self._regions
+            _scatter(state.prev, rows, flat, nodes)
+            _scatter(state.cur, rows, flat, nodes)
+        t = state.t[rows]
+        state.t[rows] = np.maximum(t, self.move_s, out=t)  # at rest; the hold runs on
+        # _rebase of a hop from each node to itself: its reach is 0 (what the pair
+        # table or _hop_reach give such a pair), the hop starts unwritten
+        state.reach[rows] = 0.0
+        state.written[rows] = 0.0
+        state.marked[rows] = False
         state.dirty[rows] = True
 
     def nodes(self, state: IdleState) -> dict[str, np.ndarray]:
@@ -286,11 +320,12 @@ class IdleMotion:
         pick = j < deg
         indices = self._indices
         target = np.where(pick, indices[np.where(pick, lo + j, 0)], a) if indices.size else a
+        nxt = np.where(target == cur, a, target)
         _scatter(state.prev, rows, flat, cur)
-        _scatter(state.cur, rows, flat, np.where(target == cur, a, target))
+        _scatter(state.cur, rows, flat, nxt)
         state.t[rows] -= state.interval[rows]
         state.interval[rows] = self._draw_intervals(rng, rows.size)
-        self._rebase(state, rows)
+        self._rebase(state, rows, (cur, nxt))
 
     def write_poses(
         self, state: IdleState, out: np.ndarray, mask: np.ndarray, *, all_rows: bool = False
@@ -404,22 +439,38 @@ class IdleMotion:
 
     def _weights(self, state: IdleState, rows: np.ndarray) -> np.ndarray:
         """Smoothstep blend weights (float32) of the current hops of ``rows``."""
-        u = np.minimum(state.t[rows] * (1.0 / self.move_s), 1.0).astype(np.float32)
-        return u * u * (3.0 - 2.0 * u)
+        # in place through the gathered rows (38k moving faces at 100k: no fresh
+        # temporaries), the same operations as u * u * (3.0 - 2.0 * u)
+        t = state.t[rows]
+        t *= 1.0 / self.move_s
+        u = np.minimum(t, 1.0, out=t).astype(np.float32)
+        w = np.multiply(u, u)
+        u *= 2.0
+        np.subtract(3.0, u, out=u)
+        w *= u
+        return w
 
-    def _rebase(self, state: IdleState, rows: np.ndarray) -> None:
-        """Start the current hop of ``rows``: its reach (largest coordinate change)."""
+    def _rebase(
+        self, state: IdleState, rows: np.ndarray, hop: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> None:
+        """Start the current hop of ``rows``: its reach (largest coordinate change).
+        ``hop``: its (prev, cur) nodes (R, k), if the caller has them."""
         if self._pairs is not None and rows.size:  # every region's pairs in one table
-            self._state_reach(state, rows)
+            self._state_reach(state, rows, hop)
         else:
             self._region_reach(state, rows)
         state.written[rows] = 0.0  # the hop starts where the last one was written to end
         state.marked[rows] = False  # pose_prev/pose_cur still hold the last write's hop
 
-    def _state_reach(self, state: IdleState, rows: np.ndarray) -> None:
+    def _state_reach(
+        self, state: IdleState, rows: np.ndarray, hop: tuple[np.ndarray, np.ndarray] | None
+    ) -> None:
         """``_rebase``'s reach, every region's pairs looked up at once (R, k)."""
-        flat = rows + state.n * self._regions
-        prev, cur = _gather(state.prev, rows, flat), _gather(state.cur, rows, flat)
+        if hop is None:
+            flat = rows + state.n * self._regions
+            prev, cur = _gather(state.prev, rows, flat), _gather(state.cur, rows, flat)
+        else:
+            prev, cur = hop
         pair = prev * self._n_nodes[:, None]
         pair += cur
         pair += self._pair_off[:, None]
