@@ -140,3 +140,24 @@ def test_life_parts_switch_off():
     off = LifeConfig(blink=False, head=False, eyes=False)
     table, closure, heads = _run_life(off, 20, 5.0)
     assert closure.max() == 0 and np.abs(heads).max() == 0 and np.abs(table.gaze).max() == 0
+
+
+def test_an_idle_head_never_eases_into_denormals():
+    """A face that showed an expression and then stayed idle ~40 s would ease its head
+    offset into float32 denormals (every later pass ~3x slower); they are set to 0."""
+    rng = np.random.default_rng(2)
+    n = 6
+    table = LifeTable(n, LifeConfig(), rng, np.full(n, 230.0), np.zeros(2, np.float32))
+    mood, label, strength = np.zeros((n, 2), np.float32), np.full(n, -1), np.ones(n, np.float32)
+    table.head_expr[:] = np.float32(0.01)
+    table.head_expr[0] = np.float32(-0.02)
+    table.head_expr[1] = 0.0
+    dt = 1 / 60
+    for k in range(60 * 60):  # a minute: ~37 s to reach the denormals from 0.01
+        table.step(k * dt, dt, rng, mood, label, strength)
+        e = np.abs(table.head_expr)
+        assert ((e == 0) | (e >= np.finfo(np.float32).tiny)).all() or k % 60, k
+    assert (table.head_expr == 0).all()  # all eased out, exactly
+    table.head_expr[2] = np.float32(0.5)  # normal values are eased, never zeroed
+    table.step(3600 * dt, dt, rng, mood, label, strength)
+    assert (table.head_expr[2] > 0.45).all()

@@ -8,6 +8,7 @@ the expression so exports can carry it as pose columns.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import ClassVar
@@ -133,6 +134,7 @@ class LifeTable:
         self.head = np.zeros((n, 4), np.float32)
         self._scratch: _LifeBuffers | None = None  # made at the first step
         self._head_at: float | None = None  # time of the step whose head is not written
+        self._denormals_checked_s: int | None = None  # see step
 
     def wobble(self, t: float, out: np.ndarray) -> np.ndarray:
         """Write the expression strength factors ``1 + w sin(omega t + phase)`` at time
@@ -212,6 +214,15 @@ class LifeTable:
                     target -= expr
                     target *= ease
                     expr += target
+            # a face idle for ~40 s eases into float32 denormals, which make every later
+            # pass over its block ~3x slower; once a simulated second they become 0
+            # (what they round to in any pose: no visible or positional change)
+            second = math.floor(t)
+            if second != self._denormals_checked_s:
+                self._denormals_checked_s = second
+                for s in range(0, len(strength), _HEAD_BLOCK):
+                    block = expr_t[:, s : s + _HEAD_BLOCK]
+                    np.putmask(block, np.abs(block) < _FLOAT32_TINY, np.float32(0.0))
             # the head itself (a sine per face and axis: most of life's cost) is written
             # when read; it is a pure function of t and head_expr
             self._head_at = float(t)
@@ -318,6 +329,7 @@ def _put_pairs(table: np.ndarray, rows: np.ndarray, values: np.ndarray) -> None:
 
 #: Faces per block of the head's easing (32768 faces: 128 kB an axis).
 _HEAD_BLOCK = 32768
+_FLOAT32_TINY = np.float32(np.finfo(np.float32).tiny)  # the smallest normal float32
 
 #: Seconds a ``_Window`` of upcoming blinks or saccades looks ahead (its rows are
 #: found in one pass over the crowd, then only they are checked each tick).
