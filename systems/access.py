@@ -48,8 +48,9 @@ SHARED: dict[str, tuple[frozenset[str], str]] = {
     "face.pose": (
         frozenset({"playback", "synthesis", "recorder", "bake_keyframes"}),
         "the tick leaves poses unwritten (sim.face.play.PlayingPoses): playback writes "
-        "faces whose clip ends, synthesis the idle faces a clip starts from, readers "
-        "(the recorder, a bake's keyframes) the rest",
+        "faces whose clip ends inside its blend (the others' last frames wait, kept "
+        "with their clip, and idle motion mostly rewrites them first), synthesis the "
+        "idle faces a clip starts from, readers (the recorder, a bake's keyframes) the rest",
     ),
     "life.head": (
         frozenset({"recorder", "bake_keyframes"}),
