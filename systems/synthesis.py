@@ -101,9 +101,14 @@ class SynthesisSystem(esper.Processor):
         self.appearance, self.life = appearance, life
         self.queues, self.rng, self.settings = queues, rng, settings
         self.next_seq = 0
-        self.cache: dict[tuple, int] = {}
+        self.cache: dict[tuple, int] = {}  # clip key -> clip id
         self.clips_made = 0
         self.lags = self._lag_patterns()
+        # clip key -> key id (kept for good: a key's versions outlive its clip), and
+        # per key id its versions' clip ids (P patterns; -1: not made or dropped)
+        self._kid: dict[tuple, int] = {}
+        n_patterns = 1 if self.lags is None else len(self.lags)
+        self._lag = np.full((64, n_patterns), -1, np.int64)
         self.clips_lagged = 0
         self.clips_reversed = 0  # returns to neutral made by reversing an onset
         self.clips_restarted = 0  # clips restarted from another peak (no synthesis)
@@ -260,7 +265,8 @@ class SynthesisSystem(esper.Processor):
         within ``face.max_clips_per_tick``, then its version (``lagged``) and, for a
         face on a re-peaked version, restarted from there (``restarted``), both within
         ``face.max_versions_per_tick``. Grouping is numpy; Python runs once per
-        distinct clip, version and restart.
+        distinct clip (its cache lookup), per miss and per distinct restart: a
+        version's hit is a gather from the lag table (``_lag``).
         """
         f, rq, st = self.face, self.requests, self.settings
         start = f.anchor[:, ready].T.copy()  # (n, R)
@@ -279,51 +285,55 @@ class SynthesisSystem(esper.Processor):
         clip_of = group * n_burst + variant
         _, clip_first, clip_inv = np.unique(clip_of, return_index=True, return_inverse=True)
         ver_of = clip_of * n_versions + version
-        _, ver_first, ver_inv = np.unique(ver_of, return_index=True, return_inverse=True)
-        ver_cid = np.full(len(ver_first), -1, np.int64)
-        ver_first = ver_first[version[ver_first] > 0]
-        # the steps in (face, clip before version) order, as sorted (i, is_version) pairs
-        at = np.concatenate([clip_first, ver_first])
-        flags = np.repeat(np.array([False, True]), [len(clip_first), len(ver_first)])
-        order = np.lexsort((flags, at))
-        at, flags = at[order], flags[order]
+        _, ver_at, ver_inv = np.unique(ver_of, return_index=True, return_inverse=True)
+        ver_first = ver_at[version[ver_at] > 0]
+        # Python runs per distinct clip (its key: a dict lookup) and per cache miss;
+        # a version's hit is a gather from the lag table (hundreds a tick at 100k faces)
         made, cache, regions = 0, self.cache, f.regions
         sources = tuple(self.sources.values())
-        # The loop runs once per distinct clip and version (hundreds a tick at 100k
-        # faces, nearly all cache hits): Python lists and ints, no numpy scalars.
-        keys = zip(
-            request[at, 0].tolist(),
-            request[at, 1].tolist(),
-            map(tuple, start[at].tolist()),
-            variant[at].tolist(),
-            strict=True,
+        keys = list(
+            zip(
+                request[clip_first, 0].tolist(),
+                request[clip_first, 1].tolist(),
+                map(tuple, start[clip_first].tolist()),
+                variant[clip_first].tolist(),
+                strict=True,
+            )
         )
-        clip_slot, ver_slot = clip_inv.tolist(), ver_inv.tolist()
-        versions = version.tolist()
-        clip_ids = [-1] * len(clip_first)
-        ver_ids = ver_cid.tolist()
-        for i, is_version, key in zip(at.tolist(), flags.tolist(), keys, strict=True):
+        clip_ids = [cache.get(k, -1) for k in keys]
+        kid_of = self._kid
+        kids = np.array([kid_of.setdefault(k, len(kid_of)) for k in keys], np.int64)
+        self._lag_rows(len(kid_of))
+        ver_clip = clip_inv[ver_first]  # each version step's clip slot
+        ver_pat = version[ver_first]
+        ver_ids = self._lag[kids[ver_clip], ver_pat]
+        # the misses in (face, clip before version) order, as sorted (i, is_version)
+        clip_miss = np.flatnonzero(np.array(clip_ids, np.int64) < 0)
+        ver_miss = np.flatnonzero(ver_ids < 0)
+        at = np.concatenate([clip_first[clip_miss], ver_first[ver_miss]])
+        flags = np.repeat(np.array([False, True]), [len(clip_miss), len(ver_miss)])
+        slot = np.concatenate([clip_miss, ver_miss])
+        order = np.lexsort((flags, at))
+        for is_version, s in zip(flags[order].tolist(), slot[order].tolist(), strict=True):
             if is_version:
-                made_of = clip_ids[clip_slot[i]]
-                if made_of >= 0:
-                    out = cache.get((*key, "lag", versions[i]))  # lagged's cache hit
-                    ver_ids[ver_slot[i]] = (
-                        self.lagged(key, made_of, versions[i]) if out is None else out
-                    )
+                j = int(ver_clip[s])
+                if clip_ids[j] >= 0:
+                    ver_ids[s] = self.lagged(keys[j], clip_ids[j], int(ver_pat[s]))
                 continue
-            cid = cache.get(key)
-            if cid is None:
-                if made >= st.max_clips_per_tick:
-                    continue  # over this tick's synthesis budget: wait for the next
-                clip = self.make(key[0], LABELS[key[1]], dict(zip(regions, key[2], strict=True)))
-                cid = cache[key] = self.store.add(clip.frames, clip.end_nodes, clip.label)
-                self._note(cid, key[0] == ClipKind.ACTION and key[2] == sources)
-                self.clips_made += 1
-                made += 1
-            clip_ids[clip_slot[i]] = cid
+            if made >= st.max_clips_per_tick:
+                continue  # over this tick's synthesis budget: wait for the next
+            key = keys[s]
+            clip = self.make(key[0], LABELS[key[1]], dict(zip(regions, key[2], strict=True)))
+            cid = cache[key] = self.store.add(clip.frames, clip.end_nodes, clip.label)
+            self._note(cid, key[0] == ClipKind.ACTION and key[2] == sources)
+            self.clips_made += 1
+            made += 1
+            clip_ids[s] = cid
         cids = np.array(clip_ids, np.int64)[clip_inv]
         lagged = (version > 0) & (cids >= 0)
-        cids[lagged] = np.array(ver_ids, np.int64)[ver_inv[lagged]]
+        by_version = np.full(len(ver_at), -1, np.int64)
+        by_version[ver_inv[ver_first]] = ver_ids
+        cids[lagged] = by_version[ver_inv[lagged]]
         held &= cids >= 0
         if held.any():
             pair = np.stack([cids[held], via[held], base[held]], 1)
@@ -331,6 +341,13 @@ class SynthesisSystem(esper.Processor):
             out = [self.restarted(c, v, b) for c, v, b in pairs.tolist()]
             cids[held] = np.array(out, np.int64)[inv.reshape(-1)]
         return cids.astype(np.int32)
+
+    def _lag_rows(self, n: int) -> None:
+        """Room for ``n`` key ids in the lag table (doubling)."""
+        if n > len(self._lag):
+            grow = np.full((max(n, 2 * len(self._lag)), self._lag.shape[1]), -1, np.int64)
+            grow[: len(self._lag)] = self._lag
+            self._lag = grow
 
     def _take_turns(self, rows: np.ndarray) -> None:
         """Give the faces that asked this tick (``rows``, in turn order) their turns:
@@ -495,12 +512,14 @@ class SynthesisSystem(esper.Processor):
         An action clip first ends on other peaks of its label where the synthesiser
         can do that (``repeak``: the same expression from another sample), then every
         clip plays with lag pattern ``pattern``. Made from the stored frames (no
-        synthesis, outside the synthesis budget) and cached like any clip."""
+        synthesis, outside the synthesis budget) and cached per key and pattern
+        (``_lag``: dropped with the version's frames, not with ``cid``'s)."""
         if pattern == 0:
             return cid
-        lag_key = (*key, "lag", pattern)
-        out = self.cache.get(lag_key)
-        if out is None:
+        kid = self._kid.setdefault(key, len(self._kid))
+        self._lag_rows(kid + 1)
+        out = int(self._lag[kid, pattern])
+        if out < 0:
             if self._derived_left <= 0:
                 return -1  # over this tick's version budget: wait for the next
             self._derived_left -= 1
@@ -512,7 +531,8 @@ class SynthesisSystem(esper.Processor):
             if key[0] == ClipKind.ACTION and repeak is not None:
                 frames, ends = repeak(frames, ends, stored.label, self.lag_rng)
             lagged = self.lags.apply(frames, pattern)
-            out = self.cache[lag_key] = st.add(lagged, ends, stored.label)
+            out = st.add(lagged, ends, stored.label)
+            self._lag[kid, pattern] = out
             # the same start (an onset's version is an onset); other ends: a base
             base = cid if ends != stored.end_nodes else -1
             self._note(out, bool(self._onset[cid]), base)
@@ -667,6 +687,9 @@ class SynthesisSystem(esper.Processor):
         self._kept = st.used
         kept = set(keep.tolist())
         self.cache = {k: v for k, v in self.cache.items() if v in kept}
+        alive = np.zeros(len(st.clips) + 1, bool)  # the last entry: -1 (none) stays -1
+        alive[keep] = True
+        self._lag[~alive[self._lag]] = -1
         self._returns = {k: v for k, v in self._returns.items() if k in kept and v in kept}
         self._restarted = {k: v for k, v in self._restarted.items() if v in kept and {*k} <= kept}
         self._stand_ins = {k: v for k, v in self._stand_ins.items() if k in kept and v in kept}
