@@ -239,7 +239,7 @@ class SynthesisSystem(esper.Processor):
         )
         if self.poses is not None:
             self.poses.settle(rows)
-        f.offset[rows] = f.pose[rows] - self.store.frames[self.store.offsets[cids[ok]]]
+        f.offset.start(rows, f.pose, self.store.frames, self.store.offsets[cids[ok]])
         if timing:
             # an action starts after the face's own latency plus its distance term,
             # counted from when it was asked: a negative cursor holds the pose for

@@ -47,6 +47,24 @@ def test_blend_offsets_read_as_the_dense_column_with_ended_blends_zero():
         sparse[np.array([7, 7])] = 1.0
 
 
+def test_blend_offsets_start_is_the_difference_bit_for_bit():
+    rng = np.random.default_rng(2)
+    n, lm = 300, 5
+    pose = rng.normal(size=(n, lm, 2)).astype(np.float32)
+    frames = rng.normal(size=(40, lm, 2)).astype(np.float32)
+    sparse, dense = BlendOffsets(n, lm), np.zeros((n, lm, 2), np.float32)
+    for k in (3, 70, 20, 150):  # the scratch grows, then is reused at other sizes
+        rows = rng.choice(n, k, replace=False)  # unsorted, as a tick's request order
+        at = rng.integers(0, len(frames), k)
+        sparse.start(rows, pose, frames, at)
+        dense[rows] = pose[rows] - frames[at]
+        assert np.array_equal(np.asarray(sparse), dense)
+        sparse.release(rows[: k // 2])
+        dense[rows[: k // 2]] = 0.0
+    with pytest.raises(ValueError, match="distinct"):
+        BlendOffsets(n, lm).start(np.array([9, 9]), pose, frames, np.array([0, 1]))
+
+
 def test_blend_offsets_end_when_the_cursor_passes_the_blend():
     b = BlendOffsets(4, 2)
     b[np.array([0, 2, 3])] = np.ones((3, 2, 2), np.float32)

@@ -36,6 +36,7 @@ class BlendOffsets:
         self.owner = np.full(START_SLOTS, -1, np.int64)
         self._free = np.arange(START_SLOTS - 1, 0, -1, dtype=np.int32)  # a stack; 0 is kept
         self._n_free = START_SLOTS - 1
+        self._scratch = np.zeros((2, 0, n_landmarks, 2), np.float32)  # ``start``'s
 
     def __len__(self) -> int:
         return self.shape[0]
@@ -47,7 +48,8 @@ class BlendOffsets:
     @property
     def nbytes(self) -> int:
         """Bytes held (not the dense column's)."""
-        return self.slot.nbytes + self.pool.nbytes + self.owner.nbytes + self._free.nbytes
+        held = self.slot, self.pool, self.owner, self._free, self._scratch
+        return sum(a.nbytes for a in held)
 
     def __getitem__(self, rows: Any) -> np.ndarray:
         return self.pool[self.slot[rows]]
@@ -65,6 +67,22 @@ class BlendOffsets:
             self.slot[rows[new]] = got
             self.owner[got] = rows[new]
         self.pool[slots] = np.broadcast_to(values, (rows.size, *self.shape[1:]))
+
+    def start(self, rows: np.ndarray, pose: np.ndarray, frames: np.ndarray, at: np.ndarray) -> None:
+        """Set the offsets of faces ``rows`` (k,) (distinct) to ``pose[rows] -
+        frames[at]`` (``pose`` (N, L, 2), ``frames`` (F, L, 2) float32, ``at`` (k,)):
+        a clip's start, the same float32 bits as the expression, through reused
+        buffers (two (k, L, 2) gathers a tick, fresh, cost page faults at 100k)."""
+        k = len(rows)
+        if self._scratch.shape[1] < k:
+            self._scratch = np.empty(
+                (2, max(k, 2 * self._scratch.shape[1]), *self.shape[1:]), np.float32
+            )
+        p, q = self._scratch[0, :k], self._scratch[1, :k]
+        np.take(pose, rows, axis=0, out=p)
+        np.take(frames, at, axis=0, out=q)
+        np.subtract(p, q, out=p)
+        self[rows] = p
 
     def take(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
         """``out`` (k, L, 2) = the offsets of faces ``rows`` (k,)."""
@@ -134,8 +152,9 @@ class BlendOffsets:
 
 
 def _distinct(rows: np.ndarray) -> bool:
-    """Whether ``rows`` (k,) holds no row twice: one pass where they are sorted (as
-    callers give them), ``np.unique``'s sort otherwise."""
+    """Whether ``rows`` (k,) holds no row twice: one pass where they are sorted, a sort
+    otherwise (``np.unique``'s hash table costs ten times more at a tick's 1k rows)."""
     if bool(np.all(rows[1:] > rows[:-1])):
         return True
-    return np.unique(rows).size == rows.size
+    s = np.sort(rows)
+    return not bool(np.any(s[1:] == s[:-1]))
