@@ -36,12 +36,15 @@ class FrameStore:
         max_frames: int = 1 << 16,
     ) -> None:
         self.regions = regions
-        # Room for max_frames up front (default): zeros come from calloc, so pages are
-        # mapped as clips first write them, and the store never copies itself into a
-        # twice bigger array while it fills (at 100k faces four doublings, 4k to 64k
-        # frames, took 0.3 s of page faults in the first second).
+        # Room for twice max_frames up front (default): zeros come from calloc, so
+        # pages are mapped as clips first write them, and the store never copies itself
+        # into a twice bigger array while it fills (at 100k faces four doublings, 4k to
+        # 64k frames, took 0.3 s of page faults in the first second). Twice: the
+        # synthesis system's next compaction waits until the store holds twice what the
+        # last one kept (up to max_frames), so a 100k crowd fills ~130k frames, and
+        # room for max_frames doubled the store (a 40 MB copy, 120 ms) in the 4th second.
         if capacity is None:
-            capacity = max_frames + GROW_SLACK
+            capacity = 2 * max_frames + GROW_SLACK
         self.frames = np.zeros((capacity, n_landmarks, 2), np.float32)
         self.used = 0
         self.max_frames = max_frames
