@@ -174,6 +174,25 @@ def test_bad_lag_values_name_the_line(tmp_path, extra, expected):
         load_scene(path)
 
 
+def test_lag_clip_is_the_interpolation_written_out_bit_for_bit():
+    # the interpolation as first written: (T * L, 2) float rows gathered, weights (T, L, 1)
+    rng = np.random.default_rng(6)
+    region_of = np.array([0, 0, 1, 2, -1, 2, 1])
+    for n, lags in ((9, [0, 3, 1]), (30, [2, 0, 7]), (4, [1, 1, 0])):
+        frames = rng.normal(size=(n, 7, 2)).astype(np.float32)
+        s = lagged_times(n, np.array(lags))
+        at = s[:, np.maximum(region_of, 0)]
+        at[:, region_of < 0] = np.arange(n, dtype=np.float64)[:, None]
+        i0 = np.minimum(at.astype(np.int64), n - 2)
+        w = (at - i0).astype(np.float32)[..., None]
+        rows = frames.reshape(-1, 2)
+        flat0 = i0 * 7 + np.arange(7)
+        a = rows[flat0]
+        want = a + (rows[flat0 + 7] - a) * w
+        want[0], want[-1] = frames[0], frames[-1]
+        np.testing.assert_array_equal(lag_clip(frames, region_of, np.array(lags)), want)
+
+
 def test_region_lags_apply_is_lag_clip_with_its_indices_kept():
     rng = np.random.default_rng(5)
     region_of = np.array([0, 0, 1, 2, -1, 2])

@@ -146,7 +146,11 @@ class BlendOffsets:
 
     def _grow(self) -> None:
         m = len(self.pool)
-        self.pool = np.concatenate([self.pool, np.zeros_like(self.pool)])
+        # zeros then a copy of the old rows: the new half's pages are mapped when rows
+        # are handed out (a concatenate writes it all, page faults in the tick)
+        pool = np.zeros((2 * m, *self.pool.shape[1:]), np.float32)
+        pool[:m] = self.pool
+        self.pool = pool
         self.owner = np.concatenate([self.owner, np.full(m, -1, np.int64)])
         self._push(np.arange(m, 2 * m, dtype=np.int32))
 

@@ -77,20 +77,28 @@ def lag_clip(frames: np.ndarray, region_of: np.ndarray, lags: np.ndarray) -> np.
 
 
 def _lag_index(n: int, region_of: np.ndarray, lags: np.ndarray) -> tuple[np.ndarray, ...]:
-    """``lag_clip``'s flat source indices (T, L) into (T * L) rows and weights (T, L, 1)."""
+    """``lag_clip``'s flat source indices (T, L) into the (T * L) landmarks and weights
+    (T, L, 2) float32 (the same weight for x and y)."""
     s = lagged_times(n, lags)  # (T, R)
     at = s[:, np.maximum(region_of, 0)]  # (T, L)
     at[:, region_of < 0] = np.arange(n, dtype=np.float64)[:, None]
     i0 = np.minimum(at.astype(np.int64), n - 2)
-    w = (at - i0).astype(np.float32)[..., None]
+    w = (at - i0).astype(np.float32)
     flat0 = i0 * len(region_of) + np.arange(len(region_of))
-    return flat0, flat0 + len(region_of), w
+    return flat0, flat0 + len(region_of), np.repeat(w[..., None], 2, axis=2)
 
 
 def _interpolate(out: np.ndarray, flat0: np.ndarray, flat1: np.ndarray, w: np.ndarray):
-    rows = out.reshape(-1, 2)
-    a = rows[flat0]
-    res = a + (rows[flat1] - a) * w
+    """``out`` (T, L, 2) float32 read at ``flat0`` and ``flat1`` (T, L) and mixed by
+    ``w`` (T, L, 2): ``a + (b - a) * w``, both ends kept exactly."""
+    # a landmark's (x, y) gathered as one complex64 (the same bits): numpy's gather
+    # of 8-byte items is several times faster than of (T * L, 2) float rows
+    points = out.reshape(-1).view(np.complex64)
+    a = points.take(flat0).view(np.float32).reshape(w.shape)
+    res = points.take(flat1).view(np.float32).reshape(w.shape)
+    res -= a
+    res *= w
+    res += a
     res[0], res[-1] = out[0], out[-1]
     return res
 
