@@ -32,6 +32,9 @@ DUE_AHEAD_S = 0.1
 #: ``returns``: the face waits for the next tick (its return is over the version budget).
 WAIT = -2
 
+#: ``_stand``: the clip's stand-in is not known yet (``_stand_ins_of`` finds it).
+NOT_YET = -2
+
 #: Rank of a request by ``ClipKind`` (ACTION > HINT > NEUTRAL; NONE: nothing pending).
 _RANK = np.array([2, 1, 0, -1], np.int8)
 
@@ -122,8 +125,8 @@ class SynthesisSystem(esper.Processor):
         self._last_used = np.zeros(64, np.int64)
         self._onset = np.zeros(64, bool)
         self._base_of = np.full(64, -1, np.int64)  # a re-peaked version's base clip
+        self._stand = np.full(64, NOT_YET, np.int64)  # an action clip's stand-in (-1: none)
         self._restarted: dict[tuple[int, int], int] = {}  # (clip, version) -> restart
-        self._stand_ins: dict[int, int] = {}  # action clip -> its stand-in (-1: none)
         # clip -> (its region progress, its top speed): what a restart from it reads
         self._restart_src: dict[int, tuple[np.ndarray, float]] = {}
         self._kept = 0  # frames the last compaction kept
@@ -387,7 +390,7 @@ class SynthesisSystem(esper.Processor):
 
     def _stand_ins_held(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(n,) the clip each of ``rows`` ended its last action on where that clip has a
-        stand-in, and (n,) the stand-in (``_stand_in``); -1: none (the face's next
+        stand-in, and (n,) the stand-in (``_stand_ins_of``); -1: none (the face's next
         clip starts from its own anchor nodes)."""
         f, st = self.face, self.store
         via, base = np.full(len(rows), -1, np.int64), np.full(len(rows), -1, np.int64)
@@ -397,37 +400,44 @@ class SynthesisSystem(esper.Processor):
         known = (cid >= 0) & (cid < min(len(st.clips), len(self._base_of)))
         c = np.where(known, cid, 0)
         ok = known & (st.lengths[c] > 0) & (f.kind[rows] == ClipKind.ACTION)
-        ok &= (st.end[c] == f.anchor[:, rows].T).all(axis=1)  # still where it ended
-        if ok.any():
-            clips, inv = np.unique(c[ok], return_inverse=True)
-            stand = np.array(self._stand_ins_of(clips.tolist()), np.int64)
-            base[ok] = stand[inv.reshape(-1)]
-            ok &= base >= 0
-            ok &= st.lengths[np.maximum(base, 0)] > 0
-            via[ok] = c[ok]
-        base[~ok] = -1
+        at = np.flatnonzero(ok)
+        # still where it ended (compared for the candidates only)
+        at = at[(st.end[c[at]] == f.anchor[:, rows[at]].T).all(axis=1)]
+        if at.size:
+            stand = self._stand_ins_of(c[at])
+            at, stand = at[stand >= 0], stand[stand >= 0]
+            live = st.lengths[stand] > 0
+            at, stand = at[live], stand[live]
+            via[at], base[at] = c[at], stand
         return via, base
 
-    def _stand_ins_of(self, clips: list[int]) -> list[int]:
-        """``_stand_in`` of each of ``clips`` (distinct ids), the ones not known yet
-        found together per label: a 100k crowd meets dozens of new clips a tick, and
-        one small gather and distance per clip cost more than the arithmetic. The same
-        numbers as ``_stand_in``'s (``_nearest``'s per-landmark distances and means)."""
-        known = self._stand_ins
-        out = [known.get(u) for u in clips]
-        new = [u for u, v in zip(clips, out, strict=True) if v is None]
-        if not new:
+    def _stand_ins_of(self, clips: np.ndarray) -> np.ndarray:
+        """(n,) the stand-in of each of action clips ``clips`` (n,): the clip whose end
+        nodes the follow-ups of the clip are made from (then restarted from its peak),
+        -1: its own.
+
+        A clip that ends on the end nodes of a bank onset of its label (``face.variants``
+        from the neutral source, or a lagged version of one) keeps its own. Any other
+        (a burst variant, a re-peaked version, a transition, a chain, a restart) has the
+        bank onset of its label nearest its peak (``_nearest``'s per-landmark distances
+        and means): the transitions a crowd makes then start from a few peaks per
+        label, not from every peak a clip ever ended on (misses would multiply at every
+        step). Known ones are a gather (``_stand``); those not known yet are found
+        together per label: a 100k crowd meets dozens of new clips a tick, and one small
+        gather and distance per clip cost more than the arithmetic."""
+        out = self._stand[clips]
+        if not (out == NOT_YET).any():
             return out
         st = self.store
         by_label: dict[str, list[int]] = {}
-        for u in new:
+        for u in np.unique(clips[out == NOT_YET]).tolist():
             by_label.setdefault(st.clips[u].label, []).append(u)
         for label, cids in by_label.items():
             bank = self._bank(label)
-            if not bank:
-                known.update(dict.fromkeys(cids, -1))
-                continue
             c = np.array(cids, np.int64)
+            if not bank:
+                self._stand[c] = -1
+                continue
             own = (st.end[bank][None] == st.end[c][:, None]).all(axis=2).any(axis=1)
             last = st.frames[st.offsets[c] + st.lengths[c] - 1]  # (M, L, 2)
             peaks = st.frames[st.offsets[bank] + st.lengths[bank] - 1]  # (B, L, 2)
@@ -435,28 +445,8 @@ class SynthesisSystem(esper.Processor):
             sq = d[..., 0] * d[..., 0]
             sq += d[..., 1] * d[..., 1]
             near = np.argmin(np.sqrt(sq).mean(axis=2), axis=1)  # (M,)
-            for u, o, j in zip(cids, own.tolist(), near.tolist(), strict=True):
-                known[u] = -1 if o else bank[j]
-        return [known[u] for u in clips]
-
-    def _stand_in(self, cid: int) -> int:
-        """The clip whose end nodes the follow-ups of action clip ``cid`` are made from
-        (then restarted from ``cid``'s peak), -1: ``cid``'s own.
-
-        A clip that ends on the end nodes of a bank onset of its label (``face.variants``
-        from the neutral source, or a lagged version of one) keeps its own. Any other
-        (a burst variant, a re-peaked version, a transition, a chain, a restart) has the
-        bank onset of its label nearest its peak: the transitions a crowd makes then
-        start from a few peaks per label, not from every peak a clip ever ended on
-        (misses would multiply at every step)."""
-        out = self._stand_ins.get(cid)
-        if out is None:
-            st = self.store
-            bank = self._bank(st.clips[cid].label)
-            own = bank and (st.end[bank] == st.end[cid]).all(axis=1).any()
-            out = -1 if own else self._nearest(cid, bank)
-            self._stand_ins[cid] = out
-        return out
+            self._stand[c] = np.where(own, -1, np.array(bank, np.int64)[near])
+        return self._stand[clips]
 
     def _nearest(self, cid: int, clips: list[int]) -> int:
         """Of ``clips``, the one whose last frame is nearest clip ``cid``'s, -1: none."""
@@ -498,7 +488,7 @@ class SynthesisSystem(esper.Processor):
             a = int(st.offsets[cid])
             frames = self._restart(cid, st.frames[a : a + int(st.lengths[cid])], delta)
             if frames is None:
-                self._stand_ins[version] = -1
+                self._stand[version] = -1
                 return -1
             stored = st.clips[cid]
             out = self._restarted[key] = st.add(frames, stored.end_nodes, stored.label)
@@ -650,6 +640,7 @@ class SynthesisSystem(esper.Processor):
             self._onset = np.concatenate([self._onset, np.zeros(grow, bool)])
             self._last_used = np.concatenate([self._last_used, np.zeros(grow, np.int64)])
             self._base_of = np.concatenate([self._base_of, np.full(grow, -1, np.int64)])
+            self._stand = np.concatenate([self._stand, np.full(grow, NOT_YET, np.int64)])
         self._onset[cid], self._base_of[cid] = onset, base
         self._last_used[cid] = self.ticks
 
@@ -680,8 +671,7 @@ class SynthesisSystem(esper.Processor):
         spare = spare[np.lexsort((-spare, -self._last_used[spare]))]
         fits = np.cumsum(st.lengths[spare]) <= KEEP_SHARE * st.max_frames
         keep = np.union1d(live, spare[fits])
-        stand = [self._stand_ins.get(c, -1) for c in keep.tolist()]
-        bases = np.concatenate([self._base_of[keep], np.array(stand, np.int64)])
+        bases = np.concatenate([self._base_of[keep], self._stand[keep]])  # NOT_YET: < 0
         keep = np.union1d(keep, bases[bases >= 0])  # a kept clip restarts from its stand-in
         st.compact(keep)
         self._kept = st.used
@@ -692,5 +682,9 @@ class SynthesisSystem(esper.Processor):
         self._lag[~alive[self._lag]] = -1
         self._returns = {k: v for k, v in self._returns.items() if k in kept and v in kept}
         self._restarted = {k: v for k, v in self._restarted.items() if v in kept and {*k} <= kept}
-        self._stand_ins = {k: v for k, v in self._stand_ins.items() if k in kept and v in kept}
+        # a stand-in is kept where the clip and its stand-in are (-1 is found again)
+        alive = np.zeros(len(self._stand), bool)
+        alive[keep] = True
+        stand = self._stand
+        stand[~(alive & (stand >= 0) & alive[np.maximum(stand, 0)])] = NOT_YET
         self._restart_src = {k: v for k, v in self._restart_src.items() if k in kept}
