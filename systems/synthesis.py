@@ -55,6 +55,13 @@ def row_groups(rows: np.ndarray) -> np.ndarray:
     return np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1)
 
 
+def distinct(values: np.ndarray) -> np.ndarray:
+    """``np.unique(values)`` of (n,) ints by a sort: numpy 2's ``unique`` hashes, ten
+    times slower than a sort at a tick's thousands of rows."""
+    out = np.sort(values)
+    return out[np.concatenate([[True], out[1:] != out[:-1]])] if out.size else out
+
+
 class SynthesisSystem(esper.Processor):
     """Serve clip requests of faces that are not mid-clip.
 
@@ -126,6 +133,7 @@ class SynthesisSystem(esper.Processor):
         self._onset = np.zeros(64, bool)
         self._base_of = np.full(64, -1, np.int64)  # a re-peaked version's base clip
         self._stand = np.full(64, NOT_YET, np.int64)  # an action clip's stand-in (-1: none)
+        self._near: dict[int, int] = {}  # within ``returns``: clip -> nearest bank onset
         self._restarted: dict[tuple[int, int], int] = {}  # (clip, version) -> restart
         # clip -> (its region progress, its top speed): what a restart from it reads
         self._restart_src: dict[int, tuple[np.ndarray, float]] = {}
@@ -196,7 +204,7 @@ class SynthesisSystem(esper.Processor):
             asked.append(r)
         self.queues.requests = []
         if asked:
-            rows = np.unique(np.concatenate(asked))
+            rows = distinct(np.concatenate(asked))
             order = np.argsort(rq.seq[rows], kind="stable")
             if self.life is not None and self.life.config.timing:
                 # the faces due first take the first turns (the bank, then bursts), so a
@@ -439,14 +447,19 @@ class SynthesisSystem(esper.Processor):
                 self._stand[c] = -1
                 continue
             own = (st.end[bank][None] == st.end[c][:, None]).all(axis=2).any(axis=1)
-            last = st.frames[st.offsets[c] + st.lengths[c] - 1]  # (M, L, 2)
-            peaks = st.frames[st.offsets[bank] + st.lengths[bank] - 1]  # (B, L, 2)
-            d = peaks[None] - last[:, None]  # (M, B, L, 2)
-            sq = d[..., 0] * d[..., 0]
-            sq += d[..., 1] * d[..., 1]
-            near = np.argmin(np.sqrt(sq).mean(axis=2), axis=1)  # (M,)
-            self._stand[c] = np.where(own, -1, np.array(bank, np.int64)[near])
+            self._stand[c] = np.where(own, -1, self._nearest_many(c, bank))
         return self._stand[clips]
+
+    def _nearest_many(self, clips: np.ndarray, bank: list[int]) -> np.ndarray:
+        """(M,) ``_nearest(c, bank)`` of each of ``clips`` (M,), in one pass: the same
+        per-landmark distances and means (a mean along the last axis, row by row)."""
+        st = self.store
+        last = st.frames[st.offsets[clips] + st.lengths[clips] - 1]  # (M, L, 2)
+        peaks = st.frames[st.offsets[bank] + st.lengths[bank] - 1]  # (B, L, 2)
+        d = peaks[None] - last[:, None]  # (M, B, L, 2)
+        sq = d[..., 0] * d[..., 0]
+        sq += d[..., 1] * d[..., 1]
+        return np.array(bank, np.int64)[np.argmin(np.sqrt(sq).mean(axis=2), axis=1)]
 
     def _nearest(self, cid: int, clips: list[int]) -> int:
         """Of ``clips``, the one whose last frame is nearest clip ``cid``'s, -1: none."""
@@ -558,6 +571,7 @@ class SynthesisSystem(esper.Processor):
             clips, inv = np.unique(c[ok], return_inverse=True)
             made = self._returns  # return_of's cache hits without the call; misses in order
             back = [made.get(u) for u in clips.tolist()]
+            self._near_onsets([u for u, b in zip(clips.tolist(), back, strict=True) if b is None])
             back = np.array(
                 [
                     self.return_of(u) if b is None else b
@@ -567,7 +581,23 @@ class SynthesisSystem(esper.Processor):
             )
             out[ok] = back[inv.reshape(-1)]
             self._last_used[clips] = self.ticks  # a kept clip keeps its return
+            self._near = {}
         return out
+
+    def _near_onsets(self, clips: list[int]) -> None:
+        """``_near``: the bank onset nearest each of ``clips`` that is no onset itself
+        (what ``_restarted_return`` restarts), found together per label; the bank does
+        not change while ``returns`` makes returns (they go to ``_returns``)."""
+        st = self.store
+        by_label: dict[str, list[int]] = {}
+        for u in clips:
+            if not self._onset[u]:
+                by_label.setdefault(st.clips[u].label, []).append(u)
+        for label, cids in by_label.items():
+            bank = self._bank(label)
+            if bank and self._mask is not None:
+                near = self._nearest_many(np.array(cids, np.int64), bank)
+                self._near.update(zip(cids, near.tolist(), strict=True))
 
     def return_of(self, cid: int) -> int:
         """The return to neutral from action clip ``cid``'s end (``returns``), -1: none."""
@@ -601,7 +631,9 @@ class SynthesisSystem(esper.Processor):
         st = self.store
         if self._mask is None:
             return None
-        onset = self._nearest(cid, self._bank(st.clips[cid].label))
+        onset = self._near.get(cid)
+        if onset is None:
+            onset = self._nearest(cid, self._bank(st.clips[cid].label))
         if onset < 0:
             return None
         last = st.frames[st.offsets[cid] + st.lengths[cid] - 1]  # (L, 2)
