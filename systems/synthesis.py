@@ -10,7 +10,7 @@ import numpy as np
 from sim.data.labels import LABELS, NEUTRAL
 from sim.frames import FrameStore
 from sim.motion.lags import RegionLags, lag_patterns
-from sim.motion.versions import region_progress, restart, top_speed
+from sim.motion.versions import region_progress, restart, restart_fade, top_speed
 from sim.scene.schema import FaceSettings
 from sim.tables import ClipKind, FaceState, FaceTable, RequestTable
 from sim.tick import TickQueues
@@ -136,7 +136,7 @@ class SynthesisSystem(esper.Processor):
         self._near: dict[int, int] = {}  # within ``returns``: clip -> nearest bank onset
         self._restarted: dict[tuple[int, int], int] = {}  # (clip, version) -> restart
         # clip -> (its region progress, its top speed): what a restart from it reads
-        self._restart_src: dict[int, tuple[np.ndarray, float]] = {}
+        self._restart_src: dict[int, tuple[np.ndarray, float]] = {}  # (fade, top speed)
         self._kept = 0  # frames the last compaction kept
         # per face: the turn of its waiting request (variant, version; -1: none yet)
         # and the tick it asked (a wait for the budget is taken off its latency)
@@ -652,15 +652,17 @@ class SynthesisSystem(esper.Processor):
         and top speed kept per clip (many versions and returns restart the same few)."""
         src = self._restart_src.get(cid)
         if src is None and cid >= 0 and len(frames) >= 2:
-            src = self._restart_src[cid] = (region_progress(frames, self._mask), top_speed(frames))
-        progress, fastest = (None, None) if src is None else src
+            progress = region_progress(frames, self._mask)
+            fade = restart_fade(progress, self._region_idx)
+            src = self._restart_src[cid] = (fade, top_speed(frames))
+        fade, fastest = (None, None) if src is None else src
         return restart(
             frames,
             delta,
             self._mask,
             self._region_idx,
             self._cap,
-            progress=progress,
+            fade=fade,
             fastest=fastest,
         )
 

@@ -20,10 +20,10 @@ import pytest
 
 from sim.assembly import build_world
 from sim.errors import SceneError
-from sim.motion.versions import restart
+from sim.motion.versions import region_progress, restart, restart_fade
 from sim.scene import load_scene
 from sim.tables import ClipKind, FaceState
-from systems.synthesis import row_groups
+from systems.synthesis import distinct, row_groups
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -259,6 +259,31 @@ def test_restart_moves_the_start_and_keeps_the_end():
     np.testing.assert_allclose(out[:, 0] - frames[:, 0], (1 - t[:, 0]) * delta[0], atol=1e-6)
     np.testing.assert_allclose(out[:, 2] - frames[:, 2], (1 - t[:, 0]) * delta[2], atol=1e-6)
     assert restart(frames, delta * 100, mask, region_of, cap=1.0) is None  # too fast
+
+
+def test_restart_from_a_kept_fade_is_the_same_bits():
+    rng = np.random.default_rng(3)
+    region_of = np.array([0, 1, 1, 2, 0])
+    mask = (region_of[:, None] == np.arange(3)).astype(np.float32)
+    for t in (2, 5, 31):
+        frames = np.cumsum(rng.normal(size=(t, 5, 2)), axis=0).astype(np.float32)
+        delta = rng.normal(size=(5, 2)).astype(np.float32)
+        want = (
+            frames
+            + np.repeat((1.0 - region_progress(frames, mask)[:, region_of])[..., None], 2, 2)
+            * delta
+        )
+        want[-1] = frames[-1]
+        fade = restart_fade(region_progress(frames, mask), region_of)
+        np.testing.assert_array_equal(restart(frames, delta, mask, region_of), want)
+        np.testing.assert_array_equal(restart(frames, delta, mask, region_of, fade=fade), want)
+
+
+def test_distinct_is_np_unique():
+    rng = np.random.default_rng(4)
+    for n, hi in ((0, 5), (1, 5), (50, 10), (3000, 100_000)):
+        x = rng.integers(0, hi, n)
+        np.testing.assert_array_equal(distinct(x), np.unique(x))
 
 
 def test_row_groups_is_unique_along_rows():

@@ -48,6 +48,7 @@ def restart(
     *,
     progress: np.ndarray | None = None,
     fastest: float | None = None,
+    fade: np.ndarray | None = None,
 ) -> np.ndarray | None:
     """``frames`` (T, L, 2) started from ``frames[0] + delta`` (L, 2), or None.
 
@@ -58,16 +59,17 @@ def restart(
     not (the caller then synthesises the clip from the real start).
     Returns a new float32 array whose last frame is exactly ``frames[-1]``.
     ``progress`` (``region_progress(frames, mask)``) and ``fastest`` (``frames``' top
-    landmark speed) may be given where the caller keeps them per source clip.
+    landmark speed), or ``fade`` (``restart_fade(progress, region_of)``) instead of
+    ``progress``, may be given where the caller keeps them per source clip.
     """
     src = np.asarray(frames, np.float32)
     if src.shape[0] < 2:
         return None
-    prog = region_progress(src, mask) if progress is None else progress
-    # both coordinates spelled out: a product with an axis of 2 broadcast from 1 makes
-    # numpy loop two numbers at a time (several times slower at clip sizes)
-    fade = np.repeat((1.0 - prog[:, region_of])[:, :, None], 2, axis=2)
-    out = src + fade * np.asarray(delta, np.float32)
+    if fade is None:
+        prog = region_progress(src, mask) if progress is None else progress
+        fade = restart_fade(prog, region_of)
+    out = fade * np.asarray(delta, np.float32)
+    out += src
     out[-1] = src[-1]
     if cap is not None:
         fast_new = fastest_speed(out)
@@ -75,6 +77,14 @@ def restart(
         if fast_new > cap and fast_new > fast_old:
             return None
     return out
+
+
+def restart_fade(progress: np.ndarray, region_of: np.ndarray) -> np.ndarray:
+    """(T, L, 2) float32 share of a restart's ``delta`` each landmark keeps at each
+    frame, ``1 - progress`` (T, R) of its region ``region_of`` (L,)."""
+    # both coordinates spelled out: a product with an axis of 2 broadcast from 1 makes
+    # numpy loop two numbers at a time (several times slower at clip sizes)
+    return np.repeat((1.0 - progress[:, region_of])[:, :, None], 2, axis=2)
 
 
 @lru_cache(maxsize=1024)
