@@ -348,9 +348,11 @@ class SynthesisSystem(esper.Processor):
         held &= cids >= 0
         if held.any():
             pair = np.stack([cids[held], via[held], base[held]], 1)
-            pairs, inv = np.unique(pair, axis=0, return_inverse=True)
-            out = [self.restarted(c, v, b) for c, v, b in pairs.tolist()]
-            cids[held] = np.array(out, np.int64)[inv.reshape(-1)]
+            inv = row_groups(pair)  # np.unique(pair, axis=0)'s inverse, by a 1-D sort
+            one = np.zeros(int(inv.max()) + 1, np.int64)
+            one[inv] = np.arange(len(inv))  # a row of each group (its rows are equal)
+            out = [self.restarted(c, v, b) for c, v, b in pair[one].tolist()]
+            cids[held] = np.array(out, np.int64)[inv]
         return cids.astype(np.int32)
 
     def _lag_rows(self, n: int) -> None:
