@@ -135,8 +135,8 @@ class SynthesisSystem(esper.Processor):
         self._stand = np.full(64, NOT_YET, np.int64)  # an action clip's stand-in (-1: none)
         self._near: dict[int, int] = {}  # within ``returns``: clip -> nearest bank onset
         self._restarted: dict[tuple[int, int], int] = {}  # (clip, version) -> restart
-        # clip -> (its region progress, its top speed): what a restart from it reads
-        self._restart_src: dict[int, tuple[np.ndarray, float]] = {}  # (fade, top speed)
+        # clip -> (its fade, its top speed): what a restart from it reads
+        self._restart_src: dict[int, tuple[np.ndarray, float]] = {}
         self._kept = 0  # frames the last compaction kept
         # per face: the turn of its waiting request (variant, version; -1: none yet)
         # and the tick it asked (a wait for the budget is taken off its latency)
@@ -650,8 +650,9 @@ class SynthesisSystem(esper.Processor):
         return out
 
     def _restart(self, cid: int, frames: np.ndarray, delta: np.ndarray) -> np.ndarray | None:
-        """``restart`` of ``frames`` (stored clip ``cid``'s) by ``delta``: their progress
-        and top speed kept per clip (many versions and returns restart the same few)."""
+        """``restart`` of ``frames`` (stored clip ``cid``'s) by ``delta``: their fade
+        (``restart_fade``) and top speed kept per clip (many versions and returns restart
+        the same few; a fade is the clip's size, dropped with it at compaction)."""
         src = self._restart_src.get(cid)
         if src is None and cid >= 0 and len(frames) >= 2:
             progress = region_progress(frames, self._mask)
