@@ -717,6 +717,14 @@ class SynthesisSystem(esper.Processor):
         alive = np.zeros(len(st.clips) + 1, bool)  # the last entry: -1 (none) stays -1
         alive[keep] = True
         self._lag[~alive[self._lag]] = -1
+        # key ids of keys with a clip or a version left, renumbered (ids are internal)
+        held = (self._lag >= 0).any(axis=1)
+        keys = [k for k, i in self._kid.items() if held[i] or k in self.cache]
+        rows = np.array([self._kid[k] for k in keys], np.int64)
+        self._kid = {k: i for i, k in enumerate(keys)}
+        lag = np.full((max(64, 2 * len(keys)), self._lag.shape[1]), -1, np.int64)
+        lag[: len(keys)] = self._lag[rows]
+        self._lag = lag
         self._returns = {k: v for k, v in self._returns.items() if k in kept and v in kept}
         self._restarted = {k: v for k, v in self._restarted.items() if v in kept and {*k} <= kept}
         # a stand-in is kept where the clip and its stand-in are (-1 is found again)

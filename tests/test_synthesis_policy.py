@@ -243,6 +243,11 @@ def test_compaction_keeps_what_faces_play_and_hold(tmp_path, builtin_graphs):
             assert (world.store.lengths[busy] > 0).all()
         assert compactions >= 1
         assert world.store.used <= max(world.store.max_frames, 2 * synthesis._kept) + 200
+        # the version and stand-in tables name live clips only (compaction forgets the rest)
+        lag = synthesis._lag[: len(synthesis._kid)]
+        assert (world.store.lengths[lag[lag >= 0]] > 0).all()
+        stand = synthesis._stand[: len(world.store.clips)]
+        assert (world.store.lengths[stand[stand >= 0]] > 0).all()
     finally:
         world.close()
 
