@@ -10,7 +10,7 @@ import numpy as np
 from sim.data.labels import LABELS, NEUTRAL
 from sim.frames import FrameStore
 from sim.motion.lags import RegionLags, lag_patterns
-from sim.motion.versions import region_progress, restart, top_speed
+from sim.motion.versions import region_progress, restart, restart_fade, top_speed
 from sim.scene.schema import FaceSettings
 from sim.tables import ClipKind, FaceState, FaceTable, RequestTable
 from sim.tick import TickQueues
@@ -32,6 +32,9 @@ DUE_AHEAD_S = 0.1
 #: ``returns``: the face waits for the next tick (its return is over the version budget).
 WAIT = -2
 
+#: ``_stand``: the clip's stand-in is not known yet (``_stand_ins_of`` finds it).
+NOT_YET = -2
+
 #: Rank of a request by ``ClipKind`` (ACTION > HINT > NEUTRAL; NONE: nothing pending).
 _RANK = np.array([2, 1, 0, -1], np.int8)
 
@@ -50,6 +53,13 @@ def row_groups(rows: np.ndarray) -> np.ndarray:
         keys = np.ravel_multi_index(tuple(rows.T.astype(np.int64)), tuple(dims.tolist()))
         return np.unique(keys, return_inverse=True)[1].reshape(-1)
     return np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1)
+
+
+def distinct(values: np.ndarray) -> np.ndarray:
+    """``np.unique(values)`` of (n,) ints by a sort: numpy 2's ``unique`` hashes, ten
+    times slower than a sort at a tick's thousands of rows."""
+    out = np.sort(values)
+    return out[np.concatenate([[True], out[1:] != out[:-1]])] if out.size else out
 
 
 class SynthesisSystem(esper.Processor):
@@ -101,9 +111,14 @@ class SynthesisSystem(esper.Processor):
         self.appearance, self.life = appearance, life
         self.queues, self.rng, self.settings = queues, rng, settings
         self.next_seq = 0
-        self.cache: dict[tuple, int] = {}
+        self.cache: dict[tuple, int] = {}  # clip key -> clip id
         self.clips_made = 0
         self.lags = self._lag_patterns()
+        # clip key -> key id (kept for good: a key's versions outlive its clip), and
+        # per key id its versions' clip ids (P patterns; -1: not made or dropped)
+        self._kid: dict[tuple, int] = {}
+        n_patterns = 1 if self.lags is None else len(self.lags)
+        self._lag = np.full((64, n_patterns), -1, np.int64)
         self.clips_lagged = 0
         self.clips_reversed = 0  # returns to neutral made by reversing an onset
         self.clips_restarted = 0  # clips restarted from another peak (no synthesis)
@@ -117,9 +132,10 @@ class SynthesisSystem(esper.Processor):
         self._last_used = np.zeros(64, np.int64)
         self._onset = np.zeros(64, bool)
         self._base_of = np.full(64, -1, np.int64)  # a re-peaked version's base clip
+        self._stand = np.full(64, NOT_YET, np.int64)  # an action clip's stand-in (-1: none)
+        self._near: dict[int, int] = {}  # within ``returns``: clip -> nearest bank onset
         self._restarted: dict[tuple[int, int], int] = {}  # (clip, version) -> restart
-        self._stand_ins: dict[int, int] = {}  # action clip -> its stand-in (-1: none)
-        # clip -> (its region progress, its top speed): what a restart from it reads
+        # clip -> (its fade, its top speed): what a restart from it reads
         self._restart_src: dict[int, tuple[np.ndarray, float]] = {}
         self._kept = 0  # frames the last compaction kept
         # per face: the turn of its waiting request (variant, version; -1: none yet)
@@ -188,7 +204,7 @@ class SynthesisSystem(esper.Processor):
             asked.append(r)
         self.queues.requests = []
         if asked:
-            rows = np.unique(np.concatenate(asked))
+            rows = distinct(np.concatenate(asked))
             order = np.argsort(rq.seq[rows], kind="stable")
             if self.life is not None and self.life.config.timing:
                 # the faces due first take the first turns (the bank, then bursts), so a
@@ -234,7 +250,7 @@ class SynthesisSystem(esper.Processor):
         )
         if self.poses is not None:
             self.poses.settle(rows)
-        f.offset[rows] = f.pose[rows] - self.store.frames[self.store.offsets[cids[ok]]]
+        f.offset.start(rows, f.pose, self.store.frames, self.store.offsets[cids[ok]])
         if timing:
             # an action starts after the face's own latency plus its distance term,
             # counted from when it was asked: a negative cursor holds the pose for
@@ -260,7 +276,8 @@ class SynthesisSystem(esper.Processor):
         within ``face.max_clips_per_tick``, then its version (``lagged``) and, for a
         face on a re-peaked version, restarted from there (``restarted``), both within
         ``face.max_versions_per_tick``. Grouping is numpy; Python runs once per
-        distinct clip, version and restart.
+        distinct clip (its cache lookup), per miss and per distinct restart: a
+        version's hit is a gather from the lag table (``_lag``).
         """
         f, rq, st = self.face, self.requests, self.settings
         start = f.anchor[:, ready].T.copy()  # (n, R)
@@ -279,58 +296,71 @@ class SynthesisSystem(esper.Processor):
         clip_of = group * n_burst + variant
         _, clip_first, clip_inv = np.unique(clip_of, return_index=True, return_inverse=True)
         ver_of = clip_of * n_versions + version
-        _, ver_first, ver_inv = np.unique(ver_of, return_index=True, return_inverse=True)
-        ver_cid = np.full(len(ver_first), -1, np.int64)
-        ver_first = ver_first[version[ver_first] > 0]
-        # the steps in (face, clip before version) order, as sorted (i, is_version) pairs
-        at = np.concatenate([clip_first, ver_first])
-        flags = np.repeat(np.array([False, True]), [len(clip_first), len(ver_first)])
-        order = np.lexsort((flags, at))
-        at, flags = at[order], flags[order]
+        _, ver_at, ver_inv = np.unique(ver_of, return_index=True, return_inverse=True)
+        ver_first = ver_at[version[ver_at] > 0]
+        # Python runs per distinct clip (its key: a dict lookup) and per cache miss;
+        # a version's hit is a gather from the lag table (hundreds a tick at 100k faces)
         made, cache, regions = 0, self.cache, f.regions
         sources = tuple(self.sources.values())
-        # The loop runs once per distinct clip and version (hundreds a tick at 100k
-        # faces, nearly all cache hits): Python lists and ints, no numpy scalars.
-        keys = zip(
-            request[at, 0].tolist(),
-            request[at, 1].tolist(),
-            map(tuple, start[at].tolist()),
-            variant[at].tolist(),
-            strict=True,
+        keys = list(
+            zip(
+                request[clip_first, 0].tolist(),
+                request[clip_first, 1].tolist(),
+                map(tuple, start[clip_first].tolist()),
+                variant[clip_first].tolist(),
+                strict=True,
+            )
         )
-        clip_slot, ver_slot = clip_inv.tolist(), ver_inv.tolist()
-        versions = version.tolist()
-        clip_ids = [-1] * len(clip_first)
-        ver_ids = ver_cid.tolist()
-        for i, is_version, key in zip(at.tolist(), flags.tolist(), keys, strict=True):
+        clip_ids = [cache.get(k, -1) for k in keys]
+        kid_of = self._kid
+        kids = np.array([kid_of.setdefault(k, len(kid_of)) for k in keys], np.int64)
+        self._lag_rows(len(kid_of))
+        ver_clip = clip_inv[ver_first]  # each version step's clip slot
+        ver_pat = version[ver_first]
+        ver_ids = self._lag[kids[ver_clip], ver_pat]
+        # the misses in (face, clip before version) order, as sorted (i, is_version)
+        clip_miss = np.flatnonzero(np.array(clip_ids, np.int64) < 0)
+        ver_miss = np.flatnonzero(ver_ids < 0)
+        at = np.concatenate([clip_first[clip_miss], ver_first[ver_miss]])
+        flags = np.repeat(np.array([False, True]), [len(clip_miss), len(ver_miss)])
+        slot = np.concatenate([clip_miss, ver_miss])
+        order = np.lexsort((flags, at))
+        for is_version, s in zip(flags[order].tolist(), slot[order].tolist(), strict=True):
             if is_version:
-                made_of = clip_ids[clip_slot[i]]
-                if made_of >= 0:
-                    out = cache.get((*key, "lag", versions[i]))  # lagged's cache hit
-                    ver_ids[ver_slot[i]] = (
-                        self.lagged(key, made_of, versions[i]) if out is None else out
-                    )
+                j = int(ver_clip[s])
+                if clip_ids[j] >= 0:
+                    ver_ids[s] = self.lagged(keys[j], clip_ids[j], int(ver_pat[s]))
                 continue
-            cid = cache.get(key)
-            if cid is None:
-                if made >= st.max_clips_per_tick:
-                    continue  # over this tick's synthesis budget: wait for the next
-                clip = self.make(key[0], LABELS[key[1]], dict(zip(regions, key[2], strict=True)))
-                cid = cache[key] = self.store.add(clip.frames, clip.end_nodes, clip.label)
-                self._note(cid, key[0] == ClipKind.ACTION and key[2] == sources)
-                self.clips_made += 1
-                made += 1
-            clip_ids[clip_slot[i]] = cid
+            if made >= st.max_clips_per_tick:
+                continue  # over this tick's synthesis budget: wait for the next
+            key = keys[s]
+            clip = self.make(key[0], LABELS[key[1]], dict(zip(regions, key[2], strict=True)))
+            cid = cache[key] = self.store.add(clip.frames, clip.end_nodes, clip.label)
+            self._note(cid, key[0] == ClipKind.ACTION and key[2] == sources)
+            self.clips_made += 1
+            made += 1
+            clip_ids[s] = cid
         cids = np.array(clip_ids, np.int64)[clip_inv]
         lagged = (version > 0) & (cids >= 0)
-        cids[lagged] = np.array(ver_ids, np.int64)[ver_inv[lagged]]
+        by_version = np.full(len(ver_at), -1, np.int64)
+        by_version[ver_inv[ver_first]] = ver_ids
+        cids[lagged] = by_version[ver_inv[lagged]]
         held &= cids >= 0
         if held.any():
             pair = np.stack([cids[held], via[held], base[held]], 1)
-            pairs, inv = np.unique(pair, axis=0, return_inverse=True)
-            out = [self.restarted(c, v, b) for c, v, b in pairs.tolist()]
-            cids[held] = np.array(out, np.int64)[inv.reshape(-1)]
+            inv = row_groups(pair)  # np.unique(pair, axis=0)'s inverse, by a 1-D sort
+            one = np.zeros(int(inv.max()) + 1, np.int64)
+            one[inv] = np.arange(len(inv))  # a row of each group (its rows are equal)
+            out = [self.restarted(c, v, b) for c, v, b in pair[one].tolist()]
+            cids[held] = np.array(out, np.int64)[inv]
         return cids.astype(np.int32)
+
+    def _lag_rows(self, n: int) -> None:
+        """Room for ``n`` key ids in the lag table (doubling)."""
+        if n > len(self._lag):
+            grow = np.full((max(n, 2 * len(self._lag)), self._lag.shape[1]), -1, np.int64)
+            grow[: len(self._lag)] = self._lag
+            self._lag = grow
 
     def _take_turns(self, rows: np.ndarray) -> None:
         """Give the faces that asked this tick (``rows``, in turn order) their turns:
@@ -370,7 +400,7 @@ class SynthesisSystem(esper.Processor):
 
     def _stand_ins_held(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(n,) the clip each of ``rows`` ended its last action on where that clip has a
-        stand-in, and (n,) the stand-in (``_stand_in``); -1: none (the face's next
+        stand-in, and (n,) the stand-in (``_stand_ins_of``); -1: none (the face's next
         clip starts from its own anchor nodes)."""
         f, st = self.face, self.store
         via, base = np.full(len(rows), -1, np.int64), np.full(len(rows), -1, np.int64)
@@ -380,66 +410,58 @@ class SynthesisSystem(esper.Processor):
         known = (cid >= 0) & (cid < min(len(st.clips), len(self._base_of)))
         c = np.where(known, cid, 0)
         ok = known & (st.lengths[c] > 0) & (f.kind[rows] == ClipKind.ACTION)
-        ok &= (st.end[c] == f.anchor[:, rows].T).all(axis=1)  # still where it ended
-        if ok.any():
-            clips, inv = np.unique(c[ok], return_inverse=True)
-            stand = np.array(self._stand_ins_of(clips.tolist()), np.int64)
-            base[ok] = stand[inv.reshape(-1)]
-            ok &= base >= 0
-            ok &= st.lengths[np.maximum(base, 0)] > 0
-            via[ok] = c[ok]
-        base[~ok] = -1
+        at = np.flatnonzero(ok)
+        # still where it ended (compared for the candidates only)
+        at = at[(st.end[c[at]] == f.anchor[:, rows[at]].T).all(axis=1)]
+        if at.size:
+            stand = self._stand_ins_of(c[at])
+            at, stand = at[stand >= 0], stand[stand >= 0]
+            live = st.lengths[stand] > 0
+            at, stand = at[live], stand[live]
+            via[at], base[at] = c[at], stand
         return via, base
 
-    def _stand_ins_of(self, clips: list[int]) -> list[int]:
-        """``_stand_in`` of each of ``clips`` (distinct ids), the ones not known yet
-        found together per label: a 100k crowd meets dozens of new clips a tick, and
-        one small gather and distance per clip cost more than the arithmetic. The same
-        numbers as ``_stand_in``'s (``_nearest``'s per-landmark distances and means)."""
-        known = self._stand_ins
-        out = [known.get(u) for u in clips]
-        new = [u for u, v in zip(clips, out, strict=True) if v is None]
-        if not new:
-            return out
-        st = self.store
-        by_label: dict[str, list[int]] = {}
-        for u in new:
-            by_label.setdefault(st.clips[u].label, []).append(u)
-        for label, cids in by_label.items():
-            bank = self._bank(label)
-            if not bank:
-                known.update(dict.fromkeys(cids, -1))
-                continue
-            c = np.array(cids, np.int64)
-            own = (st.end[bank][None] == st.end[c][:, None]).all(axis=2).any(axis=1)
-            last = st.frames[st.offsets[c] + st.lengths[c] - 1]  # (M, L, 2)
-            peaks = st.frames[st.offsets[bank] + st.lengths[bank] - 1]  # (B, L, 2)
-            d = peaks[None] - last[:, None]  # (M, B, L, 2)
-            sq = d[..., 0] * d[..., 0]
-            sq += d[..., 1] * d[..., 1]
-            near = np.argmin(np.sqrt(sq).mean(axis=2), axis=1)  # (M,)
-            for u, o, j in zip(cids, own.tolist(), near.tolist(), strict=True):
-                known[u] = -1 if o else bank[j]
-        return [known[u] for u in clips]
-
-    def _stand_in(self, cid: int) -> int:
-        """The clip whose end nodes the follow-ups of action clip ``cid`` are made from
-        (then restarted from ``cid``'s peak), -1: ``cid``'s own.
+    def _stand_ins_of(self, clips: np.ndarray) -> np.ndarray:
+        """(n,) the stand-in of each of action clips ``clips`` (n,): the clip whose end
+        nodes the follow-ups of the clip are made from (then restarted from its peak),
+        -1: its own.
 
         A clip that ends on the end nodes of a bank onset of its label (``face.variants``
         from the neutral source, or a lagged version of one) keeps its own. Any other
         (a burst variant, a re-peaked version, a transition, a chain, a restart) has the
-        bank onset of its label nearest its peak: the transitions a crowd makes then
-        start from a few peaks per label, not from every peak a clip ever ended on
-        (misses would multiply at every step)."""
-        out = self._stand_ins.get(cid)
-        if out is None:
-            st = self.store
-            bank = self._bank(st.clips[cid].label)
-            own = bank and (st.end[bank] == st.end[cid]).all(axis=1).any()
-            out = -1 if own else self._nearest(cid, bank)
-            self._stand_ins[cid] = out
-        return out
+        bank onset of its label nearest its peak (``_nearest``'s per-landmark distances
+        and means): the transitions a crowd makes then start from a few peaks per
+        label, not from every peak a clip ever ended on (misses would multiply at every
+        step). Known ones are a gather (``_stand``); those not known yet are found
+        together per label: a 100k crowd meets dozens of new clips a tick, and one small
+        gather and distance per clip cost more than the arithmetic."""
+        out = self._stand[clips]
+        if not (out == NOT_YET).any():
+            return out
+        st = self.store
+        by_label: dict[str, list[int]] = {}
+        for u in np.unique(clips[out == NOT_YET]).tolist():
+            by_label.setdefault(st.clips[u].label, []).append(u)
+        for label, cids in by_label.items():
+            bank = self._bank(label)
+            c = np.array(cids, np.int64)
+            if not bank:
+                self._stand[c] = -1
+                continue
+            own = (st.end[bank][None] == st.end[c][:, None]).all(axis=2).any(axis=1)
+            self._stand[c] = np.where(own, -1, self._nearest_many(c, bank))
+        return self._stand[clips]
+
+    def _nearest_many(self, clips: np.ndarray, bank: list[int]) -> np.ndarray:
+        """(M,) ``_nearest(c, bank)`` of each of ``clips`` (M,), in one pass: the same
+        per-landmark distances and means (a mean along the last axis, row by row)."""
+        st = self.store
+        last = st.frames[st.offsets[clips] + st.lengths[clips] - 1]  # (M, L, 2)
+        peaks = st.frames[st.offsets[bank] + st.lengths[bank] - 1]  # (B, L, 2)
+        d = peaks[None] - last[:, None]  # (M, B, L, 2)
+        sq = d[..., 0] * d[..., 0]
+        sq += d[..., 1] * d[..., 1]
+        return np.array(bank, np.int64)[np.argmin(np.sqrt(sq).mean(axis=2), axis=1)]
 
     def _nearest(self, cid: int, clips: list[int]) -> int:
         """Of ``clips``, the one whose last frame is nearest clip ``cid``'s, -1: none."""
@@ -481,7 +503,7 @@ class SynthesisSystem(esper.Processor):
             a = int(st.offsets[cid])
             frames = self._restart(cid, st.frames[a : a + int(st.lengths[cid])], delta)
             if frames is None:
-                self._stand_ins[version] = -1
+                self._stand[version] = -1
                 return -1
             stored = st.clips[cid]
             out = self._restarted[key] = st.add(frames, stored.end_nodes, stored.label)
@@ -495,12 +517,14 @@ class SynthesisSystem(esper.Processor):
         An action clip first ends on other peaks of its label where the synthesiser
         can do that (``repeak``: the same expression from another sample), then every
         clip plays with lag pattern ``pattern``. Made from the stored frames (no
-        synthesis, outside the synthesis budget) and cached like any clip."""
+        synthesis, outside the synthesis budget) and cached per key and pattern
+        (``_lag``: dropped with the version's frames, not with ``cid``'s)."""
         if pattern == 0:
             return cid
-        lag_key = (*key, "lag", pattern)
-        out = self.cache.get(lag_key)
-        if out is None:
+        kid = self._kid.setdefault(key, len(self._kid))
+        self._lag_rows(kid + 1)
+        out = int(self._lag[kid, pattern])
+        if out < 0:
             if self._derived_left <= 0:
                 return -1  # over this tick's version budget: wait for the next
             self._derived_left -= 1
@@ -512,7 +536,8 @@ class SynthesisSystem(esper.Processor):
             if key[0] == ClipKind.ACTION and repeak is not None:
                 frames, ends = repeak(frames, ends, stored.label, self.lag_rng)
             lagged = self.lags.apply(frames, pattern)
-            out = self.cache[lag_key] = st.add(lagged, ends, stored.label)
+            out = st.add(lagged, ends, stored.label)
+            self._lag[kid, pattern] = out
             # the same start (an onset's version is an onset); other ends: a base
             base = cid if ends != stored.end_nodes else -1
             self._note(out, bool(self._onset[cid]), base)
@@ -548,6 +573,7 @@ class SynthesisSystem(esper.Processor):
             clips, inv = np.unique(c[ok], return_inverse=True)
             made = self._returns  # return_of's cache hits without the call; misses in order
             back = [made.get(u) for u in clips.tolist()]
+            self._near_onsets([u for u, b in zip(clips.tolist(), back, strict=True) if b is None])
             back = np.array(
                 [
                     self.return_of(u) if b is None else b
@@ -557,7 +583,23 @@ class SynthesisSystem(esper.Processor):
             )
             out[ok] = back[inv.reshape(-1)]
             self._last_used[clips] = self.ticks  # a kept clip keeps its return
+            self._near = {}
         return out
+
+    def _near_onsets(self, clips: list[int]) -> None:
+        """``_near``: the bank onset nearest each of ``clips`` that is no onset itself
+        (what ``_restarted_return`` restarts), found together per label; the bank does
+        not change while ``returns`` makes returns (they go to ``_returns``)."""
+        st = self.store
+        by_label: dict[str, list[int]] = {}
+        for u in clips:
+            if not self._onset[u]:
+                by_label.setdefault(st.clips[u].label, []).append(u)
+        for label, cids in by_label.items():
+            bank = self._bank(label)
+            if bank and self._mask is not None:
+                near = self._nearest_many(np.array(cids, np.int64), bank)
+                self._near.update(zip(cids, near.tolist(), strict=True))
 
     def return_of(self, cid: int) -> int:
         """The return to neutral from action clip ``cid``'s end (``returns``), -1: none."""
@@ -591,7 +633,9 @@ class SynthesisSystem(esper.Processor):
         st = self.store
         if self._mask is None:
             return None
-        onset = self._nearest(cid, self._bank(st.clips[cid].label))
+        onset = self._near.get(cid)
+        if onset is None:
+            onset = self._nearest(cid, self._bank(st.clips[cid].label))
         if onset < 0:
             return None
         last = st.frames[st.offsets[cid] + st.lengths[cid] - 1]  # (L, 2)
@@ -606,19 +650,22 @@ class SynthesisSystem(esper.Processor):
         return out
 
     def _restart(self, cid: int, frames: np.ndarray, delta: np.ndarray) -> np.ndarray | None:
-        """``restart`` of ``frames`` (stored clip ``cid``'s) by ``delta``: their progress
-        and top speed kept per clip (many versions and returns restart the same few)."""
+        """``restart`` of ``frames`` (stored clip ``cid``'s) by ``delta``: their fade
+        (``restart_fade``) and top speed kept per clip (many versions and returns restart
+        the same few; a fade is the clip's size, dropped with it at compaction)."""
         src = self._restart_src.get(cid)
         if src is None and cid >= 0 and len(frames) >= 2:
-            src = self._restart_src[cid] = (region_progress(frames, self._mask), top_speed(frames))
-        progress, fastest = (None, None) if src is None else src
+            progress = region_progress(frames, self._mask)
+            fade = restart_fade(progress, self._region_idx)
+            src = self._restart_src[cid] = (fade, top_speed(frames))
+        fade, fastest = (None, None) if src is None else src
         return restart(
             frames,
             delta,
             self._mask,
             self._region_idx,
             self._cap,
-            progress=progress,
+            fade=fade,
             fastest=fastest,
         )
 
@@ -630,6 +677,7 @@ class SynthesisSystem(esper.Processor):
             self._onset = np.concatenate([self._onset, np.zeros(grow, bool)])
             self._last_used = np.concatenate([self._last_used, np.zeros(grow, np.int64)])
             self._base_of = np.concatenate([self._base_of, np.full(grow, -1, np.int64)])
+            self._stand = np.concatenate([self._stand, np.full(grow, NOT_YET, np.int64)])
         self._onset[cid], self._base_of[cid] = onset, base
         self._last_used[cid] = self.ticks
 
@@ -660,14 +708,28 @@ class SynthesisSystem(esper.Processor):
         spare = spare[np.lexsort((-spare, -self._last_used[spare]))]
         fits = np.cumsum(st.lengths[spare]) <= KEEP_SHARE * st.max_frames
         keep = np.union1d(live, spare[fits])
-        stand = [self._stand_ins.get(c, -1) for c in keep.tolist()]
-        bases = np.concatenate([self._base_of[keep], np.array(stand, np.int64)])
+        bases = np.concatenate([self._base_of[keep], self._stand[keep]])  # NOT_YET: < 0
         keep = np.union1d(keep, bases[bases >= 0])  # a kept clip restarts from its stand-in
         st.compact(keep)
         self._kept = st.used
         kept = set(keep.tolist())
         self.cache = {k: v for k, v in self.cache.items() if v in kept}
+        alive = np.zeros(len(st.clips) + 1, bool)  # the last entry: -1 (none) stays -1
+        alive[keep] = True
+        self._lag[~alive[self._lag]] = -1
+        # key ids of keys with a clip or a version left, renumbered (ids are internal)
+        held = (self._lag >= 0).any(axis=1)
+        keys = [k for k, i in self._kid.items() if held[i] or k in self.cache]
+        rows = np.array([self._kid[k] for k in keys], np.int64)
+        self._kid = {k: i for i, k in enumerate(keys)}
+        lag = np.full((max(64, 2 * len(keys)), self._lag.shape[1]), -1, np.int64)
+        lag[: len(keys)] = self._lag[rows]
+        self._lag = lag
         self._returns = {k: v for k, v in self._returns.items() if k in kept and v in kept}
         self._restarted = {k: v for k, v in self._restarted.items() if v in kept and {*k} <= kept}
-        self._stand_ins = {k: v for k, v in self._stand_ins.items() if k in kept and v in kept}
+        # a stand-in is kept where the clip and its stand-in are (-1 is found again)
+        alive = np.zeros(len(self._stand), bool)
+        alive[keep] = True
+        stand = self._stand
+        stand[~(alive & (stand >= 0) & alive[np.maximum(stand, 0)])] = NOT_YET
         self._restart_src = {k: v for k, v in self._restart_src.items() if k in kept}
