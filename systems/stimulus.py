@@ -18,6 +18,7 @@ from sim.behaviour.mood import mood_after_stimuli
 from sim.face.table import AppearanceTable
 from sim.tables import ClipKind, ContagionTable, FaceTable, MoodTable, PlacementTable
 from sim.tick import Clock, Requests, Stimulus, TickQueues
+from sim.unique import distinct
 
 _ACTION = ClipKind.ACTION  # (an enum's class attribute costs a lookup through its metaclass)
 
@@ -353,7 +354,7 @@ class StimulusSystem(esper.Processor):
         mids = mindmap_id.take(rows)
         after = np.empty_like(before)
         one = not (mids != mids[0]).any()
-        for mid in [int(mids[0])] if one else np.unique(mids).tolist():
+        for mid in [int(mids[0])] if one else distinct(mids).tolist():
             sel = slice(None) if one else (mids == mid).nonzero()[0]
             after[sel] = self._moods_after(
                 mid, rows[sel], before[sel], emot[sel], affect[sel], sources[sel]

@@ -14,6 +14,7 @@ from sim.motion.versions import region_progress, restart, restart_fade, top_spee
 from sim.scene.schema import FaceSettings
 from sim.tables import ClipKind, FaceState, FaceTable, RequestTable
 from sim.tick import TickQueues
+from sim.unique import distinct
 
 if TYPE_CHECKING:
     from sim.face.life import LifeTable
@@ -53,13 +54,6 @@ def row_groups(rows: np.ndarray) -> np.ndarray:
         keys = np.ravel_multi_index(tuple(rows.T.astype(np.int64)), tuple(dims.tolist()))
         return np.unique(keys, return_inverse=True)[1].reshape(-1)
     return np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1)
-
-
-def distinct(values: np.ndarray) -> np.ndarray:
-    """``np.unique(values)`` of (n,) ints by a sort: numpy 2's ``unique`` hashes, ten
-    times slower than a sort at a tick's thousands of rows."""
-    out = np.sort(values)
-    return out[np.concatenate([[True], out[1:] != out[:-1]])] if out.size else out
 
 
 class SynthesisSystem(esper.Processor):
@@ -440,7 +434,7 @@ class SynthesisSystem(esper.Processor):
             return out
         st = self.store
         by_label: dict[str, list[int]] = {}
-        for u in np.unique(clips[out == NOT_YET]).tolist():
+        for u in distinct(clips[out == NOT_YET]).tolist():
             by_label.setdefault(st.clips[u].label, []).append(u)
         for label, cids in by_label.items():
             bank = self._bank(label)
@@ -701,7 +695,7 @@ class SynthesisSystem(esper.Processor):
         until the store holds twice what this one kept (amortised, never every tick).
         """
         f, st = self.face, self.store
-        live = np.unique(f.clip_id[f.state != FaceState.IDLE])
+        live = distinct(f.clip_id[f.state != FaceState.IDLE])
         live = live[(live >= 0) & (live < len(st.clips))]
         spare = np.setdiff1d(np.flatnonzero(st.lengths > 0), live)
         # most recently served first; among equals, the newest

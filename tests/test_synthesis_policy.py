@@ -23,7 +23,8 @@ from sim.errors import SceneError
 from sim.motion.versions import region_progress, restart, restart_fade
 from sim.scene import load_scene
 from sim.tables import ClipKind, FaceState
-from systems.synthesis import distinct, row_groups
+from sim.unique import distinct
+from systems.synthesis import row_groups
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -286,9 +287,13 @@ def test_restart_from_a_kept_fade_is_the_same_bits():
 
 def test_distinct_is_np_unique():
     rng = np.random.default_rng(4)
-    for n, hi in ((0, 5), (1, 5), (50, 10), (3000, 100_000)):
-        x = rng.integers(0, hi, n)
-        np.testing.assert_array_equal(distinct(x), np.unique(x))
+    for n, hi in ((0, 5), (1, 5), (2, 1), (50, 10), (3000, 100_000)):
+        for dtype in (np.int64, np.int32, np.int16):
+            x = rng.integers(0, hi, n).astype(dtype)
+            got, want = distinct(x), np.unique(x)
+            assert got.dtype == want.dtype and got.tobytes() == want.tobytes()
+    x = rng.integers(0, 7, (20, 3))  # flattened, as np.unique does
+    assert distinct(x).tobytes() == np.unique(x).tobytes()
 
 
 def test_row_groups_is_unique_along_rows():

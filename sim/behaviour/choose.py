@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from sim.behaviour.mindmap import Action, MindMap
+from sim.unique import distinct
 
 
 def _mood_row(mindmap: MindMap, mood: Any) -> np.ndarray:
@@ -154,7 +155,7 @@ def choose_actions(
         codes = np.full((k, j), -1, np.int32)
         fuzz = np.zeros((k, 1))
         ordered, pairs = True, False
-        for mid in np.unique(mids).tolist():
+        for mid in distinct(mids).tolist():
             sel = np.flatnonzero(mids == mid)
             c = choices[mid]
             w[sel, : c.weights.shape[1]] = c.weights[e[sel]]

@@ -15,6 +15,8 @@ import itertools
 import numpy as np
 from scipy.spatial import cKDTree
 
+from sim.unique import distinct
+
 #: Rows per block: a block's neighbours are found the first time one of them is asked for.
 BLOCK = 4096
 
@@ -45,7 +47,7 @@ class Neighbours:
         """Every row's neighbours, row after row: (lens (k,), neighbours (sum lens,)),
         both int64; ``rows`` (k,) int64."""
         if not self.complete:
-            blocks = np.unique(rows // BLOCK)
+            blocks = distinct(rows // BLOCK)
             missing = blocks[~self.built[blocks]]
             for b in missing.tolist():
                 self._build(b)

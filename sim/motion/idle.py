@@ -31,6 +31,7 @@ import numpy as np
 
 from sim.errors import SynthesisError
 from sim.motion.variation import Neighbours
+from sim.unique import distinct
 
 #: Idle neighbours farther than this from the anchor (mean landmark px) are not used.
 MAX_OFFSET_PX = 1.5
@@ -478,7 +479,7 @@ class IdleMotion:
         miss = np.flatnonzero(got < 0)
         if miss.size:  # a pair's reach is its own: computed once, the same bits
             mr, mk = np.divmod(miss, rows.size)
-            for r in np.unique(mr).tolist():
+            for r in distinct(mr).tolist():
                 m = mk[mr == r]
                 got[r, m] = self._pairs[pair[r, m]] = _hop_reach(
                     self._poses[r], prev[r, m], cur[r, m]
