@@ -64,7 +64,7 @@ def bench_synth(quick: bool) -> list[Record]:
             "synth_clip_ms",
             per * 1e3,
             "ms",
-            target=1.0,
+            target=0.2,  # issue 15 (was issue 3's 1 ms)
             detail={**detail, "start": "neutral source", "base": "cached"},
         ),
         Record("synth_clips_per_s", 1.0 / per, "clips/s", better="higher", detail=detail),
@@ -72,6 +72,7 @@ def bench_synth(quick: bool) -> list[Record]:
             "synth_clip_cold_ms",
             med_cold / len(few) * 1e3,
             "ms",
+            target=1.0,  # issue 15
             detail={**detail, "start": "neutral source", "base": "rebuilt every clip"},
         ),
         Record(
