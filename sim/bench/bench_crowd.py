@@ -35,7 +35,7 @@ import resource
 import statistics
 import time
 import tracemalloc
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 
@@ -114,20 +114,14 @@ def timed_ticks(
     Returns the timed ticks' seconds, the stimuli sent in them, their page faults and
     each system's seconds per timed tick.
     """
-    n = len(world.names)
-    rng = np.random.default_rng(0)
-    per_tick, acc = n * 0.01 / world.tick_rate, 0.0
+    gifts = GiftLoad(world)
     warm = world.ticks_for(warmup_s)
     total = warm + world.ticks_for(seconds)
     times, sent, faults = [], 0, 0
-    spent = _time_systems(world)
+    spent = time_systems(world)
     per_system: dict[str, list[float]] = {name: [] for name in spent}
     for k in range(total):
-        acc += per_tick
-        m = int(acc)
-        acc -= m
-        for row in rng.choice(n, m, replace=False).tolist():
-            world.send_stimulus(row, "gift")
+        m = gifts.send()
         f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
         t0 = time.perf_counter()
         world.step()
@@ -144,10 +138,33 @@ def timed_ticks(
     return times, sent, faults, per_system
 
 
-def _time_systems(world) -> dict[str, list[float]]:
-    """Wrap every system's ``process`` with a timer: name -> [seconds this tick]."""
+class GiftLoad:
+    """The benches' stimuli: 1% of the crowd per second is sent a "gift", the rows
+    drawn from one seeded generator, so every bench loads a world the same way."""
+
+    def __init__(self, world) -> None:
+        self.world = world
+        self.n = len(world.names)
+        self.rng = np.random.default_rng(0)
+        self.per_tick = self.n * 0.01 / world.tick_rate
+        self.acc = 0.0
+
+    def send(self) -> int:
+        """Send this tick's share; returns how many were sent."""
+        self.acc += self.per_tick
+        m = int(self.acc)
+        self.acc -= m
+        for row in self.rng.choice(self.n, m, replace=False).tolist():
+            self.world.send_stimulus(row, "gift")
+        return m
+
+
+def time_systems(world, names: Iterable[str] | None = None) -> dict[str, list[float]]:
+    """Wrap the ``process`` of every system (or of ``names``) with a timer: name ->
+    [seconds summed since the caller last set it to 0]."""
     spent: dict[str, list[float]] = {}
-    for name, proc in world.systems.items():
+    for name in world.systems if names is None else names:
+        proc = world.systems[name]
         took = spent[name] = [0.0]
 
         def process(dt: float, inner=proc.process, took=took) -> None:

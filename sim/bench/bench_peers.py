@@ -25,8 +25,6 @@ import statistics
 import sys
 import time
 
-import numpy as np
-
 from sim.bench.core import Bench, Record
 from sim.bench.peer_model import TICK_RATE, NumpyModel, script, setup
 
@@ -48,40 +46,23 @@ def _peer_ms(model, plan: list, warm: int) -> float:
 def _crowdface_ms(n: int, ticks: int, warm: int) -> tuple[float, float]:
     """Median (mood + perception part, whole tick) in ms of a real World of n characters."""
     from sim.assembly import build_world
-    from sim.bench.bench_crowd import _graphs, _scene
+    from sim.bench.bench_crowd import GiftLoad, _graphs, _scene, time_systems
 
     scene = _scene(n)
     world = build_world(scene, graphs=_graphs(scene))
-    part = [0.0]
-
-    def timed(proc):
-        inner = proc.process
-
-        def process(dt: float) -> None:
-            t0 = time.perf_counter()
-            inner(dt)
-            part[0] += time.perf_counter() - t0
-
-        return process
-
-    for name in MOOD_PART:
-        world.systems[name].process = timed(world.systems[name])
+    spent = time_systems(world, MOOD_PART)
     try:
-        rng = np.random.default_rng(0)
-        per_tick, acc = n * 0.01 / world.tick_rate, 0.0
+        gifts = GiftLoad(world)
         mood, whole = [], []
         for k in range(ticks):
-            acc += per_tick
-            m = int(acc)
-            acc -= m
-            for row in rng.choice(n, m, replace=False).tolist():
-                world.send_stimulus(row, "gift")
-            part[0] = 0.0
+            gifts.send()
+            for took in spent.values():
+                took[0] = 0.0
             t0 = time.perf_counter()
             world.step()
             if k >= warm:
                 whole.append(time.perf_counter() - t0)
-                mood.append(part[0])
+                mood.append(sum(took[0] for took in spent.values()))
         return statistics.median(mood) * 1e3, statistics.median(whole) * 1e3
     finally:
         world.close()
