@@ -33,6 +33,10 @@ Fewer clips are synthesised, so the world's rng draws move: against main with th
 strength change (065be562... / 93888bbc..., arrays 571fbecd...) 22 of 405 events choose
 another action and the tracks differ by 1.06 px per landmark on average; the amount of
 motion is the same (2.24 px from the first frame, both).
+Changed deliberately by issue 15's quick sigmoid fit in synthesis (session 7:
+``fit_sigmoid_quick``, two Gauss-Newton steps where Levenberg-Marquardt took six, 3.6x
+faster): the events, moods and heads are the same bytes; 14% of the pose values move, by
+0.0001 px on average and 0.09 px at most (before: c0978dcc... / arrays 550c72b7...).
 """
 
 from __future__ import annotations
@@ -48,13 +52,13 @@ from fakes import graph_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAZA_SHA256 = {
-    "tracks.npz": "c0978dcce7158052baf1bd4a867d1f0b421233bee31a55d7b7b6c81174e914f7",
+    "tracks.npz": "86dba402d75e76dd4b15fd1c88580e60e9d0b844b53e1b5ac95ba239b256a037",
     "events.jsonl": "5a6557308381cf3622d119c898c94c242c97b8fc5198492dd72d3ea213967791",
 }
 
 #: The arrays of tracks.npz (key, dtype, shape and bytes of each, in order): the same
 #: for main's deflated file and the stored one since.
-TRACKS_ARRAYS_SHA256 = "550c72b7bf5217e36b1bdda61d129047effceb006f968b3750fa676b88e0d6da"
+TRACKS_ARRAYS_SHA256 = "749f1495d85d2bb06a0e391e28c7d4fcef82017669a3d876073ebb0337464365"
 
 
 def arrays_sha256(path: Path) -> str:

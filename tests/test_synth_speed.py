@@ -305,8 +305,11 @@ def _clip_digest(graphs) -> str:
 
 
 #: ``_clip_digest`` of the ``builtin`` graphs on 0756f64, before the speed work of
-#: session 4: the fast paths give the same clips, byte for byte.
-CLIPS_SHA256 = "3d3929e939415398c213f5eb0aad4602f4d6650c3916239504d2147ba19465f4"
+#: session 4: the fast paths give the same clips, byte for byte. Changed deliberately
+#: once since, by session 7's quick sigmoid fit (``sim.data.sigmoid.fit_sigmoid_quick``;
+#: 3d3929e9... before): the same end nodes and lengths; frames move by 0.14 px at most
+#: (0.03 px, the median of each clip's largest move).
+CLIPS_SHA256 = "3799dafb8030fae2484f3edad56b230d372749d169e112cf457c7d97de3c4a0f"
 
 
 def test_clips_are_the_bytes_before_the_speed_work(builtin_graphs):

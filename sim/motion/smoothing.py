@@ -1,8 +1,9 @@
 """Smoothing of synthesised motion (paper sec. 5, step 4).
 
 Savitzky-Golay (``scipy.signal.savgol_filter``) removes the steps a walk over merged
-nodes leaves; the batched sigmoid fit of the preparation code (``fit_sigmoid``) then
-gives every coordinate the neutral-to-peak onset shape the cleaned database has.
+nodes leaves; the sigmoid fit of the preparation code then gives every coordinate the
+neutral-to-peak onset shape the cleaned database has: its model, grid and bounds, by its
+quick solver (``fit_sigmoid_quick``: a clip is fitted while the crowd ticks).
 
 Where a sigmoid is the wrong model, only Savitzky-Golay runs: a peak-to-peak
 transition may leave one expression through a near-neutral pose and build the next
@@ -21,7 +22,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.ndimage import convolve1d
 
-from sim.data.sigmoid import fit_sigmoid
+from sim.motion.onset_fit import fit_sigmoid_quick
 
 try:  # scipy.ndimage's C filter behind ``convolve1d``, without its Python checks
     from scipy.ndimage import _nd_image, _ni_support
@@ -306,7 +307,7 @@ def smooth(frames: np.ndarray, *, sigmoid: bool) -> np.ndarray:
     flat = frames.reshape(t, -1)
     out = savgol(flat)
     if sigmoid and t >= 4:
-        out = fit_sigmoid(out)
+        out = fit_sigmoid_quick(out)
     out = np.ascontiguousarray(out, dtype=np.float32)
     pin_ends(out, flat[0], flat[-1])
     return out.reshape(frames.shape)
