@@ -55,10 +55,21 @@ def _interp_old(centres, values, x):
 class Reference(S.Synthesizer):
     """The pre-speed-work variation and smoothing, method for method."""
 
-    def _smooth_regions(self, frames, keys, sigmoid):
+    def _smoothed_regions(self, plans, n, turn, keys, sigmoid):
+        frames = self._raw_frames(plans, n, turn)
         frames = smooth(frames, sigmoid=sigmoid)
         frames[:, self._outside] = self.neutral[self._outside]
-        return frames
+        moves = []
+        d_all = frames - frames[0]
+        for r in self._regions:
+            d = d_all[:, r.lm]
+            e = d[-1]
+            ee = float((e * e).sum())
+            p = None
+            if ee > 1e-9:
+                p = np.maximum.accumulate(np.clip((d * e).sum(axis=(1, 2)) / ee, 0.0, 1.0))
+            moves.append(p)
+        return frames, moves
 
     def _choose(self, base, rng):
         z = draw_z(rng)

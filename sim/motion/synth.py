@@ -576,41 +576,37 @@ class Synthesizer:
         stds = np.array([p[2] for p in plans])
         own = np.array([p[3] for p in plans])
         n = self._n_out(self._common_length(lengths, own))
-        frames = np.empty((n, self.n_landmarks, 2), dtype=np.float32)
-        frames[:] = self.neutral
-        for r, p in zip(self._regions, plans, strict=True):
-            frames[:, r.lm] += resample(p[4], n)
         centres = [p[5] for p in plans]
         paths = [p[0] for p in plans]
-        # what a region's smoothed frames depend on: its walk, the common length and
-        # the hint's turn (smoothing works on each coordinate alone)
-        keys = [(i, p.tobytes(), n, fraction if kind == HINT else 0.0) for i, p in enumerate(paths)]
-        if kind == HINT:  # out along the first part of the walk, then back (see hint)
-            m = max(2, math.ceil(fraction * (n - 1)) + 1)
-            frames = np.concatenate([frames[:m], frames[m - 2 :: -1]])
+        # out along the first m frames of the walk, then back (see hint)
+        turn = max(2, math.ceil(fraction * (n - 1)) + 1) if kind == HINT else 0
+        sigmoid = kind in SIGMOID_KINDS
+        if self.smoothing and not self._overlap:
+            # what a region's smoothed frames depend on: its walk, the common length
+            # and the hint's turn (smoothing works on each coordinate alone)
+            keys = [
+                (i, p.tobytes(), n, fraction if kind == HINT else 0.0, sigmoid)
+                for i, p in enumerate(paths)
+            ]
+            frames, moves = self._smoothed_regions(plans, n, turn, keys, sigmoid)
+        else:
+            frames = self._raw_frames(plans, n, turn)
+            if self.smoothing:
+                frames = smooth(frames, sigmoid=sigmoid)
+                frames[:, self._outside] = self.neutral[self._outside]  # exactly, not ~1e-6 off
+            moves = [_progress_of(frames[:, r.lm]) for r in self._regions]
+        if kind == HINT:
             share = frames.shape[0] / n
             lengths, stds, own = lengths * share, stds * share, own * share
-            n = frames.shape[0]
             for i, c in enumerate(centres):
                 out = paths[i][: max(1, int(np.searchsorted(c, fraction, side="right")))]
                 paths[i] = np.concatenate([out, out[-2::-1]])
-        if self.smoothing and self._overlap:
-            frames = smooth(frames, sigmoid=kind in SIGMOID_KINDS)
-            frames[:, self._outside] = self.neutral[self._outside]  # exactly, not ~1e-6 off
-        elif self.smoothing:
-            frames = self._smooth_regions(frames, keys, kind in SIGMOID_KINDS)
+        n = frames.shape[0]
         progress = np.empty((n, len(self._regions)), dtype=np.float32)
         moving = np.zeros(len(self._regions), dtype=bool)
-        # one difference for the whole face; each region's products and sums stay its
-        # own (contiguous temporaries, as before: the same bits)
-        d_all = frames - frames[0]
-        for i, r in enumerate(self._regions):
-            d = d_all[:, r.lm]
-            e = d[-1]
-            ee = float((e * e).sum())
-            if ee > 1e-9:  # monotone: the share of the way done so far
-                p = _clip((d * e).sum(axis=(1, 2)) / ee, 0.0, 1.0)
-                progress[:, i] = np.maximum.accumulate(p)
+        for i, p in enumerate(moves):
+            if p is not None:
+                progress[:, i] = p
                 moving[i] = True
         # A region that stays put (its nearest peak is where it starts, e.g. the source
         # for a label some samples leave still) follows the moving regions' mean
@@ -637,38 +633,58 @@ class Synthesizer:
             out_label=LABELS[k],
         )
 
-    def _smooth_regions(self, frames: np.ndarray, keys: list[tuple], sigmoid: bool) -> np.ndarray:
-        """``smooth`` of (T, L, 2) region by region, reusing regions smoothed before.
+    def _raw_frames(self, plans: list[tuple], n: int, turn: int) -> np.ndarray:
+        """(T, L, 2) float32: the neutral plus each region's timed walk resampled to n
+        frames, turned back after ``turn`` frames for a hint (0: no turn)."""
+        frames = np.empty((n, self.n_landmarks, 2), dtype=np.float32)
+        frames[:] = self.neutral
+        for r, p in zip(self._regions, plans, strict=True):
+            frames[:, r.lm] += resample(p[4], n)
+        if turn:
+            frames = np.concatenate([frames[:turn], frames[turn - 2 :: -1]])
+        return frames
+
+    def _smoothed_regions(
+        self, plans: list[tuple], n: int, turn: int, keys: list[tuple], sigmoid: bool
+    ) -> tuple[np.ndarray, list]:
+        """``smooth`` of ``_raw_frames`` region by region, reusing regions smoothed
+        before, and each region's progress (``_progress_of``).
 
         Savitzky-Golay, the sigmoid fit and the pinned ends treat every coordinate on
-        its own, so a region's smoothed frames depend on its walk and the clip length
-        only: a base whose start differs in one region (the varied end of the last
-        clip, an idle hop) smooths that region alone. The regions not seen before are
-        smoothed in one call, as one base's regions were. Landmarks outside every
-        region stay exactly at the neutral.
+        its own, so a region's smoothed frames (and its progress) depend on its walk
+        and the clip length only: a base whose start differs in one region (the varied
+        end of the last clip, an idle hop) times, resamples and smooths that region
+        alone. The regions not seen before are smoothed in one call, as one base's
+        regions were. Landmarks outside every region stay exactly at the neutral.
         """
         cache = self._smoothed
-        keys = [(key, sigmoid) for key in keys]
         parts = [cache.get(key) for key in keys]
         missing = [i for i, part in enumerate(parts) if part is None]
         if missing:
-            cols = [frames[:, self._regions[i].lm] for i in missing]
+            cols = []
+            for i in missing:
+                r = self._regions[i]
+                # the raw frames' region columns (neutral + walk: the same sum)
+                col = resample(plans[i][4], n) + self.neutral[r.lm]
+                if turn:
+                    col = np.concatenate([col[:turn], col[turn - 2 :: -1]])
+                cols.append(col)
             done = smooth(np.concatenate(cols, axis=1), sigmoid=sigmoid)
             at = 0
             for i, col in zip(missing, cols, strict=True):  # np.split's views, by hand
                 part = done[:, at : at + col.shape[1]]
                 at += col.shape[1]
                 part.setflags(write=False)
-                parts[i] = part
-        out = np.empty_like(frames)
-        out[:, self._outside] = self.neutral[self._outside]
+                parts[i] = (part, _progress_of(part))
+        frames = np.empty((parts[0][0].shape[0], self.n_landmarks, 2), dtype=np.float32)
+        frames[:, self._outside] = self.neutral[self._outside]
         for i, (key, part) in enumerate(zip(keys, parts, strict=True)):
-            out[:, self._regions[i].lm] = part
+            frames[:, self._regions[i].lm] = part[0]
             cache[key] = part
             cache.move_to_end(key)
         while len(cache) > SMOOTHED_SIZE:
             cache.popitem(last=False)
-        return out
+        return frames, [part[1] for part in parts]
 
     def _peaks_early(self, frames: np.ndarray, n: int) -> np.ndarray:
         """(R,) bool: regions of a neutral-to-peak clip that peak before the end's slack."""
@@ -1032,6 +1048,18 @@ def _clip(a: np.ndarray, lo, hi) -> np.ndarray:
     The bound comes first: where a equals it, maximum/minimum return the bound, as
     clip does (so a -0.0 clipped at 0.0 is 0.0, bit for bit)."""
     return np.minimum(hi, np.maximum(lo, a))
+
+
+def _progress_of(d: np.ndarray) -> np.ndarray | None:
+    """(T,) float32 share of the way from the first to the last pose of one region's
+    frames ``d`` (T, Lr, 2) done so far, made monotone; None for a region that stays
+    put. Products and sums run on fresh contiguous arrays, as they always did."""
+    d = d - d[0]
+    e = d[-1]
+    ee = float((e * e).sum())
+    if ee > 1e-9:
+        return np.maximum.accumulate(_clip((d * e).sum(axis=(1, 2)) / ee, 0.0, 1.0))
+    return None
 
 
 def _centres(counts: np.ndarray, n: int) -> np.ndarray:
