@@ -226,3 +226,26 @@ def test_one_draw_is_the_per_region_draws():
     whole = b.random(sum(2 * k for k in sizes) + 5)
     assert np.concatenate([p.ravel() for p in parts]).tobytes() == whole.tobytes()
     assert math.isclose(a.random(), b.random())
+
+
+def test_lengths_on_python_floats_are_the_array_forms(builtin_graphs):
+    """``_sum`` is numpy's add.reduce and the common and varied lengths their array
+    forms, bit for bit, on spreads of magnitudes that make the order matter."""
+    synth = S.Synthesizer(builtin_graphs)
+    longest = S.Synthesizer(builtin_graphs, length_rule="longest")
+    rng = np.random.default_rng(8)
+    for t in range(3000):
+        r = 1 + t % 12
+        a = rng.normal(size=r) * 10.0 ** rng.integers(-3, 17, size=r)
+        assert S._sum(a.tolist()) == float(np.add.reduce(a))
+        lengths = rng.uniform(1.0, 60.0, r)
+        stds = rng.uniform(0.0, 9.0, r) * (rng.random(r) < 0.7)
+        w = 1.0 / (stds + S.LENGTH_STD_FLOOR) ** 2
+        want = float((w * lengths).sum() / w.sum())
+        assert synth._common_length(lengths.tolist(), stds.tolist()) == want
+        z = float(rng.normal())
+        c = S._Choice(z, lengths, stds, stds[::-1].copy(), [], None)
+        mean = float((1.0 / (c.own + 1.0) ** 2 * lengths).sum() / (1.0 / (c.own + 1.0) ** 2).sum())
+        assert synth._varied_length(c) == max(mean + z * float(stds.sum() / r), 0.5 * mean)
+        want = float(np.maximum(lengths + z * stds, 0.5 * lengths).max())
+        assert longest._varied_length(c) == want

@@ -100,6 +100,7 @@ class _Base:
     # filled on first use: each clip would otherwise recompute it
     n_draws: int = 0  # uniform draws of one variation (swaps, then warps)
     path_lists: list | None = None  # the walks as lists
+    lists: tuple | None = None  # lengths, stds and own_stds as lists of floats
     swap_tables: list | None = None  # per region (None: no swaps), per interior node,
     # its neighbours that carry the label
     alts: list | None = None  # per region, the peaks its end may be swapped for
@@ -118,9 +119,9 @@ class _Choice:
     """Every random choice of one variation (``Synthesizer._choose``)."""
 
     z: float  # the duration draw (standard normal)
-    lengths: np.ndarray  # (R,) onset lengths of the chosen peaks
-    stds: np.ndarray  # (R,) their spread
-    own: np.ndarray  # (R,) the peaks' own spread
+    lengths: list[float] | np.ndarray  # (R,) onset lengths of the chosen peaks
+    stds: list[float] | np.ndarray  # (R,) their spread
+    own: list[float] | np.ndarray  # (R,) the peaks' own spread
     regions: list[_RegionChoice]
     warps: np.ndarray | None  # (R,) onset warps; None for hints
 
@@ -476,14 +477,17 @@ class Synthesizer:
         """Frames at ``fps`` for a motion of ``length`` frames at ``db_fps``."""
         return max(2, int(round((max(length, 1.0) - 1.0) * self.fps / self.db_fps)) + 1)
 
-    def _common_length(self, lengths: np.ndarray, stds: np.ndarray) -> float:
-        """Step 3: the one length (db frames) every region is resampled to."""
+    def _common_length(self, lengths: list[float], stds: list[float]) -> float:
+        """Step 3: the one length (db frames) every region is resampled to.
+
+        On Python floats (a few regions): the array form's squares, quotients and
+        in-order sums (``_sum``), bit for bit, at a fraction of its numpy calls."""
         if self.length_rule == "longest":
-            return float(lengths.max())
+            return max(lengths)
         # the spreads are finite (RegionTiming keeps its own spreads nan_to_num'd and
         # _plan gives 0 where there is none), so no nan_to_num: the same numbers
-        w = 1.0 / (stds + LENGTH_STD_FLOOR) ** 2
-        return float((w * lengths).sum() / w.sum())
+        w = [1.0 / ((s + LENGTH_STD_FLOOR) * (s + LENGTH_STD_FLOOR)) for s in stds]
+        return _sum([a * b for a, b in zip(w, lengths, strict=True)]) / _sum(w)
 
     def _make(self, kind, k, starts, targets, rng, variation, fraction=1.0) -> Clip:
         key = (kind, k, starts, targets, fraction)
@@ -575,7 +579,7 @@ class Synthesizer:
         lengths = np.array([p[1] for p in plans])
         stds = np.array([p[2] for p in plans])
         own = np.array([p[3] for p in plans])
-        n = self._n_out(self._common_length(lengths, own))
+        n = self._n_out(self._common_length([p[1] for p in plans], [p[3] for p in plans]))
         centres = [p[5] for p in plans]
         paths = [p[0] for p in plans]
         # out along the first m frames of the walk, then back (see hint)
@@ -611,8 +615,14 @@ class Synthesizer:
         # A region that stays put (its nearest peak is where it starts, e.g. the source
         # for a label some samples leave still) follows the moving regions' mean
         # progress, so a swap to another peak of the label peaks with the rest.
-        shared = progress[:, moving].mean(axis=1) if moving.any() else np.linspace(0.0, 1.0, n)
-        progress[:, ~moving] = shared[:, None]
+        still = ~moving
+        if still.any():
+            if moving.any():  # np.mean(axis=1) without its wrapper: sum, then / count
+                shared = np.add.reduce(progress[:, moving], axis=1)
+                np.true_divide(shared, np.intp(moving.sum()), out=shared, casting="unsafe")
+            else:
+                shared = np.linspace(0.0, 1.0, n)
+            progress[:, still] = shared[:, None]
         swap_label = -1 if kind == HINT else k
         if kind == TO_NEUTRAL:  # swaps keep to the expression being undone
             votes = sum(
@@ -763,7 +773,8 @@ class Synthesizer:
         peak_kind = base.kind in (NEUTRAL_TO_PEAK, PEAK_TO_PEAK)
         if base.alts is None:
             self._prepare_choices(base, peak_kind)
-        lengths, stds, own = base.lengths.copy(), base.stds.copy(), base.own_stds.copy()
+        # lists (base.lists): a swapped peak's lengths replace its region's
+        lengths, stds, own = (list(v) for v in base.lists)
         # one call for what used to be one draw per region and one for the warps: a
         # Generator's doubles come one after the other, so the numbers are the same
         draws = rng.random(base.n_draws)
@@ -791,8 +802,10 @@ class Synthesizer:
                             moved_at.append(pos)
                             moved_to.append(cand)
                 if moved_at:
-                    new = path.copy()
-                    new[moved_at] = moved_to
+                    walk = nodes.copy()
+                    for pos, v in zip(moved_at, moved_to, strict=True):
+                        walk[pos] = v
+                    new = np.array(walk, np.int64)
                     swaps = (np.array(moved_at, np.int64), np.array(moved_to, np.int64))
             if peak_kind and u[at + p - 1] < peak_prob:
                 alts = base.alts[i]
@@ -806,9 +819,9 @@ class Synthesizer:
                         new[-1] = alt
                     if base.kind == NEUTRAL_TO_PEAK:
                         tm = r.timing
-                        lengths[i] = tm.len_mean[alt, base.label]
-                        stds[i] = tm.len_std[alt, base.label]
-                        own[i] = tm.len_std_own[alt, base.label]
+                        lengths[i] = float(tm.len_mean[alt, base.label])
+                        stds[i] = float(tm.len_std[alt, base.label])
+                        own[i] = float(tm.len_std_own[alt, base.label])
             regions.append(_RegionChoice(path.copy() if new is None else new, swaps, alt))
             at += 2 * p
         # Onsets are warped in time (ends fixed), the whole face by one draw and each
@@ -833,6 +846,7 @@ class Synthesizer:
         if base.kind != HINT:
             base.n_draws += len(self._regions) + 1
         base.path_lists = [p.tolist() for p in base.paths]
+        base.lists = (base.lengths.tolist(), base.stds.tolist(), base.own_stds.tolist())
         base.swap_tables = []
         for r, p in zip(self._regions, base.paths, strict=True):
             if p.size > 2 and base.label >= 0:
@@ -841,7 +855,7 @@ class Synthesizer:
             else:
                 base.swap_tables.append(None)
         base.alts = [
-            r.nbrs.peak_alternatives(int(p[-1]), base.label).tolist() if peak_kind else []
+            r.nbrs.peak_alternative_list(p[-1], base.label) if peak_kind else []
             for r, p in zip(self._regions, base.paths, strict=True)
         ]
         base.at_n = {}
@@ -889,14 +903,18 @@ class Synthesizer:
         return hit
 
     def _varied_length(self, c: _Choice) -> float:
-        """Stage 2: the varied clip's length (db frames) from the chosen peaks' lengths."""
+        """Stage 2: the varied clip's length (db frames) from the chosen peaks' lengths
+        (on Python floats, as ``_common_length``)."""
+        lengths, stds, own = (_floats(v) for v in (c.lengths, c.stds, c.own))
         if self.length_rule == "longest":
-            return float(np.maximum(c.lengths + c.z * c.stds, 0.5 * c.lengths).max())
+            return max(
+                max(a + c.z * s, 0.5 * a) for a, s in zip(lengths, stds, strict=True)
+            )  # np.maximum(...).max(): the lengths are finite
         # The mean is precision-weighted, but a peak met by two samples of equal length
         # says little about how much the expression's duration varies: draw from the
         # regions' typical spread instead (the speed cap still holds).
-        mean = self._common_length(c.lengths, c.own)
-        return max(mean + c.z * float(c.stds.sum() / c.stds.size), 0.5 * mean)  # np.mean
+        mean = self._common_length(lengths, own)
+        return max(mean + c.z * (_sum(stds) / len(stds)), 0.5 * mean)  # np.mean
 
     def _apply_swaps(
         self, base: _Base, c: _Choice, plain: np.ndarray
@@ -1048,6 +1066,21 @@ def _clip(a: np.ndarray, lo, hi) -> np.ndarray:
     The bound comes first: where a equals it, maximum/minimum return the bound, as
     clip does (so a -0.0 clipped at 0.0 is 0.0, bit for bit)."""
     return np.minimum(hi, np.maximum(lo, a))
+
+
+def _sum(xs: list[float]) -> float:
+    """``np.add.reduce`` of a short float64 list: numpy adds fewer than 8 numbers in
+    order from the first (more, pairwise: left to numpy)."""
+    if len(xs) >= 8:
+        return float(np.add.reduce(np.array(xs, dtype=np.float64)))
+    out = xs[0]
+    for v in xs[1:]:
+        out += v
+    return out
+
+
+def _floats(v) -> list[float]:
+    return v.tolist() if isinstance(v, np.ndarray) else v
 
 
 def _progress_of(d: np.ndarray) -> np.ndarray | None:

@@ -51,6 +51,7 @@ class Neighbours:
         self._by_label: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._lists: dict[int, list[list[int]]] = {}
         self._peak_alt: dict[int, dict[int, np.ndarray]] = {}
+        self._peak_alt_lists: dict[tuple[int, int], list[int]] = {}
 
     def with_label(self, label: int) -> tuple[np.ndarray, np.ndarray]:
         """CSR ``(indptr, indices)`` of the neighbours that carry label index ``label``."""
@@ -109,3 +110,12 @@ class Neighbours:
             }
             self._peak_alt[label] = table
         return table.get(int(node), np.empty(0, dtype=np.int64))
+
+    def peak_alternative_list(self, node: int, label: int) -> list[int]:
+        """``peak_alternatives`` as a Python list (read it only), kept per (node, label):
+        what ``Synthesizer`` picks a peak swap from, once per base otherwise."""
+        key = (int(node), label)
+        hit = self._peak_alt_lists.get(key)
+        if hit is None:
+            hit = self._peak_alt_lists[key] = self.peak_alternatives(*key).tolist()
+        return hit
