@@ -104,12 +104,12 @@ class _Base:
     swap_tables: list | None = None  # per region (None: no swaps), per interior node,
     # its neighbours that carry the label
     alts: list | None = None  # per region, the peaks its end may be swapped for
-    at_n: dict | None = None  # n -> (progress (n, R), 1 - progress, interp per region)
+    at_n: dict | None = None  # per n (and "size", "table"): what variation reads
 
 
 @dataclass(slots=True)
 class _RegionChoice:
-    path: np.ndarray  # the walk after the swaps (its own copy)
+    path: np.ndarray  # the walk after the swaps (the base's, read-only, if unchanged)
     swaps: tuple[np.ndarray, np.ndarray] | None  # (positions in the walk, new nodes)
     alt: int  # the peak swapped in (-1: the walk's own peak)
 
@@ -219,6 +219,8 @@ class Synthesizer:
         # region of each landmark (variation moves a landmark with its region's
         # progress); an outside landmark's shift is 0, so any column does
         self._region_of = np.argmax(self._region_mean > 0, axis=1)
+        # the same per coordinate (L * 2,): one take spreads (n, R) values to (n, L, 2)
+        self._region_of2 = np.repeat(self._region_of, 2)
         self._overlap = bool((np.count_nonzero(self._region_mean, axis=1) > 1).any())
         self._region_mask = (self._region_mean > 0).astype(np.float32)  # (L, R) 0/1
         self._cache: OrderedDict[tuple, _Base] = OrderedDict()
@@ -822,7 +824,9 @@ class Synthesizer:
                         lengths[i] = float(tm.len_mean[alt, base.label])
                         stds[i] = float(tm.len_std[alt, base.label])
                         own[i] = float(tm.len_std_own[alt, base.label])
-            regions.append(_RegionChoice(path.copy() if new is None else new, swaps, alt))
+            # an unchanged walk is the base's own (read-only) array, as a clip without
+            # variation (or a region whose swaps are undone) hands out
+            regions.append(_RegionChoice(path if new is None else new, swaps, alt))
             at += 2 * p
         # Onsets are warped in time (ends fixed), the whole face by one draw and each
         # region by a smaller one of its own: real samples differ in when their onset
@@ -846,6 +850,7 @@ class Synthesizer:
         if base.kind != HINT:
             base.n_draws += len(self._regions) + 1
         base.path_lists = [p.tolist() for p in base.paths]
+        base.at_n = {"size": max(p.size for p in base.paths)}
         base.lists = (base.lengths.tolist(), base.stds.tolist(), base.own_stds.tolist())
         base.swap_tables = []
         for r, p in zip(self._regions, base.paths, strict=True):
@@ -858,7 +863,6 @@ class Synthesizer:
             r.nbrs.peak_alternative_list(p[-1], base.label) if peak_kind else []
             for r, p in zip(self._regions, base.paths, strict=True)
         ]
-        base.at_n = {}
 
     def _at_n(self, base: _Base, n: int) -> tuple:
         """``base``'s progress resampled to n frames, 1 - that, each region's node
@@ -883,8 +887,8 @@ class Synthesizer:
         key = (n, "moved")
         hit = base.at_n.get(key)
         if hit is None:
-            per_landmark = resample(base.progress, n)[:, self._region_of]
-            hit = base.at_n[key] = np.repeat(per_landmark[:, :, None], 2, axis=2)
+            moved = resample(base.progress, n).take(self._region_of2, axis=1)
+            hit = base.at_n[key] = moved.reshape(n, self.n_landmarks, 2)
         return hit
 
     def _swaps_at_n(self, base: _Base, n: int) -> tuple[np.ndarray, ...]:
@@ -894,10 +898,13 @@ class Synthesizer:
         key = (n, "swaps")
         hit = base.at_n.get(key)
         if hit is None:
-            of = self._region_of
-            i0, w = _interp_weights_all(base.centres, unit_ramp(n))
-            rows = (i0[of].T * self.n_landmarks + np.arange(self.n_landmarks)).ravel()
-            w1 = np.repeat(w[of].T[:, :, None], 2, axis=2)
+            table = base.at_n.get("table")
+            if table is None:  # the centres' table does not depend on n
+                table = base.at_n["table"] = _interp_table(base.centres)
+            i0, w = _interp_at(table, unit_ramp(n))
+            size = self.n_landmarks
+            rows = (i0.T.take(self._region_of, axis=1) * size + np.arange(size)).ravel()
+            w1 = np.take(w.T, self._region_of2, axis=1).reshape(n, size, 2)
             taper = 1.0 - self._moved_at_n(base, n)
             hit = base.at_n[key] = (rows, rows + self.n_landmarks, 1.0 - w1, w1, taper)
         return hit
@@ -992,8 +999,7 @@ class Synthesizer:
         for i, (r, rc) in enumerate(zip(self._regions, c.regions, strict=True)):
             if rc.swaps is not None:
                 if nodes is None:
-                    size = max(p.size for p in base.paths)
-                    nodes = np.zeros((size, self.n_landmarks, 2), np.float32)
+                    nodes = np.zeros((base.at_n["size"], self.n_landmarks, 2), np.float32)
                 at, cand = rc.swaps
                 path = base.paths[i]
                 rows = (at, r.lm) if isinstance(r.lm, slice) else (at[:, None], r.lm)
@@ -1141,17 +1147,29 @@ def _interp_weights_all(centres: list[np.ndarray], x: np.ndarray) -> tuple[np.nd
     of centres at or before x, less one (``searchsorted(side="right")`` on sorted
     centres), and the weights come from the same float64 differences, bit for bit.
     """
+    return _interp_at(_interp_table(centres), x)
+
+
+def _interp_table(centres: list[np.ndarray]) -> tuple[np.ndarray, ...]:
+    """``_interp_weights_all``'s parts that do not depend on the times: the padded
+    table (R, P + 1), each row's last lower node (R, 1) and its first flat slot (R, 1)."""
     r = len(centres)
     sizes = np.array([c.size for c in centres])
     width = int(sizes.max()) + 1
     table = np.full((r, width), np.inf)
     for i, c in enumerate(centres):
         table[i, : c.size] = c
+    return table, (sizes - 2)[:, None], (np.arange(r) * width)[:, None]
+
+
+def _interp_at(parts: tuple[np.ndarray, ...], x: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``_interp_weights_all`` at times ``x`` (n,) from ``_interp_table``'s parts."""
+    table, last, offsets = parts
     count = (table[:, None, :] <= x[None, :, None]).sum(axis=2)  # (R, n)
-    i0 = _clip(count - 1, 0, (sizes - 2)[:, None])
+    i0 = _clip(count - 1, 0, last)
     # rows of the flat table; a one-node walk's -1 reads the padding before its row
     # (inf), as the table's own -1 would: its weight is 0 either way
-    at = i0 + (np.arange(r) * width)[:, None]
+    at = i0 + offsets
     flat = table.ravel()
     lo = flat.take(at)
     span = flat.take(at + 1) - lo
