@@ -216,6 +216,9 @@ class Synthesizer:
             covered[lm] = True
             self._region_mean[lm, i] = 1.0 / lm.size
         self._outside = np.flatnonzero(~covered)  # landmarks that stay at the neutral
+        self._landmarks = [np.asarray(g.landmarks, np.int64) for g in graphs.regions.values()]
+        self._widths = [lm.size for lm in self._landmarks]
+        self._column_sets: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
         # region of each landmark (variation moves a landmark with its region's
         # progress); an outside landmark's shift is 0, so any column does
         self._region_of = np.argmax(self._region_mean > 0, axis=1)
@@ -566,7 +569,8 @@ class Synthesizer:
             path, length, std, own = self._plan(r, kind, k, s, t, 1.0)
             seq = r.timing.sequence(path)
             seq.setflags(write=False)
-            centres = _centres(r.timing.counts[path], seq.shape[0])
+            counts = r.timing.counts_list
+            centres = _centres([counts[v] for v in path.tolist()], seq.shape[0])
             centres.setflags(write=False)
             if len(self._walks) >= WALKS_SIZE:  # oldest first (dicts keep their order)
                 del self._walks[next(iter(self._walks))]
@@ -600,7 +604,8 @@ class Synthesizer:
             if self.smoothing:
                 frames = smooth(frames, sigmoid=sigmoid)
                 frames[:, self._outside] = self.neutral[self._outside]  # exactly, not ~1e-6 off
-            moves = [_progress_of(frames[:, r.lm]) for r in self._regions]
+            moved = frames - frames[0]
+            moves = [_progress_of(moved[:, r.lm]) for r in self._regions]
         if kind == HINT:
             share = frames.shape[0] / n
             lengths, stds, own = lengths * share, stds * share, own * share
@@ -673,30 +678,44 @@ class Synthesizer:
         parts = [cache.get(key) for key in keys]
         missing = [i for i, part in enumerate(parts) if part is None]
         if missing:
-            cols = []
-            for i in missing:
-                r = self._regions[i]
-                # the raw frames' region columns (neutral + walk: the same sum)
-                col = resample(plans[i][4], n) + self.neutral[r.lm]
-                if turn:
-                    col = np.concatenate([col[:turn], col[turn - 2 :: -1]])
-                cols.append(col)
-            done = smooth(np.concatenate(cols, axis=1), sigmoid=sigmoid)
+            lm, neutral = self._columns(tuple(missing))
+            # the raw frames' region columns side by side: neutral + walk (the same
+            # one sum per number as the whole face's), turned back for a hint
+            raw = np.concatenate([resample(plans[i][4], n) for i in missing], axis=1)
+            raw += neutral
+            if turn:
+                raw = np.concatenate([raw[:turn], raw[turn - 2 :: -1]])
+            done = smooth(raw, sigmoid=sigmoid)
+            moved = done - done[0]  # every region's way from its first pose
             at = 0
-            for i, col in zip(missing, cols, strict=True):  # np.split's views, by hand
-                part = done[:, at : at + col.shape[1]]
-                at += col.shape[1]
+            for i in missing:  # np.split's views, by hand
+                width = self._widths[i]
+                part = done[:, at : at + width]
                 part.setflags(write=False)
-                parts[i] = (part, _progress_of(part))
+                parts[i] = (part, _progress_of(moved[:, at : at + width]))
+                at += width
         frames = np.empty((parts[0][0].shape[0], self.n_landmarks, 2), dtype=np.float32)
         frames[:, self._outside] = self.neutral[self._outside]
-        for i, (key, part) in enumerate(zip(keys, parts, strict=True)):
-            frames[:, self._regions[i].lm] = part[0]
+        if len(missing) == len(parts):  # every region at once, in the same order
+            frames[:, lm] = done
+        else:
+            for i, part in enumerate(parts):
+                frames[:, self._regions[i].lm] = part[0]
+        for key, part in zip(keys, parts, strict=True):
             cache[key] = part
             cache.move_to_end(key)
         while len(cache) > SMOOTHED_SIZE:
             cache.popitem(last=False)
         return frames, [part[1] for part in parts]
+
+    def _columns(self, regions: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """The landmarks (M,) of ``regions`` side by side and their neutral (M, 2), kept
+        per set of regions (a base smooths the regions it has not seen together)."""
+        hit = self._column_sets.get(regions)
+        if hit is None:
+            lm = np.concatenate([self._landmarks[i] for i in regions])
+            hit = self._column_sets[regions] = (lm, self.neutral[lm])
+        return hit
 
     def _peaks_early(self, frames: np.ndarray, n: int) -> np.ndarray:
         """(R,) bool: regions of a neutral-to-peak clip that peak before the end's slack."""
@@ -1090,10 +1109,10 @@ def _floats(v) -> list[float]:
 
 
 def _progress_of(d: np.ndarray) -> np.ndarray | None:
-    """(T,) float32 share of the way from the first to the last pose of one region's
-    frames ``d`` (T, Lr, 2) done so far, made monotone; None for a region that stays
-    put. Products and sums run on fresh contiguous arrays, as they always did."""
-    d = d - d[0]
+    """(T,) float32 share of the way from the first to the last pose of one region
+    done so far, made monotone, from its frames less the first ``d`` (T, Lr, 2); None
+    for a region that stays put. Products and sums run on fresh contiguous arrays, as
+    they always did."""
     e = d[-1]
     ee = float((e * e).sum())
     if ee > 1e-9:
@@ -1101,14 +1120,15 @@ def _progress_of(d: np.ndarray) -> np.ndarray | None:
     return None
 
 
-def _centres(counts: np.ndarray, n: int) -> np.ndarray:
-    """Normalised time (0..1) of each walk node's centre in a sequence of ``n`` poses."""
-    if n <= 1 or counts.size < 2:
-        return np.linspace(0.0, 1.0, max(counts.size, 1))
+def _centres(counts: np.ndarray | list[int], n: int) -> np.ndarray:
+    """Normalised time (0..1) of each walk node's centre in a sequence of ``n`` poses
+    (``counts``: the nodes' merge counts, an array or a list of ints)."""
+    cl = counts.tolist() if isinstance(counts, np.ndarray) else counts
+    if n <= 1 or len(cl) < 2:
+        return np.linspace(0.0, 1.0, max(len(cl), 1))
     # A walk is a few nodes: Python ints and floats make the same IEEE doubles as the
     # array form ((first + (counts - 1) / 2 - head) / (n - 1), clipped to [0, 1], then
     # a running maximum) at a fraction of its numpy calls.
-    cl = counts.tolist()
     head = (cl[0] - 1) // 2
     span = n - 1
     out = [0.0]

@@ -71,18 +71,18 @@ class RegionTiming:
         path = np.asarray(path, dtype=np.int64)
         if path.size == 1:
             return self.disp[path]
-        d = self.disp.take(path, axis=0)  # take: the rows of [] at a third of the cost
-        ahead = np.empty_like(d)
-        ahead[1:-1] = d[2:] - d[:-2]
-        ahead[0] = d[1] - d[0]
-        ahead[-1] = d[-1] - d[-2]
-        backwards = ((self.vel.take(path, axis=0) * ahead).sum(axis=(1, 2)) < 0).tolist()
+        nodes = path.tolist()
+        # each node's direction of travel: the next pose less the previous one (the
+        # ends: their neighbour less themselves), as two takes of the node poses
+        # (take: the rows of [] at a third of the cost) and one difference
+        ahead = self.disp.take(nodes[1:] + nodes[-1:], axis=0)
+        ahead -= self.disp.take(nodes[:1] + nodes[:-1], axis=0)
+        backwards = ((self.vel.take(nodes, axis=0) * ahead).sum(axis=(1, 2)) < 0).tolist()
         # the run rows of each node (its own run, or the reversed copy when walked
         # backwards), as Python ints: a walk is a few nodes, so this is cheaper than
         # the numpy calls (cumsum, repeat, arange) that give the same indices
         counts = self.counts_list
         starts = self.starts_list
-        nodes = path.tolist()
         idx = []
         for v, back in zip(nodes, backwards, strict=True):
             first = starts[v] + (self.n_run if back else 0)
@@ -90,8 +90,8 @@ class RegionTiming:
         head = (counts[nodes[0]] - 1) // 2
         tail = (counts[nodes[-1]] - 1) // 2
         seq = self.runs.take(idx[head : len(idx) - tail], axis=0)
-        seq[0] = d[0]
-        seq[-1] = d[-1]
+        seq[0] = self.disp[nodes[0]]
+        seq[-1] = self.disp[nodes[-1]]
         return seq
 
     def n_poses(self, path: np.ndarray) -> int:
