@@ -249,3 +249,17 @@ def test_lengths_on_python_floats_are_the_array_forms(builtin_graphs):
         assert synth._varied_length(c) == max(mean + z * float(stds.sum() / r), 0.5 * mean)
         want = float(np.maximum(lengths + z * stds, 0.5 * lengths).max())
         assert longest._varied_length(c) == want
+
+
+def test_region_speeds_are_each_regions_max(builtin_graphs):
+    """``_region_speeds``' one reduceat is the max per region it stands for."""
+    synth = S.Synthesizer(builtin_graphs)
+    rng = np.random.default_rng(9)
+    for _ in range(200):
+        t = int(rng.integers(2, 40))
+        frames = (synth.neutral + rng.normal(size=(t, synth.n_landmarks, 2)) * 3).astype(np.float32)
+        d = frames[1:] - frames[:-1]
+        sq = d[..., 0] * d[..., 0]
+        sq += d[..., 1] * d[..., 1]
+        want = np.sqrt([float(sq[:, r.lm].max()) for r in synth._regions])
+        assert synth._region_speeds(frames).tobytes() == want.tobytes()

@@ -219,6 +219,8 @@ class Synthesizer:
         self._landmarks = [np.asarray(g.landmarks, np.int64) for g in graphs.regions.values()]
         self._widths = [lm.size for lm in self._landmarks]
         self._column_sets: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
+        self._all_regions = tuple(range(len(self._landmarks)))
+        self._region_starts = np.cumsum([0] + self._widths[:-1])  # where each region begins
         # region of each landmark (variation moves a landmark with its region's
         # progress); an outside landmark's shift is 0, so any column does
         self._region_of = np.argmax(self._region_mean > 0, axis=1)
@@ -407,17 +409,17 @@ class Synthesizer:
         shift = np.zeros(out.shape[1:], np.float32)  # (L, 2): each region's peak change
         alts = {}
         for i, r in enumerate(self._regions):
-            cand = r.nbrs.peak_alternatives(ends[r.name], k)
-            if cand.size:
-                alt = int(cand[min(int(draws[i] * cand.size), cand.size - 1)])
+            cand = r.nbrs.peak_alternative_list(ends[r.name], k)
+            if cand:
+                alt = cand[min(int(draws[i] * len(cand)), len(cand) - 1)]
                 shift[r.lm] = r.disp[alt] - r.disp[ends[r.name]]
                 alts[i] = alt
         if not alts:
             return out, ends
         # each region's progress, 0 at the first frame .. 1 at the last (as _build's)
         prog = region_progress(out, self._region_mask)
-        # both coordinates spelled out (see _moved_at_n)
-        moved = out + np.repeat(prog[:, self._region_of, None], 2, axis=2) * shift
+        # both coordinates spelled out (see _moved_at_n), by one take
+        moved = out + prog.take(self._region_of2, axis=1).reshape(out.shape) * shift
         # a swap that would make its region peak early (and come back), or move faster
         # than the speed cap (see _cap_speed), is not made
         bad = self._peaks_early(moved, out.shape[0]) & ~self._peaks_early(out, out.shape[0])
@@ -433,11 +435,18 @@ class Synthesizer:
         return moved, ends
 
     def _region_speeds(self, frames: np.ndarray) -> np.ndarray:
-        """(R,) the fastest landmark speed of each region in (T, L, 2), px/frame."""
+        """(R,) the fastest landmark speed of each region in (T, L, 2), px/frame (regions
+        that share no landmark: ``repeak``'s case).
+
+        Each landmark's fastest frame first, then each region's fastest landmark in
+        one ``maximum.reduceat`` over the landmarks in region order: maxima, so the
+        same numbers as a max per region, and the square root after (monotone)."""
         d = frames[1:] - frames[:-1]
         sq = d[..., 0] * d[..., 0]
         sq += d[..., 1] * d[..., 1]
-        return np.sqrt([float(sq[:, r.lm].max()) for r in self._regions])
+        lm, _ = self._columns(self._all_regions)
+        top = np.maximum.reduceat(sq.max(axis=0).take(lm), self._region_starts)
+        return np.sqrt(top.astype(np.float64))
 
     def cache_clear(self) -> None:
         """Forget the cached base clips, region walks and smoothed regions (shortest-path
