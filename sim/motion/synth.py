@@ -100,15 +100,16 @@ class _Base:
     # filled on first use: each clip would otherwise recompute it
     n_draws: int = 0  # uniform draws of one variation (swaps, then warps)
     path_lists: list | None = None  # the walks as lists
+    lists: tuple | None = None  # lengths, stds and own_stds as lists of floats
     swap_tables: list | None = None  # per region (None: no swaps), per interior node,
     # its neighbours that carry the label
     alts: list | None = None  # per region, the peaks its end may be swapped for
-    at_n: dict | None = None  # n -> (progress (n, R), 1 - progress, interp per region)
+    at_n: dict | None = None  # per n (and "size", "table"): what variation reads
 
 
 @dataclass(slots=True)
 class _RegionChoice:
-    path: np.ndarray  # the walk after the swaps (its own copy)
+    path: np.ndarray  # the walk after the swaps (the base's, read-only, if unchanged)
     swaps: tuple[np.ndarray, np.ndarray] | None  # (positions in the walk, new nodes)
     alt: int  # the peak swapped in (-1: the walk's own peak)
 
@@ -118,9 +119,9 @@ class _Choice:
     """Every random choice of one variation (``Synthesizer._choose``)."""
 
     z: float  # the duration draw (standard normal)
-    lengths: np.ndarray  # (R,) onset lengths of the chosen peaks
-    stds: np.ndarray  # (R,) their spread
-    own: np.ndarray  # (R,) the peaks' own spread
+    lengths: list[float] | np.ndarray  # (R,) onset lengths of the chosen peaks
+    stds: list[float] | np.ndarray  # (R,) their spread
+    own: list[float] | np.ndarray  # (R,) the peaks' own spread
     regions: list[_RegionChoice]
     warps: np.ndarray | None  # (R,) onset warps; None for hints
 
@@ -215,9 +216,16 @@ class Synthesizer:
             covered[lm] = True
             self._region_mean[lm, i] = 1.0 / lm.size
         self._outside = np.flatnonzero(~covered)  # landmarks that stay at the neutral
+        self._landmarks = [np.asarray(g.landmarks, np.int64) for g in graphs.regions.values()]
+        self._widths = [lm.size for lm in self._landmarks]
+        self._column_sets: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
+        self._all_regions = tuple(range(len(self._landmarks)))
+        self._region_starts = np.cumsum([0] + self._widths[:-1])  # where each region begins
         # region of each landmark (variation moves a landmark with its region's
         # progress); an outside landmark's shift is 0, so any column does
         self._region_of = np.argmax(self._region_mean > 0, axis=1)
+        # the same per coordinate (L * 2,): one take spreads (n, R) values to (n, L, 2)
+        self._region_of2 = np.repeat(self._region_of, 2)
         self._overlap = bool((np.count_nonzero(self._region_mean, axis=1) > 1).any())
         self._region_mask = (self._region_mean > 0).astype(np.float32)  # (L, R) 0/1
         self._cache: OrderedDict[tuple, _Base] = OrderedDict()
@@ -401,17 +409,17 @@ class Synthesizer:
         shift = np.zeros(out.shape[1:], np.float32)  # (L, 2): each region's peak change
         alts = {}
         for i, r in enumerate(self._regions):
-            cand = r.nbrs.peak_alternatives(ends[r.name], k)
-            if cand.size:
-                alt = int(cand[min(int(draws[i] * cand.size), cand.size - 1)])
+            cand = r.nbrs.peak_alternative_list(ends[r.name], k)
+            if cand:
+                alt = cand[min(int(draws[i] * len(cand)), len(cand) - 1)]
                 shift[r.lm] = r.disp[alt] - r.disp[ends[r.name]]
                 alts[i] = alt
         if not alts:
             return out, ends
         # each region's progress, 0 at the first frame .. 1 at the last (as _build's)
         prog = region_progress(out, self._region_mask)
-        # both coordinates spelled out (see _moved_at_n)
-        moved = out + np.repeat(prog[:, self._region_of, None], 2, axis=2) * shift
+        # both coordinates spelled out (see _moved_at_n), by one take
+        moved = out + prog.take(self._region_of2, axis=1).reshape(out.shape) * shift
         # a swap that would make its region peak early (and come back), or move faster
         # than the speed cap (see _cap_speed), is not made
         bad = self._peaks_early(moved, out.shape[0]) & ~self._peaks_early(out, out.shape[0])
@@ -427,11 +435,18 @@ class Synthesizer:
         return moved, ends
 
     def _region_speeds(self, frames: np.ndarray) -> np.ndarray:
-        """(R,) the fastest landmark speed of each region in (T, L, 2), px/frame."""
+        """(R,) the fastest landmark speed of each region in (T, L, 2), px/frame (regions
+        that share no landmark: ``repeak``'s case).
+
+        Each landmark's fastest frame first, then each region's fastest landmark in
+        one ``maximum.reduceat`` over the landmarks in region order: maxima, so the
+        same numbers as a max per region, and the square root after (monotone)."""
         d = frames[1:] - frames[:-1]
         sq = d[..., 0] * d[..., 0]
         sq += d[..., 1] * d[..., 1]
-        return np.sqrt([float(sq[:, r.lm].max()) for r in self._regions])
+        lm, _ = self._columns(self._all_regions)
+        top = np.maximum.reduceat(sq.max(axis=0).take(lm), self._region_starts)
+        return np.sqrt(top.astype(np.float64))
 
     def cache_clear(self) -> None:
         """Forget the cached base clips, region walks and smoothed regions (shortest-path
@@ -476,14 +491,17 @@ class Synthesizer:
         """Frames at ``fps`` for a motion of ``length`` frames at ``db_fps``."""
         return max(2, int(round((max(length, 1.0) - 1.0) * self.fps / self.db_fps)) + 1)
 
-    def _common_length(self, lengths: np.ndarray, stds: np.ndarray) -> float:
-        """Step 3: the one length (db frames) every region is resampled to."""
+    def _common_length(self, lengths: list[float], stds: list[float]) -> float:
+        """Step 3: the one length (db frames) every region is resampled to.
+
+        On Python floats (a few regions): the array form's squares, quotients and
+        in-order sums (``_sum``), bit for bit, at a fraction of its numpy calls."""
         if self.length_rule == "longest":
-            return float(lengths.max())
+            return max(lengths)
         # the spreads are finite (RegionTiming keeps its own spreads nan_to_num'd and
         # _plan gives 0 where there is none), so no nan_to_num: the same numbers
-        w = 1.0 / (stds + LENGTH_STD_FLOOR) ** 2
-        return float((w * lengths).sum() / w.sum())
+        w = [1.0 / ((s + LENGTH_STD_FLOOR) * (s + LENGTH_STD_FLOOR)) for s in stds]
+        return _sum([a * b for a, b in zip(w, lengths, strict=True)]) / _sum(w)
 
     def _make(self, kind, k, starts, targets, rng, variation, fraction=1.0) -> Clip:
         key = (kind, k, starts, targets, fraction)
@@ -560,7 +578,8 @@ class Synthesizer:
             path, length, std, own = self._plan(r, kind, k, s, t, 1.0)
             seq = r.timing.sequence(path)
             seq.setflags(write=False)
-            centres = _centres(r.timing.counts[path], seq.shape[0])
+            counts = r.timing.counts_list
+            centres = _centres([counts[v] for v in path.tolist()], seq.shape[0])
             centres.setflags(write=False)
             if len(self._walks) >= WALKS_SIZE:  # oldest first (dicts keep their order)
                 del self._walks[next(iter(self._walks))]
@@ -575,48 +594,51 @@ class Synthesizer:
         lengths = np.array([p[1] for p in plans])
         stds = np.array([p[2] for p in plans])
         own = np.array([p[3] for p in plans])
-        n = self._n_out(self._common_length(lengths, own))
-        frames = np.empty((n, self.n_landmarks, 2), dtype=np.float32)
-        frames[:] = self.neutral
-        for r, p in zip(self._regions, plans, strict=True):
-            frames[:, r.lm] += resample(p[4], n)
+        n = self._n_out(self._common_length([p[1] for p in plans], [p[3] for p in plans]))
         centres = [p[5] for p in plans]
         paths = [p[0] for p in plans]
-        # what a region's smoothed frames depend on: its walk, the common length and
-        # the hint's turn (smoothing works on each coordinate alone)
-        keys = [(i, p.tobytes(), n, fraction if kind == HINT else 0.0) for i, p in enumerate(paths)]
-        if kind == HINT:  # out along the first part of the walk, then back (see hint)
-            m = max(2, math.ceil(fraction * (n - 1)) + 1)
-            frames = np.concatenate([frames[:m], frames[m - 2 :: -1]])
+        # out along the first m frames of the walk, then back (see hint)
+        turn = max(2, math.ceil(fraction * (n - 1)) + 1) if kind == HINT else 0
+        sigmoid = kind in SIGMOID_KINDS
+        if self.smoothing and not self._overlap:
+            # what a region's smoothed frames depend on: its walk, the common length
+            # and the hint's turn (smoothing works on each coordinate alone)
+            keys = [
+                (i, p.tobytes(), n, fraction if kind == HINT else 0.0, sigmoid)
+                for i, p in enumerate(paths)
+            ]
+            frames, moves = self._smoothed_regions(plans, n, turn, keys, sigmoid)
+        else:
+            frames = self._raw_frames(plans, n, turn)
+            if self.smoothing:
+                frames = smooth(frames, sigmoid=sigmoid)
+                frames[:, self._outside] = self.neutral[self._outside]  # exactly, not ~1e-6 off
+            moved = frames - frames[0]
+            moves = [_progress_of(moved[:, r.lm]) for r in self._regions]
+        if kind == HINT:
             share = frames.shape[0] / n
             lengths, stds, own = lengths * share, stds * share, own * share
-            n = frames.shape[0]
             for i, c in enumerate(centres):
                 out = paths[i][: max(1, int(np.searchsorted(c, fraction, side="right")))]
                 paths[i] = np.concatenate([out, out[-2::-1]])
-        if self.smoothing and self._overlap:
-            frames = smooth(frames, sigmoid=kind in SIGMOID_KINDS)
-            frames[:, self._outside] = self.neutral[self._outside]  # exactly, not ~1e-6 off
-        elif self.smoothing:
-            frames = self._smooth_regions(frames, keys, kind in SIGMOID_KINDS)
+        n = frames.shape[0]
         progress = np.empty((n, len(self._regions)), dtype=np.float32)
         moving = np.zeros(len(self._regions), dtype=bool)
-        # one difference for the whole face; each region's products and sums stay its
-        # own (contiguous temporaries, as before: the same bits)
-        d_all = frames - frames[0]
-        for i, r in enumerate(self._regions):
-            d = d_all[:, r.lm]
-            e = d[-1]
-            ee = float((e * e).sum())
-            if ee > 1e-9:  # monotone: the share of the way done so far
-                p = _clip((d * e).sum(axis=(1, 2)) / ee, 0.0, 1.0)
-                progress[:, i] = np.maximum.accumulate(p)
+        for i, p in enumerate(moves):
+            if p is not None:
+                progress[:, i] = p
                 moving[i] = True
         # A region that stays put (its nearest peak is where it starts, e.g. the source
         # for a label some samples leave still) follows the moving regions' mean
         # progress, so a swap to another peak of the label peaks with the rest.
-        shared = progress[:, moving].mean(axis=1) if moving.any() else np.linspace(0.0, 1.0, n)
-        progress[:, ~moving] = shared[:, None]
+        still = ~moving
+        if still.any():
+            if moving.any():  # np.mean(axis=1) without its wrapper: sum, then / count
+                shared = np.add.reduce(progress[:, moving], axis=1)
+                np.true_divide(shared, np.intp(moving.sum()), out=shared, casting="unsafe")
+            else:
+                shared = np.linspace(0.0, 1.0, n)
+            progress[:, still] = shared[:, None]
         swap_label = -1 if kind == HINT else k
         if kind == TO_NEUTRAL:  # swaps keep to the expression being undone
             votes = sum(
@@ -637,38 +659,72 @@ class Synthesizer:
             out_label=LABELS[k],
         )
 
-    def _smooth_regions(self, frames: np.ndarray, keys: list[tuple], sigmoid: bool) -> np.ndarray:
-        """``smooth`` of (T, L, 2) region by region, reusing regions smoothed before.
+    def _raw_frames(self, plans: list[tuple], n: int, turn: int) -> np.ndarray:
+        """(T, L, 2) float32: the neutral plus each region's timed walk resampled to n
+        frames, turned back after ``turn`` frames for a hint (0: no turn)."""
+        frames = np.empty((n, self.n_landmarks, 2), dtype=np.float32)
+        frames[:] = self.neutral
+        for r, p in zip(self._regions, plans, strict=True):
+            frames[:, r.lm] += resample(p[4], n)
+        if turn:
+            frames = np.concatenate([frames[:turn], frames[turn - 2 :: -1]])
+        return frames
+
+    def _smoothed_regions(
+        self, plans: list[tuple], n: int, turn: int, keys: list[tuple], sigmoid: bool
+    ) -> tuple[np.ndarray, list]:
+        """``smooth`` of ``_raw_frames`` region by region, reusing regions smoothed
+        before, and each region's progress (``_progress_of``).
 
         Savitzky-Golay, the sigmoid fit and the pinned ends treat every coordinate on
-        its own, so a region's smoothed frames depend on its walk and the clip length
-        only: a base whose start differs in one region (the varied end of the last
-        clip, an idle hop) smooths that region alone. The regions not seen before are
-        smoothed in one call, as one base's regions were. Landmarks outside every
-        region stay exactly at the neutral.
+        its own, so a region's smoothed frames (and its progress) depend on its walk
+        and the clip length only: a base whose start differs in one region (the varied
+        end of the last clip, an idle hop) times, resamples and smooths that region
+        alone. The regions not seen before are smoothed in one call, as one base's
+        regions were. Landmarks outside every region stay exactly at the neutral.
         """
         cache = self._smoothed
-        keys = [(key, sigmoid) for key in keys]
         parts = [cache.get(key) for key in keys]
         missing = [i for i, part in enumerate(parts) if part is None]
         if missing:
-            cols = [frames[:, self._regions[i].lm] for i in missing]
-            done = smooth(np.concatenate(cols, axis=1), sigmoid=sigmoid)
+            lm, neutral = self._columns(tuple(missing))
+            # the raw frames' region columns side by side: neutral + walk (the same
+            # one sum per number as the whole face's), turned back for a hint
+            raw = np.concatenate([resample(plans[i][4], n) for i in missing], axis=1)
+            raw += neutral
+            if turn:
+                raw = np.concatenate([raw[:turn], raw[turn - 2 :: -1]])
+            done = smooth(raw, sigmoid=sigmoid)
+            moved = done - done[0]  # every region's way from its first pose
             at = 0
-            for i, col in zip(missing, cols, strict=True):  # np.split's views, by hand
-                part = done[:, at : at + col.shape[1]]
-                at += col.shape[1]
+            for i in missing:  # np.split's views, by hand
+                width = self._widths[i]
+                part = done[:, at : at + width]
                 part.setflags(write=False)
-                parts[i] = part
-        out = np.empty_like(frames)
-        out[:, self._outside] = self.neutral[self._outside]
-        for i, (key, part) in enumerate(zip(keys, parts, strict=True)):
-            out[:, self._regions[i].lm] = part
+                parts[i] = (part, _progress_of(moved[:, at : at + width]))
+                at += width
+        frames = np.empty((parts[0][0].shape[0], self.n_landmarks, 2), dtype=np.float32)
+        frames[:, self._outside] = self.neutral[self._outside]
+        if len(missing) == len(parts):  # every region at once, in the same order
+            frames[:, lm] = done
+        else:
+            for i, part in enumerate(parts):
+                frames[:, self._regions[i].lm] = part[0]
+        for key, part in zip(keys, parts, strict=True):
             cache[key] = part
             cache.move_to_end(key)
         while len(cache) > SMOOTHED_SIZE:
             cache.popitem(last=False)
-        return out
+        return frames, [part[1] for part in parts]
+
+    def _columns(self, regions: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """The landmarks (M,) of ``regions`` side by side and their neutral (M, 2), kept
+        per set of regions (a base smooths the regions it has not seen together)."""
+        hit = self._column_sets.get(regions)
+        if hit is None:
+            lm = np.concatenate([self._landmarks[i] for i in regions])
+            hit = self._column_sets[regions] = (lm, self.neutral[lm])
+        return hit
 
     def _peaks_early(self, frames: np.ndarray, n: int) -> np.ndarray:
         """(R,) bool: regions of a neutral-to-peak clip that peak before the end's slack."""
@@ -747,7 +803,8 @@ class Synthesizer:
         peak_kind = base.kind in (NEUTRAL_TO_PEAK, PEAK_TO_PEAK)
         if base.alts is None:
             self._prepare_choices(base, peak_kind)
-        lengths, stds, own = base.lengths.copy(), base.stds.copy(), base.own_stds.copy()
+        # lists (base.lists): a swapped peak's lengths replace its region's
+        lengths, stds, own = (list(v) for v in base.lists)
         # one call for what used to be one draw per region and one for the warps: a
         # Generator's doubles come one after the other, so the numbers are the same
         draws = rng.random(base.n_draws)
@@ -775,8 +832,10 @@ class Synthesizer:
                             moved_at.append(pos)
                             moved_to.append(cand)
                 if moved_at:
-                    new = path.copy()
-                    new[moved_at] = moved_to
+                    walk = nodes.copy()
+                    for pos, v in zip(moved_at, moved_to, strict=True):
+                        walk[pos] = v
+                    new = np.array(walk, np.int64)
                     swaps = (np.array(moved_at, np.int64), np.array(moved_to, np.int64))
             if peak_kind and u[at + p - 1] < peak_prob:
                 alts = base.alts[i]
@@ -790,10 +849,12 @@ class Synthesizer:
                         new[-1] = alt
                     if base.kind == NEUTRAL_TO_PEAK:
                         tm = r.timing
-                        lengths[i] = tm.len_mean[alt, base.label]
-                        stds[i] = tm.len_std[alt, base.label]
-                        own[i] = tm.len_std_own[alt, base.label]
-            regions.append(_RegionChoice(path.copy() if new is None else new, swaps, alt))
+                        lengths[i] = float(tm.len_mean[alt, base.label])
+                        stds[i] = float(tm.len_std[alt, base.label])
+                        own[i] = float(tm.len_std_own[alt, base.label])
+            # an unchanged walk is the base's own (read-only) array, as a clip without
+            # variation (or a region whose swaps are undone) hands out
+            regions.append(_RegionChoice(path if new is None else new, swaps, alt))
             at += 2 * p
         # Onsets are warped in time (ends fixed), the whole face by one draw and each
         # region by a smaller one of its own: real samples differ in when their onset
@@ -817,6 +878,8 @@ class Synthesizer:
         if base.kind != HINT:
             base.n_draws += len(self._regions) + 1
         base.path_lists = [p.tolist() for p in base.paths]
+        base.at_n = {"size": max(p.size for p in base.paths)}
+        base.lists = (base.lengths.tolist(), base.stds.tolist(), base.own_stds.tolist())
         base.swap_tables = []
         for r, p in zip(self._regions, base.paths, strict=True):
             if p.size > 2 and base.label >= 0:
@@ -825,10 +888,9 @@ class Synthesizer:
             else:
                 base.swap_tables.append(None)
         base.alts = [
-            r.nbrs.peak_alternatives(int(p[-1]), base.label).tolist() if peak_kind else []
+            r.nbrs.peak_alternative_list(p[-1], base.label) if peak_kind else []
             for r, p in zip(self._regions, base.paths, strict=True)
         ]
-        base.at_n = {}
 
     def _at_n(self, base: _Base, n: int) -> tuple:
         """``base``'s progress resampled to n frames, 1 - that, each region's node
@@ -853,8 +915,8 @@ class Synthesizer:
         key = (n, "moved")
         hit = base.at_n.get(key)
         if hit is None:
-            per_landmark = resample(base.progress, n)[:, self._region_of]
-            hit = base.at_n[key] = np.repeat(per_landmark[:, :, None], 2, axis=2)
+            moved = resample(base.progress, n).take(self._region_of2, axis=1)
+            hit = base.at_n[key] = moved.reshape(n, self.n_landmarks, 2)
         return hit
 
     def _swaps_at_n(self, base: _Base, n: int) -> tuple[np.ndarray, ...]:
@@ -864,23 +926,30 @@ class Synthesizer:
         key = (n, "swaps")
         hit = base.at_n.get(key)
         if hit is None:
-            of = self._region_of
-            i0, w = _interp_weights_all(base.centres, unit_ramp(n))
-            rows = (i0[of].T * self.n_landmarks + np.arange(self.n_landmarks)).ravel()
-            w1 = np.repeat(w[of].T[:, :, None], 2, axis=2)
+            table = base.at_n.get("table")
+            if table is None:  # the centres' table does not depend on n
+                table = base.at_n["table"] = _interp_table(base.centres)
+            i0, w = _interp_at(table, unit_ramp(n))
+            size = self.n_landmarks
+            rows = (i0.T.take(self._region_of, axis=1) * size + np.arange(size)).ravel()
+            w1 = np.take(w.T, self._region_of2, axis=1).reshape(n, size, 2)
             taper = 1.0 - self._moved_at_n(base, n)
             hit = base.at_n[key] = (rows, rows + self.n_landmarks, 1.0 - w1, w1, taper)
         return hit
 
     def _varied_length(self, c: _Choice) -> float:
-        """Stage 2: the varied clip's length (db frames) from the chosen peaks' lengths."""
+        """Stage 2: the varied clip's length (db frames) from the chosen peaks' lengths
+        (on Python floats, as ``_common_length``)."""
+        lengths, stds, own = (_floats(v) for v in (c.lengths, c.stds, c.own))
         if self.length_rule == "longest":
-            return float(np.maximum(c.lengths + c.z * c.stds, 0.5 * c.lengths).max())
+            return max(
+                max(a + c.z * s, 0.5 * a) for a, s in zip(lengths, stds, strict=True)
+            )  # np.maximum(...).max(): the lengths are finite
         # The mean is precision-weighted, but a peak met by two samples of equal length
         # says little about how much the expression's duration varies: draw from the
         # regions' typical spread instead (the speed cap still holds).
-        mean = self._common_length(c.lengths, c.own)
-        return max(mean + c.z * float(c.stds.sum() / c.stds.size), 0.5 * mean)  # np.mean
+        mean = self._common_length(lengths, own)
+        return max(mean + c.z * (_sum(stds) / len(stds)), 0.5 * mean)  # np.mean
 
     def _apply_swaps(
         self, base: _Base, c: _Choice, plain: np.ndarray
@@ -958,8 +1027,7 @@ class Synthesizer:
         for i, (r, rc) in enumerate(zip(self._regions, c.regions, strict=True)):
             if rc.swaps is not None:
                 if nodes is None:
-                    size = max(p.size for p in base.paths)
-                    nodes = np.zeros((size, self.n_landmarks, 2), np.float32)
+                    nodes = np.zeros((base.at_n["size"], self.n_landmarks, 2), np.float32)
                 at, cand = rc.swaps
                 path = base.paths[i]
                 rows = (at, r.lm) if isinstance(r.lm, slice) else (at[:, None], r.lm)
@@ -1034,14 +1102,42 @@ def _clip(a: np.ndarray, lo, hi) -> np.ndarray:
     return np.minimum(hi, np.maximum(lo, a))
 
 
-def _centres(counts: np.ndarray, n: int) -> np.ndarray:
-    """Normalised time (0..1) of each walk node's centre in a sequence of ``n`` poses."""
-    if n <= 1 or counts.size < 2:
-        return np.linspace(0.0, 1.0, max(counts.size, 1))
+def _sum(xs: list[float]) -> float:
+    """``np.add.reduce`` of a short float64 list: numpy adds fewer than 8 numbers in
+    order from the first (more, pairwise: left to numpy)."""
+    if len(xs) >= 8:
+        return float(np.add.reduce(np.array(xs, dtype=np.float64)))
+    out = xs[0]
+    for v in xs[1:]:
+        out += v
+    return out
+
+
+def _floats(v) -> list[float]:
+    return v.tolist() if isinstance(v, np.ndarray) else v
+
+
+def _progress_of(d: np.ndarray) -> np.ndarray | None:
+    """(T,) float32 share of the way from the first to the last pose of one region
+    done so far, made monotone, from its frames less the first ``d`` (T, Lr, 2); None
+    for a region that stays put. Products and sums run on fresh contiguous arrays, as
+    they always did."""
+    e = d[-1]
+    ee = float((e * e).sum())
+    if ee > 1e-9:
+        return np.maximum.accumulate(_clip((d * e).sum(axis=(1, 2)) / ee, 0.0, 1.0))
+    return None
+
+
+def _centres(counts: np.ndarray | list[int], n: int) -> np.ndarray:
+    """Normalised time (0..1) of each walk node's centre in a sequence of ``n`` poses
+    (``counts``: the nodes' merge counts, an array or a list of ints)."""
+    cl = counts.tolist() if isinstance(counts, np.ndarray) else counts
+    if n <= 1 or len(cl) < 2:
+        return np.linspace(0.0, 1.0, max(len(cl), 1))
     # A walk is a few nodes: Python ints and floats make the same IEEE doubles as the
     # array form ((first + (counts - 1) / 2 - head) / (n - 1), clipped to [0, 1], then
     # a running maximum) at a fraction of its numpy calls.
-    cl = counts.tolist()
     head = (cl[0] - 1) // 2
     span = n - 1
     out = [0.0]
@@ -1080,17 +1176,29 @@ def _interp_weights_all(centres: list[np.ndarray], x: np.ndarray) -> tuple[np.nd
     of centres at or before x, less one (``searchsorted(side="right")`` on sorted
     centres), and the weights come from the same float64 differences, bit for bit.
     """
+    return _interp_at(_interp_table(centres), x)
+
+
+def _interp_table(centres: list[np.ndarray]) -> tuple[np.ndarray, ...]:
+    """``_interp_weights_all``'s parts that do not depend on the times: the padded
+    table (R, P + 1), each row's last lower node (R, 1) and its first flat slot (R, 1)."""
     r = len(centres)
     sizes = np.array([c.size for c in centres])
     width = int(sizes.max()) + 1
     table = np.full((r, width), np.inf)
     for i, c in enumerate(centres):
         table[i, : c.size] = c
+    return table, (sizes - 2)[:, None], (np.arange(r) * width)[:, None]
+
+
+def _interp_at(parts: tuple[np.ndarray, ...], x: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``_interp_weights_all`` at times ``x`` (n,) from ``_interp_table``'s parts."""
+    table, last, offsets = parts
     count = (table[:, None, :] <= x[None, :, None]).sum(axis=2)  # (R, n)
-    i0 = _clip(count - 1, 0, (sizes - 2)[:, None])
+    i0 = _clip(count - 1, 0, last)
     # rows of the flat table; a one-node walk's -1 reads the padding before its row
     # (inf), as the table's own -1 would: its weight is 0 either way
-    at = i0 + (np.arange(r) * width)[:, None]
+    at = i0 + offsets
     flat = table.ravel()
     lo = flat.take(at)
     span = flat.take(at + 1) - lo
