@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from test_paths import toy_region
 
+import sim.motion.idle as im
 from sim.errors import SynthesisError
 from sim.motion.graph import BuildParams, MotionGraphs
 from sim.motion.idle import IdleMotion
@@ -129,26 +130,44 @@ def test_face_major_and_c_ordered_node_columns_move_alike():
     n = 300
     start = {"mouth": np.zeros(n, np.int64), "brows": np.zeros(n, np.int64)}
     fast = motion.start(start, np.random.default_rng(4))
-    assert fast.prev.shape == (2, n) and fast.prev.T.flags.c_contiguous
-    plain = dataclasses.replace(
-        fast,
-        **{f.name: np.array(getattr(fast, f.name), copy=True) for f in dataclasses.fields(fast)
-           if isinstance(getattr(fast, f.name), np.ndarray)},
-    )  # fmt: skip
+    assert fast.prev.shape == (2, n) and im._halves(fast.prev.T, fast.cur.T) is not None
+    assert im._halves(fast.pose_prev, fast.pose_cur) is not None
+
+    def copied():
+        return dataclasses.replace(
+            fast,
+            **{f.name: np.array(getattr(fast, f.name), copy=True) for f in dataclasses.fields(fast)
+               if isinstance(getattr(fast, f.name), np.ndarray)},
+        )  # fmt: skip
+
+    plain = copied()
     plain.prev, plain.cur = np.ascontiguousarray(fast.prev), np.ascontiguousarray(fast.cur)
     assert plain.prev.flags.c_contiguous
+    # face-major columns of their own (not the halves of one array): the third path
+    sep = copied()
+    sep.prev, sep.cur = (np.ascontiguousarray(c.T).T for c in (fast.prev, fast.cur))
+    assert im._halves(sep.prev.T, sep.cur.T) is None and sep.prev.T.flags.c_contiguous
+    assert im._halves(plain.pose_prev, plain.pose_cur) is None
     anchor = np.zeros((2, n), np.int64)
-    outs = [np.zeros((n, 68, 2), np.float32) for _ in range(2)]
-    rngs = [np.random.default_rng(8), np.random.default_rng(8)]
+    states = (fast, plain, sep)
+    outs = [np.zeros((n, 68, 2), np.float32) for _ in states]
+    rngs = [np.random.default_rng(8) for _ in states]
     mask = np.ones(n, bool)
     mask[::5] = False
     for k in range(120):
-        for state, out, rng in zip((fast, plain), outs, rngs, strict=True):
+        for state, out, rng in zip(states, outs, rngs, strict=True):
             motion.advance(state, mask, 1 / 30, rng, anchor=anchor)
             if k == 60:
                 motion.set_nodes(state, np.arange(0, n, 7), {"mouth": np.full(43, 3)})
+            if k == 90:  # every region at once (set_node_array)
+                some = np.arange(1, n, 9)
+                motion.set_nodes(state, some, {"mouth": some % 4, "brows": some % 3})
             motion.write_poses(state, out, mask)
-        np.testing.assert_array_equal(fast.prev, plain.prev)
-        np.testing.assert_array_equal(fast.cur, plain.cur)
-        np.testing.assert_array_equal(outs[0], outs[1])
+            if k % 17 == 0:  # a write left pending over later hops, then flushed
+                motion.mark_poses(state, mask)
+        for other, out in zip(states[1:], outs[1:], strict=True):
+            np.testing.assert_array_equal(fast.prev, other.prev)
+            np.testing.assert_array_equal(fast.cur, other.cur)
+            np.testing.assert_array_equal(fast.pose_prev, other.pose_prev)
+            np.testing.assert_array_equal(outs[0], out)
     assert (fast.cur != 0).any()  # they moved

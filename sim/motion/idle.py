@@ -55,8 +55,9 @@ class IdleState:
     Attributes
     ----------
     prev, cur : ndarray, shape (R, n), int64
-        Node the current hop left, node it goes to (``start`` makes them views of
-        face-major (n, R) arrays: a face's regions in one cache line).
+        Node the current hop left, node it goes to (``start`` makes them views of one
+        face-major (n, 2, R) array: a face's whole hop in one or two cache lines, read
+        and written as one item, ``_halves``).
     t : ndarray, shape (n,), float64
         Seconds since the current hop started.
     interval : ndarray, shape (n,), float64
@@ -69,8 +70,9 @@ class IdleState:
         Pose must be written even if not moving (just started or re-anchored).
     pose_prev, pose_cur : ndarray, shape (n, R), int32
         The hop of the last write (its nodes), until ``flush`` blends it into the output;
-        face-major, so a face's regions share a cache line (writes and flushes touch
-        scattered faces: one miss a face, not one a region).
+        face-major, the halves of one (n, 2, R) array (``start``), so a face's hop shares
+        a cache line (writes and flushes touch scattered faces: one miss a face, not one
+        a region or a half).
     pose_w : ndarray, shape (n,), float32
         The blend weight of the last write.
     stale : ndarray, shape (n,), bool
@@ -208,19 +210,22 @@ class IdleMotion:
         cur = self.node_array(nodes)
         n = cur.shape[1]
         interval = self._draw_intervals(rng, n)
-        # (R, n) views of face-major (n, R) storage: a hop reads and writes a face's
-        # regions in one cache line, not R of them (see _gather)
-        face_major = np.ascontiguousarray(cur.T)
+        # (R, n) views of face-major (n, 2, R) storage: a hop reads and writes a face's
+        # prev and cur nodes as one item, not 2 R scattered values (see _halves); the
+        # last write's hop likewise
+        hops = np.empty((n, 2, len(cur)), np.int64)
+        hops[:, 0] = hops[:, 1] = cur.T
+        last = hops.astype(np.int32)
         state = IdleState(
-            prev=face_major.T,
-            cur=face_major.copy().T,
+            prev=hops[:, 0].T,
+            cur=hops[:, 1].T,
             t=rng.random(n) * interval,
             interval=interval,
             reach=np.zeros(n, dtype=np.float32),
             written=np.zeros(n, dtype=np.float32),
             dirty=np.ones(n, dtype=bool),
-            pose_prev=np.ascontiguousarray(cur.T, dtype=np.int32),
-            pose_cur=np.ascontiguousarray(cur.T, dtype=np.int32),
+            pose_prev=last[:, 0],
+            pose_cur=last[:, 1],
             pose_w=np.zeros(n, dtype=np.float32),
             stale=np.zeros(n, dtype=bool),
             marked=np.ones(n, dtype=bool),
@@ -259,7 +264,10 @@ class IdleMotion:
         if rows.size and (nodes.min() < 0 or (nodes.max(axis=1) >= self._n_nodes).any()):
             for r in range(len(self.names)):
                 self._check_nodes(r, nodes[r])  # raises for the first bad region
-        if state.prev.T.flags.c_contiguous and state.cur.T.flags.c_contiguous:
+        hops = _halves(state.prev.T, state.cur.T)
+        if hops is not None:  # (k, 2 R): a face's hop (to itself), one item
+            put_rows(hops, rows, np.concatenate([nodes.T, nodes.T], axis=1))
+        elif state.prev.T.flags.c_contiguous and state.cur.T.flags.c_contiguous:
             face_major = np.ascontiguousarray(nodes.T)  # (k, R): a face's regions, one item
             put_rows(state.prev.T, rows, face_major)
             put_rows(state.cur.T, rows, face_major)
@@ -311,7 +319,11 @@ class IdleMotion:
         # rng.random((R, k)) gives them (R calls of rng.random(k) gave the same)
         flat = rows + state.n * self._regions  # (R, k) into the flattened (R, n) columns
         a = _gather(anchor, rows, flat)
-        cur = _gather(state.cur, rows, flat)
+        hops = _halves(state.prev.T, state.cur.T)
+        if hops is not None:  # the whole hop of a face, one item (its cur half used)
+            cur = hops.take(rows, axis=0)[:, len(a) :].T
+        else:
+            cur = _gather(state.cur, rows, flat)
         g = a + self._node_off[:, None]  # global node ids
         lo = self._indptr[g]
         deg = self._indptr[g + 1] - lo
@@ -322,8 +334,11 @@ class IdleMotion:
         indices = self._indices
         target = np.where(pick, indices[np.where(pick, lo + j, 0)], a) if indices.size else a
         nxt = np.where(target == cur, a, target)
-        _scatter(state.prev, rows, flat, cur)
-        _scatter(state.cur, rows, flat, nxt)
+        if hops is not None:  # prev <- cur, cur <- nxt: one item a face
+            put_rows(hops, rows, np.concatenate([cur.T, nxt.T], axis=1))
+        else:
+            _scatter(state.prev, rows, flat, cur)
+            _scatter(state.cur, rows, flat, nxt)
         state.t[rows] -= state.interval[rows]
         state.interval[rows] = self._draw_intervals(rng, rows.size)
         self._rebase(state, rows, (cur, nxt))
@@ -365,9 +380,14 @@ class IdleMotion:
         if rows.size:
             hop = rows[~state.marked[rows]]  # a new hop since the face's last write
             if hop.size:
-                flat = hop + state.n * self._regions  # (R, k) into the flat (R, n)
-                put_rows(state.pose_prev, hop, _gather(state.prev, hop, flat).T)
-                put_rows(state.pose_cur, hop, _gather(state.cur, hop, flat).T)
+                src = _halves(state.prev.T, state.cur.T)
+                dst = _halves(state.pose_prev, state.pose_cur)
+                if src is not None and dst is not None:  # the hop copied as one item a face
+                    put_rows(dst, hop, src.take(hop, axis=0))
+                else:
+                    flat = hop + state.n * self._regions  # (R, k) into the flat (R, n)
+                    put_rows(state.pose_prev, hop, _gather(state.prev, hop, flat).T)
+                    put_rows(state.pose_cur, hop, _gather(state.cur, hop, flat).T)
                 state.marked[hop] = True
             state.pose_w[rows] = w
             state.stale[rows] = True
@@ -388,6 +408,7 @@ class IdleMotion:
             return
         self._check_out(state, out)
         flat = out.reshape(state.n, -1)
+        last = _halves(state.pose_prev, state.pose_cur)  # (n, 2 R) or None
         if self._flush_buf.shape[1] != flat.shape[1]:
             self._flush_buf = np.empty((_CHUNK, flat.shape[1]), np.float32)
         for i in range(0, todo.size, _CHUNK):
@@ -398,8 +419,12 @@ class IdleMotion:
             if self._uncovered.size:  # columns no region moves: base neutral, change 0
                 row[:, self._uncovered] = self._neutral[self._uncovered]
             w = state.pose_w[r][:, None]
-            hop_prev = state.pose_prev.take(r, axis=0)  # (k, R)
-            hop_cur = state.pose_cur.take(r, axis=0)
+            if last is not None:  # (k, 2 R): a face's hop, one item
+                both = last.take(r, axis=0)
+                hop_prev, hop_cur = both[:, : len(self._poses)], both[:, len(self._poses) :]
+            else:
+                hop_prev = state.pose_prev.take(r, axis=0)  # (k, R)
+                hop_cur = state.pose_cur.take(r, axis=0)
             # region by region, blend(base, delta, w) as IdleTables.hop builds them:
             # the same float32 operations per value, without whole-face rows
             for j, (cols, poses) in enumerate(zip(self._cols, self._poses, strict=True)):
@@ -468,8 +493,13 @@ class IdleMotion:
     ) -> None:
         """``_rebase``'s reach, every region's pairs looked up at once (R, k)."""
         if hop is None:
-            flat = rows + state.n * self._regions
-            prev, cur = _gather(state.prev, rows, flat), _gather(state.cur, rows, flat)
+            hops = _halves(state.prev.T, state.cur.T)
+            if hops is not None:
+                both = hops.take(rows, axis=0).T  # (2 R, k)
+                prev, cur = both[: len(both) // 2], both[len(both) // 2 :]
+            else:
+                flat = rows + state.n * self._regions
+                prev, cur = _gather(state.prev, rows, flat), _gather(state.cur, rows, flat)
         else:
             prev, cur = hop
         pair = prev * self._n_nodes[:, None]
@@ -574,6 +604,32 @@ class IdleTables:
             a = poses.take(prev[r], axis=0)
             base[:, cols] = a
             delta[:, cols] = poses.take(cur[r], axis=0) - a
+
+
+def _halves(first: np.ndarray, second: np.ndarray) -> np.ndarray | None:
+    """The (n, 2 m) array whose row i is ``first[i]`` then ``second[i]``, when the two
+    (n, m) arrays are the halves ``[:, 0]`` and ``[:, 1]`` of one C-contiguous (n, 2, m)
+    array (``IdleMotion.start`` makes them so); else None (the separate paths).
+
+    A face's two halves are then gathered and put as one item (``take``/``put_rows``),
+    one cache miss a face instead of one a half; a half's own ``take`` would copy the
+    whole strided half first.
+    """
+    base = first.base
+    if base is None or second.base is not base or base.ndim != 3 or base.shape[1] != 2:
+        return None
+    if not base.flags.c_contiguous or base.shape[2] == 0:
+        return None
+    if first.shape != (base.shape[0], base.shape[2]) or first.strides != base.strides[::2]:
+        return None
+    if second.shape != first.shape or second.strides != first.strides:
+        return None
+    at = base.__array_interface__["data"][0]
+    if first.__array_interface__["data"][0] != at:
+        return None
+    if second.__array_interface__["data"][0] != at + base.strides[1]:
+        return None
+    return base.reshape(base.shape[0], -1)
 
 
 def _gather(col: np.ndarray, rows: np.ndarray, flat: np.ndarray) -> np.ndarray:
