@@ -145,7 +145,9 @@ def amplitude_from_mood(
                 np.maximum(o, m[:, j], out=o)
         out *= AMP_SLOPE
         out += AMP_FLOOR
-        np.clip(out, AMP_FLOOR, AMP_CEIL, out=out)
+        # np.clip's values (NaN too) without its wrapper's cost (a block a call)
+        np.maximum(out, AMP_FLOOR, out=out)
+        np.minimum(out, AMP_CEIL, out=out)
         out *= gain
         return out
     m = mood.max(axis=1) if mood.shape[1] else np.zeros(len(mood), np.float32)
