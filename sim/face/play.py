@@ -18,7 +18,7 @@ import numpy as np
 
 from sim.face.blend import BlendOffsets
 from sim.frames import FrameStore
-from sim.motion.idle import IdleMotion, IdleState
+from sim.motion.idle import IdleMotion, IdleState, put_rows
 from sim.motion.playback import BLEND_FRAMES
 from sim.tables import FaceState, FaceTable
 
@@ -92,7 +92,8 @@ def write_poses(
     cid = clip_id[rows]
     at = cursor[rows]
     last = clip_lengths[cid].astype(np.int64) - 1
-    cur = np.clip(at, 0.0, last.astype(np.float32))
+    # np.clip's values (NaN too) without its wrapper's cost
+    cur = np.minimum(np.maximum(at, 0.0), last.astype(np.float32))
     frame = cur.astype(np.int64)
     base = clip_offsets[cid] + frame
     # between frames only where the fraction is not 0 (pose + 0 * d is pose, exactly)
@@ -131,7 +132,10 @@ def write_poses(
                 np.take(offset, rows[i:j][sel], axis=0, out=o)
             o *= w[i:j][sel][:, None, None]
             p[sel] += o
-        pose[rows[i:j]] = p
+        if pose.flags.c_contiguous:  # a pose row an item (~3x a fancy assignment)
+            put_rows(pose.reshape(len(pose), -1), rows[i:j], p.reshape(j - i, -1))
+        else:
+            pose[rows[i:j]] = p
 
 
 class PlayingPoses:
