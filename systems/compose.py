@@ -19,6 +19,8 @@ _LIFE += ("latency", "rate", "blink_start", "next_saccade", "gaze", "head_expr",
 _LIFE += ("head", "height", "arousal", "wobble_omega", "wobble_phase")
 
 
+_IDLE = FaceState.IDLE  # (an enum's class attribute costs a lookup through its metaclass)
+
 #: Faces per block of the amplitude's passes (its five (block,) float32 columns and
 #: (block, E) moods: ~0.5 MB, in a core's L2).
 _BLOCK = 16384
@@ -53,7 +55,6 @@ class ComposeSystem(esper.Processor):
         self._target = np.empty(0, np.float32)  # reused: amplitude targets
         self._wobble = np.empty(0, np.float32)  # reused: their wobble
         self._code = np.empty(0, np.int32)  # reused: action codes - NO_ACTION
-        self._row = np.empty(0, np.intp)  # reused: the head-table row each face shows
 
     def process(self, dt: float) -> None:
         f, a, life = self.face, self.appearance, self.life
@@ -83,13 +84,18 @@ class ComposeSystem(esper.Processor):
         # row 0) and idle faces (the table is read each tick: a live mind-map edit
         # replaces its codes), else its label + 1; taken (intp, mode="clip": numpy's
         # fast path) and zeroed for idle faces by a product (a masked store of half the
-        # crowd mispredicts: 3x slower)
-        if self._row.shape != (n,):
-            self._code, self._row = np.empty(n, np.int32), np.empty(n, np.intp)
+        # crowd mispredicts: 3x slower); made a block at a time, as the life step eases
+        # that block's heads (no (n,) intp column through memory and back)
+        if self._code.shape != (n,):
+            self._code = np.empty(n, np.int32)
         label_of = np.concatenate([[0], np.asarray(self.actions.labels, np.intp) + 1])
-        code = np.subtract(f.action, NO_ACTION, out=self._code)
-        row = np.take(label_of, code, out=self._row, mode="clip")
-        np.multiply(row, f.state != FaceState.IDLE, out=row)
-        life.step(self.clock.time, dt, self.rng, mood, None, a.amplitude, head_row=row)
+        action, state, codes = f.action, f.state, self._code
+
+        def head_row(part: slice, out: np.ndarray) -> np.ndarray:
+            code = np.subtract(action[part], NO_ACTION, out=codes[part])
+            row = np.take(label_of, code, out=out, mode="clip")
+            return np.multiply(row, state[part] != _IDLE, out=row)
+
+        life.step(self.clock.time, dt, self.rng, mood, None, a.amplitude, head_row=head_row)
         # the landmarks themselves are composed where they are read (World.poses,
         # the recorder): sim.face.table.compose_table

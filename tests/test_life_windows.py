@@ -56,3 +56,36 @@ def test_windows_match_a_scan_of_every_face_even_when_the_clock_jumps():
         assert np.array_equal(fast.next_saccade, plain.next_saccade)
         assert np.array_equal(fast.gaze, plain.gaze)
     assert rng_a.random() == rng_b.random()  # the same draws, in the same order
+
+
+def test_head_rows_given_as_labels_an_array_or_blocks_ease_alike():
+    """``step``'s head_row (an array, or a function making it a block at a time) gives
+    the bits of ``label``; the blocks cross _HEAD_BLOCK."""
+    import sim.face.life as life_mod
+
+    n = life_mod._HEAD_BLOCK + 700
+    config = LifeConfig(blink=False, eyes=False)
+    tables = [
+        LifeTable(n, config, np.random.default_rng(3), np.full(n, 230.0), arousal_weights(EMOTIONS))
+        for _ in range(3)
+    ]
+    gen = np.random.default_rng(4)
+    mood = gen.random((n, len(EMOTIONS))).astype(np.float32)
+    amp = gen.uniform(0.5, 1.2, n).astype(np.float32)
+    seen = []
+
+    def blocks(part: slice, out: np.ndarray) -> np.ndarray:
+        seen.append(part)
+        return np.add(label[part], 1, out=out)
+
+    for k in range(40):
+        label = gen.integers(-1, len(life_mod.LABELS), n).astype(np.intp)
+        for table, how in zip(tables, ("label", "array", "blocks"), strict=True):
+            rows = {"label": None, "array": label + 1, "blocks": blocks}[how]
+            table.step(k / 30, 1 / 30, gen, mood, label, amp, head_row=rows)
+            table.settle()
+        for other in tables[1:]:
+            assert np.array_equal(tables[0].head_expr, other.head_expr)
+            assert np.array_equal(tables[0].head, other.head)
+    assert seen[0] == slice(0, life_mod._HEAD_BLOCK) and len(seen) == 80
+    assert np.abs(tables[0].head_expr).max() > 0

@@ -161,7 +161,7 @@ class LifeTable:
         label: np.ndarray | None,
         strength: np.ndarray,
         *,
-        head_row: np.ndarray | None = None,
+        head_row: np.ndarray | Callable[[slice, np.ndarray], np.ndarray] | None = None,
     ) -> None:
         """Advance to time ``t``: writes ``blink`` (n,), ``gaze`` (n, 2) and what ``head``
         (n, 4) is made of; ``settle`` writes ``head`` itself, where it is read.
@@ -173,8 +173,11 @@ class LifeTable:
             ``LABELS`` index of the expression shown (-1: none).
         strength : ndarray, shape (n,)
             Its amplitude (how far the head goes with it).
-        head_row : ndarray, shape (n,), intp, optional
+        head_row : ndarray, shape (n,), intp, or callable, optional
             ``label + 1`` (0: none), if the caller has it; ``label`` is then not read.
+            A callable ``head_row(part, out)`` writes the rows of the faces ``part`` (a
+            slice) into ``out`` (intp) and returns it: made a block at a time, where the
+            block's easing reads them (no (n,) array written and read back from memory).
         """
         c = self.config
         if c.blink:
@@ -205,7 +208,12 @@ class LifeTable:
                 # label -1 (no expression shown) takes row 0, the zero row; intp
                 # indices and mode="clip" (all in range) take numpy's fast path (6x
                 # the checked int16 one)
-                row = np.add(label[s:e], 1, out=buf.row[s:e]) if head_row is None else head_row[s:e]
+                if head_row is None:
+                    row = np.add(label[s:e], 1, out=buf.row[s:e])
+                elif callable(head_row):
+                    row = head_row(slice(s, e), buf.row[s:e])
+                else:
+                    row = head_row[s:e]
                 scale = np.multiply(strength[s:e], c.head_amplitude, out=buf.scale[s:e])
                 target = buf.target[: len(row)]
                 for j in range(4):
