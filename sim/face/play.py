@@ -59,10 +59,12 @@ def advance_cursors(
 
     Returns ``done`` (k,) bool: the face shows its clip's last frame (``play_clips``).
     """
-    at = cursor[rows]  # each column gathered once (scattered faces: cache misses)
-    at += step if rate is None else step * rate[rows]
-    cursor[rows] = at
-    last = clip_lengths[clip_id[rows] if cid is None else cid] - 1
+    # each column gathered once (scattered faces: cache misses), by take and put (1-D
+    # fancy indexing costs more per face)
+    at = cursor.take(rows)
+    at += step if rate is None else step * rate.take(rows)
+    cursor.put(rows, at)
+    last = clip_lengths.take(clip_id.take(rows) if cid is None else cid) - 1
     if last.size and last.min() <= 0:  # one-frame clips: play_clips' arithmetic as it is
         last = last.astype(np.int64)
         return np.clip(at, 0.0, last.astype(np.float32)).astype(np.int64) >= last
