@@ -86,7 +86,7 @@ class PlaybackSystem(esper.Processor):
         if len(holding):
             left = f.hold_left.take(holding)
             left -= dt
-            f.hold_left.put(holding, left)
+            f.hold_left[holding] = left
             expired = holding[left <= 0]
             if len(expired):
                 f.state[expired] = FaceState.WAITING  # asked once; the request waits

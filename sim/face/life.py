@@ -194,9 +194,7 @@ class LifeTable:
                 g = rng.normal(0.0, _GAZE_SD, (len(due), 2))
                 _put_pairs(self.gaze, due, np.clip(g, _GAZE_LO, _GAZE_HI))
                 fix = rng.lognormal(np.log(c.saccade_interval * 0.8), 0.5, len(due))
-                fix = t + np.clip(fix, 0.15, 4.0)
-                self.next_saccade.put(due, fix)
-                win.times.put(at, fix)
+                self.next_saccade[due] = win.times[at] = t + np.clip(fix, 0.15, 4.0)
         if c.head:
             buf = self._buffers()
             ease = np.float32(1 - np.exp(-dt / 0.45))
@@ -260,20 +258,19 @@ class LifeTable:
         # the window reads 0 before its blink starts (a blink's start moves on only
         # when it ends, and its end writes 0)
         shut = np.flatnonzero((u > 0) & (u < 1))
-        # float64 as computed, cast where stored (gathers and stores of these few
-        # thousand rows by take and put: 1-D fancy indexing costs several times more)
-        self.blink.put(soon.take(shut), np.sin(np.pi * u.take(shut)) ** 0.6)
+        # float64 as computed, cast where stored (rows gathered by take; stored by
+        # assignment, which beats put's checked loop on 1-D columns)
+        self.blink[soon.take(shut)] = np.sin(np.pi * u.take(shut)) ** 0.6
         at = np.flatnonzero(u >= 1)
         done = soon.take(at)
         if len(done):
-            self.blink.put(done, 0.0)
+            self.blink[done] = 0.0
             # arousal (fear, surprise, anger) raises the rate by up to 60 %
             speed = 1.0 + 0.6 * np.clip(mood.take(done, axis=0) @ self.arousal, 0.0, 1.0)
             mean = 60.0 / (self.blink_rate.take(done) * speed)
             gap = rng.gamma(3.0, mean / 3.0)
             start = self.blink_start.take(done) + (win.lens.take(at) + np.maximum(gap, 0.25))
-            self.blink_start.put(done, start)
-            win.times.put(at, start)
+            self.blink_start[done] = win.times[at] = start
 
 
 #: Faces per block of ``uniform32``'s float64 draws (4 MB: no 64 MB temporaries).

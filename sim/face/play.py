@@ -59,11 +59,11 @@ def advance_cursors(
 
     Returns ``done`` (k,) bool: the face shows its clip's last frame (``play_clips``).
     """
-    # each column gathered once (scattered faces: cache misses), by take and put (1-D
-    # fancy indexing costs more per face)
+    # each column gathered once (scattered faces: cache misses), by take (a little
+    # cheaper than 1-D fancy indexing; a fancy store beats put's checked loop)
     at = cursor.take(rows)
     at += step if rate is None else step * rate.take(rows)
-    cursor.put(rows, at)
+    cursor[rows] = at
     last = clip_lengths.take(clip_id.take(rows) if cid is None else cid) - 1
     if last.size and last.min() <= 0:  # one-frame clips: play_clips' arithmetic as it is
         last = last.astype(np.int64)
