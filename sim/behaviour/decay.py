@@ -493,9 +493,8 @@ class _Running:
             return rows
         steps = self.table
         self.steps += 1
-        # each row's step, intp: the table look-ups below then take numpy's fast path
-        # (mode="clip", every step in the table's range) with no conversion of indices
-        k = np.subtract(self.steps, self.began.take(rows), dtype=np.intp)
+        k = self.began.take(rows)
+        np.subtract(self.steps, k, out=k)  # each row's step
         self.stale = True
         n, cast = len(rows), target.dtype != start.dtype
         # (about CHUNK, E) temporaries stay in the core's cache; chunks of equal size
@@ -503,7 +502,7 @@ class _Running:
         size = -(-n // max(1, (n + CHUNK // 2) // CHUNK))
         for lo in range(0, n, size):
             r, kk = (rows, k) if n <= size else (rows[lo : lo + size], k[lo : lo + size])
-            frac = steps.frac.take(kk, axis=0, mode="clip")
+            frac = steps.frac.take(kk, axis=0)
             res = np.subtract(1, frac)  # 1 - f in the pool's dtype, as make's was
             res *= start.take(r, axis=0)
             towards = target.take(r, axis=0)
@@ -512,7 +511,7 @@ class _Running:
             towards *= frac
             res += towards
             put_rows(mood, r, res)
-        event = steps.event.take(k, mode="clip")
+        event = steps.event.take(k)
         hit = event.nonzero()[0]
         last = len(steps.prev) - 1  # the step a decay ends at
         if not len(hit) or self.steps - self.oldest < last:  # only hints, if anything
