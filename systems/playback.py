@@ -73,7 +73,7 @@ class PlaybackSystem(esper.Processor):
         holding = np.nonzero(f.state == FaceState.HOLDING)[0]
         playing = np.nonzero(f.state == FaceState.PLAYING)[0]
         if len(playing):
-            cid = f.clip_id.take(playing)
+            cid = f.clip_id[playing]
             done = advance_cursors(
                 f.clip_id, st.lengths, f.cursor, playing, self.fps * dt, self.rate, cid
             )
@@ -84,8 +84,7 @@ class PlaybackSystem(esper.Processor):
             if f.offset.crowded():  # blends over: their offsets are never read again
                 f.offset.end(f.cursor, BLEND_FRAMES)
         if len(holding):
-            left = f.hold_left.take(holding)
-            left -= dt
+            left = f.hold_left[holding] - dt
             f.hold_left[holding] = left
             expired = holding[left <= 0]
             if len(expired):

@@ -189,7 +189,7 @@ class LifeTable:
             win = self._buffers().eyes
             soon = win.rows(t, self.next_saccade, np.less_equal)
             at = np.flatnonzero(win.times <= t)
-            due = soon.take(at)
+            due = soon[at]
             if len(due):
                 g = rng.normal(0.0, _GAZE_SD, (len(due), 2))
                 _put_pairs(self.gaze, due, np.clip(g, _GAZE_LO, _GAZE_HI))
@@ -258,18 +258,18 @@ class LifeTable:
         # the window reads 0 before its blink starts (a blink's start moves on only
         # when it ends, and its end writes 0)
         shut = np.flatnonzero((u > 0) & (u < 1))
-        # float64 as computed, cast where stored (rows gathered by take; stored by
-        # assignment, which beats put's checked loop on 1-D columns)
-        self.blink[soon.take(shut)] = np.sin(np.pi * u.take(shut)) ** 0.6
+        # float64 as computed, cast where stored
+        self.blink[soon[shut]] = np.sin(np.pi * u[shut]) ** 0.6
         at = np.flatnonzero(u >= 1)
-        done = soon.take(at)
+        done = soon[at]
         if len(done):
             self.blink[done] = 0.0
             # arousal (fear, surprise, anger) raises the rate by up to 60 %
+            # (mood's (k, E) rows by take: 3.5 us for 950 rows, fancy indexing 12 us)
             speed = 1.0 + 0.6 * np.clip(mood.take(done, axis=0) @ self.arousal, 0.0, 1.0)
-            mean = 60.0 / (self.blink_rate.take(done) * speed)
+            mean = 60.0 / (self.blink_rate[done] * speed)
             gap = rng.gamma(3.0, mean / 3.0)
-            start = self.blink_start.take(done) + (win.lens.take(at) + np.maximum(gap, 0.25))
+            start = self.blink_start[done] + (win.lens[at] + np.maximum(gap, 0.25))
             self.blink_start[done] = win.times[at] = start
 
 

@@ -59,12 +59,10 @@ def advance_cursors(
 
     Returns ``done`` (k,) bool: the face shows its clip's last frame (``play_clips``).
     """
-    # each column gathered once (scattered faces: cache misses), by take (a little
-    # cheaper than 1-D fancy indexing; a fancy store beats put's checked loop)
-    at = cursor.take(rows)
-    at += step if rate is None else step * rate.take(rows)
+    at = cursor[rows]  # each column gathered once (scattered faces: cache misses)
+    at += step if rate is None else step * rate[rows]
     cursor[rows] = at
-    last = clip_lengths.take(clip_id.take(rows) if cid is None else cid) - 1
+    last = clip_lengths[clip_id[rows] if cid is None else cid] - 1
     if last.size and last.min() <= 0:  # one-frame clips: play_clips' arithmetic as it is
         last = last.astype(np.int64)
         return np.clip(at, 0.0, last.astype(np.float32)).astype(np.int64) >= last
@@ -134,7 +132,7 @@ def write_poses(
                 np.take(offset, rows[i:j][sel], axis=0, out=o)
             o *= w[i:j][sel][:, None, None]
             p[sel] += o
-        if pose.flags.c_contiguous:  # a pose row an item (~3x a fancy assignment)
+        if pose.flags.c_contiguous:  # a pose row an item (19 vs 27 us for 850 rows)
             put_rows(pose.reshape(len(pose), -1), rows[i:j], p.reshape(j - i, -1))
         else:
             pose[rows[i:j]] = p
