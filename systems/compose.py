@@ -21,10 +21,6 @@ _LIFE += ("head", "height", "arousal", "wobble_omega", "wobble_phase")
 
 _IDLE = FaceState.IDLE  # (an enum's class attribute costs a lookup through its metaclass)
 
-#: Faces per block of the amplitude's passes (its five (block,) float32 columns and
-#: (block, E) moods: ~0.5 MB, in a core's L2).
-_BLOCK = 16384
-
 
 class ComposeSystem(esper.Processor):
     """Advance what a face is composed from: amplitude follows the mood; life (blinks,
@@ -63,23 +59,15 @@ class ComposeSystem(esper.Processor):
         if self._target.shape != (n,):
             self._target = np.empty(n, np.float32)
         if life.config.amplitude:  # eases towards the mood's amplitude, in place
-            ease = np.float32(1 - np.exp(-dt / AMPLITUDE_TAU))
-            wobble = life.config.wobble > 0
-            if wobble and self._wobble.shape != (n,):
-                self._wobble = np.empty(n, np.float32)
-            # a block of faces at a time through every step (the same operations per
-            # face): the block's mood, gain, wobble, target and amplitude stay in cache
-            # between the dozen passes, where whole-crowd passes streamed each column
-            # from memory again for every step
-            for s in range(0, n, _BLOCK):
-                part = slice(s, s + _BLOCK)
-                amp = a.amplitude[part]
-                target = amplitude_from_mood(mood[part], life.gain[part], out=self._target[part])
-                if wobble:
-                    target *= life.wobble(self.clock.time, self._wobble[part], part)
-                target -= amp
-                target *= ease
-                amp += target
+            # (whole-crowd passes: measured faster than a 16k-face block at a time)
+            target = amplitude_from_mood(mood, life.gain, out=self._target)
+            if life.config.wobble > 0:
+                if self._wobble.shape != (n,):
+                    self._wobble = np.empty(n, np.float32)
+                target *= life.wobble(self.clock.time, self._wobble)
+            target -= a.amplitude
+            target *= np.float32(1 - np.exp(-dt / AMPLITUDE_TAU))
+            a.amplitude += target
         # the row of the head table each face shows: 0 for no action (code NO_ACTION,
         # row 0) and idle faces (the table is read each tick: a live mind-map edit
         # replaces its codes), else its label + 1; taken (intp, mode="clip": numpy's

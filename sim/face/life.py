@@ -136,12 +136,11 @@ class LifeTable:
         self._head_at: float | None = None  # time of the step whose head is not written
         self._denormals_checked_s: int | None = None  # see step
 
-    def wobble(self, t: float, out: np.ndarray, part: slice = slice(None)) -> np.ndarray:
+    def wobble(self, t: float, out: np.ndarray) -> np.ndarray:
         """Write the expression strength factors ``1 + w sin(omega t + phase)`` at time
-        ``t`` into ``out`` (n,) float32 (no temporaries) and return it; ``part``: of the
-        characters ``part`` only (``out`` then holds their factors)."""
-        np.multiply(self.wobble_omega[part], np.float32(t % WOBBLE_PERIOD_S), out=out)
-        out += self.wobble_phase[part]
+        ``t`` into ``out`` (n,) float32 (no temporaries) and return it."""
+        np.multiply(self.wobble_omega, np.float32(t % WOBBLE_PERIOD_S), out=out)
+        out += self.wobble_phase
         np.sin(out, out=out)
         out *= np.float32(self.config.wobble)
         out += np.float32(1.0)
