@@ -80,7 +80,7 @@ class ComposeSystem(esper.Processor):
         action, state, codes = f.action, f.state, self._code
 
         def head_row(part: slice, out: np.ndarray) -> np.ndarray:
-            code = np.subtract(action[part], NO_ACTION, out=codes[part])
+            code = np.subtract(action[part], NO_ACTION, out=codes[: len(out)])
             row = np.take(label_of, code, out=out, mode="clip")
             return np.multiply(row, state[part] != _IDLE, out=row)
 

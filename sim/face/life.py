@@ -207,13 +207,15 @@ class LifeTable:
                 # label -1 (no expression shown) takes row 0, the zero row; intp
                 # indices and mode="clip" (all in range) take numpy's fast path (6x
                 # the checked int16 one)
+                # (a block's rows and scales in block-sized buffers, reused: hot in cache)
+                size = len(strength[s:e])
                 if head_row is None:
-                    row = np.add(label[s:e], 1, out=buf.row[s:e])
+                    row = np.add(label[s:e], 1, out=buf.row[:size])
                 elif callable(head_row):
-                    row = head_row(slice(s, e), buf.row[s:e])
+                    row = head_row(slice(s, e), buf.row[:size])
                 else:
                     row = head_row[s:e]
-                scale = np.multiply(strength[s:e], c.head_amplitude, out=buf.scale[s:e])
+                scale = np.multiply(strength[s:e], c.head_amplitude, out=buf.scale[:size])
                 target = buf.target[: len(row)]
                 for j in range(4):
                     np.take(_HEAD_COLS[j], row, out=target, mode="clip")
