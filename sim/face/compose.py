@@ -145,7 +145,7 @@ def amplitude_from_mood(
                 np.maximum(o, m[:, j], out=o)
         out *= AMP_SLOPE
         out += AMP_FLOOR
-        # np.clip's values (NaN too) without its wrapper's cost (a block a call)
+        # np.clip's values (NaN too) without its wrapper's cost
         np.maximum(out, AMP_FLOOR, out=out)
         np.minimum(out, AMP_CEIL, out=out)
         out *= gain

@@ -208,7 +208,7 @@ class LifeTable:
                 # indices and mode="clip" (all in range) take numpy's fast path (6x
                 # the checked int16 one)
                 # (a block's rows and scales in block-sized buffers, reused: hot in cache)
-                size = len(strength[s:e])
+                size = min(e, len(strength)) - s
                 if head_row is None:
                     row = np.add(label[s:e], 1, out=buf.row[:size])
                 elif callable(head_row):
