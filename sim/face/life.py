@@ -160,7 +160,7 @@ class LifeTable:
         label: np.ndarray | None,
         strength: np.ndarray,
         *,
-        head_row: np.ndarray | None = None,
+        head_row: np.ndarray | Callable[[slice, np.ndarray], np.ndarray] | None = None,
     ) -> None:
         """Advance to time ``t``: writes ``blink`` (n,), ``gaze`` (n, 2) and what ``head``
         (n, 4) is made of; ``settle`` writes ``head`` itself, where it is read.
@@ -172,8 +172,11 @@ class LifeTable:
             ``LABELS`` index of the expression shown (-1: none).
         strength : ndarray, shape (n,)
             Its amplitude (how far the head goes with it).
-        head_row : ndarray, shape (n,), intp, optional
+        head_row : ndarray, shape (n,), intp, or callable, optional
             ``label + 1`` (0: none), if the caller has it; ``label`` is then not read.
+            A callable ``head_row(part, out)`` writes the rows of the faces ``part`` (a
+            slice) into ``out`` (intp) and returns it: made a block at a time, where the
+            block's easing reads them (no (n,) array written and read back from memory).
         """
         c = self.config
         if c.blink:
@@ -204,8 +207,15 @@ class LifeTable:
                 # label -1 (no expression shown) takes row 0, the zero row; intp
                 # indices and mode="clip" (all in range) take numpy's fast path (6x
                 # the checked int16 one)
-                row = np.add(label[s:e], 1, out=buf.row[s:e]) if head_row is None else head_row[s:e]
-                scale = np.multiply(strength[s:e], c.head_amplitude, out=buf.scale[s:e])
+                # (a block's rows and scales in block-sized buffers, reused: hot in cache)
+                size = min(e, len(strength)) - s
+                if head_row is None:
+                    row = np.add(label[s:e], 1, out=buf.row[:size])
+                elif callable(head_row):
+                    row = head_row(slice(s, e), buf.row[:size])
+                else:
+                    row = head_row[s:e]
+                scale = np.multiply(strength[s:e], c.head_amplitude, out=buf.scale[:size])
                 target = buf.target[: len(row)]
                 for j in range(4):
                     np.take(_HEAD_COLS[j], row, out=target, mode="clip")
@@ -256,7 +266,8 @@ class LifeTable:
         if len(done):
             self.blink[done] = 0.0
             # arousal (fear, surprise, anger) raises the rate by up to 60 %
-            speed = 1.0 + 0.6 * np.clip(mood[done] @ self.arousal, 0.0, 1.0)
+            # (mood's (k, E) rows by take: 3.5 us for 950 rows, fancy indexing 12 us)
+            speed = 1.0 + 0.6 * np.clip(mood.take(done, axis=0) @ self.arousal, 0.0, 1.0)
             mean = 60.0 / (self.blink_rate[done] * speed)
             gap = rng.gamma(3.0, mean / 3.0)
             start = self.blink_start[done] + (win.lens[at] + np.maximum(gap, 0.25))
