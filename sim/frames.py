@@ -72,13 +72,22 @@ class FrameStore:
 
     def add(self, frames: np.ndarray, end_nodes: dict[str, int], label: str) -> int:
         """Store ``frames`` (T, L, 2); return the new clip id."""
-        t = len(frames)
+        self.reserve(len(frames))[...] = frames
+        return self.commit(len(frames), end_nodes, label)
+
+    def reserve(self, t: int) -> np.ndarray:
+        """(t, L, 2) float32 view of the next free frames, for a clip written in place
+        (no temporary and no copy): ``commit`` makes it a clip; a reservation never
+        committed is free again (the next one overwrites it)."""
         if self.used + t > len(self.frames):
             grow = max(len(self.frames) * 2, self.used + t)
             bigger = np.zeros((grow, *self.frames.shape[1:]), np.float32)
             bigger[: self.used] = self.frames[: self.used]
             self.frames = bigger
-        self.frames[self.used : self.used + t] = frames
+        return self.frames[self.used : self.used + t]
+
+    def commit(self, t: int, end_nodes: dict[str, int], label: str) -> int:
+        """Make the ``t`` frames of the last ``reserve`` a clip; return its id."""
         cid = len(self.clips)
         if cid == len(self._offsets):  # double the per-clip columns
             self._offsets = np.concatenate([self._offsets, np.zeros_like(self._offsets)])
@@ -88,7 +97,7 @@ class FrameStore:
         self._offsets[cid], self._lengths[cid], self._end[cid] = self.used, t, ends
         self.clips.append(StoredClip(self.used, t, dict(end_nodes), label))
         self.used += t
-        return len(self.clips) - 1
+        return cid
 
     def full(self) -> bool:
         return self.used > self.max_frames

@@ -131,6 +131,8 @@ class SynthesisSystem(esper.Processor):
         self._restarted: dict[tuple[int, int], int] = {}  # (clip, version) -> restart
         # clip -> (its fade, its top speed): what a restart from it reads
         self._restart_src: dict[int, tuple[np.ndarray, float]] = {}
+        # clip -> its region speeds (``RegionLags.region_speeds``): what its versions read
+        self._lag_speeds: dict[int, np.ndarray] = {}
         self._kept = 0  # frames the last compaction kept
         # per face: the turn of its waiting request (variant, version; -1: none yet)
         # and the tick it asked (a wait for the budget is taken off its latency)
@@ -494,13 +496,12 @@ class SynthesisSystem(esper.Processor):
             last = int(st.offsets[version]) + int(st.lengths[version]) - 1
             base_last = int(st.offsets[base]) + int(st.lengths[base]) - 1
             delta = st.frames[last] - st.frames[base_last]
-            a = int(st.offsets[cid])
-            frames = self._restart(cid, st.frames[a : a + int(st.lengths[cid])], delta)
-            if frames is None:
+            stored = st.clips[cid]
+            src = st.frames[stored.offset : stored.offset + stored.length]
+            if self._restart(cid, src, delta, out=st.reserve(len(src))) is None:
                 self._stand[version] = -1
                 return -1
-            stored = st.clips[cid]
-            out = self._restarted[key] = st.add(frames, stored.end_nodes, stored.label)
+            out = self._restarted[key] = st.commit(len(src), stored.end_nodes, stored.label)
             self._note(out, False, int(self._base_of[cid]))
             self.clips_restarted += 1
         return out
@@ -523,14 +524,21 @@ class SynthesisSystem(esper.Processor):
                 return -1  # over this tick's version budget: wait for the next
             self._derived_left -= 1
             st = self.store
-            frames = st.frames[st.offsets[cid] : st.offsets[cid] + st.lengths[cid]]
             stored = st.clips[cid]
+            frames = st.frames[stored.offset : stored.offset + stored.length]
             ends = stored.end_nodes
             repeak = getattr(self.clips, "repeak", None)
+            speeds = None
             if key[0] == ClipKind.ACTION and repeak is not None:
                 frames, ends = repeak(frames, ends, stored.label, self.lag_rng)
-            lagged = self.lags.apply(frames, pattern)
-            out = st.add(lagged, ends, stored.label)
+            elif self.lags.cap is not None and len(frames) >= 3:
+                # the clip's own frames: its versions share their region speeds
+                speeds = self._lag_speeds.get(cid)
+                if speeds is None:
+                    speeds = self._lag_speeds[cid] = self.lags.region_speeds(frames)
+            # written straight into the store (no temporary, no copy)
+            self.lags.apply(frames, pattern, out=st.reserve(len(frames)), speeds=speeds)
+            out = st.commit(len(frames), ends, stored.label)
             self._lag[kid, pattern] = out
             # the same start (an onset's version is an onset); other ends: a base
             base = cid if ends != stored.end_nodes else -1
@@ -607,23 +615,25 @@ class SynthesisSystem(esper.Processor):
         if self._onset[cid]:
             a = int(st.offsets[cid])
             frames = st.frames[a : a + int(st.lengths[cid])][::-1]
+            st.reserve(len(frames))[...] = frames
             self.clips_reversed += 1
         else:
-            frames = self._restarted_return(cid)
+            frames = self._restarted_return(cid)  # written into the store's reserve
             if frames is None:
                 self._returns[cid] = -1  # synthesised: asked once, not every tick
                 return -1
             if isinstance(frames, int):  # WAIT: the bank onset's own return is over budget
                 self._derived_left += 1  # nothing was made for cid
                 return WAIT
-        out = self._returns[cid] = st.add(frames, self.sources, NEUTRAL)
+        out = self._returns[cid] = st.commit(len(frames), self.sources, NEUTRAL)
         self._note(out, False)
         return out
 
     def _restarted_return(self, cid: int) -> np.ndarray | int | None:
         """The reversed bank onset of clip ``cid``'s label nearest its peak, restarted
-        from that peak; None without a stored bank onset or a region map; ``WAIT`` when
-        that onset's reversal is over this tick's budget."""
+        from that peak, written into the store's ``reserve`` (for ``return_of`` to
+        commit); None without a stored bank onset or a region map (or over the speed
+        cap); ``WAIT`` when that onset's reversal is over this tick's budget."""
         st = self.store
         if self._mask is None:
             return None
@@ -638,13 +648,15 @@ class SynthesisSystem(esper.Processor):
             return WAIT
         a = int(st.offsets[back])
         frames = st.frames[a : a + int(st.lengths[back])]
-        out = self._restart(back, frames, last - frames[0])
+        out = self._restart(back, frames, last - frames[0], out=st.reserve(len(frames)))
         if out is not None:
             self.clips_restarted += 1
         return out
 
-    def _restart(self, cid: int, frames: np.ndarray, delta: np.ndarray) -> np.ndarray | None:
-        """``restart`` of ``frames`` (stored clip ``cid``'s) by ``delta``: their fade
+    def _restart(
+        self, cid: int, frames: np.ndarray, delta: np.ndarray, out: np.ndarray | None = None
+    ) -> np.ndarray | None:
+        """``restart`` of ``frames`` (stored clip ``cid``'s) by ``delta``, into ``out``: their fade
         (``restart_fade``) and top speed kept per clip (many versions and returns restart
         the same few; a fade is the clip's size, dropped with it at compaction)."""
         src = self._restart_src.get(cid)
@@ -661,6 +673,7 @@ class SynthesisSystem(esper.Processor):
             self._cap,
             fade=fade,
             fastest=fastest,
+            out=out,
         )
 
     def _note(self, cid: int, onset: bool, base: int = -1) -> None:
@@ -727,3 +740,4 @@ class SynthesisSystem(esper.Processor):
         stand = self._stand
         stand[~(alive & (stand >= 0) & alive[np.maximum(stand, 0)])] = NOT_YET
         self._restart_src = {k: v for k, v in self._restart_src.items() if k in kept}
+        self._lag_speeds = {k: v for k, v in self._lag_speeds.items() if k in kept}

@@ -88,14 +88,26 @@ def _lag_index(n: int, region_of: np.ndarray, lags: np.ndarray) -> tuple[np.ndar
     return flat0, flat0 + len(region_of), np.repeat(w[..., None], 2, axis=2)
 
 
-def _interpolate(out: np.ndarray, flat0: np.ndarray, flat1: np.ndarray, w: np.ndarray):
+def _interpolate(
+    out: np.ndarray,
+    flat0: np.ndarray,
+    flat1: np.ndarray,
+    w: np.ndarray,
+    res: np.ndarray | None = None,
+) -> np.ndarray:
     """``out`` (T, L, 2) float32 read at ``flat0`` and ``flat1`` (T, L) and mixed by
-    ``w`` (T, L, 2): ``a + (b - a) * w``, both ends kept exactly."""
+    ``w`` (T, L, 2): ``a + (b - a) * w``, both ends kept exactly; into ``res`` (a
+    C-contiguous float32 array of ``w``'s shape, not overlapping ``out``) if given."""
     # a landmark's (x, y) gathered as one complex64 (the same bits): numpy's gather
     # of 8-byte items is several times faster than of (T * L, 2) float rows
     points = out.reshape(-1).view(np.complex64)
     a = points.take(flat0).view(np.float32).reshape(w.shape)
-    res = points.take(flat1).view(np.float32).reshape(w.shape)
+    if res is None:
+        res = points.take(flat1).view(np.float32).reshape(w.shape)
+    else:  # mode "clip": with ``out`` and "raise" numpy gathers into a buffer first
+        np.take(
+            points, flat1, out=res.reshape(-1).view(np.complex64).reshape(flat1.shape), mode="clip"
+        )
     res -= a
     res *= w
     res += a
@@ -144,26 +156,26 @@ class RegionLags:
     def __len__(self) -> int:
         return len(self.patterns)
 
-    def apply(self, frames: np.ndarray, pattern: int) -> np.ndarray:
-        """``frames`` (T, L, 2) played with pattern ``pattern``: a new float32 array."""
+    def apply(
+        self,
+        frames: np.ndarray,
+        pattern: int,
+        out: np.ndarray | None = None,
+        speeds: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """``frames`` (T, L, 2) played with pattern ``pattern``: a new float32 array, or
+        written into ``out`` (T, L, 2) float32, C-contiguous, not overlapping
+        ``frames`` (a frame store's ``reserve``). ``speeds`` is ``region_speeds(frames)``
+        where the caller keeps it per clip (the versions of a clip share it)."""
         n, lags = frames.shape[0], self.patterns[pattern]
-        out = np.array(frames, dtype=np.float32)
+        src = np.ascontiguousarray(frames, dtype=np.float32)
         if n < 3 or not lags.any():
-            return out
+            return _copied(src, out)
         if self.cap is not None:
-            d = out[1:] - out[:-1]
-            # x^2 + y^2 written out: the same float32 bits as a sum over the last axis,
-            # whose length-2 reduction costs most of this call
-            sq = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]  # (T - 1, L)
-            per = np.maximum.reduceat(sq.take(self._by_region, axis=1).max(axis=0), self._starts)
-            if len(self._has) == len(lags):
-                fastest = np.sqrt(per)  # float32, as before
-            else:  # an empty region: its 0.0 made the old per-region list float64
-                fastest = np.zeros(len(lags), np.float64)
-                fastest[self._has] = np.sqrt(per.astype(np.float64))
+            fastest = self.region_speeds(src) if speeds is None else speeds
             lags = speed_bounded(lags, fastest, n, self.cap)
             if not lags.any():
-                return out
+                return _copied(src, out)
         key = (n, lags.tobytes())
         index = self._index.get(key)
         if index is None:
@@ -172,4 +184,28 @@ class RegionLags:
                 self._index.popitem(last=False)
         else:
             self._index.move_to_end(key)
-        return _interpolate(out, *index)
+        return _interpolate(src, *index, res=out)
+
+    def region_speeds(self, frames: np.ndarray) -> np.ndarray:
+        """(R,) fastest per-frame landmark speed of each region in ``frames`` (T, L, 2)
+        float32 (T >= 2), px/frame: what ``apply`` bounds the lags by."""
+        d = frames[1:] - frames[:-1]
+        # x^2 + y^2 written out: the same float32 bits as a sum over the last axis,
+        # whose length-2 reduction costs most of this call
+        sq = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]  # (T - 1, L)
+        per = np.maximum.reduceat(sq.take(self._by_region, axis=1).max(axis=0), self._starts)
+        n_regions = self.patterns.shape[1]
+        if len(self._has) == n_regions:
+            return np.sqrt(per)  # float32, as before
+        # an empty region: its 0.0 made the old per-region list float64
+        fastest = np.zeros(n_regions, np.float64)
+        fastest[self._has] = np.sqrt(per.astype(np.float64))
+        return fastest
+
+
+def _copied(src: np.ndarray, out: np.ndarray | None) -> np.ndarray:
+    """A copy of ``src``, into ``out`` if given."""
+    if out is None:
+        return src.copy()
+    out[...] = src
+    return out

@@ -49,6 +49,7 @@ def restart(
     progress: np.ndarray | None = None,
     fastest: float | None = None,
     fade: np.ndarray | None = None,
+    out: np.ndarray | None = None,
 ) -> np.ndarray | None:
     """``frames`` (T, L, 2) started from ``frames[0] + delta`` (L, 2), or None.
 
@@ -60,7 +61,9 @@ def restart(
     Returns a new float32 array whose last frame is exactly ``frames[-1]``.
     ``progress`` (``region_progress(frames, mask)``) and ``fastest`` (``frames``' top
     landmark speed), or ``fade`` (``restart_fade(progress, region_of)``) instead of
-    ``progress``, may be given where the caller keeps them per source clip.
+    ``progress``, may be given where the caller keeps them per source clip. ``out``
+    (T, L, 2) float32, not overlapping ``frames``, receives the result instead of a
+    new array (a frame store's ``reserve``; written even where None is returned).
     """
     src = np.asarray(frames, np.float32)
     if src.shape[0] < 2:
@@ -68,7 +71,7 @@ def restart(
     if fade is None:
         prog = region_progress(src, mask) if progress is None else progress
         fade = restart_fade(prog, region_of)
-    out = fade * np.asarray(delta, np.float32)
+    out = np.multiply(fade, np.asarray(delta, np.float32), out=out)
     out += src
     out[-1] = src[-1]
     if cap is not None:
