@@ -51,7 +51,9 @@ def row_groups(rows: np.ndarray) -> np.ndarray:
         return np.zeros(0, np.int64)
     dims = rows.max(axis=0).astype(np.int64) + 1
     if float(np.prod(dims.astype(np.float64))) < 2.0**62:
-        keys = np.ravel_multi_index(tuple(rows.T.astype(np.int64)), tuple(dims.tolist()))
+        keys = np.ravel_multi_index(
+            tuple(rows.T.astype(np.int64, copy=False)), tuple(dims.tolist())
+        )
         return np.unique(keys, return_inverse=True)[1].reshape(-1)
     return np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1)
 
@@ -109,7 +111,8 @@ class SynthesisSystem(esper.Processor):
         self.clips_made = 0
         self.lags = self._lag_patterns()
         # clip key -> key id (kept for good: a key's versions outlive its clip), and
-        # per key id its versions' clip ids (P patterns; -1: not made or dropped)
+        # per key id its versions' clip ids (P patterns; -1: not made or dropped); pattern
+        # 0, the clip itself, holds the cache's clip id (``cache[key]``, -1: none)
         self._kid: dict[tuple, int] = {}
         n_patterns = 1 if self.lags is None else len(self.lags)
         self._lag = np.full((64, n_patterns), -1, np.int64)
@@ -275,15 +278,14 @@ class SynthesisSystem(esper.Processor):
         distinct clip (its cache lookup), per miss and per distinct restart: a
         version's hit is a gather from the lag table (``_lag``).
         """
-        f, rq, st = self.face, self.requests, self.settings
-        start = f.anchor[:, ready].T.copy()  # (n, R)
+        f, st = self.face, self.settings
         # a face on a re-peaked version asks for the clip from its base's end nodes,
         # restarted from the version's end pose (``sim.motion.versions``)
         via, base = self._stand_ins_held(ready)
         held = via >= 0
-        start[held] = self.store.end[base[held]]
+        request = self._request_rows(ready, held, base)
+        start = request[:, 2:]  # (n, R)
         n_burst = max(st.variants, st.burst_variants) if st.variation else 1
-        request = np.column_stack([rq.kind[ready], rq.label[ready], start]).astype(np.int64)
         group = row_groups(request)
         variant = np.maximum(self._slot_variant[ready], 0).astype(np.int64)
         version = np.maximum(self._slot_version[ready], 0).astype(np.int64)
@@ -307,10 +309,10 @@ class SynthesisSystem(esper.Processor):
                 strict=True,
             )
         )
-        clip_ids = [cache.get(k, -1) for k in keys]
         kid_of = self._kid
         kids = np.array([kid_of.setdefault(k, len(kid_of)) for k in keys], np.int64)
         self._lag_rows(len(kid_of))
+        clip_ids = self._lag[kids, 0].tolist()  # the cache's clip ids (one dict op a key)
         ver_clip = clip_inv[ver_first]  # each version step's clip slot
         ver_pat = version[ver_first]
         ver_ids = self._lag[kids[ver_clip], ver_pat]
@@ -332,6 +334,7 @@ class SynthesisSystem(esper.Processor):
             key = keys[s]
             clip = self.make(key[0], LABELS[key[1]], dict(zip(regions, key[2], strict=True)))
             cid = cache[key] = self.store.add(clip.frames, clip.end_nodes, clip.label)
+            self._lag[kids[s], 0] = cid
             self._note(cid, key[0] == ClipKind.ACTION and key[2] == sources)
             self.clips_made += 1
             made += 1
@@ -350,6 +353,19 @@ class SynthesisSystem(esper.Processor):
             out = [self.restarted(c, v, b) for c, v, b in pair[one].tolist()]
             cids[held] = np.array(out, np.int64)[inv]
         return cids.astype(np.int32)
+
+    def _request_rows(self, rows: np.ndarray, held: np.ndarray, base: np.ndarray) -> np.ndarray:
+        """(n, 2 + R) int64 (kind, label, start node per region) of the requests of
+        ``rows`` (n,): the face's anchor nodes, or where ``held`` (n,) the end nodes of
+        its stand-in ``base`` (n,); filled in place (no column stack of copies)."""
+        rq = self.requests
+        out = np.empty((len(rows), 2 + len(self.face.regions)), np.int64)
+        out[:, 0] = rq.kind[rows]
+        out[:, 1] = rq.label[rows]
+        out[:, 2:] = self.face.anchor[:, rows].T
+        if held.any():
+            out[held, 2:] = self.store.end[base[held]]
+        return out
 
     def _lag_rows(self, n: int) -> None:
         """Room for ``n`` key ids in the lag table (doubling)."""
@@ -373,15 +389,11 @@ class SynthesisSystem(esper.Processor):
         Turns are taken when asked, not when served: a face keeps its turn while it
         waits for its latency or a budget, so faces reacting together stay apart.
         """
-        st, f, rq = self.settings, self.face, self.requests
+        st = self.settings
         n_var = st.variants if st.variation else 1
         n_burst = max(n_var, st.burst_variants) if st.variation else 1
-        start = f.anchor[:, rows].T.copy()
         via, base = self._stand_ins_held(rows)
-        held = via >= 0
-        start[held] = self.store.end[base[held]]
-        request = np.column_stack([rq.kind[rows], rq.label[rows], start])
-        group = row_groups(request)
+        group = row_groups(self._request_rows(rows, via >= 0, base))
         size = np.bincount(group)
         order = np.argsort(group, kind="stable")
         k = np.empty(len(rows), np.int64)

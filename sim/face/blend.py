@@ -82,7 +82,16 @@ class BlendOffsets:
         np.take(pose, rows, axis=0, out=p)
         np.take(frames, at, axis=0, out=q)
         np.subtract(p, q, out=p)
-        self[rows] = p
+        # ``self[rows] = p`` for rows known distinct: no index normalising, no check
+        slots = self.slot[rows]
+        new = np.flatnonzero(slots == 0)
+        if new.size:
+            got = self._take(new.size)
+            slots[new] = got
+            fresh = rows[new]
+            self.slot[fresh] = got
+            self.owner[got] = fresh
+        self.pool[slots] = p
 
     def take(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
         """``out`` (k, L, 2) = the offsets of faces ``rows`` (k,)."""
