@@ -232,6 +232,26 @@ def test_capped_lags_use_each_regions_own_fastest_landmark():
             np.testing.assert_allclose(lags.apply(frames, p), want, atol=1e-6)
 
 
+def test_apply_into_a_store_reserve_with_kept_speeds_is_the_same_bits():
+    from sim.frames import FrameStore
+
+    rng = np.random.default_rng(11)
+    region_of = np.array([2, 0, -1, 2, 0, 1])
+    for cap in (None, 0.8):
+        lags = RegionLags(lag_patterns(8, 3, 4, rng), region_of, cap=cap)
+        store = FrameStore(6, ("a",), capacity=8)  # reserves grow the store
+        for n in (2, 3, 9, 30):
+            frames = np.cumsum(rng.normal(0, 0.3, (n, 6, 2)), axis=0).astype(np.float32)
+            speeds = lags.region_speeds(frames) if n >= 2 else None
+            for p in range(len(lags)):
+                want = lags.apply(frames, p)
+                got = lags.apply(frames, p, out=store.reserve(n), speeds=speeds)
+                cid = store.commit(n, {"a": p}, "x")
+                np.testing.assert_array_equal(got, want)
+                np.testing.assert_array_equal(store.frames[store.offsets[cid] :][:n], want)
+                assert store.end[cid].tolist() == [p] and store.lengths[cid] == n
+
+
 def test_versions_stay_under_the_synthesisers_speed_cap(builtin_graphs):
     synth = Synthesizer(builtin_graphs)
     rng = np.random.default_rng(3)

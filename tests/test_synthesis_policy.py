@@ -283,6 +283,10 @@ def test_restart_from_a_kept_fade_is_the_same_bits():
         fade = restart_fade(region_progress(frames, mask), region_of)
         np.testing.assert_array_equal(restart(frames, delta, mask, region_of), want)
         np.testing.assert_array_equal(restart(frames, delta, mask, region_of, fade=fade), want)
+        out = np.full_like(frames, np.nan)  # a frame store's reserve: written in place
+        got = restart(frames, delta, mask, region_of, fade=fade, out=out)
+        assert got is out
+        np.testing.assert_array_equal(out, want)
 
 
 def test_distinct_is_np_unique():
