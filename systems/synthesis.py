@@ -36,6 +36,9 @@ WAIT = -2
 #: ``_stand``: the clip's stand-in is not known yet (``_stand_ins_of`` finds it).
 NOT_YET = -2
 
+#: ``_back``: the clip's return to neutral is not made (nor known to be synthesised) yet.
+NOT_MADE = -3
+
 #: Rank of a request by ``ClipKind`` (ACTION > HINT > NEUTRAL; NONE: nothing pending).
 _RANK = np.array([2, 1, 0, -1], np.int8)
 
@@ -121,7 +124,6 @@ class SynthesisSystem(esper.Processor):
         self.clips_restarted = 0  # clips restarted from another peak (no synthesis)
         self.ticks = 0
         self.sources = dict(clips.source_nodes())
-        self._returns: dict[int, int] = {}  # action clip id -> its return to neutral
         self._n_var = settings.variants if settings.variation else 1
         self._mask, self._region_idx, self._cap = self._region_map()
         # per clip id (ids only grow): the tick it was last served, and whether it is
@@ -130,6 +132,9 @@ class SynthesisSystem(esper.Processor):
         self._onset = np.zeros(64, bool)
         self._base_of = np.full(64, -1, np.int64)  # a re-peaked version's base clip
         self._stand = np.full(64, NOT_YET, np.int64)  # an action clip's stand-in (-1: none)
+        # an action clip's return to neutral (``returns``; -1: synthesised; ``NOT_MADE``):
+        # a column, so the hundreds of hits a tick are one gather
+        self._back = np.full(64, NOT_MADE, np.int64)
         self._near: dict[int, int] = {}  # within ``returns``: clip -> nearest bank onset
         self._restarted: dict[tuple[int, int], int] = {}  # (clip, version) -> restart
         # clip -> (its fade, its top speed): what a restart from it reads
@@ -585,16 +590,12 @@ class SynthesisSystem(esper.Processor):
         ok &= (st.end[c] == f.anchor[:, rows].T).all(axis=1)  # still where the clip ended
         if ok.any():
             clips, inv = np.unique(c[ok], return_inverse=True)
-            made = self._returns  # return_of's cache hits without the call; misses in order
-            back = [made.get(u) for u in clips.tolist()]
-            self._near_onsets([u for u, b in zip(clips.tolist(), back, strict=True) if b is None])
-            back = np.array(
-                [
-                    self.return_of(u) if b is None else b
-                    for u, b in zip(clips.tolist(), back, strict=True)
-                ],
-                np.int64,
-            )
+            back = self._back[clips]  # return_of's cache hits without the call
+            miss = back == NOT_MADE
+            if miss.any():  # the misses in order (one may make another's: looked up then)
+                todo = clips[miss].tolist()
+                self._near_onsets(todo)
+                back[miss] = [self.return_of(u) for u in todo]
             out[ok] = back[inv.reshape(-1)]
             self._last_used[clips] = self.ticks  # a kept clip keeps its return
             self._near = {}
@@ -603,7 +604,7 @@ class SynthesisSystem(esper.Processor):
     def _near_onsets(self, clips: list[int]) -> None:
         """``_near``: the bank onset nearest each of ``clips`` that is no onset itself
         (what ``_restarted_return`` restarts), found together per label; the bank does
-        not change while ``returns`` makes returns (they go to ``_returns``)."""
+        not change while ``returns`` makes returns (they go to ``_back``)."""
         st = self.store
         by_label: dict[str, list[int]] = {}
         for u in clips:
@@ -617,8 +618,8 @@ class SynthesisSystem(esper.Processor):
 
     def return_of(self, cid: int) -> int:
         """The return to neutral from action clip ``cid``'s end (``returns``), -1: none."""
-        out = self._returns.get(cid)
-        if out is not None:
+        out = int(self._back[cid])
+        if out != NOT_MADE:
             return out
         if self._derived_left <= 0:
             return WAIT  # over this tick's version budget: wait for the next
@@ -632,13 +633,14 @@ class SynthesisSystem(esper.Processor):
         else:
             frames = self._restarted_return(cid)  # written into the store's reserve
             if frames is None:
-                self._returns[cid] = -1  # synthesised: asked once, not every tick
+                self._back[cid] = -1  # synthesised: asked once, not every tick
                 return -1
             if isinstance(frames, int):  # WAIT: the bank onset's own return is over budget
                 self._derived_left += 1  # nothing was made for cid
                 return WAIT
-        out = self._returns[cid] = st.commit(len(frames), self.sources, NEUTRAL)
-        self._note(out, False)
+        out = st.commit(len(frames), self.sources, NEUTRAL)
+        self._note(out, False)  # may grow the per-clip columns: ``_back`` after it
+        self._back[cid] = out
         return out
 
     def _restarted_return(self, cid: int) -> np.ndarray | int | None:
@@ -697,6 +699,7 @@ class SynthesisSystem(esper.Processor):
             self._last_used = np.concatenate([self._last_used, np.zeros(grow, np.int64)])
             self._base_of = np.concatenate([self._base_of, np.full(grow, -1, np.int64)])
             self._stand = np.concatenate([self._stand, np.full(grow, NOT_YET, np.int64)])
+            self._back = np.concatenate([self._back, np.full(grow, NOT_MADE, np.int64)])
         self._onset[cid], self._base_of[cid] = onset, base
         self._last_used[cid] = self.ticks
 
@@ -744,7 +747,11 @@ class SynthesisSystem(esper.Processor):
         lag = np.full((max(64, 2 * len(keys)), self._lag.shape[1]), -1, np.int64)
         lag[: len(keys)] = self._lag[rows]
         self._lag = lag
-        self._returns = {k: v for k, v in self._returns.items() if k in kept and v in kept}
+        # a return is kept where the clip and its return are (-1, synthesised, is asked again)
+        alive = np.zeros(len(self._back), bool)
+        alive[keep] = True
+        back = self._back
+        back[~(alive & (back >= 0) & alive[np.maximum(back, 0)])] = NOT_MADE
         self._restarted = {k: v for k, v in self._restarted.items() if v in kept and {*k} <= kept}
         # a stand-in is kept where the clip and its stand-in are (-1 is found again)
         alive = np.zeros(len(self._stand), bool)

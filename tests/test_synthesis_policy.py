@@ -24,7 +24,7 @@ from sim.motion.versions import region_progress, restart, restart_fade
 from sim.scene import load_scene
 from sim.tables import ClipKind, FaceState
 from sim.unique import distinct
-from systems.synthesis import row_groups
+from systems.synthesis import NOT_MADE, row_groups
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -170,11 +170,10 @@ def test_a_restarted_return_over_budget_waits_and_takes_no_other_clip(tmp_path, 
         assert smiles and bank
         cid = smiles[0]
         onset = synthesis._nearest(cid, bank)
-        synthesis._returns.pop(cid, None)
-        synthesis._returns.pop(onset, None)
+        synthesis._back[[cid, onset]] = NOT_MADE  # neither return made yet
         synthesis._derived_left = 1  # room for cid's return, none for the onset's reversal
         assert synthesis.return_of(cid) == -2  # WAIT
-        assert cid not in synthesis._returns and synthesis._derived_left == 1
+        assert synthesis._back[cid] == NOT_MADE and synthesis._derived_left == 1
         synthesis._derived_left = 2
         back = synthesis.return_of(cid)
         assert back >= 0 and st.clips[back].label == "neutral"

@@ -82,14 +82,19 @@ class BlendOffsets:
         np.take(pose, rows, axis=0, out=p)
         np.take(frames, at, axis=0, out=q)
         np.subtract(p, q, out=p)
-        # ``self[rows] = p`` for rows known distinct: no index normalising, no check
+        # ``self[rows] = p`` without its index normalising; a face named twice is found
+        # by its slot (the later write wins) rather than by a sort
         slots = self.slot[rows]
         new = np.flatnonzero(slots == 0)
         if new.size:
             got = self._take(new.size)
-            slots[new] = got
             fresh = rows[new]
             self.slot[fresh] = got
+            if new.size > 1 and bool((self.slot[fresh] != got).any()):
+                self.slot[fresh] = 0
+                self._push(got)  # the free stack as it was
+                raise ValueError("BlendOffsets: the rows set at once must be distinct")
+            slots[new] = got
             self.owner[got] = fresh
         self.pool[slots] = p
 
