@@ -49,16 +49,35 @@ def row_groups(rows: np.ndarray) -> np.ndarray:
 
     Rows become one int64 each (mixed radix) where their ranges allow, so grouping is
     a 1-D sort: ``np.unique`` along an axis is ten times slower on a blast's rows.
+    ``rows`` held column by column (the transpose of a C-contiguous (C, n) array) is
+    read as it is: a max along the short axis of an (n, C) array is ten times slower.
     """
     if not len(rows):
         return np.zeros(0, np.int64)
-    dims = rows.max(axis=0).astype(np.int64) + 1
+    cols = rows.T if rows.T.flags.c_contiguous else np.ascontiguousarray(rows.T)  # (C, n)
+    dims = cols.max(axis=1).astype(np.int64) + 1
     if float(np.prod(dims.astype(np.float64))) < 2.0**62:
-        keys = np.ravel_multi_index(
-            tuple(rows.T.astype(np.int64, copy=False)), tuple(dims.tolist())
-        )
+        keys = np.ravel_multi_index(tuple(cols.astype(np.int64, copy=False)), tuple(dims.tolist()))
         return np.unique(keys, return_inverse=True)[1].reshape(-1)
     return np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1)
+
+
+def first_and_inverse(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(x, return_index=True, return_inverse=True)[1:]`` of (n,) ints: the
+    index of each distinct value's first occurrence and the (n,) int64 group of each,
+    in sorted order. An unstable sort, the first occurrences a min per group: the
+    stable sort ``np.unique`` needs for them costs three times more."""
+    if not len(x):
+        return np.zeros(0, np.intp), np.zeros(0, np.int64)
+    order = np.argsort(x)
+    s = x[order]
+    new = np.empty(len(s), bool)
+    new[0] = True
+    np.not_equal(s[1:], s[:-1], out=new[1:])
+    first = np.minimum.reduceat(order, np.flatnonzero(new))
+    inv = np.empty(len(x), np.int64)
+    inv[order] = np.cumsum(new) - 1
+    return first, inv
 
 
 class SynthesisSystem(esper.Processor):
@@ -288,18 +307,17 @@ class SynthesisSystem(esper.Processor):
         # restarted from the version's end pose (``sim.motion.versions``)
         via, base = self._stand_ins_held(ready)
         held = via >= 0
-        request = self._request_rows(ready, held, base)
-        start = request[:, 2:]  # (n, R)
+        request = self._request_rows(ready, held, base)  # (2 + R, n)
         n_burst = max(st.variants, st.burst_variants) if st.variation else 1
-        group = row_groups(request)
+        group = row_groups(request.T)
         variant = np.maximum(self._slot_variant[ready], 0).astype(np.int64)
         version = np.maximum(self._slot_version[ready], 0).astype(np.int64)
         n_versions = 1 if self.lags is None else len(self.lags)
         # one step per distinct clip (make) and distinct version, at its first face
         clip_of = group * n_burst + variant
-        _, clip_first, clip_inv = np.unique(clip_of, return_index=True, return_inverse=True)
+        clip_first, clip_inv = first_and_inverse(clip_of)
         ver_of = clip_of * n_versions + version
-        _, ver_at, ver_inv = np.unique(ver_of, return_index=True, return_inverse=True)
+        ver_at, ver_inv = first_and_inverse(ver_of)
         ver_first = ver_at[version[ver_at] > 0]
         # Python runs per distinct clip (its key: a dict lookup) and per cache miss;
         # a version's hit is a gather from the lag table (hundreds a tick at 100k faces)
@@ -307,9 +325,9 @@ class SynthesisSystem(esper.Processor):
         sources = tuple(self.sources.values())
         keys = list(
             zip(
-                request[clip_first, 0].tolist(),
-                request[clip_first, 1].tolist(),
-                map(tuple, start[clip_first].tolist()),
+                request[0, clip_first].tolist(),
+                request[1, clip_first].tolist(),
+                map(tuple, request[2:, clip_first].T.tolist()),
                 variant[clip_first].tolist(),
                 strict=True,
             )
@@ -351,25 +369,25 @@ class SynthesisSystem(esper.Processor):
         cids[lagged] = by_version[ver_inv[lagged]]
         held &= cids >= 0
         if held.any():
-            pair = np.stack([cids[held], via[held], base[held]], 1)
-            inv = row_groups(pair)  # np.unique(pair, axis=0)'s inverse, by a 1-D sort
+            pair = np.stack([cids[held], via[held], base[held]])  # (3, h)
+            inv = row_groups(pair.T)  # np.unique(pair.T, axis=0)'s inverse, by a 1-D sort
             one = np.zeros(int(inv.max()) + 1, np.int64)
             one[inv] = np.arange(len(inv))  # a row of each group (its rows are equal)
-            out = [self.restarted(c, v, b) for c, v, b in pair[one].tolist()]
+            out = [self.restarted(c, v, b) for c, v, b in pair[:, one].T.tolist()]
             cids[held] = np.array(out, np.int64)[inv]
         return cids.astype(np.int32)
 
     def _request_rows(self, rows: np.ndarray, held: np.ndarray, base: np.ndarray) -> np.ndarray:
-        """(n, 2 + R) int64 (kind, label, start node per region) of the requests of
-        ``rows`` (n,): the face's anchor nodes, or where ``held`` (n,) the end nodes of
-        its stand-in ``base`` (n,); filled in place (no column stack of copies)."""
+        """(2 + R, n) int64 (kind, label, start node per region) of the requests of
+        ``rows`` (n,), column by column (``row_groups(out.T)``): the face's anchor nodes,
+        or where ``held`` (n,) the end nodes of its stand-in ``base`` (n,)."""
         rq = self.requests
-        out = np.empty((len(rows), 2 + len(self.face.regions)), np.int64)
-        out[:, 0] = rq.kind[rows]
-        out[:, 1] = rq.label[rows]
-        out[:, 2:] = self.face.anchor[:, rows].T
+        out = np.empty((2 + len(self.face.regions), len(rows)), np.int64)
+        out[0] = rq.kind[rows]
+        out[1] = rq.label[rows]
+        np.take(self.face.anchor, rows, axis=1, out=out[2:])
         if held.any():
-            out[held, 2:] = self.store.end[base[held]]
+            out[2:, held] = self.store.end[base[held]].T
         return out
 
     def _lag_rows(self, n: int) -> None:
@@ -398,7 +416,7 @@ class SynthesisSystem(esper.Processor):
         n_var = st.variants if st.variation else 1
         n_burst = max(n_var, st.burst_variants) if st.variation else 1
         via, base = self._stand_ins_held(rows)
-        group = row_groups(self._request_rows(rows, via >= 0, base))
+        group = row_groups(self._request_rows(rows, via >= 0, base).T)
         size = np.bincount(group)
         order = np.argsort(group, kind="stable")
         k = np.empty(len(rows), np.int64)

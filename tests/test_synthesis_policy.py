@@ -24,7 +24,7 @@ from sim.motion.versions import region_progress, restart, restart_fade
 from sim.scene import load_scene
 from sim.tables import ClipKind, FaceState
 from sim.unique import distinct
-from systems.synthesis import NOT_MADE, row_groups
+from systems.synthesis import NOT_MADE, first_and_inverse, row_groups
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -304,6 +304,18 @@ def test_row_groups_is_unique_along_rows():
     for rows in (rng.integers(0, 5, (200, 4)), rng.integers(0, 2**40, (50, 3))):
         expected = np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1)
         np.testing.assert_array_equal(row_groups(rows), expected)
+        np.testing.assert_array_equal(row_groups(np.ascontiguousarray(rows.T).T), expected)
+
+
+def test_first_and_inverse_is_np_unique():
+    rng = np.random.default_rng(6)
+    for n, hi in ((0, 3), (1, 3), (7, 1), (300, 20), (3000, 2**40)):
+        x = rng.integers(0, hi, n)
+        _, first, inv = np.unique(x, return_index=True, return_inverse=True)
+        got_first, got_inv = first_and_inverse(x)
+        np.testing.assert_array_equal(got_first, first)
+        np.testing.assert_array_equal(got_inv, inv.reshape(-1))
+        assert got_inv.dtype == np.int64
 
 
 @pytest.mark.parametrize(
