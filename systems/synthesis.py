@@ -36,6 +36,9 @@ WAIT = -2
 #: ``_stand``: the clip's stand-in is not known yet (``_stand_ins_of`` finds it).
 NOT_YET = -2
 
+#: ``_back``: the clip's return to neutral is not made (nor known to be synthesised) yet.
+NOT_MADE = -3
+
 #: Rank of a request by ``ClipKind`` (ACTION > HINT > NEUTRAL; NONE: nothing pending).
 _RANK = np.array([2, 1, 0, -1], np.int8)
 
@@ -46,14 +49,35 @@ def row_groups(rows: np.ndarray) -> np.ndarray:
 
     Rows become one int64 each (mixed radix) where their ranges allow, so grouping is
     a 1-D sort: ``np.unique`` along an axis is ten times slower on a blast's rows.
+    ``rows`` held column by column (the transpose of a C-contiguous (C, n) array) is
+    read as it is: a max along the short axis of an (n, C) array is ten times slower.
     """
     if not len(rows):
         return np.zeros(0, np.int64)
-    dims = rows.max(axis=0).astype(np.int64) + 1
+    cols = rows.T if rows.T.flags.c_contiguous else np.ascontiguousarray(rows.T)  # (C, n)
+    dims = cols.max(axis=1).astype(np.int64) + 1
     if float(np.prod(dims.astype(np.float64))) < 2.0**62:
-        keys = np.ravel_multi_index(tuple(rows.T.astype(np.int64)), tuple(dims.tolist()))
+        keys = np.ravel_multi_index(tuple(cols.astype(np.int64, copy=False)), tuple(dims.tolist()))
         return np.unique(keys, return_inverse=True)[1].reshape(-1)
     return np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1)
+
+
+def first_and_inverse(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(x, return_index=True, return_inverse=True)[1:]`` of (n,) ints: the
+    index of each distinct value's first occurrence and the (n,) int64 group of each,
+    in sorted order. An unstable sort, the first occurrences a min per group: the
+    stable sort ``np.unique`` needs for them costs three times more."""
+    if not len(x):
+        return np.zeros(0, np.intp), np.zeros(0, np.int64)
+    order = np.argsort(x)
+    s = x[order]
+    new = np.empty(len(s), bool)
+    new[0] = True
+    np.not_equal(s[1:], s[:-1], out=new[1:])
+    first = np.minimum.reduceat(order, np.flatnonzero(new))
+    inv = np.empty(len(x), np.int64)
+    inv[order] = np.cumsum(new) - 1
+    return first, inv
 
 
 class SynthesisSystem(esper.Processor):
@@ -109,7 +133,8 @@ class SynthesisSystem(esper.Processor):
         self.clips_made = 0
         self.lags = self._lag_patterns()
         # clip key -> key id (kept for good: a key's versions outlive its clip), and
-        # per key id its versions' clip ids (P patterns; -1: not made or dropped)
+        # per key id its versions' clip ids (P patterns; -1: not made or dropped); pattern
+        # 0, the clip itself, holds the cache's clip id (``cache[key]``, -1: none)
         self._kid: dict[tuple, int] = {}
         n_patterns = 1 if self.lags is None else len(self.lags)
         self._lag = np.full((64, n_patterns), -1, np.int64)
@@ -118,7 +143,6 @@ class SynthesisSystem(esper.Processor):
         self.clips_restarted = 0  # clips restarted from another peak (no synthesis)
         self.ticks = 0
         self.sources = dict(clips.source_nodes())
-        self._returns: dict[int, int] = {}  # action clip id -> its return to neutral
         self._n_var = settings.variants if settings.variation else 1
         self._mask, self._region_idx, self._cap = self._region_map()
         # per clip id (ids only grow): the tick it was last served, and whether it is
@@ -127,10 +151,15 @@ class SynthesisSystem(esper.Processor):
         self._onset = np.zeros(64, bool)
         self._base_of = np.full(64, -1, np.int64)  # a re-peaked version's base clip
         self._stand = np.full(64, NOT_YET, np.int64)  # an action clip's stand-in (-1: none)
+        # an action clip's return to neutral (``returns``; -1: synthesised; ``NOT_MADE``):
+        # a column, so the hundreds of hits a tick are one gather
+        self._back = np.full(64, NOT_MADE, np.int64)
         self._near: dict[int, int] = {}  # within ``returns``: clip -> nearest bank onset
         self._restarted: dict[tuple[int, int], int] = {}  # (clip, version) -> restart
         # clip -> (its fade, its top speed): what a restart from it reads
         self._restart_src: dict[int, tuple[np.ndarray, float]] = {}
+        # clip -> its region speeds (``RegionLags.region_speeds``): what its versions read
+        self._lag_speeds: dict[int, np.ndarray] = {}
         self._kept = 0  # frames the last compaction kept
         # per face: the turn of its waiting request (variant, version; -1: none yet)
         # and the tick it asked (a wait for the budget is taken off its latency)
@@ -273,24 +302,22 @@ class SynthesisSystem(esper.Processor):
         distinct clip (its cache lookup), per miss and per distinct restart: a
         version's hit is a gather from the lag table (``_lag``).
         """
-        f, rq, st = self.face, self.requests, self.settings
-        start = f.anchor[:, ready].T.copy()  # (n, R)
+        f, st = self.face, self.settings
         # a face on a re-peaked version asks for the clip from its base's end nodes,
         # restarted from the version's end pose (``sim.motion.versions``)
         via, base = self._stand_ins_held(ready)
         held = via >= 0
-        start[held] = self.store.end[base[held]]
+        request = self._request_rows(ready, held, base)  # (2 + R, n)
         n_burst = max(st.variants, st.burst_variants) if st.variation else 1
-        request = np.column_stack([rq.kind[ready], rq.label[ready], start]).astype(np.int64)
-        group = row_groups(request)
+        group = row_groups(request.T)
         variant = np.maximum(self._slot_variant[ready], 0).astype(np.int64)
         version = np.maximum(self._slot_version[ready], 0).astype(np.int64)
         n_versions = 1 if self.lags is None else len(self.lags)
         # one step per distinct clip (make) and distinct version, at its first face
         clip_of = group * n_burst + variant
-        _, clip_first, clip_inv = np.unique(clip_of, return_index=True, return_inverse=True)
+        clip_first, clip_inv = first_and_inverse(clip_of)
         ver_of = clip_of * n_versions + version
-        _, ver_at, ver_inv = np.unique(ver_of, return_index=True, return_inverse=True)
+        ver_at, ver_inv = first_and_inverse(ver_of)
         ver_first = ver_at[version[ver_at] > 0]
         # Python runs per distinct clip (its key: a dict lookup) and per cache miss;
         # a version's hit is a gather from the lag table (hundreds a tick at 100k faces)
@@ -298,17 +325,17 @@ class SynthesisSystem(esper.Processor):
         sources = tuple(self.sources.values())
         keys = list(
             zip(
-                request[clip_first, 0].tolist(),
-                request[clip_first, 1].tolist(),
-                map(tuple, start[clip_first].tolist()),
+                request[0, clip_first].tolist(),
+                request[1, clip_first].tolist(),
+                map(tuple, request[2:, clip_first].T.tolist()),
                 variant[clip_first].tolist(),
                 strict=True,
             )
         )
-        clip_ids = [cache.get(k, -1) for k in keys]
         kid_of = self._kid
         kids = np.array([kid_of.setdefault(k, len(kid_of)) for k in keys], np.int64)
         self._lag_rows(len(kid_of))
+        clip_ids = self._lag[kids, 0].tolist()  # the cache's clip ids (one dict op a key)
         ver_clip = clip_inv[ver_first]  # each version step's clip slot
         ver_pat = version[ver_first]
         ver_ids = self._lag[kids[ver_clip], ver_pat]
@@ -330,6 +357,7 @@ class SynthesisSystem(esper.Processor):
             key = keys[s]
             clip = self.make(key[0], LABELS[key[1]], dict(zip(regions, key[2], strict=True)))
             cid = cache[key] = self.store.add(clip.frames, clip.end_nodes, clip.label)
+            self._lag[kids[s], 0] = cid
             self._note(cid, key[0] == ClipKind.ACTION and key[2] == sources)
             self.clips_made += 1
             made += 1
@@ -341,13 +369,26 @@ class SynthesisSystem(esper.Processor):
         cids[lagged] = by_version[ver_inv[lagged]]
         held &= cids >= 0
         if held.any():
-            pair = np.stack([cids[held], via[held], base[held]], 1)
-            inv = row_groups(pair)  # np.unique(pair, axis=0)'s inverse, by a 1-D sort
+            pair = np.stack([cids[held], via[held], base[held]])  # (3, h)
+            inv = row_groups(pair.T)  # np.unique(pair.T, axis=0)'s inverse, by a 1-D sort
             one = np.zeros(int(inv.max()) + 1, np.int64)
             one[inv] = np.arange(len(inv))  # a row of each group (its rows are equal)
-            out = [self.restarted(c, v, b) for c, v, b in pair[one].tolist()]
+            out = [self.restarted(c, v, b) for c, v, b in pair[:, one].T.tolist()]
             cids[held] = np.array(out, np.int64)[inv]
         return cids.astype(np.int32)
+
+    def _request_rows(self, rows: np.ndarray, held: np.ndarray, base: np.ndarray) -> np.ndarray:
+        """(2 + R, n) int64 (kind, label, start node per region) of the requests of
+        ``rows`` (n,), column by column (``row_groups(out.T)``): the face's anchor nodes,
+        or where ``held`` (n,) the end nodes of its stand-in ``base`` (n,)."""
+        rq = self.requests
+        out = np.empty((2 + len(self.face.regions), len(rows)), np.int64)
+        out[0] = rq.kind[rows]
+        out[1] = rq.label[rows]
+        np.take(self.face.anchor, rows, axis=1, out=out[2:])
+        if held.any():
+            out[2:, held] = self.store.end[base[held]].T
+        return out
 
     def _lag_rows(self, n: int) -> None:
         """Room for ``n`` key ids in the lag table (doubling)."""
@@ -371,15 +412,11 @@ class SynthesisSystem(esper.Processor):
         Turns are taken when asked, not when served: a face keeps its turn while it
         waits for its latency or a budget, so faces reacting together stay apart.
         """
-        st, f, rq = self.settings, self.face, self.requests
+        st = self.settings
         n_var = st.variants if st.variation else 1
         n_burst = max(n_var, st.burst_variants) if st.variation else 1
-        start = f.anchor[:, rows].T.copy()
         via, base = self._stand_ins_held(rows)
-        held = via >= 0
-        start[held] = self.store.end[base[held]]
-        request = np.column_stack([rq.kind[rows], rq.label[rows], start])
-        group = row_groups(request)
+        group = row_groups(self._request_rows(rows, via >= 0, base).T)
         size = np.bincount(group)
         order = np.argsort(group, kind="stable")
         k = np.empty(len(rows), np.int64)
@@ -494,13 +531,12 @@ class SynthesisSystem(esper.Processor):
             last = int(st.offsets[version]) + int(st.lengths[version]) - 1
             base_last = int(st.offsets[base]) + int(st.lengths[base]) - 1
             delta = st.frames[last] - st.frames[base_last]
-            a = int(st.offsets[cid])
-            frames = self._restart(cid, st.frames[a : a + int(st.lengths[cid])], delta)
-            if frames is None:
+            stored = st.clips[cid]
+            src = st.frames[stored.offset : stored.offset + stored.length]
+            if self._restart(cid, src, delta, out=st.reserve(len(src))) is None:
                 self._stand[version] = -1
                 return -1
-            stored = st.clips[cid]
-            out = self._restarted[key] = st.add(frames, stored.end_nodes, stored.label)
+            out = self._restarted[key] = st.commit(len(src), stored.end_nodes, stored.label)
             self._note(out, False, int(self._base_of[cid]))
             self.clips_restarted += 1
         return out
@@ -523,14 +559,21 @@ class SynthesisSystem(esper.Processor):
                 return -1  # over this tick's version budget: wait for the next
             self._derived_left -= 1
             st = self.store
-            frames = st.frames[st.offsets[cid] : st.offsets[cid] + st.lengths[cid]]
             stored = st.clips[cid]
+            frames = st.frames[stored.offset : stored.offset + stored.length]
             ends = stored.end_nodes
             repeak = getattr(self.clips, "repeak", None)
+            speeds = None
             if key[0] == ClipKind.ACTION and repeak is not None:
                 frames, ends = repeak(frames, ends, stored.label, self.lag_rng)
-            lagged = self.lags.apply(frames, pattern)
-            out = st.add(lagged, ends, stored.label)
+            elif self.lags.cap is not None and len(frames) >= 3:
+                # the clip's own frames: its versions share their region speeds
+                speeds = self._lag_speeds.get(cid)
+                if speeds is None:
+                    speeds = self._lag_speeds[cid] = self.lags.region_speeds(frames)
+            # written straight into the store (no temporary, no copy)
+            self.lags.apply(frames, pattern, out=st.reserve(len(frames)), speeds=speeds)
+            out = st.commit(len(frames), ends, stored.label)
             self._lag[kid, pattern] = out
             # the same start (an onset's version is an onset); other ends: a base
             base = cid if ends != stored.end_nodes else -1
@@ -565,16 +608,12 @@ class SynthesisSystem(esper.Processor):
         ok &= (st.end[c] == f.anchor[:, rows].T).all(axis=1)  # still where the clip ended
         if ok.any():
             clips, inv = np.unique(c[ok], return_inverse=True)
-            made = self._returns  # return_of's cache hits without the call; misses in order
-            back = [made.get(u) for u in clips.tolist()]
-            self._near_onsets([u for u, b in zip(clips.tolist(), back, strict=True) if b is None])
-            back = np.array(
-                [
-                    self.return_of(u) if b is None else b
-                    for u, b in zip(clips.tolist(), back, strict=True)
-                ],
-                np.int64,
-            )
+            back = self._back[clips]  # return_of's cache hits without the call
+            miss = back == NOT_MADE
+            if miss.any():  # the misses in order (one may make another's: looked up then)
+                todo = clips[miss].tolist()
+                self._near_onsets(todo)
+                back[miss] = [self.return_of(u) for u in todo]
             out[ok] = back[inv.reshape(-1)]
             self._last_used[clips] = self.ticks  # a kept clip keeps its return
             self._near = {}
@@ -583,7 +622,7 @@ class SynthesisSystem(esper.Processor):
     def _near_onsets(self, clips: list[int]) -> None:
         """``_near``: the bank onset nearest each of ``clips`` that is no onset itself
         (what ``_restarted_return`` restarts), found together per label; the bank does
-        not change while ``returns`` makes returns (they go to ``_returns``)."""
+        not change while ``returns`` makes returns (they go to ``_back``)."""
         st = self.store
         by_label: dict[str, list[int]] = {}
         for u in clips:
@@ -597,8 +636,8 @@ class SynthesisSystem(esper.Processor):
 
     def return_of(self, cid: int) -> int:
         """The return to neutral from action clip ``cid``'s end (``returns``), -1: none."""
-        out = self._returns.get(cid)
-        if out is not None:
+        out = int(self._back[cid])
+        if out != NOT_MADE:
             return out
         if self._derived_left <= 0:
             return WAIT  # over this tick's version budget: wait for the next
@@ -607,23 +646,26 @@ class SynthesisSystem(esper.Processor):
         if self._onset[cid]:
             a = int(st.offsets[cid])
             frames = st.frames[a : a + int(st.lengths[cid])][::-1]
+            st.reserve(len(frames))[...] = frames
             self.clips_reversed += 1
         else:
-            frames = self._restarted_return(cid)
+            frames = self._restarted_return(cid)  # written into the store's reserve
             if frames is None:
-                self._returns[cid] = -1  # synthesised: asked once, not every tick
+                self._back[cid] = -1  # synthesised: asked once, not every tick
                 return -1
             if isinstance(frames, int):  # WAIT: the bank onset's own return is over budget
                 self._derived_left += 1  # nothing was made for cid
                 return WAIT
-        out = self._returns[cid] = st.add(frames, self.sources, NEUTRAL)
-        self._note(out, False)
+        out = st.commit(len(frames), self.sources, NEUTRAL)
+        self._note(out, False)  # may grow the per-clip columns: ``_back`` after it
+        self._back[cid] = out
         return out
 
     def _restarted_return(self, cid: int) -> np.ndarray | int | None:
         """The reversed bank onset of clip ``cid``'s label nearest its peak, restarted
-        from that peak; None without a stored bank onset or a region map; ``WAIT`` when
-        that onset's reversal is over this tick's budget."""
+        from that peak, written into the store's ``reserve`` (for ``return_of`` to
+        commit); None without a stored bank onset or a region map (or over the speed
+        cap); ``WAIT`` when that onset's reversal is over this tick's budget."""
         st = self.store
         if self._mask is None:
             return None
@@ -638,13 +680,15 @@ class SynthesisSystem(esper.Processor):
             return WAIT
         a = int(st.offsets[back])
         frames = st.frames[a : a + int(st.lengths[back])]
-        out = self._restart(back, frames, last - frames[0])
+        out = self._restart(back, frames, last - frames[0], out=st.reserve(len(frames)))
         if out is not None:
             self.clips_restarted += 1
         return out
 
-    def _restart(self, cid: int, frames: np.ndarray, delta: np.ndarray) -> np.ndarray | None:
-        """``restart`` of ``frames`` (stored clip ``cid``'s) by ``delta``: their fade
+    def _restart(
+        self, cid: int, frames: np.ndarray, delta: np.ndarray, out: np.ndarray | None = None
+    ) -> np.ndarray | None:
+        """``restart`` of ``frames`` (stored clip ``cid``'s) by ``delta``, into ``out``: their fade
         (``restart_fade``) and top speed kept per clip (many versions and returns restart
         the same few; a fade is the clip's size, dropped with it at compaction)."""
         src = self._restart_src.get(cid)
@@ -661,6 +705,7 @@ class SynthesisSystem(esper.Processor):
             self._cap,
             fade=fade,
             fastest=fastest,
+            out=out,
         )
 
     def _note(self, cid: int, onset: bool, base: int = -1) -> None:
@@ -672,6 +717,7 @@ class SynthesisSystem(esper.Processor):
             self._last_used = np.concatenate([self._last_used, np.zeros(grow, np.int64)])
             self._base_of = np.concatenate([self._base_of, np.full(grow, -1, np.int64)])
             self._stand = np.concatenate([self._stand, np.full(grow, NOT_YET, np.int64)])
+            self._back = np.concatenate([self._back, np.full(grow, NOT_MADE, np.int64)])
         self._onset[cid], self._base_of[cid] = onset, base
         self._last_used[cid] = self.ticks
 
@@ -719,7 +765,11 @@ class SynthesisSystem(esper.Processor):
         lag = np.full((max(64, 2 * len(keys)), self._lag.shape[1]), -1, np.int64)
         lag[: len(keys)] = self._lag[rows]
         self._lag = lag
-        self._returns = {k: v for k, v in self._returns.items() if k in kept and v in kept}
+        # a return is kept where the clip and its return are (-1, synthesised, is asked again)
+        alive = np.zeros(len(self._back), bool)
+        alive[keep] = True
+        back = self._back
+        back[~(alive & (back >= 0) & alive[np.maximum(back, 0)])] = NOT_MADE
         self._restarted = {k: v for k, v in self._restarted.items() if v in kept and {*k} <= kept}
         # a stand-in is kept where the clip and its stand-in are (-1 is found again)
         alive = np.zeros(len(self._stand), bool)
@@ -727,3 +777,4 @@ class SynthesisSystem(esper.Processor):
         stand = self._stand
         stand[~(alive & (stand >= 0) & alive[np.maximum(stand, 0)])] = NOT_YET
         self._restart_src = {k: v for k, v in self._restart_src.items() if k in kept}
+        self._lag_speeds = {k: v for k, v in self._lag_speeds.items() if k in kept}

@@ -24,7 +24,7 @@ from sim.motion.versions import region_progress, restart, restart_fade
 from sim.scene import load_scene
 from sim.tables import ClipKind, FaceState
 from sim.unique import distinct
-from systems.synthesis import row_groups
+from systems.synthesis import NOT_MADE, first_and_inverse, row_groups
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -170,11 +170,10 @@ def test_a_restarted_return_over_budget_waits_and_takes_no_other_clip(tmp_path, 
         assert smiles and bank
         cid = smiles[0]
         onset = synthesis._nearest(cid, bank)
-        synthesis._returns.pop(cid, None)
-        synthesis._returns.pop(onset, None)
+        synthesis._back[[cid, onset]] = NOT_MADE  # neither return made yet
         synthesis._derived_left = 1  # room for cid's return, none for the onset's reversal
         assert synthesis.return_of(cid) == -2  # WAIT
-        assert cid not in synthesis._returns and synthesis._derived_left == 1
+        assert synthesis._back[cid] == NOT_MADE and synthesis._derived_left == 1
         synthesis._derived_left = 2
         back = synthesis.return_of(cid)
         assert back >= 0 and st.clips[back].label == "neutral"
@@ -283,6 +282,10 @@ def test_restart_from_a_kept_fade_is_the_same_bits():
         fade = restart_fade(region_progress(frames, mask), region_of)
         np.testing.assert_array_equal(restart(frames, delta, mask, region_of), want)
         np.testing.assert_array_equal(restart(frames, delta, mask, region_of, fade=fade), want)
+        out = np.full_like(frames, np.nan)  # a frame store's reserve: written in place
+        got = restart(frames, delta, mask, region_of, fade=fade, out=out)
+        assert got is out
+        np.testing.assert_array_equal(out, want)
 
 
 def test_distinct_is_np_unique():
@@ -301,6 +304,18 @@ def test_row_groups_is_unique_along_rows():
     for rows in (rng.integers(0, 5, (200, 4)), rng.integers(0, 2**40, (50, 3))):
         expected = np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1)
         np.testing.assert_array_equal(row_groups(rows), expected)
+        np.testing.assert_array_equal(row_groups(np.ascontiguousarray(rows.T).T), expected)
+
+
+def test_first_and_inverse_is_np_unique():
+    rng = np.random.default_rng(6)
+    for n, hi in ((0, 3), (1, 3), (7, 1), (300, 20), (3000, 2**40)):
+        x = rng.integers(0, hi, n)
+        _, first, inv = np.unique(x, return_index=True, return_inverse=True)
+        got_first, got_inv = first_and_inverse(x)
+        np.testing.assert_array_equal(got_first, first)
+        np.testing.assert_array_equal(got_inv, inv.reshape(-1))
+        assert got_inv.dtype == np.int64
 
 
 @pytest.mark.parametrize(
