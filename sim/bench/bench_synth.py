@@ -36,7 +36,11 @@ def bench_synth(quick: bool) -> list[Record]:
 
     med, _ = median_time(run, repeat=3 if quick else 7, warmup=1)
     per = med / batch
+    from sim.motion.onset_fit import QUICK_STEPS
+
     detail = {"graphs": spec, "compression": 0.9, "variation": True, "smoothing": True}
+    # what a new base's sigmoid fit runs (sim.motion.onset_fit)
+    detail["onset_fit"] = f"grid + {QUICK_STEPS} Gauss-Newton steps"
     # synth_clip_ms asks from the neutral source only, so after the warm-up every
     # clip's deterministic base (walk, timing, Savitzky-Golay + sigmoid fit) is a cache
     # hit and only variation runs. Two more records say what the crowd also pays:
