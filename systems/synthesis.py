@@ -129,12 +129,11 @@ class SynthesisSystem(esper.Processor):
         self.appearance, self.life = appearance, life
         self.queues, self.rng, self.settings = queues, rng, settings
         self.next_seq = 0
-        self.cache: dict[tuple, int] = {}  # clip key -> clip id
         self.clips_made = 0
         self.lags = self._lag_patterns()
         # clip key -> key id (kept for good: a key's versions outlive its clip), and
         # per key id its versions' clip ids (P patterns; -1: not made or dropped); pattern
-        # 0, the clip itself, holds the cache's clip id (``cache[key]``, -1: none)
+        # 0, the clip itself, is the clip cache (the key's clip id, -1: none)
         self._kid: dict[tuple, int] = {}
         n_patterns = 1 if self.lags is None else len(self.lags)
         self._lag = np.full((64, n_patterns), -1, np.int64)
@@ -321,7 +320,7 @@ class SynthesisSystem(esper.Processor):
         ver_first = ver_at[version[ver_at] > 0]
         # Python runs per distinct clip (its key: a dict lookup) and per cache miss;
         # a version's hit is a gather from the lag table (hundreds a tick at 100k faces)
-        made, cache, regions = 0, self.cache, f.regions
+        made, regions = 0, f.regions
         sources = tuple(self.sources.values())
         keys = list(
             zip(
@@ -356,8 +355,7 @@ class SynthesisSystem(esper.Processor):
                 continue  # over this tick's synthesis budget: wait for the next
             key = keys[s]
             clip = self.make(key[0], LABELS[key[1]], dict(zip(regions, key[2], strict=True)))
-            cid = cache[key] = self.store.add(clip.frames, clip.end_nodes, clip.label)
-            self._lag[kids[s], 0] = cid
+            cid = self._lag[kids[s], 0] = self.store.add(clip.frames, clip.end_nodes, clip.label)
             self._note(cid, key[0] == ClipKind.ACTION and key[2] == sources)
             self.clips_made += 1
             made += 1
@@ -513,8 +511,9 @@ class SynthesisSystem(esper.Processor):
         if label not in LABELS or label == NEUTRAL:
             return []
         st, k, sources = self.store, LABELS.index(label), tuple(self.sources.values())
-        bank = [self.cache.get((ClipKind.ACTION, k, sources, v)) for v in range(self._n_var)]
-        return [b for b in bank if b is not None and st.lengths[b] > 0]
+        kids = [self._kid.get((ClipKind.ACTION, k, sources, v)) for v in range(self._n_var)]
+        bank = [int(self._lag[i, 0]) for i in kids if i is not None]
+        return [b for b in bank if b >= 0 and st.lengths[b] > 0]
 
     def restarted(self, cid: int, version: int, base: int) -> int:
         """Clip ``cid`` (made from the end nodes of ``base``, the stand-in of
@@ -753,13 +752,12 @@ class SynthesisSystem(esper.Processor):
         st.compact(keep)
         self._kept = st.used
         kept = set(keep.tolist())
-        self.cache = {k: v for k, v in self.cache.items() if v in kept}
         alive = np.zeros(len(st.clips) + 1, bool)  # the last entry: -1 (none) stays -1
         alive[keep] = True
         self._lag[~alive[self._lag]] = -1
         # key ids of keys with a clip or a version left, renumbered (ids are internal)
         held = (self._lag >= 0).any(axis=1)
-        keys = [k for k, i in self._kid.items() if held[i] or k in self.cache]
+        keys = [k for k, i in self._kid.items() if held[i]]
         rows = np.array([self._kid[k] for k in keys], np.int64)
         self._kid = {k: i for i, k in enumerate(keys)}
         lag = np.full((max(64, 2 * len(keys)), self._lag.shape[1]), -1, np.int64)
