@@ -9,6 +9,9 @@ import numpy as np
 #: Frames of room past ``max_frames`` (compaction runs at the next tick's start).
 GROW_SLACK = 8192
 
+#: Room the store reserves up front, in ``max_frames`` (address space: see ``FrameStore``).
+RESERVE = 4
+
 
 @dataclass(slots=True)
 class StoredClip:
@@ -36,18 +39,19 @@ class FrameStore:
         max_frames: int = 1 << 16,
     ) -> None:
         self.regions = regions
-        # Room for twice max_frames up front (default): zeros come from calloc, so
-        # pages are mapped as clips first write them, and the store never copies itself
-        # into a twice bigger array while it fills (at 100k faces four doublings, 4k to
-        # 64k frames, took 0.3 s of page faults in the first second). Twice: the
-        # synthesis system's next compaction waits until the store holds twice what the
-        # last one kept (up to max_frames), so a 100k crowd fills ~130k frames, and
-        # room for max_frames doubled the store (a 40 MB copy, 120 ms) in the 4th second.
+        # Room for RESERVE x max_frames up front. It costs address space, not memory:
+        # the zeros come from calloc, so pages are mapped as clips first write them and
+        # the store never holds more than the most it ever used. A compaction waits
+        # until the store holds twice what the last one kept (``full``), and a 100k
+        # crowd keeps ~93k frames: room for twice max_frames doubled the store mid-tick
+        # (a 76 MB copy into fresh pages, a 252 ms tick 5 s in). Where even this room
+        # is short, the store grows while it compacts (``compact``).
         if capacity is None:
-            capacity = 2 * max_frames + GROW_SLACK
+            capacity = RESERVE * max_frames + GROW_SLACK
         self.frames = np.zeros((capacity, n_landmarks, 2), np.float32)
         self.used = 0
         self.max_frames = max_frames
+        self.kept = 0  # frames the last compaction kept
         self.clips: list[StoredClip | None] = []
         # per clip id, with room to grow: ids are never reused, so a run makes ever
         # more of them, and growing these by one row per clip copied them every time
@@ -100,10 +104,22 @@ class FrameStore:
         return cid
 
     def full(self) -> bool:
-        return self.used > self.max_frames
+        """Whether it is time to compact: over ``max_frames`` and over twice what the
+        last compaction kept (amortised: a crowd whose live clips alone fill the store
+        would otherwise compact every tick)."""
+        return self.used > max(self.max_frames, 2 * self.kept)
+
+    def room(self, kept: int) -> int:
+        """Frames the store may hold before the compaction after one that keeps
+        ``kept``: up to ``full`` then one tick's clips (``GROW_SLACK``)."""
+        return max(self.max_frames, 2 * kept) + GROW_SLACK
 
     def compact(self, live: np.ndarray) -> None:
-        """Drop every clip not in ``live`` (clip ids); ids of live clips stay valid."""
+        """Drop every clip not in ``live`` (clip ids); ids of live clips stay valid.
+
+        Where the room until the next compaction (``room``) is more than the store
+        holds, the kept clips move into a bigger store now, which they do anyway: a
+        ``reserve`` that grew it mid-tick copied every frame in use into fresh pages."""
         n = len(self.clips)
         keep = np.unique(live[live >= 0])  # sorted ids
         lengths = self._lengths[:n]
@@ -126,10 +142,23 @@ class FrameStore:
         cut = np.flatnonzero((shift[1:] != shift[:-1]) | (old[1:] != old[:-1] + size[:-1])) + 1
         firsts = np.concatenate([[0], cut]).astype(np.int64)
         ends = np.concatenate([cut, [keep.size]]).astype(np.int64)
-        for a, b in zip(firsts.tolist(), ends.tolist(), strict=True):
-            if a < b and shift[a] > 0:
-                self._move_down(int(new[a]), int(shift[a]), int(new[b - 1] + size[b - 1] - new[a]))
-        self.used = int(new[-1] + size[-1]) if keep.size else 0  # frames past it are free
+        self.kept = int(size.sum())
+        room = self.room(self.kept)
+        if room > len(self.frames):
+            # zeros then the kept blocks: only their pages are written now
+            bigger = np.zeros((max(2 * len(self.frames), room), *self.frames.shape[1:]), np.float32)
+            for a, b in zip(firsts.tolist(), ends.tolist(), strict=True):
+                if a < b:
+                    at, count = int(new[a]), int(new[b - 1] + size[b - 1] - new[a])
+                    src = at + int(shift[a])
+                    bigger[at : at + count] = self.frames[src : src + count]
+            self.frames = bigger
+        else:
+            for a, b in zip(firsts.tolist(), ends.tolist(), strict=True):
+                if a < b and shift[a] > 0:
+                    count = int(new[b - 1] + size[b - 1] - new[a])
+                    self._move_down(int(new[a]), int(shift[a]), count)
+        self.used = self.kept  # frames past it are free
 
     def _move_down(self, dst: int, shift: int, count: int) -> None:
         """Frames ``dst + shift ..`` (``count`` of them) to ``dst ..``, in pieces that do
