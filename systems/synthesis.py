@@ -12,7 +12,7 @@ from sim.frames import FrameStore
 from sim.motion.lags import RegionLags, lag_patterns
 from sim.motion.versions import region_progress, restart, restart_fade, top_speed
 from sim.scene.schema import FaceSettings
-from sim.tables import ClipKind, FaceState, FaceTable, RequestTable
+from sim.tables import NO_ACTION, ClipKind, FaceState, FaceTable, RequestTable
 from sim.tick import TickQueues
 from sim.unique import distinct
 
@@ -142,6 +142,8 @@ class SynthesisSystem(esper.Processor):
         self.clips_restarted = 0  # clips restarted from another peak (no synthesis)
         self.ticks = 0
         self.sources = dict(clips.source_nodes())
+        # (R, 1) the sources as a column of face.anchor's (R, n) layout
+        self._source_col = np.array([self.sources[r] for r in face.regions], np.int64)[:, None]
         self._n_var = settings.variants if settings.variation else 1
         self._mask, self._region_idx, self._cap = self._region_map()
         # per clip id (ids only grow): the tick it was last served, and whether it is
@@ -248,6 +250,7 @@ class SynthesisSystem(esper.Processor):
             # clips a blast needs are made as its wave spreads
             due = (rq.kind[ready] != ClipKind.ACTION) | (self._late(ready, dt) <= DUE_AHEAD_S)
             ready = ready[due]
+        ready = self._home(ready)
         if not len(ready):
             return
         ready = ready[np.argsort(rq.seq[ready], kind="stable")]
@@ -284,6 +287,25 @@ class SynthesisSystem(esper.Processor):
         shown = rows[rq.kind[rows] != ClipKind.NEUTRAL]
         f.action[shown] = rq.action[shown]
         rq.kind[rows] = ClipKind.NONE
+
+    def _home(self, ready: np.ndarray) -> np.ndarray:
+        """``ready`` less the faces asking to return to neutral from the neutral source
+        itself (after a hint, which ends where it began), which go idle now.
+
+        Their return would not move (a clip of 2-6 frames on the source's pose), yet
+        it cost a clip start and end, and playing it put the face back on the source's
+        exact pose, a snap out of the idle motion it had while holding (about 200
+        faces a tick at 100k)."""
+        f, rq = self.face, self.requests
+        back = ready[rq.kind[ready] == ClipKind.NEUTRAL]
+        if not len(back):
+            return ready
+        home = back[(f.anchor[:, back] == self._source_col).all(axis=0)]
+        if not len(home):
+            return ready
+        f.state[home], f.action[home] = FaceState.IDLE, NO_ACTION
+        rq.kind[home] = ClipKind.NONE
+        return ready[rq.kind[ready] != ClipKind.NONE]
 
     def _late(self, rows: np.ndarray, dt: float) -> np.ndarray:
         """(n,) seconds until the actions of ``rows`` are to start (<= 0: due)."""

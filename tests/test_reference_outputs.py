@@ -37,6 +37,13 @@ Changed deliberately by issue 15's quick sigmoid fit in synthesis (session 7:
 ``fit_sigmoid_quick``, two Gauss-Newton steps where Levenberg-Marquardt took six, 3.6x
 faster): the events, moods and heads are the same bytes; 14% of the pose values move, by
 0.0001 px on average and 0.09 px at most (before: c0978dcc... / arrays 550c72b7...).
+Changed deliberately by issue 15's returns from the neutral source (session 8): a
+face asked to return to neutral from the source itself (after a hint, which ends
+where it began) goes idle without a clip. Fewer clips are synthesised, so the world's
+rng draws move: 22 of 405 events choose another action, the moods are the same bytes,
+the tracks differ by 0.25 px per landmark on average, and the amount of motion is
+the same (2.24 and 2.23 px from the first frame; before: 86dba402... / 5a655730...,
+arrays 749f1495...).
 """
 
 from __future__ import annotations
@@ -52,13 +59,13 @@ from fakes import graph_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAZA_SHA256 = {
-    "tracks.npz": "86dba402d75e76dd4b15fd1c88580e60e9d0b844b53e1b5ac95ba239b256a037",
-    "events.jsonl": "5a6557308381cf3622d119c898c94c242c97b8fc5198492dd72d3ea213967791",
+    "tracks.npz": "51308a8dcb31fcacf49a8a6f7d06c2447df12780a22d446d92a6da2f024582de",
+    "events.jsonl": "6feb539076a96cca7170055f326e3ca57b2b767166dcb979c9aa7e757eee8c09",
 }
 
 #: The arrays of tracks.npz (key, dtype, shape and bytes of each, in order): the same
 #: for main's deflated file and the stored one since.
-TRACKS_ARRAYS_SHA256 = "749f1495d85d2bb06a0e391e28c7d4fcef82017669a3d876073ebb0337464365"
+TRACKS_ARRAYS_SHA256 = "5052dfd2143dfef3c60765e04bde8e2c879251497d88f41ffd057d9486f777b3"
 
 
 def arrays_sha256(path: Path) -> str:

@@ -130,6 +130,36 @@ def test_follow_ups_start_where_the_last_clip_ended_and_returns_end_neutral(
         world.close()
 
 
+def test_a_face_asked_to_return_from_the_neutral_source_goes_idle_without_a_clip(
+    tmp_path, builtin_graphs
+):
+    # after a hint (which ends where it began) a face returns from the source itself:
+    # nothing to play. A face still at its peak is served its return as before.
+    from sim.tables import NO_ACTION
+    from sim.tick import Requests
+
+    world = _world(tmp_path, builtin_graphs)
+    try:
+        f, synthesis = world.tables.face, world.systems["synthesis"]
+        played = _play(world, {12: "gift"}, 1.0)  # face 12 smiles and holds its peak
+        assert [kind for _, kind, _ in played[12]] == [ClipKind.ACTION]
+        world.step()
+        rows = np.array([3, 12])
+        assert (f.anchor[:, 3] == list(synthesis.sources.values())).all()
+        assert f.state[3] == FaceState.IDLE and f.state[12] == FaceState.HOLDING
+        f.state[rows] = FaceState.WAITING  # what playback does when a hold ends
+        zeros = np.zeros(2, np.int16)
+        world.queues.requests.append(Requests(rows, ClipKind.NEUTRAL, zeros, zeros + NO_ACTION))
+        used, clip_3 = world.store.used, int(f.clip_id[3])
+        world.step()
+        assert f.state[3] == FaceState.IDLE and f.action[3] == NO_ACTION
+        assert f.clip_id[3] == clip_3 and synthesis.requests.kind[3] == ClipKind.NONE
+        assert f.state[12] == FaceState.PLAYING and f.kind[12] == ClipKind.NEUTRAL
+        assert world.store.used > used  # face 12's return (its onset reversed)
+    finally:
+        world.close()
+
+
 def test_same_seed_same_bytes_other_seed_differs(tmp_path, builtin_graphs):
     def run(seed):
         world = _world(tmp_path, builtin_graphs, seed=seed)
