@@ -270,9 +270,11 @@ class SynthesisSystem(esper.Processor):
             cids[ok],
             0.0,
         )
-        if self.poses is not None:
-            self.poses.settle(rows)
-        f.offset.start(rows, f.pose, self.store.frames, self.store.offsets[cids[ok]])
+        first = self.store.offsets[cids[ok]]  # each clip's first frame
+        if self.poses is not None:  # settles the rows and starts their blends in one pass
+            self.poses.start(rows, first)
+        else:
+            f.offset.start(rows, f.pose, self.store.frames, first)
         if timing:
             # an action starts after the face's own latency plus its distance term,
             # counted from when it was asked: a negative cursor holds the pose for

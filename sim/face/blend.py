@@ -82,8 +82,16 @@ class BlendOffsets:
         np.take(pose, rows, axis=0, out=p)
         np.take(frames, at, axis=0, out=q)
         np.subtract(p, q, out=p)
-        # ``self[rows] = p`` without its index normalising; a face named twice is found
-        # by its slot (the later write wins) rather than by a sort
+        slots = self.claim(rows)  # before ``self.pool`` is read: a claim may grow it
+        self.pool[slots] = p
+
+    def claim(self, rows: np.ndarray) -> np.ndarray:
+        """Pool rows (k,) int32 of faces ``rows`` (k,) (distinct), giving new faces one:
+        ``self[rows] = values`` is ``pool[claim(rows)] = values`` (``start``, and
+        ``PlayingPoses.start`` writes them a chunk at a time). Read ``pool`` after the
+        call (a claim may grow it)."""
+        # without ``__setitem__``'s index normalising; a face named twice is found by
+        # its slot (the later write wins) rather than by a sort
         slots = self.slot[rows]
         new = np.flatnonzero(slots == 0)
         if new.size:
@@ -96,7 +104,7 @@ class BlendOffsets:
                 raise ValueError("BlendOffsets: the rows set at once must be distinct")
             slots[new] = got
             self.owner[got] = fresh
-        self.pool[slots] = p
+        return slots
 
     def take(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
         """``out`` (k, L, 2) = the offsets of faces ``rows`` (k,)."""

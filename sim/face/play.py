@@ -18,7 +18,7 @@ import numpy as np
 
 from sim.face.blend import BlendOffsets
 from sim.frames import FrameStore
-from sim.motion.idle import IdleMotion, IdleState, put_rows
+from sim.motion.idle import IdleMotion, IdleState, _halves, put_rows
 from sim.motion.playback import BLEND_FRAMES
 from sim.tables import FaceState, FaceTable
 
@@ -180,6 +180,7 @@ class PlayingPoses:
         self._ended: np.ndarray | None = None
         self._end_clip = self._end_cursor = np.zeros(0)
         self._n_ended = 0
+        self._start_buf = np.empty((2, 0, 0), np.float32)  # ``start``'s chunks
 
     def write(self, rows: np.ndarray) -> None:
         """Write the poses of playing faces ``rows`` (k,)."""
@@ -239,14 +240,76 @@ class PlayingPoses:
             motion, state = self.idle
             motion.flush(state, self.face.pose, rows)
 
-    def _write_ends(self, rows: np.ndarray | None) -> None:
-        ended = np.flatnonzero(self._ended) if rows is None else rows[self._ended[rows]]
+    def start(self, rows: np.ndarray, at: np.ndarray) -> None:
+        """Faces ``rows`` (k,) (distinct) start clips whose first frames are
+        ``store.frames[at]`` (k,): ``settle(rows)`` then ``face.offset.start(rows,
+        face.pose, store.frames, at)``, the same bits, but a face's cold rows touched
+        once: an idle write is blended, put into ``face.pose`` and, still in cache, less
+        the first frame put into the offset pool, a chunk at a time (not put, read back
+        and put again)."""
+        f, st = self.face, self.store
+        offset = f.offset
+        if self.idle is None or not isinstance(offset, BlendOffsets) or not rows.size:
+            self.settle(rows)
+            offset.start(rows, f.pose, st.frames, at)
+            return
+        motion, state = self.idle
+        if self._left:
+            new = rows[self.unposed[rows]]
+            if new.size:
+                f.pose[new] = self.rest
+                self._posed(new)
+        stale = state.stale[rows]
+        if self._n_ended:  # the last frames of clips that ended, unless idle wrote since
+            self._write_ends(rows, stale)
+        motion._check_out(state, f.pose)
+        idle = np.flatnonzero(stale)
+        slots = offset.claim(rows)  # after the ends: they read the offsets as they were
+        pose = f.pose.reshape(len(f.pose), -1)
+        frames = st.frames.reshape(len(st.frames), -1)
+        pool = offset.pool.reshape(len(offset.pool), -1)
+        if idle.size:
+            last = _halves(state.pose_prev, state.pose_cur)
+            for i in range(0, idle.size, CHUNK):
+                sel = idle[i : i + CHUNK]
+                r = rows[sel]
+                row = motion.blend_rows(state, r, last)  # flush's rows
+                put_rows(pose, r, row)
+                q = self._bufs(sel.size)[0]
+                np.take(frames, at[sel], axis=0, out=q)
+                np.subtract(row, q, out=q)  # pose[r] - frames[at], in float32
+                put_rows(pool, slots[sel], q)
+            state.stale[rows[idle]] = False
+        if idle.size < rows.size:  # exact already (or their end just written)
+            sel = np.flatnonzero(~stale)
+            p, q = self._bufs(sel.size)
+            np.take(pose, rows[sel], axis=0, out=p)
+            np.take(frames, at[sel], axis=0, out=q)
+            np.subtract(p, q, out=p)
+            put_rows(pool, slots[sel], p)
+
+    def _bufs(self, k: int) -> np.ndarray:
+        """Two reused (k, 2 L) float32 buffers, (2, k, 2 L) (fresh ones a tick cost page
+        faults at 100k)."""
+        width = self.face.pose[0].size
+        if self._start_buf.shape[1] < k or self._start_buf.shape[2] != width:
+            self._start_buf = np.empty((2, max(k, CHUNK), width), np.float32)
+        return self._start_buf[:, :k]
+
+    def _write_ends(self, rows: np.ndarray | None, stale: np.ndarray | None = None) -> None:
+        """Write the last frames of the ended clips of ``rows`` (or all); ``stale``:
+        ``idle.stale[rows]`` if the caller has it."""
+        if rows is None:
+            ended = np.flatnonzero(self._ended)
+        else:
+            at = np.flatnonzero(self._ended[rows])
+            ended = rows[at]
         if not ended.size:
             return
         self._ended[ended] = False
         self._n_ended -= ended.size
         if self.idle is not None:  # an idle write since the end: the frame is never seen
-            ended = ended[~self.idle[1].stale[ended]]
+            ended = ended[~(self.idle[1].stale[ended] if stale is None else stale[at])]
         if ended.size:
             st = self.store
             write_poses(

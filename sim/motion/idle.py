@@ -409,33 +409,41 @@ class IdleMotion:
         self._check_out(state, out)
         flat = out.reshape(state.n, -1)
         last = _halves(state.pose_prev, state.pose_cur)  # (n, 2 R) or None
-        if self._flush_buf.shape[1] != flat.shape[1]:
-            self._flush_buf = np.empty((_CHUNK, flat.shape[1]), np.float32)
         for i in range(0, todo.size, _CHUNK):
             r = todo[i : i + _CHUNK]
             # whole rows assembled in a reused buffer, then put one row an item: a
             # face's row is written once, not a piece per region
-            row = self._flush_buf[: r.size]
-            if self._uncovered.size:  # columns no region moves: base neutral, change 0
-                row[:, self._uncovered] = self._neutral[self._uncovered]
-            w = state.pose_w[r][:, None]
-            if last is not None:  # (k, 2 R): a face's hop, one item
-                both = last.take(r, axis=0)
-                hop_prev, hop_cur = both[:, : len(self._poses)], both[:, len(self._poses) :]
-            else:
-                hop_prev = state.pose_prev.take(r, axis=0)  # (k, R)
-                hop_cur = state.pose_cur.take(r, axis=0)
-            # region by region, blend(base, delta, w) as IdleTables.hop builds them:
-            # the same float32 operations per value, without whole-face rows
-            for j, (cols, poses) in enumerate(zip(self._cols, self._poses, strict=True)):
-                a = poses.take(hop_prev[:, j], axis=0)
-                d = poses.take(hop_cur[:, j], axis=0)
-                d -= a
-                d *= w
-                d += a
-                row[:, cols] = d
+            row = self.blend_rows(state, r, last)
             put_rows(flat, r, row)
         state.stale[todo] = False
+
+    def blend_rows(self, state: IdleState, rows: np.ndarray, last: np.ndarray | None) -> np.ndarray:
+        """The flat poses (k, 2 L) float32 of the last writes of faces ``rows`` (k,)
+        (k <= ``_CHUNK``), what ``flush`` puts: a view of a reused buffer, valid until the
+        next call. ``last``: ``_halves(state.pose_prev, state.pose_cur)``."""
+        width = self._neutral.size
+        if self._flush_buf.shape[1] != width:
+            self._flush_buf = np.empty((_CHUNK, width), np.float32)
+        row = self._flush_buf[: rows.size]
+        if self._uncovered.size:  # columns no region moves: base neutral, change 0
+            row[:, self._uncovered] = self._neutral[self._uncovered]
+        w = state.pose_w[rows][:, None]
+        if last is not None:  # (k, 2 R): a face's hop, one item
+            both = last.take(rows, axis=0)
+            hop_prev, hop_cur = both[:, : len(self._poses)], both[:, len(self._poses) :]
+        else:
+            hop_prev = state.pose_prev.take(rows, axis=0)  # (k, R)
+            hop_cur = state.pose_cur.take(rows, axis=0)
+        # region by region, blend(base, delta, w) as IdleTables.hop builds them:
+        # the same float32 operations per value, without whole-face rows
+        for j, (cols, poses) in enumerate(zip(self._cols, self._poses, strict=True)):
+            a = poses.take(hop_prev[:, j], axis=0)
+            d = poses.take(hop_cur[:, j], axis=0)
+            d -= a
+            d *= w
+            d += a
+            row[:, cols] = d
+        return row
 
     def _check_out(self, state: IdleState, out: np.ndarray) -> None:
         n = state.n
