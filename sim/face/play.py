@@ -24,6 +24,10 @@ from sim.tables import FaceState, FaceTable
 
 #: Rows per chunk: a chunk's float64 scratch (rows x L x 2 x 8 bytes) stays in L2.
 CHUNK = 1024
+#: Rows per chunk of a clip start (``PlayingPoses.start``): its blend temporaries, row
+#: and frame buffers (~0.4 MB) stay in L2 from chunk to chunk, where 1024-row chunks
+#: write cold buffers (1.93 vs 2.21 ms a tick for 1.5k starts at 100k; 128: 2.04).
+START_CHUNK = 256
 
 
 class PlayScratch:
@@ -270,8 +274,8 @@ class PlayingPoses:
         pool = offset.pool.reshape(len(offset.pool), -1)
         if idle.size:
             last = _halves(state.pose_prev, state.pose_cur)
-            for i in range(0, idle.size, CHUNK):
-                sel = idle[i : i + CHUNK]
+            for i in range(0, idle.size, START_CHUNK):
+                sel = idle[i : i + START_CHUNK]
                 r = rows[sel]
                 row = motion.blend_rows(state, r, last)  # flush's rows
                 put_rows(pose, r, row)
@@ -293,7 +297,7 @@ class PlayingPoses:
         faults at 100k)."""
         width = self.face.pose[0].size
         if self._start_buf.shape[1] < k or self._start_buf.shape[2] != width:
-            self._start_buf = np.empty((2, max(k, CHUNK), width), np.float32)
+            self._start_buf = np.empty((2, max(k, START_CHUNK), width), np.float32)
         return self._start_buf[:, :k]
 
     def _write_ends(self, rows: np.ndarray | None, stale: np.ndarray | None = None) -> None:

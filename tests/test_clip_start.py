@@ -1,0 +1,80 @@
+"""A clip start settles its faces and sets their blend offsets in one pass.
+
+``PlayingPoses.start`` is ``settle(rows)`` then ``face.offset.start(rows, face.pose,
+frames, at)``, fused so a face's cold rows are touched once: these hold it to the two
+calls bit for bit, tick by tick (poses as left unread, offsets, slots, idle flags).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim.assembly import build_world
+from sim.face.blend import BlendOffsets
+from sim.face.play import PlayingPoses
+from sim.scene import load_scene
+
+PLAZA = Path(__file__).resolve().parents[1] / "scenes" / "plaza.yaml"
+
+
+def _two_calls(self: PlayingPoses, rows: np.ndarray, at: np.ndarray) -> None:
+    self.settle(rows)
+    self.face.offset.start(rows, self.face.pose, self.store.frames, at)
+
+
+def _state(w) -> tuple[bytes, ...]:
+    f, s = w.tables.face, w.idle
+    return (
+        f.pose.tobytes(),  # unread: playing faces' rows hold what the start left
+        np.asarray(f.offset).tobytes(),
+        f.offset.slot.tobytes(),
+        f.offset.owner.tobytes(),
+        s.stale.tobytes(),
+        w.systems["playback"].poses.unposed.tobytes(),
+    )
+
+
+def test_a_clip_start_is_settle_then_offset_start_bit_for_bit(builtin_graphs, monkeypatch):
+    seen = {"stale": 0, "exact": 0, "ended": 0, "unposed": 0, "starts": 0}
+    fused = PlayingPoses.start
+
+    def counted(self, rows, at):
+        stale = self.idle[1].stale[rows]
+        seen["starts"] += rows.size
+        seen["stale"] += int(stale.sum())
+        seen["exact"] += int((~stale).sum())
+        if self._ended is not None:
+            seen["ended"] += int((self._ended[rows] & ~stale).sum())
+        if self._left:
+            seen["unposed"] += int(self.unposed[rows].sum())
+        fused(self, rows, at)
+
+    got = []
+    for start in (counted, _two_calls):
+        monkeypatch.setattr(PlayingPoses, "start", start)
+        with build_world(load_scene(PLAZA), graphs=builtin_graphs) as w:
+            assert isinstance(w.tables.face.offset, BlendOffsets)
+            states = []
+            for k in range(240):
+                w.step()
+                states.append(_state(w))
+                if k % 60 == 59:
+                    states.append(np.asarray(w.poses).tobytes())  # every row written
+            got.append(states)
+    assert seen["starts"] and all(seen.values()), seen  # every kind of row started
+    assert got[0] == got[1]
+
+
+def test_a_start_of_a_face_named_twice_raises_and_leaves_the_pool(builtin_graphs):
+    with build_world(load_scene(PLAZA), graphs=builtin_graphs) as w:
+        w.step()
+        poses, offset = w.systems["playback"].poses, w.tables.face.offset
+        before = offset.slot.copy(), offset.owner.copy(), offset._n_free
+        idle = np.flatnonzero(offset.slot == 0)[:2]
+        with pytest.raises(ValueError, match="distinct"):
+            poses.start(np.array([idle[0], idle[1], idle[0]]), np.zeros(3, np.int64))
+        assert np.array_equal(offset.slot, before[0]) and np.array_equal(offset.owner, before[1])
+        assert offset._n_free == before[2]
