@@ -269,28 +269,34 @@ class PlayingPoses:
         motion._check_out(state, f.pose)
         idle = np.flatnonzero(stale)
         slots = offset.claim(rows)  # after the ends: they read the offsets as they were
-        pose = f.pose.reshape(len(f.pose), -1)
+        # face.pose and the pool as one void item a row, viewed once: a chunk's rows put
+        # as items (put_rows) without its per-call views
+        pose = _items(f.pose)
         frames = st.frames.reshape(len(st.frames), -1)
-        pool = offset.pool.reshape(len(offset.pool), -1)
+        pool = _items(offset.pool)
         if idle.size:
             last = _halves(state.pose_prev, state.pose_cur)
-            for i in range(0, idle.size, START_CHUNK):
-                sel = idle[i : i + START_CHUNK]
-                r = rows[sel]
+            if idle.size < rows.size:
+                ri, ai, si = rows[idle], at[idle], slots[idle]
+            else:
+                ri, ai, si = rows, at, slots
+            buf = self._bufs(START_CHUNK)[0]
+            for i in range(0, ri.size, START_CHUNK):
+                r = ri[i : i + START_CHUNK]
                 row = motion.blend_rows(state, r, last)  # flush's rows
-                put_rows(pose, r, row)
-                q = self._bufs(sel.size)[0]
-                np.take(frames, at[sel], axis=0, out=q)
+                pose.put(r, row.view(pose.dtype).reshape(-1))
+                q = buf[: r.size]
+                np.take(frames, ai[i : i + START_CHUNK], axis=0, out=q)
                 np.subtract(row, q, out=q)  # pose[r] - frames[at], in float32
-                put_rows(pool, slots[sel], q)
-            state.stale[rows[idle]] = False
+                pool.put(si[i : i + START_CHUNK], q.view(pool.dtype).reshape(-1))
+            state.stale[ri] = False
         if idle.size < rows.size:  # exact already (or their end just written)
             sel = np.flatnonzero(~stale)
             p, q = self._bufs(sel.size)
-            np.take(pose, rows[sel], axis=0, out=p)
             np.take(frames, at[sel], axis=0, out=q)
+            np.take(f.pose.reshape(len(f.pose), -1), rows[sel], axis=0, out=p)
             np.subtract(p, q, out=p)
-            put_rows(pool, slots[sel], p)
+            pool.put(slots[sel], p.view(pool.dtype).reshape(-1))
 
     def _bufs(self, k: int) -> np.ndarray:
         """Two reused (k, 2 L) float32 buffers, (2, k, 2 L) (fresh ones a tick cost page
@@ -332,3 +338,12 @@ class PlayingPoses:
         rows = np.flatnonzero(self.face.state == FaceState.PLAYING)
         if rows.size:
             self.write(rows)
+
+
+def _items(table: np.ndarray) -> np.ndarray:
+    """A C-contiguous (n, ...) float32 table as an (n,) view of void items, a row an item
+    (what ``put_rows`` puts through)."""
+    if not table.flags.c_contiguous or table.dtype != np.float32:
+        raise ValueError("expected a C-contiguous float32 table")
+    item = np.dtype((np.void, 4 * math.prod(table.shape[1:])))
+    return table.reshape(len(table), -1).view(item).reshape(-1)
