@@ -265,7 +265,12 @@ class PlayingPoses:
                 self._posed(new)
         stale = state.stale[rows]
         if self._n_ended:  # the last frames of clips that ended, unless idle wrote since
-            self._write_ends(rows, stale)
+            ended = self._ended[rows]
+            if ended.any():
+                gone = rows[ended]
+                self._ended[gone] = False
+                self._n_ended -= gone.size
+                self._last_frames(rows[ended & ~stale])  # before the claim: offsets as were
         motion._check_out(state, f.pose)
         idle = np.flatnonzero(stale)
         slots = offset.claim(rows)  # after the ends: they read the offsets as they were
@@ -290,13 +295,36 @@ class PlayingPoses:
                 np.subtract(row, q, out=q)  # pose[r] - frames[at], in float32
                 pool.put(si[i : i + START_CHUNK], q.view(pool.dtype).reshape(-1))
             state.stale[ri] = False
-        if idle.size < rows.size:  # exact already (or their end just written)
+        if idle.size < rows.size:  # exact already (or their last frame just written)
             sel = np.flatnonzero(~stale)
             p, q = self._bufs(sel.size)
-            np.take(frames, at[sel], axis=0, out=q)
             np.take(f.pose.reshape(len(f.pose), -1), rows[sel], axis=0, out=p)
+            np.take(frames, at[sel], axis=0, out=q)
             np.subtract(p, q, out=p)
             pool.put(slots[sel], p.view(pool.dtype).reshape(-1))
+
+    def _last_frames(self, ended: np.ndarray) -> None:
+        """Write the last frames of the clips that ended on faces ``ended`` (k,)
+        (``end`` deferred them): ``_write_ends``' ``write_poses``, the same bits, as one
+        gather where no cursor is between frames or in a blend (a deferred end's cursor
+        is at its clip's last frame, past the blend: its call's ~25 small numpy calls
+        cost more than the few rows a start finds)."""
+        if not ended.size:
+            return
+        st, f = self.store, self.face
+        cid, at = self._end_clip[ended], self._end_cursor[ended]
+        last = st.lengths[cid].astype(np.int64) - 1
+        cur = np.minimum(np.maximum(at, 0.0), last.astype(np.float32))  # write_poses'
+        frame = cur.astype(np.int64)
+        between = self.rate is not None and bool((cur != frame).any())
+        if between or bool((at < BLEND_FRAMES).any()) or not f.pose.flags.c_contiguous:
+            write_poses(
+                st.frames, st.offsets, st.lengths, self._end_clip, self._end_cursor,
+                f.offset, ended, self.rate, f.pose, self.scratch,
+            )  # fmt: skip
+            return
+        got = st.frames.reshape(len(st.frames), -1).take(st.offsets[cid] + frame, axis=0)
+        put_rows(f.pose.reshape(len(f.pose), -1), ended, got)
 
     def _bufs(self, k: int) -> np.ndarray:
         """Two reused (k, 2 L) float32 buffers, (2, k, 2 L) (fresh ones a tick cost page
@@ -306,20 +334,14 @@ class PlayingPoses:
             self._start_buf = np.empty((2, max(k, START_CHUNK), width), np.float32)
         return self._start_buf[:, :k]
 
-    def _write_ends(self, rows: np.ndarray | None, stale: np.ndarray | None = None) -> None:
-        """Write the last frames of the ended clips of ``rows`` (or all); ``stale``:
-        ``idle.stale[rows]`` if the caller has it."""
-        if rows is None:
-            ended = np.flatnonzero(self._ended)
-        else:
-            at = np.flatnonzero(self._ended[rows])
-            ended = rows[at]
+    def _write_ends(self, rows: np.ndarray | None) -> None:
+        ended = np.flatnonzero(self._ended) if rows is None else rows[self._ended[rows]]
         if not ended.size:
             return
         self._ended[ended] = False
         self._n_ended -= ended.size
         if self.idle is not None:  # an idle write since the end: the frame is never seen
-            ended = ended[~(self.idle[1].stale[ended] if stale is None else stale[at])]
+            ended = ended[~self.idle[1].stale[ended]]
         if ended.size:
             st = self.store
             write_poses(
