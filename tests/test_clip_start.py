@@ -1,8 +1,9 @@
 """A clip start settles its faces and sets their blend offsets in one pass.
 
 ``PlayingPoses.start`` is ``settle(rows)`` then ``face.offset.start(rows, face.pose,
-frames, at)``, fused so a face's cold rows are touched once: these hold it to the two
-calls bit for bit, tick by tick (poses as left unread, offsets, slots, idle flags).
+frames, at)``, fused so a face's cold rows are touched once, and a clip that ends in
+its blend is written by ``_write_blending_ends``, not ``write``: these hold both to the
+plain calls bit for bit, tick by tick (poses as left unread, offsets, slots, idle flags).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import numpy as np
 import pytest
 
 from sim.assembly import build_world
+from sim.bench.bench_crowd import _scene
 from sim.face.blend import BlendOffsets
 from sim.face.play import PlayingPoses
 from sim.scene import load_scene
@@ -23,6 +25,10 @@ PLAZA = Path(__file__).resolve().parents[1] / "scenes" / "plaza.yaml"
 def _two_calls(self: PlayingPoses, rows: np.ndarray, at: np.ndarray) -> None:
     self.settle(rows)
     self.face.offset.start(rows, self.face.pose, self.store.frames, at)
+
+
+def _write(self: PlayingPoses, rows: np.ndarray, at: np.ndarray) -> None:
+    self.write(rows)
 
 
 def _state(w) -> tuple[bytes, ...]:
@@ -37,9 +43,15 @@ def _state(w) -> tuple[bytes, ...]:
     )
 
 
-def test_a_clip_start_is_settle_then_offset_start_bit_for_bit(builtin_graphs, monkeypatch):
-    seen = {"stale": 0, "exact": 0, "ended": 0, "unposed": 0, "starts": 0}
-    fused = PlayingPoses.start
+def test_a_clip_start_and_a_blending_end_are_the_plain_calls_bit_for_bit(
+    builtin_graphs, monkeypatch
+):
+    seen = {"stale": 0, "exact": 0, "ended": 0, "unposed": 0, "starts": 0, "blending": 0}
+    fused, lean = PlayingPoses.start, PlayingPoses._write_blending_ends
+
+    def counted_ends(self, rows, at):
+        seen["blending"] += rows.size
+        lean(self, rows, at)
 
     def counted(self, rows, at):
         stale = self.idle[1].stale[rows]
@@ -53,12 +65,16 @@ def test_a_clip_start_is_settle_then_offset_start_bit_for_bit(builtin_graphs, mo
         fused(self, rows, at)
 
     got = []
-    for start in (counted, _two_calls):
+    for start, ends in ((counted, counted_ends), (_two_calls, _write)):
         monkeypatch.setattr(PlayingPoses, "start", start)
-        with build_world(load_scene(PLAZA), graphs=builtin_graphs) as w:
+        monkeypatch.setattr(PlayingPoses, "_write_blending_ends", ends)
+        with build_world(_scene(3000), graphs=builtin_graphs) as w:
             assert isinstance(w.tables.face.offset, BlendOffsets)
             states = []
+            rng = np.random.default_rng(0)
             for k in range(240):
+                for row in rng.choice(len(w.tables.face.state), 2, replace=False).tolist():
+                    w.send_stimulus(row, "gift")  # the bench's stimuli, 20x as dense
                 w.step()
                 states.append(_state(w))
                 if k % 60 == 59:

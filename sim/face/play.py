@@ -209,7 +209,7 @@ class PlayingPoses:
         at = f.cursor[rows]
         fresh = at < BLEND_FRAMES
         if fresh.any():
-            self.write(rows[fresh])
+            self._write_blending_ends(rows[fresh], at[fresh])
             rows, at = rows[~fresh], at[~fresh]
         if not rows.size:
             return
@@ -228,6 +228,34 @@ class PlayingPoses:
         self._ended[rows] = True
         self._end_clip[rows] = f.clip_id[rows]
         self._end_cursor[rows] = at
+
+    def _write_blending_ends(self, rows: np.ndarray, at: np.ndarray) -> None:
+        """``write(rows)`` for faces whose clip ended inside its blend, ``at`` (k,) their
+        cursors: the last frame plus the faded offset, ``write_poses``' float32 bits,
+        in a third of its calls (an ended cursor is on its clip's last frame, so no row
+        is between frames)."""
+        f, st = self.face, self.store
+        cid = f.clip_id[rows]
+        last = st.lengths[cid].astype(np.int64) - 1
+        cur = np.minimum(np.maximum(at, 0.0), last.astype(np.float32))  # write_poses'
+        frame = cur.astype(np.int64)
+        if (
+            (self.rate is not None and bool((cur != frame).any()))
+            or not isinstance(f.offset, BlendOffsets)
+            or not f.pose.flags.c_contiguous
+        ):
+            self.write(rows)
+            return
+        if self._left:  # a write gives the rows their whole pose
+            self._posed(rows[self.unposed[rows]])
+        width = f.pose[0].size
+        p = st.frames.reshape(len(st.frames), -1).take(st.offsets[cid] + frame, axis=0)
+        o = self._bufs(rows.size)[0]
+        f.offset.take(rows, out=o.reshape(rows.size, *f.pose.shape[1:]))
+        w = np.minimum(1.0 - at / BLEND_FRAMES, 1.0)  # float32, as write_poses
+        o *= w[:, None]
+        p += o
+        put_rows(f.pose.reshape(len(f.pose), width), rows, p)
 
     def settle(self, rows: np.ndarray | None = None) -> None:
         """Write the poses of faces ``rows`` (k,) (distinct) or all that are not playing
