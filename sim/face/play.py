@@ -18,12 +18,16 @@ import numpy as np
 
 from sim.face.blend import BlendOffsets
 from sim.frames import FrameStore
-from sim.motion.idle import IdleMotion, IdleState, put_rows
+from sim.motion.idle import IdleMotion, IdleState, _halves, put_rows
 from sim.motion.playback import BLEND_FRAMES
 from sim.tables import FaceState, FaceTable
 
 #: Rows per chunk: a chunk's float64 scratch (rows x L x 2 x 8 bytes) stays in L2.
 CHUNK = 1024
+#: Rows per chunk of a clip start (``PlayingPoses.start``): its blend temporaries, row
+#: and frame buffers (~0.4 MB) stay in L2 from chunk to chunk, where 1024-row chunks
+#: write cold buffers (1.93 vs 2.21 ms a tick for 1.5k starts at 100k; 128: 2.04).
+START_CHUNK = 256
 
 
 class PlayScratch:
@@ -180,6 +184,7 @@ class PlayingPoses:
         self._ended: np.ndarray | None = None
         self._end_clip = self._end_cursor = np.zeros(0)
         self._n_ended = 0
+        self._start_buf = np.empty((2, 0, 0), np.float32)  # ``start``'s chunks
 
     def write(self, rows: np.ndarray) -> None:
         """Write the poses of playing faces ``rows`` (k,)."""
@@ -204,7 +209,7 @@ class PlayingPoses:
         at = f.cursor[rows]
         fresh = at < BLEND_FRAMES
         if fresh.any():
-            self.write(rows[fresh])
+            self._write_blending_ends(rows[fresh], at[fresh])
             rows, at = rows[~fresh], at[~fresh]
         if not rows.size:
             return
@@ -224,6 +229,34 @@ class PlayingPoses:
         self._end_clip[rows] = f.clip_id[rows]
         self._end_cursor[rows] = at
 
+    def _write_blending_ends(self, rows: np.ndarray, at: np.ndarray) -> None:
+        """``write(rows)`` for faces whose clip ended inside its blend, ``at`` (k,) their
+        cursors: the last frame plus the faded offset, ``write_poses``' float32 bits,
+        in a third of its calls (an ended cursor is on its clip's last frame, so no row
+        is between frames)."""
+        f, st = self.face, self.store
+        cid = f.clip_id[rows]
+        last = st.lengths[cid].astype(np.int64) - 1
+        cur = np.minimum(np.maximum(at, 0.0), last.astype(np.float32))  # write_poses'
+        frame = cur.astype(np.int64)
+        if (
+            (self.rate is not None and bool((cur != frame).any()))
+            or not isinstance(f.offset, BlendOffsets)
+            or not f.pose.flags.c_contiguous
+        ):
+            self.write(rows)
+            return
+        if self._left:  # a write gives the rows their whole pose
+            self._posed(rows[self.unposed[rows]])
+        width = f.pose[0].size
+        p = st.frames.reshape(len(st.frames), -1).take(st.offsets[cid] + frame, axis=0)
+        o = self._bufs(rows.size)[0]
+        f.offset.take(rows, out=o.reshape(rows.size, *f.pose.shape[1:]))
+        w = np.minimum(1.0 - at / BLEND_FRAMES, 1.0)  # float32, as write_poses
+        o *= w[:, None]
+        p += o
+        put_rows(f.pose.reshape(len(f.pose), width), rows, p)
+
     def settle(self, rows: np.ndarray | None = None) -> None:
         """Write the poses of faces ``rows`` (k,) (distinct) or all that are not playing
         and not yet written: rows never written get ``rest``, then the last frames of
@@ -238,6 +271,96 @@ class PlayingPoses:
         if self.idle is not None:
             motion, state = self.idle
             motion.flush(state, self.face.pose, rows)
+
+    def start(self, rows: np.ndarray, at: np.ndarray) -> None:
+        """Faces ``rows`` (k,) (distinct) start clips whose first frames are
+        ``store.frames[at]`` (k,): ``settle(rows)`` then ``face.offset.start(rows,
+        face.pose, store.frames, at)``, the same bits, but a face's cold rows touched
+        once: an idle write is blended, put into ``face.pose`` and, still in cache, less
+        the first frame put into the offset pool, a chunk at a time (not put, read back
+        and put again)."""
+        f, st = self.face, self.store
+        offset = f.offset
+        if self.idle is None or not isinstance(offset, BlendOffsets) or not rows.size:
+            self.settle(rows)
+            offset.start(rows, f.pose, st.frames, at)
+            return
+        motion, state = self.idle
+        if self._left:
+            new = rows[self.unposed[rows]]
+            if new.size:
+                f.pose[new] = self.rest
+                self._posed(new)
+        stale = state.stale[rows]
+        if self._n_ended:  # the last frames of clips that ended, unless idle wrote since
+            ended = self._ended[rows]
+            if ended.any():
+                gone = rows[ended]
+                self._ended[gone] = False
+                self._n_ended -= gone.size
+                self._last_frames(rows[ended & ~stale])  # before the claim: offsets as were
+        motion._check_out(state, f.pose)
+        idle = np.flatnonzero(stale)
+        slots = offset.claim(rows)  # after the ends: they read the offsets as they were
+        # face.pose and the pool as one void item a row, viewed once: a chunk's rows put
+        # as items (put_rows) without its per-call views
+        pose = _items(f.pose)
+        frames = st.frames.reshape(len(st.frames), -1)
+        pool = _items(offset.pool)
+        if idle.size:
+            last = _halves(state.pose_prev, state.pose_cur)
+            if idle.size < rows.size:
+                ri, ai, si = rows[idle], at[idle], slots[idle]
+            else:
+                ri, ai, si = rows, at, slots
+            buf = self._bufs(START_CHUNK)[0]
+            for i in range(0, ri.size, START_CHUNK):
+                r = ri[i : i + START_CHUNK]
+                row = motion.blend_rows(state, r, last)  # flush's rows
+                pose.put(r, row.view(pose.dtype).reshape(-1))
+                q = buf[: r.size]
+                np.take(frames, ai[i : i + START_CHUNK], axis=0, out=q)
+                np.subtract(row, q, out=q)  # pose[r] - frames[at], in float32
+                pool.put(si[i : i + START_CHUNK], q.view(pool.dtype).reshape(-1))
+            state.stale[ri] = False
+        if idle.size < rows.size:  # exact already (or their last frame just written)
+            sel = np.flatnonzero(~stale)
+            p, q = self._bufs(sel.size)
+            np.take(f.pose.reshape(len(f.pose), -1), rows[sel], axis=0, out=p)
+            np.take(frames, at[sel], axis=0, out=q)
+            np.subtract(p, q, out=p)
+            pool.put(slots[sel], p.view(pool.dtype).reshape(-1))
+
+    def _last_frames(self, ended: np.ndarray) -> None:
+        """Write the last frames of the clips that ended on faces ``ended`` (k,)
+        (``end`` deferred them): ``_write_ends``' ``write_poses``, the same bits, as one
+        gather where no cursor is between frames or in a blend (a deferred end's cursor
+        is at its clip's last frame, past the blend: its call's ~25 small numpy calls
+        cost more than the few rows a start finds)."""
+        if not ended.size:
+            return
+        st, f = self.store, self.face
+        cid, at = self._end_clip[ended], self._end_cursor[ended]
+        last = st.lengths[cid].astype(np.int64) - 1
+        cur = np.minimum(np.maximum(at, 0.0), last.astype(np.float32))  # write_poses'
+        frame = cur.astype(np.int64)
+        between = self.rate is not None and bool((cur != frame).any())
+        if between or bool((at < BLEND_FRAMES).any()) or not f.pose.flags.c_contiguous:
+            write_poses(
+                st.frames, st.offsets, st.lengths, self._end_clip, self._end_cursor,
+                f.offset, ended, self.rate, f.pose, self.scratch,
+            )  # fmt: skip
+            return
+        got = st.frames.reshape(len(st.frames), -1).take(st.offsets[cid] + frame, axis=0)
+        put_rows(f.pose.reshape(len(f.pose), -1), ended, got)
+
+    def _bufs(self, k: int) -> np.ndarray:
+        """Two reused (k, 2 L) float32 buffers, (2, k, 2 L) (fresh ones a tick cost page
+        faults at 100k)."""
+        width = self.face.pose[0].size
+        if self._start_buf.shape[1] < k or self._start_buf.shape[2] != width:
+            self._start_buf = np.empty((2, max(k, START_CHUNK), width), np.float32)
+        return self._start_buf[:, :k]
 
     def _write_ends(self, rows: np.ndarray | None) -> None:
         ended = np.flatnonzero(self._ended) if rows is None else rows[self._ended[rows]]
@@ -265,3 +388,12 @@ class PlayingPoses:
         rows = np.flatnonzero(self.face.state == FaceState.PLAYING)
         if rows.size:
             self.write(rows)
+
+
+def _items(table: np.ndarray) -> np.ndarray:
+    """A C-contiguous (n, ...) float32 table as an (n,) view of void items, a row an item
+    (what ``put_rows`` puts through)."""
+    if not table.flags.c_contiguous or table.dtype != np.float32:
+        raise ValueError("expected a C-contiguous float32 table")
+    item = np.dtype((np.void, 4 * math.prod(table.shape[1:])))
+    return table.reshape(len(table), -1).view(item).reshape(-1)
