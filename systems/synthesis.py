@@ -10,7 +10,13 @@ import numpy as np
 from sim.data.labels import LABELS, NEUTRAL
 from sim.frames import FrameStore
 from sim.motion.lags import RegionLags, lag_patterns
-from sim.motion.versions import region_progress, restart, restart_fade, top_speed
+from sim.motion.versions import (
+    region_progress,
+    restart,
+    restart_fade,
+    restart_many,
+    top_speed,
+)
 from sim.scene.schema import FaceSettings
 from sim.tables import ClipKind, FaceState, FaceTable, RequestTable
 from sim.tick import TickQueues
@@ -296,7 +302,7 @@ class SynthesisSystem(esper.Processor):
         Each face plays the variant and version of its turn (``_take_turns``): the
         clip of its (kind, label, start nodes, variant) from the cache, or synthesised
         within ``face.max_clips_per_tick``, then its version (``lagged``) and, for a
-        face on a re-peaked version, restarted from there (``restarted``), both within
+        face on a re-peaked version, restarted from there (``_restarted_many``), both within
         ``face.max_versions_per_tick``. Grouping is numpy; Python runs once per
         distinct clip (its cache lookup), per miss and per distinct restart: a
         version's hit is a gather from the lag table (``_lag``).
@@ -371,8 +377,7 @@ class SynthesisSystem(esper.Processor):
             inv = row_groups(pair.T)  # np.unique(pair.T, axis=0)'s inverse, by a 1-D sort
             one = np.zeros(int(inv.max()) + 1, np.int64)
             one[inv] = np.arange(len(inv))  # a row of each group (its rows are equal)
-            out = [self.restarted(c, v, b) for c, v, b in pair[:, one].T.tolist()]
-            cids[held] = np.array(out, np.int64)[inv]
+            cids[held] = self._restarted_many(pair[:, one])[inv]
         return cids.astype(np.int32)
 
     def _request_rows(self, rows: np.ndarray, held: np.ndarray, base: np.ndarray) -> np.ndarray:
@@ -515,30 +520,62 @@ class SynthesisSystem(esper.Processor):
         bank = [int(self._lag[i, 0]) for i in kids if i is not None]
         return [b for b in bank if b >= 0 and st.lengths[b] > 0]
 
-    def restarted(self, cid: int, version: int, base: int) -> int:
-        """Clip ``cid`` (made from the end nodes of ``base``, the stand-in of
-        ``version``) restarted from ``version``'s end pose, made once and cached; -1:
-        the face waits a tick. Where a restart would outrun the speed cap, ``version``
-        loses its stand-in: its faces' follow-ups are then made from its own end."""
-        key = (cid, version)
-        out = self._restarted.get(key)
-        if out is None:
-            if self._derived_left <= 0:
-                return -1  # over this tick's version budget: wait for the next
-            self._derived_left -= 1
-            st = self.store
-            last = int(st.offsets[version]) + int(st.lengths[version]) - 1
-            base_last = int(st.offsets[base]) + int(st.lengths[base]) - 1
-            delta = st.frames[last] - st.frames[base_last]
+    def _restarted_many(self, pairs: np.ndarray) -> np.ndarray:
+        """(g,) int64 clip id of each column (cid, version, base) of ``pairs`` (3, g):
+        clip ``cid`` (made from the end nodes of ``base``, the stand-in of ``version``)
+        restarted from ``version``'s end pose, made once and cached; -1: the face waits
+        a tick. Where a restart would outrun the speed cap, ``version`` loses its
+        stand-in: its faces' follow-ups are then made from its own end.
+
+        The misses within the version budget, in order, are made together: written back
+        to back into the store's reserve (``restart_many``: a dozen distinct restarts a
+        tick at 100k faces, each a small numpy pipeline of its own before), those over
+        the cap cut out, the rest committed in order (the ids and frames of one call
+        each)."""
+        st, rs = self.store, self._restarted
+        keys = list(zip(pairs[0].tolist(), pairs[1].tolist(), strict=True))
+        out = [rs.get(k, -1) for k in keys]  # a restart's id is >= 0
+        miss = [i for i, o in enumerate(out) if o < 0]
+        make = miss[: max(self._derived_left, 0)]
+        if not make:
+            return np.array(out, np.int64)
+        self._derived_left -= len(make)
+        c, v, b = pairs[:, make]
+        lengths, offsets = st.lengths, st.offsets
+        delta = st.frames[offsets[v] + lengths[v] - 1] - st.frames[offsets[b] + lengths[b] - 1]
+        n = lengths[c].tolist()
+        short = [i for i, t in enumerate(n) if t < 2]  # no restart (as ``restart``'s None)
+        use = [i for i, t in enumerate(n) if t >= 2]
+        block = st.reserve(sum(n[i] for i in use))  # before the views: it may grow
+        srcs, fades, fastest = [], [], []
+        for i in use:
+            cid = int(c[i])
+            a = int(offsets[cid])
+            frames = st.frames[a : a + n[i]]
+            src = self._restart_src.get(cid)
+            if src is None:  # a fade is the clip's size, dropped with it at compaction
+                fade = restart_fade(region_progress(frames, self._mask), self._region_idx)
+                src = self._restart_src[cid] = (fade, top_speed(frames))
+            srcs.append(frames)
+            fades.append(src[0])
+            fastest.append(src[1])
+        ok = restart_many(srcs, delta[use], fades, np.array(fastest, np.float64), self._cap, block)
+        if not ok.all():  # the clips over the cap cut out: the rest back to back
+            kept = np.repeat(ok, [n[i] for i in use])
+            block[: int(kept.sum())] = block[kept]
+        fail = set(short)
+        fail.update(i for i, good in zip(use, ok.tolist(), strict=True) if not good)
+        for i in range(len(make)):
+            cid, ver = int(c[i]), int(v[i])
+            if i in fail:
+                self._stand[ver] = -1  # its faces' follow-ups start from its own end
+                continue
             stored = st.clips[cid]
-            src = st.frames[stored.offset : stored.offset + stored.length]
-            if self._restart(cid, src, delta, out=st.reserve(len(src))) is None:
-                self._stand[version] = -1
-                return -1
-            out = self._restarted[key] = st.commit(len(src), stored.end_nodes, stored.label)
-            self._note(out, False, int(self._base_of[cid]))
+            new = rs[(cid, ver)] = st.commit(n[i], stored.end_nodes, stored.label)
+            self._note(new, False, int(self._base_of[cid]))
             self.clips_restarted += 1
-        return out
+            out[make[i]] = new
+        return np.array(out, np.int64)
 
     def lagged(self, key: tuple, cid: int, pattern: int) -> int:
         """Clip id of clip ``cid`` (cache ``key``) in its version ``pattern`` (0: ``cid``).

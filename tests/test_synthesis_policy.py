@@ -20,7 +20,7 @@ import pytest
 
 from sim.assembly import build_world
 from sim.errors import SceneError
-from sim.motion.versions import region_progress, restart, restart_fade
+from sim.motion.versions import region_progress, restart, restart_fade, restart_many, top_speed
 from sim.scene import load_scene
 from sim.tables import ClipKind, FaceState
 from sim.unique import distinct
@@ -286,6 +286,31 @@ def test_restart_from_a_kept_fade_is_the_same_bits():
         got = restart(frames, delta, mask, region_of, fade=fade, out=out)
         assert got is out
         np.testing.assert_array_equal(out, want)
+
+
+def test_restart_many_is_restart_clip_by_clip():
+    # a tick's restarts made together: the same bits and the same None (over the cap)
+    rng = np.random.default_rng(5)
+    region_of = np.array([0, 1, 1, 2, 0])
+    mask = (region_of[:, None] == np.arange(3)).astype(np.float32)
+    clips = [
+        np.cumsum(rng.normal(size=(t, 5, 2)), axis=0).astype(np.float32) for t in (2, 7, 31, 3)
+    ]
+    delta = rng.normal(size=(4, 5, 2)).astype(np.float32)
+    delta[2] *= 40  # outruns the cap
+    fades = [restart_fade(region_progress(c, mask), region_of) for c in clips]
+    fastest = np.array([top_speed(c) for c in clips])
+    for cap in (None, 3.0):
+        out = np.full((sum(map(len, clips)), 5, 2), np.nan, np.float32)
+        ok = restart_many(clips, delta, fades, fastest, cap, out)
+        at = 0
+        for c, d, good in zip(clips, delta, ok.tolist(), strict=True):
+            want = restart(c, d, mask, region_of, cap)
+            assert good == (want is not None)
+            if want is not None:
+                np.testing.assert_array_equal(out[at : at + len(c)], want)
+            at += len(c)
+        assert cap is None or not ok.all()
 
 
 def test_distinct_is_np_unique():

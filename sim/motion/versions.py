@@ -82,6 +82,41 @@ def restart(
     return out
 
 
+def restart_many(
+    frames: list[np.ndarray],
+    delta: np.ndarray,
+    fade: list[np.ndarray],
+    fastest: np.ndarray,
+    cap: float | None,
+    out: np.ndarray,
+) -> np.ndarray:
+    """``restart`` of M clips at once, written back to back into ``out``; (M,) bool:
+    within ``cap`` (a False clip's frames are written all the same).
+
+    ``frames`` and ``fade``: M (T_i, L, 2) float32 clips (T_i >= 2) and their
+    ``restart_fade``; ``delta`` (M, L, 2) float32; ``fastest`` (M,) float64 each clip's
+    top speed; ``out`` (sum T_i, L, 2) float32, overlapping no clip. The same bits as M
+    ``restart`` calls: the elementwise arithmetic per clip, then every speed test in
+    one pass over the block (the frame pairs that straddle two clips left out).
+    """
+    lengths = np.fromiter(map(len, frames), np.int64, len(frames))
+    ends = np.cumsum(lengths)
+    starts = ends - lengths
+    for src, f, d, a, b in zip(frames, fade, delta, starts.tolist(), ends.tolist(), strict=True):
+        o = np.multiply(f, d, out=out[a:b])
+        o += src
+        o[-1] = src[-1]
+    ok = np.ones(len(frames), bool)
+    if cap is None or not len(frames):
+        return ok
+    d = out[1:] - out[:-1]
+    sq = _dot2(d, d).max(axis=1)  # (S - 1,) each frame pair's top squared speed
+    sq[ends[:-1] - 1] = 0.0  # pairs across two clips (squares are >= 0: no max moves)
+    # a max before the sqrt (monotone), compared in float64 as ``restart``'s floats
+    fast_new = np.sqrt(np.maximum.reduceat(sq, starts)).astype(np.float64)
+    return ~((fast_new > cap) & (fast_new > fastest))
+
+
 def restart_fade(progress: np.ndarray, region_of: np.ndarray) -> np.ndarray:
     """(T, L, 2) float32 share of a restart's ``delta`` each landmark keeps at each
     frame, ``1 - progress`` (T, R) of its region ``region_of`` (L,)."""
