@@ -143,6 +143,11 @@ class SynthesisSystem(esper.Processor):
         self._kid: dict[tuple, int] = {}
         n_patterns = 1 if self.lags is None else len(self.lags)
         self._lag = np.full((64, n_patterns), -1, np.int64)
+        # the keys as int64 (``_int_keys``): the radix (kind, label, start node per
+        # region, variant; None: beyond an int64) and (sorted int keys, their key ids)
+        self._radix: tuple[int, ...] | None = (1,) * (3 + len(face.regions))
+        self._index: tuple[np.ndarray, np.ndarray] | None = None
+        self._reindex()
         self.clips_lagged = 0
         self.clips_reversed = 0  # returns to neutral made by reversing an onset
         self.clips_restarted = 0  # clips restarted from another peak (no synthesis)
@@ -310,37 +315,26 @@ class SynthesisSystem(esper.Processor):
         f, st = self.face, self.settings
         # a face on a re-peaked version asks for the clip from its base's end nodes,
         # restarted from the version's end pose (``sim.motion.versions``)
-        via, base = self._stand_ins_held(ready)
+        request, via, base = self._requests(ready)  # (2 + R, n), (n,), (n,)
         held = via >= 0
-        request = self._request_rows(ready, held, base)  # (2 + R, n)
         n_burst = max(st.variants, st.burst_variants) if st.variation else 1
-        group = row_groups(request.T)
         variant = np.maximum(self._slot_variant[ready], 0).astype(np.int64)
         version = np.maximum(self._slot_version[ready], 0).astype(np.int64)
         n_versions = 1 if self.lags is None else len(self.lags)
-        # one step per distinct clip (make) and distinct version, at its first face
-        clip_of = group * n_burst + variant
-        clip_first, clip_inv = first_and_inverse(clip_of)
-        ver_of = clip_of * n_versions + version
-        ver_at, ver_inv = first_and_inverse(ver_of)
+        # one step per distinct clip (make) and distinct version, at its first face;
+        # a clip key (kind, label, start nodes, variant) is one int64 (its order theirs)
+        key = self._int_keys(request, variant)
+        if key is None:  # beyond an int64: numbered by a sort of the rows
+            key = row_groups(request.T) * n_burst + variant
+        clip_first, clip_inv = first_and_inverse(key)
+        ver_at, ver_inv = first_and_inverse(clip_inv * n_versions + version)
         ver_first = ver_at[version[ver_at] > 0]
-        # Python runs per distinct clip (its key: a dict lookup) and per cache miss;
-        # a version's hit is a gather from the lag table (hundreds a tick at 100k faces)
+        # the key ids: a search of the sorted int keys (``_key_ids``); Python runs per
+        # new key and per cache miss; a version's hit is a gather from the lag table
         made, regions = 0, f.regions
         sources = tuple(self.sources.values())
-        keys = list(
-            zip(
-                request[0, clip_first].tolist(),
-                request[1, clip_first].tolist(),
-                map(tuple, request[2:, clip_first].T.tolist()),
-                variant[clip_first].tolist(),
-                strict=True,
-            )
-        )
-        kid_of = self._kid
-        kids = np.array([kid_of.setdefault(k, len(kid_of)) for k in keys], np.int64)
-        self._lag_rows(len(kid_of))
-        clip_ids = self._lag[kids, 0].tolist()  # the cache's clip ids (one dict op a key)
+        kids = self._key_ids(request, variant, clip_first, key[clip_first])
+        clip_ids = self._lag[kids, 0].tolist()  # the cache's clip ids
         ver_clip = clip_inv[ver_first]  # each version step's clip slot
         ver_pat = version[ver_first]
         ver_ids = self._lag[kids[ver_clip], ver_pat]
@@ -355,14 +349,15 @@ class SynthesisSystem(esper.Processor):
             if is_version:
                 j = int(ver_clip[s])
                 if clip_ids[j] >= 0:
-                    ver_ids[s] = self.lagged(keys[j], clip_ids[j], int(ver_pat[s]))
+                    kind = int(request[0, clip_first[j]])
+                    ver_ids[s] = self.lagged(int(kids[j]), kind, clip_ids[j], int(ver_pat[s]))
                 continue
             if made >= st.max_clips_per_tick:
                 continue  # over this tick's synthesis budget: wait for the next
-            key = keys[s]
-            clip = self.make(key[0], LABELS[key[1]], dict(zip(regions, key[2], strict=True)))
+            kind, label, starts, _ = self._key_at(request, variant, int(clip_first[s]))
+            clip = self.make(kind, LABELS[label], dict(zip(regions, starts, strict=True)))
             cid = self._lag[kids[s], 0] = self.store.add(clip.frames, clip.end_nodes, clip.label)
-            self._note(cid, key[0] == ClipKind.ACTION and key[2] == sources)
+            self._note(cid, kind == ClipKind.ACTION and starts == sources)
             self.clips_made += 1
             made += 1
             clip_ids[s] = cid
@@ -380,18 +375,104 @@ class SynthesisSystem(esper.Processor):
             cids[held] = self._restarted_many(pair[:, one])[inv]
         return cids.astype(np.int32)
 
-    def _request_rows(self, rows: np.ndarray, held: np.ndarray, base: np.ndarray) -> np.ndarray:
+    def _requests(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(2 + R, n) int64 (kind, label, start node per region) of the requests of
-        ``rows`` (n,), column by column (``row_groups(out.T)``): the face's anchor nodes,
-        or where ``held`` (n,) the end nodes of its stand-in ``base`` (n,)."""
-        rq = self.requests
-        out = np.empty((2 + len(self.face.regions), len(rows)), np.int64)
+        ``rows`` (n,), column by column (``row_groups(out.T)``), and (n,) ``via`` and
+        ``base``: the clip each face ended its last action on where that clip has a
+        stand-in, and the stand-in (``_stand_ins_of``; -1: none). A face starts from its
+        anchor nodes, or with a stand-in from the stand-in's end nodes (then restarted
+        from its own peak). The anchor nodes are gathered once: the stand-in test
+        (still where its clip ended) reads them from the rows."""
+        f, rq, st = self.face, self.requests, self.store
+        out = np.empty((2 + len(f.regions), len(rows)), np.int64)
         out[0] = rq.kind[rows]
         out[1] = rq.label[rows]
-        np.take(self.face.anchor, rows, axis=1, out=out[2:])
-        if held.any():
-            out[2:, held] = self.store.end[base[held]].T
-        return out
+        np.take(f.anchor, rows, axis=1, out=out[2:])
+        via, base = np.full(len(rows), -1, np.int64), np.full(len(rows), -1, np.int64)
+        if self._mask is None or not len(st.clips):
+            return out, via, base
+        cid = f.clip_id[rows].astype(np.int64)
+        known = (cid >= 0) & (cid < min(len(st.clips), len(self._base_of)))
+        c = np.where(known, cid, 0)
+        ok = known & (st.lengths[c] > 0) & (f.kind[rows] == ClipKind.ACTION)
+        at = np.flatnonzero(ok)
+        # still where it ended (compared for the candidates only, region by region)
+        at = at[(out[2:, at] == st.end[c[at]].T).all(axis=0)]
+        if at.size:
+            stand = self._stand_ins_of(c[at])
+            at, stand = at[stand >= 0], stand[stand >= 0]
+            live = st.lengths[stand] > 0
+            at, stand = at[live], stand[live]
+            via[at], base[at] = c[at], stand
+            out[2:, at] = st.end[stand].T
+        return out, via, base
+
+    @staticmethod
+    def _key_at(request: np.ndarray, variant: np.ndarray, i: int) -> tuple:
+        """The clip key (kind, label, start nodes, variant) of column ``i`` of ``request``."""
+        col = request[:, i].tolist()
+        return col[0], col[1], tuple(col[2:]), int(variant[i])
+
+    def _int_keys(self, request: np.ndarray, variant: np.ndarray) -> np.ndarray | None:
+        """(n,) int64 clip keys of ``request`` (2 + R, n) and ``variant`` (n,) in one number
+        each (mixed radix ``_radix``: their order the keys' order); None where the
+        radix grows beyond an int64. A value over its digit grows the radix (powers of
+        two) and re-indexes the known keys (``_reindex``)."""
+        if self._radix is not None:
+            try:
+                return np.ravel_multi_index((*request, variant), self._radix)
+            except ValueError:  # a value over its digit
+                pass
+            top = np.append(request.max(axis=1), variant.max()) + 1
+            need = 1 << np.ceil(np.log2(np.maximum(top, 1))).astype(np.int64)
+            radix = tuple(np.maximum(need, self._radix).tolist())
+            if float(np.prod(np.array(radix, np.float64))) < 2.0**62:
+                self._radix = radix
+                self._reindex()
+                return np.ravel_multi_index((*request, variant), self._radix)
+            self._radix = self._index = None  # from now on the keys' tuples alone
+        return None
+
+    def _reindex(self) -> None:
+        """``_index``: the known keys' int keys (``_radix``), sorted, and their key ids."""
+        if self._radix is None:
+            return
+        rows = [(k[0], k[1], *k[2], k[3]) for k in self._kid]
+        ids = np.fromiter(self._kid.values(), np.int64, len(rows))
+        if not rows:
+            self._index = (np.zeros(0, np.int64), ids)
+            return
+        ik = np.ravel_multi_index(tuple(np.array(rows, np.int64).T), self._radix)
+        order = np.argsort(ik)
+        self._index = (ik[order], ids[order])
+
+    def _key_ids(
+        self, request: np.ndarray, variant: np.ndarray, at: np.ndarray, ik: np.ndarray | None
+    ) -> np.ndarray:
+        """(m,) key ids of the clip keys of columns ``at`` (m,) of ``request``, whose int
+        keys ``ik`` (m,) ascend (None: none); a new key gets the next id, in order. The
+        int keys are searched in ``_index``: the dict of keys only for new ones."""
+        kid_of = self._kid
+        if ik is None or self._index is None:
+            keys = [self._key_at(request, variant, i) for i in at.tolist()]
+            kids = np.array([kid_of.setdefault(k, len(kid_of)) for k in keys], np.int64)
+        else:
+            known, ids = self._index
+            pos = np.searchsorted(known, ik)
+            if len(known):
+                near = np.minimum(pos, len(known) - 1)
+                hit = known[near] == ik
+                kids = np.where(hit, ids[near], -1)
+            else:
+                hit, kids = np.zeros(len(ik), bool), np.full(len(ik), -1, np.int64)
+            new = np.flatnonzero(~hit)
+            if new.size:
+                keys = [self._key_at(request, variant, i) for i in at[new].tolist()]
+                fresh = np.array([kid_of.setdefault(k, len(kid_of)) for k in keys], np.int64)
+                kids[new] = fresh
+                self._index = (np.insert(known, pos[new], ik[new]), np.insert(ids, pos[new], fresh))
+        self._lag_rows(len(kid_of))
+        return kids
 
     def _lag_rows(self, n: int) -> None:
         """Room for ``n`` key ids in the lag table (doubling)."""
@@ -418,8 +499,9 @@ class SynthesisSystem(esper.Processor):
         st = self.settings
         n_var = st.variants if st.variation else 1
         n_burst = max(n_var, st.burst_variants) if st.variation else 1
-        via, base = self._stand_ins_held(rows)
-        group = row_groups(self._request_rows(rows, via >= 0, base).T)
+        request = self._requests(rows)[0]
+        key = self._int_keys(request, np.zeros(len(rows), np.int64))
+        group = row_groups(request.T) if key is None else first_and_inverse(key)[1]
         size = np.bincount(group)
         order = np.argsort(group, kind="stable")
         k = np.empty(len(rows), np.int64)
@@ -431,29 +513,6 @@ class SynthesisSystem(esper.Processor):
         n_versions = 1 if self.lags is None else len(self.lags)
         self._slot_variant[rows] = variant
         self._slot_version[rows] = np.where(k >= slots, (k // slots) % n_versions, 0)
-
-    def _stand_ins_held(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(n,) the clip each of ``rows`` ended its last action on where that clip has a
-        stand-in, and (n,) the stand-in (``_stand_ins_of``); -1: none (the face's next
-        clip starts from its own anchor nodes)."""
-        f, st = self.face, self.store
-        via, base = np.full(len(rows), -1, np.int64), np.full(len(rows), -1, np.int64)
-        if self._mask is None or not len(st.clips):
-            return via, base
-        cid = f.clip_id[rows].astype(np.int64)
-        known = (cid >= 0) & (cid < min(len(st.clips), len(self._base_of)))
-        c = np.where(known, cid, 0)
-        ok = known & (st.lengths[c] > 0) & (f.kind[rows] == ClipKind.ACTION)
-        at = np.flatnonzero(ok)
-        # still where it ended (compared for the candidates only)
-        at = at[(st.end[c[at]] == f.anchor[:, rows[at]].T).all(axis=1)]
-        if at.size:
-            stand = self._stand_ins_of(c[at])
-            at, stand = at[stand >= 0], stand[stand >= 0]
-            live = st.lengths[stand] > 0
-            at, stand = at[live], stand[live]
-            via[at], base[at] = c[at], stand
-        return via, base
 
     def _stand_ins_of(self, clips: np.ndarray) -> np.ndarray:
         """(n,) the stand-in of each of action clips ``clips`` (n,): the clip whose end
@@ -577,8 +636,9 @@ class SynthesisSystem(esper.Processor):
             out[make[i]] = new
         return np.array(out, np.int64)
 
-    def lagged(self, key: tuple, cid: int, pattern: int) -> int:
-        """Clip id of clip ``cid`` (cache ``key``) in its version ``pattern`` (0: ``cid``).
+    def lagged(self, kid: int, kind: int, cid: int, pattern: int) -> int:
+        """Clip id of clip ``cid`` (key id ``kid``, of ``kind``) in its version ``pattern``
+        (0: ``cid``).
 
         An action clip first ends on other peaks of its label where the synthesiser
         can do that (``repeak``: the same expression from another sample), then every
@@ -587,8 +647,6 @@ class SynthesisSystem(esper.Processor):
         (``_lag``: dropped with the version's frames, not with ``cid``'s)."""
         if pattern == 0:
             return cid
-        kid = self._kid.setdefault(key, len(self._kid))
-        self._lag_rows(kid + 1)
         out = int(self._lag[kid, pattern])
         if out < 0:
             if self._derived_left <= 0:
@@ -600,7 +658,7 @@ class SynthesisSystem(esper.Processor):
             ends = stored.end_nodes
             repeak = getattr(self.clips, "repeak", None)
             speeds = None
-            if key[0] == ClipKind.ACTION and repeak is not None:
+            if kind == ClipKind.ACTION and repeak is not None:
                 frames, ends = repeak(frames, ends, stored.label, self.lag_rng)
             elif self.lags.cap is not None and len(frames) >= 3:
                 # the clip's own frames: its versions share their region speeds
@@ -797,6 +855,7 @@ class SynthesisSystem(esper.Processor):
         keys = [k for k, i in self._kid.items() if held[i]]
         rows = np.array([self._kid[k] for k in keys], np.int64)
         self._kid = {k: i for i, k in enumerate(keys)}
+        self._reindex()
         lag = np.full((max(64, 2 * len(keys)), self._lag.shape[1]), -1, np.int64)
         lag[: len(keys)] = self._lag[rows]
         self._lag = lag
