@@ -602,31 +602,11 @@ class SynthesisSystem(esper.Processor):
         c, v, b = pairs[:, make]
         lengths, offsets = st.lengths, st.offsets
         delta = st.frames[offsets[v] + lengths[v] - 1] - st.frames[offsets[b] + lengths[b] - 1]
+        good = self._restart_block(c.tolist(), delta)
         n = lengths[c].tolist()
-        short = [i for i, t in enumerate(n) if t < 2]  # no restart (as ``restart``'s None)
-        use = [i for i, t in enumerate(n) if t >= 2]
-        block = st.reserve(sum(n[i] for i in use))  # before the views: it may grow
-        srcs, fades, fastest = [], [], []
-        for i in use:
-            cid = int(c[i])
-            a = int(offsets[cid])
-            frames = st.frames[a : a + n[i]]
-            src = self._restart_src.get(cid)
-            if src is None:  # a fade is the clip's size, dropped with it at compaction
-                fade = restart_fade(region_progress(frames, self._mask), self._region_idx)
-                src = self._restart_src[cid] = (fade, top_speed(frames))
-            srcs.append(frames)
-            fades.append(src[0])
-            fastest.append(src[1])
-        ok = restart_many(srcs, delta[use], fades, np.array(fastest, np.float64), self._cap, block)
-        if not ok.all():  # the clips over the cap cut out: the rest back to back
-            kept = np.repeat(ok, [n[i] for i in use])
-            block[: int(kept.sum())] = block[kept]
-        fail = set(short)
-        fail.update(i for i, good in zip(use, ok.tolist(), strict=True) if not good)
         for i in range(len(make)):
             cid, ver = int(c[i]), int(v[i])
-            if i in fail:
+            if not good[i]:
                 self._stand[ver] = -1  # its faces' follow-ups start from its own end
                 continue
             stored = st.clips[cid]
@@ -635,6 +615,37 @@ class SynthesisSystem(esper.Processor):
             self.clips_restarted += 1
             out[make[i]] = new
         return np.array(out, np.int64)
+
+    def _restart_block(self, src: list[int], delta: np.ndarray) -> list[bool]:
+        """Stored clips ``src`` (M ids) restarted by ``delta`` (M, L, 2), written back to
+        back into the store's reserve (``restart_many``), those over the speed cap (or
+        under two frames: no restart) cut out; whether each is made. The caller commits
+        the made ones in order (each its source's length)."""
+        st = self.store
+        n = st.lengths[src].tolist()
+        use = [i for i, t in enumerate(n) if t >= 2]
+        block = st.reserve(sum(n[i] for i in use))  # before the views: it may grow
+        frames, fades, fastest = [], [], []
+        for i in use:
+            a = int(st.offsets[src[i]])
+            clip = st.frames[a : a + n[i]]
+            kept = self._restart_src.get(src[i])
+            if kept is None:  # a fade is the clip's size, dropped with it at compaction
+                fade = restart_fade(region_progress(clip, self._mask), self._region_idx)
+                kept = self._restart_src[src[i]] = (fade, top_speed(clip))
+            frames.append(clip)
+            fades.append(kept[0])
+            fastest.append(kept[1])
+        ok = restart_many(
+            frames, delta[use], fades, np.array(fastest, np.float64), self._cap, block
+        )
+        if not ok.all():  # the clips over the cap cut out: the rest back to back
+            rows = np.repeat(ok, [n[i] for i in use])
+            block[: int(rows.sum())] = block[rows]
+        made = [False] * len(src)
+        for i, good in zip(use, ok.tolist(), strict=True):
+            made[i] = good
+        return made
 
     def lagged(self, kid: int, kind: int, cid: int, pattern: int) -> int:
         """Clip id of clip ``cid`` (key id ``kid``, of ``kind``) in its version ``pattern``
@@ -707,11 +718,55 @@ class SynthesisSystem(esper.Processor):
             if miss.any():  # the misses in order (one may make another's: looked up then)
                 todo = clips[miss].tolist()
                 self._near_onsets(todo)
-                back[miss] = [self.return_of(u) for u in todo]
+                back[miss] = self._returns_of(todo)
             out[ok] = back[inv.reshape(-1)]
             self._last_used[clips] = self.ticks  # a kept clip keeps its return
             self._near = {}
         return out
+
+    def _returns_of(self, clips: list[int]) -> list[int]:
+        """``return_of`` of each of ``clips`` in order, the common case made together:
+        a clip that is no onset, whose nearest bank onset's return is made, is that
+        return restarted from its peak (one budget step, made or not), and runs of them
+        are restarted in one block (``_restart_block``) and committed in order before
+        any other case goes through ``return_of`` (its commits keep their order)."""
+        out, run = [], []
+        for u in clips:
+            o = self._near.get(u, -1)
+            if self._back[u] != NOT_MADE or self._onset[u] or o < 0 or self._back[o] < 0:
+                self._restart_returns(run, out)
+                out.append(self.return_of(u))
+            elif self._derived_left <= 0:
+                out.append(WAIT)  # over this tick's version budget: wait for the next
+            else:
+                self._derived_left -= 1
+                run.append((len(out), u, int(self._back[o])))
+                out.append(NOT_MADE)
+        self._restart_returns(run, out)
+        return out
+
+    def _restart_returns(self, run: list[tuple[int, int, int]], out: list[int]) -> None:
+        """Make the returns of ``run`` ((slot in ``out``, clip, its onset's return) each):
+        the onset's return restarted from the clip's peak (``_restarted_return``'s),
+        committed in order; a restart over the speed cap is synthesised (-1)."""
+        if not run:
+            return
+        st = self.store
+        slot, clips, backs = zip(*run, strict=True)
+        u, b = np.array(clips, np.int64), np.array(backs, np.int64)
+        delta = st.frames[st.offsets[u] + st.lengths[u] - 1] - st.frames[st.offsets[b]]
+        made = self._restart_block(list(backs), delta)
+        lengths = st.lengths[b].tolist()
+        for i, cid, good, t in zip(slot, clips, made, lengths, strict=True):
+            if good:
+                self.clips_restarted += 1
+                new = st.commit(t, self.sources, NEUTRAL)
+                self._note(new, False)  # may grow the per-clip columns: ``_back`` after it
+                self._back[cid] = new
+            else:
+                self._back[cid] = -1  # synthesised: asked once, not every tick
+            out[i] = int(self._back[cid])
+        run.clear()
 
     def _near_onsets(self, clips: list[int]) -> None:
         """``_near``: the bank onset nearest each of ``clips`` that is no onset itself
