@@ -109,11 +109,13 @@ def restart_many(
     ok = np.ones(len(frames), bool)
     if cap is None or not len(frames):
         return ok
-    d = out[1:] - out[:-1]
-    sq = _dot2(d, d).max(axis=1)  # (S - 1,) each frame pair's top squared speed
+    sq = _squared_speeds(out)  # (S - 1, L)
     sq[ends[:-1] - 1] = 0.0  # pairs across two clips (squares are >= 0: no max moves)
-    # a max before the sqrt (monotone), compared in float64 as ``restart``'s floats
-    fast_new = np.sqrt(np.maximum.reduceat(sq, starts)).astype(np.float64)
+    # each clip's max over its contiguous rows as one flat run (a max along the rows
+    # of L first cost seven times more), before the sqrt (monotone); compared in
+    # float64, as ``restart``'s floats
+    top = np.maximum.reduceat(sq.reshape(-1), starts * sq.shape[1])
+    fast_new = np.sqrt(top).astype(np.float64)
     return ~((fast_new > cap) & (fast_new > fastest))
 
 
@@ -151,5 +153,13 @@ def fastest_speed(frames: np.ndarray) -> float:
     max before the sqrt (monotone), in the frames' dtype."""
     if frames.shape[0] < 2:
         return 0.0
+    return float(np.sqrt(_squared_speeds(frames).max()))
+
+
+def _squared_speeds(frames: np.ndarray) -> np.ndarray:
+    """(T - 1, L) squared landmark speeds of (T, L, 2) frames: ``_dot2(d, d)`` of
+    the frame differences ``d``, bit for bit, with the squares taken on the contiguous
+    differences (one strided sum left of ``_dot2``'s three strided passes)."""
     d = frames[1:] - frames[:-1]
-    return float(np.sqrt(_dot2(d, d).max()))
+    np.square(d, out=d)
+    return np.add(d[..., 0], d[..., 1])
