@@ -238,12 +238,13 @@ class SynthesisSystem(esper.Processor):
         self.queues.requests = []
         if asked:
             rows = distinct(np.concatenate(asked))
-            order = np.argsort(rq.seq[rows], kind="stable")
             if self.life is not None and self.life.config.timing:
                 # the faces due first take the first turns (the bank, then bursts), so a
                 # blast's burst variants are made as its wave needs them
                 late = self.life.latency[rows] + self.appearance.delay[rows]
                 order = np.lexsort((rq.seq[rows], late))
+            else:
+                order = np.argsort(rq.seq[rows], kind="stable")
             self._take_turns(rows[order])
 
     def process(self, dt: float) -> None:
@@ -369,9 +370,8 @@ class SynthesisSystem(esper.Processor):
         held &= cids >= 0
         if held.any():
             pair = np.stack([cids[held], via[held], base[held]])  # (3, h)
-            inv = row_groups(pair.T)  # np.unique(pair.T, axis=0)'s inverse, by a 1-D sort
-            one = np.zeros(int(inv.max()) + 1, np.int64)
-            one[inv] = np.arange(len(inv))  # a row of each group (its rows are equal)
+            # grouped by (clip, version) in that order: a version has one stand-in
+            one, inv = first_and_inverse(pair[0] * (int(pair[1].max()) + 1) + pair[1])
             cids[held] = self._restarted_many(pair[:, one])[inv]
         return cids.astype(np.int32)
 
@@ -710,16 +710,18 @@ class SynthesisSystem(esper.Processor):
         known = (cid >= 0) & (cid < min(len(st.clips), len(self._onset)))
         c = np.where(known, cid, 0)
         ok = known & (st.lengths[c] > 0) & (f.kind[rows] == ClipKind.ACTION)
-        ok &= (st.end[c] == f.anchor[:, rows].T).all(axis=1)  # still where the clip ended
+        at = np.flatnonzero(ok)  # still where the clip ended (region by region)
+        ok[at[~(f.anchor[:, rows[at]] == st.end[c[at]].T).all(axis=0)]] = False
         if ok.any():
-            clips, inv = np.unique(c[ok], return_inverse=True)
+            first, inv = first_and_inverse(c[ok])  # np.unique's, by an unstable sort
+            clips = c[ok][first]
             back = self._back[clips]  # return_of's cache hits without the call
             miss = back == NOT_MADE
             if miss.any():  # the misses in order (one may make another's: looked up then)
                 todo = clips[miss].tolist()
                 self._near_onsets(todo)
                 back[miss] = self._returns_of(todo)
-            out[ok] = back[inv.reshape(-1)]
+            out[ok] = back[inv]
             self._last_used[clips] = self.ticks  # a kept clip keeps its return
             self._near = {}
         return out
