@@ -178,6 +178,8 @@ class SynthesisSystem(esper.Processor):
         self._slot_version = np.full(n, -1, np.int16)
         self._asked = np.zeros(n, np.int32)
         self._derived_left = settings.max_versions_per_tick
+        # (tick, rows that asked (sorted), their ``_requests``): ``_requests_now``
+        self._asked_now: tuple | None = None
 
     def _lag_patterns(self) -> RegionLags | None:
         """The lag patterns (``sim.motion.lags``), None when ``face.region_lag`` is 0.
@@ -245,7 +247,9 @@ class SynthesisSystem(esper.Processor):
                 order = np.lexsort((rq.seq[rows], late))
             else:
                 order = np.argsort(rq.seq[rows], kind="stable")
-            self._take_turns(rows[order])
+            # the request rows of this tick's askers, kept for serve (``_requests_now``)
+            self._asked_now = (self.ticks, rows, *self._requests(rows))
+            self._take_turns(rows[order], self._asked_now[2][:, order])
 
     def process(self, dt: float) -> None:
         self.ticks += 1
@@ -316,7 +320,7 @@ class SynthesisSystem(esper.Processor):
         f, st = self.face, self.settings
         # a face on a re-peaked version asks for the clip from its base's end nodes,
         # restarted from the version's end pose (``sim.motion.versions``)
-        request, via, base = self._requests(ready)  # (2 + R, n), (n,), (n,)
+        request, via, base = self._requests_now(ready)  # (2 + R, n), (n,), (n,)
         held = via >= 0
         n_burst = max(st.variants, st.burst_variants) if st.variation else 1
         variant = np.maximum(self._slot_variant[ready], 0).astype(np.int64)
@@ -374,6 +378,26 @@ class SynthesisSystem(esper.Processor):
             one, inv = first_and_inverse(pair[0] * (int(pair[1].max()) + 1) + pair[1])
             cids[held] = self._restarted_many(pair[:, one])[inv]
         return cids.astype(np.int32)
+
+    def _requests_now(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``_requests(rows)``, the columns of the rows that asked this tick taken from
+        ``merge``'s (about half of those served): nothing a request row reads (the
+        requests, the faces' clips, kinds and anchors, the stand-ins and the store's
+        clips) changes between the two but by a compaction, which drops them."""
+        kept = self._asked_now
+        if kept is None or kept[0] != self.ticks or not len(kept[1]):
+            return self._requests(rows)
+        _, asked, request, via, base = kept
+        pos = np.minimum(np.searchsorted(asked, rows), len(asked) - 1)
+        hit = asked[pos] == rows
+        if hit.all():
+            return request[:, pos], via[pos], base[pos]
+        at, miss = pos[hit], ~hit
+        out = np.empty((len(request), len(rows)), np.int64)
+        v, b = np.empty(len(rows), np.int64), np.empty(len(rows), np.int64)
+        out[:, hit], v[hit], b[hit] = request[:, at], via[at], base[at]
+        out[:, miss], v[miss], b[miss] = self._requests(rows[miss])
+        return out, v, b
 
     def _requests(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(2 + R, n) int64 (kind, label, start node per region) of the requests of
@@ -481,7 +505,7 @@ class SynthesisSystem(esper.Processor):
             grow[: len(self._lag)] = self._lag
             self._lag = grow
 
-    def _take_turns(self, rows: np.ndarray) -> None:
+    def _take_turns(self, rows: np.ndarray, request: np.ndarray | None = None) -> None:
         """Give the faces that asked this tick (``rows``, in turn order) their turns:
         the variant and version each will play (``_slot_variant``, ``_slot_version``).
 
@@ -499,7 +523,8 @@ class SynthesisSystem(esper.Processor):
         st = self.settings
         n_var = st.variants if st.variation else 1
         n_burst = max(n_var, st.burst_variants) if st.variation else 1
-        request = self._requests(rows)[0]
+        if request is None:  # (2 + R, n) ``_requests(rows)[0]``
+            request = self._requests(rows)[0]
         key = self._int_keys(request, np.zeros(len(rows), np.int64))
         group = row_groups(request.T) if key is None else first_and_inverse(key)[1]
         size = np.bincount(group)
@@ -902,6 +927,7 @@ class SynthesisSystem(esper.Processor):
         bases = np.concatenate([self._base_of[keep], self._stand[keep]])  # NOT_YET: < 0
         keep = np.union1d(keep, bases[bases >= 0])  # a kept clip restarts from its stand-in
         st.compact(keep)
+        self._asked_now = None  # its stand-ins and store rows may be gone
         self._kept = st.used
         kept = set(keep.tolist())
         alive = np.zeros(len(st.clips) + 1, bool)  # the last entry: -1 (none) stays -1
