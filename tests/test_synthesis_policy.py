@@ -313,6 +313,66 @@ def test_restart_many_is_restart_clip_by_clip():
         assert cap is None or not ok.all()
 
 
+def test_merge_folds_batches_as_batch_after_batch():
+    # rows in several batches of a tick (and rows already pending): the one-pass fold
+    # keeps the sequential rule (a request of at least the row's rank replaces it, the
+    # rows asking afresh numbered in batch order) and hands the same rows their turns
+    from types import SimpleNamespace
+
+    from sim.tables import RequestTable
+    from sim.tick import Requests, TickQueues
+    from systems.synthesis import _RANK, SynthesisSystem
+
+    rng = np.random.default_rng(6)
+    for _ in range(40):
+        n = 30
+        rq = RequestTable(n)
+        rq.kind[:] = rng.integers(0, 4, n)
+        rq.seq[:] = rng.permutation(n)
+        batches = [
+            Requests(
+                rng.choice(n, int(rng.integers(0, 12)), replace=False),
+                int(rng.integers(0, 3)),
+                rng.integers(0, 7, 12).astype(np.int16),
+                rng.integers(0, 50, 12).astype(np.int32),
+            )
+            for _ in range(int(rng.integers(1, 5)))
+        ]
+        for b in batches:  # labels and actions as long as the rows
+            b.labels, b.actions = b.labels[: len(b.rows)], b.actions[: len(b.rows)]
+        want = RequestTable(n)
+        for col in ("kind", "label", "action", "seq"):
+            getattr(want, col)[:] = getattr(rq, col)
+        seq, asked, turned = 5, np.zeros(n, np.int32), []
+        for b in batches:  # the rule, request by request
+            for i, row in enumerate(b.rows.tolist()):
+                if _RANK[b.kind] >= _RANK[want.kind[row]]:
+                    if want.kind[row] == ClipKind.NONE:
+                        want.seq[row], seq = seq, seq + 1
+                    want.kind[row], want.label[row] = b.kind, b.labels[i]
+                    want.action[row], asked[row] = b.actions[i], 7
+                    turned.append(row)
+        turns: list[np.ndarray] = []
+        stub = SimpleNamespace(
+            requests=rq,
+            queues=TickQueues(requests=list(batches)),
+            next_seq=5,
+            ticks=7,
+            _asked=np.zeros(n, np.int32),
+            life=None,
+            _requests=lambda rows: (rows[None], rows, rows),
+            _take_turns=lambda rows, request, turns=turns: turns.append(rows),
+        )
+        SynthesisSystem.merge(stub)
+        for col in ("kind", "label", "action", "seq"):
+            np.testing.assert_array_equal(getattr(rq, col), getattr(want, col), err_msg=col)
+        np.testing.assert_array_equal(stub._asked, asked)
+        assert stub.next_seq == seq
+        got = turns[0]
+        np.testing.assert_array_equal(np.sort(got), distinct(np.array(turned, np.int64)))
+        np.testing.assert_array_equal(got, got[np.argsort(rq.seq[got], kind="stable")])
+
+
 def test_distinct_is_np_unique():
     rng = np.random.default_rng(4)
     for n, hi in ((0, 5), (1, 5), (2, 1), (50, 10), (3000, 100_000)):
