@@ -171,11 +171,11 @@ class SynthesisSystem(esper.Processor):
         # clip -> its region speeds (``RegionLags.region_speeds``): what its versions read
         self._lag_speeds: dict[int, np.ndarray] = {}
         self._kept = 0  # frames the last compaction kept
-        # per face: the turn of its waiting request (variant, version; -1: none yet)
-        # and the tick it asked (a wait for the budget is taken off its latency)
+        # per face: the turn of its waiting request ((n, 2) variant, version side by
+        # side: one cold row per face read; -1: none yet) and the tick it asked (a wait
+        # for the budget is taken off its latency)
         n = len(face.state)
-        self._slot_variant = np.full(n, -1, np.int16)
-        self._slot_version = np.full(n, -1, np.int16)
+        self._slot = np.full((n, 2), -1, np.int16)
         self._asked = np.zeros(n, np.int32)
         self._derived_left = settings.max_versions_per_tick
         # (tick, rows that asked (sorted), their ``_requests``): ``_requests_now``
@@ -343,8 +343,8 @@ class SynthesisSystem(esper.Processor):
         request, via, base = self._requests_now(ready)  # (2 + R, n), (n,), (n,)
         held = via >= 0
         n_burst = max(st.variants, st.burst_variants) if st.variation else 1
-        variant = np.maximum(self._slot_variant[ready], 0).astype(np.int64)
-        version = np.maximum(self._slot_version[ready], 0).astype(np.int64)
+        slot = np.maximum(self._slot[ready], 0).astype(np.int64)  # (n, 2)
+        variant, version = slot[:, 0], slot[:, 1]
         n_versions = 1 if self.lags is None else len(self.lags)
         # one step per distinct clip (make) and distinct version, at its first face;
         # a clip key (kind, label, start nodes, variant) is one int64 (its order theirs)
@@ -527,7 +527,7 @@ class SynthesisSystem(esper.Processor):
 
     def _take_turns(self, rows: np.ndarray, request: np.ndarray | None = None) -> None:
         """Give the faces that asked this tick (``rows``, in turn order) their turns:
-        the variant and version each will play (``_slot_variant``, ``_slot_version``).
+        the variant and version each will play (``_slot``).
 
         Faces asking for the same clip (kind, label, start nodes) in one tick take the
         bank's variants in turn from the request's own draw: each its own draw would
@@ -556,8 +556,8 @@ class SynthesisSystem(esper.Processor):
         variant = np.where(burst, k % n_burst, (v0[group] + k) % n_var)
         slots = np.where(burst, n_burst, n_var)
         n_versions = 1 if self.lags is None else len(self.lags)
-        self._slot_variant[rows] = variant
-        self._slot_version[rows] = np.where(k >= slots, (k // slots) % n_versions, 0)
+        version = np.where(k >= slots, (k // slots) % n_versions, 0)
+        self._slot[rows] = np.stack([variant, version], axis=1)
 
     def _stand_ins_of(self, clips: np.ndarray) -> np.ndarray:
         """(n,) the stand-in of each of action clips ``clips`` (n,): the clip whose end
