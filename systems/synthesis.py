@@ -275,8 +275,9 @@ class SynthesisSystem(esper.Processor):
         self.ticks += 1
         self.merge()
         f, rq = self.face, self.requests
-        cand = self.pending
-        ready = cand[f.state[cand] != FaceState.PLAYING]
+        # pending and not mid-clip, in one pass over the two columns (a gather of the
+        # pending rows' states cost more than the scan)
+        ready = np.flatnonzero((rq.kind != ClipKind.NONE) & (f.state != FaceState.PLAYING))
         timing = self.life is not None and self.life.config.timing
         if timing and len(ready):
             # an action is served when it is due (its latency nearly over), not when
