@@ -279,20 +279,23 @@ class SynthesisSystem(esper.Processor):
         # pending rows' states cost more than the scan)
         ready = np.flatnonzero((rq.kind != ClipKind.NONE) & (f.state != FaceState.PLAYING))
         timing = self.life is not None and self.life.config.timing
+        kind = rq.kind[ready]
         if timing and len(ready):
             # an action is served when it is due (its latency nearly over), not when
             # asked: a face far from a blast keeps its idle life meanwhile, and the
             # clips a blast needs are made as its wave spreads
-            due = (rq.kind[ready] != ClipKind.ACTION) | (self._late(ready, dt) <= DUE_AHEAD_S)
-            ready = ready[due]
+            late = self._late(ready, dt)  # kept for the cursors of the actions served
+            due = (kind != ClipKind.ACTION) | (late <= DUE_AHEAD_S)
+            ready, kind, late = ready[due], kind[due], late[due]
         if not len(ready):
             return
-        ready = ready[np.argsort(rq.seq[ready], kind="stable")]
+        order = np.argsort(rq.seq[ready], kind="stable")
+        ready, kind = ready[order], kind[order]
         if self.store.full() and self.store.used > 2 * self._kept:
             self.compact()
         self._derived_left = self.settings.max_versions_per_tick
         cids = np.full(len(ready), -1, np.int32)
-        back = rq.kind[ready] == ClipKind.NEUTRAL
+        back = kind == ClipKind.NEUTRAL
         if self.settings.returns == "reversed" and back.any():
             cids[back] = self.returns(ready[back])
         todo = cids == -1
@@ -314,11 +317,12 @@ class SynthesisSystem(esper.Processor):
             # an action starts after the face's own latency plus its distance term,
             # counted from when it was asked: a negative cursor holds the pose for
             # what is left of it
-            acts = rows[rq.kind[rows] == ClipKind.ACTION]
+            act = kind[ok] == ClipKind.ACTION
+            acts = rows[act]
             fps = float(getattr(self.clips, "fps", 30.0))
-            f.cursor[acts] = -np.maximum(self._late(acts, dt), 0.0) * fps
+            f.cursor[acts] = -np.maximum(late[order][ok][act], 0.0) * fps
             self.appearance.delay[acts] = 0.0
-        shown = rows[rq.kind[rows] != ClipKind.NEUTRAL]
+        shown = rows[kind[ok] != ClipKind.NEUTRAL]
         f.action[shown] = rq.action[shown]
         rq.kind[rows] = ClipKind.NONE
 
