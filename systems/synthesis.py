@@ -224,42 +224,23 @@ class SynthesisSystem(esper.Processor):
 
     def merge(self) -> None:
         """Fold this tick's request batches into the request table; give the faces
-        that asked their turns (``_take_turns``).
-
-        The batches fold as one, row by row, as batch after batch would: a request is
-        taken where its rank is at least the row's (the row's own, then that of the
-        requests before it in the tick: a running max per row), the last one taken
-        stays, and the rows asking afresh are numbered in batch order."""
-        rq, batches = self.requests, self.queues.requests
+        that asked their turns (``_take_turns``)."""
+        rq = self.requests
+        asked = []
+        for req in self.queues.requests:
+            rows = np.asarray(req.rows, np.int64)
+            take = _RANK[req.kind] >= _RANK[rq.kind[rows]]
+            r = rows[take]
+            fresh = r[rq.kind[r] == ClipKind.NONE]
+            rq.seq[fresh] = self.next_seq + np.arange(len(fresh))
+            self.next_seq += len(fresh)
+            rq.kind[r], rq.label[r], rq.action[r] = req.kind, req.labels[take], req.actions[take]
+            self._asked[r] = self.ticks  # its wait counts from now
+            asked.append(r)
         self.queues.requests = []
-        if not batches:
+        if not asked:
             return
-        sizes = [len(req.rows) for req in batches]
-        rows = np.concatenate([np.asarray(req.rows, np.int64) for req in batches])
-        kind = np.repeat(np.array([req.kind for req in batches], np.int64), sizes)
-        order = np.argsort(rows, kind="stable")  # by row, each row's in batch order
-        srt, q = rows[order], _RANK[kind[order]].astype(np.int64)
-        now = rq.kind[srt]
-        first = np.ones(len(srt), bool)
-        np.not_equal(srt[1:], srt[:-1], out=first[1:])
-        seg = np.cumsum(first) - 1
-        # the rank each request meets: the row's, raised by the requests before it
-        top = np.maximum.accumulate(seg * 8 + q + 1) - seg * 8 - 1  # running max per row
-        met = np.where(first, _RANK[now], np.maximum(_RANK[now], np.roll(top, 1)))
-        take = q >= met
-        fresh = np.zeros(len(rows), bool)  # a row's first request is always taken
-        fresh[order] = first & (now == ClipKind.NONE)
-        fresh = rows[fresh]
-        rq.seq[fresh] = self.next_seq + np.arange(len(fresh))
-        self.next_seq += len(fresh)
-        # each row's last request taken
-        at = np.flatnonzero(take)
-        last = at[np.append(seg[at][1:] != seg[at][:-1], True)] if len(at) else at
-        rows, src = srt[last], order[last]
-        rq.kind[rows] = kind[src]
-        rq.label[rows] = np.concatenate([req.labels for req in batches])[src]
-        rq.action[rows] = np.concatenate([req.actions for req in batches])[src]
-        self._asked[rows] = self.ticks  # its wait counts from now
+        rows = distinct(np.concatenate(asked))
         if self.life is not None and self.life.config.timing:
             # the faces due first take the first turns (the bank, then bursts), so a
             # blast's burst variants are made as its wave needs them
