@@ -326,7 +326,7 @@ class SynthesisSystem(esper.Processor):
         f, st = self.face, self.settings
         # a face on a re-peaked version asks for the clip from its base's end nodes,
         # restarted from the version's end pose (``sim.motion.versions``)
-        request, via, base = self._requests_now(ready)  # (2 + R, n), (n,), (n,)
+        request, via, base, _ = self._requests_now(ready)  # (2 + R, n), (n,), (n,)
         held = via >= 0
         n_burst = max(st.variants, st.burst_variants) if st.variation else 1
         slot = np.maximum(self._slot[ready], 0).astype(np.int64)  # (n, 2)
@@ -385,31 +385,44 @@ class SynthesisSystem(esper.Processor):
             cids[held] = self._restarted_many(pair[:, one])[inv]
         return cids.astype(np.int32)
 
-    def _requests_now(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _requests_now(self, rows: np.ndarray) -> tuple[np.ndarray, ...]:
         """``_requests(rows)``, the columns of the rows that asked this tick taken from
         ``merge``'s (about half of those served): nothing a request row reads (the
         requests, the faces' clips, kinds and anchors, the stand-ins and the store's
         clips) changes between the two but by a compaction, which drops them."""
+        hit, at = self._asked_at(rows)
+        if hit is None:
+            return self._requests(rows)
+        kept = self._asked_now[2:]
+        if hit.all():
+            return kept[0][:, at], *(k[at] for k in kept[1:])
+        miss = ~hit
+        out = np.empty((len(kept[0]), len(rows)), np.int64)
+        out[:, hit] = kept[0][:, at]
+        cols = [out] + [np.empty(len(rows), np.int64) for _ in kept[1:]]
+        for col, k in zip(cols[1:], kept[1:], strict=True):
+            col[hit] = k[at]
+        for col, new in zip(cols, self._requests(rows[miss]), strict=True):
+            col[..., miss] = new
+        return tuple(cols)
+
+    def _asked_at(self, rows: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """Which of ``rows`` asked this tick (``merge``'s ``_asked_now``) and where they
+        are among those; None, None where nothing is kept."""
         kept = self._asked_now
         if kept is None or kept[0] != self.ticks or not len(kept[1]):
-            return self._requests(rows)
-        _, asked, request, via, base = kept
+            return None, None
+        asked = kept[1]
         pos = np.minimum(np.searchsorted(asked, rows), len(asked) - 1)
         hit = asked[pos] == rows
-        if hit.all():
-            return request[:, pos], via[pos], base[pos]
-        at, miss = pos[hit], ~hit
-        out = np.empty((len(request), len(rows)), np.int64)
-        v, b = np.empty(len(rows), np.int64), np.empty(len(rows), np.int64)
-        out[:, hit], v[hit], b[hit] = request[:, at], via[at], base[at]
-        out[:, miss], v[miss], b[miss] = self._requests(rows[miss])
-        return out, v, b
+        return hit, pos[hit]
 
-    def _requests(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _requests(self, rows: np.ndarray) -> tuple[np.ndarray, ...]:
         """(2 + R, n) int64 (kind, label, start node per region) of the requests of
-        ``rows`` (n,), column by column (``row_groups(out.T)``), and (n,) ``via`` and
-        ``base``: the clip each face ended its last action on where that clip has a
-        stand-in, and the stand-in (``_stand_ins_of``; -1: none). A face starts from its
+        ``rows`` (n,), column by column (``row_groups(out.T)``), and (n,) ``via``,
+        ``base`` and ``ended``: the clip each face ended its last action on where that
+        clip has a stand-in, the stand-in (``_stand_ins_of``; -1: none), and the action
+        clip whose end it holds (``_ended``). A face starts from its
         anchor nodes, or with a stand-in from the stand-in's end nodes (then restarted
         from its own peak). The anchor nodes are gathered once: the stand-in test
         (still where its clip ended) reads them from the rows."""
@@ -419,23 +432,37 @@ class SynthesisSystem(esper.Processor):
         out[1] = rq.label[rows]
         np.take(f.anchor, rows, axis=1, out=out[2:])
         via, base = np.full(len(rows), -1, np.int64), np.full(len(rows), -1, np.int64)
-        if self._mask is None or not len(st.clips):
-            return out, via, base
-        cid = f.clip_id[rows].astype(np.int64)
-        known = (cid >= 0) & (cid < min(len(st.clips), len(self._base_of)))
-        c = np.where(known, cid, 0)
-        ok = known & (st.lengths[c] > 0) & (f.kind[rows] == ClipKind.ACTION)
-        at = np.flatnonzero(ok)
-        # still where it ended (compared for the candidates only, region by region)
-        at = at[(out[2:, at] == st.end[c[at]].T).all(axis=0)]
+        ended = self._ended(rows, out[2:])
+        if self._mask is None:
+            return out, via, base, ended
+        at = np.flatnonzero(ended >= 0)
         if at.size:
+            c = ended
             stand = self._stand_ins_of(c[at])
             at, stand = at[stand >= 0], stand[stand >= 0]
             live = st.lengths[stand] > 0
             at, stand = at[live], stand[live]
             via[at], base[at] = c[at], stand
             out[2:, at] = st.end[stand].T
-        return out, via, base
+        return out, via, base, ended
+
+    def _ended(self, rows: np.ndarray, anchor: np.ndarray | None = None) -> np.ndarray:
+        """(n,) the action clip each of ``rows`` still holds the end of (its anchor nodes
+        that clip's end nodes), -1: none. ``anchor`` (R, n): the rows' anchor nodes
+        where gathered already (else the candidates' are)."""
+        f, st = self.face, self.store
+        out = np.full(len(rows), -1, np.int64)
+        if not len(st.clips):
+            return out
+        cid = f.clip_id[rows].astype(np.int64)
+        known = (cid >= 0) & (cid < min(len(st.clips), len(self._base_of)))
+        c = np.where(known, cid, 0)
+        at = np.flatnonzero(known & (st.lengths[c] > 0) & (f.kind[rows] == ClipKind.ACTION))
+        # still where it ended (compared for the candidates only, region by region)
+        nodes = f.anchor[:, rows[at]] if anchor is None else anchor[:, at]
+        at = at[(nodes == st.end[c[at]].T).all(axis=0)]
+        out[at] = c[at]
+        return out
 
     @staticmethod
     def _key_at(request: np.ndarray, variant: np.ndarray, i: int) -> tuple:
@@ -733,16 +760,20 @@ class SynthesisSystem(esper.Processor):
         no synthesis, outside ``face.max_clips_per_tick``. A hint's return, a label
         with no onset in the bank yet, or a restart over the speed cap is synthesised.
         """
-        f, st = self.face, self.store
+        st = self.store
         out = np.full(len(rows), -1, np.int64)
         if not len(st.clips):
             return out
-        cid = f.clip_id[rows].astype(np.int64)
-        known = (cid >= 0) & (cid < min(len(st.clips), len(self._onset)))
-        c = np.where(known, cid, 0)
-        ok = known & (st.lengths[c] > 0) & (f.kind[rows] == ClipKind.ACTION)
-        at = np.flatnonzero(ok)  # still where the clip ended (region by region)
-        ok[at[~(f.anchor[:, rows[at]] == st.end[c[at]].T).all(axis=0)]] = False
+        # the clip whose end each face holds, for those that asked this tick as
+        # ``merge`` found it (most returns are asked and served in one tick)
+        hit, at = self._asked_at(rows)
+        if hit is None:
+            c = self._ended(rows)
+        else:
+            c = np.empty(len(rows), np.int64)
+            c[hit] = self._asked_now[5][at]
+            c[~hit] = self._ended(rows[~hit])
+        ok = c >= 0
         if ok.any():
             first, inv = first_and_inverse(c[ok])  # np.unique's, by an unstable sort
             clips = c[ok][first]
