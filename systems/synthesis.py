@@ -171,11 +171,11 @@ class SynthesisSystem(esper.Processor):
         # clip -> its region speeds (``RegionLags.region_speeds``): what its versions read
         self._lag_speeds: dict[int, np.ndarray] = {}
         self._kept = 0  # frames the last compaction kept
-        # per face: the turn of its waiting request ((n, 2) variant, version side by
-        # side: one cold row per face read; -1: none yet) and the tick it asked (a wait
-        # for the budget is taken off its latency)
+        # per face: the turn of its waiting request (variant * 2**16 + version in one
+        # int32: one cold read per face, as one 1-D gather; -1: none yet) and the tick
+        # it asked (a wait for the budget is taken off its latency)
         n = len(face.state)
-        self._slot = np.full((n, 2), -1, np.int16)
+        self._slot = np.full(n, -1, np.int32)
         self._asked = np.zeros(n, np.int32)
         self._derived_left = settings.max_versions_per_tick
         # (tick, rows that asked (sorted), their ``_requests``): ``_requests_now``
@@ -248,9 +248,10 @@ class SynthesisSystem(esper.Processor):
             order = np.lexsort((rq.seq[rows], late))
         else:
             order = np.argsort(rq.seq[rows], kind="stable")
-        # the request rows of this tick's askers, kept for serve (``_requests_now``)
+        # the request rows of this tick's askers, kept for serve (``_requests_now``);
+        # their turns read the requests' keys (one int64 each) in turn order
         self._asked_now = (self.ticks, rows, *self._requests(rows))
-        self._take_turns(rows[order], self._asked_now[2][:, order])
+        self._take_turns(rows[order], self._request_keys(self._asked_now[2])[order])
 
     def process(self, dt: float) -> None:
         self.ticks += 1
@@ -329,8 +330,8 @@ class SynthesisSystem(esper.Processor):
         request, via, base, _ = self._requests_now(ready)  # (2 + R, n), (n,), (n,)
         held = via >= 0
         n_burst = max(st.variants, st.burst_variants) if st.variation else 1
-        slot = np.maximum(self._slot[ready], 0).astype(np.int64)  # (n, 2)
-        variant, version = slot[:, 0], slot[:, 1]
+        slot = np.maximum(self._slot[ready], 0).astype(np.int64)  # none yet: 0, 0
+        variant, version = slot >> 16, slot & 0xFFFF
         n_versions = 1 if self.lags is None else len(self.lags)
         # one step per distinct clip (make) and distinct version, at its first face;
         # a clip key (kind, label, start nodes, variant) is one int64 (its order theirs)
@@ -464,6 +465,12 @@ class SynthesisSystem(esper.Processor):
         out[at] = c[at]
         return out
 
+    def _request_keys(self, request: np.ndarray) -> np.ndarray:
+        """(n,) int64 of the requests ``request`` (2 + R, n) whose order is theirs
+        (``_int_keys`` without a variant, else ``row_groups``' numbers)."""
+        key = self._int_keys(request, np.zeros(request.shape[1], np.int64))
+        return row_groups(request.T) if key is None else key
+
     @staticmethod
     def _key_at(request: np.ndarray, variant: np.ndarray, i: int) -> tuple:
         """The clip key (kind, label, start nodes, variant) of column ``i`` of ``request``."""
@@ -538,7 +545,7 @@ class SynthesisSystem(esper.Processor):
             grow[: len(self._lag)] = self._lag
             self._lag = grow
 
-    def _take_turns(self, rows: np.ndarray, request: np.ndarray | None = None) -> None:
+    def _take_turns(self, rows: np.ndarray, key: np.ndarray | None = None) -> None:
         """Give the faces that asked this tick (``rows``, in turn order) their turns:
         the variant and version each will play (``_slot``).
 
@@ -556,10 +563,9 @@ class SynthesisSystem(esper.Processor):
         st = self.settings
         n_var = st.variants if st.variation else 1
         n_burst = max(n_var, st.burst_variants) if st.variation else 1
-        if request is None:  # (2 + R, n) ``_requests(rows)[0]``
-            request = self._requests(rows)[0]
-        key = self._int_keys(request, np.zeros(len(rows), np.int64))
-        group = row_groups(request.T) if key is None else first_and_inverse(key)[1]
+        if key is None:  # (n,) the rows' request keys (``_request_keys``)
+            key = self._request_keys(self._requests(rows)[0])
+        group = first_and_inverse(key)[1]
         size = np.bincount(group)
         order = np.argsort(group, kind="stable")
         k = np.empty(len(rows), np.int64)
@@ -570,7 +576,7 @@ class SynthesisSystem(esper.Processor):
         slots = np.where(burst, n_burst, n_var)
         n_versions = 1 if self.lags is None else len(self.lags)
         version = np.where(k >= slots, (k // slots) % n_versions, 0)
-        self._slot[rows] = np.stack([variant, version], axis=1)
+        self._slot[rows] = (variant << 16) + version  # both < 2**15, as int16 columns held
 
     def _stand_ins_of(self, clips: np.ndarray) -> np.ndarray:
         """(n,) the stand-in of each of action clips ``clips`` (n,): the clip whose end

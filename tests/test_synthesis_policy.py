@@ -360,8 +360,9 @@ def test_merge_folds_batches_as_batch_after_batch():
             ticks=7,
             _asked=np.zeros(n, np.int32),
             life=None,
-            _requests=lambda rows: (rows[None], rows, rows),
-            _take_turns=lambda rows, request, turns=turns: turns.append(rows),
+            _requests=lambda rows: (rows[None], rows, rows, rows),
+            _request_keys=lambda request: request[0],
+            _take_turns=lambda rows, key, turns=turns: turns.append(rows),
         )
         SynthesisSystem.merge(stub)
         for col in ("kind", "label", "action", "seq"):
