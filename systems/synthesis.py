@@ -444,7 +444,7 @@ class SynthesisSystem(esper.Processor):
             live = st.lengths[stand] > 0
             at, stand = at[live], stand[live]
             via[at], base[at] = c[at], stand
-            out[2:, at] = st.end[stand].T
+            out[2:, at] = np.take(st.end, stand, axis=0).T
         return out, via, base, ended
 
     def _ended(self, rows: np.ndarray, anchor: np.ndarray | None = None) -> np.ndarray:
@@ -460,8 +460,9 @@ class SynthesisSystem(esper.Processor):
         c = np.where(known, cid, 0)
         at = np.flatnonzero(known & (st.lengths[c] > 0) & (f.kind[rows] == ClipKind.ACTION))
         # still where it ended (compared for the candidates only, region by region)
-        nodes = f.anchor[:, rows[at]] if anchor is None else anchor[:, at]
-        at = at[(nodes == st.end[c[at]].T).all(axis=0)]
+        nodes = np.take(f.anchor, rows[at], axis=1) if anchor is None else anchor[:, at]
+        # ``take`` of the (C, R) end rows: fancy indexing of rows this short costs 5x
+        at = at[(nodes == np.take(st.end, c[at], axis=0).T).all(axis=0)]
         out[at] = c[at]
         return out
 
