@@ -396,10 +396,10 @@ class SynthesisSystem(esper.Processor):
             return self._requests(rows)
         kept = self._asked_now[2:]
         if hit.all():
-            return kept[0][:, at], *(k[at] for k in kept[1:])
+            return np.take(kept[0], at, axis=1), *(k[at] for k in kept[1:])
         miss = ~hit
         out = np.empty((len(kept[0]), len(rows)), np.int64)
-        out[:, hit] = kept[0][:, at]
+        out[:, hit] = np.take(kept[0], at, axis=1)
         cols = [out] + [np.empty(len(rows), np.int64) for _ in kept[1:]]
         for col, k in zip(cols[1:], kept[1:], strict=True):
             col[hit] = k[at]
