@@ -424,7 +424,7 @@ class Synthesizer:
         # than the speed cap (see _cap_speed), is not made
         bad = self._peaks_early(moved, out.shape[0]) & ~self._peaks_early(out, out.shape[0])
         cap = self.max_speed * self.db_fps / self.fps
-        fast_new, fast_old = self._region_speeds(moved), self._region_speeds(out)
+        fast_new, fast_old = self._region_speeds(np.stack([moved, out]))  # one pass, both
         bad |= (fast_new > cap) & (fast_new > fast_old)
         for i, alt in alts.items():
             r = self._regions[i]
@@ -435,17 +435,20 @@ class Synthesizer:
         return moved, ends
 
     def _region_speeds(self, frames: np.ndarray) -> np.ndarray:
-        """(R,) the fastest landmark speed of each region in (T, L, 2), px/frame (regions
-        that share no landmark: ``repeak``'s case).
+        """(..., R) the fastest landmark speed of each region in (..., T, L, 2) frames
+        (clips of one length stacked: ``repeak`` reads two), px/frame (regions that
+        share no landmark: ``repeak``'s case).
 
         Each landmark's fastest frame first, then each region's fastest landmark in
         one ``maximum.reduceat`` over the landmarks in region order: maxima, so the
-        same numbers as a max per region, and the square root after (monotone)."""
-        d = frames[1:] - frames[:-1]
-        sq = d[..., 0] * d[..., 0]
-        sq += d[..., 1] * d[..., 1]
+        same numbers as a max per region, and the square root after (monotone). The
+        squares are taken on the contiguous differences, then x and y summed: the
+        bits of ``d_x * d_x + d_y * d_y``."""
+        d = frames[..., 1:, :, :] - frames[..., :-1, :, :]
+        np.square(d, out=d)
+        sq = np.add(d[..., 0], d[..., 1])  # (..., T - 1, L)
         lm, _ = self._columns(self._all_regions)
-        top = np.maximum.reduceat(sq.max(axis=0).take(lm), self._region_starts)
+        top = np.maximum.reduceat(sq.max(axis=-2).take(lm, axis=-1), self._region_starts, axis=-1)
         return np.sqrt(top.astype(np.float64))
 
     def cache_clear(self) -> None:
