@@ -327,7 +327,7 @@ class SynthesisSystem(esper.Processor):
         f, st = self.face, self.settings
         # a face on a re-peaked version asks for the clip from its base's end nodes,
         # restarted from the version's end pose (``sim.motion.versions``)
-        request, via, base, _ = self._requests_now(ready)  # (2 + R, n), (n,), (n,)
+        request, via, base, _ = self._requests_now(ready)  # (2 + R, n), (n,), (n,), _
         held = via >= 0
         n_burst = max(st.variants, st.burst_variants) if st.variation else 1
         slot = np.maximum(self._slot[ready], 0).astype(np.int64)  # none yet: 0, 0
@@ -423,10 +423,10 @@ class SynthesisSystem(esper.Processor):
         ``rows`` (n,), column by column (``row_groups(out.T)``), and (n,) ``via``,
         ``base`` and ``ended``: the clip each face ended its last action on where that
         clip has a stand-in, the stand-in (``_stand_ins_of``; -1: none), and the action
-        clip whose end it holds (``_ended``). A face starts from its
-        anchor nodes, or with a stand-in from the stand-in's end nodes (then restarted
-        from its own peak). The anchor nodes are gathered once: the stand-in test
-        (still where its clip ended) reads them from the rows."""
+        clip whose end it holds (``_ended``). A face starts from its anchor nodes, or
+        with a stand-in from the stand-in's end nodes (then restarted from its own
+        peak). The anchor nodes are gathered once: the stand-in test (still where its
+        clip ended) reads them from the rows."""
         f, rq, st = self.face, self.requests, self.store
         out = np.empty((2 + len(f.regions), len(rows)), np.int64)
         out[0] = rq.kind[rows]
