@@ -10,7 +10,13 @@ import numpy as np
 from sim.data.labels import LABELS, NEUTRAL
 from sim.frames import FrameStore
 from sim.motion.lags import RegionLags, lag_patterns
-from sim.motion.versions import region_progress, restart, restart_fade, top_speed
+from sim.motion.versions import (
+    region_progress,
+    restart,
+    restart_fade,
+    restart_many,
+    top_speed,
+)
 from sim.scene.schema import FaceSettings
 from sim.tables import NO_ACTION, ClipKind, FaceState, FaceTable, RequestTable
 from sim.tick import TickQueues
@@ -137,6 +143,11 @@ class SynthesisSystem(esper.Processor):
         self._kid: dict[tuple, int] = {}
         n_patterns = 1 if self.lags is None else len(self.lags)
         self._lag = np.full((64, n_patterns), -1, np.int64)
+        # the keys as int64 (``_int_keys``): the radix (kind, label, start node per
+        # region, variant; None: beyond an int64) and (sorted int keys, their key ids)
+        self._radix: tuple[int, ...] | None = (1,) * (3 + len(face.regions))
+        self._index: tuple[np.ndarray, np.ndarray] | None = None
+        self._reindex()
         self.clips_lagged = 0
         self.clips_reversed = 0  # returns to neutral made by reversing an onset
         self.clips_restarted = 0  # clips restarted from another peak (no synthesis)
@@ -162,13 +173,15 @@ class SynthesisSystem(esper.Processor):
         # clip -> its region speeds (``RegionLags.region_speeds``): what its versions read
         self._lag_speeds: dict[int, np.ndarray] = {}
         self._kept = 0  # frames the last compaction kept
-        # per face: the turn of its waiting request (variant, version; -1: none yet)
-        # and the tick it asked (a wait for the budget is taken off its latency)
+        # per face: the turn of its waiting request (variant * 2**16 + version in one
+        # int32: one cold read per face, as one 1-D gather; -1: none yet) and the tick
+        # it asked (a wait for the budget is taken off its latency)
         n = len(face.state)
-        self._slot_variant = np.full(n, -1, np.int16)
-        self._slot_version = np.full(n, -1, np.int16)
+        self._slot = np.full(n, -1, np.int32)
         self._asked = np.zeros(n, np.int32)
         self._derived_left = settings.max_versions_per_tick
+        # (tick, rows that asked (sorted), their ``_requests``): ``_requests_now``
+        self._asked_now: tuple | None = None
 
     def _lag_patterns(self) -> RegionLags | None:
         """The lag patterns (``sim.motion.lags``), None when ``face.region_lag`` is 0.
@@ -227,38 +240,51 @@ class SynthesisSystem(esper.Processor):
             self._asked[r] = self.ticks  # its wait counts from now
             asked.append(r)
         self.queues.requests = []
-        if asked:
-            rows = distinct(np.concatenate(asked))
+        if not asked:
+            return
+        rows = distinct(np.concatenate(asked))
+        if self.life is not None and self.life.config.timing:
+            # the faces due first take the first turns (the bank, then bursts), so a
+            # blast's burst variants are made as its wave needs them
+            late = self.life.latency[rows] + self.appearance.delay[rows]
+            order = np.lexsort((rq.seq[rows], late))
+        else:
             order = np.argsort(rq.seq[rows], kind="stable")
-            if self.life is not None and self.life.config.timing:
-                # the faces due first take the first turns (the bank, then bursts), so a
-                # blast's burst variants are made as its wave needs them
-                late = self.life.latency[rows] + self.appearance.delay[rows]
-                order = np.lexsort((rq.seq[rows], late))
-            self._take_turns(rows[order])
+        # the request rows of this tick's askers, kept for serve (``_requests_now``);
+        # their turns read the requests' keys (one int64 each) in turn order
+        self._asked_now = (self.ticks, rows, *self._requests(rows))
+        self._take_turns(rows[order], self._request_keys(self._asked_now[2])[order])
 
     def process(self, dt: float) -> None:
         self.ticks += 1
         self.merge()
         f, rq = self.face, self.requests
-        cand = self.pending
-        ready = cand[f.state[cand] != FaceState.PLAYING]
+        # pending and not mid-clip, in one pass over the two columns (a gather of the
+        # pending rows' states cost more than the scan)
+        ready = np.flatnonzero((rq.kind != ClipKind.NONE) & (f.state != FaceState.PLAYING))
         timing = self.life is not None and self.life.config.timing
+        kind = rq.kind[ready]
         if timing and len(ready):
             # an action is served when it is due (its latency nearly over), not when
             # asked: a face far from a blast keeps its idle life meanwhile, and the
             # clips a blast needs are made as its wave spreads
-            due = (rq.kind[ready] != ClipKind.ACTION) | (self._late(ready, dt) <= DUE_AHEAD_S)
-            ready = ready[due]
-        ready = self._home(ready)
+            late = self._late(ready, dt)  # kept for the cursors of the actions served
+            due = (kind != ClipKind.ACTION) | (late <= DUE_AHEAD_S)
+            ready, kind, late = ready[due], kind[due], late[due]
+        stay = self._not_home(ready, kind)
+        if not stay.all():
+            ready, kind = ready[stay], kind[stay]
+            if timing:
+                late = late[stay]
         if not len(ready):
             return
-        ready = ready[np.argsort(rq.seq[ready], kind="stable")]
+        order = np.argsort(rq.seq[ready], kind="stable")
+        ready, kind = ready[order], kind[order]
         if self.store.full() and self.store.used > 2 * self._kept:
             self.compact()
         self._derived_left = self.settings.max_versions_per_tick
         cids = np.full(len(ready), -1, np.int32)
-        back = rq.kind[ready] == ClipKind.NEUTRAL
+        back = kind == ClipKind.NEUTRAL
         if self.settings.returns == "reversed" and back.any():
             cids[back] = self.returns(ready[back])
         todo = cids == -1
@@ -282,32 +308,33 @@ class SynthesisSystem(esper.Processor):
             # an action starts after the face's own latency plus its distance term,
             # counted from when it was asked: a negative cursor holds the pose for
             # what is left of it
-            acts = rows[rq.kind[rows] == ClipKind.ACTION]
+            act = kind[ok] == ClipKind.ACTION
+            acts = rows[act]
             fps = float(getattr(self.clips, "fps", 30.0))
-            f.cursor[acts] = -np.maximum(self._late(acts, dt), 0.0) * fps
+            f.cursor[acts] = -np.maximum(late[order][ok][act], 0.0) * fps
             self.appearance.delay[acts] = 0.0
-        shown = rows[rq.kind[rows] != ClipKind.NEUTRAL]
+        shown = rows[kind[ok] != ClipKind.NEUTRAL]
         f.action[shown] = rq.action[shown]
         rq.kind[rows] = ClipKind.NONE
 
-    def _home(self, ready: np.ndarray) -> np.ndarray:
-        """``ready`` less the faces asking to return to neutral from the neutral source
-        itself (after a hint, which ends where it began), which go idle now.
+    def _not_home(self, ready: np.ndarray, kind: np.ndarray) -> np.ndarray:
+        """(n,) bool: which of ``ready`` (their request kinds ``kind``) stay; the faces
+        asking to return to neutral from the neutral source itself (after a hint, which
+        ends where it began) go idle now.
 
-        Their return would not move (a clip of 2-6 frames on the source's pose), yet
-        it cost a clip start and end, and playing it put the face back on the source's
-        exact pose, a snap out of the idle motion it had while holding (about 200
-        faces a tick at 100k)."""
-        f, rq = self.face, self.requests
-        back = ready[rq.kind[ready] == ClipKind.NEUTRAL]
+        Their return would not move (a clip of 2-6 frames on the source's pose), yet it
+        cost a clip start and end (about 200 faces a tick at 100k)."""
+        stay = np.ones(len(ready), bool)
+        back = np.flatnonzero(kind == ClipKind.NEUTRAL)
         if not len(back):
-            return ready
-        home = back[(f.anchor[:, back] == self._source_col).all(axis=0)]
-        if not len(home):
-            return ready
-        f.state[home], f.action[home] = FaceState.IDLE, NO_ACTION
-        rq.kind[home] = ClipKind.NONE
-        return ready[rq.kind[ready] != ClipKind.NONE]
+            return stay
+        home = back[(self.face.anchor[:, ready[back]] == self._source_col).all(axis=0)]
+        if len(home):
+            rows = ready[home]
+            self.face.state[rows], self.face.action[rows] = FaceState.IDLE, NO_ACTION
+            self.requests.kind[rows] = ClipKind.NONE
+            stay[home] = False
+        return stay
 
     def _late(self, rows: np.ndarray, dt: float) -> np.ndarray:
         """(n,) seconds until the actions of ``rows`` are to start (<= 0: due)."""
@@ -320,7 +347,7 @@ class SynthesisSystem(esper.Processor):
         Each face plays the variant and version of its turn (``_take_turns``): the
         clip of its (kind, label, start nodes, variant) from the cache, or synthesised
         within ``face.max_clips_per_tick``, then its version (``lagged``) and, for a
-        face on a re-peaked version, restarted from there (``restarted``), both within
+        face on a re-peaked version, restarted from there (``_restarted_many``), both within
         ``face.max_versions_per_tick``. Grouping is numpy; Python runs once per
         distinct clip (its cache lookup), per miss and per distinct restart: a
         version's hit is a gather from the lag table (``_lag``).
@@ -328,37 +355,26 @@ class SynthesisSystem(esper.Processor):
         f, st = self.face, self.settings
         # a face on a re-peaked version asks for the clip from its base's end nodes,
         # restarted from the version's end pose (``sim.motion.versions``)
-        via, base = self._stand_ins_held(ready)
+        request, via, base, _ = self._requests_now(ready)  # (2 + R, n), (n,), (n,), _
         held = via >= 0
-        request = self._request_rows(ready, held, base)  # (2 + R, n)
         n_burst = max(st.variants, st.burst_variants) if st.variation else 1
-        group = row_groups(request.T)
-        variant = np.maximum(self._slot_variant[ready], 0).astype(np.int64)
-        version = np.maximum(self._slot_version[ready], 0).astype(np.int64)
+        slot = np.maximum(self._slot[ready], 0).astype(np.int64)  # none yet: 0, 0
+        variant, version = slot >> 16, slot & 0xFFFF
         n_versions = 1 if self.lags is None else len(self.lags)
-        # one step per distinct clip (make) and distinct version, at its first face
-        clip_of = group * n_burst + variant
-        clip_first, clip_inv = first_and_inverse(clip_of)
-        ver_of = clip_of * n_versions + version
-        ver_at, ver_inv = first_and_inverse(ver_of)
+        # one step per distinct clip (make) and distinct version, at its first face;
+        # a clip key (kind, label, start nodes, variant) is one int64 (its order theirs)
+        key = self._int_keys(request, variant)
+        if key is None:  # beyond an int64: numbered by a sort of the rows
+            key = row_groups(request.T) * n_burst + variant
+        clip_first, clip_inv = first_and_inverse(key)
+        ver_at, ver_inv = first_and_inverse(clip_inv * n_versions + version)
         ver_first = ver_at[version[ver_at] > 0]
-        # Python runs per distinct clip (its key: a dict lookup) and per cache miss;
-        # a version's hit is a gather from the lag table (hundreds a tick at 100k faces)
+        # the key ids: a search of the sorted int keys (``_key_ids``); Python runs per
+        # new key and per cache miss; a version's hit is a gather from the lag table
         made, regions = 0, f.regions
         sources = tuple(self.sources.values())
-        keys = list(
-            zip(
-                request[0, clip_first].tolist(),
-                request[1, clip_first].tolist(),
-                map(tuple, request[2:, clip_first].T.tolist()),
-                variant[clip_first].tolist(),
-                strict=True,
-            )
-        )
-        kid_of = self._kid
-        kids = np.array([kid_of.setdefault(k, len(kid_of)) for k in keys], np.int64)
-        self._lag_rows(len(kid_of))
-        clip_ids = self._lag[kids, 0].tolist()  # the cache's clip ids (one dict op a key)
+        kids = self._key_ids(request, variant, clip_first, key[clip_first])
+        clip_ids = self._lag[kids, 0].tolist()  # the cache's clip ids
         ver_clip = clip_inv[ver_first]  # each version step's clip slot
         ver_pat = version[ver_first]
         ver_ids = self._lag[kids[ver_clip], ver_pat]
@@ -373,14 +389,15 @@ class SynthesisSystem(esper.Processor):
             if is_version:
                 j = int(ver_clip[s])
                 if clip_ids[j] >= 0:
-                    ver_ids[s] = self.lagged(keys[j], clip_ids[j], int(ver_pat[s]))
+                    kind = int(request[0, clip_first[j]])
+                    ver_ids[s] = self.lagged(int(kids[j]), kind, clip_ids[j], int(ver_pat[s]))
                 continue
             if made >= st.max_clips_per_tick:
                 continue  # over this tick's synthesis budget: wait for the next
-            key = keys[s]
-            clip = self.make(key[0], LABELS[key[1]], dict(zip(regions, key[2], strict=True)))
+            kind, label, starts, _ = self._key_at(request, variant, int(clip_first[s]))
+            clip = self.make(kind, LABELS[label], dict(zip(regions, starts, strict=True)))
             cid = self._lag[kids[s], 0] = self.store.add(clip.frames, clip.end_nodes, clip.label)
-            self._note(cid, key[0] == ClipKind.ACTION and key[2] == sources)
+            self._note(cid, kind == ClipKind.ACTION and starts == sources)
             self.clips_made += 1
             made += 1
             clip_ids[s] = cid
@@ -392,25 +409,163 @@ class SynthesisSystem(esper.Processor):
         held &= cids >= 0
         if held.any():
             pair = np.stack([cids[held], via[held], base[held]])  # (3, h)
-            inv = row_groups(pair.T)  # np.unique(pair.T, axis=0)'s inverse, by a 1-D sort
-            one = np.zeros(int(inv.max()) + 1, np.int64)
-            one[inv] = np.arange(len(inv))  # a row of each group (its rows are equal)
-            out = [self.restarted(c, v, b) for c, v, b in pair[:, one].T.tolist()]
-            cids[held] = np.array(out, np.int64)[inv]
+            # grouped by (clip, version) in that order: a version has one stand-in
+            one, inv = first_and_inverse(pair[0] * (int(pair[1].max()) + 1) + pair[1])
+            cids[held] = self._restarted_many(pair[:, one])[inv]
         return cids.astype(np.int32)
 
-    def _request_rows(self, rows: np.ndarray, held: np.ndarray, base: np.ndarray) -> np.ndarray:
+    def _requests_now(self, rows: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``_requests(rows)``, the columns of the rows that asked this tick taken from
+        ``merge``'s (about half of those served): nothing a request row reads (the
+        requests, the faces' clips, kinds and anchors, the stand-ins and the store's
+        clips) changes between the two but by a compaction, which drops them."""
+        hit, at = self._asked_at(rows)
+        if hit is None:
+            return self._requests(rows)
+        kept = self._asked_now[2:]
+        if hit.all():
+            return np.take(kept[0], at, axis=1), *(k[at] for k in kept[1:])
+        miss = ~hit
+        out = np.empty((len(kept[0]), len(rows)), np.int64)
+        out[:, hit] = np.take(kept[0], at, axis=1)
+        cols = [out] + [np.empty(len(rows), np.int64) for _ in kept[1:]]
+        for col, k in zip(cols[1:], kept[1:], strict=True):
+            col[hit] = k[at]
+        for col, new in zip(cols, self._requests(rows[miss]), strict=True):
+            col[..., miss] = new
+        return tuple(cols)
+
+    def _asked_at(self, rows: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """Which of ``rows`` asked this tick (``merge``'s ``_asked_now``) and where they
+        are among those; None, None where nothing is kept."""
+        kept = self._asked_now
+        if kept is None or kept[0] != self.ticks or not len(kept[1]):
+            return None, None
+        asked = kept[1]
+        pos = np.minimum(np.searchsorted(asked, rows), len(asked) - 1)
+        hit = asked[pos] == rows
+        return hit, pos[hit]
+
+    def _requests(self, rows: np.ndarray) -> tuple[np.ndarray, ...]:
         """(2 + R, n) int64 (kind, label, start node per region) of the requests of
-        ``rows`` (n,), column by column (``row_groups(out.T)``): the face's anchor nodes,
-        or where ``held`` (n,) the end nodes of its stand-in ``base`` (n,)."""
-        rq = self.requests
-        out = np.empty((2 + len(self.face.regions), len(rows)), np.int64)
+        ``rows`` (n,), column by column (``row_groups(out.T)``), and (n,) ``via``,
+        ``base`` and ``ended``: the clip each face ended its last action on where that
+        clip has a stand-in, the stand-in (``_stand_ins_of``; -1: none), and the action
+        clip whose end it holds (``_ended``). A face starts from its anchor nodes, or
+        with a stand-in from the stand-in's end nodes (then restarted from its own
+        peak). The anchor nodes are gathered once: the stand-in test (still where its
+        clip ended) reads them from the rows."""
+        f, rq, st = self.face, self.requests, self.store
+        out = np.empty((2 + len(f.regions), len(rows)), np.int64)
         out[0] = rq.kind[rows]
         out[1] = rq.label[rows]
-        np.take(self.face.anchor, rows, axis=1, out=out[2:])
-        if held.any():
-            out[2:, held] = self.store.end[base[held]].T
+        np.take(f.anchor, rows, axis=1, out=out[2:])
+        via, base = np.full(len(rows), -1, np.int64), np.full(len(rows), -1, np.int64)
+        ended = self._ended(rows, out[2:])
+        if self._mask is None:
+            return out, via, base, ended
+        at = np.flatnonzero(ended >= 0)
+        if at.size:
+            c = ended
+            stand = self._stand_ins_of(c[at])
+            at, stand = at[stand >= 0], stand[stand >= 0]
+            live = st.lengths[stand] > 0
+            at, stand = at[live], stand[live]
+            via[at], base[at] = c[at], stand
+            out[2:, at] = np.take(st.end, stand, axis=0).T
+        return out, via, base, ended
+
+    def _ended(self, rows: np.ndarray, anchor: np.ndarray | None = None) -> np.ndarray:
+        """(n,) the action clip each of ``rows`` still holds the end of (its anchor nodes
+        that clip's end nodes), -1: none. ``anchor`` (R, n): the rows' anchor nodes
+        where gathered already (else the candidates' are)."""
+        f, st = self.face, self.store
+        out = np.full(len(rows), -1, np.int64)
+        if not len(st.clips):
+            return out
+        cid = f.clip_id[rows].astype(np.int64)
+        known = (cid >= 0) & (cid < min(len(st.clips), len(self._base_of)))
+        c = np.where(known, cid, 0)
+        at = np.flatnonzero(known & (st.lengths[c] > 0) & (f.kind[rows] == ClipKind.ACTION))
+        # still where it ended (compared for the candidates only, region by region)
+        nodes = np.take(f.anchor, rows[at], axis=1) if anchor is None else anchor[:, at]
+        # ``take`` of the (C, R) end rows: fancy indexing of rows this short costs 5x
+        at = at[(nodes == np.take(st.end, c[at], axis=0).T).all(axis=0)]
+        out[at] = c[at]
         return out
+
+    def _request_keys(self, request: np.ndarray) -> np.ndarray:
+        """(n,) int64 of the requests ``request`` (2 + R, n) whose order is theirs
+        (``_int_keys`` without a variant, else ``row_groups``' numbers)."""
+        key = self._int_keys(request, np.zeros(request.shape[1], np.int64))
+        return row_groups(request.T) if key is None else key
+
+    @staticmethod
+    def _key_at(request: np.ndarray, variant: np.ndarray, i: int) -> tuple:
+        """The clip key (kind, label, start nodes, variant) of column ``i`` of ``request``."""
+        col = request[:, i].tolist()
+        return col[0], col[1], tuple(col[2:]), int(variant[i])
+
+    def _int_keys(self, request: np.ndarray, variant: np.ndarray) -> np.ndarray | None:
+        """(n,) int64 clip keys of ``request`` (2 + R, n) and ``variant`` (n,) in one number
+        each (mixed radix ``_radix``: their order the keys' order); None where the
+        radix grows beyond an int64. A value over its digit grows the radix (powers of
+        two) and re-indexes the known keys (``_reindex``)."""
+        if self._radix is not None:
+            try:
+                return np.ravel_multi_index((*request, variant), self._radix)
+            except ValueError:  # a value over its digit
+                pass
+            top = np.append(request.max(axis=1), variant.max()) + 1
+            need = 1 << np.ceil(np.log2(np.maximum(top, 1))).astype(np.int64)
+            radix = tuple(np.maximum(need, self._radix).tolist())
+            if float(np.prod(np.array(radix, np.float64))) < 2.0**62:
+                self._radix = radix
+                self._reindex()
+                return np.ravel_multi_index((*request, variant), self._radix)
+            self._radix = self._index = None  # from now on the keys' tuples alone
+        return None
+
+    def _reindex(self) -> None:
+        """``_index``: the known keys' int keys (``_radix``), sorted, and their key ids."""
+        if self._radix is None:
+            return
+        rows = [(k[0], k[1], *k[2], k[3]) for k in self._kid]
+        ids = np.fromiter(self._kid.values(), np.int64, len(rows))
+        if not rows:
+            self._index = (np.zeros(0, np.int64), ids)
+            return
+        ik = np.ravel_multi_index(tuple(np.array(rows, np.int64).T), self._radix)
+        order = np.argsort(ik)
+        self._index = (ik[order], ids[order])
+
+    def _key_ids(
+        self, request: np.ndarray, variant: np.ndarray, at: np.ndarray, ik: np.ndarray | None
+    ) -> np.ndarray:
+        """(m,) key ids of the clip keys of columns ``at`` (m,) of ``request``, whose int
+        keys ``ik`` (m,) ascend (None: none); a new key gets the next id, in order. The
+        int keys are searched in ``_index``: the dict of keys only for new ones."""
+        kid_of = self._kid
+        if ik is None or self._index is None:
+            keys = [self._key_at(request, variant, i) for i in at.tolist()]
+            kids = np.array([kid_of.setdefault(k, len(kid_of)) for k in keys], np.int64)
+        else:
+            known, ids = self._index
+            pos = np.searchsorted(known, ik)
+            if len(known):
+                near = np.minimum(pos, len(known) - 1)
+                hit = known[near] == ik
+                kids = np.where(hit, ids[near], -1)
+            else:
+                hit, kids = np.zeros(len(ik), bool), np.full(len(ik), -1, np.int64)
+            new = np.flatnonzero(~hit)
+            if new.size:
+                keys = [self._key_at(request, variant, i) for i in at[new].tolist()]
+                fresh = np.array([kid_of.setdefault(k, len(kid_of)) for k in keys], np.int64)
+                kids[new] = fresh
+                self._index = (np.insert(known, pos[new], ik[new]), np.insert(ids, pos[new], fresh))
+        self._lag_rows(len(kid_of))
+        return kids
 
     def _lag_rows(self, n: int) -> None:
         """Room for ``n`` key ids in the lag table (doubling)."""
@@ -419,9 +574,9 @@ class SynthesisSystem(esper.Processor):
             grow[: len(self._lag)] = self._lag
             self._lag = grow
 
-    def _take_turns(self, rows: np.ndarray) -> None:
+    def _take_turns(self, rows: np.ndarray, key: np.ndarray | None = None) -> None:
         """Give the faces that asked this tick (``rows``, in turn order) their turns:
-        the variant and version each will play (``_slot_variant``, ``_slot_version``).
+        the variant and version each will play (``_slot``).
 
         Faces asking for the same clip (kind, label, start nodes) in one tick take the
         bank's variants in turn from the request's own draw: each its own draw would
@@ -437,8 +592,9 @@ class SynthesisSystem(esper.Processor):
         st = self.settings
         n_var = st.variants if st.variation else 1
         n_burst = max(n_var, st.burst_variants) if st.variation else 1
-        via, base = self._stand_ins_held(rows)
-        group = row_groups(self._request_rows(rows, via >= 0, base).T)
+        if key is None:  # (n,) the rows' request keys (``_request_keys``)
+            key = self._request_keys(self._requests(rows)[0])
+        group = first_and_inverse(key)[1]
         size = np.bincount(group)
         order = np.argsort(group, kind="stable")
         k = np.empty(len(rows), np.int64)
@@ -448,31 +604,8 @@ class SynthesisSystem(esper.Processor):
         variant = np.where(burst, k % n_burst, (v0[group] + k) % n_var)
         slots = np.where(burst, n_burst, n_var)
         n_versions = 1 if self.lags is None else len(self.lags)
-        self._slot_variant[rows] = variant
-        self._slot_version[rows] = np.where(k >= slots, (k // slots) % n_versions, 0)
-
-    def _stand_ins_held(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(n,) the clip each of ``rows`` ended its last action on where that clip has a
-        stand-in, and (n,) the stand-in (``_stand_ins_of``); -1: none (the face's next
-        clip starts from its own anchor nodes)."""
-        f, st = self.face, self.store
-        via, base = np.full(len(rows), -1, np.int64), np.full(len(rows), -1, np.int64)
-        if self._mask is None or not len(st.clips):
-            return via, base
-        cid = f.clip_id[rows].astype(np.int64)
-        known = (cid >= 0) & (cid < min(len(st.clips), len(self._base_of)))
-        c = np.where(known, cid, 0)
-        ok = known & (st.lengths[c] > 0) & (f.kind[rows] == ClipKind.ACTION)
-        at = np.flatnonzero(ok)
-        # still where it ended (compared for the candidates only)
-        at = at[(st.end[c[at]] == f.anchor[:, rows[at]].T).all(axis=1)]
-        if at.size:
-            stand = self._stand_ins_of(c[at])
-            at, stand = at[stand >= 0], stand[stand >= 0]
-            live = st.lengths[stand] > 0
-            at, stand = at[live], stand[live]
-            via[at], base[at] = c[at], stand
-        return via, base
+        version = np.where(k >= slots, (k // slots) % n_versions, 0)
+        self._slot[rows] = (variant << 16) + version  # both < 2**15, as int16 columns held
 
     def _stand_ins_of(self, clips: np.ndarray) -> np.ndarray:
         """(n,) the stand-in of each of action clips ``clips`` (n,): the clip whose end
@@ -539,33 +672,77 @@ class SynthesisSystem(esper.Processor):
         bank = [int(self._lag[i, 0]) for i in kids if i is not None]
         return [b for b in bank if b >= 0 and st.lengths[b] > 0]
 
-    def restarted(self, cid: int, version: int, base: int) -> int:
-        """Clip ``cid`` (made from the end nodes of ``base``, the stand-in of
-        ``version``) restarted from ``version``'s end pose, made once and cached; -1:
-        the face waits a tick. Where a restart would outrun the speed cap, ``version``
-        loses its stand-in: its faces' follow-ups are then made from its own end."""
-        key = (cid, version)
-        out = self._restarted.get(key)
-        if out is None:
-            if self._derived_left <= 0:
-                return -1  # over this tick's version budget: wait for the next
-            self._derived_left -= 1
-            st = self.store
-            last = int(st.offsets[version]) + int(st.lengths[version]) - 1
-            base_last = int(st.offsets[base]) + int(st.lengths[base]) - 1
-            delta = st.frames[last] - st.frames[base_last]
-            stored = st.clips[cid]
-            src = st.frames[stored.offset : stored.offset + stored.length]
-            if self._restart(cid, src, delta, out=st.reserve(len(src))) is None:
-                self._stand[version] = -1
-                return -1
-            out = self._restarted[key] = st.commit(len(src), stored.end_nodes, stored.label)
-            self._note(out, False, int(self._base_of[cid]))
-            self.clips_restarted += 1
-        return out
+    def _restarted_many(self, pairs: np.ndarray) -> np.ndarray:
+        """(g,) int64 clip id of each column (cid, version, base) of ``pairs`` (3, g):
+        clip ``cid`` (made from the end nodes of ``base``, the stand-in of ``version``)
+        restarted from ``version``'s end pose, made once and cached; -1: the face waits
+        a tick. Where a restart would outrun the speed cap, ``version`` loses its
+        stand-in: its faces' follow-ups are then made from its own end.
 
-    def lagged(self, key: tuple, cid: int, pattern: int) -> int:
-        """Clip id of clip ``cid`` (cache ``key``) in its version ``pattern`` (0: ``cid``).
+        The misses within the version budget, in order, are made together: written back
+        to back into the store's reserve (``restart_many``: a dozen distinct restarts a
+        tick at 100k faces, each a small numpy pipeline of its own before), those over
+        the cap cut out, the rest committed in order (the ids and frames of one call
+        each)."""
+        st, rs = self.store, self._restarted
+        keys = list(zip(pairs[0].tolist(), pairs[1].tolist(), strict=True))
+        out = [rs.get(k, -1) for k in keys]  # a restart's id is >= 0
+        miss = [i for i, o in enumerate(out) if o < 0]
+        make = miss[: max(self._derived_left, 0)]
+        if not make:
+            return np.array(out, np.int64)
+        self._derived_left -= len(make)
+        c, v, b = pairs[:, make]
+        lengths, offsets = st.lengths, st.offsets
+        delta = st.frames[offsets[v] + lengths[v] - 1] - st.frames[offsets[b] + lengths[b] - 1]
+        good = self._restart_block(c.tolist(), delta)
+        n = lengths[c].tolist()
+        for i in range(len(make)):
+            cid, ver = int(c[i]), int(v[i])
+            if not good[i]:
+                self._stand[ver] = -1  # its faces' follow-ups start from its own end
+                continue
+            stored = st.clips[cid]
+            new = rs[(cid, ver)] = st.commit(n[i], stored.end_nodes, stored.label)
+            self._note(new, False, int(self._base_of[cid]))
+            self.clips_restarted += 1
+            out[make[i]] = new
+        return np.array(out, np.int64)
+
+    def _restart_block(self, src: list[int], delta: np.ndarray) -> list[bool]:
+        """Stored clips ``src`` (M ids) restarted by ``delta`` (M, L, 2), written back to
+        back into the store's reserve (``restart_many``), those over the speed cap (or
+        under two frames: no restart) cut out; whether each is made. The caller commits
+        the made ones in order (each its source's length)."""
+        st = self.store
+        n = st.lengths[src].tolist()
+        use = [i for i, t in enumerate(n) if t >= 2]
+        block = st.reserve(sum(n[i] for i in use))  # before the views: it may grow
+        frames, fades, fastest = [], [], []
+        for i in use:
+            a = int(st.offsets[src[i]])
+            clip = st.frames[a : a + n[i]]
+            kept = self._restart_src.get(src[i])
+            if kept is None:  # a fade is the clip's size, dropped with it at compaction
+                fade = restart_fade(region_progress(clip, self._mask), self._region_idx)
+                kept = self._restart_src[src[i]] = (fade, top_speed(clip))
+            frames.append(clip)
+            fades.append(kept[0])
+            fastest.append(kept[1])
+        ok = restart_many(
+            frames, delta[use], fades, np.array(fastest, np.float64), self._cap, block
+        )
+        if not ok.all():  # the clips over the cap cut out: the rest back to back
+            rows = np.repeat(ok, [n[i] for i in use])
+            block[: int(rows.sum())] = block[rows]
+        made = [False] * len(src)
+        for i, good in zip(use, ok.tolist(), strict=True):
+            made[i] = good
+        return made
+
+    def lagged(self, kid: int, kind: int, cid: int, pattern: int) -> int:
+        """Clip id of clip ``cid`` (key id ``kid``, of ``kind``) in its version ``pattern``
+        (0: ``cid``).
 
         An action clip first ends on other peaks of its label where the synthesiser
         can do that (``repeak``: the same expression from another sample), then every
@@ -574,8 +751,6 @@ class SynthesisSystem(esper.Processor):
         (``_lag``: dropped with the version's frames, not with ``cid``'s)."""
         if pattern == 0:
             return cid
-        kid = self._kid.setdefault(key, len(self._kid))
-        self._lag_rows(kid + 1)
         out = int(self._lag[kid, pattern])
         if out < 0:
             if self._derived_left <= 0:
@@ -587,7 +762,7 @@ class SynthesisSystem(esper.Processor):
             ends = stored.end_nodes
             repeak = getattr(self.clips, "repeak", None)
             speeds = None
-            if key[0] == ClipKind.ACTION and repeak is not None:
+            if kind == ClipKind.ACTION and repeak is not None:
                 frames, ends = repeak(frames, ends, stored.label, self.lag_rng)
             elif self.lags.cap is not None and len(frames) >= 3:
                 # the clip's own frames: its versions share their region speeds
@@ -620,27 +795,77 @@ class SynthesisSystem(esper.Processor):
         no synthesis, outside ``face.max_clips_per_tick``. A hint's return, a label
         with no onset in the bank yet, or a restart over the speed cap is synthesised.
         """
-        f, st = self.face, self.store
+        st = self.store
         out = np.full(len(rows), -1, np.int64)
         if not len(st.clips):
             return out
-        cid = f.clip_id[rows].astype(np.int64)
-        known = (cid >= 0) & (cid < min(len(st.clips), len(self._onset)))
-        c = np.where(known, cid, 0)
-        ok = known & (st.lengths[c] > 0) & (f.kind[rows] == ClipKind.ACTION)
-        ok &= (st.end[c] == f.anchor[:, rows].T).all(axis=1)  # still where the clip ended
+        # the clip whose end each face holds, for those that asked this tick as
+        # ``merge`` found it (most returns are asked and served in one tick)
+        hit, at = self._asked_at(rows)
+        if hit is None:
+            c = self._ended(rows)
+        else:
+            c = np.empty(len(rows), np.int64)
+            c[hit] = self._asked_now[5][at]
+            c[~hit] = self._ended(rows[~hit])
+        ok = c >= 0
         if ok.any():
-            clips, inv = np.unique(c[ok], return_inverse=True)
+            first, inv = first_and_inverse(c[ok])  # np.unique's, by an unstable sort
+            clips = c[ok][first]
             back = self._back[clips]  # return_of's cache hits without the call
             miss = back == NOT_MADE
             if miss.any():  # the misses in order (one may make another's: looked up then)
                 todo = clips[miss].tolist()
                 self._near_onsets(todo)
-                back[miss] = [self.return_of(u) for u in todo]
-            out[ok] = back[inv.reshape(-1)]
+                back[miss] = self._returns_of(todo)
+            out[ok] = back[inv]
             self._last_used[clips] = self.ticks  # a kept clip keeps its return
             self._near = {}
         return out
+
+    def _returns_of(self, clips: list[int]) -> list[int]:
+        """``return_of`` of each of ``clips`` in order, the common case made together:
+        a clip that is no onset, whose nearest bank onset's return is made, is that
+        return restarted from its peak (one budget step, made or not), and runs of them
+        are restarted in one block (``_restart_block``) and committed in order before
+        any other case goes through ``return_of`` (its commits keep their order)."""
+        out, run = [], []
+        for u in clips:
+            o = self._near.get(u, -1)
+            if self._back[u] != NOT_MADE or self._onset[u] or o < 0 or self._back[o] < 0:
+                self._restart_returns(run, out)
+                out.append(self.return_of(u))
+            elif self._derived_left <= 0:
+                out.append(WAIT)  # over this tick's version budget: wait for the next
+            else:
+                self._derived_left -= 1
+                run.append((len(out), u, int(self._back[o])))
+                out.append(NOT_MADE)
+        self._restart_returns(run, out)
+        return out
+
+    def _restart_returns(self, run: list[tuple[int, int, int]], out: list[int]) -> None:
+        """Make the returns of ``run`` ((slot in ``out``, clip, its onset's return) each):
+        the onset's return restarted from the clip's peak (``_restarted_return``'s),
+        committed in order; a restart over the speed cap is synthesised (-1)."""
+        if not run:
+            return
+        st = self.store
+        slot, clips, backs = zip(*run, strict=True)
+        u, b = np.array(clips, np.int64), np.array(backs, np.int64)
+        delta = st.frames[st.offsets[u] + st.lengths[u] - 1] - st.frames[st.offsets[b]]
+        made = self._restart_block(list(backs), delta)
+        lengths = st.lengths[b].tolist()
+        for i, cid, good, t in zip(slot, clips, made, lengths, strict=True):
+            if good:
+                self.clips_restarted += 1
+                new = st.commit(t, self.sources, NEUTRAL)
+                self._note(new, False)  # may grow the per-clip columns: ``_back`` after it
+                self._back[cid] = new
+            else:
+                self._back[cid] = -1  # synthesised: asked once, not every tick
+            out[i] = int(self._back[cid])
+        run.clear()
 
     def _near_onsets(self, clips: list[int]) -> None:
         """``_near``: the bank onset nearest each of ``clips`` that is no onset itself
@@ -774,6 +999,7 @@ class SynthesisSystem(esper.Processor):
         bases = np.concatenate([self._base_of[keep], self._stand[keep]])  # NOT_YET: < 0
         keep = np.union1d(keep, bases[bases >= 0])  # a kept clip restarts from its stand-in
         st.compact(keep)
+        self._asked_now = None  # its stand-ins and store rows may be gone
         self._kept = st.used
         kept = set(keep.tolist())
         alive = np.zeros(len(st.clips) + 1, bool)  # the last entry: -1 (none) stays -1
@@ -784,6 +1010,7 @@ class SynthesisSystem(esper.Processor):
         keys = [k for k, i in self._kid.items() if held[i]]
         rows = np.array([self._kid[k] for k in keys], np.int64)
         self._kid = {k: i for i, k in enumerate(keys)}
+        self._reindex()
         lag = np.full((max(64, 2 * len(keys)), self._lag.shape[1]), -1, np.int64)
         lag[: len(keys)] = self._lag[rows]
         self._lag = lag

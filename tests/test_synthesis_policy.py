@@ -20,7 +20,7 @@ import pytest
 
 from sim.assembly import build_world
 from sim.errors import SceneError
-from sim.motion.versions import region_progress, restart, restart_fade
+from sim.motion.versions import region_progress, restart, restart_fade, restart_many, top_speed
 from sim.scene import load_scene
 from sim.tables import ClipKind, FaceState
 from sim.unique import distinct
@@ -316,6 +316,92 @@ def test_restart_from_a_kept_fade_is_the_same_bits():
         got = restart(frames, delta, mask, region_of, fade=fade, out=out)
         assert got is out
         np.testing.assert_array_equal(out, want)
+
+
+def test_restart_many_is_restart_clip_by_clip():
+    # a tick's restarts made together: the same bits and the same None (over the cap)
+    rng = np.random.default_rng(5)
+    region_of = np.array([0, 1, 1, 2, 0])
+    mask = (region_of[:, None] == np.arange(3)).astype(np.float32)
+    clips = [
+        np.cumsum(rng.normal(size=(t, 5, 2)), axis=0).astype(np.float32) for t in (2, 7, 31, 3)
+    ]
+    delta = rng.normal(size=(4, 5, 2)).astype(np.float32)
+    delta[2] *= 40  # outruns the cap
+    fades = [restart_fade(region_progress(c, mask), region_of) for c in clips]
+    fastest = np.array([top_speed(c) for c in clips])
+    for cap in (None, 3.0):
+        out = np.full((sum(map(len, clips)), 5, 2), np.nan, np.float32)
+        ok = restart_many(clips, delta, fades, fastest, cap, out)
+        at = 0
+        for c, d, good in zip(clips, delta, ok.tolist(), strict=True):
+            want = restart(c, d, mask, region_of, cap)
+            assert good == (want is not None)
+            if want is not None:
+                np.testing.assert_array_equal(out[at : at + len(c)], want)
+            at += len(c)
+        assert cap is None or not ok.all()
+
+
+def test_merge_folds_batches_as_batch_after_batch():
+    # rows in several batches of a tick (and rows already pending): the one-pass fold
+    # keeps the sequential rule (a request of at least the row's rank replaces it, the
+    # rows asking afresh numbered in batch order) and hands the same rows their turns
+    from types import SimpleNamespace
+
+    from sim.tables import RequestTable
+    from sim.tick import Requests, TickQueues
+    from systems.synthesis import _RANK, SynthesisSystem
+
+    rng = np.random.default_rng(6)
+    for _ in range(40):
+        n = 30
+        rq = RequestTable(n)
+        rq.kind[:] = rng.integers(0, 4, n)
+        rq.seq[:] = rng.permutation(n)
+        batches = [
+            Requests(
+                rng.choice(n, int(rng.integers(0, 12)), replace=False),
+                int(rng.integers(0, 3)),
+                rng.integers(0, 7, 12).astype(np.int16),
+                rng.integers(0, 50, 12).astype(np.int32),
+            )
+            for _ in range(int(rng.integers(1, 5)))
+        ]
+        for b in batches:  # labels and actions as long as the rows
+            b.labels, b.actions = b.labels[: len(b.rows)], b.actions[: len(b.rows)]
+        want = RequestTable(n)
+        for col in ("kind", "label", "action", "seq"):
+            getattr(want, col)[:] = getattr(rq, col)
+        seq, asked, turned = 5, np.zeros(n, np.int32), []
+        for b in batches:  # the rule, request by request
+            for i, row in enumerate(b.rows.tolist()):
+                if _RANK[b.kind] >= _RANK[want.kind[row]]:
+                    if want.kind[row] == ClipKind.NONE:
+                        want.seq[row], seq = seq, seq + 1
+                    want.kind[row], want.label[row] = b.kind, b.labels[i]
+                    want.action[row], asked[row] = b.actions[i], 7
+                    turned.append(row)
+        turns: list[np.ndarray] = []
+        stub = SimpleNamespace(
+            requests=rq,
+            queues=TickQueues(requests=list(batches)),
+            next_seq=5,
+            ticks=7,
+            _asked=np.zeros(n, np.int32),
+            life=None,
+            _requests=lambda rows: (rows[None], rows, rows, rows),
+            _request_keys=lambda request: request[0],
+            _take_turns=lambda rows, key, turns=turns: turns.append(rows),
+        )
+        SynthesisSystem.merge(stub)
+        for col in ("kind", "label", "action", "seq"):
+            np.testing.assert_array_equal(getattr(rq, col), getattr(want, col), err_msg=col)
+        np.testing.assert_array_equal(stub._asked, asked)
+        assert stub.next_seq == seq
+        got = turns[0]
+        np.testing.assert_array_equal(np.sort(got), distinct(np.array(turned, np.int64)))
+        np.testing.assert_array_equal(got, got[np.argsort(rq.seq[got], kind="stable")])
 
 
 def test_distinct_is_np_unique():

@@ -82,6 +82,43 @@ def restart(
     return out
 
 
+def restart_many(
+    frames: list[np.ndarray],
+    delta: np.ndarray,
+    fade: list[np.ndarray],
+    fastest: np.ndarray,
+    cap: float | None,
+    out: np.ndarray,
+) -> np.ndarray:
+    """``restart`` of M clips at once, written back to back into ``out``; (M,) bool:
+    within ``cap`` (a False clip's frames are written all the same).
+
+    ``frames`` and ``fade``: M (T_i, L, 2) float32 clips (T_i >= 2) and their
+    ``restart_fade``; ``delta`` (M, L, 2) float32; ``fastest`` (M,) float64 each clip's
+    top speed; ``out`` (sum T_i, L, 2) float32, overlapping no clip. The same bits as M
+    ``restart`` calls: the elementwise arithmetic per clip, then every speed test in
+    one pass over the block (the frame pairs that straddle two clips left out).
+    """
+    lengths = np.fromiter(map(len, frames), np.int64, len(frames))
+    ends = np.cumsum(lengths)
+    starts = ends - lengths
+    for src, f, d, a, b in zip(frames, fade, delta, starts.tolist(), ends.tolist(), strict=True):
+        o = np.multiply(f, d, out=out[a:b])
+        o += src
+        o[-1] = src[-1]
+    ok = np.ones(len(frames), bool)
+    if cap is None or not len(frames):
+        return ok
+    sq = _squared_speeds(out)  # (S - 1, L)
+    sq[ends[:-1] - 1] = 0.0  # pairs across two clips (squares are >= 0: no max moves)
+    # each clip's max over its contiguous rows as one flat run (a max along the rows
+    # of L first cost seven times more), before the sqrt (monotone); compared in
+    # float64, as ``restart``'s floats
+    top = np.maximum.reduceat(sq.reshape(-1), starts * sq.shape[1])
+    fast_new = np.sqrt(top).astype(np.float64)
+    return ~((fast_new > cap) & (fast_new > fastest))
+
+
 def restart_fade(progress: np.ndarray, region_of: np.ndarray) -> np.ndarray:
     """(T, L, 2) float32 share of a restart's ``delta`` each landmark keeps at each
     frame, ``1 - progress`` (T, R) of its region ``region_of`` (L,)."""
@@ -116,5 +153,13 @@ def fastest_speed(frames: np.ndarray) -> float:
     max before the sqrt (monotone), in the frames' dtype."""
     if frames.shape[0] < 2:
         return 0.0
+    return float(np.sqrt(_squared_speeds(frames).max()))
+
+
+def _squared_speeds(frames: np.ndarray) -> np.ndarray:
+    """(T - 1, L) squared landmark speeds of (T, L, 2) frames: ``_dot2(d, d)`` of
+    the frame differences ``d``, bit for bit, with the squares taken on the contiguous
+    differences (one strided sum left of ``_dot2``'s three strided passes)."""
     d = frames[1:] - frames[:-1]
-    return float(np.sqrt(_dot2(d, d).max()))
+    np.square(d, out=d)
+    return np.add(d[..., 0], d[..., 1])
