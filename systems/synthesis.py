@@ -280,7 +280,7 @@ class SynthesisSystem(esper.Processor):
             return
         order = np.argsort(rq.seq[ready], kind="stable")
         ready, kind = ready[order], kind[order]
-        if self.store.full() and self.store.used > 2 * self._kept:
+        if self.store.full():  # over max_frames and twice what the last compaction kept
             self.compact()
         self._derived_left = self.settings.max_versions_per_tick
         cids = np.full(len(ready), -1, np.int32)
