@@ -3,7 +3,8 @@
 ``PlayingPoses.start`` is ``settle(rows)`` then ``face.offset.start(rows, face.pose,
 frames, at)``, fused so a face's cold rows are touched once, and a clip that ends in
 its blend is written by ``_write_blending_ends``, not ``write``: these hold both to the
-plain calls bit for bit, tick by tick (poses as left unread, offsets, slots, idle flags).
+plain calls bit for bit, tick by tick (the poses rows that hold their pose, as left
+unread; offsets, slots, idle flags) and every pose when read.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from sim.bench.bench_crowd import _scene
 from sim.face.blend import BlendOffsets
 from sim.face.play import PlayingPoses
 from sim.scene import load_scene
+from sim.tables import FaceState
 
 PLAZA = Path(__file__).resolve().parents[1] / "scenes" / "plaza.yaml"
 
@@ -31,10 +33,20 @@ def _write(self: PlayingPoses, rows: np.ndarray, at: np.ndarray) -> None:
     self.write(rows)
 
 
+def _exact(w) -> np.ndarray:
+    """Rows of face.pose that hold their pose now (no write waits for a reader)."""
+    poses = w.systems["playback"].poses
+    ended = poses._ended if poses._ended is not None else False
+    return (w.tables.face.state != FaceState.PLAYING) & ~ended & ~w.idle.stale
+
+
 def _state(w) -> tuple[bytes, ...]:
     f, s = w.tables.face, w.idle
     return (
-        f.pose.tobytes(),  # unread: playing faces' rows hold what the start left
+        # the rows as left unread where they are exact: a playing face's row, and a
+        # row with a deferred end or idle write, is written where it is read (the
+        # fused start leaves the row it starts, the plain calls settle it first)
+        f.pose[_exact(w)].tobytes(),
         np.asarray(f.offset).tobytes(),
         f.offset.slot.tobytes(),
         f.offset.owner.tobytes(),

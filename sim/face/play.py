@@ -275,10 +275,12 @@ class PlayingPoses:
     def start(self, rows: np.ndarray, at: np.ndarray) -> None:
         """Faces ``rows`` (k,) (distinct) start clips whose first frames are
         ``store.frames[at]`` (k,): ``settle(rows)`` then ``face.offset.start(rows,
-        face.pose, store.frames, at)``, the same bits, but a face's cold rows touched
-        once: an idle write is blended, put into ``face.pose`` and, still in cache, less
-        the first frame put into the offset pool, a chunk at a time (not put, read back
-        and put again)."""
+        face.pose, store.frames, at)``, the same offsets, but a face's cold rows touched
+        once: an idle write is blended and, still in cache, less the first frame put
+        into the offset pool, a chunk at a time. The blended pose is not put into
+        ``face.pose``: the face plays now, and a playing face's row is written where it
+        is read (``sync``, ``end``), so nothing would read that write (the row holds
+        what it held until then; bake keyframes store playing rows stale too)."""
         f, st = self.face, self.store
         offset = f.offset
         if self.idle is None or not isinstance(offset, BlendOffsets) or not rows.size:
@@ -302,9 +304,8 @@ class PlayingPoses:
         motion._check_out(state, f.pose)
         idle = np.flatnonzero(stale)
         slots = offset.claim(rows)  # after the ends: they read the offsets as they were
-        # face.pose and the pool as one void item a row, viewed once: a chunk's rows put
-        # as items (put_rows) without its per-call views
-        pose = _items(f.pose)
+        # the pool as one void item a row, viewed once: a chunk's rows put as items
+        # (put_rows) without its per-call views
         frames = st.frames.reshape(len(st.frames), -1)
         pool = _items(offset.pool)
         if idle.size:
@@ -317,7 +318,6 @@ class PlayingPoses:
             for i in range(0, ri.size, START_CHUNK):
                 r = ri[i : i + START_CHUNK]
                 row = motion.blend_rows(state, r, last)  # flush's rows
-                pose.put(r, row.view(pose.dtype).reshape(-1))
                 q = buf[: r.size]
                 np.take(frames, ai[i : i + START_CHUNK], axis=0, out=q)
                 np.subtract(row, q, out=q)  # pose[r] - frames[at], in float32
