@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from sim.behaviour.columns import put_rows
 from sim.behaviour.decay import DecayPool
 from sim.face.blend import BlendOffsets
 from sim.face.life import LifeTable
@@ -107,10 +108,12 @@ class FaceTable:
     (``NO_ACTION``); ``cursor`` (N,) float32 frames into the clip; ``hold_left`` (N,)
     float32 seconds left at the peak; ``anchor`` (R, N) int64 graph node per region the
     face rests on (the neutral source, or where its last clip ended: the next clip's
-    start and the idle hops' centre); ``pose`` (N, L, 2) float32 the face now;
-    ``offset`` (N, L, 2) float32 pose at a clip's start minus its first frame, faded
-    out over ``BLEND_FRAMES`` (``sim.face.blend.BlendOffsets``: held only for the faces
-    in their blend; playback ends it, then it reads 0).
+    start and the idle hops' centre), a view of face-major (N, R) storage: the ticks
+    read and write a face's nodes together (``anchors_of``, ``set_anchors``), one
+    cache line, where region-major storage put them on R lines; ``pose`` (N, L, 2)
+    float32 the face now; ``offset`` (N, L, 2) float32 pose at a clip's start minus its
+    first frame, faded out over ``BLEND_FRAMES`` (``sim.face.blend.BlendOffsets``: held
+    only for the faces in their blend; playback ends it, then it reads 0).
     """
 
     def __init__(self, n: int, n_landmarks: int, regions: tuple[str, ...]) -> None:
@@ -122,9 +125,19 @@ class FaceTable:
         self.chain_next = np.full(n, NO_ACTION, np.int32)
         self.cursor = np.zeros(n, np.float32)
         self.hold_left = np.zeros(n, np.float32)
-        self.anchor = np.zeros((len(regions), n), np.int64)
+        self.anchor = np.zeros((n, len(regions)), np.int64).T
         self.pose = np.zeros((n, n_landmarks, 2), np.float32)
         self.offset = BlendOffsets(n, n_landmarks)
+
+    def anchors_of(self, rows: np.ndarray) -> np.ndarray:
+        """(R, k) int64 the anchor nodes of faces ``rows`` (k,): one row gather (``take``
+        on an axis-1 index of the (R, N) view would copy the whole column first)."""
+        return self.anchor.T.take(rows, axis=0).T
+
+    def set_anchors(self, rows: np.ndarray, nodes: np.ndarray) -> None:
+        """Set the anchor nodes of the distinct faces ``rows`` (k,) to ``nodes`` (k, R),
+        a face's nodes as one record (``put_rows``)."""
+        put_rows(self.anchor.T, rows, np.ascontiguousarray(nodes, np.int64))
 
 
 class RequestTable:

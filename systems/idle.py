@@ -42,10 +42,7 @@ class IdleSystem(esper.Processor):
         if q.reanchored:
             rows, q.reanchored = np.concatenate(q.reanchored), []
             if isinstance(self.motion, IdleMotion) and tuple(f.regions) == tuple(self.motion.names):
-                # (R, k) through the flat index: a fancy index over axis 1 of the (R, n)
-                # column is several times slower
-                flat = rows + len(f.state) * np.arange(len(f.regions))[:, None]
-                self.motion.set_node_array(self.idle, rows, f.anchor.take(flat))
+                self.motion.set_node_array(self.idle, rows, f.anchors_of(rows))
             else:
                 anchor = f.anchor
                 nodes = {r: anchor[j][rows] for j, r in enumerate(f.regions)}

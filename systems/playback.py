@@ -96,10 +96,9 @@ class PlaybackSystem(esper.Processor):
 
     def finish(self, rows: np.ndarray, cids: np.ndarray) -> None:
         f = self.face
-        # the (R, k) end nodes put through the flat index of the (R, n) column (take
-        # and put: several times a fancy index over its axis 1)
-        flat = rows + len(f.state) * np.arange(f.anchor.shape[0])[:, None]
-        f.anchor.put(flat, self.store.end.take(cids, axis=0).T)
+        # a face's (R,) end nodes as one record (take of the (C, R) end rows: fancy
+        # indexing of rows this short costs several times more)
+        f.set_anchors(rows, self.store.end.take(cids, axis=0))
         if self.idle:
             self.queues.reanchored.append(rows)
         kind = f.kind[rows]
