@@ -109,7 +109,7 @@ class FaceTable:
     float32 seconds left at the peak; ``anchor`` (R, N) int64 graph node per region the
     face rests on (the neutral source, or where its last clip ended: the next clip's
     start and the idle hops' centre), a view of face-major (N, R) storage: the ticks
-    read and write a face's nodes together (``anchors_of``, ``set_anchors``), one
+    read and write a face's nodes together (``anchors_of``, ``set_anchors``): one
     cache line, where region-major storage put them on R lines; ``pose`` (N, L, 2)
     float32 the face now; ``offset`` (N, L, 2) float32 pose at a clip's start minus its
     first frame, faded out over ``BLEND_FRAMES`` (``sim.face.blend.BlendOffsets``: held
@@ -129,15 +129,17 @@ class FaceTable:
         self.pose = np.zeros((n, n_landmarks, 2), np.float32)
         self.offset = BlendOffsets(n, n_landmarks)
 
-    def anchors_of(self, rows: np.ndarray) -> np.ndarray:
-        """(R, k) int64 the anchor nodes of faces ``rows`` (k,): one row gather (``take``
-        on an axis-1 index of the (R, N) view would copy the whole column first)."""
-        return self.anchor.T.take(rows, axis=0).T
 
-    def set_anchors(self, rows: np.ndarray, nodes: np.ndarray) -> None:
-        """Set the anchor nodes of the distinct faces ``rows`` (k,) to ``nodes`` (k, R),
-        a face's nodes as one record (``put_rows``)."""
-        put_rows(self.anchor.T, rows, np.ascontiguousarray(nodes, np.int64))
+def anchors_of(anchor: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """(R, k) int64 the nodes of faces ``rows`` (k,) in ``FaceTable.anchor`` (R, N): one
+    row gather (``take`` along axis 1 of the view would copy the whole column first)."""
+    return anchor.T.take(rows, axis=0).T
+
+
+def set_anchors(anchor: np.ndarray, rows: np.ndarray, nodes: np.ndarray) -> None:
+    """Set the nodes of the distinct faces ``rows`` (k,) in ``FaceTable.anchor`` to
+    ``nodes`` (k, R): a face's nodes one record (``put_rows``)."""
+    put_rows(anchor.T, rows, np.ascontiguousarray(nodes, np.int64))
 
 
 class RequestTable:

@@ -6,7 +6,7 @@ import esper
 import numpy as np
 
 from sim.motion.idle import IdleMotion, IdleState
-from sim.tables import FaceState, FaceTable
+from sim.tables import FaceState, FaceTable, anchors_of
 from sim.tick import TickQueues
 
 _IDLE = ("prev", "cur", "t", "interval", "reach", "written", "dirty")
@@ -42,7 +42,7 @@ class IdleSystem(esper.Processor):
         if q.reanchored:
             rows, q.reanchored = np.concatenate(q.reanchored), []
             if isinstance(self.motion, IdleMotion) and tuple(f.regions) == tuple(self.motion.names):
-                self.motion.set_node_array(self.idle, rows, f.anchors_of(rows))
+                self.motion.set_node_array(self.idle, rows, anchors_of(f.anchor, rows))
             else:
                 anchor = f.anchor
                 nodes = {r: anchor[j][rows] for j, r in enumerate(f.regions)}

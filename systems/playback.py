@@ -15,6 +15,7 @@ from sim.tables import (
     ClipKind,
     FaceState,
     FaceTable,
+    set_anchors,
 )
 from sim.tick import Requests, TickQueues
 
@@ -98,7 +99,7 @@ class PlaybackSystem(esper.Processor):
         f = self.face
         # a face's (R,) end nodes as one record (take of the (C, R) end rows: fancy
         # indexing of rows this short costs several times more)
-        f.set_anchors(rows, self.store.end.take(cids, axis=0))
+        set_anchors(f.anchor, rows, self.store.end.take(cids, axis=0))
         if self.idle:
             self.queues.reanchored.append(rows)
         kind = f.kind[rows]

@@ -18,7 +18,7 @@ from sim.motion.versions import (
     top_speed,
 )
 from sim.scene.schema import FaceSettings
-from sim.tables import NO_ACTION, ClipKind, FaceState, FaceTable, RequestTable
+from sim.tables import NO_ACTION, ClipKind, FaceState, FaceTable, RequestTable, anchors_of
 from sim.tick import TickQueues
 from sim.unique import distinct
 
@@ -328,7 +328,7 @@ class SynthesisSystem(esper.Processor):
         back = np.flatnonzero(kind == ClipKind.NEUTRAL)
         if not len(back):
             return stay
-        home = back[(self.face.anchors_of(ready[back]) == self._source_col).all(axis=0)]
+        home = back[(anchors_of(self.face.anchor, ready[back]) == self._source_col).all(axis=0)]
         if len(home):
             rows = ready[home]
             self.face.state[rows], self.face.action[rows] = FaceState.IDLE, NO_ACTION
@@ -459,7 +459,7 @@ class SynthesisSystem(esper.Processor):
         out = np.empty((2 + len(f.regions), len(rows)), np.int64)
         out[0] = rq.kind[rows]
         out[1] = rq.label[rows]
-        out[2:] = f.anchors_of(rows)
+        out[2:] = anchors_of(f.anchor, rows)
         via, base = np.full(len(rows), -1, np.int64), np.full(len(rows), -1, np.int64)
         ended = self._ended(rows, out[2:])
         if self._mask is None:
@@ -488,7 +488,7 @@ class SynthesisSystem(esper.Processor):
         c = np.where(known, cid, 0)
         at = np.flatnonzero(known & (st.lengths[c] > 0) & (f.kind[rows] == ClipKind.ACTION))
         # still where it ended (compared for the candidates only, region by region)
-        nodes = f.anchors_of(rows[at]) if anchor is None else anchor[:, at]
+        nodes = anchors_of(f.anchor, rows[at]) if anchor is None else anchor[:, at]
         # ``take`` of the (C, R) end rows: fancy indexing of rows this short costs 5x
         at = at[(nodes == np.take(st.end, c[at], axis=0).T).all(axis=0)]
         out[at] = c[at]
