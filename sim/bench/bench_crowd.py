@@ -8,8 +8,9 @@ each second, spread evenly over the ticks; every one of them reacts and its clip
 synthesised, and its neighbours perceive it (contagion). The crowd keeps the
 scene's density (a grid 1 m apart, perception radius 1.6 m). Timed after a warm-up
 of ``WARMUP_S`` simulated seconds, so clip caches and contagion reach their steady
-state. ``detail`` gives p90 and the max tick, stimuli delivered and clips
-synthesised per second, and the minor page faults per timed tick (fresh numpy
+state. ``detail`` gives the median tick's CPU time (``cpu_ms``: on a shared machine
+the wall time less what other jobs took), p90 and the max tick, stimuli delivered and
+clips synthesised per second, and the minor page faults per timed tick (fresh numpy
 temporaries the allocator maps each tick show up there).
 
 ``tick_ms_1m`` / ``build_world_s_1m``: the same tick at 1,000,000 characters (target
@@ -82,10 +83,13 @@ def _tick_times(
         grown = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss0
         built["rss_bytes_per_character"] = round(grown * 1024 / n, 1)
     try:
-        times, sent, faults, per_system = timed_ticks(world, warmup_s, seconds)
+        cpu: list[float] = []
+        times, sent, faults, per_system = timed_ticks(world, warmup_s, seconds, cpu=cpu)
         synth = world.systems["synthesis"]
         detail = {
             "characters": n,
+            # the median tick's CPU time: the wall time less what other jobs took
+            "cpu_ms": round(statistics.median(cpu) * 1e3, 3),
             "ticks_timed": len(times),
             "stimuli_sent_per_s": round(sent / seconds, 1),
             "stimuli_received_per_s": round(
@@ -106,13 +110,18 @@ def _tick_times(
 
 
 def timed_ticks(
-    world, warmup_s: float, seconds: float, after_tick: Callable[[], None] | None = None
+    world,
+    warmup_s: float,
+    seconds: float,
+    after_tick: Callable[[], None] | None = None,
+    cpu: list[float] | None = None,
 ) -> tuple[list[float], int, int, dict[str, list[float]]]:
     """Tick ``world`` for ``warmup_s`` then ``seconds`` with the bench's stimuli (1% of
     the crowd per second, seeded); ``after_tick`` runs after each tick, untimed.
 
     Returns the timed ticks' seconds, the stimuli sent in them, their page faults and
-    each system's seconds per timed tick.
+    each system's seconds per timed tick; ``cpu``, if given, gets each timed tick's
+    CPU seconds (this thread's: on a shared machine, wall time less what others took).
     """
     gifts = GiftLoad(world)
     warm = world.ticks_for(warmup_s)
@@ -123,10 +132,13 @@ def timed_ticks(
     for k in range(total):
         m = gifts.send()
         f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         world.step()
         if k >= warm:
             times.append(time.perf_counter() - t0)
+            if cpu is not None:
+                cpu.append(time.thread_time() - c0)
             faults += resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0
             sent += m
             for name, took in spent.items():
