@@ -28,9 +28,9 @@ from sim.data.sigmoid import (
     _K_RANGE,
     _T0_RANGE,
     AMPLITUDE_BOUND,
+    END_SHARE,
     SigmoidFit,
     _check,
-    _ends_ok,
     _grid,
 )
 
@@ -54,30 +54,33 @@ def fit_sigmoid_quick_params(y: np.ndarray, *, steps: int = QUICK_STEPS) -> Sigm
     SigmoidFit
         Parameters of shape (K,), ``t`` and ``t0`` in frames.
     """
-    return _quick(y, steps)[0]
+    return _quick(y, steps, params=True)[0]
 
 
 def fit_sigmoid_quick(y: np.ndarray, *, steps: int = QUICK_STEPS) -> np.ndarray:
     """The fitted tracks of ``fit_sigmoid_quick_params``, shape (T, K): float32 for
     float32 input, float64 otherwise (what synthesis smooths with)."""
-    return _quick(y, steps)[1]
+    return _quick(y, steps, params=False)[1]
 
 
-def _quick(y: np.ndarray, steps: int) -> tuple[SigmoidFit, np.ndarray]:
+def _quick(y: np.ndarray, steps: int, params: bool) -> tuple[SigmoidFit | None, np.ndarray]:
     y = _check(y)
     out_dtype = np.float32 if y.dtype == np.float32 else np.float64
-    y = y.astype(np.float64, copy=False)
     n, k_cols = y.shape
     if k_cols == 0:
         empty = np.empty(0)
         return SigmoidFit(a=empty, b=empty, k=empty, t0=empty, sse=empty), np.empty((n, 0))
     parts = [
-        _quick_chunk(y[:, j : j + _COLUMN_CHUNK], steps) for j in range(0, k_cols, _COLUMN_CHUNK)
+        _quick_chunk(y[:, j : j + _COLUMN_CHUNK], steps, params)
+        for j in range(0, k_cols, _COLUMN_CHUNK)
     ]
-    a, b, ku, t0u, sse, curve = (np.concatenate(p) for p in zip(*parts, strict=True))
+    out = [np.concatenate(p) if len(parts) > 1 else p[0] for p in zip(*parts, strict=True)]
+    curve = np.ascontiguousarray(out[0].T, dtype=out_dtype)
+    if not params:
+        return None, curve
+    a, b, ku, t0u, sse = out[1:]
     span = float(n - 1)
-    fit = SigmoidFit(a=a, b=b, k=ku / span, t0=t0u * span, sse=sse)
-    return fit, curve.T.astype(out_dtype)
+    return SigmoidFit(a=a, b=b, k=ku / span, t0=t0u * span, sse=sse), curve
 
 
 def _dot(x: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -86,114 +89,170 @@ def _dot(x: np.ndarray, z: np.ndarray) -> np.ndarray:
 
 
 @lru_cache(maxsize=64)
-def _grid32(n: int) -> tuple[np.ndarray, ...]:
-    """``_grid(n)``'s u, root, basis, k and t0 in float32, and (T,) weights 1 / T."""
-    u, _, root, basis, ku_g, t0_g = _grid(n)
-    out = tuple(x.astype(np.float32) for x in (u, root, basis, ku_g, t0_g))
+def _grid32(n: int) -> tuple:
+    """``_grid(n)``'s u, centred norms (G,), unit centred sigmoids (T, G), the grid
+    sigmoids themselves (G, T) and their means (G,), k and t0 (G,), all float32; (T,)
+    weights 1 / T; and ``_within_ends``' (4,) half-times (None below 4 frames)."""
+    u, mean_g, root, basis, ku_g, t0_g = _grid(n)
+    sig = basis.T * root[:, None] + mean_g[:, None]  # (G, T), in float64 before the cast
+    out = tuple(
+        np.ascontiguousarray(x, np.float32) for x in (u, root, basis, sig, mean_g, ku_g, t0_g)
+    )
     out += (np.full(n, 1.0 / n, np.float32),)
-    for arr in out:
-        arr.setflags(write=False)
+    ends = None
+    if n >= 4:  # the first frame interval (0, h) and the last (1 - h, 1), halved
+        h = 1.0 / (n - 1)
+        ends = np.array([h, 0.0, 1.0, 1.0 - h], np.float32) * np.float32(0.5)
+    for arr in (*out, ends):
+        if arr is not None:
+            arr.setflags(write=False)
+    return (*out, ends)
+
+
+@lru_cache(maxsize=64)
+def _offsets(k: int, g: int) -> np.ndarray:
+    """(K,) flat index of each row's start in a (K, G) array."""
+    out = np.arange(k) * g
+    out.setflags(write=False)
     return out
 
 
-def _grid_best(yc: np.ndarray, bmax: np.ndarray, root: np.ndarray, basis: np.ndarray) -> np.ndarray:
-    """(K,) the best grid point of each centred column of ``yc`` (T, K) within
-    ``|b| <= bmax``: ``sim.data.sigmoid._fit_chunk``'s rule (|b| = |proj| / root), on
-    float32 projections."""
-    fit = np.abs(yc.T @ basis)  # (K, G)
+def _grid_best(fit: np.ndarray, bmax: np.ndarray, root: np.ndarray) -> np.ndarray:
+    """(K,) the best grid point of each column by its (K, G) |projections| ``fit`` on
+    the unit grid sigmoids within ``|b| <= bmax``: ``sim.data.sigmoid._fit_chunk``'s
+    rule (|b| = |proj| / root), on float32 projections."""
     best = np.argmax(fit, axis=1)
-    over = np.flatnonzero(fit[np.arange(len(best)), best] > bmax * root[best])
+    over = np.flatnonzero(np.take(fit, best + _offsets(*fit.shape)) > bmax * root[best])
     if over.size:  # the few columns whose best grid point is out of bounds: the best within
         p = fit[over]
-        inside = p <= bmax[over, None] * root[None, :]
-        inside[:, 0] |= ~inside.any(axis=1)  # nothing fits (a flat column): any grid point
-        best[over] = np.argmax(np.where(inside, p, -1.0), axis=1)
+        # nothing within (a flat column): all -1, and argmax takes the first grid point
+        best[over] = np.argmax(np.where(p <= bmax[over, None] * root, p, -1.0), axis=1)
     return best
 
 
-def _quick_chunk(y: np.ndarray, steps: int) -> tuple[np.ndarray, ...]:
+#: (2, 1) bounds of the stacked (k, t0) in normalised time
+_KT_LO = np.array([[_K_RANGE[0]], [_T0_RANGE[0]]], np.float32)
+_KT_HI = np.array([[_K_RANGE[1]], [_T0_RANGE[1]]], np.float32)
+#: the Gauss-Newton step's damping lands on the normal equations' diagonal
+_EYE = np.eye(2, dtype=np.float32)[:, :, None]
+for _arr in (_KT_LO, _KT_HI, _EYE):
+    _arr.setflags(write=False)
+
+
+def _quick_chunk(y: np.ndarray, steps: int, params: bool) -> tuple[np.ndarray, ...]:
     """Grid search + variable-projection Gauss-Newton on one block of columns, in
-    normalised time; returns a, b, k, t0, sse (K,) and the fitted curves (K, T).
+    normalised time; returns the fitted curves (K, T) and, with ``params``, a, b, k,
+    t0, sse (K,) (float64).
 
     Centred on float64 means, then worked in float32: on real clips the curves are a
     float64 solver's to 2e-4 px for 99% of the columns (0.014 px at most, where the two
-    accept a step differently), and at a clip's size each (K, T) pass costs a third."""
-    n = y.shape[0]
-    u, root, basis, ku_g, t0_g, w = _grid32(n)
-    ym = y.mean(axis=0)
+    accept a step differently), and at a clip's size each (K, T) pass costs a third.
+
+    A column's state is stacked so that one call serves every row: x (4, K, T) holds
+    the Jacobian's dd and ds (filled by each step), the sigmoid s and the centred
+    residual r; v (4, K) the sigmoid's mean, 1 / |s - mean|^2, b and the squared error;
+    kt (2, K) k and t0. A step is kept per column with ``np.copyto(where=)``.
+    """
+    n, kk = y.shape
+    u, root, basis, sig, mean_g, ku_g, t0_g, w, ends = _grid32(n)
+    ym = np.add.reduce(y, axis=0, dtype=np.float64) / n
     yc = (y - ym).astype(np.float32)
     bmax = AMPLITUDE_BOUND * (yc.max(axis=0) - yc.min(axis=0))
-    best = _grid_best(yc, bmax, root, basis)
+    proj = yc.T @ basis  # (K, G)
+    best = _grid_best(np.abs(proj), bmax, root)
     yt = np.ascontiguousarray(yc.T)  # (K, T), centred
-    ku, t0 = ku_g[best], t0_g[best]
+    # The grid point's fit from the grid's own tables: no sigmoid to evaluate.
+    x = np.empty((4, kk, n), np.float32)
+    v = np.empty((4, kk), np.float32)
+    kt = np.stack([ku_g[best], t0_g[best]])
+    np.take(sig, best, axis=0, out=x[2])
+    np.take(mean_g, best, out=v[0])
+    rb = root[best]
+    np.divide(1.0, rb * rb, out=v[1])
+    np.divide(np.take(proj, best + _offsets(kk, proj.shape[1])), rb, out=v[2])
+    _residual(yt, x, v)
+    lam = np.full(kk, 1e-3, np.float32)
     with np.errstate(over="ignore"):  # exp(-z) -> inf is the sigmoid's 0
-        at = _Projection(yt, u, w, ku, t0)
-        return _gauss_newton(yt, u, w, ym, bmax, at, ku, t0, steps)
+        for _ in range(steps):
+            kt_new = _gauss_newton(u, w, x, v, kt, lam)
+            x_new, v_new = _project(yt, u, w, kt_new)
+            better = (v_new[3] < v[3]) & (np.abs(v_new[2]) <= bmax)
+            better &= _within_ends(kt_new[0], kt_new[1], ends)
+            lam *= np.where(better, np.float32(0.3), np.float32(10.0))
+            np.copyto(x[2:], x_new[2:], where=better[:, None])
+            np.copyto(v, v_new, where=better)
+            np.copyto(kt, kt_new, where=better)
+    curve = yt - x[3]
+    curve += ym[:, None]
+    if not params:
+        return (curve,)
+    sm, _, b, sse = v.astype(np.float64)
+    ku, t0 = kt.astype(np.float64)
+    return curve, ym - b * sm, b, ku, t0, sse
 
 
-def _gauss_newton(yt, u, w, ym, bmax, at, ku, t0, steps) -> tuple[np.ndarray, ...]:
-    """``steps`` damped Gauss-Newton steps of ``_quick_chunk`` from ``at``."""
+def _residual(yt: np.ndarray, x: np.ndarray, v: np.ndarray) -> None:
+    """x[3] = the centred residual yt - b (s - mean) and v[3] its squared error."""
+    np.multiply(v[2][:, None], x[2] - v[0][:, None], out=x[3])
+    np.subtract(yt, x[3], out=x[3])
+    v[3] = _dot(x[3], x[3])
+
+
+def _project(yt: np.ndarray, u, w, kt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The closed-form fit of the (K, T) centred columns ``yt`` on the sigmoids of
+    ``kt`` (2, K): ``_quick_chunk``'s x (its s and r rows) and v. A sigmoid flat over
+    the window gets a huge |b| (1 / |s - mean|^2 is capped), which the bounds refuse."""
+    kk, n = yt.shape
+    x = np.empty((4, kk, n), np.float32)
+    v = np.empty((4, kk), np.float32)
+    s = np.multiply((-kt[0])[:, None], u - kt[1][:, None], out=x[2])
+    np.exp(s, out=s)  # 1 / (1 + exp(-k (u - t0))): cheaper than tanh's form
+    s += 1.0
+    np.reciprocal(s, out=s)
+    np.einsum("kt,t->k", s, w, out=v[0])  # not BLAS: a row's sum must not hang on K
+    sc = s - v[0][:, None]
+    np.divide(1.0, np.maximum(_dot(sc, sc), np.float32(1e-12 * n)), out=v[1])
+    np.multiply(_dot(sc, yt), v[1], out=v[2])
+    _residual(yt, x, v)
+    return x, v
+
+
+def _gauss_newton(u, w, x: np.ndarray, v: np.ndarray, kt: np.ndarray, lam) -> np.ndarray:
+    """The damped Gauss-Newton step of ``_quick_chunk`` from (x, v, kt): new kt (2, K),
+    within the bounds of k and t0; fills x's Jacobian rows."""
+    # The Gauss-Newton step on (k, t0) with b's Jacobian columns projected off the
+    # centred sigmoid (b and a follow in closed form), damped on the diagonal.
+    # In (dk, -k dt0) the normal equations read [A B; B C] z = (dd.r, ds.r) / b with
+    # dd = ds (u - t0), ds = s - s^2; A = dd.dd - n mdd^2 - p^2 / ss (p = dd.s - n mdd
+    # sm), B and C alike: all of them from one (2, 4, K) block of dot products.
     n = u.size
-    lam = np.full(len(ku), 1e-3, np.float32)
-    for _ in range(steps):
-        # The Gauss-Newton step on (k, t0) with b's Jacobian columns projected off the
-        # centred sigmoid (b and a follow in closed form), damped on the diagonal.
-        # In (dk, -k dt0) the normal equations read [A B; B C] x = (dd.r, ds.r) / b.
-        ds = at.s - at.s * at.s
-        dd = ds * at.d
-        mdd, mds = dd @ w, ds @ w
-        p = _dot(dd, at.s) - n * mdd * at.sm
-        q = _dot(ds, at.s) - n * mds * at.sm
-        inv = at.inv_ss
-        a_ = (_dot(dd, dd) - n * mdd * mdd - p * p * inv) * (1.0 + lam)
-        b_ = _dot(dd, ds) - n * mdd * mds - p * q * inv
-        c_ = (_dot(ds, ds) - n * mds * mds - q * q * inv) * (1.0 + lam)
-        g_dd, g_ds = _dot(dd, at.r), _dot(ds, at.r)
-        det = (a_ * c_ - b_ * b_) * at.b
-        ok = det != 0.0  # a flat column (b = 0) has no (k, t0) to move
-        det = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-        nk = np.clip(ku + (c_ * g_dd - b_ * g_ds) * det, *_K_RANGE)
-        nt = np.clip(t0 - (a_ * g_ds - b_ * g_dd) * det / ku, *_T0_RANGE)
-        new = _Projection(yt, u, w, nk, nt)
-        better = (new.sse < at.sse) & (np.abs(new.b) <= bmax) & _ends_ok(nk, nt, n)
-        lam = np.where(better, lam * 0.3, lam * 10.0)
-        ku, t0 = np.where(better, nk, ku), np.where(better, nt, t0)
-        at = at.where(better, new)
-    b, sm = at.b.astype(np.float64), at.sm.astype(np.float64)
-    curve = (yt - at.r) + ym[:, None]
-    ku, t0, sse = (x.astype(np.float64) for x in (ku, t0, at.sse))
-    return ym - b * sm, b, ku, t0, sse, curve
+    s = x[2]
+    np.multiply(s, s, out=x[1])
+    np.subtract(s, x[1], out=x[1])
+    np.multiply(x[1], u - kt[1][:, None], out=x[0])
+    jac = x[:2]
+    m = np.einsum("ikt,t->ik", jac, w)  # (2, K) means of dd and ds
+    dots = np.einsum("ikt,jkt->ijk", jac, x)  # (2, 4, K): with dd, ds, s, r
+    nm = n * m
+    pq = dots[:, 2] - nm * v[0]
+    gram = dots[:, :2] - nm[:, None] * m - pq[:, None] * (pq * v[1])
+    gram *= 1.0 + _EYE * lam
+    det = (gram[0, 0] * gram[1, 1] - gram[0, 1] * gram[0, 1]) * v[2]
+    ok = det != 0.0  # a flat column (b = 0) has no (k, t0) to move
+    inv = np.divide(1.0, det, out=np.zeros_like(det), where=ok)
+    g = dots[:, 3]  # (dd.r, ds.r)
+    z = gram[[1, 0], [1, 0]] * g - gram[0, 1] * g[::-1]  # [C -B; -B A] g
+    z *= inv
+    z[1] /= -kt[0]  # (dk, -k dt0) -> (dk, dt0)
+    z += kt
+    return np.minimum(np.maximum(z, _KT_LO), _KT_HI)
 
 
-class _Projection:
-    """The closed-form fit of (K, T) centred columns ``yt`` on the sigmoids of (K,)
-    ``(k, t0)`` (normalised time ``u``): d = u - t0, s, its mean, 1 / |s - mean|^2 (0 for
-    a flat sigmoid), b, the centred residual r and its squared error."""
-
-    __slots__ = ("d", "s", "sm", "inv_ss", "b", "r", "sse")
-
-    def __init__(self, yt: np.ndarray | None, u=None, w=None, k=None, t0=None) -> None:
-        if yt is None:
-            return
-        self.d = u - t0[:, None]
-        z = np.multiply(k[:, None], self.d)
-        np.exp(np.negative(z, out=z), out=z)  # 1 / (1 + exp(-z)): cheaper than tanh's form
-        z += 1.0
-        self.s = np.reciprocal(z, out=z)
-        self.sm = self.s @ w
-        ss = _dot(self.s, self.s) - u.size * self.sm * self.sm
-        ok = ss > 1e-12 * u.size
-        self.inv_ss = np.where(ok, 1.0 / np.where(ok, ss, 1.0), 0.0)
-        self.b = _dot(self.s, yt) * self.inv_ss  # <s - mean, yt> = <s, yt>: yt is centred
-        self.r = yt - self.b[:, None] * self.s
-        self.r += (self.b * self.sm)[:, None]
-        self.sse = _dot(self.r, self.r)
-
-    def where(self, take: np.ndarray, other: _Projection) -> _Projection:
-        """Per column: ``other``'s where ``take``, else this one's."""
-        out = _Projection(None)
-        rows = take[:, None]
-        for name in self.__slots__:
-            mine, theirs = getattr(self, name), getattr(other, name)
-            setattr(out, name, np.where(rows if mine.ndim == 2 else take, theirs, mine))
-        return out
+def _within_ends(k: np.ndarray, t0: np.ndarray, ends: np.ndarray | None) -> np.ndarray:
+    """``sim.data.sigmoid._ends_ok`` in fewer calls: sigmoid(x) = (1 + tanh(x / 2)) / 2,
+    so a share of the step is half a difference of tanh at k (c / 2 - t0 / 2) for the
+    (4,) half-times c / 2 of ``ends`` (None below 4 frames: no end rule)."""
+    if ends is None:
+        return np.ones(k.shape, dtype=bool)
+    z = np.tanh((ends[:, None] - 0.5 * t0) * k)
+    return np.maximum(z[0] - z[1], z[2] - z[3]) <= 2.0 * END_SHARE
