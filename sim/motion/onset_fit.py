@@ -91,12 +91,25 @@ def _dot(x: np.ndarray, z: np.ndarray) -> np.ndarray:
 @lru_cache(maxsize=64)
 def _grid32(n: int) -> tuple:
     """``_grid(n)``'s u, centred norms (G,), unit centred sigmoids (T, G), the grid
-    sigmoids themselves (G, T) and their means (G,), k and t0 (G,), all float32; (T,)
-    weights 1 / T; and ``_within_ends``' (4,) half-times (None below 4 frames)."""
+    sigmoids themselves (G, T), k and t0 (2, G), the start of ``_quick_chunk``'s v
+    (3, G) and of its first step (``_first_step``), all float32; (T,) weights 1 / T;
+    and ``_within_ends``' (4,) half-times (None below 4 frames)."""
     u, mean_g, root, basis, ku_g, t0_g = _grid(n)
     sig = basis.T * root[:, None] + mean_g[:, None]  # (G, T), in float64 before the cast
+    # ``_gauss_newton``'s start-point quantities of every grid point, in float64: its
+    # Jacobian rows dd and ds (2, G, T), (p, q) (2, G) and the undamped A, B, C (3, G)
+    ds = sig - sig * sig
+    jac = np.stack([ds * (u - t0_g[:, None]), ds])
+    sums = jac.sum(axis=2)
+    pq = (jac * sig).sum(axis=2) - sums * mean_g
+    dots = np.einsum("igt,jgt->ijg", jac, jac)
+    gram = dots - sums[:, None] * sums[None] / n - pq[:, None] * pq[None] / (root * root)
+    abc = np.stack([gram[0, 0], gram[0, 1], gram[1, 1]])
+    kt_g = np.stack([ku_g, t0_g])
+    start = np.stack([mean_g, 1.0 / (root * root), 1.0 / root])  # sm, 1 / ss, b / proj
     out = tuple(
-        np.ascontiguousarray(x, np.float32) for x in (u, root, basis, sig, mean_g, ku_g, t0_g)
+        np.ascontiguousarray(x, np.float32)
+        for x in (u, root, basis, sig, kt_g, start, jac, pq, abc)
     )
     out += (np.full(n, 1.0 / n, np.float32),)
     ends = None
@@ -117,14 +130,20 @@ def _offsets(k: int, g: int) -> np.ndarray:
     return out
 
 
-def _grid_best(fit: np.ndarray, bmax: np.ndarray, root: np.ndarray) -> np.ndarray:
-    """(K,) the best grid point of each column by its (K, G) |projections| ``fit`` on
-    the unit grid sigmoids within ``|b| <= bmax``: ``sim.data.sigmoid._fit_chunk``'s
-    rule (|b| = |proj| / root), on float32 projections."""
-    best = np.argmax(fit, axis=1)
-    over = np.flatnonzero(np.take(fit, best + _offsets(*fit.shape)) > bmax * root[best])
+def _grid_best(proj: np.ndarray, bmax: np.ndarray, root: np.ndarray) -> np.ndarray:
+    """(K,) the best grid point of each column by its (K, G) projections on the unit
+    grid sigmoids within ``|b| <= bmax``: ``sim.data.sigmoid._fit_chunk``'s rule (|b| =
+    |proj| / root), on float32 projections. The largest |proj| is the larger of the top
+    and the (negated) bottom: two reductions, no (K, G) |proj| to write."""
+    off = _offsets(*proj.shape)
+    hi, lo = np.argmax(proj, axis=1), np.argmin(proj, axis=1)
+    top, bottom = np.take(proj, hi + off), np.take(proj, lo + off)
+    neg = -bottom > top  # argmax(|proj|) takes the first of a tie: the lower index
+    neg |= (-bottom == top) & (lo < hi)
+    best = np.where(neg, lo, hi)
+    over = np.flatnonzero(np.where(neg, -bottom, top) > bmax * root[best])
     if over.size:  # the few columns whose best grid point is out of bounds: the best within
-        p = fit[over]
+        p = np.abs(proj[over])
         # nothing within (a flat column): all -1, and argmax takes the first grid point
         best[over] = np.argmax(np.where(p <= bmax[over, None] * root, p, -1.0), axis=1)
     return best
@@ -154,34 +173,34 @@ def _quick_chunk(y: np.ndarray, steps: int, params: bool) -> tuple[np.ndarray, .
     kt (2, K) k and t0. A step is kept per column with ``np.copyto(where=)``.
     """
     n, kk = y.shape
-    u, root, basis, sig, mean_g, ku_g, t0_g, w, ends = _grid32(n)
+    u, root, basis, sig, kt_g, start, jac_g, pq_g, abc_g, w, ends = _grid32(n)
     ym = np.add.reduce(y, axis=0, dtype=np.float64) / n
     yc = (y - ym).astype(np.float32)
     bmax = AMPLITUDE_BOUND * (yc.max(axis=0) - yc.min(axis=0))
     proj = yc.T @ basis  # (K, G)
-    best = _grid_best(np.abs(proj), bmax, root)
+    best = _grid_best(proj, bmax, root)
     yt = np.ascontiguousarray(yc.T)  # (K, T), centred
     # The grid point's fit from the grid's own tables: no sigmoid to evaluate.
     x = np.empty((4, kk, n), np.float32)
     v = np.empty((4, kk), np.float32)
-    kt = np.stack([ku_g[best], t0_g[best]])
+    kt = np.take(kt_g, best, axis=1)
     np.take(sig, best, axis=0, out=x[2])
-    np.take(mean_g, best, out=v[0])
-    rb = root[best]
-    np.divide(1.0, rb * rb, out=v[1])
-    np.divide(np.take(proj, best + _offsets(kk, proj.shape[1])), rb, out=v[2])
+    np.take(start, best, axis=1, out=v[:3])
+    v[2] *= np.take(proj, best + _offsets(kk, proj.shape[1]))
     _residual(yt, x, v)
     lam = np.full(kk, 1e-3, np.float32)
-    with np.errstate(over="ignore"):  # exp(-z) -> inf is the sigmoid's 0
-        for _ in range(steps):
+    for i in range(steps):
+        if i == 0:
+            kt_new = _first_step(yt, best, jac_g, pq_g, abc_g, v, kt, lam)
+        else:
             kt_new = _gauss_newton(u, w, x, v, kt, lam)
-            x_new, v_new = _project(yt, u, w, kt_new)
-            better = (v_new[3] < v[3]) & (np.abs(v_new[2]) <= bmax)
-            better &= _within_ends(kt_new[0], kt_new[1], ends)
-            lam *= np.where(better, np.float32(0.3), np.float32(10.0))
-            np.copyto(x[2:], x_new[2:], where=better[:, None])
-            np.copyto(v, v_new, where=better)
-            np.copyto(kt, kt_new, where=better)
+        x_new, v_new = _project(yt, u, w, kt_new)
+        better = (v_new[3] < v[3]) & (np.abs(v_new[2]) <= bmax)
+        better &= _within_ends(kt_new[0], kt_new[1], ends)
+        lam *= np.where(better, np.float32(0.3), np.float32(10.0))
+        np.copyto(x[2:], x_new[2:], where=better[:, None])
+        np.copyto(v, v_new, where=better)
+        np.copyto(kt, kt_new, where=better)
     curve = yt - x[3]
     curve += ym[:, None]
     if not params:
@@ -191,9 +210,10 @@ def _quick_chunk(y: np.ndarray, steps: int, params: bool) -> tuple[np.ndarray, .
     return curve, ym - b * sm, b, ku, t0, sse
 
 
-def _residual(yt: np.ndarray, x: np.ndarray, v: np.ndarray) -> None:
-    """x[3] = the centred residual yt - b (s - mean) and v[3] its squared error."""
-    np.multiply(v[2][:, None], x[2] - v[0][:, None], out=x[3])
+def _residual(yt: np.ndarray, x: np.ndarray, v: np.ndarray, sc: np.ndarray | None = None) -> None:
+    """x[3] = the centred residual yt - b (s - mean) and v[3] its squared error (``sc``:
+    s - mean where the caller has it)."""
+    np.multiply(v[2][:, None], x[2] - v[0][:, None] if sc is None else sc, out=x[3])
     np.subtract(yt, x[3], out=x[3])
     v[3] = _dot(x[3], x[3])
 
@@ -206,14 +226,17 @@ def _project(yt: np.ndarray, u, w, kt: np.ndarray) -> tuple[np.ndarray, np.ndarr
     x = np.empty((4, kk, n), np.float32)
     v = np.empty((4, kk), np.float32)
     s = np.multiply((-kt[0])[:, None], u - kt[1][:, None], out=x[2])
-    np.exp(s, out=s)  # 1 / (1 + exp(-k (u - t0))): cheaper than tanh's form
+    # 1 / (1 + exp(-k (u - t0))), cheaper than tanh's form; exp's argument capped
+    # below float32's overflow (a sigmoid of 1e-35 is its 0), cheaper than np.errstate
+    np.minimum(s, np.float32(80.0), out=s)
+    np.exp(s, out=s)
     s += 1.0
     np.reciprocal(s, out=s)
     np.einsum("kt,t->k", s, w, out=v[0])  # not BLAS: a row's sum must not hang on K
     sc = s - v[0][:, None]
     np.divide(1.0, np.maximum(_dot(sc, sc), np.float32(1e-12 * n)), out=v[1])
     np.multiply(_dot(sc, yt), v[1], out=v[2])
-    _residual(yt, x, v)
+    _residual(yt, x, v, sc)
     return x, v
 
 
@@ -237,11 +260,28 @@ def _gauss_newton(u, w, x: np.ndarray, v: np.ndarray, kt: np.ndarray, lam) -> np
     pq = dots[:, 2] - nm * v[0]
     gram = dots[:, :2] - nm[:, None] * m - pq[:, None] * (pq * v[1])
     gram *= 1.0 + _EYE * lam
-    det = (gram[0, 0] * gram[1, 1] - gram[0, 1] * gram[0, 1]) * v[2]
-    ok = det != 0.0  # a flat column (b = 0) has no (k, t0) to move
-    inv = np.divide(1.0, det, out=np.zeros_like(det), where=ok)
-    g = dots[:, 3]  # (dd.r, ds.r)
-    z = gram[[1, 0], [1, 0]] * g - gram[0, 1] * g[::-1]  # [C -B; -B A] g
+    return _solve(gram[0, 0], gram[0, 1], gram[1, 1], dots[:, 3], v[2], kt)
+
+
+def _first_step(yt, best, jac_g, pq_g, abc_g, v, kt, lam) -> np.ndarray:
+    """``_gauss_newton``'s step from the grid points ``best`` (K,): what depends on the
+    grid point alone comes from ``_grid32``'s tables, so only the gradient is left,
+    J.r = J.yt - b (p, q) (r = yt - b (s - mean))."""
+    jac = np.take(jac_g, best, axis=1)  # (2, K, T)
+    g = np.einsum("ikt,kt->ik", jac, yt)
+    g -= np.take(pq_g, best, axis=1) * v[2]
+    a_, b_, c_ = np.take(abc_g, best, axis=1)
+    damp = 1.0 + lam
+    return _solve(a_ * damp, b_, c_ * damp, g, v[2], kt)
+
+
+def _solve(a_, b_, c_, g: np.ndarray, b: np.ndarray, kt: np.ndarray) -> np.ndarray:
+    """kt (2, K) moved by the solution of [A B; B C] z = g / b (z = (dk, -k dt0)),
+    within the bounds of k and t0; no move where the system is singular (b = 0: a
+    flat column has no (k, t0) to move)."""
+    det = (a_ * c_ - b_ * b_) * b
+    inv = np.divide(1.0, det, out=np.zeros_like(det), where=det != 0.0)
+    z = np.stack([c_, a_]) * g - b_ * g[::-1]  # [C -B; -B A] g
     z *= inv
     z[1] /= -kt[0]  # (dk, -k dt0) -> (dk, dt0)
     z += kt
