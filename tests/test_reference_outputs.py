@@ -44,6 +44,10 @@ rng draws move: 22 of 405 events choose another action, the moods are the same b
 the tracks differ by 0.25 px per landmark on average, and the amount of motion is
 the same (2.24 and 2.23 px from the first frame; before: 86dba402... / 5a655730...,
 arrays 749f1495...).
+Changed by issue 15's call cuts in the quick sigmoid fit (session 9: the same grid,
+steps and acceptance in another float32 rounding): the events, moods and heads are
+the same bytes; 2.2% of the pose values move, by 0.00007 px on average and 0.007 px at
+most (before: 51308a8d... / arrays 5052dfd2...).
 """
 
 from __future__ import annotations
@@ -59,13 +63,13 @@ from fakes import graph_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAZA_SHA256 = {
-    "tracks.npz": "51308a8dcb31fcacf49a8a6f7d06c2447df12780a22d446d92a6da2f024582de",
+    "tracks.npz": "cfafa37146f0d25a96465a0d7c05cfa47fcdbaa03581683f7a5d8f80377e1306",
     "events.jsonl": "6feb539076a96cca7170055f326e3ca57b2b767166dcb979c9aa7e757eee8c09",
 }
 
 #: The arrays of tracks.npz (key, dtype, shape and bytes of each, in order): the same
 #: for main's deflated file and the stored one since.
-TRACKS_ARRAYS_SHA256 = "5052dfd2143dfef3c60765e04bde8e2c879251497d88f41ffd057d9486f777b3"
+TRACKS_ARRAYS_SHA256 = "87146ad86eb103c2df8bbc0bea5f24e789ac9dc0952e4d4a623ab0e52ce50e76"
 
 
 def arrays_sha256(path: Path) -> str:

@@ -308,8 +308,11 @@ def _clip_digest(graphs) -> str:
 #: session 4: the fast paths give the same clips, byte for byte. Changed deliberately
 #: once since, by session 7's quick sigmoid fit (``sim.data.sigmoid.fit_sigmoid_quick``;
 #: 3d3929e9... before): the same end nodes and lengths; frames move by 0.14 px at most
-#: (0.03 px, the median of each clip's largest move).
-CLIPS_SHA256 = "3799dafb8030fae2484f3edad56b230d372749d169e112cf457c7d97de3c4a0f"
+#: (0.03 px, the median of each clip's largest move). And by session 9's call cuts in
+#: that fit (stacked state, first step from grid tables; the same math in another
+#: float32 rounding; 3799dafb... before): the same end nodes, paths and lengths; frames
+#: move by 0.0016 px at most (0.0001 px, the median of each clip's largest move).
+CLIPS_SHA256 = "a9c894b5820778a2ae6d8aa31279b55b7817f0747640387b6dce4464a49e7e71"
 
 
 def test_clips_are_the_bytes_before_the_speed_work(builtin_graphs):

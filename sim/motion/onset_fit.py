@@ -12,6 +12,12 @@ tens of thousands of columns at once), and two land within 0.04 px of that conve
 fit for 99% of the columns of real synthesised clips (0.21 px at most; 68k columns of
 both built-in databases), below the fit's own residual (0.044 px RMS, median).
 
+Calls are cut further without changing the math: the first step starts on a grid
+point, so all of it but its gradient (Jacobian rows, the normal equations) is a table
+per grid point; every column's state is stacked ((4, K, T), (4, K), (2, K)) so one call
+serves a kind of quantity (eight dot products in one einsum, a kept step in three
+``np.copyto``); the end rule is one tanh of a (4, K) block.
+
 Kept apart from ``sim.data.sigmoid`` on purpose: that module's source is part of the
 graph cache's key (``sim.motion.cache.PREPARE_MODULES``), and synthesis's solver decides
 nothing the cache holds.
