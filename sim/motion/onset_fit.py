@@ -80,11 +80,11 @@ def _quick(y: np.ndarray, steps: int, params: bool) -> tuple[SigmoidFit | None, 
         _quick_chunk(y[:, j : j + _COLUMN_CHUNK], steps, params)
         for j in range(0, k_cols, _COLUMN_CHUNK)
     ]
-    out = [np.concatenate(p) if len(parts) > 1 else p[0] for p in zip(*parts, strict=True)]
-    curve = np.ascontiguousarray(out[0].T, dtype=out_dtype)
+    curve = parts[0][0] if len(parts) == 1 else np.concatenate([p[0] for p in parts], axis=1)
+    curve = curve.astype(out_dtype, copy=False)
     if not params:
         return None, curve
-    a, b, ku, t0u, sse = out[1:]
+    a, b, ku, t0u, sse = (np.concatenate([p[i] for p in parts]) for i in range(1, 6))
     span = float(n - 1)
     return SigmoidFit(a=a, b=b, k=ku / span, t0=t0u * span, sse=sse), curve
 
@@ -166,7 +166,7 @@ for _arr in (_KT_LO, _KT_HI, _EYE):
 
 def _quick_chunk(y: np.ndarray, steps: int, params: bool) -> tuple[np.ndarray, ...]:
     """Grid search + variable-projection Gauss-Newton on one block of columns, in
-    normalised time; returns the fitted curves (K, T) and, with ``params``, a, b, k,
+    normalised time; returns the fitted curves (T, K) and, with ``params``, a, b, k,
     t0, sse (K,) (float64).
 
     Centred on float64 means, then worked in float32: on real clips the curves are a
@@ -203,12 +203,16 @@ def _quick_chunk(y: np.ndarray, steps: int, params: bool) -> tuple[np.ndarray, .
         x_new, v_new = _project(yt, u, w, kt_new)
         better = (v_new[3] < v[3]) & (np.abs(v_new[2]) <= bmax)
         better &= _within_ends(kt_new[0], kt_new[1], ends)
-        lam *= np.where(better, np.float32(0.3), np.float32(10.0))
-        np.copyto(x[2:], x_new[2:], where=better[:, None])
-        np.copyto(v, v_new, where=better)
-        np.copyto(kt, kt_new, where=better)
-    curve = yt - x[3]
-    curve += ym[:, None]
+        if i + 1 < steps:
+            lam *= np.where(better, np.float32(0.3), np.float32(10.0))
+            np.copyto(x[2:], x_new[2:], where=better[:, None])
+        else:  # after the last step only the residual (and the parameters) are read
+            np.copyto(x[3], x_new[3], where=better[:, None])
+        if params or i + 1 < steps:
+            np.copyto(v, v_new, where=better)
+            np.copyto(kt, kt_new, where=better)
+    curve = np.subtract(yt.T, x[3].T, out=np.empty((n, kk), np.float32))  # (T, K)
+    curve += ym
     if not params:
         return (curve,)
     sm, _, b, sse = v.astype(np.float64)
