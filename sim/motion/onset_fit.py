@@ -8,9 +8,12 @@ by its number of calls: the grid search of ``sim.data.sigmoid`` (in float32), th
 at every step (variable projection with Kaufman's Jacobian), each step kept only where
 it lowers the column's squared error within the bounds. A step is about a third of the
 calls of a Levenberg-Marquardt step on all four parameters (what preparation runs, over
-tens of thousands of columns at once), and two land within 0.04 px of that converged
-fit for 99% of the columns of real synthesised clips (0.21 px at most; 68k columns of
-both built-in databases), below the fit's own residual (0.044 px RMS, median).
+tens of thousands of columns at once), and two land within 0.04 px of that fit for
+99% of the columns of real synthesised clips (0.21 px at most; 68k columns of both
+built-in databases), below the fit's own residual (0.044 px RMS, median). Starts near
+the neutral and chained starts are harder: on 34.5k columns of such bases and returns,
+99% within 0.07 px of a converged fit (30 steps; 0.41 px at most), where preparation's
+six steps are within 0.02 px of it.
 
 Calls are cut further without changing the math: the first step starts on a grid
 point, so all of it but its gradient (Jacobian rows, the normal equations) is a table
