@@ -235,21 +235,14 @@ class PlayingPoses:
         in a third of its calls (an ended cursor is on its clip's last frame, so no row
         is between frames)."""
         f, st = self.face, self.store
-        cid = f.clip_id[rows]
-        last = st.lengths[cid].astype(np.int64) - 1
-        cur = np.minimum(np.maximum(at, 0.0), last.astype(np.float32))  # write_poses'
-        frame = cur.astype(np.int64)
-        if (
-            (self.rate is not None and bool((cur != frame).any()))
-            or not isinstance(f.offset, BlendOffsets)
-            or not f.pose.flags.c_contiguous
-        ):
+        shown = self._end_frames(f.clip_id[rows], at)
+        if shown is None or not isinstance(f.offset, BlendOffsets) or not f.pose.flags.c_contiguous:
             self.write(rows)
             return
         if self._left:  # a write gives the rows their whole pose
             self._posed(rows[self.unposed[rows]])
         width = f.pose[0].size
-        p = st.frames.reshape(len(st.frames), -1).take(st.offsets[cid] + frame, axis=0)
+        p = st.frames.reshape(len(st.frames), -1).take(shown, axis=0)
         o = self._bufs(rows.size)[0]
         f.offset.take(rows, out=o.reshape(rows.size, *f.pose.shape[1:]))
         w = np.minimum(1.0 - at / BLEND_FRAMES, 1.0)  # float32, as write_poses
@@ -340,19 +333,28 @@ class PlayingPoses:
         if not ended.size:
             return
         st, f = self.store, self.face
-        cid, at = self._end_clip[ended], self._end_cursor[ended]
-        last = st.lengths[cid].astype(np.int64) - 1
-        cur = np.minimum(np.maximum(at, 0.0), last.astype(np.float32))  # write_poses'
-        frame = cur.astype(np.int64)
-        between = self.rate is not None and bool((cur != frame).any())
-        if between or bool((at < BLEND_FRAMES).any()) or not f.pose.flags.c_contiguous:
+        at = self._end_cursor[ended]
+        shown = self._end_frames(self._end_clip[ended], at)
+        if shown is None or bool((at < BLEND_FRAMES).any()) or not f.pose.flags.c_contiguous:
             write_poses(
                 st.frames, st.offsets, st.lengths, self._end_clip, self._end_cursor,
                 f.offset, ended, self.rate, f.pose, self.scratch,
             )  # fmt: skip
             return
-        got = st.frames.reshape(len(st.frames), -1).take(st.offsets[cid] + frame, axis=0)
+        got = st.frames.reshape(len(st.frames), -1).take(shown, axis=0)
         put_rows(f.pose.reshape(len(f.pose), -1), ended, got)
+
+    def _end_frames(self, cid: np.ndarray, at: np.ndarray) -> np.ndarray | None:
+        """(k,) store rows of the frames that cursors ``at`` (k,) show on the clips
+        ``cid`` (k,) they ended, clamped as ``write_poses`` clamps them; None where a
+        time warp (``rate``) left one between frames (``write_poses`` blends it)."""
+        st = self.store
+        last = st.lengths[cid].astype(np.int64) - 1
+        cur = np.minimum(np.maximum(at, 0.0), last.astype(np.float32))  # write_poses'
+        frame = cur.astype(np.int64)
+        if self.rate is not None and bool((cur != frame).any()):
+            return None
+        return st.offsets[cid] + frame
 
     def _bufs(self, k: int) -> np.ndarray:
         """Two reused (k, 2 L) float32 buffers, (2, k, 2 L) (fresh ones a tick cost page
