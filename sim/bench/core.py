@@ -40,6 +40,30 @@ class Bench:
     fn: Callable[[bool], list[Record]]
 
 
+def combine_runs(runs: list[list[Record]]) -> list[Record]:
+    """One record per name from several runs of the same benchmarks (``crowdface bench
+    --repeat``): the median of the runs' values, with the ``detail`` of the run nearest
+    that median and ``detail["runs"]``, every run's value in order. Records keep the
+    order of the first run; a name missing from some runs combines the runs it is in.
+
+    On a shared machine other jobs slow whole runs, not single ticks, so the spread of
+    a record across runs says how far to trust it; the median of the runs is what the
+    bench reports.
+    """
+    by_name: dict[str, list[Record]] = {}
+    for run in runs:
+        for r in run:
+            by_name.setdefault(r.name, []).append(r)
+    out = []
+    for name, recs in by_name.items():
+        values = [r.value for r in recs]
+        mid = statistics.median(values)
+        nearest = min(recs, key=lambda r: abs(r.value - mid))
+        detail = {**nearest.detail, "runs": values}
+        out.append(Record(name, mid, nearest.unit, nearest.target, nearest.better, detail))
+    return out
+
+
 def median_time(
     fn: Callable[[], Any], repeat: int = 7, warmup: int = 1
 ) -> tuple[float, list[float]]:

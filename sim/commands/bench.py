@@ -1,4 +1,5 @@
-"""``crowdface bench [--quick] [--only NAME ...] [--json]``: run the benchmarks."""
+"""``crowdface bench [--quick] [--only NAME ...] [--repeat N] [--json]``: run the
+benchmarks."""
 
 from __future__ import annotations
 
@@ -12,11 +13,33 @@ import sys
 from sim.commands.common import print_json
 from sim.errors import InputError
 
+#: Most rounds ``--repeat`` takes (a 100k tick round is about ten seconds).
+MAX_REPEAT = 100
+
+
+def repeat_arg(text: str) -> int:
+    """argparse ``type`` of ``--repeat``: rounds, 1 to ``MAX_REPEAT``."""
+    try:
+        v = int(text)
+    except ValueError:
+        v = 0
+    if not 1 <= v <= MAX_REPEAT:
+        raise argparse.ArgumentTypeError(f"expected rounds from 1 to {MAX_REPEAT}, got {text!r}")
+    return v
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="run the speed and memory benchmarks, print a table")
     p.add_argument("--quick", action="store_true", help="fewer repeats and smaller inputs")
     p.add_argument("--only", nargs="+", metavar="NAME", help="record names to run")
+    p.add_argument(
+        "--repeat",
+        type=repeat_arg,
+        default=1,
+        metavar="N",
+        help="run every benchmark N times, in rounds, and report each record's median "
+        "(detail.runs: every round's value); default 1",
+    )
     p.add_argument("--json", action="store_true", help="print records as JSON")
     p.add_argument(
         "--peers",
@@ -48,8 +71,10 @@ def run(args: argparse.Namespace) -> int:
     if os.environ.get(_CHILD) != "1":
         argv = (["--quick"] if args.quick else []) + (["--json"] if args.json else [])
         argv += ["--peers"] if args.peers else []
+        argv += ["--repeat", str(args.repeat)] if args.repeat != 1 else []
         argv += ["--only", *args.only] if args.only else []
         return _rerun_single_threaded(argv)
+    from sim.bench.core import combine_runs
     from sim.bench.registry import MODULES, PEERS
 
     # a plain run leaves out the slow peer benchmark; --only may name its records
@@ -65,19 +90,29 @@ def run(args: argparse.Namespace) -> int:
             )
         benches = [b for b in benches if set(b.names) & set(args.only)]
     _pin_one_core()
-    records = []
-    for b in benches:
-        for r in b.fn(args.quick):
-            if not args.only or r.name in args.only:
-                records.append(r)
-                if not args.json:
-                    _print_row(r)
+    # rounds of every benchmark in turn, so a slow spell of the machine spreads over
+    # all records instead of landing on one; rows stream only from a single round
+    stream = args.repeat == 1 and not args.json
+    rounds = []
+    for _ in range(args.repeat):
+        records = []
+        for b in benches:
+            for r in b.fn(args.quick):
+                if not args.only or r.name in args.only:
+                    records.append(r)
+                    if stream:
+                        _print_row(r)
+        rounds.append(records)
+    records = rounds[0] if args.repeat == 1 else combine_runs(rounds)
+    if not args.json and not stream:
+        for r in records:
+            _print_row(r)
     if args.json:
         print_json([r.as_dict() for r in records])
     else:
         print(
             f"# {platform.python_implementation()} {platform.python_version()}, "
-            f"{platform.machine()}, one core, quick={args.quick}",
+            f"{platform.machine()}, one core, quick={args.quick}, rounds={args.repeat}",
             file=sys.stderr,
         )
     return 0
