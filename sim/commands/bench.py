@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import os
 import platform
 import subprocess
 import sys
 
+from sim.bench.core import Bench, Record, combine_runs
 from sim.commands.common import print_json
 from sim.errors import InputError
 
@@ -60,21 +62,54 @@ def _pin_one_core() -> None:
         os.sched_setaffinity(0, {cpus[0]})
 
 
-def _rerun_single_threaded(argv: list[str]) -> int:
+def _rerun_single_threaded(argv: list[str]) -> tuple[int, str]:
     """BLAS sizes its thread pool when numpy is imported, so thread limits must be set
-    before that: run the benchmarks in a child process started with them."""
+    before that: run benchmarks in a child process started with them. Returns its exit
+    code and its stdout (its stderr passes through)."""
     env = dict(os.environ, **{k: "1" for k in _ONE_THREAD}, **{_CHILD: "1"})
-    return subprocess.call([sys.executable, "-m", "sim", "bench", *argv], env=env)
+    cmd = [sys.executable, "-m", "sim", "bench", *argv]
+    done = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, text=True)
+    return done.returncode, done.stdout
 
 
 def run(args: argparse.Namespace) -> int:
-    if os.environ.get(_CHILD) != "1":
-        argv = (["--quick"] if args.quick else []) + (["--json"] if args.json else [])
-        argv += ["--peers"] if args.peers else []
-        argv += ["--repeat", str(args.repeat)] if args.repeat != 1 else []
-        argv += ["--only", *args.only] if args.only else []
-        return _rerun_single_threaded(argv)
-    from sim.bench.core import combine_runs
+    if os.environ.get(_CHILD) == "1":
+        return _run_here(args)
+    # Each benchmark (one ``Bench``: a group of records) runs in a fresh child process:
+    # in one process a record read slower after others had run (the 100k tick 21.9 ms
+    # after the synthesis benchmarks, 18.2-19.1 ms on its own), so a record must not
+    # depend on which ran before it.
+    groups = [tuple(n for n in b.names if not args.only or n in args.only) for b in _select(args)]
+    stream = args.repeat == 1 and not args.json
+    rounds = []
+    for i in range(args.repeat):
+        if args.repeat > 1:
+            print(f"# round {i + 1} of {args.repeat}", file=sys.stderr, flush=True)
+        records = []
+        for names in groups:
+            argv = (["--quick"] if args.quick else []) + ["--json", "--only", *names]
+            code, out = _rerun_single_threaded(argv)
+            if code != 0:
+                return code
+            got = [Record(**d) for d in json.loads(out)]
+            records += got
+            if stream:
+                for r in got:
+                    _print_row(r)
+        rounds.append(records)
+    records = rounds[0] if args.repeat == 1 else combine_runs(rounds)
+    if args.json:
+        print_json([r.as_dict() for r in records])
+    else:
+        if not stream:
+            for r in records:
+                _print_row(r)
+        _print_footer(args, args.repeat)
+    return 0
+
+
+def _select(args: argparse.Namespace) -> list[Bench]:
+    """The benchmarks a command line asks for (``InputError`` for an unknown name)."""
     from sim.bench.registry import MODULES, PEERS
 
     # a plain run leaves out the slow peer benchmark; --only may name its records
@@ -89,33 +124,33 @@ def run(args: argparse.Namespace) -> int:
                 "--only",
             )
         benches = [b for b in benches if set(b.names) & set(args.only)]
+    return benches
+
+
+def _run_here(args: argparse.Namespace) -> int:
+    """In the child: run the benchmarks asked for once, pinned to one core."""
+    benches = _select(args)
     _pin_one_core()
-    # rounds of every benchmark in turn, so a slow spell of the machine spreads over
-    # all records instead of landing on one; rows stream only from a single round
-    stream = args.repeat == 1 and not args.json
-    rounds = []
-    for _ in range(args.repeat):
-        records = []
-        for b in benches:
-            for r in b.fn(args.quick):
-                if not args.only or r.name in args.only:
-                    records.append(r)
-                    if stream:
-                        _print_row(r)
-        rounds.append(records)
-    records = rounds[0] if args.repeat == 1 else combine_runs(rounds)
-    if not args.json and not stream:
-        for r in records:
-            _print_row(r)
+    records = []
+    for b in benches:
+        for r in b.fn(args.quick):
+            if not args.only or r.name in args.only:
+                records.append(r)
+                if not args.json:
+                    _print_row(r)
     if args.json:
         print_json([r.as_dict() for r in records])
     else:
-        print(
-            f"# {platform.python_implementation()} {platform.python_version()}, "
-            f"{platform.machine()}, one core, quick={args.quick}, rounds={args.repeat}",
-            file=sys.stderr,
-        )
+        _print_footer(args, 1)
     return 0
+
+
+def _print_footer(args: argparse.Namespace, rounds: int) -> None:
+    print(
+        f"# {platform.python_implementation()} {platform.python_version()}, "
+        f"{platform.machine()}, one core, quick={args.quick}, rounds={rounds}",
+        file=sys.stderr,
+    )
 
 
 def _print_row(r) -> None:
