@@ -44,12 +44,16 @@ def test_a_record_missing_from_a_round_combines_the_rounds_it_is_in():
 
 
 def test_bench_repeat_reports_the_median_of_its_rounds():
-    r = crowdface("bench", "--only", "segment_track_s", "--quick", "--repeat", "3", "--json")
+    # two benchmarks (each in its own child process), three rounds of each
+    only = ("segment_track_s", "build_builtin_s")
+    r = crowdface("bench", "--only", *only, "--quick", "--repeat", "3", "--json")
     assert r.returncode == 0, r.stderr
-    (rec,) = json.loads(r.stdout)
-    assert rec["name"] == "segment_track_s"
-    assert len(rec["detail"]["runs"]) == 3
-    assert rec["value"] == statistics.median(rec["detail"]["runs"])
+    recs = json.loads(r.stdout)
+    assert sorted(rec["name"] for rec in recs) == sorted(only)
+    for rec in recs:
+        assert len(rec["detail"]["runs"]) == 3
+        assert rec["value"] == statistics.median(rec["detail"]["runs"])
+    assert r.stderr.count("# round") == 3
 
 
 def test_bench_repeat_out_of_range_is_one_line_exit_2():
