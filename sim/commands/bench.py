@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"# round {i + 1} of {args.repeat}", file=sys.stderr, flush=True)
         records = []
         for names in groups:
-            argv = (["--quick"] if args.quick else []) + ["--json", "--only", *names]
+            argv = (["--quick"] if args.quick else []) + ["--only", *names]
             code, out = _rerun_single_threaded(argv)
             if code != 0:
                 return code
@@ -128,20 +128,12 @@ def _select(args: argparse.Namespace) -> list[Bench]:
 
 
 def _run_here(args: argparse.Namespace) -> int:
-    """In the child: run the benchmarks asked for once, pinned to one core."""
+    """In the child: run the benchmarks asked for once, pinned to one core, and print
+    their records as JSON for the parent (which prints the table)."""
     benches = _select(args)
     _pin_one_core()
-    records = []
-    for b in benches:
-        for r in b.fn(args.quick):
-            if not args.only or r.name in args.only:
-                records.append(r)
-                if not args.json:
-                    _print_row(r)
-    if args.json:
-        print_json([r.as_dict() for r in records])
-    else:
-        _print_footer(args, 1)
+    records = [r for b in benches for r in b.fn(args.quick) if not args.only or r.name in args.only]
+    print_json([r.as_dict() for r in records])
     return 0
 
 
