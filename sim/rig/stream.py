@@ -42,6 +42,8 @@ SCHEMES = ("zmq", "osc")
 QUEUE_TICKS = 64
 OSC_BUNDLE_BYTES = 8192
 ZMQ_HWM = 10_000
+#: Milliseconds a closing ZeroMQ stream may spend sending what is queued.
+CLOSE_LINGER_MS = 500
 EXTRA = "stream"
 
 
@@ -194,7 +196,10 @@ class _ZmqSender:
                 pub.dropped += 1
 
     def close(self) -> None:
-        self.sock.close()
+        # LINGER 0 (set at open) discards what the socket has not yet written out, so a
+        # close straight after the last tick's send could lose it: flush for a bounded
+        # time instead (a gone or stuck subscriber costs at most CLOSE_LINGER_MS)
+        self.sock.close(linger=CLOSE_LINGER_MS)
         self.ctx.term()
 
 
